@@ -1,0 +1,19 @@
+"""The core's own components: the linear-elastic material and the Gauss integrator."""
+
+from __future__ import annotations
+
+from .registry import hookimpl
+
+
+@hookimpl
+def tensionfield_constitutive_models():
+    from .constitutive import LINEAR_ELASTIC_SPEC
+
+    return [LINEAR_ELASTIC_SPEC]
+
+
+@hookimpl
+def tensionfield_integrators():
+    from .integration import GAUSS_SPEC
+
+    return [GAUSS_SPEC]

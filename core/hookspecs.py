@@ -1,0 +1,28 @@
+"""Hook specifications: how plugins contribute components.
+
+Each hook returns an iterable of typed records (:mod:`tensionfield.registry`).  Arguments may only
+ever be added, never removed or renamed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import pluggy
+
+hookspec = pluggy.HookspecMarker("tensionfield")
+
+
+@hookspec
+def tensionfield_approximants() -> Iterable["ApproximantSpec"]:  # noqa: F821
+    """Approximants (bases of shape functions) this plugin provides."""
+
+
+@hookspec
+def tensionfield_constitutive_models() -> Iterable["ConstitutiveModelSpec"]:  # noqa: F821
+    """Constitutive models (stress from deformation) this plugin provides."""
+
+
+@hookspec
+def tensionfield_integrators() -> Iterable["IntegratorSpec"]:  # noqa: F821
+    """Integrators (quadrature of the weak form) this plugin provides."""

@@ -1,0 +1,1 @@
+"""Pure, vectorised numerical kernels shared by the approximant plugins."""

@@ -1,0 +1,1 @@
+"""Reusable checks for plugin authors: the contract suite and small fixtures."""
