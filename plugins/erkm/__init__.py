@@ -1,1 +1,37 @@
-"""Placeholder; filled by its plugin implementation."""
+"""ERKM: the error-reproducing kernel approximant of Shaw & Roy (2007, §4) as a plugin.
+
+Registers the approximant ``"erkm"``: B-spline (NURBS with unit weights) shape functions, closed
+knots on any domain or open knots on rectangle grids, corrected so that they reproduce complete
+polynomials of ``degree`` together with their first and second derivatives (Eqs. 46, 49).
+"""
+
+from __future__ import annotations
+
+from tensionfield.meshfree import kernel_params
+from tensionfield.registry import ApproximantSpec, hookimpl
+from tensionfield.schema import Param, Schema
+
+from .approximant import ErkmApproximant
+
+__all__ = ["ErkmApproximant", "ERKM_SPEC"]
+
+ERKM_SPEC = ApproximantSpec(
+    name="erkm",
+    factory=ErkmApproximant,
+    schema=Schema(kernel_params("quartic", default_degree=3) + (
+        Param("knots", str, "auto", "B-spline knots: 'open' (rectangle grids), 'closed' (any "
+              "domain) or 'auto' (open on rectangle grids, else closed)",
+              choices=("auto", "closed", "open")),
+        Param("bspline_degree", int, 3, "degree of the B-spline part", minimum=1, maximum=7),
+        Param("knot_spacing", (float, type(None)), None,
+              "closed knots: absolute knot spacing of the node kernels (default from the node "
+              "spacing)", minimum=0.0, exclusive_minimum=True),
+    )),
+    description="error-reproducing kernel method: B-splines plus a polynomial error correction "
+                "(Shaw & Roy 2007)",
+)
+
+
+@hookimpl
+def tensionfield_approximants():
+    return [ERKM_SPEC]

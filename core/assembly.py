@@ -1,0 +1,76 @@
+"""Vectorised assembly of the weak form ``∫ P : ∇η dA`` over a quadrature rule.
+
+Degrees of freedom are interleaved: dof ``I`` carries coefficients ``2I`` (x) and ``2I + 1`` (y).
+The :class:`Assembler` is built once per quadrature rule (shape functions do not change between
+Newton iterations).  With ``B`` the sparse gradient operator (rows: point ``q`` and gradient
+component ``iJ``; ``(B c)_(q,iJ) = ∂u_i/∂X_J(x_q)``) the tangent is ``K = Bᵀ (W A B)``:
+``W A B`` has the fixed pattern of ``B`` widened to both displacement components and is filled
+by one einsum; the product and the summation of duplicates run in scipy's compiled sparse
+matmul.  (Scattering per-point dense blocks through COO was an order of magnitude slower for
+mesh-free supports of 20–60 nodes.)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from .approximant import ShapeFunctions
+
+
+def displacement_gradient(shape: ShapeFunctions, coefficients: np.ndarray) -> np.ndarray:
+    """``H_iJ = ∂u_i/∂X_J`` at the points, ``(n, 2, 2)``, from coefficients ``(n_dofs, 2)``."""
+    return np.einsum("qaJ,qai->qiJ", shape.gradients, coefficients[shape.indices])
+
+
+def load_vector(shape: ShapeFunctions, forces: np.ndarray) -> np.ndarray:
+    """Consistent vector ``f_(I,i) = Σ_q Ψ_I(x_q) F_i(q)`` of point forces ``(n, 2)`` (already
+    multiplied by their quadrature weights), flat, length ``2 n_dofs``."""
+    local = shape.values[..., None] * forces[:, None, :]
+    rows = (2 * shape.indices[..., None] + np.arange(2)).ravel()
+    return np.bincount(rows, weights=local.ravel(), minlength=2 * shape.n_dofs)
+
+
+class Assembler:
+    """Internal force and tangent over one quadrature rule, with the sparse structure cached."""
+
+    def __init__(self, shape: ShapeFunctions, weights: np.ndarray):
+        if shape.gradients is None:
+            raise ValueError("assembly needs shape-function gradients")
+        self.shape = shape
+        self.weights = np.asarray(weights, dtype=float)
+        n, k = shape.indices.shape
+        self.size = 2 * shape.n_dofs
+        q = np.arange(n)
+        comp = np.arange(2)
+        # B: row 4q + 2i + J, column 2 I_a + i, value ∂_J Ψ_a
+        rows = np.broadcast_to(4 * q[:, None, None, None] + 2 * comp[None, None, :, None]
+                               + comp[None, None, None, :], (n, k, 2, 2))
+        cols = np.broadcast_to(2 * shape.indices[:, :, None, None] + comp[None, None, :, None],
+                               (n, k, 2, 2))
+        vals = np.broadcast_to(shape.gradients[:, :, None, :], (n, k, 2, 2))
+        gradient_operator = sp.csr_array((vals.ravel(), (rows.ravel(), cols.ravel())),
+                                         shape=(4 * n, self.size))
+        self.gradient_operator_t = gradient_operator.T.tocsr()
+        # pattern of W A B: row 4q + m (m = iJ), columns 2 I_a + k for every a, k
+        self._wab_indices = np.broadcast_to(
+            (2 * shape.indices[:, None, :, None] + comp[None, None, None, :]),
+            (n, 4, k, 2)).reshape(-1).astype(np.int64)
+        self._wab_indptr = np.arange(0, 4 * n * 2 * k + 1, 2 * k, dtype=np.int64)
+        self._n = n
+
+    def internal_force(self, membrane_force: np.ndarray) -> np.ndarray:
+        """``f_(I,i) = Σ_q w_q P_iJ(q) ∂_J Ψ_I(x_q)``, flat, length ``2 n_dofs``."""
+        weighted = (membrane_force * self.weights[:, None, None]).reshape(-1)
+        return self.gradient_operator_t @ weighted
+
+    def tangent(self, tangent: np.ndarray) -> sp.csr_array:
+        """``K_(I,i)(K,k) = Σ_q w_q ∂_J Ψ_I A_iJkL ∂_L Ψ_K``, CSR ``(2 n_dofs)²``."""
+        n = self._n
+        wa = (np.asarray(tangent) * self.weights[:, None, None, None, None]).reshape(n, 4, 2, 2)
+        data = np.einsum("qmkL,qaL->qmak", wa, self.shape.gradients)
+        wab = sp.csr_array((data.reshape(-1), self._wab_indices, self._wab_indptr),
+                           shape=(4 * n, self.size))
+        out = self.gradient_operator_t @ wab
+        out.sum_duplicates()
+        return out

@@ -1,0 +1,113 @@
+"""The ``tensionfield`` command: run, check, plugins.
+
+Errors a user can cause print one message (no traceback) and exit with status 2; no output file
+is left behind.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from .errors import TensionfieldError
+
+EXIT_USER_ERROR = 2
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="tensionfield", description=__doc__.splitlines()[0])
+    from . import __version__
+
+    parser.add_argument("--version", action="version", version=f"tensionfield {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="solve a config and write the result (netCDF)")
+    run.add_argument("config", help="TOML config file")
+    run.add_argument("-o", "--output", help="result file (default: [output] file)")
+    run.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                     help="override a config value (TOML syntax); repeatable")
+    check = sub.add_parser("check", help="validate a config without solving")
+    check.add_argument("config")
+    check.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
+    sub.add_parser("plugins", help="list registered components by kind")
+    return parser
+
+
+def _cmd_plugins(_args) -> int:
+    from .registry import KINDS, get_registry
+
+    registry = get_registry()
+    for kind in KINDS:
+        print(f"{kind}s:")
+        for entry in registry.entries(kind):
+            print(f"  {entry.spec.name:<20} {entry.spec.description}  [{entry.source}]")
+    return 0
+
+
+def _cmd_check(args) -> int:
+    from .config import load_config
+    from .geometry import build_discretisation
+    from .registry import get_registry
+    from .regions import select_region
+
+    config = load_config(args.config, args.set)
+    disc = build_discretisation(config["geometry"], config["nodes"], base_dir=config.base_dir)
+    for group in ("fixed", "displacement"):
+        for k, item in enumerate(config["boundary"][group]):
+            select_region(disc, item["on"], f"boundary.{group}[{k}].on")
+    for k, item in enumerate(config["load"]["traction"]):
+        select_region(disc, item["on"], f"load.traction[{k}].on")
+    table = dict(config["approximant"])
+    approximant = get_registry().get("approximant", table.pop("type")).factory(disc, **table)
+    info = approximant.describe()
+    a_min = "n/a" if info["a_min"] is None else f"{info['a_min']:.6g}"
+    print(f"{args.config}: valid; {disc.n_nodes} nodes, {len(disc.triangles)} cells, "
+          f"{info['name']} with {info['n_dofs']} dofs, support radius "
+          f"{info['support_radius']:.6g}, a_min {a_min}")
+    return 0
+
+
+def _cmd_run(args) -> int:
+    from .config import load_config
+    from .results import to_dataset, write_dataset
+    from .solver import build_problem, solve
+
+    start = time.perf_counter()
+    config = load_config(args.config, args.set)
+    output = Path(args.output) if args.output else config.output_path()
+    solution = solve(build_problem(config))
+    ds = to_dataset(solution)
+    write_dataset(ds, output)
+    last = solution.steps[-1]
+    umax = float(abs(ds.displacement.isel(step=-1)).max())
+    print(f"wrote {output}: {ds.sizes['node']} nodes, {ds.sizes['point']} integration points, "
+          f"{len(solution.steps)} step(s), {last.iterations} iteration(s) in the last, "
+          f"relative residual {last.residual_history[-1]:.2e}")
+    print(f"  max |displacement component| = {umax:.6g} {ds.displacement.attrs['units']}")
+    for name in ds.constraint.values:
+        r = ds.reaction.isel(step=-1).sel(constraint=name).values
+        print(f"  reaction {name}: ({r[0]:.6g}, {r[1]:.6g}) {ds.reaction.attrs['units']}")
+    for name in ds.probe.values:
+        p = ds.probe_displacement.isel(step=-1).sel(probe=name).values
+        print(f"  probe {name}: u = ({p[0]:.6g}, {p[1]:.6g})")
+    print("  time: " + ", ".join(f"{k} {v:.2f}s" for k, v in solution.timings.items())
+          + f"; total {time.perf_counter() - start:.2f}s")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    handler = {"run": _cmd_run, "check": _cmd_check, "plugins": _cmd_plugins}[args.command]
+    try:
+        return handler(args)
+    except TensionfieldError as exc:
+        print(f"tensionfield {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_USER_ERROR
+    except KeyboardInterrupt:
+        print("tensionfield: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,255 @@
+"""The TOML config: parsing, ``--set`` overrides, and validation of every section.
+
+A config is data: it is read with :mod:`tomllib` and never executed.  The Python API may put
+callables where the file holds numbers (prescribed displacements, tractions, body forces).
+Validation resolves every component table against its registered schema and fills defaults, so
+the resolved config written to each result states everything the run used.
+"""
+
+from __future__ import annotations
+
+import copy
+import tomllib
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import attrs
+
+from .errors import ConfigError, PluginError
+from .registry import get_registry
+from .schema import Param, Schema, unknown_key_message
+
+SECTIONS = ("geometry", "nodes", "approximant", "material", "integration", "boundary", "load",
+            "output", "units", "analysis", "solver")
+REQUIRED_SECTIONS = ("geometry", "approximant", "material")
+COMPONENTS = ("x", "y")
+
+
+def _components_check(value) -> str | None:
+    if not value or any(c not in COMPONENTS for c in value) or len(set(value)) != len(value):
+        return 'must be a non-empty list of distinct "x", "y"'
+    return None
+
+
+def _vector_check(length: int):
+    def check(value):
+        if callable(value):
+            return None
+        if len(value) != length or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                                           for v in value):
+            return f"must be a list of {length} numbers"
+        return None
+    return check
+
+
+def _matrix_check(value):
+    if len(value) != 2 or any(not isinstance(r, list) or len(r) != 2 for r in value):
+        return "must be a 2x2 array [[a, b], [c, d]]"
+    return None
+
+
+_REGION = Param("on", dict, doc="the region: {edge=...}, {boundary=...}, {point=[x,y]}, "
+                                "{box=[[x0,y0],[x1,y1]]} or {group=...}")
+_NAME = Param("name", (str, type(None)), None, "a name for this constraint or load")
+
+FIXED_SCHEMA = Schema((_REGION, Param("components", list, ["x", "y"], "constrained components",
+                                      check=_components_check), _NAME))
+DISPLACEMENT_SCHEMA = Schema((
+    _REGION,
+    Param("value", list, [0.0, 0.0], "prescribed displacement [ux, uy] (or a callable X -> u)",
+          check=_vector_check(2), allow_callable=True),
+    Param("gradient", (list, type(None)), None,
+          "optional [[a, b], [c, d]]: u = value + gradient·X", check=_matrix_check),
+    Param("components", list, ["x", "y"], "constrained components", check=_components_check),
+    _NAME))
+BOUNDARY_SCHEMA = Schema((
+    Param("method", str, "lagrange", "essential-condition enforcement",
+          choices=("lagrange", "penalty")),
+    Param("penalty", float, 1e8, "penalty factor relative to the mean stiffness diagonal",
+          minimum=0.0, exclusive_minimum=True),
+    Param("fixed", list, [], "fixed regions"),
+    Param("displacement", list, [], "prescribed displacements"),
+))
+POINT_LOAD_SCHEMA = Schema((
+    Param("at", list, doc="position [x, y]", check=_vector_check(2)),
+    Param("force", list, doc="force [fx, fy]", check=_vector_check(2)), _NAME))
+TRACTION_SCHEMA = Schema((
+    _REGION,
+    Param("vector", (list, type(None)), None, "traction [tx, ty] per unit length (or callable)",
+          check=_vector_check(2), allow_callable=True),
+    Param("normal", (float, type(None)), None,
+          "normal traction p per unit length; p > 0 pulls along the outward normal",
+          allow_callable=True),
+    Param("quadrature", int, 4, "Gauss points per boundary edge", minimum=1, maximum=10),
+    _NAME))
+LOAD_SCHEMA = Schema((
+    Param("point", list, [], "point loads"),
+    Param("traction", list, [], "edge tractions"),
+    Param("body", (list, type(None)), None, "body force [bx, by] per unit area (or callable)",
+          check=_vector_check(2), allow_callable=True),
+))
+PROBE_SCHEMA = Schema((Param("name", str, doc="probe name"),
+                       Param("at", list, doc="position [x, y]", check=_vector_check(2))))
+OUTPUT_SCHEMA = Schema((
+    Param("file", str, "result.nc", "result file (netCDF), relative to the config"),
+    Param("probes", list, [], "points where the displacement is reported"),
+))
+UNITS_SCHEMA = Schema((
+    Param("length", str, "m", "length unit of coordinates and displacements (UDUNITS)"),
+    Param("force", str, "N", "force unit (UDUNITS)"),
+))
+ANALYSIS_SCHEMA = Schema((
+    Param("kinematics", str, "small", "small (linear) or finite (total Lagrangian)",
+          choices=("small", "finite")),
+))
+SOLVER_SCHEMA = Schema((
+    Param("steps", int, 1, "number of equal load steps", minimum=1),
+    Param("tolerance", float, 1e-10, "relative residual tolerance", minimum=0.0,
+          exclusive_minimum=True),
+    Param("max_iterations", int, 25, "Newton iterations per step", minimum=1),
+))
+
+
+@attrs.frozen
+class Config:
+    """A validated config: every section resolved, defaults filled in.
+
+    ``tables`` maps section name to its resolved table; ``base_dir`` resolves relative paths.
+    """
+
+    tables: Mapping[str, Any]
+    base_dir: Path = Path(".")
+    source: str = "<dict>"
+
+    def __getitem__(self, section: str) -> Any:
+        return self.tables[section]
+
+    def output_path(self) -> Path:
+        return self.base_dir / self.tables["output"]["file"]
+
+
+def read_toml(path: str | Path) -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"config file {str(path)!r} does not exist")
+    try:
+        with path.open("rb") as handle:
+            return tomllib.load(handle)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+
+
+def apply_overrides(raw: dict, overrides: list[str] | tuple[str, ...]) -> dict:
+    """Apply ``section.key=value`` overrides (value in TOML syntax, bare words as strings)."""
+    out = copy.deepcopy(raw)
+    for item in overrides:
+        if "=" not in item:
+            raise ConfigError(f"--set {item!r}: use section.key=value")
+        key, text = item.split("=", 1)
+        path = key.strip().split(".")
+        if len(path) < 2 or not all(path):
+            raise ConfigError(f"--set {item!r}: the key must be section.key, e.g. approximant.type")
+        try:
+            value = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = text.strip()
+        table = out
+        for part in path[:-1]:
+            table = table.setdefault(part, {})
+            if not isinstance(table, dict):
+                raise ConfigError(f"--set {item!r}: {part!r} is not a table")
+        table[path[-1]] = value
+    return out
+
+
+def load_config(source: str | Path | Mapping, overrides: list[str] | tuple[str, ...] = (),
+                base_dir: str | Path | None = None) -> Config:
+    """Read (if a path), override and validate a config."""
+    if isinstance(source, Mapping):
+        raw, where = dict(source), "<dict>"
+        root = Path(base_dir) if base_dir is not None else Path(".")
+    else:
+        raw, where = read_toml(source), str(source)
+        root = Path(base_dir) if base_dir is not None else Path(source).resolve().parent
+    raw = apply_overrides(raw, overrides)
+    return Config(validate(raw), root, where)
+
+
+def _component_table(raw: Mapping, section: str, kind: str, default_type: str | None = None,
+                     context: Mapping | None = None) -> dict:
+    table = dict(raw.get(section, {}))
+    name = table.pop("type", default_type)
+    if name is None:
+        raise ConfigError(f"[{section}] needs a type (registered: "
+                          f"{', '.join(get_registry().names(kind))})")
+    try:
+        spec = get_registry().get(kind, name)
+    except PluginError as exc:
+        raise ConfigError(f"[{section}] type: {exc}") from None
+    resolved = spec.schema.validate(table, section)
+    return {"type": name, **resolved}
+
+
+def validate(raw: Mapping) -> dict:
+    """Validate a raw config mapping; return the resolved tables."""
+    from .geometry import validate_geometry_tables
+
+    if not isinstance(raw, Mapping):
+        raise ConfigError("a config must be a table of sections")
+    for section in raw:
+        if section not in SECTIONS:
+            raise ConfigError(unknown_key_message(section, list(SECTIONS), ""))
+    for section in REQUIRED_SECTIONS:
+        if section not in raw:
+            raise ConfigError(f"the config has no [{section}] section; add one")
+    tables: dict[str, Any] = {}
+    tables["geometry"], tables["nodes"] = validate_geometry_tables(
+        raw["geometry"], raw.get("nodes", {}))
+    tables["approximant"] = _component_table(raw, "approximant", "approximant")
+    tables["material"] = _component_table(raw, "material", "constitutive")
+    tables["integration"] = _component_table(raw, "integration", "integrator",
+                                             default_type="gauss")
+    boundary = BOUNDARY_SCHEMA.validate(raw.get("boundary", {}), "boundary")
+    boundary["fixed"] = _validate_list(boundary["fixed"], FIXED_SCHEMA, "boundary.fixed")
+    boundary["displacement"] = _validate_list(boundary["displacement"], DISPLACEMENT_SCHEMA,
+                                              "boundary.displacement")
+    tables["boundary"] = boundary
+    load = LOAD_SCHEMA.validate(raw.get("load", {}), "load")
+    load["point"] = _validate_list(load["point"], POINT_LOAD_SCHEMA, "load.point")
+    load["traction"] = _validate_list(load["traction"], TRACTION_SCHEMA, "load.traction")
+    for k, t in enumerate(load["traction"]):
+        if (t["vector"] is None) == (t["normal"] is None):
+            raise ConfigError(f"load.traction[{k}] needs exactly one of vector = [tx, ty] or "
+                              f"normal = p")
+    tables["load"] = load
+    output = OUTPUT_SCHEMA.validate(raw.get("output", {}), "output")
+    output["probes"] = _validate_list(output["probes"], PROBE_SCHEMA, "output.probes")
+    names = [p["name"] for p in output["probes"]]
+    if len(set(names)) != len(names):
+        raise ConfigError(f"output.probes: probe names must be distinct, got {names}")
+    tables["output"] = output
+    tables["units"] = UNITS_SCHEMA.validate(raw.get("units", {}), "units")
+    tables["analysis"] = ANALYSIS_SCHEMA.validate(raw.get("analysis", {}), "analysis")
+    tables["solver"] = SOLVER_SCHEMA.validate(raw.get("solver", {}), "solver")
+    if not boundary["fixed"] and not boundary["displacement"]:
+        raise ConfigError("[boundary] constrains nothing: add a [[boundary.fixed]] or "
+                          "[[boundary.displacement]] region, or the problem has rigid-body modes")
+    return tables
+
+
+def _validate_list(items, schema: Schema, where: str) -> list[dict]:
+    if not isinstance(items, list):
+        raise ConfigError(f"{where} must be an array of tables ([[{where}]])")
+    return [schema.validate(item, f"{where}[{k}]") for k, item in enumerate(items)]
+
+
+def plain_data(value: Any) -> Any:
+    """The resolved config as JSON-able data (callables by their qualified name)."""
+    if isinstance(value, Mapping):
+        return {str(k): plain_data(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [plain_data(v) for v in value]
+    if callable(value):
+        return f"<callable {getattr(value, '__qualname__', repr(value))}>"
+    return value

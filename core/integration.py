@@ -1,0 +1,119 @@
+"""The Integrator interface and background-cell Gauss quadrature (paper §5.3).
+
+An integrator turns a discretisation and an approximant into a :class:`QuadratureRule`: points,
+weights, the cell each point belongs to, and the shape functions the weak form uses there.  The
+solver only ever reads the rule, so a nodal integrator (stabilised conforming nodal integration,
+whose "shape function gradients" are smoothed over nodal cells) fits behind the same interface.
+"""
+
+from __future__ import annotations
+
+import abc
+from typing import ClassVar
+
+import attrs
+import numpy as np
+
+from .approximant import Approximant, ShapeFunctions
+from .discretisation import Discretisation
+from .registry import IntegratorSpec
+from .schema import Param, Schema
+
+# Symmetric triangle rules in barycentric coordinates, weights summing to 1 (Strang & Fix,
+# Dunavant 1985).  Written out because no kept library in the card's list ships them.
+_A6, _B6 = 0.445948490915965, 0.091576213509771
+_W6A, _W6B = 0.223381589678011, 0.109951743655322
+_A7, _B7 = 0.470142064105115, 0.101286507323456
+_W7A, _W7B = 0.132394152788506, 0.125939180544827
+
+TRIANGLE_RULES: dict[int, tuple[np.ndarray, np.ndarray, int]] = {
+    # points: (barycentric (q, 3), weights (q,), polynomial degree integrated exactly)
+    1: (np.array([[1 / 3, 1 / 3, 1 / 3]]), np.array([1.0]), 1),
+    3: (np.array([[2 / 3, 1 / 6, 1 / 6], [1 / 6, 2 / 3, 1 / 6], [1 / 6, 1 / 6, 2 / 3]]),
+        np.full(3, 1 / 3), 2),
+    6: (np.array([[1 - 2 * _A6, _A6, _A6], [_A6, 1 - 2 * _A6, _A6], [_A6, _A6, 1 - 2 * _A6],
+                  [1 - 2 * _B6, _B6, _B6], [_B6, 1 - 2 * _B6, _B6], [_B6, _B6, 1 - 2 * _B6]]),
+        np.array([_W6A] * 3 + [_W6B] * 3), 4),
+    7: (np.array([[1 / 3, 1 / 3, 1 / 3],
+                  [1 - 2 * _A7, _A7, _A7], [_A7, 1 - 2 * _A7, _A7], [_A7, _A7, 1 - 2 * _A7],
+                  [1 - 2 * _B7, _B7, _B7], [_B7, 1 - 2 * _B7, _B7], [_B7, _B7, 1 - 2 * _B7]]),
+        np.array([0.225] + [_W7A] * 3 + [_W7B] * 3), 5),
+}
+
+
+@attrs.frozen(eq=False)
+class QuadratureRule:
+    """Integration points of a discretisation with the shape functions used there.
+
+    Attributes
+    ----------
+    points : (n, 2) positions in the reference configuration
+    weights : (n,) area weights (sum = domain area)
+    cells : (n,) background cell of each point (-1 where a point belongs to no cell)
+    shape : shape functions (values and first derivatives) at the points
+    """
+
+    points: np.ndarray
+    weights: np.ndarray
+    cells: np.ndarray
+    shape: ShapeFunctions
+
+    @property
+    def n_points(self) -> int:
+        return len(self.weights)
+
+
+class Integrator(abc.ABC):
+    """Builds the quadrature rule once per discretisation and approximant."""
+
+    name: ClassVar[str] = ""
+
+    @abc.abstractmethod
+    def points(self, discretisation: Discretisation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(points, weights, cells)`` of the rule (no shape functions)."""
+
+    def prepare(self, discretisation: Discretisation, approximant: Approximant) -> QuadratureRule:
+        points, weights, cells = self.points(discretisation)
+        shape = approximant.evaluate(points, derivatives=1, cells=cells)
+        return QuadratureRule(points, weights, cells, shape)
+
+
+def triangle_points(vertices: np.ndarray, order: int):
+    """Gauss points and weights on triangles ``(M, 3, 2)``: ``(M*q, 2)``, ``(M*q,)``, cells."""
+    bary, w, _ = TRIANGLE_RULES[order]
+    points = np.einsum("qa,mad->mqd", bary, vertices).reshape(-1, 2)
+    e1, e2 = vertices[:, 1] - vertices[:, 0], vertices[:, 2] - vertices[:, 0]
+    area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    weights = (area[:, None] * w[None, :]).ravel()
+    cells = np.repeat(np.arange(len(vertices)), len(w))
+    return points, weights, cells
+
+
+class GaussIntegrator(Integrator):
+    """Gauss quadrature on the background triangles: 1, 3, 6 or 7 points per cell."""
+
+    name = "gauss"
+
+    def __init__(self, points: int = 3):
+        self.order = int(points)
+
+    def points(self, discretisation):
+        return triangle_points(discretisation.cell_vertices(), self.order)
+
+
+def segment_points(start: np.ndarray, end: np.ndarray, order: int):
+    """Gauss–Legendre points on segments: ``(S*q, 2)`` points, ``(S*q,)`` length weights, and
+    the segment of each point."""
+    xi, w = np.polynomial.legendre.leggauss(order)
+    t = 0.5 * (xi + 1.0)
+    points = start[:, None, :] + t[None, :, None] * (end - start)[:, None, :]
+    length = np.linalg.norm(end - start, axis=1)
+    weights = 0.5 * length[:, None] * w[None, :]
+    return points.reshape(-1, 2), weights.ravel(), np.repeat(np.arange(len(start)), order)
+
+
+GAUSS_SPEC = IntegratorSpec(
+    name="gauss", factory=GaussIntegrator,
+    schema=Schema((Param("points", int, 3, "Gauss points per background triangle",
+                         choices=tuple(TRIANGLE_RULES)),)),
+    description="Gauss quadrature on the background Delaunay triangles (1/3/6/7 points)")

@@ -1,0 +1,148 @@
+"""The result dataset (CF-conventional xarray) and its atomic netCDF writer.
+
+Variable names are a contract read by studies, sweeps and users' scripts:
+``reference_position``, ``displacement`` (the approximated field at the nodes, not the nodal
+coefficients), ``point_position``, ``point_weight``, ``stress``, ``strain``, ``reaction``,
+``reaction_moment``, ``probe_displacement`` and the solver statistics.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from . import __version__
+from .config import plain_data
+from .solver import Solution, constraint_reactions
+
+TENSOR_COMPONENTS = ["xx", "yy", "xy"]
+
+
+def _units(quantity: str, units: dict) -> str:
+    length, force = units["length"], units["force"]
+    return {"length": length, "area": f"{length}2", "force": force,
+            "moment": f"{force} {length}", "stress": f"{force} {length}-2",
+            "membrane_force": f"{force} {length}-1", "strain": "1", "dimensionless": "1",
+            "angle": "rad", "flag": "1", "energy": f"{force} {length}", "time": "s"}[quantity]
+
+
+def _symmetric(tensors: np.ndarray) -> np.ndarray:
+    return np.stack([tensors[..., 0, 0], tensors[..., 1, 1], tensors[..., 0, 1]], axis=-1)
+
+
+def to_dataset(solution: Solution) -> xr.Dataset:
+    """Assemble the CF dataset of a solution."""
+    problem = solution.problem
+    cfg = problem.config
+    units = cfg["units"]
+    u = lambda q: _units(q, units)  # noqa: E731
+    disc, rule = problem.discretisation, problem.rule
+    steps = solution.steps
+    names = [c.name for c in problem.constraints.constraints]
+
+    disp = np.stack([problem.node_shape.interpolate(s.coefficients) for s in steps])
+    probe = np.stack([problem.probe_shape.interpolate(s.coefficients) for s in steps])
+    reactions = [constraint_reactions(solution, s) for s in steps]
+    force = np.stack([r[0] for r in reactions]).reshape(len(steps), len(names), 2)
+    moment = np.stack([r[1] for r in reactions]).reshape(len(steps), len(names))
+    energy = np.array([float(np.sum(rule.weights * problem.model.energy_density(
+        np.eye(2) + np.einsum("qaJ,qai->qiJ", rule.shape.gradients,
+                              s.coefficients[rule.shape.indices]))))
+        if hasattr(problem.model, "energy_density") else np.nan for s in steps])
+
+    data = {
+        "reference_position": (("node", "component"), disc.nodes,
+                               {"units": u("length"), "long_name": "node position in the "
+                                                                   "reference configuration"}),
+        "displacement": (("step", "node", "component"), disp,
+                         {"units": u("length"),
+                          "long_name": "displacement field evaluated at the nodes"}),
+        "displacement_coefficient": (("step", "dof", "component"),
+                                     np.stack([s.coefficients for s in steps]),
+                                     {"units": u("length"),
+                                      "long_name": "coefficients of the approximant's shape "
+                                                   "functions (not nodal displacements unless "
+                                                   "the basis interpolates)"}),
+        "dof_position": (("dof", "component"), problem.approximant.dof_positions,
+                         {"units": u("length"), "long_name": "position of each degree of freedom"}),
+        "cell_node": (("cell", "vertex"), disc.triangles.astype(np.int32),
+                      {"units": "1", "long_name": "node indices of the background triangles"}),
+        "point_position": (("point", "component"), rule.points,
+                           {"units": u("length"), "long_name": "integration point position"}),
+        "point_weight": (("point",), rule.weights,
+                         {"units": u("area"), "long_name": "integration weight"}),
+        "point_cell": (("point",), rule.cells.astype(np.int32),
+                       {"units": "1", "long_name": "background cell of the integration point"}),
+        "reaction": (("step", "constraint", "component"), force,
+                     {"units": u("force"), "long_name": "reaction force of the constraint on "
+                                                        "the body"}),
+        "reaction_moment": (("step", "constraint"), moment,
+                            {"units": u("moment"), "long_name": "moment of the reaction forces "
+                             "about the origin, deformed configuration"}),
+        "probe_displacement": (("step", "probe", "component"), probe,
+                               {"units": u("length"), "long_name": "displacement at the probes"}),
+        "probe_position": (("probe", "component"), problem.probe_positions,
+                           {"units": u("length"), "long_name": "probe position"}),
+        "load_factor": (("step",), np.array([s.load_factor for s in steps]),
+                        {"units": "1", "long_name": "load factor"}),
+        "iterations": (("step",), np.array([s.iterations for s in steps], dtype=np.int32),
+                       {"units": "1", "long_name": "Newton iterations (linear solves)"}),
+        "residual_norm": (("step",), np.array([s.residual_history[-1] for s in steps]),
+                          {"units": "1", "long_name": "final relative residual"}),
+        "strain_energy": (("step",), energy,
+                          {"units": u("energy"), "long_name": "stored strain energy"}),
+    }
+    for key, field in steps[0].response.fields.items():
+        values = np.stack([s.response.fields[key].values for s in steps])
+        dims: tuple[str, ...] = ("step", "point")
+        if values.ndim == 4 and values.shape[-2:] == (2, 2):
+            values = _symmetric(values)
+            dims += ("tensor_component",)
+        elif values.ndim == 3 and values.shape[-1] == 2:
+            dims += ("component",)
+        attrs = {"units": u(field.quantity), "long_name": field.long_name, **field.attributes}
+        data[key] = (dims, values, attrs)
+    coords = {
+        "component": ("component", ["x", "y"], {"long_name": "vector component",
+                                                "units": "1"}),
+        "tensor_component": ("tensor_component", TENSOR_COMPONENTS,
+                             {"long_name": "symmetric tensor component", "units": "1"}),
+        "constraint": ("constraint", names, {"long_name": "essential boundary condition",
+                                             "units": "1"}),
+        "probe": ("probe", list(problem.probe_names), {"long_name": "probe", "units": "1"}),
+    }
+    ds = xr.Dataset({k: xr.Variable(*v) for k, v in data.items()}, coords=coords)
+    stamp = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    ds.attrs = {
+        "Conventions": "CF-1.10",
+        "title": "tensionfield membrane analysis",
+        "source": f"tensionfield {__version__}",
+        "history": f"{stamp} tensionfield {__version__} run of {cfg.source}",
+        "software_version": __version__,
+        "tensionfield_config": json.dumps(plain_data(cfg.tables), sort_keys=True),
+        "approximant": json.dumps(problem.approximant.describe(), sort_keys=True),
+        "timings": json.dumps({k: round(v, 6) for k, v in solution.timings.items()}),
+    }
+    return ds
+
+
+def write_dataset(ds: xr.Dataset, path: str | Path) -> Path:
+    """Write whole or not at all: to a temporary file beside the target, then rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        ds.to_netcdf(tmp, engine="netcdf4")
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path

@@ -1,0 +1,241 @@
+"""From a validated config to a solution: build the problem once, then solve in load steps.
+
+:func:`build_problem` resolves every component through the registry and evaluates everything
+that does not change between iterations (discretisation, shape functions at quadrature,
+constraint and probe points, load vectors, sparse assembly structure).  :func:`solve` runs
+Newton iterations on ``R(d) = f_int(d) - s f_ext`` with the constraints ``G d = s g``; for the
+linear small-strain problem the first iteration is exact and the second only confirms it.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+
+import attrs
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from .approximant import Approximant, ShapeFunctions
+from .assembly import Assembler, displacement_gradient
+from .boundary import (COMPONENT_INDEX, Constraint, ConstraintSystem, Reactions,
+                       affine_displacement, build_constraint_system, constrained_points)
+from .config import Config
+from .constitutive import IDENTITY, ConstitutiveModel, MaterialResponse
+from .discretisation import Discretisation
+from .errors import ConfigError, SolverError
+from .integration import QuadratureRule
+from .loads import body_force_vector, point_load_vector, traction_vector
+from .registry import get_registry
+
+
+@attrs.frozen(eq=False)
+class Problem:
+    """Everything a solve needs, built once."""
+
+    config: Config
+    discretisation: Discretisation
+    approximant: Approximant
+    rule: QuadratureRule
+    model: ConstitutiveModel
+    assembler: Assembler
+    constraints: ConstraintSystem
+    external_force: np.ndarray
+    node_shape: ShapeFunctions
+    probe_shape: ShapeFunctions
+    probe_names: tuple[str, ...]
+    probe_positions: np.ndarray
+    timings: dict
+
+
+@attrs.frozen(eq=False)
+class StepResult:
+    load_factor: float
+    coefficients: np.ndarray          # (n_dofs, 2)
+    response: MaterialResponse
+    reactions: np.ndarray             # (n_rows,)
+    iterations: int
+    residual_history: tuple[float, ...]
+
+
+@attrs.frozen(eq=False)
+class Solution:
+    problem: Problem
+    steps: tuple[StepResult, ...]
+    timings: dict
+
+
+def _timed(timings: dict, key: str, start: float) -> float:
+    now = time.perf_counter()
+    timings[key] = timings.get(key, 0.0) + now - start
+    return now
+
+
+def build_problem(config: Config) -> Problem:
+    """Resolve components and precompute everything that is fixed per discretisation."""
+    from .geometry import build_discretisation
+    from .regions import select_region
+
+    registry = get_registry()
+    timings: dict[str, float] = {}
+    t = time.perf_counter()
+    disc = build_discretisation(config["geometry"], config["nodes"], base_dir=config.base_dir)
+    t = _timed(timings, "discretisation", t)
+
+    bc = config["boundary"]
+    regions = {}
+    for group in ("fixed", "displacement"):
+        for k, item in enumerate(bc[group]):
+            regions[(group, k)] = select_region(disc, item["on"], f"boundary.{group}[{k}].on")
+    loads = config["load"]
+    traction_regions = [select_region(disc, item["on"], f"load.traction[{k}].on")
+                        for k, item in enumerate(loads["traction"])]
+    t = _timed(timings, "regions", t)
+
+    table = dict(config["approximant"])
+    spec = registry.get("approximant", table.pop("type"))
+    approximant = spec.factory(disc, **table)
+    t = _timed(timings, "neighbours", t)
+    table = dict(config["integration"])
+    integrator = registry.get("integrator", table.pop("type")).factory(**table)
+    rule = integrator.prepare(disc, approximant)
+    t = _timed(timings, "shape_functions", t)
+
+    table = dict(config["material"])
+    model = registry.get("constitutive", table.pop("type")).factory(
+        kinematics=config["analysis"]["kinematics"], **table)
+
+    constraints = []
+    names = set()
+    for (group, k), region in regions.items():
+        item = bc[group][k]
+        name = item["name"] or f"{group}[{k}]"
+        if name in names:
+            raise ConfigError(f"boundary.{group}[{k}]: constraint name {name!r} is used twice")
+        names.add(name)
+        if group == "fixed":
+            prescribed = affine_displacement([0.0, 0.0], None)
+        else:
+            prescribed = affine_displacement(item["value"], item["gradient"])
+        points = constrained_points(disc, approximant, region.nodes, region.edges)
+        constraints.append(Constraint(name, points,
+                                      tuple(COMPONENT_INDEX[c] for c in item["components"]),
+                                      prescribed))
+    system = build_constraint_system(approximant, constraints)
+
+    external = np.zeros(2 * approximant.n_dofs)
+    if loads["point"]:
+        external += point_load_vector(approximant, [p["at"] for p in loads["point"]],
+                                      [p["force"] for p in loads["point"]])
+    for item, region in zip(loads["traction"], traction_regions):
+        if len(region.edges) == 0:
+            raise ConfigError(f"load.traction region {item['on']} selects no boundary edge; "
+                              f"a traction needs an edge or boundary region")
+        external += traction_vector(disc, approximant, region.edges, item["vector"],
+                                    item["normal"], item["quadrature"])
+    if loads["body"] is not None:
+        external += body_force_vector(rule, loads["body"])
+
+    node_shape = approximant.evaluate(disc.nodes, derivatives=0)
+    probes = config["output"]["probes"]
+    probe_positions = np.array([p["at"] for p in probes], dtype=float).reshape(-1, 2)
+    probe_shape = approximant.evaluate(probe_positions, derivatives=0)
+    t = _timed(timings, "shape_functions", t)
+    assembler = Assembler(rule.shape, rule.weights)
+    _timed(timings, "assembly", t)
+    return Problem(config, disc, approximant, rule, model, assembler, system, external,
+                   node_shape, probe_shape, tuple(p["name"] for p in probes), probe_positions,
+                   timings)
+
+
+def _factorise(matrix: sp.csr_array):
+    try:
+        lu = spla.splu(matrix.tocsc(), permc_spec="COLAMD")
+    except RuntimeError as exc:
+        raise SolverError(
+            f"the linear system is singular ({exc}): the boundary conditions leave a rigid-body "
+            f"motion free, or some degree of freedom carries no stiffness; constrain more "
+            f"components or check the supports") from None
+    return lu
+
+
+def solve(problem: Problem) -> Solution:
+    """Newton–Raphson in equal load steps with the configured enforcement of constraints."""
+    cfg = problem.config
+    solver = cfg["solver"]
+    method = cfg["boundary"]["method"]
+    n_dofs = problem.approximant.n_dofs
+    G = problem.constraints.matrix
+    n_rows = G.shape[0]
+    timings = dict(problem.timings)
+    d = np.zeros(2 * n_dofs)
+    lam = np.zeros(n_rows)
+    steps = []
+    factors = np.linspace(0.0, 1.0, solver["steps"] + 1)[1:]
+    model, rule, asm = problem.model, problem.rule, problem.assembler
+    penalty = None
+    for s in factors:
+        g = problem.constraints.values(s)
+        f_ext = s * problem.external_force
+        history = []
+        for iteration in range(1, solver["max_iterations"] + 1):
+            t = time.perf_counter()
+            F = IDENTITY + displacement_gradient(rule.shape, d.reshape(-1, 2))
+            response = model.evaluate(F, cells=rule.cells, weights=rule.weights)
+            t = _timed(timings, "constitutive", t)
+            f_int = asm.internal_force(response.membrane_force)
+            K = asm.tangent(response.tangent)
+            t = _timed(timings, "assembly", t)
+            if method == "penalty" and penalty is None:
+                penalty = cfg["boundary"]["penalty"] * float(np.mean(np.abs(K.diagonal())))
+            violation = G @ d - g
+            if method == "lagrange":
+                residual = f_int - f_ext + G.T @ lam
+            else:
+                residual = f_int - f_ext + penalty * (G.T @ violation)
+            scale = max(np.linalg.norm(f_ext), np.linalg.norm(f_int),
+                        np.linalg.norm(G.T @ lam) if method == "lagrange" else 0.0, 1e-300)
+            rel = float(np.linalg.norm(residual) / scale)
+            u_scale = max(np.linalg.norm(g), np.linalg.norm(G @ d), 1e-300)
+            rel_c = float(np.linalg.norm(violation) / u_scale) if n_rows else 0.0
+            history.append(max(rel, rel_c))
+            if iteration > 1 and rel <= solver["tolerance"] and rel_c <= solver["tolerance"]:
+                break
+            if method == "lagrange":
+                system = sp.block_array([[K, G.T], [G, None]], format="csc")
+                rhs = -np.concatenate([residual, violation])
+            else:
+                system = (K + penalty * (G.T @ G)).tocsc()
+                rhs = -residual
+            lu = _factorise(system)
+            delta = lu.solve(rhs)
+            if not np.all(np.isfinite(delta)):
+                raise SolverError(f"the linear solve at load factor {s:g} gave non-finite "
+                                  f"values; the system is singular or badly scaled")
+            d = d + delta[:2 * n_dofs]
+            if method == "lagrange":
+                lam = lam + delta[2 * n_dofs:]
+            t = _timed(timings, "solve", t)
+        else:
+            raise SolverError(f"Newton did not converge at load factor {s:g} within "
+                              f"{solver['max_iterations']} iterations (relative residual "
+                              f"{history[-1]:.3e}); use more load steps or a larger "
+                              f"max_iterations")
+        if method == "lagrange":
+            reactions = -lam
+        else:
+            reactions = -penalty * (G @ d - g)
+        steps.append(StepResult(float(s), d.reshape(-1, 2).copy(), response, reactions,
+                                iteration - 1, tuple(history)))
+    return Solution(problem, tuple(steps), timings)
+
+
+def constraint_reactions(solution: Solution, step: StepResult):
+    """Per-constraint reaction force ``(n, 2)`` and moment about the origin, deformed positions."""
+    problem = solution.problem
+    deformed = []
+    for constraint in problem.constraints.constraints:
+        shape = problem.approximant.evaluate(constraint.points, derivatives=0)
+        deformed.append(constraint.points + shape.interpolate(step.coefficients))
+    return Reactions(step.reactions).per_constraint(problem.constraints, deformed)

@@ -1,0 +1,202 @@
+"""The error-reproducing kernel approximant (ERKM, Shaw & Roy 2007, §4).
+
+The shape functions are a B-spline part ``R_i`` plus a correction that reproduces its error as a
+projection onto the complete polynomials of degree ``p`` (Eq. 46)::
+
+    Psi_i(x) = R_i(x) + [H(0) - sum_j R_j(x) H_j]^T M^-1(x) H_i phi_i,
+
+with the scaled monomials ``H_j = H((x - x_j)/a)``, the window ``phi_i = phi(|x - x_i|/a)`` and the
+moment matrix ``M = sum_j H_j H_j^T phi_j`` (Eq. 45).  Derivatives follow Eq. 49 (the printed
+Eq. 61 drops its leading ``R_i^(beta)``), without any derivative of ``M`` or ``phi``::
+
+    Psi_i^(beta)(x) = R_i^(beta)(x) + [c_beta - sum_j R_j^(beta)(x) H_j]^T M^-1(x) H_i phi_i,
+    c_beta = (-1)^|beta| a^-|beta| H^(beta)(0).
+
+Why ``c_beta``: for fixed ``x0`` the polynomial ``q(y) = H((x0 - y)/a)`` is reproduced,
+``sum_i Psi_i(x) q(x_i) = q(x)``; differentiating in ``x`` gives ``(-1/a)^|beta| H^(beta)((x0 -
+x)/a)``, which at ``x = x0`` is ``c_beta``.  So ``sum_i Psi_i^(beta) H_i = c_beta`` are exactly the
+derivative-reproduction conditions (Eq. 48) in scaled monomials, and ``Psi^(beta)`` reproduces
+``D^beta q`` for every ``q`` of degree ``<= p``.
+
+``Psi^(beta)`` is *not* ``D^beta Psi``: both reproduce polynomial derivatives, and they differ by a
+family orthogonal to the polynomials.  For first derivatives, with ``b = M^-1 [H(0) - sum_j R_j
+H_j]`` and ``e_i = b^T D(H_i phi_i)``, the identity
+``D Psi_i = Psi_i^(beta) + e_i - (sum_j e_j H_j)^T M^-1 H_i phi_i`` holds (tested); the two agree
+exactly where ``b = 0`` (degree 0, or where the B-splines already reproduce the polynomials).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tensionfield.discretisation import Discretisation
+from tensionfield.errors import ApproximationError
+from tensionfield.kernels.monomials import monomials_at_origin
+from tensionfield.meshfree import KernelApproximant, KernelData
+
+from .rational import (DERIVATIVE_ORDERS, ClosedKnotKernels, OpenKnotBasis, n_components)
+
+#: the default knot spacing makes the kernel half-width at least this multiple of the largest gap
+COVERAGE_MARGIN = 2.0
+
+
+class ErkmApproximant(KernelApproximant):
+    """ERKM shape functions: B-splines corrected to reproduce polynomials of ``degree``.
+
+    Parameters
+    ----------
+    discretisation : Discretisation
+    degree, support, support_radius, window, chunk_size
+        as for every kernel approximant (:func:`tensionfield.meshfree.kernel_params`)
+    knots : {"auto", "closed", "open"}
+        ``"open"``: tensor open-knot B-splines on a rectangle grid (needs ``grid_shape``);
+        ``"closed"``: a uniform B-spline kernel about every node (any domain); ``"auto"``: open
+        on rectangle grids, closed otherwise
+    bspline_degree : int
+        degree of the B-spline part
+    knot_spacing : float or None
+        closed knots only: the knot spacing ``h`` of the kernels (half-width ``(p+1) h / 2``);
+        default: the mean node spacing, widened where needed so that every point of the domain
+        lies within half a kernel half-width of a node
+    """
+
+    name = "erkm"
+    interpolating = False
+    max_derivative_order = 2
+
+    def __init__(self, discretisation: Discretisation, degree: int = 3, support: float = 2.0,
+                 support_radius: float | None = None, window: str = "quartic",
+                 chunk_size: int = 8192, knots: str = "auto", bspline_degree: int = 3,
+                 knot_spacing: float | None = None):
+        if knots not in ("auto", "closed", "open"):
+            raise ApproximationError(f"erkm: knots must be 'auto', 'closed' or 'open', got "
+                                     f"{knots!r}")
+        if bspline_degree < 1:
+            raise ApproximationError(f"erkm: bspline_degree must be >= 1, got {bspline_degree}")
+        grid = discretisation.grid_shape is not None
+        if knots == "auto":
+            knots = "open" if grid and discretisation.kind == "rectangle" else "closed"
+        if knots == "open" and not grid:
+            raise ApproximationError("erkm: knots = 'open' needs grid nodes (a discretisation "
+                                     "with grid_shape); use knots = 'closed' or 'auto'")
+        if knots == "open" and knot_spacing is not None:
+            raise ApproximationError("erkm: knot_spacing applies to knots = 'closed' only; "
+                                     "open knots follow the grid")
+        super().__init__(discretisation, degree, support, support_radius, window, chunk_size)
+        self.knots = knots
+        self.bspline_degree = int(bspline_degree)
+        if knots == "open":
+            self.bsplines = OpenKnotBasis.on_grid(discretisation.nodes,
+                                                  discretisation.grid_shape, self.bspline_degree)
+        else:
+            spacing = float(default_knot_spacing(discretisation, self.bspline_degree)
+                            if knot_spacing is None else knot_spacing)
+            if not spacing > 0.0:
+                raise ApproximationError(f"erkm: knot_spacing must be > 0, got {spacing}")
+            self.bsplines = ClosedKnotKernels(self.bspline_degree, spacing)
+            self._check_coverage(discretisation.sample_points())
+        self._origin_terms = origin_terms(self.reproduces_degree, self.support_radius)
+
+    @property
+    def knot_spacing(self) -> float | None:
+        """The closed-knot kernel spacing ``h`` (None for open knots)."""
+        return getattr(self.bsplines, "knot_spacing", None)
+
+    def neighbour_radius(self) -> float:
+        """Covers the window (radius ``a``) and the B-spline support of every node."""
+        return max(self.support_radius, self.bsplines.reach * (1.0 + 1e-12))
+
+    def describe(self) -> dict:
+        out = super().describe()
+        out.update(knots=self.knots, bspline_degree=self.bspline_degree,
+                   knot_spacing=self.knot_spacing,
+                   shape_function_radius=float(self.neighbour_radius()))
+        return out
+
+    # -- the two parts ----------------------------------------------------------------------
+    def rational_part(self, data: KernelData, derivatives: int) -> np.ndarray:
+        """The B-spline part ``R`` and its derivatives as a stack ``(n, k, c)`` on ``data``'s layout.
+
+        ``c`` is 1, 3 or 6 (values; x, y; xx, xy, yy).  Raises where no closed-knot kernel covers
+        a point, naming the ``knot_spacing`` to use.
+        """
+        if isinstance(self.bsplines, OpenKnotBasis):
+            return self.bsplines.evaluate(data.points, data.indices, data.mask, derivatives)
+        stack, total = self.bsplines.evaluate(data.offsets, data.mask, derivatives)
+        if np.any(total <= 0.0):
+            self._raise_uncovered(data.points[np.flatnonzero(total <= 0.0)[0]])
+        return stack
+
+    def _check_coverage(self, points: np.ndarray) -> None:
+        """Raise before any work if a closed-knot kernel leaves one of ``points`` uncovered."""
+        gaps = self.tree.query(points, p=np.inf)[0]
+        uncovered = np.flatnonzero(~(gaps < self.bsplines.half_width))
+        if uncovered.size:
+            self._raise_uncovered(points[uncovered[0]])
+
+    def _raise_uncovered(self, point: np.ndarray):
+        gap = float(self.tree.query(point, p=np.inf)[0])
+        need = 2.0 * gap / (self.bspline_degree + 1)
+        raise ApproximationError(
+            f"erkm: point {point.tolist()} is covered by no B-spline kernel (knot_spacing = "
+            f"{self.knot_spacing:.6g}, kernel half-width {self.bsplines.half_width:.6g}, nearest "
+            f"node {gap:.6g} away in the max-norm); use knot_spacing >= "
+            f"{COVERAGE_MARGIN * need:.6g} (anything above {need:.6g} covers this point), or "
+            f"leave knot_spacing unset for the default")
+
+    def _shape_chunk(self, data: KernelData, derivatives: int) -> tuple:
+        """Eq. 46 for the values and Eq. 49 for the derivatives, with one batched solve."""
+        rational = self.rational_part(data, derivatives)                     # (n, k, c)
+        c = rational.shape[-1]
+        # right-hand sides [c_beta - sum_j R_j^(beta) H_j], one column per derivative (n, m, c)
+        rhs = self._origin_terms[:, :c] - np.matmul(data.basis.transpose(0, 2, 1), rational)
+        coefficients = moment_solve(data, rhs)
+        weighted = data.basis * data.window[..., None]                        # H_i phi_i
+        shape = rational + np.matmul(weighted, coefficients)
+        values = shape[..., 0]
+        gradients = shape[..., 1:3] if derivatives >= 1 else None
+        hessians = shape[..., 3:6] if derivatives >= 2 else None
+        return values, gradients, hessians
+
+
+def origin_terms(degree: int, support_radius: float) -> np.ndarray:
+    """Columns ``c_beta = (-1)^|beta| a^-|beta| H^(beta)(0)`` for :data:`DERIVATIVE_ORDERS` ``(m, 6)``."""
+    columns = [(-1.0 / support_radius) ** (bx + by) * monomials_at_origin(degree, (bx, by))
+               for bx, by in DERIVATIVE_ORDERS]
+    return np.stack(columns, axis=1)
+
+
+def moment_solve(data: KernelData, rhs: np.ndarray) -> np.ndarray:
+    """``M^-1 rhs`` for ``rhs`` ``(n, m, r)`` by substitution with the Cholesky factor of ``data``.
+
+    Vectorised over points; the loops run over the ``m`` monomials.  Falls back to a batched LU
+    solve when no factor is available.
+    """
+    lower = data.cholesky
+    if lower is None:
+        return data.solve(rhs)
+    m = lower.shape[1]
+    forward = np.empty_like(rhs)
+    for i in range(m):
+        partial = np.einsum("nj,njr->nr", lower[:, i, :i], forward[:, :i])
+        forward[:, i] = (rhs[:, i] - partial) / lower[:, i, i, None]
+    out = np.empty_like(rhs)
+    for i in range(m - 1, -1, -1):
+        partial = np.einsum("nj,njr->nr", lower[:, i + 1:, i], out[:, i + 1:])
+        out[:, i] = (forward[:, i] - partial) / lower[:, i, i, None]
+    return out
+
+
+def default_knot_spacing(discretisation: Discretisation, bspline_degree: int) -> float:
+    """The default closed-knot spacing ``h``.
+
+    The mean node spacing, raised where needed so that the kernel half-width ``(p + 1) h / 2`` is
+    at least :data:`COVERAGE_MARGIN` times the largest distance from a point of the domain to its
+    nearest node.  That distance is bounded by ``longest edge / sqrt(3)`` of the background
+    triangle containing the point.
+    """
+    vertices = discretisation.cell_vertices()
+    edges = vertices - np.roll(vertices, -1, axis=1)
+    longest = float(np.sqrt(np.einsum("tei,tei->te", edges, edges)).max())
+    gap = longest / np.sqrt(3.0)
+    return max(discretisation.mean_spacing(), 2.0 * COVERAGE_MARGIN * gap / (bspline_degree + 1))

@@ -1,0 +1,198 @@
+"""The B-spline part ``R_i`` of ERKM (paper Eqs. 26–33) on the padded neighbour layout.
+
+Both variants return a *derivative stack* ``(n, k, c)``: component 0 is ``R_i(x_q)`` for the j-th
+neighbour ``i`` of point ``q``, components ``1, 2`` the x and y derivatives and, for second
+derivatives, ``3, 4, 5`` the ``xx``, ``xy``, ``yy`` ones (:data:`DERIVATIVE_ORDERS`).  Padding
+entries are zero in every component.
+"""
+
+from __future__ import annotations
+
+import attrs
+import numpy as np
+
+from tensionfield.errors import ApproximationError
+
+from .bsplines import cardinal_bspline, greville_abscissae, open_basis, open_uniform_knots
+
+#: multi-indices ``(beta_x, beta_y)`` of the stack components, in order
+DERIVATIVE_ORDERS = ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2))
+
+
+def n_components(derivatives: int) -> int:
+    """Stack components for derivatives up to ``derivatives``: 1, 3 or 6."""
+    return (1, 3, 6)[derivatives]
+
+
+def _tensor_stack(along_x: np.ndarray, along_y: np.ndarray, derivatives: int) -> np.ndarray:
+    """``D^beta (N(x) N(y)) = N^(bx)(x) N^(by)(y)`` from per-axis ``(orders + 1, n, k)`` arrays."""
+    orders = DERIVATIVE_ORDERS[:n_components(derivatives)]
+    return np.stack([along_x[bx] * along_y[by] for bx, by in orders], axis=-1)
+
+
+def rational_normalise(stack: np.ndarray, derivatives: int) -> tuple[np.ndarray, np.ndarray]:
+    """``R_i = N_i / S`` with ``S = sum_j N_j`` (Eq. 26, unit weights) and its quotient-rule derivatives.
+
+    Returns ``(R stack, S)``; where ``S = 0`` (no kernel covers the point) ``R`` is zero.
+    """
+    total = stack.sum(axis=1)                                    # (n, c): S and its derivatives
+    covered = total[:, 0] > 0.0
+    inverse = np.where(covered, 1.0 / np.where(covered, total[:, 0], 1.0), 0.0)[:, None]
+    out = np.empty_like(stack)
+    out[..., 0] = stack[..., 0] * inverse
+    if derivatives >= 1:
+        for c in (1, 2):
+            out[..., c] = (stack[..., c] - out[..., 0] * total[:, None, c]) * inverse
+    if derivatives >= 2:
+        r, rx, ry = out[..., 0], out[..., 1], out[..., 2]
+        sx, sy = total[:, None, 1], total[:, None, 2]
+        out[..., 3] = (stack[..., 3] - 2.0 * rx * sx - r * total[:, None, 3]) * inverse
+        out[..., 4] = (stack[..., 4] - rx * sy - ry * sx - r * total[:, None, 4]) * inverse
+        out[..., 5] = (stack[..., 5] - 2.0 * ry * sy - r * total[:, None, 5]) * inverse
+    return out, total[:, 0]
+
+
+@attrs.frozen
+class ClosedKnotKernels:
+    """Uniform (closed-knot) tensor B-spline kernels ``N_i = B((x - x_i)/h) B((y - y_i)/h)``.
+
+    The kernel of node ``i`` is supported on the square of half-width ``(p + 1) h / 2`` about
+    ``x_i`` (§4.1.1: the locally rectangular patch moving with ``x``).  On scattered nodes the
+    kernels do not sum to one, so they are rationally normalised (:func:`rational_normalise`).
+    """
+
+    degree: int
+    knot_spacing: float
+
+    @property
+    def half_width(self) -> float:
+        """Half the side of the square support of one kernel."""
+        return 0.5 * (self.degree + 1) * self.knot_spacing
+
+    @property
+    def reach(self) -> float:
+        """Largest distance from a node at which its kernel is non-zero (the square's corner)."""
+        return float(np.sqrt(2.0) * self.half_width)
+
+    def evaluate(self, offsets: np.ndarray, mask: np.ndarray, derivatives: int
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """``(R stack, S)`` at offsets ``x - x_i`` ``(n, k, 2)``; ``mask`` marks real neighbours."""
+        h = self.knot_spacing
+        t = offsets / h
+        along_x = cardinal_bspline(t[..., 0], self.degree, derivatives)
+        along_y = cardinal_bspline(t[..., 1], self.degree, derivatives)
+        scale = h ** -np.arange(derivatives + 1)[:, None, None]        # d/dx = (1/h) d/dt
+        along_x = along_x * scale * mask
+        along_y = along_y * scale
+        return rational_normalise(_tensor_stack(along_x, along_y, derivatives), derivatives)
+
+
+@attrs.frozen(eq=False)
+class OpenKnotAxis:
+    """The open uniform B-spline basis along one grid axis: one function per grid line.
+
+    ``knots`` is the open uniform knot vector on ``[coordinates[0], coordinates[-1]]`` with exactly
+    ``len(coordinates)`` functions of ``degree``.
+    """
+
+    coordinates: np.ndarray
+    degree: int
+    knots: np.ndarray
+
+    @classmethod
+    def on(cls, coordinates: np.ndarray, degree: int) -> "OpenKnotAxis":
+        coordinates = np.asarray(coordinates, dtype=float)
+        knots = open_uniform_knots(coordinates[0], coordinates[-1], len(coordinates), degree)
+        return cls(coordinates, degree, knots)
+
+    @property
+    def greville(self) -> np.ndarray:
+        """The Greville abscissae ``xi_j``: control points of the identity map ``x -> x``."""
+        return greville_abscissae(self.knots, self.degree)
+
+    @property
+    def reach(self) -> float:
+        """Largest distance between a grid line and an end of its function's support."""
+        n = len(self.coordinates)
+        lower = self.coordinates - self.knots[:n]
+        upper = self.knots[self.degree + 1:self.degree + 1 + n] - self.coordinates
+        return float(max(lower.max(), upper.max()))
+
+    def collocation_matrix(self) -> np.ndarray:
+        """``A_ij = N_j(x_i)`` at the grid coordinates (the paper's matrix N, Eqs. 28–30)."""
+        first, values = open_basis(self.knots, self.degree, self.coordinates)
+        n = len(self.coordinates)
+        matrix = np.zeros((n, n))
+        np.put_along_axis(matrix, first[:, None] + np.arange(self.degree + 1), values[0], axis=1)
+        return matrix
+
+    def at_neighbours(self, x: np.ndarray, line: np.ndarray, derivatives: int) -> np.ndarray:
+        """``D^k N_line(x)`` ``(derivatives + 1, n, k)`` for grid-line indices ``line`` ``(n, k)``."""
+        first, values = open_basis(self.knots, self.degree, x, derivatives)
+        local = line - first[:, None]
+        inside = (local >= 0) & (local <= self.degree)
+        local = np.clip(local, 0, self.degree)
+        picked = np.take_along_axis(values, np.broadcast_to(local, (derivatives + 1,) + local.shape),
+                                    axis=2)
+        return picked * inside
+
+
+@attrs.frozen(eq=False)
+class OpenKnotBasis:
+    """Tensor-product open-knot B-splines ``R_(i,j)(x, y) = N_i(x) N_j(y)`` on a grid (Eq. 31).
+
+    The paper re-parametrises with ``X_bar = A^-1 X`` (``A_ij = N_j(x_i)``, Eq. 30) so that the
+    geometric map ``xi -> sum_j N_j(xi) x_bar_j`` reproduces the grid.  B-splines of degree >= 1
+    reproduce linear functions, ``sum_j N_j(x) xi_j = x`` with the Greville abscissae ``xi_j``,
+    and spline interpolation at the grid is unique, so ``X_bar`` *is* the Greville abscissae and
+    the geometric map is the identity: the parameter of a point equals its coordinate, and ``R`` is
+    evaluated at ``x`` directly.  The basis sums to one, so no rational normalisation is needed.
+    """
+
+    x_axis: OpenKnotAxis
+    y_axis: OpenKnotAxis
+    lower: np.ndarray
+    upper: np.ndarray
+
+    @classmethod
+    def on_grid(cls, nodes: np.ndarray, grid_shape: tuple[int, int], degree: int
+                ) -> "OpenKnotBasis":
+        nx, ny = grid_shape
+        if min(nx, ny) < degree + 1:
+            raise ApproximationError(
+                f"erkm: open knots of bspline_degree {degree} need at least {degree + 1} grid "
+                f"lines per axis, the grid is {nx} x {ny}; use a lower bspline_degree or "
+                f"knots = 'closed'")
+        grid = np.asarray(nodes, dtype=float).reshape(ny, nx, 2)
+        xs, ys = grid[0, :, 0], grid[:, 0, 1]
+        if not (np.allclose(grid[..., 0], xs[None, :]) and np.allclose(grid[..., 1], ys[:, None])
+                and np.all(np.diff(xs) > 0) and np.all(np.diff(ys) > 0)):
+            raise ApproximationError(
+                "erkm: knots = 'open' needs grid nodes ordered x fastest with increasing "
+                "coordinates (grid_shape is set but the nodes are not such a grid); use "
+                "knots = 'closed'")
+        return cls(OpenKnotAxis.on(xs, degree), OpenKnotAxis.on(ys, degree),
+                   np.array([xs[0], ys[0]]), np.array([xs[-1], ys[-1]]))
+
+    @property
+    def reach(self) -> float:
+        """Largest distance from a node at which its tensor B-spline is non-zero."""
+        return float(np.hypot(self.x_axis.reach, self.y_axis.reach))
+
+    def evaluate(self, points: np.ndarray, indices: np.ndarray, mask: np.ndarray,
+                 derivatives: int) -> np.ndarray:
+        """R stack ``(n, k, c)`` at ``points`` for neighbour node ``indices`` ``(n, k)``."""
+        size = self.upper - self.lower
+        outside = np.any((points < self.lower - 1e-10 * size)
+                         | (points > self.upper + 1e-10 * size), axis=1)
+        if np.any(outside):
+            bad = points[np.flatnonzero(outside)[0]]
+            raise ApproximationError(
+                f"erkm: point {bad.tolist()} is outside the grid rectangle "
+                f"{self.lower.tolist()}-{self.upper.tolist()} on which open-knot B-splines are "
+                f"defined; evaluate inside the domain or use knots = 'closed'")
+        points = np.clip(points, self.lower, self.upper)
+        nx = len(self.x_axis.coordinates)
+        along_x = self.x_axis.at_neighbours(points[:, 0], indices % nx, derivatives) * mask
+        along_y = self.y_axis.at_neighbours(points[:, 1], indices // nx, derivatives)
+        return _tensor_stack(along_x, along_y, derivatives)

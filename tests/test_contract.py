@@ -1,0 +1,39 @@
+"""The plugin contract run over every registered approximant (VERIFICATION.md A)."""
+
+from __future__ import annotations
+
+from tensionfield.testing.contract import ApproximantContract
+
+# Parameter sets per built-in approximant: each reproduces polynomials of its declared degree.
+CASES = {
+    "erkm": [{"degree": 1}, {"degree": 2}, {"degree": 3}],
+    "mls": [{"degree": 1}, {"degree": 2}],
+    "rkpm": [{"degree": 1}, {"degree": 2}, {"degree": 2, "gradients": "implicit"}],
+    "fem": [{"order": 1}, {"order": 2}],
+}
+
+
+class TestErkm(ApproximantContract):
+    name = "erkm"
+    params = CASES["erkm"]
+
+
+class TestMls(ApproximantContract):
+    name = "mls"
+    params = CASES["mls"]
+
+
+class TestRkpm(ApproximantContract):
+    name = "rkpm"
+    params = CASES["rkpm"]
+
+
+class TestFem(ApproximantContract):
+    name = "fem"
+    params = CASES["fem"]
+
+
+def test_every_registered_approximant_is_covered():
+    from tensionfield.registry import get_registry
+
+    assert sorted(get_registry().names("approximant")) == sorted(CASES)

@@ -1,0 +1,337 @@
+"""The ERKM approximant (Shaw & Roy 2007, §4): B-spline part, error-reproducing correction, Eq. 49.
+
+Polynomials are tested in scaled form ``((x - c)/L)^a ((y - d)/L)^b`` so that tolerances are
+relative; derivatives are compared after multiplying by ``L^|beta|``.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+import pytest
+from scipy.interpolate import BSpline
+
+from tensionfield.errors import ApproximationError, ConfigError
+from tensionfield.kernels.monomials import monomials, monomials_at_origin
+from tensionfield.kernels.windows import radial_window
+from tensionfield.registry import get_registry
+from tensionfield.testing.fixtures import rectangle_grid, rectangle_scattered
+from tensionfield_erkm import ErkmApproximant
+from tensionfield_erkm.bsplines import open_basis
+from tensionfield_erkm.rational import OpenKnotBasis
+
+DOMAINS = {
+    "grid": lambda: rectangle_grid(width=1.2, height=1.0, nx=10, ny=9, origin=(0.5, -0.25)),
+    "scattered": lambda: rectangle_scattered(width=1.0, height=0.9, n=110, seed=1),
+    "square500-grid": lambda: rectangle_grid(width=500.0, height=500.0, nx=11, ny=11),
+    "square500-scattered": lambda: rectangle_scattered(width=500.0, height=500.0, n=110, seed=2),
+}
+#: (domain, knots) pairs; "grid" runs with both knot types
+LAYOUTS = [("grid", "open"), ("grid", "closed"), ("scattered", "closed"),
+           ("square500-grid", "open"), ("square500-scattered", "closed")]
+DEGREES = (1, 2, 3)
+CASES = [(domain, knots, degree) for domain, knots in LAYOUTS for degree in DEGREES]
+SECOND = ((2, 0), (1, 1), (0, 2))
+
+
+@lru_cache(maxsize=None)
+def domain(name):
+    return DOMAINS[name]()
+
+
+@lru_cache(maxsize=None)
+def erkm(name, knots, degree, **params):
+    return ErkmApproximant(domain(name), degree=degree, knots=knots, **params)
+
+
+def box(disc):
+    origin = np.asarray(disc.description["origin"], float)
+    return origin, np.asarray(disc.description["size"], float)
+
+
+def random_points(disc, n=150, seed=0):
+    origin, size = box(disc)
+    return origin + size * np.random.default_rng(seed).uniform(size=(n, 2))
+
+
+def scaled_monomials(points, disc, degree):
+    """Every ``((x - c)/L)^a ((y - d)/L)^b``, ``a + b <= degree``, with L-scaled derivatives.
+
+    Returns ``{(a, b): (value, grad * L, [xx, xy, yy] * L^2)}`` at ``points``.
+    """
+    origin, size = box(disc)
+    length = size.max()
+    z = (points - origin - 0.5 * size) / length
+    out = {}
+    for total in range(degree + 1):
+        for a in range(total, -1, -1):
+            b = total - a
+            derivative = {(bx, by): monomials(z, degree, (bx, by))[:, _position(degree, a, b)]
+                          for bx, by in ((0, 0), (1, 0), (0, 1)) + SECOND}
+            out[(a, b)] = (derivative[(0, 0)],
+                           np.stack([derivative[(1, 0)], derivative[(0, 1)]], axis=1),
+                           np.stack([derivative[d] for d in SECOND], axis=1))
+    return out, length
+
+
+def _position(degree, a, b):
+    total = a + b
+    return total * (total + 1) // 2 + b
+
+
+def dense(shape, which="values"):
+    """Dense ``(n, N, c)`` array of a ShapeFunctions component."""
+    data = {"values": shape.values[..., None], "gradients": shape.gradients,
+            "hessians": shape.hessians}[which]
+    out = np.zeros((shape.n_points, shape.n_dofs, data.shape[-1]))
+    rows = np.arange(shape.n_points)[:, None]
+    np.add.at(out, (rows, shape.indices), data)
+    return out
+
+
+def dense_rational(approximant, points, derivatives):
+    """The B-spline part ``R`` and its derivatives as a dense ``(n, N, c)`` array."""
+    data = approximant.kernel_data(points)
+    stack = approximant.rational_part(data, derivatives)
+    out = np.zeros((len(points), approximant.n_dofs, stack.shape[-1]))
+    np.add.at(out, (np.arange(len(points))[:, None], data.indices), stack)
+    return out
+
+
+# -- registration and parameters ------------------------------------------------------------
+def test_registered_with_schema_and_auto_knots():
+    spec = get_registry().get("approximant", "erkm")
+    params = spec.schema.validate({"degree": 2})
+    assert params["window"] == "quartic" and params["bspline_degree"] == 3
+    on_grid = spec.factory(domain("grid"), **params)
+    on_scattered = spec.factory(domain("scattered"), **params)
+    assert isinstance(on_grid, ErkmApproximant)
+    assert (on_grid.knots, on_scattered.knots) == ("open", "closed")
+    assert on_grid.describe()["knots"] == "open" and not on_grid.interpolating
+    with pytest.raises(ConfigError, match="knots"):
+        spec.schema.validate({"knots": "opne"})
+
+
+@pytest.mark.parametrize("params, match", [
+    ({"support": 0.9}, "a_min"), ({"support_radius": 1e-3}, "a_min"),
+    ({"knots": "open", "knot_spacing": 0.1}, "closed.*only")])
+def test_bad_parameters_raise(params, match):
+    with pytest.raises(ApproximationError, match=match):
+        ErkmApproximant(domain("grid"), degree=2, **params)
+
+
+def test_open_knots_need_a_grid():
+    with pytest.raises(ApproximationError, match="grid"):
+        ErkmApproximant(domain("scattered"), knots="open")
+
+
+def test_uncovered_point_names_the_knot_spacing():
+    with pytest.raises(ApproximationError, match=r"knot_spacing >= [0-9.]+"):
+        ErkmApproximant(domain("scattered"), degree=1, knots="closed", knot_spacing=0.01)
+    # a point outside the domain that the (wide) window reaches but no B-spline kernel does
+    approximant = erkm("scattered", "closed", 1, support=3.0)
+    beyond = np.array([[-1.5 * approximant.bsplines.half_width, 0.45]])
+    assert approximant.tree.query(beyond)[0] < approximant.support_radius
+    with pytest.raises(ApproximationError, match=r"covered by no B-spline.*knot_spacing >= "):
+        approximant.evaluate(beyond)
+
+
+# -- the B-spline part ----------------------------------------------------------------------
+def test_open_knot_reparametrisation_is_the_identity():
+    """``X_bar = A^-1 X`` are the Greville abscissae; ``xi -> sum N_j(xi) x_bar_j`` is the identity."""
+    basis = erkm("grid", "open", 2).bsplines
+    rng = np.random.default_rng(3)
+    for axis in (basis.x_axis, basis.y_axis):
+        x_bar = np.linalg.solve(axis.collocation_matrix(), axis.coordinates)
+        np.testing.assert_allclose(x_bar, axis.greville, rtol=0, atol=1e-13)
+        assert not np.allclose(axis.greville, axis.coordinates)     # the re-parametrisation matters
+        xi = rng.uniform(axis.coordinates[0], axis.coordinates[-1], 200)
+        first, values = open_basis(axis.knots, axis.degree, xi)
+        mapped = np.einsum("ql,ql->q", values[0], x_bar[first[:, None] + np.arange(axis.degree + 1)])
+        np.testing.assert_allclose(mapped, xi, rtol=0, atol=1e-13)
+
+
+def test_open_rational_part_is_the_tensor_bspline():
+    approximant = erkm("grid", "open", 1)
+    basis: OpenKnotBasis = approximant.bsplines
+    points = random_points(domain("grid"))
+    values = dense_rational(approximant, points, 0)[..., 0]
+    nx, ny = domain("grid").grid_shape
+    along = [np.stack([BSpline(axis.knots, np.eye(n)[j], axis.degree)(points[:, d])
+                       for j in range(n)], axis=1)
+             for d, (axis, n) in enumerate(((basis.x_axis, nx), (basis.y_axis, ny)))]
+    expected = np.einsum("qi,qj->qji", *along).reshape(len(points), -1)
+    np.testing.assert_allclose(values, expected, rtol=0, atol=1e-14)
+
+
+def test_closed_rational_part_is_the_normalised_kernel():
+    approximant = erkm("scattered", "closed", 1)
+    h, p = approximant.knot_spacing, approximant.bspline_degree
+    cardinal = BSpline.basis_element(np.arange(p + 2) - (p + 1) / 2, extrapolate=False)
+    points = random_points(domain("scattered"))
+    t = (points[:, None, :] - domain("scattered").nodes[None]) / h
+    kernels = np.nan_to_num(cardinal(t[..., 0])) * np.nan_to_num(cardinal(t[..., 1]))
+    expected = kernels / kernels.sum(axis=1, keepdims=True)
+    values = dense_rational(approximant, points, 0)[..., 0]
+    np.testing.assert_allclose(values, expected, rtol=0, atol=1e-14)
+    assert np.abs(kernels.sum(axis=1) - kernels.sum(axis=1).mean()).max() > 1e-2  # not already 1
+
+
+@pytest.mark.parametrize("name, knots", [("grid", "open"), ("scattered", "closed")])
+def test_rational_part_derivatives_by_finite_differences(name, knots):
+    approximant = erkm(name, knots, 1)
+    points = random_points(domain(name), 60, seed=4)
+    length = box(domain(name))[1].max()
+    exact = dense_rational(approximant, points, 2)
+    for axis in (0, 1):
+        step = np.zeros(2)
+        step[axis] = 1e-6 * length
+        plus = dense_rational(approximant, points + step, 1)
+        minus = dense_rational(approximant, points - step, 1)
+        centred = (plus - minus) / (2 * step[axis])
+        np.testing.assert_allclose(centred[..., 0], exact[..., 1 + axis],
+                                   atol=1e-7 * np.abs(exact[..., 1:3]).max())
+        # second derivatives: d/dx of (Rx, Ry) gives (xx, xy); d/dy gives (xy, yy)
+        second = exact[..., [3, 4]] if axis == 0 else exact[..., [4, 5]]
+        np.testing.assert_allclose(centred[..., 1:3], second,
+                                   atol=1e-6 * np.abs(exact[..., 3:]).max())
+
+
+# -- ERKM shape functions -------------------------------------------------------------------
+@pytest.mark.parametrize("name, knots, degree", CASES)
+def test_partition_of_unity_and_polynomial_reproduction(name, knots, degree):
+    disc = domain(name)
+    approximant = erkm(name, knots, degree)
+    points = random_points(disc)
+    shape = approximant.evaluate(points, derivatives=2)
+    np.testing.assert_allclose(shape.values.sum(axis=1), 1.0, rtol=0, atol=1e-12)
+    polynomials, length = scaled_monomials(points, disc, degree)
+    nodal, _ = scaled_monomials(disc.nodes, disc, degree)
+    for exponent, (value, gradient, hessian) in polynomials.items():
+        q = nodal[exponent][0]
+        np.testing.assert_allclose(shape.interpolate(q), value, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(shape.gradient(q) * length, gradient, rtol=0, atol=1e-10)
+        second = np.einsum("qjc,qj->qc", shape.hessians, q[shape.indices]) * length**2
+        np.testing.assert_allclose(second, hessian, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("name, knots", [("grid", "open"), ("scattered", "closed")])
+def test_reproduction_fails_without_the_correction(name, knots):
+    """The B-spline part alone does not reproduce quadratics: the correction does the work."""
+    disc = domain(name)
+    approximant = erkm(name, knots, 2)
+    points = random_points(disc)
+    rational = dense_rational(approximant, points, 0)[..., 0]
+    polynomials, _ = scaled_monomials(points, disc, 2)
+    nodal, _ = scaled_monomials(disc.nodes, disc, 2)
+    assert np.abs(rational @ nodal[(2, 0)][0] - polynomials[(2, 0)][0]).max() > 1e-4
+
+
+@pytest.mark.parametrize("name, knots", [("grid", "open"), ("grid", "closed"),
+                                         ("scattered", "closed")])
+def test_compact_support_and_complete_neighbourhoods(name, knots, monkeypatch):
+    """``Psi_i`` vanishes outside the union of window disc and B-spline support of node i, and a
+    wider neighbour search changes nothing (the default search misses no B-spline)."""
+    disc = domain(name)
+    approximant = erkm(name, knots, 1, support=1.0)
+    points = random_points(disc, 200, seed=5)
+    shape = approximant.evaluate(points, derivatives=2)
+    offsets = points[:, None, :] - disc.nodes[None]
+    in_window = np.hypot(offsets[..., 0], offsets[..., 1]) < approximant.support_radius
+    if knots == "closed":
+        in_bspline = np.abs(offsets).max(axis=2) < approximant.bsplines.half_width
+    else:
+        nx = disc.grid_shape[0]
+        lines = np.arange(disc.n_nodes)
+        in_bspline = np.ones(in_window.shape, bool)
+        for d, (axis, line) in enumerate(((approximant.bsplines.x_axis, lines % nx),
+                                          (approximant.bsplines.y_axis, lines // nx))):
+            lo, hi = axis.knots[line], axis.knots[line + axis.degree + 1]
+            in_bspline &= (points[:, None, d] > lo) & (points[:, None, d] < hi)
+    outside = ~(in_window | in_bspline)
+    for which in ("values", "gradients", "hessians"):
+        assert np.all(dense(shape, which)[outside] == 0.0)
+    assert approximant.neighbour_radius() > approximant.support_radius   # B-splines reach further
+    wide = approximant.neighbour_radius() * 1.5
+    monkeypatch.setattr(approximant, "neighbour_radius", lambda: wide)
+    widened = approximant.evaluate(points, derivatives=2)
+    for which in ("values", "gradients", "hessians"):
+        reference = dense(shape, which)
+        np.testing.assert_allclose(dense(widened, which), reference, rtol=0,
+                                   atol=1e-12 * np.abs(reference).max())
+
+
+def test_padding_entries_are_zero():
+    approximant = erkm("scattered", "closed", 2)
+    data = approximant.kernel_data(random_points(domain("scattered"), 50, seed=6))
+    assert not data.mask.all()
+    values, gradients, hessians = approximant._shape_chunk(data, 2)
+    pad = ~data.mask
+    assert np.all(values[pad] == 0) and np.all(gradients[pad] == 0) and np.all(hessians[pad] == 0)
+
+
+@pytest.mark.parametrize("name, knots", [("grid", "open"), ("scattered", "closed")])
+def test_degree_zero_derivatives_are_exact_derivatives(name, knots):
+    """With degree 0 the correction vanishes (R sums to one): Eq. 49 is the true derivative."""
+    disc = domain(name)
+    approximant = erkm(name, knots, 0)
+    points = random_points(disc, 60, seed=7)
+    length = box(disc)[1].max()
+    shape = approximant.evaluate(points, derivatives=2)
+    gradients, hessians = dense(shape, "gradients"), dense(shape, "hessians")
+    for axis in (0, 1):
+        step = np.zeros(2)
+        step[axis] = 1e-6 * length
+        plus = approximant.evaluate(points + step, derivatives=1)
+        minus = approximant.evaluate(points - step, derivatives=1)
+        centred = (dense(plus) - dense(minus))[..., 0] / (2 * step[axis])
+        np.testing.assert_allclose(centred, gradients[..., axis],
+                                   atol=1e-7 * np.abs(gradients).max())
+        second = (dense(plus, "gradients") - dense(minus, "gradients")) / (2 * step[axis])
+        expected = hessians[..., [0, 1]] if axis == 0 else hessians[..., [1, 2]]
+        np.testing.assert_allclose(second, expected, atol=1e-6 * np.abs(hessians).max())
+
+
+@pytest.mark.parametrize("name, knots, degree", [c for c in CASES if "500" not in c[0]])
+def test_first_derivatives_against_finite_differences(name, knots, degree):
+    """Eq. 49 is not the derivative of Eq. 46; check the exact relation between them.
+
+    With ``b = M^-1 [H(0) - sum_j R_j H_j]`` (the correction coefficients of Eq. 46),
+    ``g_i = H_i phi_i`` and ``e_i = b^T D g_i``:
+    ``D Psi_i = Psi_i^(beta) + e_i - (sum_j e_j H_j)^T M^-1 g_i``.
+    """
+    disc = domain(name)
+    approximant = erkm(name, knots, degree)
+    points = random_points(disc, 60, seed=8)
+    a, length = approximant.support_radius, box(disc)[1].max()
+    data = approximant.kernel_data(points)
+    rational = approximant.rational_part(data, 0)[..., 0]
+    origin = monomials_at_origin(degree)
+    b = np.linalg.solve(data.moment, (origin - np.einsum("qj,qjm->qm", rational,
+                                                         data.basis))[..., None])[..., 0]
+    window, window_gradient = radial_window(approximant.window_name, data.offsets, a,
+                                            gradient=True)
+    window, window_gradient = window * data.mask, window_gradient * data.mask[..., None]
+    correction = []
+    for axis, derivative in enumerate(((1, 0), (0, 1))):
+        dg = (monomials(data.z, degree, derivative) / a * window[..., None]
+              + data.basis * window_gradient[..., axis, None])
+        e = np.einsum("qm,qjm->qj", b, dg)
+        projected = np.linalg.solve(data.moment,
+                                    np.einsum("qj,qjm->qm", e, data.basis)[..., None])[..., 0]
+        correction.append(e - np.einsum("qm,qjm->qj", projected, data.basis * window[..., None]))
+    shape = approximant.evaluate(points, derivatives=1)
+    expected = np.zeros((len(points), disc.n_nodes, 2))
+    np.add.at(expected, (np.arange(len(points))[:, None], data.indices),
+              np.stack(correction, axis=-1))
+    expected += dense(shape, "gradients")
+    for axis in (0, 1):
+        step = np.zeros(2)
+        step[axis] = 1e-6 * length
+        centred = (dense(approximant.evaluate(points + step, 0))
+                   - dense(approximant.evaluate(points - step, 0)))[..., 0] / (2 * step[axis])
+        scale = np.abs(expected[..., axis]).max()
+        np.testing.assert_allclose(centred, expected[..., axis], atol=1e-6 * scale)
+        # and the relation is not trivial: Eq. 49 differs from the true derivative
+        assert np.abs(centred - dense(shape, "gradients")[..., axis]).max() > 1e-4 * scale
