@@ -1,4 +1,4 @@
-"""The membrane's plane domain: validated ``[geometry]`` and ``[nodes]`` tables, nodes, background mesh.
+"""The membrane's plane domain: ``[geometry]`` and ``[nodes]`` tables, nodes and background mesh.
 
 Kinds (``geometry.kind``):
 
@@ -20,23 +20,25 @@ the boundary (so non-convex polygons work).
 
 from __future__ import annotations
 
+import contextlib
+import io
+from collections.abc import Mapping
 from pathlib import Path
 from typing import ClassVar
 
+import attrs
+import meshio
 import numpy as np
 from scipy.spatial import cKDTree
 from scipy.stats import qmc
-
-import attrs
-import meshio
 
 from .discretisation import Discretisation, delaunay_triangles
 from .errors import ApproximationError, ConfigError
 from .schema import Param, Schema
 
 __all__ = ["GEOMETRY_SCHEMAS", "NODES_SCHEMA", "KINDS", "LAYOUTS", "build_discretisation",
-           "validate_geometry", "read_mesh", "PolygonDomain", "AnnulusDomain", "polygon_vertices",
-           "segment_distance"]
+           "validate_geometry", "validate_geometry_tables", "read_mesh", "PolygonDomain",
+           "AnnulusDomain", "polygon_vertices", "segment_distance"]
 
 KINDS = ("rectangle", "polygon", "annulus", "mesh")
 LAYOUTS = ("grid", "scattered")
@@ -98,9 +100,9 @@ NODES_SCHEMA = Schema((
 ))
 
 
-def validate_geometry(geometry) -> dict:
+def validate_geometry(geometry: Mapping) -> dict:
     """Validate a ``[geometry]`` table against the schema of its kind; return it with defaults."""
-    if not isinstance(geometry, dict):
+    if not isinstance(geometry, Mapping):
         raise ConfigError(f"[geometry] must be a table, got {geometry!r}")
     if "kind" not in geometry:
         raise ConfigError(f"geometry.kind is required (one of {', '.join(map(repr, KINDS))})")
@@ -112,7 +114,37 @@ def validate_geometry(geometry) -> dict:
     return table
 
 
-def build_discretisation(geometry: dict, nodes: dict | None = None,
+def validate_geometry_tables(geometry: Mapping, nodes: Mapping | None = None
+                             ) -> tuple[dict, dict]:
+    """Validate the ``[geometry]`` and ``[nodes]`` tables without building anything.
+
+    Checks everything but the mesh file itself: the schemas, the polygon (simple, non-degenerate),
+    the radii, and the spacing or count against the domain.  Returns both tables with defaults
+    filled in (``{}`` for the nodes of a mesh); :func:`build_discretisation` accepts them again.
+
+    Raises
+    ------
+    ConfigError
+        naming the key and what to change.
+    """
+    geo = validate_geometry(geometry)
+    if geo["kind"] == "mesh":
+        if nodes:
+            raise ConfigError(f"[nodes] must be empty for geometry kind 'mesh' (the mesh file "
+                              f"gives the nodes); remove {', '.join('nodes.' + k for k in nodes)}")
+        return geo, {}
+    if nodes is None:
+        raise ConfigError(f"[nodes] is required for geometry kind {geo['kind']!r}: give "
+                          f"nodes.spacing or nodes.count")
+    if isinstance(nodes, Mapping):   # resolved tables hold None for an absent spacing/count
+        nodes = {k: v for k, v in nodes.items() if v is not None}
+    table = NODES_SCHEMA.validate(nodes, "nodes")
+    domain, _ = _domain(geo)
+    _resolve_spacing(table, domain, geo["kind"])
+    return geo, table
+
+
+def build_discretisation(geometry: Mapping, nodes: Mapping | None = None,
                          base_dir: Path | None = None) -> Discretisation:
     """Nodes and background mesh of the domain described by the two config tables.
 
@@ -127,20 +159,13 @@ def build_discretisation(geometry: dict, nodes: dict | None = None,
     ConfigError
         when either table is invalid; the message names the key and what to change.
     """
-    geo = validate_geometry(geometry)
+    geo, table = validate_geometry_tables(geometry, nodes)
     kind = geo["kind"]
     if kind == "mesh":
-        if nodes:
-            raise ConfigError(f"[nodes] must be empty for geometry kind 'mesh' (the mesh file gives "
-                              f"the nodes); remove {', '.join('nodes.' + k for k in nodes)}")
         path = Path(geo["file"]).expanduser()
         if not path.is_absolute():
             path = Path(base_dir if base_dir is not None else Path.cwd()) / path
         return read_mesh(path)
-    if nodes is None:
-        raise ConfigError(f"[nodes] is required for geometry kind {kind!r}: give nodes.spacing "
-                          f"or nodes.count")
-    table = NODES_SCHEMA.validate(nodes, "nodes")
     domain, description = _domain(geo)
     spacing = _resolve_spacing(table, domain, kind)
     description.update(layout=table["layout"], spacing=spacing)
@@ -187,12 +212,13 @@ def _resolve_spacing(table: dict, domain, kind: str) -> float:
         return area / s**2 + half_perimeter / s + 1.0
 
     if count is not None:
-        inverse = (-half_perimeter + np.sqrt(half_perimeter**2 + 4 * area * (count - 1))) / (2 * area)
+        root = np.sqrt(half_perimeter**2 + 4 * area * (count - 1))
+        inverse = (root - half_perimeter) / (2 * area)
         spacing = float(1.0 / inverse)
         if spacing > width * (1 + 1e-12):
-            raise ConfigError(f"nodes.count = {count} is too few for this {kind} (it gives a spacing "
-                              f"of {spacing:g}, more than the {domain.width_name} {width:g}); use "
-                              f"nodes.count >= {int(np.ceil(estimate(width)))}")
+            raise ConfigError(f"nodes.count = {count} is too few for this {kind} (it gives a "
+                              f"spacing of {spacing:g}, more than the {domain.width_name} "
+                              f"{width:g}); use nodes.count >= {int(np.ceil(estimate(width)))}")
     elif spacing is None:
         raise ConfigError("[nodes] needs nodes.spacing (distance between neighbouring nodes) or "
                           "nodes.count (approximate number of nodes)")
@@ -229,7 +255,8 @@ def scattered_interior(domain, spacing: float, seed: int) -> np.ndarray:
 
     Scrambled Halton points in the bounding box are kept when inside the domain, at least
     ``MARGIN * spacing`` from the boundary and from every earlier point; the sequence is extended
-    until the count of a grid at that spacing (area/s^2 - perimeter/(2 s) + Euler number) is reached.
+    until the count of a grid at that spacing (area/s^2 - perimeter/(2 s) + Euler number) is
+    reached.
     """
     target = int(round(domain.area / spacing**2 - 0.5 * domain.perimeter / spacing + domain.euler))
     if target <= 0:
@@ -272,8 +299,9 @@ def conforming_triangulation(loops: list[np.ndarray], interior: np.ndarray, doma
             missing = ~np.isin(np.minimum(a, b) * n + np.maximum(a, b), present)
             if missing.any():
                 changed = True
-                mids = domain.boundary_midpoint(loop[missing], loop[(np.flatnonzero(missing) + 1) % m])
-                loop = np.insert(loop, np.flatnonzero(missing) + 1, mids, axis=0)
+                where = np.flatnonzero(missing)
+                mids = domain.boundary_midpoint(loop[where], loop[(where + 1) % m])
+                loop = np.insert(loop, where + 1, mids, axis=0)
             refined.append(loop)
             start += m
         if not changed:
@@ -359,7 +387,8 @@ def polygon_vertices(vertices, where: str = "geometry.vertices") -> tuple[np.nda
         eps = 1e-12 * scale**2
 
         def side(o, p, q):
-            value = (p[:, 0] - o[:, 0]) * (q[:, 1] - o[:, 1]) - (p[:, 1] - o[:, 1]) * (q[:, 0] - o[:, 0])
+            (ux, uy), (vx, vy) = (p - o).T, (q - o).T
+            value = ux * vy - uy * vx
             return np.where(np.abs(value) <= eps, 0.0, np.sign(value))
 
         overlap = np.all((np.minimum(p1, p2) <= np.maximum(q1, q2) + 1e-12 * scale)
@@ -401,7 +430,8 @@ class PolygonDomain:
 
     @property
     def perimeter(self) -> float:
-        return float(np.linalg.norm(np.roll(self.vertices, -1, axis=0) - self.vertices, axis=1).sum())
+        sides = np.roll(self.vertices, -1, axis=0) - self.vertices
+        return float(np.linalg.norm(sides, axis=1).sum())
 
     @property
     def bounds(self) -> np.ndarray:
@@ -436,7 +466,7 @@ class PolygonDomain:
 
 @attrs.frozen(eq=False)
 class AnnulusDomain:
-    """The ring ``inner_radius <= |x - center| <= outer_radius`` (exact test, with ``tolerance``)."""
+    """The ring ``inner_radius <= |x - center| <= outer_radius`` (exact test, ``tolerance``)."""
 
     center: np.ndarray = attrs.field(converter=_readonly)
     inner_radius: float
@@ -481,7 +511,8 @@ class AnnulusDomain:
     def rings(self, spacing: float) -> list[np.ndarray]:
         """Concentric rings ``round(width / spacing) + 1``, each with ``~2 pi r / spacing`` nodes
         (at least 3), odd rings rotated by half a step."""
-        radii = np.linspace(self.inner_radius, self.outer_radius, int(np.rint(self.width / spacing)) + 1)
+        count = int(np.rint(self.width / spacing)) + 1
+        radii = np.linspace(self.inner_radius, self.outer_radius, count)
         out = []
         for k, r in enumerate(radii):
             n = max(3, int(np.rint(2 * np.pi * r / spacing)))
@@ -519,10 +550,14 @@ def read_mesh(path: Path | str) -> Discretisation:
     if not path.is_file():
         raise ConfigError(f"geometry.file: mesh file {str(path)!r} not found; check the path "
                           f"(relative paths are resolved against the config file's folder)")
-    try:
-        mesh = meshio.read(path)
-    except Exception as exc:  # meshio raises many types for unreadable files
-        raise ConfigError(f"geometry.file: cannot read mesh {str(path)!r}: {exc}") from exc
+    log = io.StringIO()
+    try:   # meshio prints and raises many types (even SystemExit) for unreadable files
+        with contextlib.redirect_stdout(log), contextlib.redirect_stderr(log):
+            mesh = meshio.read(path)
+    except (Exception, SystemExit) as exc:
+        reason = " ".join(log.getvalue().split()) if isinstance(exc, SystemExit) else str(exc)
+        raise ConfigError(f"geometry.file: cannot read mesh {str(path)!r}: {reason or exc!r}; "
+                          f"give a mesh in a format meshio reads (gmsh .msh, .vtu, ...)") from exc
     points = np.asarray(mesh.points, float)
     scale = float(np.ptp(points[:, :2], axis=0).max()) if len(points) else 1.0
     if points.shape[1] > 2 and np.ptp(points[:, 2]) > 1e-9 * max(scale, 1e-300):

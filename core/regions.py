@@ -25,11 +25,10 @@ import numpy as np
 
 from .discretisation import Discretisation
 from .errors import ConfigError
-from .geometry import segment_distance
+from .geometry import TOLERANCE, segment_distance
 
 __all__ = ["Region", "select_region", "outward_normals", "edge_lengths", "SELECTORS", "TOLERANCE"]
 
-TOLERANCE = 1e-8
 RECTANGLE_SIDES = ("bottom", "right", "top", "left")
 #: the selectors each geometry kind understands
 SELECTORS = {
@@ -75,6 +74,10 @@ def _usage(key: str, kind: str) -> str:
     return forms.get(kind, forms.get(None, ""))
 
 
+def _article(kind: str) -> str:
+    return f"{'an' if kind[:1] in 'aeiou' else 'a'} {kind}"
+
+
 def _valid_selectors(kind: str) -> str:
     return "; ".join(_usage(k, kind) for k in SELECTORS.get(kind, SELECTORS["points"]))
 
@@ -97,13 +100,13 @@ def select_region(discretisation: Discretisation, spec: Mapping, where: str) -> 
     valid = SELECTORS.get(kind, SELECTORS["points"])
     if not isinstance(spec, Mapping) or len(spec) != 1:
         raise ConfigError(f"{where} must be a table with exactly one selector, got {spec!r}; "
-                          f"valid for a {kind} geometry: {_valid_selectors(kind)}")
+                          f"valid for {_article(kind)} geometry: {_valid_selectors(kind)}")
     key, value = next(iter(spec.items()))
     if key not in valid:
         near = difflib.get_close_matches(str(key), valid, n=1)
         hint = f" (did you mean {near[0]!r}?)" if near else ""
-        raise ConfigError(f"{where}: {key!r} is not a selector for a {kind} geometry{hint}; "
-                          f"valid: {_valid_selectors(kind)}")
+        raise ConfigError(f"{where}: {key!r} is not a selector for {_article(kind)} "
+                          f"geometry{hint}; valid: {_valid_selectors(kind)}")
     name = f'{key}="{value}"' if isinstance(value, str) else f"{key}={value}"
     nodes, edges, hint = _SELECT[key](discretisation, value, f"{where}.{key}")
     if len(nodes) == 0:
@@ -142,6 +145,9 @@ def _select_edge(d: Discretisation, value, where: str):
                               f"for a rectangle, got {value!r}{hint}")
         segment = sides[value]
     else:
+        if "vertices" not in d.description:
+            raise ConfigError(f"{where}: this polygon discretisation records no vertices "
+                              f"(description['vertices']); select with box or point instead")
         vertices = np.asarray(d.description["vertices"], float)
         m = len(vertices)
         if not isinstance(value, int) or isinstance(value, bool) or not 0 <= value < m:
@@ -149,16 +155,21 @@ def _select_edge(d: Discretisation, value, where: str):
                               f"from vertex K to K + 1), got {value!r}")
         segment = vertices[[value, (value + 1) % m]]
     nodes = np.flatnonzero(segment_distance(d.nodes, segment[:1], segment[1:]) <= _tolerance(d))
-    return nodes, _edges_within(d, nodes), f"no node lies on the edge from {segment[0].tolist()} to {segment[1].tolist()}"
+    hint = f"no node lies on the edge from {segment[0].tolist()} to {segment[1].tolist()}"
+    return nodes, _edges_within(d, nodes), hint
 
 
 def _select_boundary(d: Discretisation, value, where: str):
     choices = ("inner", "outer", "all") if d.kind == "annulus" else ("all",)
     if value not in choices:
-        raise ConfigError(f"{where} must be one of {', '.join(map(repr, choices))} for a "
-                          f"{d.kind} geometry, got {value!r}")
+        raise ConfigError(f"{where} must be one of {', '.join(map(repr, choices))} for "
+                          f"{_article(d.kind)} geometry, got {value!r}")
     if value == "all":
-        return np.unique(d.boundary_edges), np.arange(len(d.boundary_edges)), "the mesh has no boundary"
+        edges = np.arange(len(d.boundary_edges))
+        return np.unique(d.boundary_edges), edges, "the mesh has no boundary"
+    if f"{value}_radius" not in d.description or "center" not in d.description:
+        raise ConfigError(f"{where}: this annulus discretisation records no radii and center "
+                          f"(description); select with box or point instead")
     radius = d.description[f"{value}_radius"]
     r = np.linalg.norm(d.nodes - np.asarray(d.description["center"], float), axis=1)
     nodes = np.flatnonzero(np.abs(r - radius) <= _tolerance(d))

@@ -10,7 +10,8 @@ from scipy.spatial import cKDTree
 from tensionfield.discretisation import check_distinct_nodes
 from tensionfield.errors import ConfigError
 from tensionfield.geometry import (GEOMETRY_SCHEMAS, NODES_SCHEMA, PolygonDomain,
-                                   build_discretisation, polygon_vertices)
+                                   build_discretisation, conforming_triangulation,
+                                   polygon_vertices, validate_geometry_tables)
 
 SEED_TRIANGLE = {"kind": "polygon", "vertices": [[0, 0], [1000, 0], [500, 1000]]}
 L_SHAPE = {"kind": "polygon", "vertices": [[0, 0], [2, 0], [2, 1], [1, 1], [1, 2], [0, 2]]}
@@ -128,6 +129,19 @@ def test_non_convex_polygon(layout):
     assert not ((centroids[:, 0] > 1) & (centroids[:, 1] > 1)).any()  # nothing in the notch
 
 
+def test_boundary_segments_are_split_until_the_mesh_follows_them():
+    # (1.5, 0.9) lies in the diametral circle of the reflex segment (1, 1)-(2, 1): plain Delaunay
+    # would cut the corner of the L's notch
+    vertices = np.array(L_SHAPE["vertices"], float)
+    domain = PolygonDomain(vertices, 1e-12)
+    nodes, triangles = conforming_triangulation([vertices], np.array([[1.5, 0.9]]), domain)
+    assert len(nodes) > 7
+    v = nodes[triangles]
+    e1, e2 = v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]
+    assert 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]).sum() == pytest.approx(3.0)
+    assert domain.boundary_distance(nodes[:-1]).max() < 1e-12         # splits lie on the boundary
+
+
 def test_clockwise_polygon_is_accepted_with_its_numbering():
     clockwise = {"kind": "polygon", "vertices": SEED_TRIANGLE["vertices"][::-1]}
     d = build_discretisation(clockwise, {"spacing": 100.0})
@@ -165,7 +179,7 @@ def test_annulus_area_converges_and_hole_is_excluded(layout):
         area = d.cell_areas().sum()
         assert area == pytest.approx(hull - hole, rel=1e-12)        # exactly the polygonal ring
         assert abs(area - 3 * np.pi) <= 2 * np.pi * spacing**2      # O(h^2) to the exact ring
-        errors.append((4 * np.pi - hull, hole - np.pi))             # each circle's chord error
+        errors.append((4 * np.pi - hull, np.pi - hole))             # each circle's chord error
     errors = np.array(errors)
     assert (errors > 0).all()
     assert (errors[1:] < 0.4 * errors[:-1]).all()                   # ~4x smaller per halving
@@ -177,6 +191,9 @@ def test_annulus_grid_is_concentric_rings():
     np.testing.assert_allclose(radii, np.linspace(1.0, 2.0, 5))
     ring = np.isclose(np.linalg.norm(d.nodes, axis=1), 2.0)
     assert ring.sum() == round(2 * np.pi * 2.0 / 0.25)
+    outer = d.boundary_edges[ring[d.boundary_edges].all(axis=1)]
+    chords = np.linalg.norm(np.subtract(*d.nodes[outer.T]), axis=1)
+    np.testing.assert_allclose(chords, chords[0])                   # evenly spaced around
     assert d.description == {"kind": "annulus", "inner_radius": 1.0, "outer_radius": 2.0,
                              "center": [0.0, 0.0], "layout": "grid", "spacing": 0.25}
 
@@ -234,6 +251,29 @@ def test_config_errors_name_the_key(geometry, nodes, words):
         build_discretisation(geometry, nodes)
     for word in words:
         assert word in str(info.value)
+
+
+@pytest.mark.parametrize("geometry, nodes", [
+    ({"kind": "rectangle", "size": [2, 1]}, {"count": 50, "layout": "scattered"}),
+    (SEED_TRIANGLE, {"spacing": 100.0}),
+    ({"kind": "mesh", "file": "x.msh"}, {}),
+])
+def test_validated_tables_are_resolved_and_accepted_again(geometry, nodes):
+    geo, table = validate_geometry_tables(geometry, nodes)
+    if geometry["kind"] == "mesh":
+        assert table == {}
+        return
+    assert set(table) == {"spacing", "count", "layout", "seed"}     # defaults filled in
+    a = build_discretisation(geo, table)
+    np.testing.assert_array_equal(a.nodes, build_discretisation(geometry, nodes).nodes)
+
+
+def test_validation_checks_the_domain_without_building():
+    with pytest.raises(ConfigError, match="geometry.vertices.*cross"):
+        validate_geometry_tables({"kind": "polygon", "vertices": [[0, 0], [1, 1], [1, 0], [0, 1]]},
+                                 {"spacing": 0.1})
+    with pytest.raises(ConfigError, match="nodes.spacing.*larger than"):
+        validate_geometry_tables({"kind": "rectangle", "size": [1, 1]}, {"spacing": 5.0})
 
 
 def test_schemas_describe_every_kind():

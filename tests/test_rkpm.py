@@ -94,10 +94,9 @@ def test_support_below_a_min_raises(key):
 @pytest.mark.parametrize("kind,degree", CASES)
 def test_reproduces_polynomials_and_their_gradients(kind, degree, mode):
     disc = domain(kind)
-    window = "quartic" if mode == "implicit" else "quartic-spline"
-    shapes = RkpmApproximant(disc, degree=degree, gradients=mode, window=window).evaluate(
-        random_points(1.0))
+    window = "quartic" if mode == "implicit" else "quartic-spline"   # implicit: any window
     points = random_points(1.0)
+    shapes = RkpmApproximant(disc, degree=degree, gradients=mode, window=window).evaluate(points)
     np.testing.assert_allclose(shapes.values.sum(axis=1), 1.0, rtol=0, atol=TOL)
     np.testing.assert_allclose(shapes.gradients.sum(axis=1), 0.0, rtol=0, atol=TOL)
     for alpha in monomial_exponents(degree):
@@ -142,7 +141,7 @@ def test_direct_gradients_match_finite_differences(kind, degree):
     exact = dense_gradients(approximant.evaluate(points))
     fd = fd_gradients(approximant, points, h=1e-6)
     scale = np.abs(exact).max()
-    assert np.abs(fd - exact).max() < 1e-7 * scale
+    assert np.abs(fd - exact).max() < 5e-8 * scale
     # the check is sharp: the implicit gradient (a different, consistent derivative) fails it
     implicit = RkpmApproximant(disc, degree=degree, gradients="implicit", window="quartic-spline")
     assert np.abs(fd - dense_gradients(implicit.evaluate(points))).max() > 1e-3 * scale
@@ -169,7 +168,7 @@ def test_implicit_gradients_converge_to_direct_under_refinement():
         assert np.all(ratios > 0.75 * 2 ** degree), (degree, gaps)
 
 
-def test_modes_share_values_and_windows_only_change_implicit_gradients():
+def test_modes_share_values():
     disc = domain("scattered")
     points = random_points(1.0)
     direct = RkpmApproximant(disc, degree=2).evaluate(points)
@@ -192,10 +191,11 @@ def test_compact_support_and_padding(mode):
     assert outside.any() and (~outside).any()
     assert np.all(values[outside] == 0.0) and np.all(grads[outside] == 0.0)
     assert np.count_nonzero(values) == np.count_nonzero(~outside)   # every node inside counts
-    padding = np.ones(shapes.indices.shape, bool)
-    padding[:, : 1] = False
-    padding &= shapes.values == 0.0
-    assert np.all(shapes.indices[padding] == 0) and np.all(shapes.gradients[padding] == 0.0)
+    # padded entries (and any entry whose node is outside the support) carry exact zeros
+    entry_distance = np.linalg.norm(points[:, None, :] - disc.nodes[shapes.indices], axis=-1)
+    padding = entry_distance >= approximant.support_radius
+    assert padding.any()
+    assert np.all(shapes.values[padding] == 0.0) and np.all(shapes.gradients[padding] == 0.0)
 
 
 def test_chunking_and_derivative_orders():

@@ -1,0 +1,86 @@
+"""Exact small-strain solutions (VERIFICATION.md B) and error norms, shared by the tests."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tensionfield.assembly import displacement_gradient
+from tensionfield.solver import build_problem, solve
+from tensionfield.config import load_config
+
+
+class Timoshenko:
+    """Cantilever, plane stress, depth D, length L, end shear P (Timoshenko & Goodier)."""
+
+    def __init__(self, E=3e7, nu=0.3, D=12.0, L=48.0, P=1000.0):
+        self.E, self.nu, self.D, self.L, self.P = E, nu, D, L, P
+        self.I = D**3 / 12.0
+
+    def displacement(self, X):
+        x, y = X[:, 0], X[:, 1]
+        E, nu, D, L, P, I = self.E, self.nu, self.D, self.L, self.P, self.I
+        ux = -P * y / (6 * E * I) * ((6 * L - 3 * x) * x + (2 + nu) * (y**2 - D**2 / 4))
+        uy = P / (6 * E * I) * (3 * nu * y**2 * (L - x) + (4 + 5 * nu) * D**2 * x / 4
+                                + (3 * L - x) * x**2)
+        return np.column_stack([ux, uy])
+
+    def stress(self, X):
+        x, y = X[:, 0], X[:, 1]
+        sxx = -self.P * (self.L - x) * y / self.I
+        sxy = self.P / (2 * self.I) * (self.D**2 / 4 - y**2)
+        return np.stack([np.stack([sxx, sxy], -1), np.stack([sxy, 0 * x], -1)], -2)
+
+    def end_traction(self, X):
+        s = self.stress(X)
+        return s[:, :, 0]          # σ·n with n = (1, 0)
+
+    def config(self, approximant: dict, spacing: float, points: int = 6, layout="grid"):
+        return {
+            "geometry": {"kind": "rectangle", "size": [self.L, self.D],
+                         "origin": [0.0, -self.D / 2]},
+            "nodes": {"spacing": spacing, "layout": layout},
+            "approximant": approximant,
+            "material": {"type": "linear-elastic", "youngs_modulus": self.E,
+                         "poisson_ratio": self.nu, "thickness": 1.0},
+            "integration": {"type": "gauss", "points": points},
+            "boundary": {"displacement": [{"name": "support", "on": {"edge": "left"},
+                                           "value": self.displacement}]},
+            "load": {"traction": [{"on": {"edge": "right"}, "vector": self.end_traction,
+                                   "quadrature": 5}]},
+            "output": {"probes": [{"name": "tip", "at": [self.L, 0.0]}]},
+        }
+
+
+def solve_config(raw: dict):
+    problem = build_problem(load_config(raw))
+    solution = solve(problem)
+    return problem, solution
+
+
+def error_norms(problem, solution, exact_displacement, exact_stress=None):
+    """Relative L2 displacement error and relative energy-norm error at the quadrature points."""
+    rule = problem.rule
+    coeffs = solution.steps[-1].coefficients
+    uh = rule.shape.interpolate(coeffs)
+    ue = exact_displacement(rule.points)
+    w = rule.weights
+    l2 = np.sqrt(np.sum(w * np.sum((uh - ue) ** 2, 1)) / np.sum(w * np.sum(ue**2, 1)))
+    if exact_stress is None:
+        return l2, None
+    H = displacement_gradient(rule.shape, coeffs)
+    eps_h = 0.5 * (H + np.swapaxes(H, 1, 2))
+    C = problem.model.elasticity
+    sig_e = exact_stress(rule.points)
+    # exact strain from the exact stress (plane stress compliance)
+    E, nu = problem.model.youngs_modulus, problem.model.poisson_ratio
+    tr = sig_e[:, 0, 0] + sig_e[:, 1, 1]
+    eps_e = ((1 + nu) * sig_e - nu * tr[:, None, None] * np.eye(2)) / E
+    de = eps_h - eps_e
+    energy_err = np.sum(w * np.einsum("qij,ijkl,qkl->q", de, C, de))
+    energy = np.sum(w * np.einsum("qij,ijkl,qkl->q", eps_e, C, eps_e))
+    return l2, float(np.sqrt(energy_err / energy))
+
+
+def fitted_rate(h, err):
+    """Slope of log(err) against log(h) by least squares."""
+    return float(np.polyfit(np.log(h), np.log(err), 1)[0])

@@ -1,0 +1,105 @@
+"""Small-strain plane elasticity against exact solutions (VERIFICATION.md B)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from elasticity_cases import Timoshenko, error_norms, fitted_rate, solve_config
+
+PATCH_GRADIENT = np.array([[0.2, 0.3], [0.1, 0.4]])
+
+
+def patch_config(approximant, points, layout="scattered", method="lagrange"):
+    return {
+        "geometry": {"kind": "rectangle", "size": [2.0, 1.0]},
+        "nodes": {"spacing": 0.125, "layout": layout, "seed": 4},
+        "approximant": approximant,
+        "material": {"type": "linear-elastic", "youngs_modulus": 1000.0, "poisson_ratio": 0.25},
+        "integration": {"type": "gauss", "points": points},
+        "boundary": {"method": method,
+                     "displacement": [{"on": {"boundary": "all"},
+                                       "gradient": PATCH_GRADIENT.tolist()}]},
+    }
+
+
+def patch_error(approximant, points, **kw):
+    problem, solution = solve_config(patch_config(approximant, points, **kw))
+    return error_norms(problem, solution, lambda X: X @ PATCH_GRADIENT.T)[0]
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_patch_fem_exact(order):
+    """P1/P2 with Gauss integration pass the linear patch test to round-off."""
+    assert patch_error({"type": "fem", "order": order}, 3) < 1e-12
+
+
+@pytest.mark.parametrize("name", ["erkm", "mls", "rkpm"])
+def test_patch_meshfree_integration_error(name, capsys):
+    """Mesh-free bases reproduce the linear field, so the patch error is the integration error
+    of Gauss quadrature on background cells (not aligned with the supports): small, and smaller
+    with more points per cell."""
+    approximant = {"type": name, "degree": 1, "support": 2.0}
+    errors = {p: patch_error(approximant, p) for p in (1, 3, 7)}
+    with capsys.disabled():
+        print(f"\n  patch test {name} degree 1, relative L2 error by Gauss points per cell: "
+              + ", ".join(f"{p}: {e:.2e}" for p, e in errors.items()))
+    assert errors[7] < 1e-2
+    assert errors[7] < errors[1]
+
+
+def test_patch_penalty_close_to_lagrange():
+    """Penalty enforcement converges to the multiplier solution (error ~ 1/penalty)."""
+    lag = patch_error({"type": "fem"}, 3, method="lagrange")
+    pen = patch_error({"type": "fem"}, 3, method="penalty")
+    assert lag < 1e-12 and pen < 1e-6
+
+
+def test_timoshenko_exact_fields_are_consistent():
+    """The reference solution itself: its strains give its stresses (catches sign slips)."""
+    beam = Timoshenko()
+    X = np.array([[10.0, 2.0], [30.0, -4.0]])
+    h = 1e-5
+    grad = np.stack([(beam.displacement(X + [h, 0]) - beam.displacement(X - [h, 0])) / (2 * h),
+                     (beam.displacement(X + [0, h]) - beam.displacement(X - [0, h])) / (2 * h)],
+                    axis=-1)
+    eps = 0.5 * (grad + np.swapaxes(grad, 1, 2))
+    E, nu = beam.E, beam.nu
+    lam, mu = E * nu / (1 - nu**2), E / (2 * (1 + nu))
+    sig = lam * np.trace(eps, axis1=1, axis2=2)[:, None, None] * np.eye(2) + 2 * mu * eps
+    np.testing.assert_allclose(sig, beam.stress(X), atol=1e-3 * abs(beam.stress(X)).max())
+    assert abs(beam.displacement(np.array([[48.0, 0.0]]))[0, 1]) == pytest.approx(0.0089, 1e-3)
+
+
+# (approximant, spacings, min L2 rate, min energy rate); theory with complete degree-p bases and
+# support ∝ h: L2 ~ h^(p+1), energy ~ h^p.  Mesh-free Gauss integration on cells that do not
+# match the supports loses a little, so the bounds sit ~0.3 below the theory.
+RATE_CASES = [
+    ({"type": "fem", "order": 1}, (3.0, 1.5, 0.75), 1.8, 0.9),
+    ({"type": "fem", "order": 2}, (6.0, 3.0, 1.5), 2.7, 1.8),
+    ({"type": "erkm", "degree": 1, "support": 2.0}, (3.0, 1.5, 0.75), 1.7, 0.8),
+    ({"type": "mls", "degree": 1, "support": 2.0}, (3.0, 1.5, 0.75), 1.7, 0.8),
+    ({"type": "rkpm", "degree": 1, "support": 2.0}, (3.0, 1.5, 0.75), 1.7, 0.8),
+    ({"type": "erkm", "degree": 2, "support": 2.0}, (4.0, 2.0, 1.0), 2.6, 1.7),
+    ({"type": "mls", "degree": 2, "support": 2.0}, (4.0, 2.0, 1.0), 2.6, 1.7),
+]
+
+
+@pytest.mark.parametrize("approximant,spacings,l2_rate,energy_rate", RATE_CASES,
+                         ids=lambda v: str(v) if not isinstance(v, dict) else
+                         "-".join(str(x) for x in v.values()))
+def test_timoshenko_convergence(approximant, spacings, l2_rate, energy_rate, capsys):
+    beam = Timoshenko()
+    l2, en = [], []
+    for h in spacings:
+        problem, solution = solve_config(beam.config(approximant, h, points=6))
+        a, b = error_norms(problem, solution, beam.displacement, beam.stress)
+        l2.append(a)
+        en.append(b)
+    r_l2, r_en = fitted_rate(spacings, l2), fitted_rate(spacings, en)
+    with capsys.disabled():
+        print(f"\n  Timoshenko {approximant}: h={spacings} L2={['%.2e' % e for e in l2]} "
+              f"energy={['%.2e' % e for e in en]} rates L2 {r_l2:.2f}, energy {r_en:.2f}")
+    assert r_l2 > l2_rate
+    assert r_en > energy_rate
+    assert l2[-1] < 0.05
