@@ -88,11 +88,15 @@ class Approximant(abc.ABC):
     a_min : float or None
         smallest radius with invertible moment matrices everywhere; None where the support is
         fixed by a mesh
+    required_quadrature_degree : int
+        lowest polynomial degree the integrator must integrate exactly (0: no requirement)
     """
 
     name: ClassVar[str] = ""
     interpolating: ClassVar[bool] = False
     max_derivative_order: ClassVar[int] = 1
+    #: lowest polynomial exactness of the cell quadrature that keeps the stiffness non-singular
+    required_quadrature_degree: int = 0
 
     reproduces_degree: int
     dof_positions: np.ndarray

@@ -52,6 +52,7 @@ class Assembler:
         gradient_operator = sp.csr_array((vals.ravel(), (rows.ravel(), cols.ravel())),
                                          shape=(4 * n, self.size))
         self.gradient_operator_t = gradient_operator.T.tocsr()
+        self._abs_gradient_operator_t = abs(self.gradient_operator_t)
         # pattern of W A B: row 4q + m (m = iJ), columns 2 I_a + k for every a, k
         self._wab_indices = np.broadcast_to(
             (2 * shape.indices[:, None, :, None] + comp[None, None, None, :]),
@@ -63,6 +64,12 @@ class Assembler:
         """``f_(I,i) = Σ_q w_q P_iJ(q) ∂_J Ψ_I(x_q)``, flat, length ``2 n_dofs``."""
         weighted = (membrane_force * self.weights[:, None, None]).reshape(-1)
         return self.gradient_operator_t @ weighted
+
+    def internal_force_magnitude(self, membrane_force: np.ndarray) -> float:
+        """``‖ |Bᵀ| |w P| ‖``: the size of the terms summed into the internal force, which sets
+        its round-off level (interior contributions cancel, the sum can be far smaller)."""
+        weighted = np.abs(membrane_force * self.weights[:, None, None]).reshape(-1)
+        return float(np.linalg.norm(self._abs_gradient_operator_t @ weighted))
 
     def tangent(self, tangent: np.ndarray) -> sp.csr_array:
         """``K_(I,i)(K,k) = Σ_q w_q ∂_J Ψ_I A_iJkL ∂_L Ψ_K``, CSR ``(2 n_dofs)²``."""

@@ -1,15 +1,24 @@
 """Essential boundary conditions behind one interface: Lagrange multipliers or penalty.
 
-Every prescribed value is a *constraint row* ``Σ_J Ψ_J(x_c) d_(J,i) = ū_i(x_c)`` at a constrained
-point ``x_c`` (the region's nodes, plus any dofs of the approximant on the region's edges, such
-as P2 edge midpoints).  For an interpolating basis the row is a unit vector and the condition is
-exact by construction; for a mesh-free basis it enforces the *field value* at the nodes, not the
-nodal coefficient.  Both methods see the same rows ``G d = g``:
+Every constraint contributes rows ``G d = g`` built from the prescribed field ``ū`` sampled at
+points ``x_s`` of the region through a weight operator ``W`` (rows x samples):
+``G = W Ψ(x_s)`` and ``g = W ū(x_s)``.
 
-* ``lagrange``: the saddle-point system ``[[K, Gᵀ], [G, 0]]`` holds them to solver precision;
-  the reactions are ``-λ``;
-* ``penalty``: ``K + α GᵀG``, ``α`` the penalty factor times the mean diagonal of ``K``; the
-  reactions are ``-α (G d - g)``.
+* ``lagrange`` (the default) and ``penalty`` *collocate* at the constrained points: the region's
+  nodes, plus any dofs of the approximant on its edges (P2 edge midpoints); ``W`` is the identity.
+  The field value (not the nodal coefficient) equals ``ū`` at those points, to solver precision
+  with multipliers.  For an interpolating basis this is exact enforcement.  For a mesh-free basis
+  whose supports reach past the first row of nodes it is not variationally consistent: the linear
+  patch test fails by an amount that grows with the support.
+* ``weak-lagrange`` uses a multiplier *field* on the region's edges, piecewise linear over its
+  boundary nodes and discontinuous at its corners: ``W_ks = w_s μ_k(x_s)`` at Gauss points of the
+  edges.  It holds ``∫ μ_k (u_h - ū) ds = 0`` and represents the edge traction, so a mesh-free
+  basis passes the patch test up to quadrature error.  Regions without edges (points) fall back
+  to collocation.
+
+The multipliers are reaction intensities: a row's reaction on the body is ``-λ_r m_r``,
+``m_r = Σ_s W_rs`` (``1`` for collocation, ``∫ μ_k ds`` for the multiplier field).  With penalty
+``λ = α (G d - g)``, ``α`` the penalty factor times the mean diagonal of ``K``.
 """
 
 from __future__ import annotations
@@ -23,31 +32,35 @@ from scipy.spatial import cKDTree
 
 from .approximant import Approximant
 from .discretisation import Discretisation
+from .integration import segment_points
 
 COMPONENT_INDEX = {"x": 0, "y": 1}
+#: edges meeting at a larger angle (degrees) get separate multiplier values at their node
+CORNER_ANGLE = 30.0
 
 
 @attrs.frozen(eq=False)
 class Constraint:
-    """One configured essential condition: its points, components and prescribed field.
+    """One configured essential condition.
 
+    ``samples`` are where ``ū`` is evaluated, ``weights`` the ``(rows, samples)`` operator ``W``;
     ``prescribed(points, load_factor) -> (n, 2)`` gives the displacement to impose.
     """
 
     name: str
-    points: np.ndarray
+    samples: np.ndarray
+    weights: sp.csr_array
     components: tuple[int, ...]
     prescribed: Callable[[np.ndarray, float], np.ndarray]
 
 
 @attrs.frozen(eq=False)
 class ConstraintSystem:
-    """All constraint rows: ``matrix`` (rows x 2 n_dofs), and per row its constraint, point,
-    component."""
+    """All constraint rows ``G`` with, per row, its constraint, multiplier row and component."""
 
     matrix: sp.csr_array
     constraint_of_row: np.ndarray
-    point_of_row: np.ndarray
+    local_row: np.ndarray
     component_of_row: np.ndarray
     constraints: tuple[Constraint, ...]
 
@@ -60,12 +73,32 @@ class ConstraintSystem:
         out = np.empty(self.n_rows)
         for c, constraint in enumerate(self.constraints):
             rows = np.flatnonzero(self.constraint_of_row == c)
-            u = constraint.prescribed(constraint.points, load_factor)
-            out[rows] = u[self.point_of_row[rows], self.component_of_row[rows]]
+            projected = constraint.weights @ constraint.prescribed(constraint.samples,
+                                                                   load_factor)
+            out[rows] = projected[self.local_row[rows], self.component_of_row[rows]]
         return out
 
+    def reactions(self, multipliers: np.ndarray, deformed_samples: list[np.ndarray]):
+        """Per constraint: reaction force ``(n, 2)`` on the body and its moment about the origin
+        (positions in the deformed configuration)."""
+        n = len(self.constraints)
+        force = np.zeros((n, 2))
+        moment = np.zeros(n)
+        for c, constraint in enumerate(self.constraints):
+            rows = np.flatnonzero(self.constraint_of_row == c)
+            W = constraint.weights
+            mass = np.asarray(W.sum(axis=1)).ravel()[self.local_row[rows]]
+            first = (W @ deformed_samples[c])[self.local_row[rows]]   # ∫ μ y ds per row
+            lam = multipliers[rows]
+            comp = self.component_of_row[rows]
+            force[c, 0] = -np.sum(lam * mass * (comp == 0))
+            force[c, 1] = -np.sum(lam * mass * (comp == 1))
+            # M_z = x F_y - y F_x, the row force distributed like its weights
+            moment[c] = -np.sum(lam * np.where(comp == 1, first[:, 0], -first[:, 1]))
+        return force, moment
 
-def constrained_points(discretisation: Discretisation, approximant: Approximant,
+
+def collocation_points(discretisation: Discretisation, approximant: Approximant,
                        nodes: np.ndarray, edges: np.ndarray) -> np.ndarray:
     """Positions of the region's nodes plus approximant dofs at the midpoints of its edges."""
     points = discretisation.nodes[nodes]
@@ -76,6 +109,39 @@ def constrained_points(discretisation: Discretisation, approximant: Approximant,
         dist, _ = cKDTree(approximant.dof_positions).query(mids)
         points = np.concatenate([points, mids[dist < 1e-9 * scale]])
     return points
+
+
+def collocation_operator(points: np.ndarray) -> tuple[np.ndarray, sp.csr_array]:
+    return points, sp.identity(len(points), format="csr")
+
+
+def multiplier_field_operator(discretisation: Discretisation, edges: np.ndarray,
+                              order: int = 5) -> tuple[np.ndarray, sp.csr_array]:
+    """Gauss points on the region's edges and ``W_ks = w_s μ_k(x_s)`` for piecewise-linear
+    multipliers ``μ_k`` over the edges' nodes, split at corners sharper than CORNER_ANGLE."""
+    e = discretisation.boundary_edges[edges]
+    start, end = discretisation.nodes[e[:, 0]], discretisation.nodes[e[:, 1]]
+    samples, w, edge_of = segment_points(start, end, order)
+    n_edges = len(e)
+    # one candidate multiplier per edge end; merge the two ends at a node where the boundary is
+    # smooth (interior nodes of a straight or gently curved chain)
+    end_node = np.concatenate([e[:, 0], e[:, 1]])
+    end_edge = np.concatenate([np.arange(n_edges), np.arange(n_edges)])
+    direction = (end - start) / np.linalg.norm(end - start, axis=1)[:, None]
+    order_ = np.argsort(end_node, kind="stable")
+    dof = np.arange(2 * n_edges)
+    same = end_node[order_][1:] == end_node[order_][:-1]
+    first, second = order_[:-1][same], order_[1:][same]
+    cos = np.einsum("ij,ij->i", direction[end_edge[first]], direction[end_edge[second]])
+    smooth = cos > np.cos(np.radians(CORNER_ANGLE))
+    dof[second[smooth]] = dof[first[smooth]]
+    _, dof = np.unique(dof, return_inverse=True)
+    t = np.tile(0.5 * (np.polynomial.legendre.leggauss(order)[0] + 1.0), n_edges)
+    rows = np.concatenate([dof[edge_of], dof[n_edges + edge_of]])
+    cols = np.concatenate([np.arange(len(samples))] * 2)
+    vals = np.concatenate([w * (1.0 - t), w * t])
+    W = sp.csr_array((vals, (rows, cols)), shape=(int(dof.max()) + 1, len(samples)))
+    return samples, W
 
 
 def affine_displacement(value, gradient) -> Callable[[np.ndarray, float], np.ndarray]:
@@ -95,44 +161,20 @@ def affine_displacement(value, gradient) -> Callable[[np.ndarray, float], np.nda
 
 def build_constraint_system(approximant: Approximant, constraints: list[Constraint]
                             ) -> ConstraintSystem:
-    """Evaluate the shape functions at every constrained point once and form the rows."""
-    blocks, c_of, p_of, i_of = [], [], [], []
+    """Evaluate the shape functions at every sample once and form the rows ``G = W Ψ``."""
+    blocks, c_of, r_of, i_of = [], [], [], []
     n_dofs = approximant.n_dofs
     for c, constraint in enumerate(constraints):
-        shape = approximant.evaluate(constraint.points, derivatives=0)
-        values = shape.matrix("values")                      # (n_points, n_dofs)
+        shape = approximant.evaluate(constraint.samples, derivatives=0)
+        rows_of_field = (constraint.weights @ shape.matrix("values")).tocoo()
+        n_rows = constraint.weights.shape[0]
         for comp in constraint.components:
-            # row for component comp acts on columns 2J + comp
-            coo = values.tocoo()
-            rows = coo.row
-            cols = 2 * coo.col + comp
-            blocks.append(sp.csr_array((coo.data, (rows, cols)),
-                                       shape=(len(constraint.points), 2 * n_dofs)))
-            c_of.append(np.full(len(constraint.points), c))
-            p_of.append(np.arange(len(constraint.points)))
-            i_of.append(np.full(len(constraint.points), comp))
+            blocks.append(sp.csr_array((rows_of_field.data,
+                                        (rows_of_field.row, 2 * rows_of_field.col + comp)),
+                                       shape=(n_rows, 2 * n_dofs)))
+            c_of.append(np.full(n_rows, c))
+            r_of.append(np.arange(n_rows))
+            i_of.append(np.full(n_rows, comp))
     matrix = sp.vstack(blocks, format="csr") if blocks else sp.csr_array((0, 2 * n_dofs))
     cat = (lambda parts: np.concatenate(parts) if parts else np.zeros(0, np.int64))
-    return ConstraintSystem(matrix, cat(c_of), cat(p_of), cat(i_of), tuple(constraints))
-
-
-@attrs.frozen(eq=False)
-class Reactions:
-    """Reaction forces on the body at every constraint row, and their per-constraint sums."""
-
-    row_forces: np.ndarray
-
-    def per_constraint(self, system: ConstraintSystem, deformed_points: list[np.ndarray]):
-        """``(n_constraints, 2)`` forces and ``(n_constraints,)`` moments about the origin."""
-        n = len(system.constraints)
-        force = np.zeros((n, 2))
-        moment = np.zeros(n)
-        np.add.at(force, (system.constraint_of_row, system.component_of_row), self.row_forces)
-        for c in range(n):
-            rows = np.flatnonzero(system.constraint_of_row == c)
-            pts = deformed_points[c][system.point_of_row[rows]]
-            comp = system.component_of_row[rows]
-            r = self.row_forces[rows]
-            # M_z = x F_y - y F_x
-            moment[c] = np.sum(np.where(comp == 1, pts[:, 0] * r, -pts[:, 1] * r))
-        return force, moment
+    return ConstraintSystem(matrix, cat(c_of), cat(r_of), cat(i_of), tuple(constraints))

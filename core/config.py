@@ -65,7 +65,7 @@ DISPLACEMENT_SCHEMA = Schema((
     _NAME))
 BOUNDARY_SCHEMA = Schema((
     Param("method", str, "lagrange", "essential-condition enforcement",
-          choices=("lagrange", "penalty")),
+          choices=("lagrange", "penalty", "weak-lagrange")),
     Param("penalty", float, 1e8, "penalty factor relative to the mean stiffness diagonal",
           minimum=0.0, exclusive_minimum=True),
     Param("fixed", list, [], "fixed regions"),

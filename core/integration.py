@@ -67,6 +67,8 @@ class Integrator(abc.ABC):
     """Builds the quadrature rule once per discretisation and approximant."""
 
     name: ClassVar[str] = ""
+    #: polynomial degree integrated exactly on each background cell
+    exact_degree: int = 0
 
     @abc.abstractmethod
     def points(self, discretisation: Discretisation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -89,16 +91,43 @@ def triangle_points(vertices: np.ndarray, order: int):
     return points, weights, cells
 
 
+def subdivide_triangles(vertices: np.ndarray, levels: int) -> tuple[np.ndarray, np.ndarray]:
+    """Split triangles ``(M, 3, 2)`` ``levels`` times into 4 by their edge midpoints.
+
+    Returns the sub-triangles ``(M * 4**levels, 3, 2)`` and the parent cell of each.
+    """
+    parent = np.arange(len(vertices))
+    for _ in range(levels):
+        a, b, c = vertices[:, 0], vertices[:, 1], vertices[:, 2]
+        ab, bc, ca = 0.5 * (a + b), 0.5 * (b + c), 0.5 * (c + a)
+        vertices = np.stack([np.stack([a, ab, ca], 1), np.stack([ab, b, bc], 1),
+                             np.stack([ca, bc, c], 1), np.stack([ab, bc, ca], 1)], 1)
+        vertices = vertices.reshape(-1, 3, 2)
+        parent = np.repeat(parent, 4)
+    return vertices, parent
+
+
 class GaussIntegrator(Integrator):
-    """Gauss quadrature on the background triangles: 1, 3, 6 or 7 points per cell."""
+    """Gauss quadrature on the background triangles: 1, 3, 6 or 7 points per cell, optionally
+    on each cell's ``4**subdivisions`` midpoint sub-triangles.
+
+    Mesh-free shape functions are rational and their supports do not align with the cells, so
+    Gauss quadrature leaves an integration error that does not shrink when cells and supports are
+    refined together; subdividing the cells lowers it (the paper's "cells much smaller than the
+    support", §5.3).
+    """
 
     name = "gauss"
 
-    def __init__(self, points: int = 3):
+    def __init__(self, points: int = 3, subdivisions: int = 0):
         self.order = int(points)
+        self.subdivisions = int(subdivisions)
+        self.exact_degree = TRIANGLE_RULES[self.order][2]
 
     def points(self, discretisation):
-        return triangle_points(discretisation.cell_vertices(), self.order)
+        cells, parent = subdivide_triangles(discretisation.cell_vertices(), self.subdivisions)
+        points, weights, sub = triangle_points(cells, self.order)
+        return points, weights, parent[sub]
 
 
 def segment_points(start: np.ndarray, end: np.ndarray, order: int):
@@ -115,5 +144,7 @@ def segment_points(start: np.ndarray, end: np.ndarray, order: int):
 GAUSS_SPEC = IntegratorSpec(
     name="gauss", factory=GaussIntegrator,
     schema=Schema((Param("points", int, 3, "Gauss points per background triangle",
-                         choices=tuple(TRIANGLE_RULES)),)),
+                         choices=tuple(TRIANGLE_RULES)),
+                   Param("subdivisions", int, 0, "split each cell into 4**subdivisions "
+                         "sub-triangles for the quadrature", minimum=0, maximum=5))),
     description="Gauss quadrature on the background Delaunay triangles (1/3/6/7 points)")

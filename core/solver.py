@@ -19,8 +19,9 @@ import scipy.sparse.linalg as spla
 
 from .approximant import Approximant, ShapeFunctions
 from .assembly import Assembler, displacement_gradient
-from .boundary import (COMPONENT_INDEX, Constraint, ConstraintSystem, Reactions,
-                       affine_displacement, build_constraint_system, constrained_points)
+from .boundary import (COMPONENT_INDEX, Constraint, ConstraintSystem, affine_displacement,
+                       build_constraint_system, collocation_operator, collocation_points,
+                       multiplier_field_operator)
 from .config import Config
 from .constitutive import IDENTITY, ConstitutiveModel, MaterialResponse
 from .discretisation import Discretisation
@@ -54,7 +55,7 @@ class StepResult:
     load_factor: float
     coefficients: np.ndarray          # (n_dofs, 2)
     response: MaterialResponse
-    reactions: np.ndarray             # (n_rows,)
+    multipliers: np.ndarray           # (n_rows,) constraint-row reaction intensities
     iterations: int
     residual_history: tuple[float, ...]
 
@@ -99,6 +100,12 @@ def build_problem(config: Config) -> Problem:
     t = _timed(timings, "neighbours", t)
     table = dict(config["integration"])
     integrator = registry.get("integrator", table.pop("type")).factory(**table)
+    if integrator.exact_degree < approximant.required_quadrature_degree:
+        raise ConfigError(
+            f"[integration] integrates polynomials of degree {integrator.exact_degree} exactly, "
+            f"but {approximant.name} {approximant.describe().get('order', '')} needs degree "
+            f"{approximant.required_quadrature_degree} (else the stiffness is singular); use "
+            f"more points per cell (points = 3 integrates degree 2)")
     rule = integrator.prepare(disc, approximant)
     t = _timed(timings, "shape_functions", t)
 
@@ -118,8 +125,12 @@ def build_problem(config: Config) -> Problem:
             prescribed = affine_displacement([0.0, 0.0], None)
         else:
             prescribed = affine_displacement(item["value"], item["gradient"])
-        points = constrained_points(disc, approximant, region.nodes, region.edges)
-        constraints.append(Constraint(name, points,
+        if bc["method"] == "weak-lagrange" and len(region.edges):
+            samples, weights = multiplier_field_operator(disc, region.edges)
+        else:
+            samples, weights = collocation_operator(
+                collocation_points(disc, approximant, region.nodes, region.edges))
+        constraints.append(Constraint(name, samples, weights,
                                       tuple(COMPONENT_INDEX[c] for c in item["components"]),
                                       prescribed))
     system = build_constraint_system(approximant, constraints)
@@ -175,6 +186,12 @@ def solve(problem: Problem) -> Solution:
     factors = np.linspace(0.0, 1.0, solver["steps"] + 1)[1:]
     model, rule, asm = problem.model, problem.rule, problem.assembler
     penalty = None
+    tolerance = solver["tolerance"]
+    if method == "penalty":
+        # the penalty term α Gᵀ(G d - g) carries round-off of order α·eps relative to the
+        # reactions, so the residual cannot fall below ~100·eps·(penalty factor); the constraint
+        # violation is O(1/α) by design and is not a convergence criterion
+        tolerance = max(tolerance, 100 * np.finfo(float).eps * cfg["boundary"]["penalty"])
     for s in factors:
         g = problem.constraints.values(s)
         f_ext = s * problem.external_force
@@ -190,19 +207,23 @@ def solve(problem: Problem) -> Solution:
             if method == "penalty" and penalty is None:
                 penalty = cfg["boundary"]["penalty"] * float(np.mean(np.abs(K.diagonal())))
             violation = G @ d - g
-            if method == "lagrange":
+            if method != "penalty":
                 residual = f_int - f_ext + G.T @ lam
             else:
                 residual = f_int - f_ext + penalty * (G.T @ violation)
             scale = max(np.linalg.norm(f_ext), np.linalg.norm(f_int),
-                        np.linalg.norm(G.T @ lam) if method == "lagrange" else 0.0, 1e-300)
+                        np.linalg.norm(G.T @ lam) if method != "penalty" else 0.0, 1e-300)
             rel = float(np.linalg.norm(residual) / scale)
             u_scale = max(np.linalg.norm(g), np.linalg.norm(G @ d), 1e-300)
             rel_c = float(np.linalg.norm(violation) / u_scale) if n_rows else 0.0
+            # round-off floor of the assembled residual, relative to its scale
+            floor = 1e3 * np.finfo(float).eps * asm.internal_force_magnitude(
+                response.membrane_force) / scale
             history.append(max(rel, rel_c))
-            if iteration > 1 and rel <= solver["tolerance"] and rel_c <= solver["tolerance"]:
+            if iteration > 1 and rel <= max(tolerance, floor) and (method == "penalty"
+                                                       or rel_c <= solver["tolerance"]):
                 break
-            if method == "lagrange":
+            if method != "penalty":
                 system = sp.block_array([[K, G.T], [G, None]], format="csc")
                 rhs = -np.concatenate([residual, violation])
             else:
@@ -214,7 +235,7 @@ def solve(problem: Problem) -> Solution:
                 raise SolverError(f"the linear solve at load factor {s:g} gave non-finite "
                                   f"values; the system is singular or badly scaled")
             d = d + delta[:2 * n_dofs]
-            if method == "lagrange":
+            if method != "penalty":
                 lam = lam + delta[2 * n_dofs:]
             t = _timed(timings, "solve", t)
         else:
@@ -222,11 +243,8 @@ def solve(problem: Problem) -> Solution:
                               f"{solver['max_iterations']} iterations (relative residual "
                               f"{history[-1]:.3e}); use more load steps or a larger "
                               f"max_iterations")
-        if method == "lagrange":
-            reactions = -lam
-        else:
-            reactions = -penalty * (G @ d - g)
-        steps.append(StepResult(float(s), d.reshape(-1, 2).copy(), response, reactions,
+        multipliers = lam.copy() if method != "penalty" else penalty * (G @ d - g)
+        steps.append(StepResult(float(s), d.reshape(-1, 2).copy(), response, multipliers,
                                 iteration - 1, tuple(history)))
     return Solution(problem, tuple(steps), timings)
 
@@ -236,6 +254,6 @@ def constraint_reactions(solution: Solution, step: StepResult):
     problem = solution.problem
     deformed = []
     for constraint in problem.constraints.constraints:
-        shape = problem.approximant.evaluate(constraint.points, derivatives=0)
-        deformed.append(constraint.points + shape.interpolate(step.coefficients))
-    return Reactions(step.reactions).per_constraint(problem.constraints, deformed)
+        shape = problem.approximant.evaluate(constraint.samples, derivatives=0)
+        deformed.append(constraint.samples + shape.interpolate(step.coefficients))
+    return problem.constraints.reactions(step.multipliers, deformed)

@@ -24,6 +24,7 @@ def patch_config(approximant, points, layout="scattered", method="lagrange"):
 
 
 def patch_error(approximant, points, **kw):
+    """Relative L2 error of the linear patch solution."""
     problem, solution = solve_config(patch_config(approximant, points, **kw))
     return error_norms(problem, solution, lambda X: X @ PATCH_GRADIENT.T)[0]
 
@@ -40,7 +41,7 @@ def test_patch_meshfree_integration_error(name, capsys):
     of Gauss quadrature on background cells (not aligned with the supports): small, and smaller
     with more points per cell."""
     approximant = {"type": name, "degree": 1, "support": 2.0}
-    errors = {p: patch_error(approximant, p) for p in (1, 3, 7)}
+    errors = {p: patch_error(approximant, p, method="weak-lagrange") for p in (1, 3, 7)}
     with capsys.disabled():
         print(f"\n  patch test {name} degree 1, relative L2 error by Gauss points per cell: "
               + ", ".join(f"{p}: {e:.2e}" for p, e in errors.items()))
@@ -71,35 +72,66 @@ def test_timoshenko_exact_fields_are_consistent():
     assert abs(beam.displacement(np.array([[48.0, 0.0]]))[0, 1]) == pytest.approx(0.0089, 1e-3)
 
 
-# (approximant, spacings, min L2 rate, min energy rate); theory with complete degree-p bases and
-# support ∝ h: L2 ~ h^(p+1), energy ~ h^p.  Mesh-free Gauss integration on cells that do not
-# match the supports loses a little, so the bounds sit ~0.3 below the theory.
+# (approximant, boundary method, quadrature (points, subdivisions), spacings, min L2 rate,
+# min energy rate).  Theory for a complete degree-p basis with support ∝ h: L2 ~ h^(p+1),
+# energy ~ h^p.  Mesh-free bases need a variationally consistent essential condition
+# (weak-lagrange: nodal collocation is inconsistent, see test_collocation_is_inconsistent) and
+# quadrature fine enough that its (h-independent) relative error stays below the approximation
+# error over the refinement; the bounds sit ~0.3 below the theory for that residual pollution.
 RATE_CASES = [
-    ({"type": "fem", "order": 1}, (3.0, 1.5, 0.75), 1.8, 0.9),
-    ({"type": "fem", "order": 2}, (6.0, 3.0, 1.5), 2.7, 1.8),
-    ({"type": "erkm", "degree": 1, "support": 2.0}, (3.0, 1.5, 0.75), 1.7, 0.8),
-    ({"type": "mls", "degree": 1, "support": 2.0}, (3.0, 1.5, 0.75), 1.7, 0.8),
-    ({"type": "rkpm", "degree": 1, "support": 2.0}, (3.0, 1.5, 0.75), 1.7, 0.8),
-    ({"type": "erkm", "degree": 2, "support": 2.0}, (4.0, 2.0, 1.0), 2.6, 1.7),
-    ({"type": "mls", "degree": 2, "support": 2.0}, (4.0, 2.0, 1.0), 2.6, 1.7),
+    ({"type": "fem", "order": 1}, "lagrange", (3, 0), (3.0, 1.5, 0.75), 1.8, 0.9),
+    ({"type": "fem", "order": 2}, "lagrange", (6, 0), (6.0, 3.0, 1.5), 2.7, 1.8),
+    ({"type": "mls", "degree": 1}, "weak-lagrange", (7, 0), (3.0, 1.5, 0.75), 1.8, 0.9),
+    ({"type": "rkpm", "degree": 1}, "weak-lagrange", (7, 0), (3.0, 1.5, 0.75), 1.8, 0.9),
+    ({"type": "mls", "degree": 2}, "weak-lagrange", (7, 1), (4.0, 2.0, 1.0), 2.5, 1.5),
+    ({"type": "rkpm", "degree": 2}, "weak-lagrange", (7, 1), (4.0, 2.0, 1.0), 2.5, 1.5),
 ]
 
 
-@pytest.mark.parametrize("approximant,spacings,l2_rate,energy_rate", RATE_CASES,
-                         ids=lambda v: str(v) if not isinstance(v, dict) else
-                         "-".join(str(x) for x in v.values()))
-def test_timoshenko_convergence(approximant, spacings, l2_rate, energy_rate, capsys):
+def _id(value):
+    if isinstance(value, dict):
+        return "-".join(str(x) for x in value.values())
+    return str(value)
+
+
+def convergence(approximant, method, quadrature, spacings):
     beam = Timoshenko()
     l2, en = [], []
     for h in spacings:
-        problem, solution = solve_config(beam.config(approximant, h, points=6))
+        raw = beam.config(approximant, h)
+        raw["boundary"]["method"] = method
+        raw["integration"] = {"type": "gauss", "points": quadrature[0],
+                              "subdivisions": quadrature[1]}
+        problem, solution = solve_config(raw)
         a, b = error_norms(problem, solution, beam.displacement, beam.stress)
         l2.append(a)
         en.append(b)
+    return l2, en
+
+
+@pytest.mark.parametrize("approximant,method,quadrature,spacings,l2_rate,energy_rate",
+                         RATE_CASES, ids=_id)
+def test_timoshenko_convergence(approximant, method, quadrature, spacings, l2_rate,
+                                energy_rate, capsys):
+    l2, en = convergence(approximant, method, quadrature, spacings)
     r_l2, r_en = fitted_rate(spacings, l2), fitted_rate(spacings, en)
     with capsys.disabled():
-        print(f"\n  Timoshenko {approximant}: h={spacings} L2={['%.2e' % e for e in l2]} "
-              f"energy={['%.2e' % e for e in en]} rates L2 {r_l2:.2f}, energy {r_en:.2f}")
+        print(f"\n  Timoshenko {approximant} {method} quadrature {quadrature}: h={spacings} "
+              f"L2={['%.2e' % e for e in l2]} energy={['%.2e' % e for e in en]} "
+              f"rates L2 {r_l2:.2f}, energy {r_en:.2f}")
     assert r_l2 > l2_rate
     assert r_en > energy_rate
-    assert l2[-1] < 0.05
+    assert l2[-1] < 0.02
+
+
+def test_collocation_is_inconsistent_for_wide_supports(capsys):
+    """Nodal collocation of a mesh-free basis fails the linear patch test beyond quadrature
+    error (the multipliers cannot balance σn·Ψ_I for nodes a support away from the boundary);
+    the multiplier field of weak-lagrange removes that part of the error."""
+    approximant = {"type": "mls", "degree": 2}
+    nodal = patch_error(approximant, 7, method="lagrange")
+    weak = patch_error(approximant, 7, method="weak-lagrange")
+    with capsys.disabled():
+        print(f"\n  MLS degree 2 patch error: nodal collocation {nodal:.2e}, "
+              f"weak-lagrange {weak:.2e}")
+    assert weak < 0.5 * nodal

@@ -93,9 +93,9 @@ def dense(shape, which="values"):
 def dense_rational(approximant, points, derivatives):
     """The B-spline part ``R`` and its derivatives as a dense ``(n, N, c)`` array."""
     data = approximant.kernel_data(points)
-    stack = approximant.rational_part(data, derivatives)
+    stack = approximant.rational_part(data, derivatives).transpose(1, 2, 0)
     out = np.zeros((len(points), approximant.n_dofs, stack.shape[-1]))
-    np.add.at(out, (np.arange(len(points))[:, None], data.indices), stack)
+    np.add.at(out, (np.arange(len(points))[:, None], data.indices[:, :stack.shape[1]]), stack)
     return out
 
 
@@ -306,7 +306,8 @@ def test_first_derivatives_against_finite_differences(name, knots, degree):
     points = random_points(disc, 60, seed=8)
     a, length = approximant.support_radius, box(disc)[1].max()
     data = approximant.kernel_data(points)
-    rational = approximant.rational_part(data, 0)[..., 0]
+    rational = approximant.rational_part(data, 0)[0]
+    rational = np.pad(rational, [(0, 0), (0, data.indices.shape[1] - rational.shape[1])])
     origin = monomials_at_origin(degree)
     b = np.linalg.solve(data.moment, (origin - np.einsum("qj,qjm->qm", rational,
                                                          data.basis))[..., None])[..., 0]

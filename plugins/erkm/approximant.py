@@ -115,17 +115,34 @@ class ErkmApproximant(KernelApproximant):
 
     # -- the two parts ----------------------------------------------------------------------
     def rational_part(self, data: KernelData, derivatives: int) -> np.ndarray:
-        """The B-spline part ``R`` and its derivatives as a stack ``(n, k, c)`` on ``data``'s layout.
+        """The B-spline part ``R`` and its derivatives on the leading columns of ``data``'s layout.
 
-        ``c`` is 1, 3 or 6 (values; x, y; xx, xy, yy).  Raises where no closed-knot kernel covers
-        a point, naming the ``knot_spacing`` to use.
+        Returns a stack ``(c, n, kb)``, ``c`` = 1, 3 or 6 (values; x, y; xx, xy, yy), for the first
+        ``kb <= k`` neighbour columns: every neighbour within the B-spline reach of some point of
+        the chunk lies in them (the core lists neighbours nearest first, so ``kb`` is usually
+        much smaller than ``k`` when the window is wider than the B-splines); ``R`` is zero in the
+        other columns.  Raises where no closed-knot kernel covers a point, naming the
+        ``knot_spacing`` to use.
         """
+        kb = self._bspline_columns(data)
         if isinstance(self.bsplines, OpenKnotBasis):
-            return self.bsplines.evaluate(data.points, data.indices, data.mask, derivatives)
-        stack, total = self.bsplines.evaluate(data.offsets, data.mask, derivatives)
+            return self.bsplines.evaluate(data.points, data.indices[:, :kb], data.mask[:, :kb],
+                                          derivatives)
+        stack, total = self.bsplines.evaluate(data.offsets[:, :kb], data.mask[:, :kb],
+                                              derivatives)
         if np.any(total <= 0.0):
             self._raise_uncovered(data.points[np.flatnonzero(total <= 0.0)[0]])
         return stack
+
+    def _bspline_columns(self, data: KernelData) -> int:
+        """One past the last neighbour column holding a node within the B-spline reach."""
+        reach = self.bsplines.reach
+        if reach >= self.support_radius:
+            return data.indices.shape[1]
+        near = np.einsum("nki,nki->nk", data.offsets, data.offsets) < reach * reach
+        near &= data.mask
+        columns = np.flatnonzero(near.any(axis=0))
+        return int(columns[-1]) + 1 if columns.size else 1
 
     def _check_coverage(self, points: np.ndarray) -> None:
         """Raise before any work if a closed-knot kernel leaves one of ``points`` uncovered."""
@@ -146,13 +163,15 @@ class ErkmApproximant(KernelApproximant):
 
     def _shape_chunk(self, data: KernelData, derivatives: int) -> tuple:
         """Eq. 46 for the values and Eq. 49 for the derivatives, with one batched solve."""
-        rational = self.rational_part(data, derivatives)                     # (n, k, c)
-        c = rational.shape[-1]
-        # right-hand sides [c_beta - sum_j R_j^(beta) H_j], one column per derivative (n, m, c)
-        rhs = self._origin_terms[:, :c] - np.matmul(data.basis.transpose(0, 2, 1), rational)
-        coefficients = moment_solve(data, rhs)
-        weighted = data.basis * data.window[..., None]                        # H_i phi_i
-        shape = rational + np.matmul(weighted, coefficients)
+        rational = self.rational_part(data, derivatives)                     # (c, n, kb)
+        c, _, kb = rational.shape
+        # right-hand sides c_beta - sum_j R_j^(beta) H_j, one per derivative: (n, c, m)
+        rhs = self._origin_terms[:c] - np.matmul(rational.transpose(1, 0, 2),
+                                                 data.basis[:, :kb])
+        coefficients = moment_solve(data, rhs.transpose(0, 2, 1))             # (n, m, c)
+        shape = np.matmul(data.basis, coefficients)                           # (n, k, c)
+        shape *= data.window[..., None]
+        shape[:, :kb] += rational.transpose(1, 2, 0)
         values = shape[..., 0]
         gradients = shape[..., 1:3] if derivatives >= 1 else None
         hessians = shape[..., 3:6] if derivatives >= 2 else None
@@ -160,10 +179,10 @@ class ErkmApproximant(KernelApproximant):
 
 
 def origin_terms(degree: int, support_radius: float) -> np.ndarray:
-    """Columns ``c_beta = (-1)^|beta| a^-|beta| H^(beta)(0)`` for :data:`DERIVATIVE_ORDERS` ``(m, 6)``."""
-    columns = [(-1.0 / support_radius) ** (bx + by) * monomials_at_origin(degree, (bx, by))
-               for bx, by in DERIVATIVE_ORDERS]
-    return np.stack(columns, axis=1)
+    """Rows ``c_beta = (-1)^|beta| a^-|beta| H^(beta)(0)`` for :data:`DERIVATIVE_ORDERS` ``(6, m)``."""
+    rows = [(-1.0 / support_radius) ** (bx + by) * monomials_at_origin(degree, (bx, by))
+            for bx, by in DERIVATIVE_ORDERS]
+    return np.stack(rows)
 
 
 def moment_solve(data: KernelData, rhs: np.ndarray) -> np.ndarray:

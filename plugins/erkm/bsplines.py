@@ -16,58 +16,37 @@ Loops run over the degree and the derivative order only, never over points.
 
 from __future__ import annotations
 
-from fractions import Fraction
-from functools import lru_cache
 from math import comb, factorial
 
 import numpy as np
 
 
-@lru_cache(maxsize=None)
-def cardinal_pieces(degree: int) -> np.ndarray:
-    """Polynomial pieces of the centred cardinal B-spline, padded with a zero piece each side.
-
-    Row ``l + 1`` holds the ascending-power coefficients in ``u = s - l`` of
-    ``B_p(s - (p+1)/2) = (1/p!) sum_{k <= l} (-1)^k C(p+1, k) (s - k)^p`` on ``l <= s < l + 1``
-    (``l = 0 .. p``), computed in exact rational arithmetic; rows 0 and ``p + 2`` are zero.
-
-    >>> cardinal_pieces(1).tolist()
-    [[0.0, 0.0], [0.0, 1.0], [1.0, -1.0], [0.0, 0.0]]
-    """
-    p = degree
-    table = np.zeros((p + 3, p + 1))
-    for piece in range(p + 1):
-        coefs = [Fraction(0)] * (p + 1)
-        for k in range(piece + 1):
-            sign = (-1) ** k * comb(p + 1, k)
-            for power in range(p + 1):     # (u + piece - k)^p expanded in u
-                coefs[power] += sign * comb(p, power) * Fraction(piece - k) ** (p - power)
-        table[piece + 1] = [float(c / factorial(p)) for c in coefs]
-    table.setflags(write=False)
-    return table
-
-
 def cardinal_bspline(t: np.ndarray, degree: int, orders: int = 0) -> np.ndarray:
     """The centred cardinal B-spline and its derivatives at ``t``; returns ``(orders + 1, *t.shape)``.
 
-    Zero outside ``|t| < (p + 1)/2``.  Derivatives are with respect to ``t`` (unit knot spacing).
+    ``B_p`` has unit knot spacing and support ``|t| < (p + 1)/2``; derivatives are with respect to
+    ``t``.  By symmetry it is evaluated from the nearer end of its support: with
+    ``s = (p + 1)/2 - |t|``, ``B_p = (1/p!) sum_{k < (p+1)/2} (-1)^k C(p+1, k) (s - k)_+^p``, a sum of
+    at most ``(p + 2) // 2`` truncated powers of size at most ``((p + 1)/2)^p`` (little
+    cancellation), zero outside the support.  Odd derivatives change sign with ``t``.
 
-    >>> cardinal_bspline(np.array([0.0, 1.0, 2.5]), 3).round(6).tolist()
-    [[0.666667, 0.166667, 0.0]]
+    >>> cardinal_bspline(np.array([0.0, 1.0, -1.5, 2.5]), 3).round(6).tolist()
+    [[0.666667, 0.166667, 0.020833, 0.0]]
     """
-    table = cardinal_pieces(degree)
-    s = np.asarray(t, dtype=float) + 0.5 * (degree + 1)
-    cell = np.floor(s)
-    u = s - cell
-    row = np.clip(cell + 1, 0, degree + 2).astype(np.intp)
-    out = np.empty((orders + 1,) + s.shape)
-    for order in range(orders + 1):
-        # Horner on the order-th derivative of the piece: coefficient m carries m!/(m-order)!
-        value = np.zeros(s.shape)
-        for power in range(degree, order - 1, -1):
-            scale = factorial(power) / factorial(power - order)
-            value = value * u + scale * table[row, power]
-        out[order] = value
+    p = degree
+    t = np.asarray(t, dtype=float)
+    distance = 0.5 * (p + 1) - np.abs(t)
+    out = np.zeros((orders + 1,) + t.shape)
+    for k in range((p + 2) // 2):
+        reach = np.maximum(distance - k, 0.0) if k else np.maximum(distance, 0.0)
+        powers = [(reach > 0.0).astype(float), reach]      # (s - k)_+^0 is a step
+        for _ in range(2, p + 1):
+            powers.append(powers[-1] * reach)
+        term = (-1) ** k * comb(p + 1, k)
+        for order in range(min(orders, p) + 1):
+            out[order] += (term / factorial(p - order)) * powers[p - order]
+    if orders >= 1:
+        out[1::2] *= -np.sign(t)
     return out
 
 

@@ -1,9 +1,10 @@
 """The B-spline part ``R_i`` of ERKM (paper Eqs. 26–33) on the padded neighbour layout.
 
-Both variants return a *derivative stack* ``(n, k, c)``: component 0 is ``R_i(x_q)`` for the j-th
-neighbour ``i`` of point ``q``, components ``1, 2`` the x and y derivatives and, for second
-derivatives, ``3, 4, 5`` the ``xx``, ``xy``, ``yy`` ones (:data:`DERIVATIVE_ORDERS`).  Padding
-entries are zero in every component.
+Both variants return a *derivative stack* ``(c, n, k)`` (component-major, so that every component
+is a contiguous array): ``stack[0, q, j]`` is ``R_i(x_q)`` for the j-th neighbour ``i`` of point
+``q``, components ``1, 2`` the x and y derivatives and, for second derivatives, ``3, 4, 5`` the
+``xx``, ``xy``, ``yy`` ones (:data:`DERIVATIVE_ORDERS`).  Padding entries are zero in every
+component.
 """
 
 from __future__ import annotations
@@ -27,29 +28,33 @@ def n_components(derivatives: int) -> int:
 def _tensor_stack(along_x: np.ndarray, along_y: np.ndarray, derivatives: int) -> np.ndarray:
     """``D^beta (N(x) N(y)) = N^(bx)(x) N^(by)(y)`` from per-axis ``(orders + 1, n, k)`` arrays."""
     orders = DERIVATIVE_ORDERS[:n_components(derivatives)]
-    return np.stack([along_x[bx] * along_y[by] for bx, by in orders], axis=-1)
+    out = np.empty((len(orders),) + along_x.shape[1:])
+    for c, (bx, by) in enumerate(orders):
+        np.multiply(along_x[bx], along_y[by], out=out[c])
+    return out
 
 
 def rational_normalise(stack: np.ndarray, derivatives: int) -> tuple[np.ndarray, np.ndarray]:
     """``R_i = N_i / S`` with ``S = sum_j N_j`` (Eq. 26, unit weights) and its quotient-rule derivatives.
 
-    Returns ``(R stack, S)``; where ``S = 0`` (no kernel covers the point) ``R`` is zero.
+    ``stack`` is the ``(c, n, k)`` stack of the kernels ``N``; returns ``(R stack, S)`` with
+    ``S`` ``(n,)``.  Where ``S = 0`` (no kernel covers the point) ``R`` is zero.
     """
-    total = stack.sum(axis=1)                                    # (n, c): S and its derivatives
-    covered = total[:, 0] > 0.0
-    inverse = np.where(covered, 1.0 / np.where(covered, total[:, 0], 1.0), 0.0)[:, None]
+    total = stack.sum(axis=2)[..., None]                 # (c, n, 1): S and its derivatives
+    covered = total[0] > 0.0
+    inverse = np.where(covered, 1.0 / np.where(covered, total[0], 1.0), 0.0)
     out = np.empty_like(stack)
-    out[..., 0] = stack[..., 0] * inverse
+    r = np.multiply(stack[0], inverse, out=out[0])
     if derivatives >= 1:
-        for c in (1, 2):
-            out[..., c] = (stack[..., c] - out[..., 0] * total[:, None, c]) * inverse
+        for c in (1, 2):                                 # R_x = (N_x - R S_x) / S
+            out[c] = (stack[c] - r * total[c]) * inverse
     if derivatives >= 2:
-        r, rx, ry = out[..., 0], out[..., 1], out[..., 2]
-        sx, sy = total[:, None, 1], total[:, None, 2]
-        out[..., 3] = (stack[..., 3] - 2.0 * rx * sx - r * total[:, None, 3]) * inverse
-        out[..., 4] = (stack[..., 4] - rx * sy - ry * sx - r * total[:, None, 4]) * inverse
-        out[..., 5] = (stack[..., 5] - 2.0 * ry * sy - r * total[:, None, 5]) * inverse
-    return out, total[:, 0]
+        rx, ry = out[1], out[2]
+        sx, sy = total[1], total[2]
+        out[3] = (stack[3] - 2.0 * rx * sx - r * total[3]) * inverse
+        out[4] = (stack[4] - rx * sy - ry * sx - r * total[4]) * inverse
+        out[5] = (stack[5] - 2.0 * ry * sy - r * total[5]) * inverse
+    return out, total[0, :, 0]
 
 
 @attrs.frozen
@@ -181,7 +186,7 @@ class OpenKnotBasis:
 
     def evaluate(self, points: np.ndarray, indices: np.ndarray, mask: np.ndarray,
                  derivatives: int) -> np.ndarray:
-        """R stack ``(n, k, c)`` at ``points`` for neighbour node ``indices`` ``(n, k)``."""
+        """R stack ``(c, n, k)`` at ``points`` for neighbour node ``indices`` ``(n, k)``."""
         size = self.upper - self.lower
         outside = np.any((points < self.lower - 1e-10 * size)
                          | (points > self.upper + 1e-10 * size), axis=1)

@@ -59,6 +59,9 @@ class FemApproximant(Approximant):
         self.discretisation = discretisation
         self.order = int(order)
         self.reproduces_degree = self.order
+        # the stiffness integrand ∇Ψ·∇Ψ is a polynomial of degree 2(order - 1) on each cell:
+        # a rule of lower exactness leaves spurious zero-energy modes
+        self.required_quadrature_degree = 2 * (self.order - 1)
         self.a_min = None
         nodes = discretisation.nodes
         vertices = nodes[triangles]

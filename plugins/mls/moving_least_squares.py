@@ -54,9 +54,11 @@ def mls_shape_functions(data, degree: int, radius: float, derivatives: int
     window_gradient = data.window_gradient                                            # (n, k, 2)
     basis_slope = np.stack([monomials_at_origin(degree, beta) for beta in ((1, 0), (0, 1))],
                            axis=-1) / radius                                          # -dp
+    window_term = fitted[..., None] * window_gradient                   # (p_i . c) dphi_i
     # dA c = sum_i p_i (p_i . c) dphi_i, both directions at once: (n, m, 2)
-    moment_slope_c = np.matmul(basis.transpose(0, 2, 1), fitted[..., None] * window_gradient)
+    moment_slope_c = np.matmul(basis.transpose(0, 2, 1), window_term)
     dcoefficients = -data.solve(basis_slope + moment_slope_c)                         # dc
-    gradients = (np.matmul(basis, dcoefficients) * window[..., None]
-                 + fitted[..., None] * window_gradient)
+    gradients = np.matmul(basis, dcoefficients)
+    gradients *= window[..., None]
+    gradients += window_term
     return values, gradients

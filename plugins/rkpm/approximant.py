@@ -49,8 +49,8 @@ class RkpmApproximant(KernelApproximant):
                  support_radius: float | None = None, window: str = "quartic-spline",
                  chunk_size: int = 8192, gradients: str = "direct"):
         if gradients not in GRADIENT_MODES:
-            raise ConfigError(f"rkpm: gradients must be one of {', '.join(map(repr, GRADIENT_MODES))}"
-                              f", got {gradients!r}")
+            modes = ", ".join(map(repr, GRADIENT_MODES))
+            raise ConfigError(f"rkpm: gradients must be one of {modes}, got {gradients!r}")
         if window not in WINDOWS:
             raise ConfigError(f"rkpm: unknown window {window!r}; use one of "
                               f"{', '.join(map(repr, WINDOWS))}")

@@ -108,14 +108,16 @@ def direct_gradients(data, degree: int, radius: float, coefficients: np.ndarray,
     diff = np.stack([differentiation_matrix(degree, d, radius) for d in range(2)])  # (2, m, m)
     shifted = np.einsum("dms,ns->nmd", diff, coefficients)            # D_d b: (n, m, 2)
     moving = _rows_dot(basis, shifted)                                 # dH_i . b: (n, k, 2)
+    window_term = fitted[..., None] * window_gradient                  # (H_i.b) dphi_i
     weights = np.concatenate([(fitted * window)[..., None],
-                              moving * window[..., None] + fitted[..., None] * window_gradient],
-                             axis=-1)
+                              moving * window[..., None] + window_term], axis=-1)
     sums = _weighted_sum(basis, weights)                               # (n, m, 3); [..., 0] = M b
     dmoment_b = np.einsum("ns,dsm->nmd", sums[..., 0], diff) + sums[..., 1:]
     dcoefficients = -data.solve(dmoment_b)                             # db = -M^{-1} dM b
-    return (_rows_dot(basis, dcoefficients + shifted) * window[..., None]
-            + fitted[..., None] * window_gradient)
+    gradients = _rows_dot(basis, dcoefficients + shifted)
+    gradients *= window[..., None]
+    gradients += window_term
+    return gradients
 
 
 def implicit_shape_functions(data, degree: int, radius: float, derivatives: int
