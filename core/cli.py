@@ -38,8 +38,10 @@ def _cmd_plugins(_args) -> int:
     from .registry import KINDS, get_registry
 
     registry = get_registry()
+    titles = {"approximant": "approximants", "constitutive": "constitutive models",
+              "integrator": "integrators"}
     for kind in KINDS:
-        print(f"{kind}s:")
+        print(f"{titles[kind]}:")
         for entry in registry.entries(kind):
             print(f"  {entry.spec.name:<20} {entry.spec.description}  [{entry.source}]")
     return 0

@@ -97,7 +97,7 @@ def build_problem(config: Config) -> Problem:
     table = dict(config["approximant"])
     spec = registry.get("approximant", table.pop("type"))
     approximant = spec.factory(disc, **table)
-    t = _timed(timings, "neighbours", t)
+    t = _timed(timings, "approximant", t)
     table = dict(config["integration"])
     integrator = registry.get("integrator", table.pop("type")).factory(**table)
     if integrator.exact_degree < approximant.required_quadrature_degree:
@@ -179,6 +179,7 @@ def solve(problem: Problem) -> Solution:
     n_dofs = problem.approximant.n_dofs
     G = problem.constraints.matrix
     n_rows = G.shape[0]
+    abs_G = abs(G)
     timings = dict(problem.timings)
     d = np.zeros(2 * n_dofs)
     lam = np.zeros(n_rows)
@@ -202,10 +203,11 @@ def solve(problem: Problem) -> Solution:
             response = model.evaluate(F, cells=rule.cells, weights=rule.weights)
             t = _timed(timings, "constitutive", t)
             f_int = asm.internal_force(response.membrane_force)
-            K = asm.tangent(response.tangent)
-            t = _timed(timings, "assembly", t)
+            K = None
             if method == "penalty" and penalty is None:
+                K = asm.tangent(response.tangent)
                 penalty = cfg["boundary"]["penalty"] * float(np.mean(np.abs(K.diagonal())))
+            t = _timed(timings, "assembly", t)
             violation = G @ d - g
             if method != "penalty":
                 residual = f_int - f_ext + G.T @ lam
@@ -214,7 +216,8 @@ def solve(problem: Problem) -> Solution:
             scale = max(np.linalg.norm(f_ext), np.linalg.norm(f_int),
                         np.linalg.norm(G.T @ lam) if method != "penalty" else 0.0, 1e-300)
             rel = float(np.linalg.norm(residual) / scale)
-            u_scale = max(np.linalg.norm(g), np.linalg.norm(G @ d), 1e-300)
+            # the size of the terms summed in G d (a zero prescribed value has no scale)
+            u_scale = max(np.linalg.norm(g), np.linalg.norm(abs_G @ np.abs(d)), 1e-300)
             rel_c = float(np.linalg.norm(violation) / u_scale) if n_rows else 0.0
             # round-off floor of the assembled residual, relative to its scale
             floor = 1e3 * np.finfo(float).eps * asm.internal_force_magnitude(
@@ -223,6 +226,9 @@ def solve(problem: Problem) -> Solution:
             if iteration > 1 and rel <= max(tolerance, floor) and (method == "penalty"
                                                        or rel_c <= solver["tolerance"]):
                 break
+            if K is None:       # the tangent only when another solve is needed
+                K = asm.tangent(response.tangent)
+                t = _timed(timings, "assembly", t)
             if method != "penalty":
                 system = sp.block_array([[K, G.T], [G, None]], format="csc")
                 rhs = -np.concatenate([residual, violation])

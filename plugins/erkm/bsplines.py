@@ -36,15 +36,18 @@ def cardinal_bspline(t: np.ndarray, degree: int, orders: int = 0) -> np.ndarray:
     p = degree
     t = np.asarray(t, dtype=float)
     distance = 0.5 * (p + 1) - np.abs(t)
+    lowest = p - min(orders, p)                    # smallest exponent needed
     out = np.zeros((orders + 1,) + t.shape)
     for k in range((p + 2) // 2):
-        reach = np.maximum(distance - k, 0.0) if k else np.maximum(distance, 0.0)
-        powers = [(reach > 0.0).astype(float), reach]      # (s - k)_+^0 is a step
-        for _ in range(2, p + 1):
-            powers.append(powers[-1] * reach)
+        reach = np.maximum(distance - k if k else distance, 0.0)       # (s - k)_+
         term = (-1) ** k * comb(p + 1, k)
-        for order in range(min(orders, p) + 1):
-            out[order] += (term / factorial(p - order)) * powers[p - order]
+        power = (reach > 0.0).astype(float) if lowest == 0 else reach  # (s - k)_+^lowest
+        for _ in range(1, lowest):
+            power = power * reach
+        for exponent in range(lowest, p + 1):      # order p - exponent: (s - k)_+^e / e!
+            if exponent > lowest:
+                power = power * reach
+            out[p - exponent] += (term / factorial(exponent)) * power
     if orders >= 1:
         out[1::2] *= -np.sign(t)
     return out

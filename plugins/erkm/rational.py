@@ -83,13 +83,12 @@ class ClosedKnotKernels:
                  ) -> tuple[np.ndarray, np.ndarray]:
         """``(R stack, S)`` at offsets ``x - x_i`` ``(n, k, 2)``; ``mask`` marks real neighbours."""
         h = self.knot_spacing
-        t = offsets / h
-        along_x = cardinal_bspline(t[..., 0], self.degree, derivatives)
-        along_y = cardinal_bspline(t[..., 1], self.degree, derivatives)
-        scale = h ** -np.arange(derivatives + 1)[:, None, None]        # d/dx = (1/h) d/dt
-        along_x = along_x * scale * mask
-        along_y = along_y * scale
-        return rational_normalise(_tensor_stack(along_x, along_y, derivatives), derivatives)
+        t = np.where(mask[..., None], offsets * (1.0 / h), np.inf)      # padding: no kernel
+        along = cardinal_bspline(t, self.degree, derivatives)          # (orders + 1, n, k, 2)
+        for order in range(1, derivatives + 1):
+            along[order] *= h ** -order                                # d/dx = (1/h) d/dt
+        stack = _tensor_stack(along[..., 0], along[..., 1], derivatives)
+        return rational_normalise(stack, derivatives)
 
 
 @attrs.frozen(eq=False)

@@ -8,6 +8,7 @@
 
 from __future__ import annotations
 
+from tensionfield.errors import ConfigError
 from tensionfield.registry import ApproximantSpec, hookimpl
 from tensionfield.schema import Param, Schema
 
@@ -16,11 +17,23 @@ from .location import CellLocator
 
 __all__ = ["FemApproximant", "CellLocator", "FEM_SPEC", "tensionfield_approximants"]
 
+def _fem_factory(discretisation, order=None, degree=None):
+    """``degree`` is accepted as a synonym of ``order`` so that a config can swap approximant
+    types (``--set approximant.type=fem``) without renaming its degree."""
+    if order is not None and degree is not None and order != degree:
+        raise ConfigError(f"[approximant] fem: order = {order} and degree = {degree} disagree; "
+                          f"give one of them")
+    return FemApproximant(discretisation, order=order or degree or 1)
+
+
 FEM_SPEC = ApproximantSpec(
     name="fem",
-    factory=FemApproximant,
-    schema=Schema((Param("order", int, 1, "1: linear (P1), 2: quadratic (P2) triangles",
-                         choices=(1, 2)),)),
+    factory=_fem_factory,
+    schema=Schema((Param("order", (int, type(None)), None,
+                         "1: linear (P1), 2: quadratic (P2) triangles (default 1)",
+                         choices=(1, 2, None)),
+                   Param("degree", (int, type(None)), None, "synonym of order",
+                         choices=(1, 2, None)))),
     description="continuous Lagrange finite elements (P1 or P2) on the background triangles; "
                 "interpolating, support fixed by the mesh",
 )
