@@ -178,3 +178,30 @@ def build_constraint_system(approximant: Approximant, constraints: list[Constrai
     matrix = sp.vstack(blocks, format="csr") if blocks else sp.csr_array((0, 2 * n_dofs))
     cat = (lambda parts: np.concatenate(parts) if parts else np.zeros(0, np.int64))
     return ConstraintSystem(matrix, cat(c_of), cat(r_of), cat(i_of), tuple(constraints))
+
+
+def free_rigid_body_modes(system: ConstraintSystem, dof_positions: np.ndarray) -> list[str]:
+    """Names of the rigid-body modes (x, y translation; rotation) the constraints leave free.
+
+    Every basis here reproduces linear fields, so the coefficients ``d_I = r(x_I)`` of a rigid
+    mode ``r`` give exactly that mode, and ``G d = 0`` means the constraints do not see it.
+    """
+    centre = dof_positions.mean(axis=0)
+    size = max(float(np.ptp(dof_positions, axis=0).max()), 1e-300)
+    rel = (dof_positions - centre) / size
+    modes = np.zeros((len(dof_positions), 2, 3))
+    modes[:, 0, 0] = 1.0
+    modes[:, 1, 1] = 1.0
+    modes[:, 0, 2], modes[:, 1, 2] = -rel[:, 1], rel[:, 0]
+    if system.n_rows == 0:
+        return ["translation in x", "translation in y", "rotation"]
+    seen = system.matrix @ modes.reshape(-1, 3)              # (rows, 3)
+    _, sv, vt = np.linalg.svd(seen, full_matrices=True)
+    sv = np.concatenate([sv, np.zeros(3 - len(sv))])
+    # a mode is free when the constraints see it ~1e8 times less than the best-seen mode
+    free = vt[sv <= 1e-8 * max(sv.max(), 1e-300)] if sv.max() > 0 else vt
+    names = []
+    for mode in free:
+        k = int(np.argmax(np.abs(mode)))
+        names.append(["translation in x", "translation in y", "rotation"][k])
+    return names

@@ -21,7 +21,7 @@ from .approximant import Approximant, ShapeFunctions
 from .assembly import Assembler, displacement_gradient
 from .boundary import (COMPONENT_INDEX, Constraint, ConstraintSystem, affine_displacement,
                        build_constraint_system, collocation_operator, collocation_points,
-                       multiplier_field_operator)
+                       free_rigid_body_modes, multiplier_field_operator)
 from .config import Config
 from .constitutive import IDENTITY, ConstitutiveModel, MaterialResponse
 from .discretisation import Discretisation
@@ -134,6 +134,10 @@ def build_problem(config: Config) -> Problem:
                                       tuple(COMPONENT_INDEX[c] for c in item["components"]),
                                       prescribed))
     system = build_constraint_system(approximant, constraints)
+    free = free_rigid_body_modes(system, approximant.dof_positions)
+    if free:
+        raise ConfigError(f"the boundary conditions leave rigid-body motion free "
+                          f"({', '.join(free)}); constrain more components in [boundary]")
 
     external = np.zeros(2 * approximant.n_dofs)
     if loads["point"]:

@@ -51,8 +51,14 @@ def monomials(z: np.ndarray, degree: int, derivative: tuple[int, int] = (0, 0)) 
     z = np.asarray(z, dtype=float)
     powers_x = _powers(z[..., 0], degree)
     powers_y = _powers(z[..., 1], degree)
-    out = powers_x[..., np.clip(ex, 0, None)] * powers_y[..., np.clip(ey, 0, None)]
-    return out * coef
+    out = np.zeros(z.shape[:-1] + (len(exps),))
+    # one column per monomial: a loop over the few monomials, vectorised over points
+    # (fancy indexing on the last axis was ~6x slower)
+    for j in np.flatnonzero(coef):
+        np.multiply(powers_x[ex[j]], powers_y[ey[j]], out=out[..., j])
+        if coef[j] != 1.0:
+            out[..., j] *= coef[j]
+    return out
 
 
 def monomials_at_origin(degree: int, derivative: tuple[int, int] = (0, 0)) -> np.ndarray:
@@ -65,10 +71,9 @@ def monomials_at_origin(degree: int, derivative: tuple[int, int] = (0, 0)) -> np
     return out
 
 
-def _powers(values: np.ndarray, degree: int) -> np.ndarray:
-    """``values[..., None] ** arange(degree + 1)`` by repeated multiplication."""
-    out = np.empty(values.shape + (degree + 1,))
-    out[..., 0] = 1.0
-    for k in range(1, degree + 1):
-        out[..., k] = out[..., k - 1] * values
+def _powers(values: np.ndarray, degree: int) -> list[np.ndarray]:
+    """``[values**0, values**1, ..., values**degree]`` by repeated multiplication."""
+    out = [np.ones_like(values)]
+    for _ in range(degree):
+        out.append(out[-1] * values)
     return out

@@ -1,11 +1,14 @@
-"""Throughput of ERKM shape functions (values + first derivatives) on one core.
+"""Throughput of ERKM shape functions (values + first derivatives) on one core, against MLS.
 
-Prints points per second for ERKM at degree 3 on scattered nodes, the time split between the
-shared kernel data (neighbours, monomials, window, moment matrix and its factor) and the ERKM
-formula, and, at the same support radius, the registered MLS approximant (full moment-matrix
-derivatives) when it is available.
+For scattered nodes on the unit square and degrees 2 and 3 at the default support (2 a_min),
+prints points per second of ``evaluate(points, derivatives=1)`` for ERKM and, at the same support
+radius, for the registered MLS approximant (full moment-matrix derivatives), and splits the time
+per chunk into the core's kernel data (neighbours, monomials, window, moment matrix, Cholesky)
+and the plugin's formula.  A last block measures the kernel data with the monomial evaluation
+proposed for the core (:func:`proposed_monomials`), which is where most of the time goes.
 
-Run: ``python studies/benchmarks/shape_functions_erkm.py [n_points] [n_nodes]``
+Run: ``python studies/benchmarks/shape_functions_erkm.py [n_points] [n_nodes]``.  Timings are the
+best of several repeats; on a loaded machine they still vary by some ten per cent.
 """
 
 from __future__ import annotations
@@ -15,14 +18,19 @@ import os
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
+import contextlib  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+import tensionfield.meshfree as meshfree  # noqa: E402
 from tensionfield.errors import PluginError  # noqa: E402
+from tensionfield.kernels.monomials import basis_size  # noqa: E402
 from tensionfield.registry import get_registry  # noqa: E402
 from tensionfield.testing.fixtures import rectangle_scattered  # noqa: E402
+
+CHUNK = 1024
 
 
 def best_of(repeats, function):
@@ -40,43 +48,77 @@ def build(name, disc, **params):
     return spec.factory(disc, **spec.schema.validate(params))
 
 
-def main(n_points: int = 100_000, n_nodes: int = 2000) -> None:
+def proposed_monomials(z, degree, derivative=(0, 0)):
+    """Values of the complete monomial basis, stored monomial-major and returned as a ``(..., m)``
+    view: each column is one contiguous multiplication (no fancy indexing).  Values only."""
+    assert derivative == (0, 0)
+    out = np.empty((basis_size(degree),) + z.shape[:-1])
+    x, y = np.ascontiguousarray(z[..., 0]), np.ascontiguousarray(z[..., 1])
+    out[0] = 1.0
+    start = 0
+    for total in range(1, degree + 1):
+        column = start + total
+        np.multiply(out[start:column], x, out=out[column:column + total])
+        np.multiply(out[column - 1], y, out=out[column + total])
+        start = column
+    return np.moveaxis(out, 0, -1)
+
+
+@contextlib.contextmanager
+def core_monomials(function):
+    """Temporarily evaluate the core's kernel data with another monomial function (what-if)."""
+    original = meshfree.monomials
+    meshfree.monomials = function
+    try:
+        yield
+    finally:
+        meshfree.monomials = original
+
+
+def split(approximant, chunk):
+    """Best times of the kernel data and of the plugin formula on one chunk."""
+    gradient = approximant.needs_window_gradient
+    shared, data = best_of(5, lambda: approximant.kernel_data(chunk, window_gradient=gradient))
+    formula, _ = best_of(5, lambda: approximant._shape_chunk(data, 1))
+    return shared, formula, data
+
+
+def report(label, approximant, points):
+    seconds, _ = best_of(3, lambda: approximant.evaluate(points, derivatives=1))
+    shared, formula, data = split(approximant, points[:CHUNK])
+    print(f"  {label:28s} {len(points) / seconds:9,.0f} points/s;  per {CHUNK} points: kernel "
+          f"data {shared * 1e3:6.1f} ms, formula {formula * 1e3:6.1f} ms "
+          f"({CHUNK / formula:9,.0f} points/s)")
+    return data
+
+
+def main(n_points: int = 50_000, n_nodes: int = 2000) -> None:
     side = int(np.sqrt(n_nodes) / 1.2)
     disc = rectangle_scattered(n=n_nodes - 4 * side, boundary_per_side=side, seed=0)
     points = np.random.default_rng(0).uniform(size=(n_points, 2))
-    print(f"{disc.n_nodes} scattered nodes on the unit square, mean spacing "
-          f"{disc.mean_spacing():.4g}; {n_points} random points; derivatives = 1; one thread")
+    print(f"{disc.n_nodes} scattered nodes on the unit square (mean spacing "
+          f"{disc.mean_spacing():.4g}); {n_points} random points; values + first derivatives; "
+          f"one thread; chunk_size {CHUNK}")
     for degree in (2, 3):
-        erkm = build("erkm", disc, degree=degree)
-        data = erkm.kernel_data(points[:erkm.chunk_size])
-        neighbours = data.mask.sum(axis=1)
-        seconds, _ = best_of(3, lambda: erkm.evaluate(points, derivatives=1))
-        shared, data = best_of(3, lambda: erkm.kernel_data(points[:erkm.chunk_size]))
-        formula, _ = best_of(3, lambda: erkm._shape_chunk(data, 1))
-        chunk = erkm.chunk_size
-        print(f"\nerkm degree {degree}: support a = {erkm.support_radius:.4g} "
-              f"({erkm.support_factor:g} a_min, {erkm.support_radius / disc.mean_spacing():.3g} "
-              f"spacings), knot_spacing {erkm.knot_spacing:.4g}, neighbours mean "
-              f"{neighbours.mean():.1f} max {neighbours.max()}")
-        print(f"  {n_points / seconds:12,.0f} points/s  ({seconds:.3f} s); per chunk of {chunk}: "
-              f"kernel data {shared * 1e3:.1f} ms, ERKM formula {formula * 1e3:.1f} ms")
-        for size in (1024, 2048, 4096):
-            small = build("erkm", disc, degree=degree, chunk_size=size)
-            t, _ = best_of(3, lambda: small.evaluate(points, derivatives=1))
-            print(f"  chunk_size {size:5d}: {n_points / t:12,.0f} points/s")
+        erkm = build("erkm", disc, degree=degree, chunk_size=CHUNK)
+        neighbours = erkm.kernel_data(points[:CHUNK]).mask.sum(axis=1)
+        print(f"\ndegree {degree}: support a = {erkm.support_radius:.4g} "
+              f"({erkm.support_factor:g} a_min = {erkm.support_radius / disc.mean_spacing():.3g} "
+              f"spacings); neighbours per point: mean {neighbours.mean():.1f}, max "
+              f"{neighbours.max()}; erkm knot_spacing {erkm.knot_spacing:.4g}")
+        data = report("erkm (quartic window)", erkm, points)
+        kb = erkm.rational_part(data, 1).shape[-1]
+        print(f"  {'':28s} (B-spline part on the first {kb} of {data.indices.shape[1]} "
+              f"neighbour columns)")
         try:
-            mls = build("mls", disc, degree=degree, support_radius=erkm.support_radius)
+            mls = build("mls", disc, degree=degree, support_radius=erkm.support_radius,
+                        chunk_size=CHUNK)
         except PluginError as exc:
             print(f"  (no MLS to compare: {exc})")
-            continue
-        t, _ = best_of(3, lambda: mls.evaluate(points, derivatives=1))
-        print(f"  mls at the same support ({mls.window_name} window): "
-              f"{n_points / t:12,.0f} points/s  ({t:.3f} s)")
-        for size in (1024, 2048):
-            mls_small = build("mls", disc, degree=degree, support_radius=erkm.support_radius,
-                              chunk_size=size)
-            t, _ = best_of(3, lambda: mls_small.evaluate(points, derivatives=1))
-            print(f"  mls chunk_size {size:5d}: {n_points / t:12,.0f} points/s")
+        else:
+            report(f"mls ({mls.window_name} window)", mls, points)
+        with core_monomials(proposed_monomials):
+            report("erkm, proposed monomials", erkm, points)
 
 
 if __name__ == "__main__":

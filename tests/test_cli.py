@@ -1,0 +1,92 @@
+"""The command line: run, check and their error paths (one message, exit 2, no output file)."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+import xarray as xr
+
+from tensionfield import example_path
+from tensionfield.cli import main
+
+SMALL = ["--set", "nodes.spacing=100.0", "--set", "approximant.degree=2"]
+
+
+@pytest.fixture
+def example(tmp_path):
+    target = tmp_path / "plate.toml"
+    shutil.copy(example_path("plate_tension.toml"), target)
+    return target
+
+
+def test_run_writes_a_result(example, tmp_path, capsys):
+    out = tmp_path / "out.nc"
+    assert main(["run", str(example), "-o", str(out), *SMALL]) == 0
+    text = capsys.readouterr().out
+    assert "reaction clamp" in text and "probe centre" in text
+    with xr.open_dataset(out) as ds:
+        # the clamp balances the 1 N/mm traction on the 500 mm edge
+        assert float(ds.reaction.isel(step=-1).sel(constraint="clamp", component="x")) == \
+            pytest.approx(-500.0, rel=1e-8)
+        assert "tensionfield_config" in ds.attrs
+
+
+def test_output_defaults_to_the_config_entry(example, tmp_path):
+    assert main(["run", str(example), *SMALL]) == 0
+    assert (tmp_path / "plate_tension.nc").is_file()
+
+
+def test_check_validates_without_solving(example, tmp_path, capsys):
+    assert main(["check", str(example), *SMALL]) == 0
+    assert "valid" in capsys.readouterr().out
+    assert not any(tmp_path.glob("*.nc"))
+
+
+@pytest.mark.parametrize("override,message", [
+    (["--set", "approximant.suport=2.0"], "did you mean 'support'"),
+    (["--set", "material.poisson_ratio=0.7"], "poisson_ratio"),
+    (["--set", "material.youngs_modulus=-1.0"], "youngs_modulus must be > 0"),
+    (["--set", "approximant.type=erkn"], "did you mean 'erkm'"),
+    (["--set", "approximant.support=0.5"], "support must be >= 1.0"),
+    (["--set", "approximant.support_radius=1.0"], "a_min"),
+    (["--set", "boundary.fixed=[{on = {edge = \"lft\"}}]"], "lft"),
+    (["--set", "boundary.fixed=[{on = {point = [1.0, 1.0]}}]"], "point"),
+    (["--set", "integration.points=4"], "points must be one of"),
+    (["--set", "geometry.size=[-1.0, 5.0]"], "size"),
+])
+@pytest.mark.parametrize("command", ["run", "check"])
+def test_bad_input_is_one_clear_message(example, tmp_path, capsys, override, message, command):
+    code = main([command, str(example), "-o", str(tmp_path / "x.nc"), *SMALL, *override]
+                if command == "run" else [command, str(example), *SMALL, *override])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert message in err
+    assert "Traceback" not in err and err.count("\n") == 1
+    assert not any(tmp_path.glob("*.nc")) and not any(tmp_path.glob(".*.tmp"))
+
+
+def test_missing_file_and_bad_toml(tmp_path, capsys):
+    assert main(["run", str(tmp_path / "nope.toml")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[geometry\nkind = 1")
+    assert main(["check", str(bad)]) == 2
+    assert "not valid TOML" in capsys.readouterr().err
+
+
+def test_singular_problem_is_reported(example, tmp_path, capsys):
+    # only the x component fixed: the panel can slide in y
+    code = main(["run", str(example), "-o", str(tmp_path / "x.nc"), *SMALL, "--set",
+                 'boundary.fixed=[{on = {edge = "left"}, components = ["x"]}]'])
+    assert code == 2
+    assert "rigid-body motion free (translation in y)" in capsys.readouterr().err
+    assert not (tmp_path / "x.nc").exists()
+
+
+def test_console_script_entry_point():
+    from importlib.metadata import entry_points
+
+    (ep,) = [e for e in entry_points(group="console_scripts") if e.name == "tensionfield"]
+    assert ep.value == "tensionfield.cli:main"
