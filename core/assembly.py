@@ -2,8 +2,10 @@
 
 Degrees of freedom are interleaved: dof ``I`` carries coefficients ``2I`` (x) and ``2I + 1`` (y).
 The :class:`Assembler` is built once per quadrature rule (shape functions do not change between
-Newton iterations).  With ``B`` the sparse gradient operator (rows: point ``q`` and gradient
-component ``iJ``; ``(B c)_(q,iJ) = ∂u_i/∂X_J(x_q)``) the tangent is ``K = Bᵀ (W A B)``:
+Newton iterations).  Test-function gradients may differ from the trial ones (variationally
+consistent integration); then ``B̃`` below is built from them.  With ``B`` the sparse gradient
+operator (rows: point ``q`` and gradient
+component ``iJ``; ``(B c)_(q,iJ) = ∂u_i/∂X_J(x_q)``) the tangent is ``K = B̃ᵀ (W A B)``:
 ``W A B`` has the fixed pattern of ``B`` widened to both displacement components and is filled
 by one einsum; the product and the summation of duplicates run in scipy's compiled sparse
 matmul.  (Scattering per-point dense blocks through COO was an order of magnitude slower for
@@ -34,9 +36,11 @@ def load_vector(shape: ShapeFunctions, forces: np.ndarray) -> np.ndarray:
 class Assembler:
     """Internal force and tangent over one quadrature rule, with the sparse structure cached."""
 
-    def __init__(self, shape: ShapeFunctions, weights: np.ndarray):
+    def __init__(self, shape: ShapeFunctions, weights: np.ndarray,
+                 test_gradients: np.ndarray | None = None):
         if shape.gradients is None:
             raise ValueError("assembly needs shape-function gradients")
+        test = shape.gradients if test_gradients is None else test_gradients
         self.shape = shape
         self.weights = np.asarray(weights, dtype=float)
         n, k = shape.indices.shape
@@ -48,10 +52,10 @@ class Assembler:
                                + comp[None, None, None, :], (n, k, 2, 2))
         cols = np.broadcast_to(2 * shape.indices[:, :, None, None] + comp[None, None, :, None],
                                (n, k, 2, 2))
-        vals = np.broadcast_to(shape.gradients[:, :, None, :], (n, k, 2, 2))
-        gradient_operator = sp.csr_array((vals.ravel(), (rows.ravel(), cols.ravel())),
-                                         shape=(4 * n, self.size))
-        self.gradient_operator_t = gradient_operator.T.tocsr()
+        vals = np.broadcast_to(test[:, :, None, :], (n, k, 2, 2))
+        test_operator = sp.csr_array((vals.ravel(), (rows.ravel(), cols.ravel())),
+                                     shape=(4 * n, self.size))
+        self.gradient_operator_t = test_operator.T.tocsr()   # B̃ᵀ
         self._abs_gradient_operator_t = abs(self.gradient_operator_t)
         # pattern of W A B: row 4q + m (m = iJ), columns 2 I_a + k for every a, k
         self._wab_indices = np.broadcast_to(

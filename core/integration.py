@@ -51,12 +51,15 @@ class QuadratureRule:
     weights : (n,) area weights (sum = domain area)
     cells : (n,) background cell of each point (-1 where a point belongs to no cell)
     shape : shape functions (values and first derivatives) at the points
+    test_gradients : (n, k, 2) or None; gradients of the *test* functions when they differ from
+        ``shape.gradients`` (variationally consistent integration: a Petrov–Galerkin form)
     """
 
     points: np.ndarray
     weights: np.ndarray
     cells: np.ndarray
     shape: ShapeFunctions
+    test_gradients: np.ndarray | None = None
 
     @property
     def n_points(self) -> int:
@@ -107,6 +110,43 @@ def subdivide_triangles(vertices: np.ndarray, levels: int) -> tuple[np.ndarray, 
     return vertices, parent
 
 
+def consistent_test_gradients(discretisation: Discretisation, approximant: Approximant,
+                              weights: np.ndarray, shape: ShapeFunctions,
+                              boundary_points: int = 5) -> np.ndarray:
+    """Test-function gradients satisfying the integration constraint exactly (linear VCI).
+
+    Galerkin exactness for linear fields needs ``∫ ∇Ψ_I dA = ∮ Ψ_I n ds`` for every dof, which
+    Gauss quadrature of mesh-free shape functions breaks.  Following Chen, Hillman & Rüter (2013,
+    *IJNME* 95:387) the test gradients become ``∇Ψ_I + ξ_I Ψ_I`` with the constant
+    ``ξ_I = (∮ Ψ_I n ds - Σ_q w_q ∇Ψ_I) / Σ_q w_q Ψ_I`` per dof, which restores the constraint
+    under the same quadrature; the trial gradients are unchanged, so gradients of linear fields
+    stay exact and the linear patch test passes to round-off (with a consistent boundary
+    treatment).
+    """
+    n_dofs = shape.n_dofs
+    idx = shape.indices.ravel()
+    volume_gradient = np.stack([np.bincount(idx, weights=(shape.gradients[..., d]
+                                                          * weights[:, None]).ravel(),
+                                            minlength=n_dofs) for d in range(2)], axis=1)
+    mass = np.bincount(idx, weights=(shape.values * weights[:, None]).ravel(), minlength=n_dofs)
+    edges = discretisation.boundary_edges
+    start, end = discretisation.nodes[edges[:, 0]], discretisation.nodes[edges[:, 1]]
+    bpoints, bweights, segment = segment_points(start, end, boundary_points)
+    tangent = end - start
+    outward = np.column_stack([tangent[:, 1], -tangent[:, 0]])
+    outward /= np.linalg.norm(outward, axis=1)[:, None]
+    bshape = approximant.evaluate(bpoints, derivatives=0)
+    bidx = bshape.indices.ravel()
+    flux = np.stack([np.bincount(bidx, weights=(bshape.values * (bweights * outward[segment, d])
+                                                [:, None]).ravel(), minlength=n_dofs)
+                     for d in range(2)], axis=1)
+    scale = np.abs(mass).max()
+    tiny = np.abs(mass) < 1e-12 * scale
+    correction = np.where(tiny[:, None], 0.0,
+                          (flux - volume_gradient) / np.where(tiny, 1.0, mass)[:, None])
+    return shape.gradients + correction[shape.indices] * shape.values[..., None]
+
+
 class GaussIntegrator(Integrator):
     """Gauss quadrature on the background triangles: 1, 3, 6 or 7 points per cell, optionally
     on each cell's ``4**subdivisions`` midpoint sub-triangles.
@@ -119,15 +159,26 @@ class GaussIntegrator(Integrator):
 
     name = "gauss"
 
-    def __init__(self, points: int = 3, subdivisions: int = 0):
+    def __init__(self, points: int = 3, subdivisions: int = 0, correction: str = "none",
+                 boundary_points: int = 5):
         self.order = int(points)
         self.subdivisions = int(subdivisions)
+        self.correction = correction
+        self.boundary_points = int(boundary_points)
         self.exact_degree = TRIANGLE_RULES[self.order][2]
 
     def points(self, discretisation):
         cells, parent = subdivide_triangles(discretisation.cell_vertices(), self.subdivisions)
         points, weights, sub = triangle_points(cells, self.order)
         return points, weights, parent[sub]
+
+    def prepare(self, discretisation, approximant):
+        rule = super().prepare(discretisation, approximant)
+        if self.correction == "none":
+            return rule
+        test = consistent_test_gradients(discretisation, approximant, rule.weights, rule.shape,
+                                         self.boundary_points)
+        return QuadratureRule(rule.points, rule.weights, rule.cells, rule.shape, test)
 
 
 def segment_points(start: np.ndarray, end: np.ndarray, order: int):
@@ -146,5 +197,10 @@ GAUSS_SPEC = IntegratorSpec(
     schema=Schema((Param("points", int, 3, "Gauss points per background triangle",
                          choices=tuple(TRIANGLE_RULES)),
                    Param("subdivisions", int, 0, "split each cell into 4**subdivisions "
-                         "sub-triangles for the quadrature", minimum=0, maximum=5))),
+                         "sub-triangles for the quadrature", minimum=0, maximum=5),
+                   Param("correction", str, "none", "none, or vci: variationally consistent "
+                         "test gradients (exact linear patch test for mesh-free bases)",
+                         choices=("none", "vci")),
+                   Param("boundary_points", int, 5, "Gauss points per boundary edge for the "
+                         "vci boundary integral", minimum=1, maximum=10))),
     description="Gauss quadrature on the background Delaunay triangles (1/3/6/7 points)")

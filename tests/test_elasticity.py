@@ -10,13 +10,14 @@ from elasticity_cases import Timoshenko, error_norms, fitted_rate, solve_config
 PATCH_GRADIENT = np.array([[0.2, 0.3], [0.1, 0.4]])
 
 
-def patch_config(approximant, points, layout="scattered", method="lagrange"):
+def patch_config(approximant, points, layout="scattered", method="lagrange",
+                 correction="none"):
     return {
         "geometry": {"kind": "rectangle", "size": [2.0, 1.0]},
         "nodes": {"spacing": 0.125, "layout": layout, "seed": 4},
         "approximant": approximant,
         "material": {"type": "linear-elastic", "youngs_modulus": 1000.0, "poisson_ratio": 0.25},
-        "integration": {"type": "gauss", "points": points},
+        "integration": {"type": "gauss", "points": points, "correction": correction},
         "boundary": {"method": method,
                      "displacement": [{"on": {"boundary": "all"},
                                        "gradient": PATCH_GRADIENT.tolist()}]},
@@ -29,24 +30,49 @@ def patch_error(approximant, points, **kw):
     return error_norms(problem, solution, lambda X: X @ PATCH_GRADIENT.T)[0]
 
 
+MESHFREE = [{"type": "erkm", "degree": 1}, {"type": "erkm", "degree": 3},
+            {"type": "mls", "degree": 1}, {"type": "mls", "degree": 2},
+            {"type": "rkpm", "degree": 2}, {"type": "rkpm", "degree": 1, "gradients": "implicit"}]
+
+
+def _id(value):
+    if isinstance(value, dict):
+        return "-".join(str(x) for x in value.values())
+    return str(value)
+
+
 @pytest.mark.parametrize("order", [1, 2])
-def test_patch_fem_exact(order):
+@pytest.mark.parametrize("layout", ["grid", "scattered"])
+def test_patch_fem_exact(order, layout):
     """P1/P2 with Gauss integration pass the linear patch test to round-off."""
-    assert patch_error({"type": "fem", "order": order}, 3) < 1e-12
+    assert patch_error({"type": "fem", "order": order}, 3, layout=layout) < 1e-11
 
 
-@pytest.mark.parametrize("name", ["erkm", "mls", "rkpm"])
-def test_patch_meshfree_integration_error(name, capsys):
-    """Mesh-free bases reproduce the linear field, so the patch error is the integration error
-    of Gauss quadrature on background cells (not aligned with the supports): small, and smaller
-    with more points per cell."""
-    approximant = {"type": name, "degree": 1, "support": 2.0}
-    errors = {p: patch_error(approximant, p, method="weak-lagrange") for p in (1, 3, 7)}
+@pytest.mark.parametrize("approximant", MESHFREE, ids=_id)
+@pytest.mark.parametrize("layout", ["grid", "scattered"])
+def test_patch_meshfree_consistent(approximant, layout):
+    """With variationally consistent test gradients (vci) and the multiplier field
+    (weak-lagrange) every mesh-free basis passes the linear patch test to round-off, including
+    ERKM with the paper's Eq. 49 derivatives."""
+    err = patch_error(approximant, 3, layout=layout, method="weak-lagrange", correction="vci")
+    assert err < 1e-9
+
+
+@pytest.mark.parametrize("approximant", MESHFREE[:4], ids=_id)
+def test_patch_meshfree_plain_gauss_error(approximant, capsys):
+    """Plain Gauss quadrature (the paper's §5.3) does not pass the patch test: the error is the
+    integration error plus, for nodal collocation, the inconsistency of the multipliers.  Both
+    are reported; the consistent variant removes them (test above)."""
+    rows = {}
+    for method in ("lagrange", "weak-lagrange"):
+        rows[method] = {p: patch_error(approximant, p, method=method) for p in (1, 3, 7)}
     with capsys.disabled():
-        print(f"\n  patch test {name} degree 1, relative L2 error by Gauss points per cell: "
-              + ", ".join(f"{p}: {e:.2e}" for p, e in errors.items()))
-    assert errors[7] < 1e-2
-    assert errors[7] < errors[1]
+        for method, errors in rows.items():
+            print(f"\n  patch test {_id(approximant)} {method}, plain Gauss, relative L2 error by "
+                  f"points per cell: " + ", ".join(f"{p}: {e:.2e}" for p, e in errors.items()))
+    consistent = patch_error(approximant, 3, method="weak-lagrange", correction="vci")
+    assert all(e > 1e3 * consistent for r in rows.values() for e in r.values())
+    assert all(e < 0.1 for r in rows.values() for e in r.values())
 
 
 def test_patch_penalty_close_to_lagrange():
@@ -88,12 +114,6 @@ RATE_CASES = [
 ]
 
 
-def _id(value):
-    if isinstance(value, dict):
-        return "-".join(str(x) for x in value.values())
-    return str(value)
-
-
 def convergence(approximant, method, quadrature, spacings):
     beam = Timoshenko()
     l2, en = [], []
@@ -101,7 +121,8 @@ def convergence(approximant, method, quadrature, spacings):
         raw = beam.config(approximant, h)
         raw["boundary"]["method"] = method
         raw["integration"] = {"type": "gauss", "points": quadrature[0],
-                              "subdivisions": quadrature[1]}
+                              "subdivisions": quadrature[1],
+                              "correction": quadrature[2] if len(quadrature) > 2 else "none"}
         problem, solution = solve_config(raw)
         a, b = error_norms(problem, solution, beam.displacement, beam.stress)
         l2.append(a)

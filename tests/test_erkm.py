@@ -93,7 +93,7 @@ def dense(shape, which="values"):
 def dense_rational(approximant, points, derivatives):
     """The B-spline part ``R`` and its derivatives as a dense ``(n, N, c)`` array."""
     data = approximant.kernel_data(points)
-    stack = approximant.rational_part(data, derivatives).transpose(1, 2, 0)
+    stack = approximant.rational_part(data, derivatives).transpose(0, 2, 1)
     out = np.zeros((len(points), approximant.n_dofs, stack.shape[-1]))
     np.add.at(out, (np.arange(len(points))[:, None], data.indices[:, :stack.shape[1]]), stack)
     return out
@@ -132,7 +132,7 @@ def test_uncovered_point_names_the_knot_spacing():
     # a point outside the domain that the (wide) window reaches but no B-spline kernel does
     approximant = erkm("scattered", "closed", 1, support=3.0)
     beyond = np.array([[-1.5 * approximant.bsplines.half_width, 0.45]])
-    assert approximant.tree.query(beyond)[0] < approximant.support_radius
+    assert approximant.tree.query(beyond)[0] < approximant.window_radius
     with pytest.raises(ApproximationError, match=r"covered by no B-spline.*knot_spacing >= "):
         approximant.evaluate(beyond)
 
@@ -238,7 +238,7 @@ def test_compact_support_and_complete_neighbourhoods(name, knots, monkeypatch):
     points = random_points(disc, 200, seed=5)
     shape = approximant.evaluate(points, derivatives=2)
     offsets = points[:, None, :] - disc.nodes[None]
-    in_window = np.hypot(offsets[..., 0], offsets[..., 1]) < approximant.support_radius
+    in_window = np.hypot(offsets[..., 0], offsets[..., 1]) < approximant.window_radius
     if knots == "closed":
         in_bspline = np.abs(offsets).max(axis=2) < approximant.bsplines.half_width
     else:
@@ -252,7 +252,8 @@ def test_compact_support_and_complete_neighbourhoods(name, knots, monkeypatch):
     outside = ~(in_window | in_bspline)
     for which in ("values", "gradients", "hessians"):
         assert np.all(dense(shape, which)[outside] == 0.0)
-    assert approximant.neighbour_radius() > approximant.support_radius   # B-splines reach further
+    assert approximant.support_radius > approximant.window_radius   # B-splines reach further
+    assert approximant.neighbour_radius() == approximant.support_radius
     wide = approximant.neighbour_radius() * 1.5
     monkeypatch.setattr(approximant, "neighbour_radius", lambda: wide)
     widened = approximant.evaluate(points, derivatives=2)
@@ -304,9 +305,9 @@ def test_first_derivatives_against_finite_differences(name, knots, degree):
     disc = domain(name)
     approximant = erkm(name, knots, degree)
     points = random_points(disc, 60, seed=8)
-    a, length = approximant.support_radius, box(disc)[1].max()
+    a, length = approximant.window_radius, box(disc)[1].max()
     data = approximant.kernel_data(points)
-    rational = approximant.rational_part(data, 0)[0]
+    rational = approximant.rational_part(data, 0)[:, 0]
     rational = np.pad(rational, [(0, 0), (0, data.indices.shape[1] - rational.shape[1])])
     origin = monomials_at_origin(degree)
     b = np.linalg.solve(data.moment, (origin - np.einsum("qj,qjm->qm", rational,

@@ -23,6 +23,12 @@ family orthogonal to the polynomials.  For first derivatives, with ``b = M^-1 [H
 H_j]`` and ``e_i = b^T D(H_i phi_i)``, the identity
 ``D Psi_i = Psi_i^(beta) + e_i - (sum_j e_j H_j)^T M^-1 H_i phi_i`` holds (tested); the two agree
 exactly where ``b = 0`` (degree 0, or where the B-splines already reproduce the polynomials).
+
+Two radii: the *window radius* ``a`` (``support`` x ``a_min`` or ``support_radius`` in the config)
+scales the monomials and the window; the shape function ``Psi_i`` is non-zero on the union of the
+window disc and the B-spline support of node ``i``, so the approximant's ``support_radius`` (the
+radius of the support of every shape function, the :class:`~tensionfield.approximant.Approximant`
+contract) is ``max(a, B-spline reach)``.
 """
 
 from __future__ import annotations
@@ -31,13 +37,13 @@ import numpy as np
 
 from tensionfield.discretisation import Discretisation
 from tensionfield.errors import ApproximationError
-from tensionfield.kernels.monomials import monomials_at_origin
+from tensionfield.kernels.monomials import monomials
+from tensionfield.kernels.neighbours import neighbours_within
+from tensionfield.kernels.windows import radial_window
 from tensionfield.meshfree import KernelApproximant, KernelData
 
-from .rational import (DERIVATIVE_ORDERS, ClosedKnotKernels, OpenKnotBasis, n_components)
-
-#: the default knot spacing makes the kernel half-width at least this multiple of the largest gap
-COVERAGE_MARGIN = 2.0
+from .correction import moment_solve, origin_terms, reach_window
+from .rational import COVERAGE_MARGIN, ClosedKnotKernels, OpenKnotBasis, default_knot_spacing
 
 
 class ErkmApproximant(KernelApproximant):
@@ -83,6 +89,8 @@ class ErkmApproximant(KernelApproximant):
             raise ApproximationError("erkm: knot_spacing applies to knots = 'closed' only; "
                                      "open knots follow the grid")
         super().__init__(discretisation, degree, support, support_radius, window, chunk_size)
+        #: the window radius ``a`` resolved by the base class (scales H and phi)
+        self.window_radius = self.support_radius
         self.knots = knots
         self.bspline_degree = int(bspline_degree)
         if knots == "open":
@@ -95,7 +103,11 @@ class ErkmApproximant(KernelApproximant):
                 raise ApproximationError(f"erkm: knot_spacing must be > 0, got {spacing}")
             self.bsplines = ClosedKnotKernels(self.bspline_degree, spacing)
             self._check_coverage(discretisation.sample_points())
-        self._origin_terms = origin_terms(self.reproduces_degree, self.support_radius)
+        #: radius of the support of every shape function: window disc and B-spline support
+        self.support_radius = max(self.window_radius, self.bsplines.reach * (1.0 + 1e-12))
+        self._origin_terms = origin_terms(self.reproduces_degree, self.window_radius)
+        self._reach_window = reach_window(self.window_name,
+                                          self.bsplines.reach / self.window_radius)
 
     @property
     def knot_spacing(self) -> float | None:
@@ -104,20 +116,51 @@ class ErkmApproximant(KernelApproximant):
 
     def neighbour_radius(self) -> float:
         """Covers the window (radius ``a``) and the B-spline support of every node."""
-        return max(self.support_radius, self.bsplines.reach * (1.0 + 1e-12))
+        return self.support_radius
 
     def describe(self) -> dict:
         out = super().describe()
-        out.update(knots=self.knots, bspline_degree=self.bspline_degree,
-                   knot_spacing=self.knot_spacing,
-                   shape_function_radius=float(self.neighbour_radius()))
+        out.update(window=self.window_name, window_radius=float(self.window_radius),
+                   knots=self.knots, bspline_degree=self.bspline_degree,
+                   knot_spacing=self.knot_spacing)
         return out
+
+    def kernel_data(self, points: np.ndarray, window_gradient: bool = False) -> KernelData:
+        """The core's kernel data with the window radius ``a`` in place of ``support_radius``.
+
+        A copy of :meth:`tensionfield.meshfree.KernelApproximant.kernel_data`, whose only change
+        is the radius of ``z = (x - x_i)/a`` and of the window: the core uses
+        ``support_radius`` for both, which for ERKM is the wider shape-function support.  To be
+        removed once the core distinguishes the two radii.
+        """
+        points = np.asarray(points, dtype=float).reshape(-1, 2)
+        a = self.window_radius
+        idx, mask = neighbours_within(self.tree, points, self.neighbour_radius())
+        offsets = points[:, None, :] - self.discretisation.nodes[idx]
+        z = offsets / a
+        basis = monomials(z, self.reproduces_degree)
+        if window_gradient:
+            w, dw = radial_window(self.window_name, offsets, a, gradient=True)
+            dw = dw * mask[..., None]
+        else:
+            w, dw = radial_window(self.window_name, offsets, a), None
+        w = w * mask
+        moment = np.matmul((basis * w[..., None]).transpose(0, 2, 1), basis)
+        covered = (w > 0).sum(axis=1)
+        if np.any(covered == 0):
+            bad = points[np.flatnonzero(covered == 0)[0]]
+            raise ApproximationError(
+                f"{self.name}: point {bad.tolist()} lies outside every window (radius {a:.6g}); "
+                f"it is outside the domain, or the support is too small: use support_radius > "
+                f"{self._distance_to_nearest(bad):.6g}")
+        cholesky = self._factor(moment, points)
+        return KernelData(points, idx, mask, offsets, z, basis, w, dw, moment, cholesky)
 
     # -- the two parts ----------------------------------------------------------------------
     def rational_part(self, data: KernelData, derivatives: int) -> np.ndarray:
         """The B-spline part ``R`` and its derivatives on the leading columns of ``data``'s layout.
 
-        Returns a stack ``(c, n, kb)``, ``c`` = 1, 3 or 6 (values; x, y; xx, xy, yy), for the first
+        Returns a stack ``(n, c, kb)``, ``c`` = 1, 3 or 6 (values; x, y; xx, xy, yy), for the first
         ``kb <= k`` neighbour columns: every neighbour within the B-spline reach of some point of
         the chunk lies in them (the core lists neighbours nearest first, so ``kb`` is usually
         much smaller than ``k`` when the window is wider than the B-splines); ``R`` is zero in the
@@ -135,13 +178,14 @@ class ErkmApproximant(KernelApproximant):
         return stack
 
     def _bspline_columns(self, data: KernelData) -> int:
-        """One past the last neighbour column holding a node within the B-spline reach."""
-        reach = self.bsplines.reach
-        if reach >= self.support_radius:
+        """One past the last neighbour column holding a node within the B-spline reach.
+
+        Read off the window, which decreases strictly with the distance: a node is within the
+        reach iff its window value exceeds ``phi(reach / a)``.
+        """
+        if self._reach_window is None:
             return data.indices.shape[1]
-        near = np.einsum("nki,nki->nk", data.offsets, data.offsets) < reach * reach
-        near &= data.mask
-        columns = np.flatnonzero(near.any(axis=0))
+        columns = np.flatnonzero((data.window > self._reach_window).any(axis=0))
         return int(columns[-1]) + 1 if columns.size else 1
 
     def _check_coverage(self, points: np.ndarray) -> None:
@@ -163,59 +207,16 @@ class ErkmApproximant(KernelApproximant):
 
     def _shape_chunk(self, data: KernelData, derivatives: int) -> tuple:
         """Eq. 46 for the values and Eq. 49 for the derivatives, with one batched solve."""
-        rational = self.rational_part(data, derivatives)                     # (c, n, kb)
-        c, _, kb = rational.shape
+        rational = self.rational_part(data, derivatives)                     # (n, c, kb)
+        c, kb = rational.shape[1:]
         # right-hand sides c_beta - sum_j R_j^(beta) H_j, one per derivative: (n, c, m)
-        rhs = self._origin_terms[:c] - np.matmul(rational.transpose(1, 0, 2),
-                                                 data.basis[:, :kb])
+        rhs = self._origin_terms[:c] - np.matmul(rational, data.basis[:, :kb])
         coefficients = moment_solve(data, rhs.transpose(0, 2, 1))             # (n, m, c)
-        shape = np.matmul(data.basis, coefficients)                           # (n, k, c)
-        shape *= data.window[..., None]
-        shape[:, :kb] += rational.transpose(1, 2, 0)
-        values = shape[..., 0]
-        gradients = shape[..., 1:3] if derivatives >= 1 else None
-        hessians = shape[..., 3:6] if derivatives >= 2 else None
+        shape = np.matmul(coefficients.transpose(0, 2, 1),
+                          data.basis.transpose(0, 2, 1))                      # (n, c, k)
+        shape *= data.window[:, None, :]
+        shape[..., :kb] += rational
+        values = shape[:, 0]
+        gradients = shape[:, 1:3].transpose(0, 2, 1) if derivatives >= 1 else None
+        hessians = shape[:, 3:6].transpose(0, 2, 1) if derivatives >= 2 else None
         return values, gradients, hessians
-
-
-def origin_terms(degree: int, support_radius: float) -> np.ndarray:
-    """Rows ``c_beta = (-1)^|beta| a^-|beta| H^(beta)(0)`` for :data:`DERIVATIVE_ORDERS` ``(6, m)``."""
-    rows = [(-1.0 / support_radius) ** (bx + by) * monomials_at_origin(degree, (bx, by))
-            for bx, by in DERIVATIVE_ORDERS]
-    return np.stack(rows)
-
-
-def moment_solve(data: KernelData, rhs: np.ndarray) -> np.ndarray:
-    """``M^-1 rhs`` for ``rhs`` ``(n, m, r)`` by substitution with the Cholesky factor of ``data``.
-
-    Vectorised over points; the loops run over the ``m`` monomials.  Falls back to a batched LU
-    solve when no factor is available.
-    """
-    lower = data.cholesky
-    if lower is None:
-        return data.solve(rhs)
-    m = lower.shape[1]
-    forward = np.empty_like(rhs)
-    for i in range(m):
-        partial = np.einsum("nj,njr->nr", lower[:, i, :i], forward[:, :i])
-        forward[:, i] = (rhs[:, i] - partial) / lower[:, i, i, None]
-    out = np.empty_like(rhs)
-    for i in range(m - 1, -1, -1):
-        partial = np.einsum("nj,njr->nr", lower[:, i + 1:, i], out[:, i + 1:])
-        out[:, i] = (forward[:, i] - partial) / lower[:, i, i, None]
-    return out
-
-
-def default_knot_spacing(discretisation: Discretisation, bspline_degree: int) -> float:
-    """The default closed-knot spacing ``h``.
-
-    The mean node spacing, raised where needed so that the kernel half-width ``(p + 1) h / 2`` is
-    at least :data:`COVERAGE_MARGIN` times the largest distance from a point of the domain to its
-    nearest node.  That distance is bounded by ``longest edge / sqrt(3)`` of the background
-    triangle containing the point.
-    """
-    vertices = discretisation.cell_vertices()
-    edges = vertices - np.roll(vertices, -1, axis=1)
-    longest = float(np.sqrt(np.einsum("tei,tei->te", edges, edges)).max())
-    gap = longest / np.sqrt(3.0)
-    return max(discretisation.mean_spacing(), 2.0 * COVERAGE_MARGIN * gap / (bspline_degree + 1))

@@ -1,10 +1,10 @@
 """The B-spline part ``R_i`` of ERKM (paper Eqs. 26–33) on the padded neighbour layout.
 
-Both variants return a *derivative stack* ``(c, n, k)`` (component-major, so that every component
-is a contiguous array): ``stack[0, q, j]`` is ``R_i(x_q)`` for the j-th neighbour ``i`` of point
-``q``, components ``1, 2`` the x and y derivatives and, for second derivatives, ``3, 4, 5`` the
-``xx``, ``xy``, ``yy`` ones (:data:`DERIVATIVE_ORDERS`).  Padding entries are zero in every
-component.
+Both variants return a *derivative stack* ``(n, c, k)``: ``stack[q, 0, j]`` is ``R_i(x_q)`` for
+the j-th neighbour ``i`` of point ``q``, components ``1, 2`` the x and y derivatives and, for
+second derivatives, ``3, 4, 5`` the ``xx``, ``xy``, ``yy`` ones (:data:`DERIVATIVE_ORDERS`).  The
+neighbour axis is last and contiguous, ready for ``stack @ basis`` (sums over neighbours).
+Padding entries are zero in every component.
 """
 
 from __future__ import annotations
@@ -14,7 +14,12 @@ import numpy as np
 
 from tensionfield.errors import ApproximationError
 
+from tensionfield.discretisation import Discretisation
+
 from .bsplines import cardinal_bspline, greville_abscissae, open_basis, open_uniform_knots
+
+#: the default knot spacing makes the kernel half-width at least this multiple of the largest gap
+COVERAGE_MARGIN = 2.0
 
 #: multi-indices ``(beta_x, beta_y)`` of the stack components, in order
 DERIVATIVE_ORDERS = ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2))
@@ -26,35 +31,36 @@ def n_components(derivatives: int) -> int:
 
 
 def _tensor_stack(along_x: np.ndarray, along_y: np.ndarray, derivatives: int) -> np.ndarray:
-    """``D^beta (N(x) N(y)) = N^(bx)(x) N^(by)(y)`` from per-axis ``(orders + 1, n, k)`` arrays."""
+    """``D^beta (N(x) N(y)) = N^(bx)(x) N^(by)(y)`` ``(n, c, k)`` from per-axis ``(orders + 1, n, k)``."""
     orders = DERIVATIVE_ORDERS[:n_components(derivatives)]
-    out = np.empty((len(orders),) + along_x.shape[1:])
+    n, k = along_x.shape[1:]
+    out = np.empty((n, len(orders), k))
     for c, (bx, by) in enumerate(orders):
-        np.multiply(along_x[bx], along_y[by], out=out[c])
+        np.multiply(along_x[bx], along_y[by], out=out[:, c])
     return out
 
 
 def rational_normalise(stack: np.ndarray, derivatives: int) -> tuple[np.ndarray, np.ndarray]:
     """``R_i = N_i / S`` with ``S = sum_j N_j`` (Eq. 26, unit weights) and its quotient-rule derivatives.
 
-    ``stack`` is the ``(c, n, k)`` stack of the kernels ``N``; returns ``(R stack, S)`` with
+    ``stack`` is the ``(n, c, k)`` stack of the kernels ``N``; returns ``(R stack, S)`` with
     ``S`` ``(n,)``.  Where ``S = 0`` (no kernel covers the point) ``R`` is zero.
     """
-    total = stack.sum(axis=2)[..., None]                 # (c, n, 1): S and its derivatives
-    covered = total[0] > 0.0
-    inverse = np.where(covered, 1.0 / np.where(covered, total[0], 1.0), 0.0)
+    total = stack.sum(axis=2, keepdims=True)             # (n, c, 1): S and its derivatives
+    covered = total[:, 0] > 0.0
+    inverse = np.where(covered, 1.0 / np.where(covered, total[:, 0], 1.0), 0.0)   # (n, 1)
     out = np.empty_like(stack)
-    r = np.multiply(stack[0], inverse, out=out[0])
+    r = np.multiply(stack[:, 0], inverse, out=out[:, 0])
     if derivatives >= 1:
         for c in (1, 2):                                 # R_x = (N_x - R S_x) / S
-            out[c] = (stack[c] - r * total[c]) * inverse
+            out[:, c] = (stack[:, c] - r * total[:, c]) * inverse
     if derivatives >= 2:
-        rx, ry = out[1], out[2]
-        sx, sy = total[1], total[2]
-        out[3] = (stack[3] - 2.0 * rx * sx - r * total[3]) * inverse
-        out[4] = (stack[4] - rx * sy - ry * sx - r * total[4]) * inverse
-        out[5] = (stack[5] - 2.0 * ry * sy - r * total[5]) * inverse
-    return out, total[0, :, 0]
+        rx, ry = out[:, 1], out[:, 2]
+        sx, sy = total[:, 1], total[:, 2]
+        out[:, 3] = (stack[:, 3] - 2.0 * rx * sx - r * total[:, 3]) * inverse
+        out[:, 4] = (stack[:, 4] - rx * sy - ry * sx - r * total[:, 4]) * inverse
+        out[:, 5] = (stack[:, 5] - 2.0 * ry * sy - r * total[:, 5]) * inverse
+    return out, total[:, 0, 0]
 
 
 @attrs.frozen
@@ -83,8 +89,8 @@ class ClosedKnotKernels:
                  ) -> tuple[np.ndarray, np.ndarray]:
         """``(R stack, S)`` at offsets ``x - x_i`` ``(n, k, 2)``; ``mask`` marks real neighbours."""
         h = self.knot_spacing
-        t = np.where(mask[..., None], offsets * (1.0 / h), np.inf)      # padding: no kernel
-        along = cardinal_bspline(t, self.degree, derivatives)          # (orders + 1, n, k, 2)
+        along = cardinal_bspline(offsets * (1.0 / h), self.degree, derivatives)  # (o+1, n, k, 2)
+        along[..., 0] *= mask                                          # padding: no kernel
         for order in range(1, derivatives + 1):
             along[order] *= h ** -order                                # d/dx = (1/h) d/dt
         stack = _tensor_stack(along[..., 0], along[..., 1], derivatives)
@@ -185,7 +191,7 @@ class OpenKnotBasis:
 
     def evaluate(self, points: np.ndarray, indices: np.ndarray, mask: np.ndarray,
                  derivatives: int) -> np.ndarray:
-        """R stack ``(c, n, k)`` at ``points`` for neighbour node ``indices`` ``(n, k)``."""
+        """R stack ``(n, c, k)`` at ``points`` for neighbour node ``indices`` ``(n, k)``."""
         size = self.upper - self.lower
         outside = np.any((points < self.lower - 1e-10 * size)
                          | (points > self.upper + 1e-10 * size), axis=1)
@@ -200,3 +206,18 @@ class OpenKnotBasis:
         along_x = self.x_axis.at_neighbours(points[:, 0], indices % nx, derivatives) * mask
         along_y = self.y_axis.at_neighbours(points[:, 1], indices // nx, derivatives)
         return _tensor_stack(along_x, along_y, derivatives)
+
+
+def default_knot_spacing(discretisation: Discretisation, bspline_degree: int) -> float:
+    """The default closed-knot spacing ``h``.
+
+    The mean node spacing, raised where needed so that the kernel half-width ``(p + 1) h / 2`` is
+    at least :data:`COVERAGE_MARGIN` times the largest distance from a point of the domain to its
+    nearest node.  That distance is bounded by ``longest edge / sqrt(3)`` of the background
+    triangle containing the point.
+    """
+    vertices = discretisation.cell_vertices()
+    edges = vertices - np.roll(vertices, -1, axis=1)
+    longest = float(np.sqrt(np.einsum("tei,tei->te", edges, edges)).max())
+    gap = longest / np.sqrt(3.0)
+    return max(discretisation.mean_spacing(), 2.0 * COVERAGE_MARGIN * gap / (bspline_degree + 1))

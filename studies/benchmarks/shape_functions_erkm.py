@@ -8,7 +8,7 @@ and the plugin's formula.  A last block measures the kernel data with the monomi
 proposed for the core (:func:`proposed_monomials`), which is where most of the time goes.
 
 Run: ``python studies/benchmarks/shape_functions_erkm.py [n_points] [n_nodes]``.  Timings are the
-best of several repeats; on a loaded machine they still vary by some ten per cent.
+best CPU time of several repeats; on a loaded machine they still vary by some ten per cent.
 """
 
 from __future__ import annotations
@@ -25,6 +25,7 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 
 import tensionfield.meshfree as meshfree  # noqa: E402
+import tensionfield_erkm.approximant as erkm_approximant  # noqa: E402
 from tensionfield.errors import PluginError  # noqa: E402
 from tensionfield.kernels.monomials import basis_size  # noqa: E402
 from tensionfield.registry import get_registry  # noqa: E402
@@ -34,12 +35,16 @@ CHUNK = 1024
 
 
 def best_of(repeats, function):
-    """Smallest wall time of ``repeats`` calls and the last result."""
+    """Smallest CPU time of ``repeats`` calls and the last result.
+
+    CPU time of this (single-threaded) process, so that other jobs on a shared machine perturb
+    the figures less than they would wall time.
+    """
     times, result = [], None
     for _ in range(repeats):
-        start = time.perf_counter()
+        start = time.process_time()
         result = function()
-        times.append(time.perf_counter() - start)
+        times.append(time.process_time() - start)
     return min(times), result
 
 
@@ -66,25 +71,28 @@ def proposed_monomials(z, degree, derivative=(0, 0)):
 
 @contextlib.contextmanager
 def core_monomials(function):
-    """Temporarily evaluate the core's kernel data with another monomial function (what-if)."""
-    original = meshfree.monomials
-    meshfree.monomials = function
+    """Temporarily evaluate the kernel data with another monomial function (what-if)."""
+    modules = (meshfree, erkm_approximant)
+    originals = [module.monomials for module in modules]
+    for module in modules:
+        module.monomials = function
     try:
         yield
     finally:
-        meshfree.monomials = original
+        for module, original in zip(modules, originals):
+            module.monomials = original
 
 
 def split(approximant, chunk):
     """Best times of the kernel data and of the plugin formula on one chunk."""
     gradient = approximant.needs_window_gradient
-    shared, data = best_of(5, lambda: approximant.kernel_data(chunk, window_gradient=gradient))
-    formula, _ = best_of(5, lambda: approximant._shape_chunk(data, 1))
+    shared, data = best_of(9, lambda: approximant.kernel_data(chunk, window_gradient=gradient))
+    formula, _ = best_of(9, lambda: approximant._shape_chunk(data, 1))
     return shared, formula, data
 
 
 def report(label, approximant, points):
-    seconds, _ = best_of(3, lambda: approximant.evaluate(points, derivatives=1))
+    seconds, _ = best_of(5, lambda: approximant.evaluate(points, derivatives=1))
     shared, formula, data = split(approximant, points[:CHUNK])
     print(f"  {label:28s} {len(points) / seconds:9,.0f} points/s;  per {CHUNK} points: kernel "
           f"data {shared * 1e3:6.1f} ms, formula {formula * 1e3:6.1f} ms "
@@ -102,16 +110,17 @@ def main(n_points: int = 50_000, n_nodes: int = 2000) -> None:
     for degree in (2, 3):
         erkm = build("erkm", disc, degree=degree, chunk_size=CHUNK)
         neighbours = erkm.kernel_data(points[:CHUNK]).mask.sum(axis=1)
-        print(f"\ndegree {degree}: support a = {erkm.support_radius:.4g} "
-              f"({erkm.support_factor:g} a_min = {erkm.support_radius / disc.mean_spacing():.3g} "
-              f"spacings); neighbours per point: mean {neighbours.mean():.1f}, max "
-              f"{neighbours.max()}; erkm knot_spacing {erkm.knot_spacing:.4g}")
+        a = erkm.window_radius
+        print(f"\ndegree {degree}: window radius a = {a:.4g} ({erkm.support_factor:g} a_min = "
+              f"{a / disc.mean_spacing():.3g} spacings); neighbours per point: mean "
+              f"{neighbours.mean():.1f}, max {neighbours.max()}; erkm knot_spacing "
+              f"{erkm.knot_spacing:.4g}")
         data = report("erkm (quartic window)", erkm, points)
         kb = erkm.rational_part(data, 1).shape[-1]
         print(f"  {'':28s} (B-spline part on the first {kb} of {data.indices.shape[1]} "
               f"neighbour columns)")
         try:
-            mls = build("mls", disc, degree=degree, support_radius=erkm.support_radius,
+            mls = build("mls", disc, degree=degree, support_radius=a,
                         chunk_size=CHUNK)
         except PluginError as exc:
             print(f"  (no MLS to compare: {exc})")
