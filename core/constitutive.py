@@ -64,6 +64,12 @@ class ConstitutiveModel(abc.ABC):
     name: ClassVar[str] = ""
     kinematics: str = "small"
 
+    @property
+    def is_linear(self) -> bool:
+        """True when the tangent does not depend on the deformation (one factorisation serves
+        every Newton iteration and load step)."""
+        return False
+
     @abc.abstractmethod
     def evaluate(self, deformation_gradient: np.ndarray, state: Mapping | None = None,
                  cells: np.ndarray | None = None, weights: np.ndarray | None = None
@@ -106,6 +112,10 @@ class LinearElastic(ConstitutiveModel):
         lam, mu = plane_stress_moduli(self.youngs_modulus, self.poisson_ratio)
         self.elasticity = isotropic_tensor(lam, mu)          # per unit volume
         self.membrane_elasticity = self.thickness * self.elasticity
+
+    @property
+    def is_linear(self) -> bool:
+        return self.kinematics == "small"
 
     def strain(self, F: np.ndarray) -> np.ndarray:
         if self.kinematics == "small":

@@ -166,7 +166,10 @@ def build_problem(config: Config) -> Problem:
 
 def _factorise(matrix: sp.csr_array):
     try:
-        lu = spla.splu(matrix.tocsc(), permc_spec="COLAMD")
+        # the systems have symmetric structure (saddle-point or penalised stiffness): minimum
+        # degree on AᵀA + A with preference for diagonal pivots gave the least fill in tests
+        lu = spla.splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.1,
+                       options={"SymmetricMode": True})
     except RuntimeError as exc:
         raise SolverError(
             f"the linear system is singular ({exc}): the boundary conditions leave a rigid-body "
@@ -191,6 +194,7 @@ def solve(problem: Problem) -> Solution:
     factors = np.linspace(0.0, 1.0, solver["steps"] + 1)[1:]
     model, rule, asm = problem.model, problem.rule, problem.assembler
     penalty = None
+    lu = system = None
     tolerance = solver["tolerance"]
     if method == "penalty":
         # the penalty term α Gᵀ(G d - g) carries round-off of order α·eps relative to the
@@ -230,17 +234,21 @@ def solve(problem: Problem) -> Solution:
             if iteration > 1 and rel <= max(tolerance, floor) and (method == "penalty"
                                                        or rel_c <= solver["tolerance"]):
                 break
-            if K is None:       # the tangent only when another solve is needed
-                K = asm.tangent(response.tangent)
-                t = _timed(timings, "assembly", t)
-            if method != "penalty":
-                system = sp.block_array([[K, G.T], [G, None]], format="csc")
-                rhs = -np.concatenate([residual, violation])
-            else:
-                system = (K + penalty * (G.T @ G)).tocsc()
-                rhs = -residual
-            lu = _factorise(system)
+            rhs = -np.concatenate([residual, violation]) if method != "penalty" else -residual
+            if lu is None or not model.is_linear:
+                # the tangent only when another solve is needed; a linear model keeps its
+                # factorised tangent for every iteration and step
+                if K is None:
+                    K = asm.tangent(response.tangent)
+                    t = _timed(timings, "assembly", t)
+                if method != "penalty":
+                    system = sp.block_array([[K, G.T], [G, None]], format="csc")
+                else:
+                    system = (K + penalty * (G.T @ G)).tocsc()
+                lu = _factorise(system)
             delta = lu.solve(rhs)
+            # one step of iterative refinement recovers the accuracy lost to threshold pivoting
+            delta += lu.solve(rhs - system @ delta)
             if not np.all(np.isfinite(delta)):
                 raise SolverError(f"the linear solve at load factor {s:g} gave non-finite "
                                   f"values; the system is singular or badly scaled")
