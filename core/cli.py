@@ -49,20 +49,11 @@ def _cmd_plugins(_args) -> int:
 
 def _cmd_check(args) -> int:
     from .config import load_config
-    from .geometry import build_discretisation
-    from .registry import get_registry
-    from .regions import select_region
+    from .solver import build_components
 
     config = load_config(args.config, args.set)
-    disc = build_discretisation(config["geometry"], config["nodes"], base_dir=config.base_dir)
-    for group in ("fixed", "displacement"):
-        for k, item in enumerate(config["boundary"][group]):
-            select_region(disc, item["on"], f"boundary.{group}[{k}].on")
-    for k, item in enumerate(config["load"]["traction"]):
-        select_region(disc, item["on"], f"load.traction[{k}].on")
-    table = dict(config["approximant"])
-    approximant = get_registry().get("approximant", table.pop("type")).factory(disc, **table)
-    info = approximant.describe()
+    parts = build_components(config)
+    disc, info = parts.discretisation, parts.approximant.describe()
     a_min = "n/a" if info["a_min"] is None else f"{info['a_min']:.6g}"
     print(f"{args.config}: valid; {disc.n_nodes} nodes, {len(disc.triangles)} cells, "
           f"{info['name']} with {info['n_dofs']} dofs, support radius "

@@ -73,45 +73,73 @@ def _timed(timings: dict, key: str, start: float) -> float:
     return now
 
 
-def build_problem(config: Config) -> Problem:
-    """Resolve components and precompute everything that is fixed per discretisation."""
+@attrs.frozen(eq=False)
+class Components:
+    """The resolved parts of a problem, before anything is evaluated at quadrature points."""
+
+    discretisation: Discretisation
+    regions: dict
+    traction_regions: list
+    approximant: Approximant
+    integrator: object
+    model: ConstitutiveModel
+
+
+def build_components(config: Config, timings: dict | None = None) -> Components:
+    """Discretise, select every region and build approximant, integrator and material.
+
+    Cheap relative to a solve, and it raises every input error that needs the geometry (empty
+    regions, a support below a_min, an integrator too weak for the approximant): ``tensionfield
+    check`` stops here.
+    """
     from .geometry import build_discretisation
     from .regions import select_region
 
     registry = get_registry()
-    timings: dict[str, float] = {}
+    timings = {} if timings is None else timings
     t = time.perf_counter()
     disc = build_discretisation(config["geometry"], config["nodes"], base_dir=config.base_dir)
     t = _timed(timings, "discretisation", t)
-
     bc = config["boundary"]
     regions = {}
     for group in ("fixed", "displacement"):
         for k, item in enumerate(bc[group]):
             regions[(group, k)] = select_region(disc, item["on"], f"boundary.{group}[{k}].on")
-    loads = config["load"]
-    traction_regions = [select_region(disc, item["on"], f"load.traction[{k}].on")
-                        for k, item in enumerate(loads["traction"])]
-    t = _timed(timings, "regions", t)
-
-    table = dict(config["approximant"])
-    spec = registry.get("approximant", table.pop("type"))
-    approximant = spec.factory(disc, **table)
-    t = _timed(timings, "approximant", t)
+    traction_regions = []
+    for k, item in enumerate(config["load"]["traction"]):
+        region = select_region(disc, item["on"], f"load.traction[{k}].on")
+        if len(region.edges) == 0:
+            raise ConfigError(f"load.traction[{k}].on = {item['on']} selects no boundary edge; "
+                              f"a traction needs an edge or boundary region")
+        traction_regions.append(region)
+    material = dict(config["material"])
+    model = registry.get("constitutive", material.pop("type")).factory(
+        kinematics=config["analysis"]["kinematics"], **material)
     table = dict(config["integration"])
     integrator = registry.get("integrator", table.pop("type")).factory(**table)
+    t = _timed(timings, "regions", t)
+    table = dict(config["approximant"])
+    approximant = registry.get("approximant", table.pop("type")).factory(disc, **table)
+    t = _timed(timings, "approximant", t)
     if integrator.exact_degree < approximant.required_quadrature_degree:
         raise ConfigError(
             f"[integration] integrates polynomials of degree {integrator.exact_degree} exactly, "
             f"but {approximant.name} {approximant.describe().get('order', '')} needs degree "
             f"{approximant.required_quadrature_degree} (else the stiffness is singular); use "
             f"more points per cell (points = 3 integrates degree 2)")
-    rule = integrator.prepare(disc, approximant)
-    t = _timed(timings, "shape_functions", t)
+    return Components(disc, regions, traction_regions, approximant, integrator, model)
 
-    table = dict(config["material"])
-    model = registry.get("constitutive", table.pop("type")).factory(
-        kinematics=config["analysis"]["kinematics"], **table)
+
+def build_problem(config: Config) -> Problem:
+    """Resolve components and precompute everything that is fixed per discretisation."""
+    timings: dict[str, float] = {}
+    parts = build_components(config, timings)
+    disc, approximant, model = parts.discretisation, parts.approximant, parts.model
+    regions, traction_regions = parts.regions, parts.traction_regions
+    bc, loads = config["boundary"], config["load"]
+    t = time.perf_counter()
+    rule = parts.integrator.prepare(disc, approximant)
+    t = _timed(timings, "shape_functions", t)
 
     constraints = []
     names = set()
@@ -144,9 +172,6 @@ def build_problem(config: Config) -> Problem:
         external += point_load_vector(approximant, [p["at"] for p in loads["point"]],
                                       [p["force"] for p in loads["point"]])
     for item, region in zip(loads["traction"], traction_regions):
-        if len(region.edges) == 0:
-            raise ConfigError(f"load.traction region {item['on']} selects no boundary edge; "
-                              f"a traction needs an edge or boundary region")
         external += traction_vector(disc, approximant, region.edges, item["vector"],
                                     item["normal"], item["quadrature"])
     if loads["body"] is not None:

@@ -37,3 +37,26 @@ def test_every_registered_approximant_is_covered():
     from tensionfield.registry import get_registry
 
     assert sorted(get_registry().names("approximant")) == sorted(CASES)
+
+
+from tensionfield.testing.contract import ConstitutiveContract, IntegratorContract  # noqa: E402
+
+
+class TestLinearElastic(ConstitutiveContract):
+    name = "linear-elastic"
+    params = [{"youngs_modulus": 100.0, "poisson_ratio": 0.3, "thickness": 1.0},
+              {"youngs_modulus": 3e7, "poisson_ratio": -0.2, "thickness": 0.01}]
+
+
+class TestGauss(IntegratorContract):
+    name = "gauss"
+    params = [{"points": 1}, {"points": 3}, {"points": 6}, {"points": 7},
+              {"points": 3, "subdivisions": 1}]
+
+
+def test_every_registered_component_is_covered():
+    from tensionfield.registry import get_registry
+
+    reg = get_registry()
+    assert sorted(reg.names("constitutive")) == ["linear-elastic"]
+    assert sorted(reg.names("integrator")) == ["gauss"]

@@ -19,6 +19,7 @@ from tensionfield.registry import get_registry
 from tensionfield.testing.fixtures import rectangle_grid, rectangle_scattered
 from tensionfield_erkm import ErkmApproximant
 from tensionfield_erkm.bsplines import open_basis
+from tensionfield_erkm.correction import moment_solve
 from tensionfield_erkm.rational import OpenKnotBasis
 
 DOMAINS = {
@@ -139,7 +140,7 @@ def test_uncovered_point_names_the_knot_spacing():
 
 # -- the B-spline part ----------------------------------------------------------------------
 def test_open_knot_reparametrisation_is_the_identity():
-    """``X_bar = A^-1 X`` are the Greville abscissae; ``xi -> sum N_j(xi) x_bar_j`` is the identity."""
+    """``X_bar = A^-1 X`` are the Greville abscissae; ``xi -> sum N_j(xi) x_bar_j`` is identity."""
     basis = erkm("grid", "open", 2).bsplines
     rng = np.random.default_rng(3)
     for axis in (basis.x_axis, basis.y_axis):
@@ -148,12 +149,14 @@ def test_open_knot_reparametrisation_is_the_identity():
         assert not np.allclose(axis.greville, axis.coordinates)     # the re-parametrisation matters
         xi = rng.uniform(axis.coordinates[0], axis.coordinates[-1], 200)
         first, values = open_basis(axis.knots, axis.degree, xi)
-        mapped = np.einsum("ql,ql->q", values[0], x_bar[first[:, None] + np.arange(axis.degree + 1)])
+        local = first[:, None] + np.arange(axis.degree + 1)
+        mapped = np.einsum("ql,ql->q", values[0], x_bar[local])
         np.testing.assert_allclose(mapped, xi, rtol=0, atol=1e-13)
 
 
-def test_open_rational_part_is_the_tensor_bspline():
-    approximant = erkm("grid", "open", 1)
+@pytest.mark.parametrize("degree", [1, 3])   # at degree 3 the window is wider than the B-splines
+def test_open_rational_part_is_the_tensor_bspline(degree):
+    approximant = erkm("grid", "open", degree)
     basis: OpenKnotBasis = approximant.bsplines
     points = random_points(domain("grid"))
     values = dense_rational(approximant, points, 0)[..., 0]
@@ -165,8 +168,9 @@ def test_open_rational_part_is_the_tensor_bspline():
     np.testing.assert_allclose(values, expected, rtol=0, atol=1e-14)
 
 
-def test_closed_rational_part_is_the_normalised_kernel():
-    approximant = erkm("scattered", "closed", 1)
+@pytest.mark.parametrize("degree", [1, 3])
+def test_closed_rational_part_is_the_normalised_kernel(degree):
+    approximant = erkm("scattered", "closed", degree)
     h, p = approximant.knot_spacing, approximant.bspline_degree
     cardinal = BSpline.basis_element(np.arange(p + 2) - (p + 1) / 2, extrapolate=False)
     points = random_points(domain("scattered"))
@@ -199,21 +203,37 @@ def test_rational_part_derivatives_by_finite_differences(name, knots):
 
 
 # -- ERKM shape functions -------------------------------------------------------------------
-@pytest.mark.parametrize("name, knots, degree", CASES)
-def test_partition_of_unity_and_polynomial_reproduction(name, knots, degree):
-    disc = domain(name)
-    approximant = erkm(name, knots, degree)
+def check_reproduction(approximant, disc, degree, tolerance=1e-10):
+    """Partition of unity and reproduction of every scaled monomial, with first and second
+    derivatives, at random points; returns the largest relative error."""
     points = random_points(disc)
     shape = approximant.evaluate(points, derivatives=2)
-    np.testing.assert_allclose(shape.values.sum(axis=1), 1.0, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(shape.values.sum(axis=1), 1.0, rtol=0, atol=tolerance)
     polynomials, length = scaled_monomials(points, disc, degree)
     nodal, _ = scaled_monomials(disc.nodes, disc, degree)
+    worst = 0.0
     for exponent, (value, gradient, hessian) in polynomials.items():
         q = nodal[exponent][0]
-        np.testing.assert_allclose(shape.interpolate(q), value, rtol=0, atol=1e-10)
-        np.testing.assert_allclose(shape.gradient(q) * length, gradient, rtol=0, atol=1e-10)
         second = np.einsum("qjc,qj->qc", shape.hessians, q[shape.indices]) * length**2
-        np.testing.assert_allclose(second, hessian, rtol=0, atol=1e-9)
+        for got, expected in ((shape.interpolate(q), value),
+                              (shape.gradient(q) * length, gradient), (second, hessian)):
+            np.testing.assert_allclose(got, expected, rtol=0, atol=tolerance,
+                                       err_msg=f"monomial {exponent}")
+            worst = max(worst, float(np.abs(got - expected).max()))
+    return worst
+
+
+@pytest.mark.parametrize("name, knots, degree", CASES)
+def test_partition_of_unity_and_polynomial_reproduction(name, knots, degree):
+    check_reproduction(erkm(name, knots, degree), domain(name), degree)
+
+
+@pytest.mark.parametrize("name, knots, bspline_degree", [("grid", "open", 2), ("grid", "open", 4),
+                                                         ("scattered", "closed", 1),
+                                                         ("scattered", "closed", 2)])
+def test_reproduction_with_other_bspline_degrees(name, knots, bspline_degree):
+    approximant = erkm(name, knots, 2, bspline_degree=bspline_degree)
+    check_reproduction(approximant, domain(name), 2)
 
 
 @pytest.mark.parametrize("name, knots", [("grid", "open"), ("scattered", "closed")])
@@ -228,14 +248,23 @@ def test_reproduction_fails_without_the_correction(name, knots):
     assert np.abs(rational @ nodal[(2, 0)][0] - polynomials[(2, 0)][0]).max() > 1e-4
 
 
-@pytest.mark.parametrize("name, knots", [("grid", "open"), ("grid", "closed"),
-                                         ("scattered", "closed")])
-def test_compact_support_and_complete_neighbourhoods(name, knots, monkeypatch):
+@pytest.mark.parametrize("name, knots, degree, support", [
+    ("grid", "open", 1, 1.0), ("grid", "closed", 1, 1.0), ("scattered", "closed", 1, 1.0),
+    ("grid", "open", 3, 2.0), ("scattered", "closed", 3, 2.0)])
+def test_compact_support_and_complete_neighbourhoods(name, knots, degree, support, monkeypatch):
     """``Psi_i`` vanishes outside the union of window disc and B-spline support of node i, and a
-    wider neighbour search changes nothing (the default search misses no B-spline)."""
+    wider neighbour search changes nothing (the default search misses no B-spline).
+
+    With ``support = 1`` the B-splines reach beyond the window; at degree 3 with ``support = 2``
+    the window is wider and the B-spline part is evaluated on the leading neighbour columns only.
+    """
     disc = domain(name)
-    approximant = erkm(name, knots, 1, support=1.0)
+    approximant = erkm(name, knots, degree, support=support)
     points = random_points(disc, 200, seed=5)
+    data = approximant.kernel_data(points)
+    columns = approximant.rational_part(data, 0).shape[-1]
+    assert (columns < data.indices.shape[1]) == (approximant.bsplines.reach
+                                                  < approximant.window_radius)
     shape = approximant.evaluate(points, derivatives=2)
     offsets = points[:, None, :] - disc.nodes[None]
     in_window = np.hypot(offsets[..., 0], offsets[..., 1]) < approximant.window_radius
@@ -252,7 +281,8 @@ def test_compact_support_and_complete_neighbourhoods(name, knots, monkeypatch):
     outside = ~(in_window | in_bspline)
     for which in ("values", "gradients", "hessians"):
         assert np.all(dense(shape, which)[outside] == 0.0)
-    assert approximant.support_radius > approximant.window_radius   # B-splines reach further
+    assert approximant.support_radius == max(approximant.window_radius,
+                                             approximant.bsplines.reach * (1 + 1e-12))
     assert approximant.neighbour_radius() == approximant.support_radius
     wide = approximant.neighbour_radius() * 1.5
     monkeypatch.setattr(approximant, "neighbour_radius", lambda: wide)
@@ -261,6 +291,15 @@ def test_compact_support_and_complete_neighbourhoods(name, knots, monkeypatch):
         reference = dense(shape, which)
         np.testing.assert_allclose(dense(widened, which), reference, rtol=0,
                                    atol=1e-12 * np.abs(reference).max())
+
+
+def test_moment_solve_matches_lapack():
+    approximant = erkm("scattered", "closed", 3)
+    data = approximant.kernel_data(random_points(domain("scattered"), 40, seed=9))
+    rhs = np.random.default_rng(9).normal(size=(40, data.basis.shape[-1], 3))
+    expected = np.linalg.solve(data.moment, rhs)
+    np.testing.assert_allclose(moment_solve(data, rhs), expected, rtol=0,
+                               atol=1e-9 * np.abs(expected).max())
 
 
 def test_padding_entries_are_zero():

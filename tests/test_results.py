@@ -24,7 +24,7 @@ def uniaxial(approximant, **kw):
         "approximant": approximant,
         "material": {"type": "linear-elastic", "youngs_modulus": 200.0, "poisson_ratio": 0.25,
                      "thickness": 0.5},
-        "integration": {"type": "gauss", "points": 3},
+        "integration": {"type": "gauss", "points": 3, "correction": kw.get("correction", "none")},
         "boundary": {"method": kw.get("method", "lagrange"),
                      "fixed": [{"name": "left", "on": {"edge": "left"}, "components": ["x"]},
                                {"name": "pin", "on": {"point": [0.0, 0.0]},
@@ -57,11 +57,16 @@ def test_contract_variables_and_cf_attributes(dataset):
     assert dataset.attrs["software_version"] == tf.__version__
 
 
-@pytest.mark.parametrize("approximant", [{"type": "fem"}, {"type": "mls", "degree": 1},
-                                         {"type": "erkm", "degree": 1}])
-def test_uniaxial_state_is_exact(approximant):
-    """A homogeneous state lies in every basis: stresses, reactions and probes are exact."""
-    ds = uniaxial(approximant)
+@pytest.mark.parametrize("approximant,options", [
+    ({"type": "fem"}, {}),
+    ({"type": "mls", "degree": 1}, {"method": "weak-lagrange", "correction": "vci"}),
+    ({"type": "erkm", "degree": 1}, {"method": "weak-lagrange", "correction": "vci"}),
+    ({"type": "erkm", "degree": 3}, {"method": "weak-lagrange", "correction": "vci"}),
+])
+def test_uniaxial_state_is_exact(approximant, options):
+    """A homogeneous state lies in every basis: stresses, reactions and probes are exact (for
+    mesh-free bases with the consistent boundary treatment and test gradients)."""
+    ds = uniaxial(approximant, **options)
     E, nu, t = 200.0, 0.25, 0.5
     eps = 1e-3
     sxx = ds.stress.isel(step=-1).sel(tensor_component="xx").values

@@ -184,3 +184,123 @@ class ApproximantContract:
 
     def test_outside_point(self, approximant, discretisation):
         check_outside_point(approximant, discretisation)
+
+
+# -- constitutive models ----------------------------------------------------------------------
+
+def random_deformation_gradients(n: int = 20, scale: float = 0.05, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    return np.eye(2) + scale * rng.standard_normal((n, 2, 2))
+
+
+def check_tangent_by_finite_differences(model, F, step: float = 1e-6, rtol: float = 1e-5):
+    """``A = dP/dF`` against central differences of ``P`` in every component."""
+    response = model.evaluate(F)
+    fd = np.empty_like(response.tangent)
+    for k in range(2):
+        for L in range(2):
+            dF = np.zeros((2, 2))
+            dF[k, L] = step
+            plus = model.evaluate(F + dF).membrane_force
+            minus = model.evaluate(F - dF).membrane_force
+            fd[:, :, :, k, L] = (plus - minus) / (2 * step)
+    err = np.abs(fd - response.tangent).max() / max(np.abs(response.tangent).max(), 1e-300)
+    assert err < rtol, f"{model.name}: tangent differs from finite differences by {err:.2e}"
+
+
+def check_response_shapes(model, F):
+    response = model.evaluate(F)
+    n = len(F)
+    assert response.membrane_force.shape == (n, 2, 2)
+    assert response.tangent.shape == (n, 2, 2, 2, 2)
+    for name, field in response.fields.items():
+        assert field.values.shape[0] == n, f"{model.name}: field {name} is not per point"
+        assert field.quantity in ("stress", "membrane_force", "strain", "length", "angle",
+                                  "dimensionless", "flag"), name
+
+
+def check_undeformed_state_is_stress_free(model):
+    response = model.evaluate(np.eye(2)[None].repeat(3, axis=0))
+    assert np.abs(response.membrane_force).max() < 1e-12, f"{model.name}: stress at F = I"
+    assert np.abs(response.tangent).max() > 0, f"{model.name}: zero tangent at F = I"
+
+
+class ConstitutiveContract:
+    """Contract tests for one constitutive model; set ``name`` and ``params`` (one dict each, with
+    the material keys), optionally ``kinematics``."""
+
+    name: str = ""
+    params: list[dict] = [{}]
+    kinematics: tuple[str, ...] = ("small", "finite")
+
+    def pytest_generate_tests(self, metafunc):
+        if "material" in metafunc.fixturenames:
+            metafunc.parametrize("material", self.params, ids=[str(i) for i in
+                                                              range(len(self.params))])
+        if "kinematics_name" in metafunc.fixturenames:
+            metafunc.parametrize("kinematics_name", self.kinematics)
+
+    @pytest.fixture
+    def model(self, material, kinematics_name):
+        spec = get_registry().get("constitutive", self.name)
+        return spec.factory(kinematics=kinematics_name,
+                            **spec.schema.validate(dict(material), "material"))
+
+    def test_tangent_matches_finite_differences(self, model):
+        check_tangent_by_finite_differences(model, random_deformation_gradients())
+
+    def test_response_shapes(self, model):
+        check_response_shapes(model, random_deformation_gradients(7))
+
+    def test_undeformed_state(self, model):
+        check_undeformed_state_is_stress_free(model)
+
+
+# -- integrators ------------------------------------------------------------------------------
+
+def check_integrator_exactness(integrator, discretisation):
+    """The rule integrates monomials of its declared degree exactly over the cells."""
+    points, weights, cells = integrator.points(discretisation)
+    assert np.all((cells >= 0) & (cells < len(discretisation.triangles)))
+    area = discretisation.cell_areas().sum()
+    assert abs(weights.sum() - area) < 1e-12 * area
+    # reference: the degree-5 rule on each cell's 16 sub-triangles (exact up to degree 5)
+    from ..integration import subdivide_triangles, triangle_points
+
+    fine, _ = subdivide_triangles(discretisation.cell_vertices(), 2)
+    ref_points, ref_weights, _ = triangle_points(fine, 7)
+    degree = integrator.exact_degree
+    z_ref, _ = _scaled(discretisation, ref_points)
+    z, _ = _scaled(discretisation, points)
+    exact = ref_weights @ monomials(z_ref, degree)
+    got = weights @ monomials(z, degree)
+    err = np.abs(got - exact).max() / area
+    assert err < 1e-12, f"{integrator.name}: degree-{degree} monomials integrated with {err:.2e}"
+
+
+class IntegratorContract:
+    name: str = ""
+    params: list[dict] = [{}]
+
+    def pytest_generate_tests(self, metafunc):
+        if "integrator_params" in metafunc.fixturenames:
+            metafunc.parametrize("integrator_params", self.params,
+                                 ids=[str(p) for p in self.params])
+
+    @pytest.fixture
+    def integrator(self, integrator_params):
+        spec = get_registry().get("integrator", self.name)
+        return spec.factory(**spec.schema.validate(dict(integrator_params), "integration"))
+
+    @pytest.fixture(params=list(DISCRETISATIONS))
+    def discretisation(self, request):
+        return DISCRETISATIONS[request.param]()
+
+    def test_exactness(self, integrator, discretisation):
+        check_integrator_exactness(integrator, discretisation)
+
+    def test_rule_carries_shape_functions(self, integrator, discretisation):
+        approximant = build_approximant("fem", discretisation)
+        rule = integrator.prepare(discretisation, approximant)
+        assert rule.shape.n_points == rule.n_points
+        assert rule.shape.gradients is not None
