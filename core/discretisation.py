@@ -133,6 +133,7 @@ def orient_counter_clockwise(nodes: np.ndarray, triangles: np.ndarray) -> np.nda
 def boundary_edges_of(triangles: np.ndarray) -> np.ndarray:
     """Edges used by exactly one triangle, oriented as in that (counter-clockwise) triangle."""
     edges = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
-    key = np.sort(edges, axis=1)
-    _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-    return edges[counts[inverse.ravel()] == 1]
+    n = int(triangles.max()) + 1 if len(triangles) else 1
+    key = np.minimum(edges[:, 0], edges[:, 1]) * n + np.maximum(edges[:, 0], edges[:, 1])
+    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    return edges[counts[inverse] == 1]

@@ -25,7 +25,8 @@ import numpy as np
 
 from .discretisation import Discretisation
 from .errors import ConfigError
-from .geometry import TOLERANCE, segment_distance
+from .domains import segment_distance
+from .geometry import TOLERANCE
 
 __all__ = ["Region", "select_region", "outward_normals", "edge_lengths", "SELECTORS", "TOLERANCE"]
 

@@ -10,7 +10,6 @@ linear small-strain problem the first iteration is exact and the second only con
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping
 
 import attrs
 import numpy as np
@@ -189,6 +188,13 @@ def build_problem(config: Config) -> Problem:
                    timings)
 
 
+def _relative(value: float, scale: float) -> float:
+    """``value / scale``, infinite for a non-zero value on a vanishing scale."""
+    if value == 0.0:
+        return 0.0
+    return float(value / scale) if scale > 1e-280 else float("inf")
+
+
 def _factorise(matrix: sp.csr_array):
     try:
         # the systems have symmetric structure (saddle-point or penalised stiffness): minimum
@@ -248,10 +254,10 @@ def solve(problem: Problem) -> Solution:
                 residual = f_int - f_ext + penalty * (G.T @ violation)
             scale = max(np.linalg.norm(f_ext), np.linalg.norm(f_int),
                         np.linalg.norm(G.T @ lam) if method != "penalty" else 0.0, 1e-300)
-            rel = float(np.linalg.norm(residual) / scale)
+            rel = _relative(np.linalg.norm(residual), scale)
             # the size of the terms summed in G d (a zero prescribed value has no scale)
             u_scale = max(np.linalg.norm(g), np.linalg.norm(abs_G @ np.abs(d)), 1e-300)
-            rel_c = float(np.linalg.norm(violation) / u_scale) if n_rows else 0.0
+            rel_c = _relative(np.linalg.norm(violation), u_scale) if n_rows else 0.0
             # round-off floor of the assembled residual, relative to its scale
             floor = 1e3 * np.finfo(float).eps * asm.internal_force_magnitude(
                 response.membrane_force) / scale

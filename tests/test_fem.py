@@ -271,13 +271,18 @@ def test_interpolation_error_converges_at_order_plus_one(order):
 def test_registered_with_order_schema():
     registry = Registry(make_plugin_manager(builtins=("tensionfield_fem",), entry_points=False))
     spec = registry.get("approximant", "fem")
-    assert spec.factory is FemApproximant
-    assert spec.schema.validate({}) == {"order": 1}
+    assert spec.schema.validate({}) == {"order": None, "degree": None}
     with pytest.raises(ConfigError, match="order"):
         spec.schema.validate({"order": 3})
-    with pytest.raises(ConfigError, match="unknown key 'degree'"):
-        spec.schema.validate({"degree": 2})
+    with pytest.raises(ConfigError, match="unknown key 'support'"):
+        spec.schema.validate({"support": 2.0})
     fem = spec.factory(rectangle_grid(nx=3, ny=3), **spec.schema.validate({"order": 2}))
+    assert isinstance(fem, FemApproximant)
     assert fem.name == "fem" and fem.order == 2 and fem.n_dofs == 9 + 16
+    # degree is a synonym of order, so configs can swap approximant types
+    assert spec.factory(rectangle_grid(nx=3, ny=3), **spec.schema.validate({"degree": 2})).order == 2
+    assert spec.factory(rectangle_grid(nx=3, ny=3), **spec.schema.validate({})).order == 1
+    with pytest.raises(ConfigError, match="disagree"):
+        spec.factory(rectangle_grid(nx=3, ny=3), **spec.schema.validate({"order": 1, "degree": 2}))
     with pytest.raises(ApproximationError, match="order"):
         FemApproximant(rectangle_grid(nx=3, ny=3), order=3)

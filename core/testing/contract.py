@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from ..errors import ApproximationError
-from ..kernels.monomials import monomial_exponents, monomials
+from ..kernels.monomials import monomials
 from ..registry import get_registry
 from .fixtures import rectangle_grid, rectangle_scattered
 

@@ -6,6 +6,7 @@ import numpy as np
 from scipy.stats import qmc
 
 from ..discretisation import Discretisation
+from ..geometry import grid_triangles
 
 
 def rectangle_grid(width: float = 1.0, height: float = 1.0, nx: int = 9, ny: int = 9,
@@ -16,7 +17,7 @@ def rectangle_grid(width: float = 1.0, height: float = 1.0, nx: int = 9, ny: int
     xx, yy = np.meshgrid(x, y)
     nodes = np.column_stack([xx.ravel(), yy.ravel()])
     return Discretisation.from_nodes(nodes, kind="rectangle", grid_shape=(nx, ny),
-                                     triangles=_grid_triangles(nx, ny),
+                                     triangles=grid_triangles(nx, ny),
                                      description={"size": [width, height],
                                                   "origin": list(origin)})
 
@@ -36,10 +37,3 @@ def rectangle_scattered(width: float = 1.0, height: float = 1.0, n: int = 120, s
     nodes = np.concatenate([boundary, interior])
     return Discretisation.from_nodes(nodes, kind="rectangle",
                                      description={"size": [width, height], "origin": [0.0, 0.0]})
-
-
-def _grid_triangles(nx: int, ny: int) -> np.ndarray:
-    i, j = np.meshgrid(np.arange(nx - 1), np.arange(ny - 1))
-    a = (j * nx + i).ravel()
-    b, c, d = a + 1, a + nx + 1, a + nx
-    return np.concatenate([np.column_stack([a, b, c]), np.column_stack([a, c, d])])
