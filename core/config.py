@@ -103,11 +103,30 @@ ANALYSIS_SCHEMA = Schema((
     Param("kinematics", str, "small", "small (linear) or finite (total Lagrangian)",
           choices=("small", "finite")),
 ))
+def _load_factors_check(value):
+    if value is None:
+        return None
+    if not value or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                            for v in value):
+        return "must be a non-empty list of numbers"
+    if any(b <= a for a, b in zip([0.0] + list(value), value)):
+        return "must increase from above 0 (each step's load factor, the last usually 1.0)"
+    return None
+
+
 SOLVER_SCHEMA = Schema((
     Param("steps", int, 1, "number of equal load steps", minimum=1),
+    Param("load_factors", (list, type(None)), None, "explicit increasing load factors "
+          "(instead of steps)", check=_load_factors_check),
     Param("tolerance", float, 1e-10, "relative residual tolerance", minimum=0.0,
           exclusive_minimum=True),
-    Param("max_iterations", int, 25, "Newton iterations per step", minimum=1),
+    Param("max_iterations", int, 25, "Newton iterations per increment", minimum=1),
+    Param("line_search", bool, True, "backtracking line search on the residual norm"),
+    Param("max_cutbacks", int, 8, "halvings of a failing increment before giving up",
+          minimum=0),
+    Param("regularization", float, 1e-6, "fraction of the taut tangent added where a wrinkled "
+          "or slack state carries no stiffness (tangent only; stresses unchanged)",
+          minimum=0.0, maximum=1.0),
 ))
 
 

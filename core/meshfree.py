@@ -45,7 +45,7 @@ def kernel_params(default_window: str, smooth_window_required: bool = False,
 class KernelData:
     """Per-chunk local data: neighbours, scaled offsets, monomials, window, moment factor.
 
-    ``offsets = x - x_i`` and ``z = offsets / a``; ``basis[q, j] = H(z_qj)``;
+    ``offsets = x - x_i`` and ``z = offsets / a`` (``a`` the window radius); ``basis[q, j] = H(z_qj)``;
     ``window[q, j] = phi(|z_qj|)`` (zero on padding); ``window_gradient`` is ``grad_x phi`` when
     requested; ``cholesky`` is the lower factor of ``M(x_q)``.
     """
@@ -91,15 +91,18 @@ class KernelApproximant(Approximant):
                     f"{self.a_min:.6g} (the smallest radius with invertible moment matrices for "
                     f"degree {degree}); use support_radius >= {self.a_min:.6g}, or give support as "
                     f"a multiple of a_min (support >= 1)")
-            self.support_radius = float(support_radius)
-            self.support_factor = self.support_radius / self.a_min
+            self.window_radius = float(support_radius)
+            self.support_factor = self.window_radius / self.a_min
         else:
             if support < 1.0:
                 raise ApproximationError(
                     f"{self.name}: support = {support:g} x a_min is below 1; use support >= 1 "
                     f"(a_min = {self.a_min:.6g})")
             self.support_factor = float(support)
-            self.support_radius = self.support_factor * self.a_min
+            self.window_radius = self.support_factor * self.a_min
+        #: radius of the support of every shape function; the window's unless a subclass adds
+        #: a part of wider support (ERKM's B-splines)
+        self.support_radius = self.window_radius
 
     # -- hooks for subclasses -------------------------------------------------------------
     def neighbour_radius(self) -> float:
@@ -116,13 +119,13 @@ class KernelApproximant(Approximant):
         nodes = self.discretisation.nodes
         idx, mask = _neighbours(self.tree, points, self.neighbour_radius())
         offsets = points[:, None, :] - nodes[idx]
-        z = offsets / self.support_radius
+        z = offsets / self.window_radius
         basis = monomials(z, self.reproduces_degree)
         if window_gradient:
-            w, dw = radial_window(self.window_name, offsets, self.support_radius, gradient=True)
+            w, dw = radial_window(self.window_name, offsets, self.window_radius, gradient=True)
             dw = dw * mask[..., None]
         else:
-            w, dw = radial_window(self.window_name, offsets, self.support_radius), None
+            w, dw = radial_window(self.window_name, offsets, self.window_radius), None
         w = w * mask
         weighted = basis * w[..., None]
         moment = np.matmul(weighted.transpose(0, 2, 1), basis)
@@ -131,7 +134,7 @@ class KernelApproximant(Approximant):
             bad = points[np.flatnonzero(covered == 0)[0]]
             raise ApproximationError(
                 f"{self.name}: point {bad.tolist()} lies outside every support (radius "
-                f"{self.support_radius:.6g}); it is outside the domain, or the support is too "
+                f"{self.window_radius:.6g}); it is outside the domain, or the support is too "
                 f"small: use support_radius > {self._distance_to_nearest(bad):.6g}")
         cholesky = self._factor(moment, points)
         return KernelData(points, idx, mask, offsets, z, basis, w, dw, moment, cholesky)
@@ -154,7 +157,7 @@ class KernelApproximant(Approximant):
             need = float(np.sort(self.tree.query(p, k=min(4 * self.n_basis, self.tree.n))[0])[-1])
             raise ApproximationError(
                 f"{self.name}: the moment matrix is singular at {p.tolist()} ({bad.size} point(s)) "
-                f"with support radius {self.support_radius:.6g}; the point is outside the domain "
+                f"with window radius {self.window_radius:.6g}; the point is outside the domain "
                 f"or the support is too small: use a larger support (a_min = {self.a_min:.6g}; "
                 f"about {need:.6g} covers this point)")
         return lower

@@ -13,18 +13,17 @@ import time
 
 import attrs
 import numpy as np
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from .approximant import Approximant, ShapeFunctions
-from .assembly import Assembler, displacement_gradient
+from .assembly import Assembler
 from .boundary import (COMPONENT_INDEX, Constraint, ConstraintSystem, affine_displacement,
                        build_constraint_system, collocation_operator, collocation_points,
                        free_rigid_body_modes, multiplier_field_operator)
 from .config import Config
-from .constitutive import IDENTITY, ConstitutiveModel, MaterialResponse
+from .constitutive import ConstitutiveModel
 from .discretisation import Discretisation
-from .errors import ConfigError, SolverError
+from .errors import ConfigError
+from .newton import IncrementFailed, StepResult, solve_steps
 from .integration import QuadratureRule
 from .loads import body_force_vector, point_load_vector, traction_vector
 from .registry import get_registry
@@ -47,16 +46,6 @@ class Problem:
     probe_names: tuple[str, ...]
     probe_positions: np.ndarray
     timings: dict
-
-
-@attrs.frozen(eq=False)
-class StepResult:
-    load_factor: float
-    coefficients: np.ndarray          # (n_dofs, 2)
-    response: MaterialResponse
-    multipliers: np.ndarray           # (n_rows,) constraint-row reaction intensities
-    iterations: int
-    residual_history: tuple[float, ...]
 
 
 @attrs.frozen(eq=False)
@@ -188,114 +177,19 @@ def build_problem(config: Config) -> Problem:
                    timings)
 
 
-def _relative(value: float, scale: float) -> float:
-    """``value / scale``, infinite for a non-zero value on a vanishing scale."""
-    if value == 0.0:
-        return 0.0
-    return float(value / scale) if scale > 1e-280 else float("inf")
-
-
-def _factorise(matrix: sp.csr_array):
-    try:
-        # the systems have symmetric structure (saddle-point or penalised stiffness): minimum
-        # degree on AᵀA + A with preference for diagonal pivots gave the least fill in tests
-        lu = spla.splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.1,
-                       options={"SymmetricMode": True})
-    except RuntimeError as exc:
-        raise SolverError(
-            f"the linear system is singular ({exc}): the boundary conditions leave a rigid-body "
-            f"motion free, or some degree of freedom carries no stiffness; constrain more "
-            f"components or check the supports") from None
-    return lu
-
-
 def solve(problem: Problem) -> Solution:
-    """Newton–Raphson in equal load steps with the configured enforcement of constraints."""
-    cfg = problem.config
-    solver = cfg["solver"]
-    method = cfg["boundary"]["method"]
-    n_dofs = problem.approximant.n_dofs
-    G = problem.constraints.matrix
-    n_rows = G.shape[0]
-    abs_G = abs(G)
+    """Newton–Raphson in load steps (:mod:`tensionfield.newton`).
+
+    Raises :class:`~tensionfield.newton.IncrementFailed` (a :class:`SolverError`) when an
+    increment fails after every cut-back; its ``solution`` holds the converged steps.
+    """
     timings = dict(problem.timings)
-    d = np.zeros(2 * n_dofs)
-    lam = np.zeros(n_rows)
-    steps = []
-    factors = np.linspace(0.0, 1.0, solver["steps"] + 1)[1:]
-    model, rule, asm = problem.model, problem.rule, problem.assembler
-    penalty = None
-    lu = system = None
-    tolerance = solver["tolerance"]
-    if method == "penalty":
-        # the penalty term α Gᵀ(G d - g) carries round-off of order α·eps relative to the
-        # reactions, so the residual cannot fall below ~100·eps·(penalty factor); the constraint
-        # violation is O(1/α) by design and is not a convergence criterion
-        tolerance = max(tolerance, 100 * np.finfo(float).eps * cfg["boundary"]["penalty"])
-    for s in factors:
-        g = problem.constraints.values(s)
-        f_ext = s * problem.external_force
-        history = []
-        for iteration in range(1, solver["max_iterations"] + 1):
-            t = time.perf_counter()
-            F = IDENTITY + displacement_gradient(rule.shape, d.reshape(-1, 2))
-            response = model.evaluate(F, cells=rule.cells, weights=rule.weights)
-            t = _timed(timings, "constitutive", t)
-            f_int = asm.internal_force(response.membrane_force)
-            K = None
-            if method == "penalty" and penalty is None:
-                K = asm.tangent(response.tangent)
-                penalty = cfg["boundary"]["penalty"] * float(np.mean(np.abs(K.diagonal())))
-            t = _timed(timings, "assembly", t)
-            violation = G @ d - g
-            if method != "penalty":
-                residual = f_int - f_ext + G.T @ lam
-            else:
-                residual = f_int - f_ext + penalty * (G.T @ violation)
-            scale = max(np.linalg.norm(f_ext), np.linalg.norm(f_int),
-                        np.linalg.norm(G.T @ lam) if method != "penalty" else 0.0, 1e-300)
-            rel = _relative(np.linalg.norm(residual), scale)
-            # the size of the terms summed in G d (a zero prescribed value has no scale)
-            u_scale = max(np.linalg.norm(g), np.linalg.norm(abs_G @ np.abs(d)), 1e-300)
-            rel_c = _relative(np.linalg.norm(violation), u_scale) if n_rows else 0.0
-            # round-off floor of the assembled residual, relative to its scale
-            floor = 1e3 * np.finfo(float).eps * asm.internal_force_magnitude(
-                response.membrane_force) / scale
-            history.append(max(rel, rel_c))
-            if iteration > 1 and rel <= max(tolerance, floor) and (method == "penalty"
-                                                       or rel_c <= solver["tolerance"]):
-                break
-            rhs = -np.concatenate([residual, violation]) if method != "penalty" else -residual
-            if lu is None or not model.is_linear:
-                # the tangent only when another solve is needed; a linear model keeps its
-                # factorised tangent for every iteration and step
-                if K is None:
-                    K = asm.tangent(response.tangent)
-                    t = _timed(timings, "assembly", t)
-                if method != "penalty":
-                    system = sp.block_array([[K, G.T], [G, None]], format="csc")
-                else:
-                    system = (K + penalty * (G.T @ G)).tocsc()
-                lu = _factorise(system)
-            delta = lu.solve(rhs)
-            # one step of iterative refinement recovers the accuracy lost to threshold pivoting
-            delta += lu.solve(rhs - system @ delta)
-            if not np.all(np.isfinite(delta)):
-                raise SolverError(f"the linear solve at load factor {s:g} gave non-finite "
-                                  f"values; the system is singular or badly scaled")
-            d = d + delta[:2 * n_dofs]
-            if method != "penalty":
-                lam = lam + delta[2 * n_dofs:]
-            t = _timed(timings, "solve", t)
-        else:
-            raise SolverError(f"Newton did not converge at load factor {s:g} within "
-                              f"{solver['max_iterations']} iterations (relative residual "
-                              f"{history[-1]:.3e}); use more load steps or a larger "
-                              f"max_iterations")
-        multipliers = lam.copy() if method != "penalty" else penalty * (G @ d - g)
-        steps.append(StepResult(float(s), d.reshape(-1, 2).copy(), response, multipliers,
-                                iteration - 1, tuple(history)))
-    return Solution(problem, tuple(steps), timings)
+    try:
+        steps = solve_steps(problem, timings)
+    except IncrementFailed as exc:
+        exc.solution = Solution(problem, exc.steps, timings) if exc.steps else None
+        raise
+    return Solution(problem, steps, timings)
 
 
 def constraint_reactions(solution: Solution, step: StepResult):

@@ -58,5 +58,6 @@ def test_every_registered_component_is_covered():
     from tensionfield.registry import get_registry
 
     reg = get_registry()
-    assert sorted(reg.names("constitutive")) == ["linear-elastic"]
+    assert sorted(reg.names("constitutive")) == sorted(
+        ["linear-elastic", "unrelaxed", "roddeman", "beta-continuous", "slack-extended"])
     assert sorted(reg.names("integrator")) == ["gauss"]

@@ -20,7 +20,6 @@ from tensionfield.testing.fixtures import rectangle_grid, rectangle_scattered
 from tensionfield_erkm import ErkmApproximant
 from tensionfield_erkm.bsplines import open_basis
 from tensionfield_erkm.correction import moment_solve
-from tensionfield_erkm.kernel_data import monomial_values
 from tensionfield_erkm.rational import OpenKnotBasis
 
 DOMAINS = {
@@ -292,13 +291,6 @@ def test_compact_support_and_complete_neighbourhoods(name, knots, degree, suppor
         reference = dense(shape, which)
         np.testing.assert_allclose(dense(widened, which), reference, rtol=0,
                                    atol=1e-12 * np.abs(reference).max())
-
-
-@pytest.mark.parametrize("degree", range(7))
-def test_monomial_values_match_the_core(degree):
-    z = np.random.default_rng(degree).uniform(-1, 1, (7, 5, 2))
-    np.testing.assert_allclose(monomial_values(z, degree), monomials(z, degree),
-                               rtol=1e-15, atol=1e-15)
 
 
 def test_moment_solve_matches_lapack():

@@ -41,6 +41,9 @@ def monomials(z: np.ndarray, degree: int, derivative: tuple[int, int] = (0, 0)) 
     >>> monomials(np.array([2.0, 3.0]), 2, (1, 0)).tolist()
     [0.0, 1.0, 0.0, 4.0, 3.0, 0.0]
     """
+    z = np.asarray(z, dtype=float)
+    if derivative == (0, 0):
+        return _values(z, degree)
     exps = monomial_exponents(degree)
     bx, by = derivative
     ex = exps[:, 0] - bx
@@ -48,17 +51,29 @@ def monomials(z: np.ndarray, degree: int, derivative: tuple[int, int] = (0, 0)) 
     coef = np.array([(factorial(a) // factorial(a - bx) if a >= bx else 0)
                      * (factorial(b) // factorial(b - by) if b >= by else 0)
                      for a, b in exps], dtype=float)
-    z = np.asarray(z, dtype=float)
     powers_x = _powers(z[..., 0], degree)
     powers_y = _powers(z[..., 1], degree)
-    out = np.zeros(z.shape[:-1] + (len(exps),))
-    # one column per monomial: a loop over the few monomials, vectorised over points
-    # (fancy indexing on the last axis was ~6x slower)
+    out = np.zeros((len(exps),) + z.shape[:-1])
     for j in np.flatnonzero(coef):
-        np.multiply(powers_x[ex[j]], powers_y[ey[j]], out=out[..., j])
-        if coef[j] != 1.0:
-            out[..., j] *= coef[j]
-    return out
+        np.multiply(powers_x[ex[j]], powers_y[ey[j]], out=out[j, ...])
+        out[j, ...] *= coef[j]
+    return np.moveaxis(out, 0, -1)
+
+
+def _values(z: np.ndarray, degree: int) -> np.ndarray:
+    """The monomials themselves, each stored contiguously and returned as a ``(..., m)`` view:
+    those of total degree ``d`` are the ones of degree ``d - 1`` times ``x``, plus the last one
+    times ``y`` (one multiplication per monomial; fancy indexing was 3–6x slower)."""
+    out = np.empty((basis_size(degree),) + z.shape[:-1])
+    x, y = z[..., 0].copy(), z[..., 1].copy()
+    out[0] = 1.0
+    start = 0
+    for total in range(1, degree + 1):
+        first = start + total
+        np.multiply(out[start:first], x, out=out[first:first + total])
+        np.multiply(out[first - 1], y, out=out[first + total, ...])
+        start = first
+    return np.moveaxis(out, 0, -1)
 
 
 def monomials_at_origin(degree: int, derivative: tuple[int, int] = (0, 0)) -> np.ndarray:

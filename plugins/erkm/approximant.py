@@ -28,7 +28,8 @@ Two radii: the *window radius* ``a`` (``support`` x ``a_min`` or ``support_radiu
 scales the monomials and the window; the shape function ``Psi_i`` is non-zero on the union of the
 window disc and the B-spline support of node ``i``, so the approximant's ``support_radius`` (the
 radius of the support of every shape function, the :class:`~tensionfield.approximant.Approximant`
-contract) is ``max(a, B-spline reach)``.
+contract) is ``max(a, B-spline reach)``, and the neighbour search uses it; the core's kernel data
+scales the monomials and the window by ``window_radius``.
 """
 
 from __future__ import annotations
@@ -37,9 +38,6 @@ import numpy as np
 
 from tensionfield.discretisation import Discretisation
 from tensionfield.errors import ApproximationError
-from tensionfield.kernels.monomials import monomials
-from tensionfield.kernels.neighbours import neighbours_within
-from tensionfield.kernels.windows import radial_window
 from tensionfield.meshfree import KernelApproximant, KernelData
 
 from .correction import moment_solve, origin_terms, reach_window
@@ -89,8 +87,6 @@ class ErkmApproximant(KernelApproximant):
             raise ApproximationError("erkm: knot_spacing applies to knots = 'closed' only; "
                                      "open knots follow the grid")
         super().__init__(discretisation, degree, support, support_radius, window, chunk_size)
-        #: the window radius ``a`` resolved by the base class (scales H and phi)
-        self.window_radius = self.support_radius
         self.knots = knots
         self.bspline_degree = int(bspline_degree)
         if knots == "open":
@@ -124,37 +120,6 @@ class ErkmApproximant(KernelApproximant):
                    knots=self.knots, bspline_degree=self.bspline_degree,
                    knot_spacing=self.knot_spacing)
         return out
-
-    def kernel_data(self, points: np.ndarray, window_gradient: bool = False) -> KernelData:
-        """The core's kernel data with the window radius ``a`` in place of ``support_radius``.
-
-        A copy of :meth:`tensionfield.meshfree.KernelApproximant.kernel_data`, whose only change
-        is the radius of ``z = (x - x_i)/a`` and of the window: the core uses
-        ``support_radius`` for both, which for ERKM is the wider shape-function support.  To be
-        removed once the core distinguishes the two radii.
-        """
-        points = np.asarray(points, dtype=float).reshape(-1, 2)
-        a = self.window_radius
-        idx, mask = neighbours_within(self.tree, points, self.neighbour_radius())
-        offsets = points[:, None, :] - self.discretisation.nodes[idx]
-        z = offsets / a
-        basis = monomials(z, self.reproduces_degree)
-        if window_gradient:
-            w, dw = radial_window(self.window_name, offsets, a, gradient=True)
-            dw = dw * mask[..., None]
-        else:
-            w, dw = radial_window(self.window_name, offsets, a), None
-        w = w * mask
-        moment = np.matmul((basis * w[..., None]).transpose(0, 2, 1), basis)
-        covered = (w > 0).sum(axis=1)
-        if np.any(covered == 0):
-            bad = points[np.flatnonzero(covered == 0)[0]]
-            raise ApproximationError(
-                f"{self.name}: point {bad.tolist()} lies outside every window (radius {a:.6g}); "
-                f"it is outside the domain, or the support is too small: use support_radius > "
-                f"{self._distance_to_nearest(bad):.6g}")
-        cholesky = self._factor(moment, points)
-        return KernelData(points, idx, mask, offsets, z, basis, w, dw, moment, cholesky)
 
     # -- the two parts ----------------------------------------------------------------------
     def rational_part(self, data: KernelData, derivatives: int) -> np.ndarray:

@@ -22,12 +22,12 @@ import numpy as np
 
 
 def cardinal_bspline(t: np.ndarray, degree: int, orders: int = 0) -> np.ndarray:
-    """The centred cardinal B-spline and its derivatives at ``t``; returns ``(orders + 1, *t.shape)``.
+    """The centred cardinal B-spline and its derivatives at ``t``, as ``(orders + 1, *t.shape)``.
 
     ``B_p`` has unit knot spacing and support ``|t| < (p + 1)/2``; derivatives are with respect to
     ``t``.  By symmetry it is evaluated from the nearer end of its support: with
-    ``s = (p + 1)/2 - |t|``, ``B_p = (1/p!) sum_{k < (p+1)/2} (-1)^k C(p+1, k) (s - k)_+^p``, a sum of
-    at most ``(p + 2) // 2`` truncated powers of size at most ``((p + 1)/2)^p`` (little
+    ``s = (p + 1)/2 - |t|``, ``B_p = (1/p!) sum_{k < (p+1)/2} (-1)^k C(p+1, k) (s - k)_+^p``, a sum
+    of at most ``(p + 2) // 2`` truncated powers of size at most ``((p + 1)/2)^p`` (little
     cancellation), zero outside the support.  Odd derivatives change sign with ``t``.
 
     >>> cardinal_bspline(np.array([0.0, 1.0, -1.5, 2.5]), 3).round(6).tolist()
@@ -35,21 +35,25 @@ def cardinal_bspline(t: np.ndarray, degree: int, orders: int = 0) -> np.ndarray:
     """
     p = degree
     t = np.asarray(t, dtype=float)
-    distance = 0.5 * (p + 1) - np.abs(t)
+    distance = np.subtract(0.5 * (p + 1), np.abs(t))
     lowest = p - min(orders, p)                    # smallest exponent needed
     out = np.zeros((orders + 1,) + t.shape)
+    reach, power, scaled = np.empty_like(distance), np.empty_like(distance), np.empty_like(distance)
     for k in range((p + 2) // 2):
-        reach = np.maximum(distance - k if k else distance, 0.0)       # (s - k)_+
+        np.maximum(np.subtract(distance, k, out=reach), 0.0, out=reach)     # (s - k)_+
         term = (-1) ** k * comb(p + 1, k)
-        power = (reach > 0.0).astype(float) if lowest == 0 else reach  # (s - k)_+^lowest
-        for _ in range(1, lowest):
-            power = power * reach
+        if lowest == 0:
+            np.greater(reach, 0.0, out=power)      # (s - k)_+^0 is a step
+        else:
+            np.copyto(power, reach)
+            for _ in range(1, lowest):
+                power *= reach
         for exponent in range(lowest, p + 1):      # order p - exponent: (s - k)_+^e / e!
             if exponent > lowest:
-                power = power * reach
-            out[p - exponent] += (term / factorial(exponent)) * power
+                power *= reach
+            out[p - exponent] += np.multiply(power, term / factorial(exponent), out=scaled)
     if orders >= 1:
-        out[1::2] *= -np.sign(t)
+        out[1::2] *= np.negative(np.sign(t, out=scaled), out=scaled)
     return out
 
 
@@ -106,7 +110,7 @@ def _nonzero_basis_by_degree(knots, degree, x, span):
 
 
 def _differentiate(knots, span, lower: np.ndarray, degree: int) -> np.ndarray:
-    """Derivative of the degree-``degree`` functions ``N_{s-p..s}`` from ``lower = D^(k-1) N_{.,p-1}``.
+    """Derivative of the ``N_{s-p..s}`` of degree ``p`` from ``lower = D^(k-1) N_{.,p-1}``.
 
     ``lower[:, l]`` belongs to function ``s - p + 1 + l``; functions outside the span are zero.
     """

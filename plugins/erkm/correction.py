@@ -26,7 +26,7 @@ def origin_terms(degree: int, window_radius: float) -> np.ndarray:
     """
     rows = [(-1.0 / window_radius) ** (bx + by) * monomials_at_origin(degree, (bx, by))
             for bx, by in DERIVATIVE_ORDERS]
-    return np.stack(rows)
+    return np.stack(rows) + 0.0                       # no signed zeros
 
 
 def moment_solve(data: KernelData, rhs: np.ndarray) -> np.ndarray:

@@ -31,7 +31,7 @@ def n_components(derivatives: int) -> int:
 
 
 def _tensor_stack(along_x: np.ndarray, along_y: np.ndarray, derivatives: int) -> np.ndarray:
-    """``D^beta (N(x) N(y)) = N^(bx)(x) N^(by)(y)`` ``(n, c, k)`` from per-axis ``(orders + 1, n, k)``."""
+    """``D^beta (N(x) N(y)) = N^(bx)(x) N^(by)(y)`` ``(n, c, k)`` from per-axis ``(o+1, n, k)``."""
     orders = DERIVATIVE_ORDERS[:n_components(derivatives)]
     n, k = along_x.shape[1:]
     out = np.empty((n, len(orders), k))
@@ -41,7 +41,7 @@ def _tensor_stack(along_x: np.ndarray, along_y: np.ndarray, derivatives: int) ->
 
 
 def rational_normalise(stack: np.ndarray, derivatives: int) -> tuple[np.ndarray, np.ndarray]:
-    """``R_i = N_i / S`` with ``S = sum_j N_j`` (Eq. 26, unit weights) and its quotient-rule derivatives.
+    """``R_i = N_i / S``, ``S = sum_j N_j`` (Eq. 26, unit weights), and quotient-rule derivatives.
 
     ``stack`` is the ``(n, c, k)`` stack of the kernels ``N``; returns ``(R stack, S)`` with
     ``S`` ``(n,)``.  Where ``S = 0`` (no kernel covers the point) ``R`` is zero.
@@ -137,13 +137,13 @@ class OpenKnotAxis:
         return matrix
 
     def at_neighbours(self, x: np.ndarray, line: np.ndarray, derivatives: int) -> np.ndarray:
-        """``D^k N_line(x)`` ``(derivatives + 1, n, k)`` for grid-line indices ``line`` ``(n, k)``."""
+        """``D^k N_line(x)`` ``(derivatives + 1, n, k)`` for grid-line indices ``line`` (n, k)."""
         first, values = open_basis(self.knots, self.degree, x, derivatives)
         local = line - first[:, None]
         inside = (local >= 0) & (local <= self.degree)
         local = np.clip(local, 0, self.degree)
-        picked = np.take_along_axis(values, np.broadcast_to(local, (derivatives + 1,) + local.shape),
-                                    axis=2)
+        local = np.broadcast_to(local, (derivatives + 1,) + local.shape)
+        picked = np.take_along_axis(values, local, axis=2)
         return picked * inside
 
 

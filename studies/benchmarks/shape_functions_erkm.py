@@ -1,11 +1,13 @@
 """Throughput of ERKM shape functions (values + first derivatives) on one core, against MLS.
 
-For scattered nodes on the unit square and degrees 2 and 3 at the default support (2 a_min),
-prints points per second of ``evaluate(points, derivatives=1)`` for ERKM and, at the same support
-radius, for the registered MLS approximant (full moment-matrix derivatives), and splits the time
-per chunk into the core's kernel data (neighbours, monomials, window, moment matrix, Cholesky)
-and the plugin's formula.  A last block measures the kernel data with the monomial evaluation
-proposed for the core (:func:`proposed_monomials`), which is where most of the time goes.
+For scattered nodes on the unit square, degrees 2 and 3 at the default support (2 a_min) and
+degree 3 at a_min, prints points per second of ``evaluate(points, derivatives=1)`` for ERKM and
+for the registered MLS approximant (full moment-matrix derivatives) with ERKM's window radius
+and, where it differs, with ERKM's shape-function support; and splits the time per chunk into
+the kernel data (neighbours, monomials, window, moment matrix, Cholesky) and the plugin's
+formula.  ERKM's kernel data uses the plugin's
+:func:`~tensionfield_erkm.kernel_data.monomial_values`; the line "same, proposed monomials" runs
+MLS with it too (patched into the core for the measurement) to show the proposed core change.
 
 Run: ``python studies/benchmarks/shape_functions_erkm.py [n_points] [n_nodes]``.  Timings are the
 best CPU time of several repeats; on a loaded machine they still vary by some ten per cent.
@@ -25,11 +27,10 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 
 import tensionfield.meshfree as meshfree  # noqa: E402
-import tensionfield_erkm.approximant as erkm_approximant  # noqa: E402
 from tensionfield.errors import PluginError  # noqa: E402
-from tensionfield.kernels.monomials import basis_size  # noqa: E402
 from tensionfield.registry import get_registry  # noqa: E402
 from tensionfield.testing.fixtures import rectangle_scattered  # noqa: E402
+from tensionfield_erkm.kernel_data import monomial_values  # noqa: E402
 
 CHUNK = 1024
 
@@ -53,34 +54,15 @@ def build(name, disc, **params):
     return spec.factory(disc, **spec.schema.validate(params))
 
 
-def proposed_monomials(z, degree, derivative=(0, 0)):
-    """Values of the complete monomial basis, stored monomial-major and returned as a ``(..., m)``
-    view: each column is one contiguous multiplication (no fancy indexing).  Values only."""
-    assert derivative == (0, 0)
-    out = np.empty((basis_size(degree),) + z.shape[:-1])
-    x, y = np.ascontiguousarray(z[..., 0]), np.ascontiguousarray(z[..., 1])
-    out[0] = 1.0
-    start = 0
-    for total in range(1, degree + 1):
-        column = start + total
-        np.multiply(out[start:column], x, out=out[column:column + total])
-        np.multiply(out[column - 1], y, out=out[column + total])
-        start = column
-    return np.moveaxis(out, 0, -1)
-
-
 @contextlib.contextmanager
 def core_monomials(function):
-    """Temporarily evaluate the kernel data with another monomial function (what-if)."""
-    modules = (meshfree, erkm_approximant)
-    originals = [module.monomials for module in modules]
-    for module in modules:
-        module.monomials = function
+    """Temporarily evaluate the core's kernel data with another monomial function (what-if)."""
+    original = meshfree.monomials
+    meshfree.monomials = function
     try:
         yield
     finally:
-        for module, original in zip(modules, originals):
-            module.monomials = original
+        meshfree.monomials = original
 
 
 def split(approximant, chunk):
@@ -88,46 +70,54 @@ def split(approximant, chunk):
     gradient = approximant.needs_window_gradient
     shared, data = best_of(9, lambda: approximant.kernel_data(chunk, window_gradient=gradient))
     formula, _ = best_of(9, lambda: approximant._shape_chunk(data, 1))
-    return shared, formula, data
+    return shared, formula
 
 
-def report(label, approximant, points):
-    seconds, _ = best_of(5, lambda: approximant.evaluate(points, derivatives=1))
-    shared, formula, data = split(approximant, points[:CHUNK])
-    print(f"  {label:28s} {len(points) / seconds:9,.0f} points/s;  per {CHUNK} points: kernel "
-          f"data {shared * 1e3:6.1f} ms, formula {formula * 1e3:6.1f} ms "
-          f"({CHUNK / formula:9,.0f} points/s)")
-    return data
+def interleaved(cases, points, repeats=7):
+    """Best CPU time of ``evaluate`` per case, the cases run in turn ``repeats`` times."""
+    best = [np.inf] * len(cases)
+    for _ in range(repeats):
+        for i, (_, approximant, monomial_function) in enumerate(cases):
+            with core_monomials(monomial_function):
+                seconds, _ = best_of(1, lambda: approximant.evaluate(points, derivatives=1))
+            best[i] = min(best[i], seconds)
+    return best
 
 
-def main(n_points: int = 50_000, n_nodes: int = 2000) -> None:
+def main(n_points: int = 20_000, n_nodes: int = 2000) -> None:
     side = int(np.sqrt(n_nodes) / 1.2)
     disc = rectangle_scattered(n=n_nodes - 4 * side, boundary_per_side=side, seed=0)
     points = np.random.default_rng(0).uniform(size=(n_points, 2))
     print(f"{disc.n_nodes} scattered nodes on the unit square (mean spacing "
           f"{disc.mean_spacing():.4g}); {n_points} random points; values + first derivatives; "
           f"one thread; chunk_size {CHUNK}")
-    for degree in (2, 3):
-        erkm = build("erkm", disc, degree=degree, chunk_size=CHUNK)
-        neighbours = erkm.kernel_data(points[:CHUNK]).mask.sum(axis=1)
+    core = meshfree.monomials
+    for degree, support in ((2, 2.0), (3, 2.0), (3, 1.0)):
+        erkm = build("erkm", disc, degree=degree, support=support, chunk_size=CHUNK)
         a = erkm.window_radius
-        print(f"\ndegree {degree}: window radius a = {a:.4g} ({erkm.support_factor:g} a_min = "
-              f"{a / disc.mean_spacing():.3g} spacings); neighbours per point: mean "
-              f"{neighbours.mean():.1f}, max {neighbours.max()}; erkm knot_spacing "
-              f"{erkm.knot_spacing:.4g}")
-        data = report("erkm (quartic window)", erkm, points)
+        data = erkm.kernel_data(points[:CHUNK])
+        neighbours = data.mask.sum(axis=1)
         kb = erkm.rational_part(data, 1).shape[-1]
-        print(f"  {'':28s} (B-spline part on the first {kb} of {data.indices.shape[1]} "
-              f"neighbour columns)")
+        print(f"\ndegree {degree}: window radius a = {a:.4g} ({erkm.support_factor:g} a_min = "
+              f"{a / disc.mean_spacing():.3g} spacings), shape-function support "
+              f"{erkm.support_radius:.4g}\n  erkm: neighbours per point mean "
+              f"{neighbours.mean():.1f}, max {neighbours.max()}; knot_spacing "
+              f"{erkm.knot_spacing:.4g}; B-spline part on the first {kb} of "
+              f"{data.indices.shape[1]} neighbour columns")
+        cases = [("erkm (quartic window)", erkm, core)]
         try:
-            mls = build("mls", disc, degree=degree, support_radius=a,
-                        chunk_size=CHUNK)
+            for radius in sorted({a, erkm.support_radius}):
+                mls = build("mls", disc, degree=degree, support_radius=radius, chunk_size=CHUNK)
+                cases.append((f"mls, support_radius {radius:.4g}", mls, core))
+                if radius == a:
+                    cases.append(("  same, proposed monomials", mls, monomial_values))
         except PluginError as exc:
             print(f"  (no MLS to compare: {exc})")
-        else:
-            report(f"mls ({mls.window_name} window)", mls, points)
-        with core_monomials(proposed_monomials):
-            report("erkm, proposed monomials", erkm, points)
+        for (label, approximant, function), seconds in zip(cases, interleaved(cases, points)):
+            with core_monomials(function):
+                shared, formula = split(approximant, points[:CHUNK])
+            print(f"  {label:30s} {len(points) / seconds:9,.0f} points/s;  per {CHUNK} points: "
+                  f"kernel data {shared * 1e3:5.1f} ms, formula {formula * 1e3:5.1f} ms")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,135 @@
+"""Pointwise tension-field relaxation of the isotropic St. Venant–Kirchhoff membrane.
+
+Pure, vectorised kernels: arrays of deformation gradients in, relaxed stresses, consistent
+material tangents and the wrinkling fields out.  Notation of PAPER_NOTES §1–3: principal Green
+strains ``E1 <= E2`` with reference directions ``N1, N2``, stretches ``λa = sqrt(1 + 2 Ea)``,
+plane-stress moduli ``λ̄ = Yν/(1-ν²)``, ``μ = Y/(2(1+ν))``, thickness ``D0``.
+
+States (Table 1, with the undeformed state taut):
+
+* taut, ``E1 + ν E2 >= 0`` (minor principal stress ``>= 0``): ``S = D0 [λ̄ tr E I + 2 μ E]``;
+* wrinkled, ``E2 > 0`` and ``E1 + ν E2 < 0``: the fictive gradient
+  ``F̄ = (I + β1 n̄1⊗n̄1) F`` with ``(1 + β1) λ1 = sqrt(1 - 2 ν E2)`` makes the stress across the
+  wrinkles vanish; ``S = D0 Y E2 N2⊗N2`` (uniaxial along the tension ray ``N2``);
+* slack, ``E2 <= 0`` (and not taut): ``(1 + βa) λa = 1``, ``S = 0``.
+
+For the isotropic law the principal directions of ``C̄`` and ``C`` coincide, so ``β`` follows in
+closed form and ``P = F̄ S̄ = F S`` (the stress across ``n̄1`` vanishes): the response equals the
+derivative of Pipkin's relaxed energy, ``W = D0 Y E2²/2`` when wrinkled, ``0`` when slack.  The
+material tangent includes the rotation of the tension ray with the strain,
+``d(N2⊗N2)/dE = M⊗M / (2 (E2 - E1))``, ``M = N1⊗N2 + N2⊗N1``.
+"""
+
+from __future__ import annotations
+
+import attrs
+import numpy as np
+
+TAUT, WRINKLED, SLACK = 0, 1, 2
+STATE_MEANINGS = "taut wrinkled slack"
+
+
+def symmetric_eigen(E: np.ndarray):
+    """Eigenvalues ``e1 <= e2`` and unit eigenvectors ``N1, N2`` of symmetric ``(n, 2, 2)``.
+
+    Closed form; for (numerically) equal eigenvalues the x and y axes are returned.
+    """
+    a, b, c = E[:, 0, 0], E[:, 0, 1], E[:, 1, 1]
+    mean = 0.5 * (a + c)
+    radius = np.hypot(0.5 * (a - c), b)
+    e1, e2 = mean - radius, mean + radius
+    # angle of the major direction: tan(2θ) = 2b / (a - c)
+    theta = 0.5 * np.arctan2(2.0 * b, a - c)
+    N2 = np.stack([np.cos(theta), np.sin(theta)], axis=-1)
+    N1 = np.stack([-np.sin(theta), np.cos(theta)], axis=-1)
+    return e1, e2, N1, N2
+
+
+@attrs.frozen(eq=False)
+class RelaxedResponse:
+    """Per point: relaxed second Piola membrane force ``S``, material tangent ``dS/dE``, and the
+    wrinkling fields."""
+
+    second_piola: np.ndarray        # (n, 2, 2) membrane force (stress x D0)
+    material_tangent: np.ndarray    # (n, 2, 2, 2, 2)
+    state: np.ndarray               # (n,) TAUT / WRINKLED / SLACK
+    beta1: np.ndarray
+    beta2: np.ndarray
+    minor_direction: np.ndarray     # N1 (n, 2), reference frame
+    major_direction: np.ndarray     # N2: the tension ray
+    principal_strain: np.ndarray    # (n, 2): E1, E2
+    principal_stress: np.ndarray    # (n, 2): minor, major (stress, per unit volume)
+    thickness: np.ndarray           # (n,)
+    energy: np.ndarray              # (n,) relaxed energy per reference area
+
+
+def _outer(a, b):
+    return a[:, :, None] * b[:, None, :]
+
+
+def relaxed_response(E: np.ndarray, youngs_modulus: float, poisson_ratio: float,
+                     thickness: float, slack: bool = True, relax: bool = True,
+                     regularization: float = 0.0) -> RelaxedResponse:
+    """Relaxed response at Green strains ``E (n, 2, 2)``.
+
+    ``slack=False`` keeps the wrinkled (uniaxial, ``β2 = 0``) response where the membrane is
+    slack (the β-continuous model without its slack extension): the stress along the tension ray
+    may then be compressive.  ``relax=False`` returns the plain law with the states only
+    classified.  ``regularization`` adds ``ε`` times the taut tangent where the state carries no
+    stiffness (slack, and across the wrinkles), leaving the stress unchanged.
+    """
+    Y, nu, D0 = float(youngs_modulus), float(poisson_ratio), float(thickness)
+    lam = Y * nu / (1.0 - nu**2)
+    mu = Y / (2.0 * (1.0 + nu))
+    n = len(E)
+    I = np.eye(2)
+    e1, e2, N1, N2 = symmetric_eigen(E)
+    taut = e1 + nu * e2 >= 0.0
+    wrinkled = ~taut & (e2 > 0.0)
+    is_slack = ~taut & ~wrinkled
+    state = np.where(taut, TAUT, np.where(wrinkled, WRINKLED, SLACK)).astype(np.int8)
+
+    trace = E[:, 0, 0] + E[:, 1, 1]
+    C_taut = D0 * (lam * np.einsum("ij,kl->ijkl", I, I)
+                   + mu * (np.einsum("ik,jl->ijkl", I, I) + np.einsum("il,jk->ijkl", I, I)))
+    S_taut = D0 * (lam * trace[:, None, None] * I + 2.0 * mu * E)
+    W_taut = 0.5 * np.einsum("nij,nij->n", S_taut, E)
+
+    stretch1, stretch2 = np.sqrt(1.0 + 2.0 * e1), np.sqrt(1.0 + 2.0 * e2)
+    P22 = _outer(N2, N2)
+    M = _outer(N1, N2) + _outer(N2, N1)
+    gap = np.where(e2 - e1 > 0.0, e2 - e1, 1.0)
+    S_uni = (D0 * Y * e2)[:, None, None] * P22
+    C_uni = D0 * Y * (np.einsum("nij,nkl->nijkl", P22, P22)
+                      + (e2 / (2.0 * gap))[:, None, None, None, None]
+                      * np.einsum("nij,nkl->nijkl", M, M))
+    W_uni = 0.5 * D0 * Y * e2**2
+
+    use_uniaxial = (wrinkled | (is_slack & ~slack)) & relax
+    use_zero = is_slack & slack & relax
+    S = np.where(use_uniaxial[:, None, None], S_uni, S_taut)
+    S = np.where(use_zero[:, None, None], 0.0, S)
+    C = np.where(use_uniaxial[:, None, None, None, None], C_uni,
+                 np.broadcast_to(C_taut, (n, 2, 2, 2, 2)))
+    C = np.where(use_zero[:, None, None, None, None], 0.0, C)
+    if regularization > 0.0:
+        soft = (use_uniaxial | use_zero)[:, None, None, None, None]
+        C = C + regularization * np.where(soft, C_taut, 0.0)
+    W = np.where(use_uniaxial, W_uni, np.where(use_zero, 0.0, W_taut))
+
+    beta1 = np.zeros(n)
+    beta2 = np.zeros(n)
+    if relax:
+        with np.errstate(invalid="ignore"):
+            b1_w = np.sqrt(np.maximum(1.0 - 2.0 * nu * e2, 0.0)) / stretch1 - 1.0
+        beta1 = np.where(use_uniaxial, b1_w, beta1)
+        beta1 = np.where(use_zero, 1.0 / stretch1 - 1.0, beta1)
+        beta2 = np.where(use_zero, 1.0 / stretch2 - 1.0, beta2)
+    # principal stresses (per unit volume) and thickness of the fictive taut surface
+    s_minor = np.einsum("ni,nij,nj->n", N1, S, N1) / D0
+    s_major = np.einsum("ni,nij,nj->n", N2, S, N2) / D0
+    fictive_trace = np.where(use_uniaxial, (1.0 - nu) * e2, np.where(use_zero, 0.0, trace))
+    e33 = -nu / (1.0 - nu) * fictive_trace
+    return RelaxedResponse(S, C, state, beta1, beta2, N1, N2, np.stack([e1, e2], -1),
+                           np.stack([s_minor, s_major], -1),
+                           D0 * np.sqrt(np.maximum(1.0 + 2.0 * e33, 0.0)), W)
