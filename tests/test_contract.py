@@ -6,7 +6,8 @@ from tensionfield.testing.contract import ApproximantContract
 
 # Parameter sets per built-in approximant: each reproduces polynomials of its declared degree.
 CASES = {
-    "erkm": [{"degree": 1}, {"degree": 2}, {"degree": 3}],
+    "erkm": [{"degree": 1}, {"degree": 2}, {"degree": 3}, {"degree": 1, "knots": "closed"},
+             {"degree": 2, "gradients": "direct", "window": "quartic-spline"}],
     "mls": [{"degree": 1}, {"degree": 2}],
     "rkpm": [{"degree": 1}, {"degree": 2}, {"degree": 2, "gradients": "implicit"}],
     "fem": [{"order": 1}, {"order": 2}],

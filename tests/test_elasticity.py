@@ -104,6 +104,7 @@ def test_timoshenko_exact_fields_are_consistent():
 # (weak-lagrange: nodal collocation is inconsistent, see test_collocation_is_inconsistent) and
 # quadrature fine enough that its (h-independent) relative error stays below the approximation
 # error over the refinement; the bounds sit ~0.3 below the theory for that residual pollution.
+ERKM_DIRECT = {"type": "erkm", "gradients": "direct", "window": "quartic-spline"}
 RATE_CASES = [
     ({"type": "fem", "order": 1}, "lagrange", (3, 0), (3.0, 1.5, 0.75), 1.8, 0.9),
     ({"type": "fem", "order": 2}, "lagrange", (6, 0), (6.0, 3.0, 1.5), 2.7, 1.8),
@@ -111,6 +112,8 @@ RATE_CASES = [
     ({"type": "rkpm", "degree": 1}, "weak-lagrange", (7, 0), (3.0, 1.5, 0.75), 1.8, 0.9),
     ({"type": "mls", "degree": 2}, "weak-lagrange", (7, 1), (4.0, 2.0, 1.0), 2.5, 1.5),
     ({"type": "rkpm", "degree": 2}, "weak-lagrange", (7, 1), (4.0, 2.0, 1.0), 2.5, 1.5),
+    (ERKM_DIRECT | {"degree": 1}, "weak-lagrange", (7, 0), (3.0, 1.5, 0.75), 1.7, 0.75),
+    (ERKM_DIRECT | {"degree": 2}, "weak-lagrange", (7, 1), (4.0, 2.0, 1.0), 2.3, 1.4),
 ]
 
 
@@ -156,3 +159,18 @@ def test_collocation_is_inconsistent_for_wide_supports(capsys):
         print(f"\n  MLS degree 2 patch error: nodal collocation {nodal:.2e}, "
               f"weak-lagrange {weak:.2e}")
     assert weak < 0.5 * nodal
+
+
+def test_erkm_eq49_derivatives_leave_a_consistency_error(capsys):
+    """The paper's Eq. 49 derivatives reproduce polynomial derivatives but are not the
+    derivatives of the ERKM shape functions, so a Galerkin solution with them (test functions
+    whose "gradients" are not their gradients) carries an error that refinement does not remove
+    at the rate of the exact derivatives; a finding reported beside the paper's claim."""
+    spacings = (3.0, 1.5, 0.75)
+    eq49, _ = convergence({"type": "erkm", "degree": 1}, "weak-lagrange", (7, 0, "vci"),
+                          spacings)
+    direct, _ = convergence(ERKM_DIRECT | {"degree": 1}, "weak-lagrange", (7, 0), spacings)
+    with capsys.disabled():
+        print(f"\n  ERKM degree 1 Timoshenko L2 error, eq49 derivatives (with vci): "
+              f"{['%.2e' % e for e in eq49]}; exact derivatives: {['%.2e' % e for e in direct]}")
+    assert eq49[-1] > 5 * direct[-1]

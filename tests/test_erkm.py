@@ -376,3 +376,36 @@ def test_first_derivatives_against_finite_differences(name, knots, degree):
         np.testing.assert_allclose(centred, expected[..., axis], atol=1e-6 * scale)
         # and the relation is not trivial: Eq. 49 differs from the true derivative
         assert np.abs(centred - dense(shape, "gradients")[..., axis]).max() > 1e-4 * scale
+
+
+@pytest.mark.parametrize("layout", ["grid", "scattered"])
+@pytest.mark.parametrize("degree", [1, 2, 3])
+def test_direct_gradients_are_the_derivatives_of_the_shape_functions(layout, degree):
+    """gradients = "direct": ∂Ψ_i by the identity ∂Ψ_i = Ψ_i^(β) + e_i - (Σ_j e_j H_j)ᵀ M⁻¹ H_i φ_i,
+    checked against central differences of Ψ_i itself."""
+    from tensionfield.testing.contract import build_approximant, interior_points
+    from tensionfield.testing.fixtures import rectangle_grid, rectangle_scattered
+
+    disc = rectangle_grid(1.0, 1.0, 9, 9) if layout == "grid" else rectangle_scattered(
+        n=80, seed=2)
+    approx = build_approximant("erkm", disc, {"degree": degree, "gradients": "direct",
+                                              "window": "quartic-spline"})
+    points = interior_points(disc, 30)
+    shape = approx.evaluate(points)
+    h = 1e-6
+
+    def dense(q):
+        return approx.evaluate(q, derivatives=0).matrix().toarray()
+
+    fd = np.stack([(dense(points + [h, 0]) - dense(points - [h, 0])) / (2 * h),
+                   (dense(points + [0, h]) - dense(points - [0, h])) / (2 * h)], -1)
+    got = np.stack([shape.matrix("dx").toarray(), shape.matrix("dy").toarray()], -1)
+    assert np.abs(fd - got).max() < 1e-7 * np.abs(got).max()
+
+
+def test_direct_gradients_need_a_smooth_window():
+    from tensionfield.errors import ApproximationError
+    from tensionfield.testing.fixtures import rectangle_grid
+
+    with pytest.raises(ApproximationError, match="smooth|window"):
+        ErkmApproximant(rectangle_grid(), degree=1, gradients="direct", window="quartic")

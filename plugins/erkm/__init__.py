@@ -23,6 +23,10 @@ ERKM_SPEC = ApproximantSpec(
               "domain) or 'auto' (open on rectangle grids, else closed)",
               choices=("auto", "closed", "open")),
         Param("bspline_degree", int, 3, "degree of the B-spline part", minimum=1, maximum=7),
+        Param("gradients", str, "eq49", "eq49: the paper's derivatives (no moment-matrix "
+              "derivative; they reproduce polynomial derivatives but are not the derivative of "
+              "the shape function); direct: the exact derivative (needs a smooth window)",
+              choices=("eq49", "direct")),
         Param("knot_spacing", (float, type(None)), None,
               "closed knots: absolute knot spacing of the node kernels (default from the node "
               "spacing)", minimum=0.0, exclusive_minimum=True),

@@ -38,6 +38,8 @@ import numpy as np
 
 from tensionfield.discretisation import Discretisation
 from tensionfield.errors import ApproximationError
+from tensionfield.kernels.monomials import monomials
+from tensionfield.kernels.windows import SMOOTH_WINDOWS
 from tensionfield.meshfree import KernelApproximant, KernelData
 
 from .correction import moment_solve, origin_terms, reach_window
@@ -71,7 +73,20 @@ class ErkmApproximant(KernelApproximant):
     def __init__(self, discretisation: Discretisation, degree: int = 3, support: float = 2.0,
                  support_radius: float | None = None, window: str = "quartic",
                  chunk_size: int = 8192, knots: str = "auto", bspline_degree: int = 3,
-                 knot_spacing: float | None = None):
+                 knot_spacing: float | None = None, gradients: str = "eq49"):
+        if gradients not in ("eq49", "direct"):
+            raise ApproximationError(f"erkm: gradients must be 'eq49' or 'direct', got "
+                                     f"{gradients!r}")
+        if gradients == "direct" and window not in SMOOTH_WINDOWS:
+            raise ApproximationError(
+                f"erkm: gradients = 'direct' differentiates the window, which {window!r} does "
+                f"not allow; use window = one of {', '.join(SMOOTH_WINDOWS)}, or gradients = "
+                f"'eq49'")
+        self.gradients = gradients
+        # the exact derivative needs the window's gradient (per instance: eq49 does not)
+        self.needs_window_gradient = gradients == "direct"
+        if gradients == "direct":
+            self.max_derivative_order = 1
         if knots not in ("auto", "closed", "open"):
             raise ApproximationError(f"erkm: knots must be 'auto', 'closed' or 'open', got "
                                      f"{knots!r}")
@@ -117,6 +132,7 @@ class ErkmApproximant(KernelApproximant):
     def describe(self) -> dict:
         out = super().describe()
         out.update(window=self.window_name, window_radius=float(self.window_radius),
+                   gradients=self.gradients,
                    knots=self.knots, bspline_degree=self.bspline_degree,
                    knot_spacing=self.knot_spacing)
         return out
@@ -184,4 +200,19 @@ class ErkmApproximant(KernelApproximant):
         values = shape[:, 0]
         gradients = shape[:, 1:3].transpose(0, 2, 1) if derivatives >= 1 else None
         hessians = shape[:, 3:6].transpose(0, 2, 1) if derivatives >= 2 else None
+        if self.gradients == "direct" and derivatives >= 1:
+            gradients = gradients + self._direct_correction(data, coefficients[:, :, 0])
         return values, gradients, hessians
+
+    def _direct_correction(self, data: KernelData, b: np.ndarray) -> np.ndarray:
+        """``∂Ψ_i - Ψ_i^(β)`` for first derivatives: ``e_i - (Σ_j e_j H_j)ᵀ M⁻¹ H_i φ_i`` with
+        ``e_i = bᵀ ∂(H_i φ_i)`` and ``b`` the value-correction coefficients (Eq. 44)."""
+        a = self.window_radius
+        out = np.empty(data.window.shape + (2,))
+        for d, beta in enumerate([(1, 0), (0, 1)]):
+            dbasis = monomials(data.z, self.reproduces_degree, beta) / a       # ∂H_i
+            e = (np.einsum("nm,nkm->nk", b, dbasis) * data.window
+                 + np.einsum("nm,nkm->nk", b, data.basis) * data.window_gradient[..., d])
+            s = data.solve(np.einsum("nk,nkm->nm", e, data.basis))
+            out[..., d] = e - np.einsum("nm,nkm->nk", s, data.basis) * data.window
+        return out
