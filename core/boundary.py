@@ -13,8 +13,8 @@ points ``x_s`` of the region through a weight operator ``W`` (rows x samples):
 * ``weak-lagrange`` uses a multiplier *field* on the region's edges, piecewise linear over its
   boundary nodes and discontinuous at its corners: ``W_ks = w_s μ_k(x_s)`` at Gauss points of the
   edges.  It holds ``∫ μ_k (u_h - ū) ds = 0`` and represents the edge traction, so a mesh-free
-  basis passes the patch test up to quadrature error.  Regions without edges (points) fall back
-  to collocation.
+  basis passes the patch test up to quadrature error.  Regions without edges (points), and
+  interpolating bases (whose collocation is exact and consistent), use collocation.
 
 The multipliers are reaction intensities: a row's reaction on the body is ``-λ_r m_r``,
 ``m_r = Σ_s W_rs`` (``1`` for collocation, ``∫ μ_k ds`` for the multiplier field).  With penalty
@@ -156,6 +156,18 @@ def affine_displacement(value, gradient) -> Callable[[np.ndarray, float], np.nda
 
     def prescribed(points, load_factor):
         return load_factor * (v + points @ g.T)
+    return prescribed
+
+
+def rigid_rotation(angle_deg: float, center) -> Callable[[np.ndarray, float], np.ndarray]:
+    """``ū(X) = (R(λθ) - I)(X - c)``: the exact rigid rotation by the load-scaled angle."""
+    theta = np.radians(float(angle_deg))
+    c = np.asarray(center, dtype=float)
+
+    def prescribed(points, load_factor):
+        a = load_factor * theta
+        R = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+        return (points - c) @ (R - np.eye(2)).T
     return prescribed
 
 

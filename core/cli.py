@@ -66,10 +66,23 @@ def _cmd_run(args) -> int:
     from .results import to_dataset, write_dataset
     from .solver import build_problem, solve
 
+    from .newton import IncrementFailed
+
     start = time.perf_counter()
     config = load_config(args.config, args.set)
     output = Path(args.output) if args.output else config.output_path()
-    solution = solve(build_problem(config))
+    try:
+        solution = solve(build_problem(config))
+    except IncrementFailed as exc:
+        # keep what converged: the file holds the converged steps, marked as incomplete
+        if exc.solution is not None:
+            ds = to_dataset(exc.solution)
+            ds.attrs["status"] = "failed"
+            ds.attrs["error"] = str(exc)
+            write_dataset(ds, output)
+            print(f"wrote the {len(exc.solution.steps)} converged step(s) to {output}",
+                  file=sys.stderr)
+        raise
     ds = to_dataset(solution)
     write_dataset(ds, output)
     last = solution.steps[-1]
@@ -78,9 +91,18 @@ def _cmd_run(args) -> int:
           f"{len(solution.steps)} step(s), {last.iterations} iteration(s) in the last, "
           f"relative residual {last.residual_history[-1]:.2e}")
     print(f"  max |displacement component| = {umax:.6g} {ds.displacement.attrs['units']}")
+    print("  Newton iterations per step: " + ", ".join(str(int(k)) for k in ds.iterations.values)
+          + (f" ({int(ds.cutbacks.sum())} cut-backs)" if int(ds.cutbacks.sum()) else ""))
+    if "area_fraction" in ds:
+        f = ds.area_fraction.isel(step=-1).values
+        print(f"  area fractions: taut {f[0]:.3f}, wrinkled {f[1]:.3f}, slack {f[2]:.3f}; "
+              f"beta1 max {float(ds.beta1.isel(step=-1).max()):.4g}, beta2 max "
+              f"{float(ds.beta2.isel(step=-1).max()):.4g}")
     for name in ds.constraint.values:
         r = ds.reaction.isel(step=-1).sel(constraint=name).values
-        print(f"  reaction {name}: ({r[0]:.6g}, {r[1]:.6g}) {ds.reaction.attrs['units']}")
+        m = float(ds.reaction_moment.isel(step=-1).sel(constraint=name))
+        print(f"  reaction {name}: ({r[0]:.6g}, {r[1]:.6g}) {ds.reaction.attrs['units']}, "
+              f"moment {m:.6g} {ds.reaction_moment.attrs['units']}")
     for name in ds.probe.values:
         p = ds.probe_displacement.isel(step=-1).sel(probe=name).values
         print(f"  probe {name}: u = ({p[0]:.6g}, {p[1]:.6g})")

@@ -20,8 +20,8 @@ from .errors import ConfigError, PluginError
 from .registry import get_registry
 from .schema import Param, Schema, unknown_key_message
 
-SECTIONS = ("geometry", "nodes", "approximant", "material", "integration", "boundary", "load",
-            "output", "units", "analysis", "solver")
+SECTIONS = ("geometry", "nodes", "approximant", "material", "wrinkling", "integration",
+            "boundary", "load", "output", "units", "analysis", "solver")
 REQUIRED_SECTIONS = ("geometry", "approximant", "material")
 COMPONENTS = ("x", "y")
 
@@ -63,6 +63,11 @@ DISPLACEMENT_SCHEMA = Schema((
           "optional [[a, b], [c, d]]: u = value + gradient·X", check=_matrix_check),
     Param("components", list, ["x", "y"], "constrained components", check=_components_check),
     _NAME))
+ROTATION_SCHEMA = Schema((
+    _REGION,
+    Param("angle_deg", float, doc="rigid rotation of the region (degrees, anticlockwise)"),
+    Param("center", list, [0.0, 0.0], "centre of the rotation [x, y]", check=_vector_check(2)),
+    _NAME))
 BOUNDARY_SCHEMA = Schema((
     Param("method", str, "lagrange", "essential-condition enforcement",
           choices=("lagrange", "penalty", "weak-lagrange")),
@@ -70,6 +75,7 @@ BOUNDARY_SCHEMA = Schema((
           minimum=0.0, exclusive_minimum=True),
     Param("fixed", list, [], "fixed regions"),
     Param("displacement", list, [], "prescribed displacements"),
+    Param("rotation", list, [], "prescribed rigid rotations (exact for large angles)"),
 ))
 POINT_LOAD_SCHEMA = Schema((
     Param("at", list, doc="position [x, y]", check=_vector_check(2)),
@@ -100,8 +106,14 @@ UNITS_SCHEMA = Schema((
     Param("force", str, "N", "force unit (UDUNITS)"),
 ))
 ANALYSIS_SCHEMA = Schema((
-    Param("kinematics", str, "small", "small (linear) or finite (total Lagrangian)",
-          choices=("small", "finite")),
+    Param("kinematics", str, "finite", "finite (total Lagrangian, Green strain) or small "
+          "(linear)", choices=("small", "finite")),
+))
+WRINKLING_TYPES = ("none", "roddeman", "beta-continuous", "slack-extended")
+WRINKLING_SCHEMA = Schema((
+    Param("type", (str, type(None)), None, "tension-field model: none (the plain law, states "
+          "classified), roddeman, beta-continuous or slack-extended; absent: the plain law",
+          choices=WRINKLING_TYPES + (None,)),
 ))
 def _load_factors_check(value):
     if value is None:
@@ -233,6 +245,8 @@ def validate(raw: Mapping) -> dict:
     boundary["fixed"] = _validate_list(boundary["fixed"], FIXED_SCHEMA, "boundary.fixed")
     boundary["displacement"] = _validate_list(boundary["displacement"], DISPLACEMENT_SCHEMA,
                                               "boundary.displacement")
+    boundary["rotation"] = _validate_list(boundary["rotation"], ROTATION_SCHEMA,
+                                          "boundary.rotation")
     tables["boundary"] = boundary
     load = LOAD_SCHEMA.validate(raw.get("load", {}), "load")
     load["point"] = _validate_list(load["point"], POINT_LOAD_SCHEMA, "load.point")
@@ -251,7 +265,12 @@ def validate(raw: Mapping) -> dict:
     tables["units"] = UNITS_SCHEMA.validate(raw.get("units", {}), "units")
     tables["analysis"] = ANALYSIS_SCHEMA.validate(raw.get("analysis", {}), "analysis")
     tables["solver"] = SOLVER_SCHEMA.validate(raw.get("solver", {}), "solver")
-    if not boundary["fixed"] and not boundary["displacement"]:
+    tables["wrinkling"] = WRINKLING_SCHEMA.validate(raw.get("wrinkling", {}), "wrinkling")
+    if tables["wrinkling"]["type"] is not None and tables["material"]["type"] != "linear-elastic":
+        raise ConfigError(f"[wrinkling] type = {tables['wrinkling']['type']!r} relaxes the "
+                          f"isotropic linear-elastic membrane; set [material] type = "
+                          f"\"linear-elastic\"")
+    if not boundary["fixed"] and not boundary["displacement"] and not boundary["rotation"]:
         raise ConfigError("[boundary] constrains nothing: add a [[boundary.fixed]] or "
                           "[[boundary.displacement]] region, or the problem has rigid-body modes")
     return tables

@@ -98,16 +98,30 @@ def to_dataset(solution: Solution) -> xr.Dataset:
         "strain_energy": (("step",), energy,
                           {"units": u("energy"), "long_name": "stored strain energy"}),
     }
+    data["cutbacks"] = (("step",), np.array([s.cutbacks for s in steps], dtype=np.int32),
+                        {"units": "1", "long_name": "increment cut-backs"})
+    data["energy_norm"] = (("step",), np.array([s.energy_history[-1] if s.energy_history
+                                                else 0.0 for s in steps]),
+                           {"units": "1", "long_name": "energy norm |Δd·R| of the last Newton "
+                                                       "increment relative to the first"})
     for key, field in steps[0].response.fields.items():
         values = np.stack([s.response.fields[key].values for s in steps])
+        attrs = {"units": u(field.quantity), "long_name": field.long_name,
+                 **{k: v for k, v in field.attributes.items() if k != "dims"}}
         dims: tuple[str, ...] = ("step", "point")
-        if values.ndim == 4 and values.shape[-2:] == (2, 2):
+        if "dims" in field.attributes:
+            dims += tuple(field.attributes["dims"])
+        elif values.ndim == 4 and values.shape[-2:] == (2, 2):
             values = _symmetric(values)
             dims += ("tensor_component",)
         elif values.ndim == 3 and values.shape[-1] == 2:
             dims += ("component",)
-        attrs = {"units": u(field.quantity), "long_name": field.long_name, **field.attributes}
+        if field.quantity == "flag":
+            attrs.pop("units")
+            values = values.astype(np.int8)
         data[key] = (dims, values, attrs)
+    if "state" in steps[0].response.fields:
+        data.update(_wrinkling_summaries(problem, steps, data))
     coords = {
         "component": ("component", ["x", "y"], {"long_name": "vector component",
                                                 "units": "1"}),
@@ -116,6 +130,10 @@ def to_dataset(solution: Solution) -> xr.Dataset:
         "constraint": ("constraint", names, {"long_name": "essential boundary condition",
                                              "units": "1"}),
         "probe": ("probe", list(problem.probe_names), {"long_name": "probe", "units": "1"}),
+        "principal": ("principal", ["minor", "major"], {"long_name": "principal value",
+                                                       "units": "1"}),
+        "membrane_state": ("membrane_state", ["taut", "wrinkled", "slack"],
+                           {"long_name": "membrane state", "units": "1"}),
     }
     ds = xr.Dataset({k: xr.Variable(*v) for k, v in data.items()}, coords=coords)
     stamp = datetime.now(timezone.utc).isoformat(timespec="seconds")
@@ -130,6 +148,39 @@ def to_dataset(solution: Solution) -> xr.Dataset:
         "timings": json.dumps({k: round(v, 6) for k, v in solution.timings.items()}),
     }
     return ds
+
+
+def _wrinkling_summaries(problem, steps, data) -> dict:
+    """Area fractions per state and the nodal β fields (L2 projection with the approximant's
+    own shape functions, evaluated at the nodes)."""
+    rule = problem.rule
+    w = rule.weights
+    state = data["state"][1]
+    fractions = np.stack([[np.sum(w * (st == k)) / np.sum(w) for k in range(3)]
+                          for st in state])
+    out = {"area_fraction": (("step", "membrane_state"), fractions,
+                             {"units": "1", "long_name": "area fraction of each membrane state"})}
+    project = l2_projector(rule)
+    for name in ("beta1", "beta2"):
+        nodal = np.stack([problem.node_shape.interpolate(project(values))
+                          for values in data[name][1]])
+        out[f"nodal_{name}"] = (("step", "node"), nodal,
+                                {"units": "1", "long_name": f"{name} projected onto the "
+                                 "approximant (least squares), at the nodes"})
+    return out
+
+
+def l2_projector(rule):
+    """``f -> c`` with ``Σ_J (∫ Ψ_I Ψ_J) c_J = ∫ Ψ_I f``: the least-squares projection of values
+    at the quadrature points onto the approximant (mass matrix factorised once)."""
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
+    N = rule.shape.matrix("values")
+    mass = (N.T @ (N.multiply(rule.weights[:, None]))).tocsc()
+    mass = mass + 1e-12 * float(np.mean(mass.diagonal())) * sp.identity(mass.shape[0])
+    lu = spla.splu(mass.tocsc())
+    return lambda values: lu.solve(N.T @ (rule.weights * values))
 
 
 def write_dataset(ds: xr.Dataset, path: str | Path) -> Path:

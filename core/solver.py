@@ -18,13 +18,13 @@ from .approximant import Approximant, ShapeFunctions
 from .assembly import Assembler
 from .boundary import (COMPONENT_INDEX, Constraint, ConstraintSystem, affine_displacement,
                        build_constraint_system, collocation_operator, collocation_points,
-                       free_rigid_body_modes, multiplier_field_operator)
+                       free_rigid_body_modes, multiplier_field_operator, rigid_rotation)
 from .config import Config
 from .constitutive import ConstitutiveModel
 from .discretisation import Discretisation
 from .errors import ConfigError
 from .newton import IncrementFailed, StepResult, solve_steps
-from .integration import QuadratureRule
+from .integration import QuadratureRule, cell_averaged_rule
 from .loads import body_force_vector, point_load_vector, traction_vector
 from .registry import get_registry
 
@@ -90,7 +90,7 @@ def build_components(config: Config, timings: dict | None = None) -> Components:
     t = _timed(timings, "discretisation", t)
     bc = config["boundary"]
     regions = {}
-    for group in ("fixed", "displacement"):
+    for group in ("fixed", "displacement", "rotation"):
         for k, item in enumerate(bc[group]):
             regions[(group, k)] = select_region(disc, item["on"], f"boundary.{group}[{k}].on")
     traction_regions = []
@@ -101,8 +101,16 @@ def build_components(config: Config, timings: dict | None = None) -> Components:
                               f"a traction needs an edge or boundary region")
         traction_regions.append(region)
     material = dict(config["material"])
-    model = registry.get("constitutive", material.pop("type")).factory(
-        kinematics=config["analysis"]["kinematics"], **material)
+    name = material.pop("type")
+    extra = {}
+    wrinkling = config["wrinkling"]["type"]
+    if wrinkling is not None:
+        from tensionfield_wrinkle_models import WRINKLING_TYPES
+
+        name = WRINKLING_TYPES[wrinkling]
+        extra["regularization"] = config["solver"]["regularization"]
+    model = registry.get("constitutive", name).factory(
+        kinematics=config["analysis"]["kinematics"], **material, **extra)
     table = dict(config["integration"])
     integrator = registry.get("integrator", table.pop("type")).factory(**table)
     t = _timed(timings, "regions", t)
@@ -127,6 +135,8 @@ def build_problem(config: Config) -> Problem:
     bc, loads = config["boundary"], config["load"]
     t = time.perf_counter()
     rule = parts.integrator.prepare(disc, approximant)
+    if getattr(model, "cell_averaged", False):
+        rule = cell_averaged_rule(rule)
     t = _timed(timings, "shape_functions", t)
 
     constraints = []
@@ -139,15 +149,22 @@ def build_problem(config: Config) -> Problem:
         names.add(name)
         if group == "fixed":
             prescribed = affine_displacement([0.0, 0.0], None)
+        elif group == "rotation":
+            prescribed = rigid_rotation(item["angle_deg"], item["center"])
         else:
             prescribed = affine_displacement(item["value"], item["gradient"])
-        if bc["method"] == "weak-lagrange" and len(region.edges):
+        # an interpolating basis is enforced exactly (and consistently) by collocation; its
+        # trace has no room for the corner-split multiplier field (the saddle point would be
+        # singular), so weak-lagrange applies to non-interpolating bases only
+        if (bc["method"] == "weak-lagrange" and len(region.edges)
+                and not approximant.interpolating):
             samples, weights = multiplier_field_operator(disc, region.edges)
         else:
             samples, weights = collocation_operator(
                 collocation_points(disc, approximant, region.nodes, region.edges))
+        components = item.get("components", ["x", "y"])
         constraints.append(Constraint(name, samples, weights,
-                                      tuple(COMPONENT_INDEX[c] for c in item["components"]),
+                                      tuple(COMPONENT_INDEX[c] for c in components),
                                       prescribed))
     system = build_constraint_system(approximant, constraints)
     free = free_rigid_body_modes(system, approximant.dof_positions)

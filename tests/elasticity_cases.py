@@ -43,6 +43,7 @@ class Timoshenko:
             "material": {"type": "linear-elastic", "youngs_modulus": self.E,
                          "poisson_ratio": self.nu, "thickness": 1.0},
             "integration": {"type": "gauss", "points": points},
+            "analysis": {"kinematics": "small"},
             "boundary": {"displacement": [{"name": "support", "on": {"edge": "left"},
                                            "value": self.displacement}]},
             "load": {"traction": [{"on": {"edge": "right"}, "vector": self.end_traction,

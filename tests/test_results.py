@@ -25,6 +25,7 @@ def uniaxial(approximant, **kw):
         "material": {"type": "linear-elastic", "youngs_modulus": 200.0, "poisson_ratio": 0.25,
                      "thickness": 0.5},
         "integration": {"type": "gauss", "points": 3, "correction": kw.get("correction", "none")},
+        "analysis": {"kinematics": "small"},
         "boundary": {"method": kw.get("method", "lagrange"),
                      "fixed": [{"name": "left", "on": {"edge": "left"}, "components": ["x"]},
                                {"name": "pin", "on": {"point": [0.0, 0.0]},

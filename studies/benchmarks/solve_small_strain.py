@@ -40,6 +40,7 @@ def one(case: str, nodes: int) -> dict:
         "approximant": CASES[case],
         "material": {"type": "linear-elastic", "youngs_modulus": 100.0, "poisson_ratio": 0.3},
         "integration": {"type": "gauss", "points": 3},
+        "analysis": {"kinematics": "small"},
         "boundary": {"fixed": [{"on": {"edge": "left"}}]},
         "load": {"traction": [{"on": {"edge": "right"}, "vector": [1.0, 0.0]}]},
     }

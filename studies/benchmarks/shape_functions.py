@@ -5,11 +5,9 @@ degree 3 at a_min, prints points per second of ``evaluate(points, derivatives=1)
 for the registered MLS approximant (full moment-matrix derivatives) with ERKM's window radius
 and, where it differs, with ERKM's shape-function support; and splits the time per chunk into
 the kernel data (neighbours, monomials, window, moment matrix, Cholesky) and the plugin's
-formula.  ERKM's kernel data uses the plugin's
-:func:`~tensionfield_erkm.kernel_data.monomial_values`; the line "same, proposed monomials" runs
-MLS with it too (patched into the core for the measurement) to show the proposed core change.
+formula.
 
-Run: ``python studies/benchmarks/shape_functions_erkm.py [n_points] [n_nodes]``.  Timings are the
+Run: ``python studies/benchmarks/shape_functions.py [n_points] [n_nodes]``.  Timings are the
 best CPU time of several repeats; on a loaded machine they still vary by some ten per cent.
 """
 
@@ -30,7 +28,6 @@ import tensionfield.meshfree as meshfree  # noqa: E402
 from tensionfield.errors import PluginError  # noqa: E402
 from tensionfield.registry import get_registry  # noqa: E402
 from tensionfield.testing.fixtures import rectangle_scattered  # noqa: E402
-from tensionfield_erkm.kernel_data import monomial_values  # noqa: E402
 
 CHUNK = 1024
 
@@ -109,8 +106,6 @@ def main(n_points: int = 20_000, n_nodes: int = 2000) -> None:
             for radius in sorted({a, erkm.support_radius}):
                 mls = build("mls", disc, degree=degree, support_radius=radius, chunk_size=CHUNK)
                 cases.append((f"mls, support_radius {radius:.4g}", mls, core))
-                if radius == a:
-                    cases.append(("  same, proposed monomials", mls, monomial_values))
         except PluginError as exc:
             print(f"  (no MLS to compare: {exc})")
         for (label, approximant, function), seconds in zip(cases, interleaved(cases, points)):
