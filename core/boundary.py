@@ -32,6 +32,7 @@ from scipy.spatial import cKDTree
 
 from .approximant import Approximant
 from .discretisation import Discretisation
+from .errors import ConfigError
 from .integration import segment_points
 
 COMPONENT_INDEX = {"x": 0, "y": 1}
@@ -173,23 +174,56 @@ def rigid_rotation(angle_deg: float, center) -> Callable[[np.ndarray, float], np
 
 def build_constraint_system(approximant: Approximant, constraints: list[Constraint]
                             ) -> ConstraintSystem:
-    """Evaluate the shape functions at every sample once and form the rows ``G = W Ψ``."""
+    """Evaluate the shape functions at every sample once and form the rows ``G = W Ψ``.
+
+    A collocated point and component prescribed by several constraints (the corner shared by
+    two edge regions) keeps the row of the first; prescriptions that disagree there are an error.
+    """
     blocks, c_of, r_of, i_of = [], [], [], []
     n_dofs = approximant.n_dofs
+    seen: dict[tuple, tuple[int, float]] = {}
+    scale = max(float(np.ptp(approximant.dof_positions, axis=0).max()), 1e-300)
     for c, constraint in enumerate(constraints):
         shape = approximant.evaluate(constraint.samples, derivatives=0)
         rows_of_field = (constraint.weights @ shape.matrix("values")).tocoo()
         n_rows = constraint.weights.shape[0]
+        collocated = _is_identity(constraint.weights)
+        target = constraint.prescribed(constraint.samples, 1.0) if collocated else None
         for comp in constraint.components:
-            blocks.append(sp.csr_array((rows_of_field.data,
-                                        (rows_of_field.row, 2 * rows_of_field.col + comp)),
-                                       shape=(n_rows, 2 * n_dofs)))
-            c_of.append(np.full(n_rows, c))
-            r_of.append(np.arange(n_rows))
-            i_of.append(np.full(n_rows, comp))
+            keep = np.ones(n_rows, dtype=bool)
+            if collocated:
+                keys = np.rint(constraint.samples / (1e-9 * scale)).astype(np.int64)
+                for r in range(n_rows):
+                    key = (int(keys[r, 0]), int(keys[r, 1]), comp)
+                    if key in seen:
+                        first, value = seen[key]
+                        if abs(value - target[r, comp]) > 1e-9 * max(1.0, abs(value)):
+                            raise ConfigError(
+                                f"the point {constraint.samples[r].tolist()} is prescribed by "
+                                f"both {constraints[first].name!r} and {constraint.name!r} with "
+                                f"different {'xy'[comp]} displacements; make the regions "
+                                f"agree or not overlap")
+                        keep[r] = False
+                    else:
+                        seen[key] = (c, float(target[r, comp]))
+            sel = keep[rows_of_field.row]
+            local = np.cumsum(keep) - 1
+            blocks.append(sp.csr_array((rows_of_field.data[sel],
+                                        (local[rows_of_field.row[sel]],
+                                         2 * rows_of_field.col[sel] + comp)),
+                                       shape=(int(keep.sum()), 2 * n_dofs)))
+            c_of.append(np.full(int(keep.sum()), c))
+            r_of.append(np.flatnonzero(keep))
+            i_of.append(np.full(int(keep.sum()), comp))
     matrix = sp.vstack(blocks, format="csr") if blocks else sp.csr_array((0, 2 * n_dofs))
     cat = (lambda parts: np.concatenate(parts) if parts else np.zeros(0, np.int64))
     return ConstraintSystem(matrix, cat(c_of), cat(r_of), cat(i_of), tuple(constraints))
+
+
+def _is_identity(weights: sp.csr_array) -> bool:
+    n = weights.shape[0]
+    return (weights.shape[1] == n and weights.nnz == n
+            and np.array_equal(weights.indices, np.arange(n)) and np.all(weights.data == 1.0))
 
 
 def free_rigid_body_modes(system: ConstraintSystem, dof_positions: np.ndarray) -> list[str]:

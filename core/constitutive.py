@@ -46,12 +46,16 @@ class MaterialResponse:
     tangent : (n, 2, 2, 2, 2) ``dP_iJ / dF_kL``
     fields : named per-point outputs (stress, strain, thickness, state, ...)
     state : per-point state carried to the next load step (empty for elastic laws)
+    reference_force : (n, 2, 2) or None; the membrane force of the unrelaxed law, the scale
+        against which residuals are measured where relaxation removes the stress (a slack
+        membrane is in equilibrium with zero force)
     """
 
     membrane_force: np.ndarray
     tangent: np.ndarray
     fields: Mapping[str, OutputField] = attrs.field(factory=dict)
     state: Mapping[str, np.ndarray] = attrs.field(factory=dict)
+    reference_force: np.ndarray | None = None
 
 
 class ConstitutiveModel(abc.ABC):

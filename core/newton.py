@@ -127,8 +127,13 @@ class Equilibrium:
             reaction = self.G.T @ lam
         residual = f_int - f_ext + reaction
         scale = max(np.linalg.norm(f_ext), np.linalg.norm(f_int), np.linalg.norm(reaction))
-        floor = _relative(1e3 * EPS * p.assembler.internal_force_magnitude(
-            response.membrane_force), scale)
+        reference = response.membrane_force
+        if response.reference_force is not None:
+            # a relaxed (slack) membrane may carry no force at all: measure the residual against
+            # the force the unrelaxed law would carry at the same deformation
+            reference = response.reference_force
+            scale = max(scale, np.linalg.norm(p.assembler.internal_force(reference)))
+        floor = _relative(1e3 * EPS * p.assembler.internal_force_magnitude(reference), scale)
         if self.method == "penalty":
             # α Gᵀ(G d - g) carries round-off ~ α·eps relative to the reactions; the violation
             # is O(1/α) by design and is no convergence criterion

@@ -56,9 +56,10 @@ class RelaxedMembrane(ConstitutiveModel):
         r = self.relaxed(F)
         S, C = r.second_piola, r.material_tangent
         if self.kinematics == "small":
-            force, tangent = S, C
+            force, tangent, reference = S, C, r.unrelaxed_second_piola
         else:
             force = np.einsum("niK,nKJ->niJ", F, S)
+            reference = np.einsum("niK,nKJ->niJ", F, r.unrelaxed_second_piola)
             tangent = (np.einsum("ik,nJL->niJkL", IDENTITY, S)
                        + np.einsum("niI,nIJKL,nkK->niJkL", F, C, F))
         ray = r.major_direction
@@ -88,7 +89,7 @@ class RelaxedMembrane(ConstitutiveModel):
                                             {"dims": ("principal",)}),
             "thickness": OutputField(r.thickness, "length", "membrane thickness"),
         }
-        return MaterialResponse(force, tangent, fields)
+        return MaterialResponse(force, tangent, fields, reference_force=reference)
 
     def energy_density(self, deformation_gradient):
         return self.relaxed(np.asarray(deformation_gradient, float), 0.0).energy

@@ -61,6 +61,7 @@ class RelaxedResponse:
     principal_stress: np.ndarray    # (n, 2): minor, major (stress, per unit volume)
     thickness: np.ndarray           # (n,)
     energy: np.ndarray              # (n,) relaxed energy per reference area
+    unrelaxed_second_piola: np.ndarray  # (n, 2, 2) the plain law's S (a force scale)
 
 
 def _outer(a, b):
@@ -132,4 +133,4 @@ def relaxed_response(E: np.ndarray, youngs_modulus: float, poisson_ratio: float,
     e33 = -nu / (1.0 - nu) * fictive_trace
     return RelaxedResponse(S, C, state, beta1, beta2, N1, N2, np.stack([e1, e2], -1),
                            np.stack([s_minor, s_major], -1),
-                           D0 * np.sqrt(np.maximum(1.0 + 2.0 * e33, 0.0)), W)
+                           D0 * np.sqrt(np.maximum(1.0 + 2.0 * e33, 0.0)), W, S_taut)
