@@ -82,8 +82,9 @@ class Evaluation:
     floor: float                # round-off floor of the relative residual
 
     @property
-    def norm(self) -> float:
-        return float(np.hypot(np.linalg.norm(self.residual), np.linalg.norm(self.violation)))
+    def merit(self) -> float:
+        """Dimensionless size of the residual: force and displacement parts each relative."""
+        return max(self.relative_residual, self.relative_violation)
 
 
 class Equilibrium:
@@ -184,11 +185,10 @@ def _increment(eq: Equilibrium, d, lam, s, solver, history, energies):
     n = eq.n
     tol = solver["tolerance"]
     ev = eq.evaluate(d, lam, s)
-    start_norm = max(ev.norm, 1e-300)
     first_energy = None
     solves = 0
     for _ in range(solver["max_iterations"]):
-        history.append(max(ev.relative_residual, ev.relative_violation))
+        history.append(ev.merit)
         if solves > 0 and _converged(ev, tol):
             return d, lam, ev, solves
         delta = eq.direction(ev)
@@ -196,19 +196,22 @@ def _increment(eq: Equilibrium, d, lam, s, solver, history, energies):
         energy = abs(float(delta @ np.concatenate([ev.residual, ev.violation])))
         first_energy = energy if first_energy is None else first_energy
         energies.append(_relative(energy, first_energy) if first_energy else 0.0)
+        # the first correction of an increment imposes the prescribed motion in full (the
+        # constraints are linear); later ones are damped while the merit does not decrease
+        search = solver["line_search"] and solves > 1
         alpha, trial = 1.0, None
-        for _ in range(8 if solver["line_search"] else 1):
+        for _ in range(8 if search else 1):
             d_try = d + alpha * delta[:n]
             lam_try = lam + alpha * delta[n:] if eq.method != "penalty" else lam
             trial = eq.evaluate(d_try, lam_try, s)
-            if not solver["line_search"] or trial.norm < (1 - 1e-4 * alpha) * ev.norm \
+            if not search or trial.merit < (1 - 1e-4 * alpha) * ev.merit \
                     or _converged(trial, tol):
                 break
             alpha *= 0.5
         d, lam, ev = d_try, lam_try, trial
-        if not np.isfinite(ev.norm) or ev.norm > 1e8 * start_norm:
-            raise ArithmeticError(f"the residual grew to {ev.norm:.3e}")
-    history.append(max(ev.relative_residual, ev.relative_violation))
+        if not np.isfinite(ev.merit) or ev.merit > 1e8:
+            raise ArithmeticError(f"the relative residual grew to {ev.merit:.3e}")
+    history.append(ev.merit)
     if _converged(ev, tol):
         return d, lam, ev, solves
     raise ArithmeticError(f"no convergence within {solver['max_iterations']} iterations "
