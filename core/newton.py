@@ -237,7 +237,7 @@ def solve_steps(problem, timings: dict) -> tuple:
             try:
                 d_new, lam_new, ev, k = _increment(eq, d, lam, s_try, solver, history,
                                                    energies)
-            except (ArithmeticError, FloatingPointError) as exc:
+            except (ArithmeticError, FloatingPointError, SolverError) as exc:
                 cutbacks += 1
                 if cutbacks > solver["max_cutbacks"]:
                     raise IncrementFailed(

@@ -18,6 +18,7 @@ import numpy as np
 import xarray as xr
 
 from . import __version__
+from .assembly import displacement_gradient
 from .config import plain_data
 from .solver import Solution, constraint_reactions
 
@@ -30,6 +31,16 @@ def _units(quantity: str, units: dict) -> str:
             "moment": f"{force} {length}", "stress": f"{force} {length}-2",
             "membrane_force": f"{force} {length}-1", "strain": "1", "dimensionless": "1",
             "angle": "rad", "flag": "1", "energy": f"{force} {length}", "time": "s"}[quantity]
+
+
+def _strain_energy(problem, step) -> float:
+    """Stored energy ``∫ W(F) dA`` of a step (NaN for a model that offers no energy density)."""
+    rule = problem.rule
+    F = np.eye(2) + displacement_gradient(rule.shape, step.coefficients)
+    try:
+        return float(np.sum(rule.weights * problem.model.energy_density(F)))
+    except NotImplementedError:
+        return float("nan")
 
 
 def _symmetric(tensors: np.ndarray) -> np.ndarray:
@@ -51,10 +62,7 @@ def to_dataset(solution: Solution) -> xr.Dataset:
     reactions = [constraint_reactions(solution, s) for s in steps]
     force = np.stack([r[0] for r in reactions]).reshape(len(steps), len(names), 2)
     moment = np.stack([r[1] for r in reactions]).reshape(len(steps), len(names))
-    energy = np.array([float(np.sum(rule.weights * problem.model.energy_density(
-        np.eye(2) + np.einsum("qaJ,qai->qiJ", rule.shape.gradients,
-                              s.coefficients[rule.shape.indices]))))
-        if hasattr(problem.model, "energy_density") else np.nan for s in steps])
+    energy = np.array([_strain_energy(problem, s) for s in steps])
 
     data = {
         "reference_position": (("node", "component"), disc.nodes,

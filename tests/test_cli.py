@@ -89,3 +89,43 @@ def test_console_script_entry_point():
 
     (ep,) = [e for e in entry_points(group="console_scripts") if e.name == "tensionfield"]
     assert ep.value == "tensionfield.cli:main"
+
+
+COMPRESSED_BAR = '''
+[geometry]
+kind = "rectangle"
+size = [100.0, 20.0]
+[nodes]
+spacing = 10.0
+[approximant]
+type = "fem"
+[material]
+type = "linear-elastic"
+youngs_modulus = 100.0
+poisson_ratio = 0.3
+[[boundary.fixed]]
+on = {edge = "left"}
+[[load.traction]]
+on = {edge = "right"}
+vector = [-60.0, 0.0]     # crushes the St. Venant-Kirchhoff bar: Newton cannot follow
+[solver]
+load_factors = [0.01, 1.0]
+max_iterations = 8
+max_cutbacks = 2
+'''
+
+
+def test_divergence_keeps_the_converged_steps(tmp_path, capsys):
+    """A load step that diverges after every cut-back: one message naming the load factor, exit
+    2, and a complete file holding the converged step, marked as failed."""
+    config = tmp_path / "bar.toml"
+    config.write_text(COMPRESSED_BAR)
+    out = tmp_path / "bar.nc"
+    assert main(["run", str(config), "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "diverged at load factor" in err and "cut-backs" in err
+    assert "Traceback" not in err
+    with xr.open_dataset(out) as ds:
+        assert ds.sizes["step"] == 1
+        assert float(ds.load_factor[0]) == pytest.approx(0.01)
+        assert ds.attrs["status"] == "failed"

@@ -6,7 +6,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import tensionfield as tf
 from tensionfield.config import load_config
 from tensionfield.newton import Equilibrium
 from tensionfield.solver import build_problem

@@ -212,3 +212,18 @@ def test_homogeneous_states_are_exact(case, approximant, integration):
         np.testing.assert_allclose(top, [2.0 * P[0, 1], 2.0 * P[1, 1]], rtol=1e-8, atol=1e-11)
     assert float(last.area_fraction.sel(membrane_state=["taut", "wrinkled", "slack"][state])) \
         == pytest.approx(1.0)
+
+
+def test_beta_continuous_equals_pipkin_where_not_slack():
+    """Pointwise, the β-continuous model is the derivative of Pipkin's relaxed energy wherever
+    the membrane is taut or wrinkled; on slack points it keeps the uniaxial response."""
+    rng = np.random.default_rng(11)
+    F = np.eye(2) + 0.05 * rng.standard_normal((400, 2, 2))
+    beta = BetaContinuous(Y, NU, D0, regularization=0.0)
+    pipkin = SlackExtended(Y, NU, D0, regularization=0.0)
+    state = pipkin.relaxed(F).state
+    P_beta, P_pipkin = beta.evaluate(F).membrane_force, pipkin.evaluate(F).membrane_force
+    keep = state != SLACK
+    assert keep.sum() > 100 and (~keep).sum() > 20
+    np.testing.assert_allclose(P_beta[keep], P_pipkin[keep], atol=1e-13 * Y)
+    assert np.abs(P_beta[~keep]).max() > 0 and np.all(P_pipkin[~keep] == 0)
