@@ -97,6 +97,7 @@ class Equilibrium:
         self.method = cfg["boundary"]["method"]
         self.G = problem.constraints.matrix
         self.abs_G = abs(self.G)
+        self.row_mass = float(np.mean(self.abs_G.sum(axis=1))) if self.G.shape[0] else 0.0
         self.n = 2 * problem.approximant.n_dofs
         self.penalty = None
         self._lu = None
@@ -141,7 +142,10 @@ class Equilibrium:
             floor = max(floor, 100 * EPS * p.config["boundary"]["penalty"])
             rel_c = 0.0
         else:
-            u_scale = max(np.linalg.norm(g), np.linalg.norm(self.abs_G @ np.abs(d)))
+            # relative to the prescribed values or to the size of the displacements (a clamp
+            # prescribes zeros: its violation is measured against how far the body moved)
+            u_scale = max(np.linalg.norm(g), np.linalg.norm(self.abs_G @ np.abs(d)),
+                          np.sqrt(len(g)) * self.row_mass * np.abs(d).max(initial=0.0))
             rel_c = _relative(np.linalg.norm(violation), u_scale) if len(g) else 0.0
         return Evaluation(response, residual,
                           violation if self.method != "penalty" else np.zeros(0),

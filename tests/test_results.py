@@ -110,3 +110,26 @@ def test_roundtrip_reads_back(dataset, tmp_path):
         np.testing.assert_allclose(back.displacement.values, dataset.displacement.values)
         assert list(back.probe.values) == ["mid", "corner"]
         assert list(back.constraint.values) == ["left", "pin", "right"]
+
+
+def test_body_force_callable_and_constant():
+    """A body force b(X) = (ρ g x, 0) on a 4 x 2 panel: the clamp reacts with −∫ b dA exactly
+    (quadrature of a linear field), given as a callable of the positions or as a constant."""
+    def raw(body):
+        return {
+            "geometry": {"kind": "rectangle", "size": [4.0, 2.0]},
+            "nodes": {"spacing": 0.5},
+            "approximant": {"type": "fem"},
+            "material": {"type": "linear-elastic", "youngs_modulus": 200.0,
+                         "poisson_ratio": 0.25},
+            "analysis": {"kinematics": "small"},
+            "boundary": {"fixed": [{"name": "clamp", "on": {"edge": "left"}}]},
+            "load": {"body": body},
+        }
+
+    linear = tf.run(raw(lambda X: np.column_stack([0.3 * X[:, 0], 0 * X[:, 0]])))
+    assert float(linear.reaction.isel(step=-1).sel(constraint="clamp", component="x")) == \
+        pytest.approx(-0.3 * 8.0 * 2.0, rel=1e-12)          # ∫ 0.3 x dA = 0.3 · 8 · 2
+    constant = tf.run(raw([0.0, -1.5]))
+    assert float(constant.reaction.isel(step=-1).sel(constraint="clamp", component="y")) == \
+        pytest.approx(1.5 * 8.0, rel=1e-12)
