@@ -114,10 +114,13 @@ class KernelApproximant(Approximant):
         raise NotImplementedError
 
     # -- evaluation -----------------------------------------------------------------------
-    def kernel_data(self, points: np.ndarray, window_gradient: bool = False) -> KernelData:
+    def kernel_data(self, points: np.ndarray, window_gradient: bool = False,
+                    neighbours: tuple[np.ndarray, np.ndarray] | None = None) -> KernelData:
         points = np.asarray(points, dtype=float).reshape(-1, 2)
         nodes = self.discretisation.nodes
-        idx, mask = _neighbours(self.tree, points, self.neighbour_radius())
+        if neighbours is None:
+            neighbours = _neighbours(self.tree, points, self.neighbour_radius())
+        idx, mask = neighbours
         offsets = points[:, None, :] - nodes[idx]
         z = offsets / self.window_radius
         basis = monomials(z, self.reproduces_degree)
@@ -168,36 +171,29 @@ class KernelApproximant(Approximant):
             raise ApproximationError(f"{self.name} offers derivatives up to order "
                                      f"{self.max_derivative_order}, {derivatives} requested")
         points = np.asarray(points, dtype=float).reshape(-1, 2)
-        parts = []
-        for start in range(0, len(points), self.chunk_size):
-            chunk = points[start:start + self.chunk_size]
-            data = self.kernel_data(chunk, window_gradient=self.needs_window_gradient
-                                    and derivatives >= 1)
-            values, grads, hess = self._shape_chunk(data, derivatives)
-            parts.append((data.indices, values, grads, hess))
-        return _concatenate(parts, self.n_dofs, derivatives)
+        # neighbours of all points in one search, then chunks of points write into
+        # preallocated arrays (no per-chunk search, no padding and concatenation)
+        idx, mask = _neighbours(self.tree, points, self.neighbour_radius())
+        n, k = idx.shape
+        values = np.zeros((n, k))
+        grads = np.zeros((n, k, 2)) if derivatives >= 1 else None
+        hess = np.zeros((n, k, 3)) if derivatives >= 2 else None
+        for start in range(0, n, self.chunk_size):
+            sl = slice(start, min(n, start + self.chunk_size))
+            width = max(int(mask[sl].sum(axis=1).max(initial=0)), 1)
+            data = self.kernel_data(points[sl], window_gradient=self.needs_window_gradient
+                                    and derivatives >= 1,
+                                    neighbours=(idx[sl, :width], mask[sl, :width]))
+            v, g, h = self._shape_chunk(data, derivatives)
+            values[sl, :width] = v
+            if grads is not None:
+                grads[sl, :width] = g
+            if hess is not None:
+                hess[sl, :width] = h
+        return ShapeFunctions(idx, values, grads, hess, self.n_dofs)
 
 
 def _neighbours(tree, points, radius):
     from .kernels.neighbours import neighbours_within
 
     return neighbours_within(tree, points, radius)
-
-
-def _concatenate(parts, n_dofs: int, derivatives: int) -> ShapeFunctions:
-    if not parts:
-        z = np.zeros((0, 1))
-        return ShapeFunctions(np.zeros((0, 1), np.int64), z,
-                              np.zeros((0, 1, 2)) if derivatives >= 1 else None,
-                              np.zeros((0, 1, 3)) if derivatives >= 2 else None, n_dofs)
-    k = max(p[0].shape[1] for p in parts)
-
-    def pad(a, fill=0):
-        if a is None:
-            return None
-        width = [(0, 0), (0, k - a.shape[1])] + [(0, 0)] * (a.ndim - 2)
-        return np.pad(a, width, constant_values=fill)
-
-    cat = [np.concatenate([pad(p[i]) for p in parts]) if parts[0][i] is not None else None
-           for i in range(4)]
-    return ShapeFunctions(cat[0], cat[1], cat[2], cat[3], n_dofs)
