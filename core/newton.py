@@ -60,10 +60,10 @@ def _relative(value: float, scale: float) -> float:
 
 def _factorise(matrix: sp.spmatrix):
     try:
-        # symmetric structure (saddle point or penalised stiffness): minimum degree on AᵀA + A
-        # with preference for diagonal pivots gave the least fill in tests
-        return spla.splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.1,
-                         options={"SymmetricMode": True})
+        # COLAMD with partial pivoting: on wrinkled tangents (near-zero stiffness across the
+        # wrinkles) it gave a quarter of the time and half the fill of symmetric-mode minimum
+        # degree, which was only ~30% faster on taut saddle points
+        return spla.splu(matrix.tocsc(), permc_spec="COLAMD")
     except RuntimeError as exc:
         raise SolverError(
             f"the linear system is singular ({exc}): the boundary conditions leave a rigid-body "

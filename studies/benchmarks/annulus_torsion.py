@@ -3,9 +3,10 @@
 The Miyamura annulus (a = 50 mm, b = 300 mm, E·D = 1002.6 N/mm, ν = 0.267), hub rotated 0.92°,
 finite kinematics, slack-extended wrinkling.  Prints, per run: nodes, wall time, Newton
 iterations per step, peak memory (RSS), the time split (approximant, shape functions, assembly,
-constitutive/state evaluation, solve), the hub torque and its error against a reference torque
-from P2 finite elements on a finer mesh (the finite rotation departs from the small-rotation
-formula, so the reference is a converged solution of the same relaxed model).  Then FEM P1 is
+constitutive/state evaluation, solve), the hub torque and its error against a reference torque:
+the first-order Richardson extrapolation 2 M(h/2) - M(h) of FEM P1 at the two finest spacings
+(the finite rotation departs from the small-rotation formula, so the reference is a converged
+solution of the same relaxed model; P2 references were too slow with SuperLU here).  FEM P1 is
 refined until its torque error matches ERKM's, so accuracy per second is measured.
 
     python studies/benchmarks/annulus_torsion.py [--erkm-spacing 7.4] [--reference-spacing 5]
@@ -85,19 +86,24 @@ def main():
     if args.one:
         print(json.dumps(one(args.one[0], float(args.one[1]))))
         return
-    ref = run("fem2", args.reference_spacing)
-    show(ref)
+    fine = [run("fem1", 2 * args.reference_spacing), run("fem1", args.reference_spacing)]
+    reference = 2 * fine[1]["torque"] - fine[0]["torque"]
+    print(f"reference torque {reference:.2f} N mm (Richardson, FEM P1 h = "
+          f"{2 * args.reference_spacing:g} and {args.reference_spacing:g})")
+    for r in fine:
+        show(r, reference)
     erkm = run("erkm", args.erkm_spacing)
-    show(erkm, ref["torque"])
-    target = abs(erkm["torque"] / ref["torque"] - 1)
+    show(erkm, reference)
+    target = abs(erkm["torque"] / reference - 1)
     spacing = 20.0
     while spacing > args.reference_spacing:
         fem = run("fem1", spacing)
-        show(fem, ref["torque"])
-        if abs(fem["torque"] / ref["torque"] - 1) <= target:
+        show(fem, reference)
+        if abs(fem["torque"] / reference - 1) <= target:
             break
         spacing /= 1.5
-    print(f"ERKM error {target:.4%}; see the FEM P1 line with an error no larger")
+    print(f"ERKM error {target:.4%}; the FEM P1 line with an error no larger is the last above "
+          f"(if none, P1 needs a spacing below {args.reference_spacing:g})")
 
 
 if __name__ == "__main__":
