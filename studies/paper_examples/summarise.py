@@ -50,12 +50,12 @@ def mansfield(a, b, theta_deg, stiffness):
 
 
 def framework_commit() -> str | None:
-    """The git commit of the tensionfield checkout (results depend on it), if any."""
+    """The last git commit that changed the framework (core/, plugins/), if in a checkout."""
     import subprocess
 
     try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
-                              text=True, cwd=Path(tf.__file__).resolve().parent,
+        return subprocess.run(["git", "log", "-1", "--format=%h", "--", "core", "plugins"], capture_output=True,
+                              text=True, cwd=Path(tf.__file__).resolve().parents[1],
                               check=True).stdout.strip() or None
     except (OSError, subprocess.CalledProcessError):
         return None
