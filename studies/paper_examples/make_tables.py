@@ -10,12 +10,44 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 MAIN = ["ex1_erkm_h50", "ex1_erkm_h25", "ex1_fem2_h12.5",
-        "ex2_erkm_h50", "ex2_erkm_h25", "ex2_fem2_h12.5",
+        "ex1_fem1_h12.5",
+        "ex2_erkm_h50", "ex2_erkm_h25", "ex2_fem2_h12.5", "ex2_fem1_h12.5",
         "ex3_erkm_h25", "ex3_erkm_h12.5", "ex3_fem2_h10",
         "ex4_erkm_h20", "ex4_erkm_h10", "ex4_fem2_h7.5"]
 #: the probe and reaction each example's table reports
 KEY_PROBE = {"triangle_apex_load": "mid_height", "triangle_apex_displacement": "left_mid",
              "square_corner_loads": "centre", "annulus_hub_torsion": "r100"}
+
+
+#: what each sensitivity run changed against its config (the exact overrides are in README.md)
+WHAT = {
+    "s_ex1_patch10_erkm_h50": "ex1, 10 mm apex patch (vertices ..(505,990),(495,990)), 10 N/mm",
+    "s_ex1_patch10_erkm_h25": "ex1, 10 mm apex patch, h=25",
+    "s_ex1_patch10_fem2_h10": "ex1, 10 mm apex patch, FEM P2 h=10",
+    "s_ex3_chamfer10": "ex3, 10 mm chamfers (loads 7.07 N/mm on 14.1 mm)",
+    "s_ex1_betacontinuous": "ex1, wrinkling beta-continuous",
+    "s_ex1_lagrange": "ex1, boundary lagrange (collocation)",
+    "s_ex1_line_search_on": "ex1, line search on",
+    "s_ex1_vci": "ex1, integration vci",
+    "s_ex2_lagrange": "ex2, boundary lagrange",
+    "s_ex2_tol1e-8": "ex2, tolerance 1e-8 (600 iterations)",
+    "s_ex2_uy_free": "ex2, apex u_y free (only u_x = 2 prescribed)",
+    "s_ex2_uy_free_fem2": "ex2, apex u_y free, FEM P2 h=25",
+    "s_ex3_lagrange": "ex3, boundary lagrange",
+    "s_ex3_lagrange_h12.5": "ex3, boundary lagrange, h=12.5",
+    "s_ex3_P15": "ex3, P = 15 N (tractions x0.15)",
+    "s_ex3_support1.0": "ex3, support 1.0 a_min",
+    "s_ex3_support2.0": "ex3, support 2.0 a_min",
+    "s_ex3_support3.0": "ex3, support 3.0 a_min",
+    "s_ex3_support4.0": "ex3, support 4.0 a_min",
+    "s_ex3_vci": "ex3, integration vci",
+    "s_ex4_lagrange": "ex4, boundary lagrange",
+    "s_ex4_vci": "ex4, integration vci",
+}
+MAIN_FAILED = {"ex2_fem2_h12.5": "Newton fails: relative residual 1.9e-5 after 200 iterations "
+                                "and 2 cut-backs (FEM P1 below instead)"}
+FAILED = {"s_ex2_vci": "ex2, integration vci: Newton fails (relative residual 2e-3 after 200 "
+                       "iterations and 2 cut-backs)"}
 
 
 def load(tag):
@@ -29,7 +61,8 @@ def g(x, digits=3):
 
 def label(d):
     a = d["approximant"]
-    name = "ERKM p=3" if a["type"] == "erkm" else "FEM P2"
+    order = a.get("order") or (2 if any('"order": 2' in s for s in d["set"]) else 1)
+    name = "ERKM p=3" if a["type"] == "erkm" else f"FEM P{order}"
     return f"{name}, h={d['spacing']:g}"
 
 
@@ -41,7 +74,7 @@ def main_table():
     for tag in MAIN:
         d = load(tag)
         if d is None:
-            print(f"| {tag} | failed or not run |" + " |" * 9)
+            print(f"| {tag} | {MAIN_FAILED.get(tag, 'not run')} |" + " |" * 9)
             continue
         f = d["fractions"]
         probe = KEY_PROBE[d["config"]]
@@ -84,7 +117,6 @@ def sensitivity_table():
     for path in sorted((HERE / "results").glob("s_*.json")):
         d = load(path.stem)
         if d is None:
-            print(f"| {path.stem} | failed | | | | | |")
             continue
         f = d["fractions"]
         probe = KEY_PROBE[d["config"]]
@@ -95,13 +127,13 @@ def sensitivity_table():
         else:
             key = (f"{probe} u = ({u[0]:.4g}, {u[1]:.4g}); Σ reaction "
                    f"({d['reaction_sum'][0]:.4g}, {d['reaction_sum'][1]:.4g}) N")
-        what = ", ".join(s.split("=", 1)[0] + "=" + s.split("=", 1)[1][:40] for s in d["set"])
-        if d.get("scale_load", 1.0) != 1.0:
-            what += f" load x{d['scale_load']:g}"
-        print(f"| {path.stem} | {what or 'as config'} | {d['wall_s']:.0f} | "
+        what = WHAT.get(path.stem, ", ".join(d["set"]))
+        print(f"| {path.stem} | {what} | {d['wall_s']:.0f} | "
               f"{', '.join(map(str, d['iterations']))} | "
               f"{f['taut']:.2f} / {f['wrinkled']:.2f} / {f['slack']:.3f} | "
               f"{g(d['beta1_max'])} | {key} |")
+    for tag, text in FAILED.items():
+        print(f"| {tag} | {text} | | | | | |")
 
 
 if __name__ == "__main__":

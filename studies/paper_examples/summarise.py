@@ -70,7 +70,7 @@ def summarise(ds, stem: str, wall: float) -> dict:
            "residual": float(last.residual_norm)}
     cfg = json.loads(ds.attrs["tensionfield_config"])
     out["spacing"] = cfg["nodes"].get("spacing")
-    out["approximant"] = {k: cfg["approximant"][k] for k in ("type", "degree", "support")
+    out["approximant"] = {k: cfg["approximant"][k] for k in ("type", "degree", "order", "support")
                           if k in cfg["approximant"]}
     out["a_min"] = json.loads(ds.attrs["approximant"]).get("a_min")
     f = last.area_fraction.values
