@@ -31,6 +31,17 @@ def _parser() -> argparse.ArgumentParser:
     check.add_argument("config")
     check.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
     sub.add_parser("plugins", help="list registered components by kind")
+    sweep = sub.add_parser("sweep", help="run a parameter sweep in parallel (dask) into one "
+                                         "netCDF dataset; rerun to resume")
+    sweep.add_argument("sweep", help="sweep file (TOML: base, [axes], [record])")
+    sweep.add_argument("-o", "--output", help="combined dataset (default: SWEEP.nc beside the "
+                                              "sweep file); case files go to OUTPUT_cases/")
+    sweep.add_argument("--workers", type=int, default=None,
+                       help="worker processes of the local cluster (default: one per core)")
+    sweep.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="use an existing dask cluster, e.g. tcp://10.0.0.5:8786")
+    sweep.add_argument("--retry-failed", action="store_true",
+                       help="run failed cases again (finished ones are always kept)")
     return parser
 
 
@@ -111,9 +122,23 @@ def _cmd_run(args) -> int:
     return 0
 
 
+def _cmd_sweep(args) -> int:
+    from .sweeps import load_sweep, run_sweep
+
+    sweep = load_sweep(args.sweep)
+    output = Path(args.output) if args.output else Path(args.sweep).with_suffix(".nc")
+    ds = run_sweep(sweep, output, workers=args.workers, scheduler=args.scheduler,
+                   retry_failed=args.retry_failed)
+    for index in zip(*(ds.status.values == 1).nonzero()):
+        where = ", ".join(f"{d}={ds[d].values[i]}" for d, i in zip(ds.status.dims, index))
+        print(f"  failed: {where}: {ds.error.values[index]}", file=sys.stderr)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    handler = {"run": _cmd_run, "check": _cmd_check, "plugins": _cmd_plugins}[args.command]
+    handler = {"run": _cmd_run, "check": _cmd_check, "plugins": _cmd_plugins,
+               "sweep": _cmd_sweep}[args.command]
     try:
         return handler(args)
     except TensionfieldError as exc:

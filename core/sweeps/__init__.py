@@ -1,0 +1,9 @@
+"""Parameter sweeps: the full grid of cases of a base config, run in parallel on dask, one
+netCDF file per case and a combined dataset with one dimension per axis."""
+
+from .combine import STATUS, case_folder, case_record, combine
+from .runner import dask_client, run_sweep
+from .spec import Axis, Case, Sweep, SweepError, load_sweep
+
+__all__ = ["STATUS", "Axis", "Case", "Sweep", "SweepError", "case_folder", "case_record",
+           "combine", "dask_client", "load_sweep", "run_sweep"]

@@ -1,0 +1,183 @@
+"""Case files and the combined sweep dataset.
+
+Each case's full result is its own netCDF file (the run's dataset, with the case's axis values,
+digest, status, error and wall time as attributes; a case that failed before producing a
+result gets a file with the attributes only).  The combined dataset is a pure function of the
+folder of case files: one dimension per axis, the recorded quantities per case, a status flag.
+"""
+
+from __future__ import annotations
+
+import json
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from .. import __version__
+from ..config import plain_data
+from ..results import _units, write_dataset
+from .spec import AXIS_QUANTITIES, Case, Sweep
+
+STATUS_MEANINGS = ("done", "failed", "not_run")
+STATUS = {name: code for code, name in enumerate(STATUS_MEANINGS)}
+
+
+def case_folder(output: str | Path) -> Path:
+    """The folder of case files beside the combined dataset ``OUT.nc`` -> ``OUT_cases/``."""
+    output = Path(output)
+    return output.with_name(output.stem + "_cases")
+
+
+def index_case_files(folder: Path) -> dict[str, Path]:
+    """``{digest: path}`` of the finished case files in a folder (temporary files are not)."""
+    if not folder.is_dir():
+        return {}
+    return {p.stem.split("-", 1)[1]: p for p in sorted(folder.glob("case*-*.nc"))}
+
+
+def write_case(path: Path, ds: xr.Dataset | None, case: Case, status: str, error: str,
+               wall_time: float) -> Path:
+    """Write one case's result whole (temporary name, then rename), marked with its status."""
+    if ds is None:
+        ds = xr.Dataset(attrs={"Conventions": "CF-1.10",
+                               "title": "tensionfield sweep case without a result",
+                               "source": f"tensionfield {__version__}"})
+    ds.attrs.update({
+        "sweep_case": json.dumps(plain_data(dict(case.values)), sort_keys=True),
+        "sweep_case_digest": case.digest,
+        "case_status": status,
+        "case_error": error,
+        "case_wall_time": float(wall_time),
+    })
+    return write_dataset(ds, path)
+
+
+def case_status(path: Path) -> str:
+    with xr.open_dataset(path) as ds:
+        return str(ds.attrs.get("case_status", "failed"))
+
+
+def case_record(path: Path) -> xr.Dataset:
+    """The quantities a sweep records for one case, read from its file (last converged step)."""
+    with xr.open_dataset(path) as ds:
+        ds = ds.load()
+    status = str(ds.attrs.get("case_status", "failed"))
+    record = {
+        "status": ((), np.int8(STATUS.get(status, STATUS["failed"]))),
+        "error": ((), str(ds.attrs.get("case_error", ""))),
+        "wall_time": ((), float(ds.attrs.get("case_wall_time", np.nan)),
+                      {"units": "s", "long_name": "wall time of the case"}),
+        "case_file": ((), path.name),
+    }
+    if "iterations" in ds:
+        record["iterations"] = ((), float(ds.iterations.sum()),
+                                {"units": "1", "long_name": "Newton iterations, all steps"})
+        record["load_factor_reached"] = ((), float(ds.load_factor[-1]),
+                                         {"units": "1", "long_name": "last converged load "
+                                                                     "factor"})
+    if status == "done":
+        last = ds.isel(step=-1)
+        length = ds.displacement.attrs["units"]
+        magnitude = np.hypot(*np.moveaxis(last.displacement.values, -1, 0))
+        record.update({
+            "probe_displacement": (last.probe_displacement.dims, last.probe_displacement.values,
+                                   last.probe_displacement.attrs),
+            "reaction": (last.reaction.dims, last.reaction.values, last.reaction.attrs),
+            "reaction_moment": (last.reaction_moment.dims, last.reaction_moment.values,
+                                last.reaction_moment.attrs),
+            "max_displacement": ((), float(magnitude.max()),
+                                 {"units": length, "long_name": "largest displacement "
+                                                                "magnitude at the nodes"}),
+            "node_count": ((), float(ds.sizes["node"]), {"units": "1",
+                                                         "long_name": "number of nodes"}),
+        })
+        for name in ("beta1", "beta2"):
+            if name in ds:
+                record[f"{name}_max"] = ((), float(last[name].max()),
+                                         {"units": "1", "long_name": f"largest {name} over the "
+                                                                     f"integration points"})
+        if "area_fraction" in ds:
+            record["area_fraction"] = (last.area_fraction.dims, last.area_fraction.values,
+                                       last.area_fraction.attrs)
+    coords = {d: ds[d] for v in record.values() for d in v[0] if d in ds.coords}
+    return xr.Dataset({k: xr.Variable(*v) for k, v in record.items()}, coords=coords)
+
+
+def _blank(template: xr.Dataset | None) -> xr.Dataset:
+    """A record for a case without results: NaN quantities, status "not run"."""
+    base = {"status": ((), np.int8(STATUS["not_run"])), "error": ((), ""),
+            "wall_time": ((), np.nan, {"units": "s", "long_name": "wall time of the case"}),
+            "case_file": ((), "")}
+    blank = xr.Dataset({k: xr.Variable(*v) for k, v in base.items()})
+    if template is not None:
+        for name, var in template.data_vars.items():
+            if name not in blank:
+                blank[name] = xr.full_like(var, np.nan, dtype=float)
+    return blank
+
+
+def combine(sweep: Sweep, folder: Path) -> xr.Dataset:
+    """The sweep dataset: one dimension per axis (values as coordinates), quantities per case."""
+    files = index_case_files(folder)
+    cases = sweep.cases()
+    records = [case_record(files[c.digest]) if c.digest in files else None for c in cases]
+    done = [r for r in records if r is not None and int(r.status) == STATUS["done"]]
+    template = done[0] if done else next((r for r in records if r is not None), None)
+    blank = _blank(template)
+    filled = []
+    for record in records:
+        record = blank if record is None else record
+        for name, var in blank.data_vars.items():
+            if name not in record:
+                record = record.assign({name: var})
+        filled.append(record[list(blank.data_vars)])
+    stacked = xr.concat(filled, dim="case", join="outer", combine_attrs="override",
+                        coords="minimal", compat="override")
+    dims = tuple(a.dim for a in sweep.axes)
+    data = {}
+    for name, var in stacked.data_vars.items():
+        values = np.asarray(var.values).reshape(sweep.shape + var.shape[1:])
+        data[name] = xr.Variable(dims + var.dims[1:], values, var.attrs)
+    data["status"].attrs.update({"long_name": "case status", "units": "1",
+                                 "flag_values": np.arange(3, dtype=np.int8),
+                                 "flag_meanings": " ".join(STATUS_MEANINGS)})
+    data["error"].attrs.update({"long_name": "error message of a failed case"})
+    data["case_file"].attrs.update({"long_name": "file of the case's full result, in "
+                                                 f"{folder.name}/"})
+    coords = {d: stacked[d] for d in stacked.dims if d != "case" and d in stacked.coords}
+    units = _base_units(sweep)
+    for axis in sweep.axes:
+        attrs = {"config_key": axis.key, "long_name": f"sweep axis: {axis.key}"}
+        if axis.key in AXIS_QUANTITIES:
+            attrs["units"] = _units(AXIS_QUANTITIES[axis.key], units)
+        elif not axis.scalar or isinstance(axis.values[0], str):
+            attrs["units"] = "1"
+        coords[axis.dim] = xr.Variable((axis.dim,), np.asarray(axis.labels()), attrs)
+    ds = xr.Dataset(data, coords=coords)
+    stamp = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    ds.attrs = {
+        "Conventions": "CF-1.10",
+        "title": "tensionfield parameter sweep",
+        "source": f"tensionfield {__version__}",
+        "history": f"{stamp} tensionfield {__version__} sweep {sweep.source}",
+        "tensionfield_sweep": json.dumps(plain_data(dict(sweep.document)), sort_keys=True),
+        "tensionfield_base_config": json.dumps(plain_data(dict(sweep.base_raw)),
+                                               sort_keys=True),
+        "base_config_file": str(sweep.base),
+        "case_folder": folder.name,
+    }
+    return ds
+
+
+def _base_units(sweep: Sweep) -> dict:
+    from ..config import UNITS_SCHEMA
+
+    return UNITS_SCHEMA.validate(dict(sweep.base_raw.get("units", {})), "units")
+
+
+def write_combined(sweep: Sweep, output: Path) -> xr.Dataset:
+    ds = combine(sweep, case_folder(output))
+    write_dataset(ds, output)
+    return ds

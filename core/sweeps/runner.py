@@ -1,0 +1,191 @@
+"""Running a sweep on dask.distributed: a local cluster of processes, or an existing scheduler.
+
+Each case runs in a worker process (netCDF-C is not thread-safe, so one thread per worker) and
+writes its own file; the client only schedules, reports progress and combines the files.  With
+an existing cluster the workers must see the same file system (the base config, its meshes and
+the case folder).  Nothing computed is lost: a finished case is never run again, an interrupted
+sweep (Ctrl-C, a killed worker, a crash) is resumed by running the same command, and a case
+that fails is recorded with its message while the sweep goes on.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import sys
+import time
+import traceback
+from pathlib import Path
+from typing import Callable
+
+import attrs
+import xarray as xr
+
+from ..errors import TensionfieldError
+from .combine import (case_folder, case_status, index_case_files, write_case, write_combined)
+from .spec import Case, Sweep, SweepError, check_cases
+
+ProgressSink = Callable[[str], None]
+
+
+def run_case(case: Case, base_dir: str, path: str) -> str:
+    """Solve one case and write its file (runs on a worker); returns its status."""
+    from ..newton import IncrementFailed
+    from ..config import load_config
+    from ..results import to_dataset
+    from ..solver import build_problem, solve
+
+    start = time.perf_counter()
+    ds, status, error = None, "done", ""
+    try:
+        ds = to_dataset(solve(build_problem(load_config(case.raw, base_dir=base_dir))))
+    except IncrementFailed as exc:
+        status, error = "failed", str(exc)
+        if exc.solution is not None:
+            ds = to_dataset(exc.solution)
+    except TensionfieldError as exc:
+        status, error = "failed", str(exc)
+    except Exception as exc:  # a defect met by one case is recorded; the sweep goes on
+        status = "failed"
+        error = f"{type(exc).__name__}: {exc} ({traceback.format_exc(limit=-1).strip()})"
+    write_case(Path(path), ds, case, status, error, time.perf_counter() - start)
+    return status
+
+
+@attrs.define
+class Progress:
+    """Counts and a time-left estimate, printed after each finished case."""
+
+    total: int
+    workers: int
+    sink: ProgressSink
+    done: int = 0
+    failed: int = 0
+    start: float = attrs.field(factory=time.perf_counter)
+
+    def finished(self, case: Case, status: str, running: int) -> None:
+        if status == "done":
+            self.done += 1
+        else:
+            self.failed += 1
+        finished = self.done + self.failed
+        elapsed = time.perf_counter() - self.start
+        left = (self.total - finished) * elapsed / finished
+        self.sink(f"[{finished}/{self.total}] done {self.done}, failed {self.failed}, running "
+                  f"{running}; elapsed {_clock(elapsed)}, about {_clock(left)} left "
+                  f"({case.label()}: {status})")
+
+
+def _clock(seconds: float) -> str:
+    seconds = int(round(seconds))
+    return f"{seconds // 3600}:{seconds // 60 % 60:02d}:{seconds % 60:02d}"
+
+
+@contextlib.contextmanager
+def dask_client(workers: int | None = None, scheduler: str | None = None):
+    """A client of an existing scheduler (``scheduler`` = its address) or of a new local cluster
+    of ``workers`` single-threaded processes (default: one per core)."""
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError) as exc:
+            raise SweepError(f"cannot reach the dask scheduler at {scheduler!r} ({exc}); check "
+                             f"the address, or leave out --scheduler to use a local cluster"
+                             ) from None
+        try:
+            yield client
+        finally:
+            client.close()
+        return
+    if workers is not None and workers < 1:
+        raise SweepError(f"--workers must be at least 1, got {workers}")
+    n = workers or os.cpu_count() or 1
+    one_thread = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                      dashboard_address=None, silence_logs=logging.ERROR,
+                      env=one_thread) as cluster, Client(cluster) as client:
+        yield client
+
+
+def plan(sweep: Sweep, output: Path, retry_failed: bool = False) -> tuple[list[Case], int]:
+    """The cases still to run, after recording the invalid ones; and how many are finished."""
+    folder = case_folder(output)
+    folder.mkdir(parents=True, exist_ok=True)
+    for stale in folder.glob(".case*.tmp"):  # left by a worker killed while writing
+        stale.unlink()
+    files = index_case_files(folder)
+    invalid = check_cases(sweep)
+    todo, finished = [], 0
+    for case in sweep.cases():
+        path = files.get(case.digest)
+        if path is not None and not (retry_failed and case_status(path) != "done"):
+            finished += 1
+        elif case.flat in invalid:
+            write_case(folder / case.file_name(), None, case, "failed",
+                       f"invalid config: {invalid[case.flat]}", 0.0)
+            finished += 1
+        else:
+            if path is not None:
+                path.unlink()
+            todo.append(case)
+    return todo, finished
+
+
+def run_sweep(sweep: Sweep, output: str | Path, workers: int | None = None,
+              scheduler: str | None = None, retry_failed: bool = False,
+              progress: ProgressSink | None = None) -> xr.Dataset:
+    """Run every unfinished case of a sweep in parallel and write the combined dataset."""
+    output = Path(output)
+    sink = progress or (lambda line: print(line, file=sys.stderr, flush=True))
+    todo, finished = plan(sweep, output, retry_failed)
+    folder = case_folder(output)
+    sink(f"sweep {sweep.source}: {len(sweep.cases())} cases, {finished} already finished, "
+         f"{len(todo)} to run; case files in {folder}")
+    if todo:
+        try:
+            _run_cases(sweep, todo, folder, workers, scheduler, sink)
+        except KeyboardInterrupt:
+            write_combined(sweep, output)
+            left = len(todo) - sum(1 for c in todo if c.digest in index_case_files(folder))
+            sink(f"interrupted: {left} case(s) not run; wrote what is finished to {output}; "
+                 f"run the same command again to resume")
+            raise
+    ds = write_combined(sweep, output)
+    failed = int((ds.status == 1).sum())
+    sink(f"wrote {output}: {int((ds.status == 0).sum())} done, {failed} failed")
+    return ds
+
+
+def _run_cases(sweep: Sweep, todo: list[Case], folder: Path, workers, scheduler,
+               sink: ProgressSink) -> None:
+    from dask.distributed import as_completed
+
+    with dask_client(workers, scheduler) as client:
+        n_workers = len(client.scheduler_info()["workers"])
+        sink(f"running on {n_workers} dask worker(s) at {client.scheduler.address}")
+        progress = Progress(len(todo), n_workers, sink)
+        futures = {}
+        for case in todo:
+            future = client.submit(run_case, case, str(sweep.base_dir),
+                                   str(folder / case.file_name()), pure=False)
+            futures[future] = case
+        pending = set(futures)
+        try:
+            for future in as_completed(futures):
+                pending.discard(future)
+                case = futures[future]
+                try:
+                    status = future.result()
+                except Exception as exc:  # KilledWorker and the like: the case is recorded
+                    status = "failed"
+                    write_case(folder / case.file_name(), None, case, status,
+                               f"the worker running this case died or could not run it "
+                               f"({type(exc).__name__}: {exc})", 0.0)
+                running = min(n_workers, len(pending))
+                progress.finished(case, status, running)
+        except BaseException:
+            client.cancel(list(pending))
+            raise

@@ -1,0 +1,241 @@
+"""The sweep file: a base config, the axes to vary by dotted key, and what to record.
+
+```toml
+base = "square_corner_loads.toml"        # relative to this file
+set = ["nodes.spacing=25"]               # optional overrides of the base, applied to every case
+[axes]                                   # one dimension per key; the full grid of cases runs
+"approximant.type" = ["erkm", "mls", "rkpm"]
+"approximant.support" = [1.0, 2.0, 3.0]
+# a section name swaps whole tables (keys that only one type knows):
+# "approximant" = [{type = "erkm", degree = 3}, {type = "fem", order = 2}]
+[record]
+probes = [{name = "centre", at = [250.0, 250.0]}]
+```
+
+A sweep file is data: read with :mod:`tomllib`, validated here before any case runs.  Each case
+is identified by a digest of its resolved raw config (and the framework version), so a resumed
+sweep recognises finished cases even if axes were reordered or values added, and never reuses a
+result computed from a different base config.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import itertools
+import json
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import attrs
+
+from .. import __version__
+from ..config import apply_overrides, load_config, plain_data, read_toml
+from ..errors import ConfigError, TensionfieldError
+from ..schema import unknown_key_message
+
+TOP_LEVEL_KEYS = ("base", "set", "axes", "record")
+RECORD_KEYS = ("probes",)
+
+# Physical quantity of the axis keys that have one (units then come from the base's [units]).
+AXIS_QUANTITIES = {
+    "nodes.spacing": "length", "geometry.size": "length", "geometry.inner_radius": "length",
+    "geometry.outer_radius": "length", "approximant.support": "dimensionless",
+    "approximant.support_radius": "length", "approximant.degree": "dimensionless",
+    "material.youngs_modulus": "stress", "material.poisson_ratio": "dimensionless",
+    "material.thickness": "length", "solver.steps": "dimensionless",
+    "solver.tolerance": "dimensionless", "solver.regularization": "dimensionless",
+}
+
+
+class SweepError(ConfigError):
+    """A sweep file is malformed (the message says what to change)."""
+
+
+@attrs.frozen
+class Axis:
+    """One swept config key and its values; ``dim`` is its dimension name in the dataset."""
+
+    key: str
+    values: tuple
+
+    @property
+    def dim(self) -> str:
+        return self.key.replace(".", "_").replace("-", "_")
+
+    @property
+    def scalar(self) -> bool:
+        return all(isinstance(v, (str, int, float, bool)) for v in self.values)
+
+    def labels(self) -> list:
+        """Coordinate values: the values themselves, or their JSON text if not scalars."""
+        if self.scalar:
+            return list(self.values)
+        return [json.dumps(v, sort_keys=True) for v in self.values]
+
+
+@attrs.frozen(eq=False)
+class Case:
+    """One point of the grid: its position, the axis values and the resolved raw config."""
+
+    index: tuple[int, ...]
+    flat: int
+    values: Mapping[str, Any]
+    raw: Mapping[str, Any]
+    digest: str
+
+    def label(self) -> str:
+        return ", ".join(f"{k}={json.dumps(v)}" for k, v in self.values.items())
+
+    def file_name(self) -> str:
+        return f"case{self.flat:04d}-{self.digest}.nc"
+
+
+@attrs.frozen(eq=False)
+class Sweep:
+    """A parsed, validated sweep file."""
+
+    source: Path
+    base: Path
+    base_raw: Mapping[str, Any]
+    axes: tuple[Axis, ...]
+    record_probes: tuple[Mapping[str, Any], ...]
+    document: Mapping[str, Any]
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return tuple(len(a.values) for a in self.axes)
+
+    @property
+    def base_dir(self) -> Path:
+        return self.base.parent
+
+    def cases(self) -> list[Case]:
+        out = []
+        for flat, index in enumerate(itertools.product(*(range(n) for n in self.shape))):
+            values = {a.key: a.values[i] for a, i in zip(self.axes, index)}
+            raw = case_raw(self.base_raw, values, self.record_probes)
+            out.append(Case(index, flat, values, raw, case_digest(raw)))
+        return out
+
+
+def set_dotted(raw: dict, key: str, value: Any) -> None:
+    """Set ``raw[a][b]...`` from ``"a.b..."``; an integer part indexes an array of tables."""
+    parts = key.split(".")
+    node: Any = raw
+    for depth, part in enumerate(parts[:-1]):
+        if isinstance(node, list):
+            node = _list_item(node, part, ".".join(parts[:depth]), key)
+        else:
+            node = node.setdefault(part, {})
+        if not isinstance(node, (dict, list)):
+            raise SweepError(f"sweep axis {key!r}: {'.'.join(parts[:depth + 1])!r} is a value, "
+                             f"not a table")
+    last = parts[-1]
+    if isinstance(node, list):
+        _list_item(node, last, ".".join(parts[:-1]), key)
+        node[int(last)] = value
+    else:
+        node[last] = value
+
+
+def _list_item(items: list, part: str, where: str, key: str):
+    if not part.isdigit() or int(part) >= len(items):
+        raise SweepError(f"sweep axis {key!r}: {where!r} is an array of {len(items)} tables; "
+                         f"index it with 0..{len(items) - 1}, e.g. {where}.0.<key>")
+    return items[int(part)]
+
+
+def case_raw(base_raw: Mapping, values: Mapping[str, Any], probes) -> dict:
+    raw = copy.deepcopy(dict(base_raw))
+    for key, value in values.items():
+        set_dotted(raw, key, copy.deepcopy(value))
+    if probes:
+        output = raw.setdefault("output", {})
+        output["probes"] = list(output.get("probes", [])) + [dict(p) for p in probes]
+    return raw
+
+
+def case_digest(raw: Mapping) -> str:
+    text = json.dumps({"config": plain_data(raw), "tensionfield": __version__}, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    """Read and check a sweep file; every case's config is validated before anything runs."""
+    path = Path(path)
+    document = read_toml(path)
+    for key in document:
+        if key not in TOP_LEVEL_KEYS:
+            raise SweepError(f"{path}: " + unknown_key_message(key, list(TOP_LEVEL_KEYS), ""))
+    if not isinstance(document.get("base"), str):
+        raise SweepError(f"{path}: give the base config as base = \"file.toml\" (relative to the "
+                         f"sweep file)")
+    base = (path.resolve().parent / document["base"]).resolve()
+    if not base.is_file():
+        raise SweepError(f"{path}: the base config {str(base)!r} does not exist")
+    overrides = document.get("set", [])
+    if not isinstance(overrides, list) or not all(isinstance(s, str) for s in overrides):
+        raise SweepError(f"{path}: set must be an array of \"section.key=value\" strings")
+    base_raw = apply_overrides(read_toml(base), overrides)
+    axes = _axes(path, document.get("axes"))
+    record = document.get("record", {})
+    if not isinstance(record, dict):
+        raise SweepError(f"{path}: [record] must be a table")
+    for key in record:
+        if key not in RECORD_KEYS:
+            raise SweepError(f"{path}: " + unknown_key_message(key, list(RECORD_KEYS), "record"))
+    probes = record.get("probes", [])
+    if not isinstance(probes, list) or not all(isinstance(p, dict) for p in probes):
+        raise SweepError(f"{path}: record.probes must be an array of tables "
+                         f"{{name = ..., at = [x, y]}}")
+    sweep = Sweep(path, base, base_raw, axes, tuple(probes), document)
+    check_cases(sweep)
+    return sweep
+
+
+def _axes(path: Path, table) -> tuple[Axis, ...]:
+    if not isinstance(table, dict) or not table:
+        raise SweepError(f"{path}: give at least one axis under [axes], e.g. "
+                         f"\"approximant.support\" = [1.0, 2.0]")
+    axes = []
+    for key, values in table.items():
+        if not isinstance(values, list) or not values:
+            raise SweepError(f"{path}: axis {key!r} needs a non-empty array of values")
+        whole_tables = "." not in key and all(isinstance(v, dict) for v in values)
+        if not all(key.split(".")) or ("." not in key and not whole_tables):
+            raise SweepError(f"{path}: axis {key!r} must be a dotted config key such as "
+                             f"\"approximant.type\", or a section name whose values are whole "
+                             f"tables (\"approximant\" = [{{type = \"fem\", order = 2}}, ...])")
+        texts = [json.dumps(v, sort_keys=True) for v in values]
+        if len(set(texts)) != len(texts):
+            raise SweepError(f"{path}: axis {key!r} repeats a value: {values}")
+        axis = Axis(key, tuple(values))
+        kinds = {"number" if type(v) in (int, float) else type(v).__name__ for v in values}
+        if axis.scalar and len(kinds) > 1:
+            raise SweepError(f"{path}: axis {key!r} mixes types {values}; use one type")
+        axes.append(axis)
+    dims = [a.dim for a in axes]
+    if len(set(dims)) != len(dims):
+        raise SweepError(f"{path}: two axes map to the same dimension name: {dims}")
+    return tuple(axes)
+
+
+def check_cases(sweep: Sweep) -> dict[int, str]:
+    """Validate every case's config; return ``{flat: message}`` for those that are invalid.
+
+    A message that every case shares is an error in the sweep itself (a misspelt key, a bad
+    base) and is raised before anything runs; an invalid case among valid ones (an impossible
+    material in one corner of the grid) is recorded as failed and the sweep goes on.
+    """
+    invalid = {}
+    for case in sweep.cases():
+        try:
+            load_config(case.raw, base_dir=sweep.base_dir)
+        except TensionfieldError as exc:
+            invalid[case.flat] = str(exc)
+    if invalid and len(invalid) == len(sweep.cases()):
+        first = next(iter(invalid.values()))
+        raise SweepError(f"{sweep.source}: no case of the sweep is a valid config: {first}")
+    return invalid
