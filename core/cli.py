@@ -40,9 +40,81 @@ def _parser() -> argparse.ArgumentParser:
                        help="worker processes of the local cluster (default: one per core)")
     sweep.add_argument("--scheduler", default=None, metavar="ADDRESS",
                        help="use an existing dask cluster, e.g. tcp://10.0.0.5:8786")
+    sweep.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                       help="override a value of the base config for every case; repeatable")
     sweep.add_argument("--retry-failed", action="store_true",
                        help="run failed cases again (finished ones are always kept)")
+    sweep.add_argument("--rerun-stale", action="store_true",
+                       help="recompute finished cases that another version of the code computed")
+    plot = sub.add_parser("plot", help="draw a result (state map, rays, β, displacement, "
+                                       "stress) or a sweep (a quantity against an axis)")
+    plot.add_argument("result", help="result or sweep dataset (netCDF)")
+    plot.add_argument("--field", required=True,
+                      help="result: state|beta1|beta2|rays|displacement|stress; sweep: a "
+                           "recorded quantity, e.g. probe_displacement")
+    plot.add_argument("-o", "--output", required=True, help="figure file (.png, .pdf, .svg)")
+    plot.add_argument("--step", type=int, default=-1, help="load step (default: the last)")
+    plot.add_argument("--component", help="displacement: magnitude|x|y; stress: "
+                                          "major|minor|xx|yy|xy")
+    plot.add_argument("--deformed", action="store_true", default=None,
+                      help="draw on the deformed shape")
+    plot.add_argument("--scale", type=float, help="displacement magnification (default: auto)")
+    plot.add_argument("--x", help="sweep: the axis along x")
+    plot.add_argument("--hue", help="sweep: one line per value of this axis")
+    plot.add_argument("--select", action="append", default=[], metavar="DIM=VALUE",
+                      help="sweep: fix another dimension, e.g. probe=centre; repeatable")
+    export = sub.add_parser("export", help="write a result as a VTU file for ParaView")
+    export.add_argument("result", help="result dataset (netCDF)")
+    export.add_argument("-o", "--output", required=True, help="VTU file")
+    export.add_argument("--step", type=int, default=-1, help="load step (default: the last)")
     return parser
+
+
+def _open_result(path: str):
+    import xarray as xr
+
+    if not Path(path).is_file():
+        raise TensionfieldError(f"result file {path!r} does not exist")
+    try:
+        with xr.open_dataset(path) as ds:
+            return ds.load()
+    except (OSError, ValueError) as exc:
+        raise TensionfieldError(f"{path}: not a readable netCDF dataset ({exc})") from None
+
+
+def _selection(items: list[str]) -> dict:
+    out = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep:
+            raise TensionfieldError(f"--select {item!r}: use DIM=VALUE, e.g. probe=centre")
+        try:
+            out[key] = float(text)
+        except ValueError:
+            out[key] = text
+    return out
+
+
+def _cmd_plot(args) -> int:
+    from .plotting import is_sweep, plot_result, plot_sweep
+
+    ds = _open_result(args.result)
+    if is_sweep(ds):
+        path = plot_sweep(ds, args.field, args.output, x=args.x, hue=args.hue,
+                          select=_selection(args.select))
+    else:
+        path = plot_result(ds, args.field, args.output, step=args.step, deformed=args.deformed,
+                           scale=args.scale, component=args.component)
+    print(f"wrote {path}")
+    return 0
+
+
+def _cmd_export(args) -> int:
+    from .export import export_vtu
+
+    path = export_vtu(_open_result(args.result), args.output, step=args.step)
+    print(f"wrote {path}")
+    return 0
 
 
 def _cmd_plugins(_args) -> int:
@@ -74,10 +146,9 @@ def _cmd_check(args) -> int:
 
 def _cmd_run(args) -> int:
     from .config import load_config
+    from .newton import IncrementFailed
     from .results import to_dataset, write_dataset
     from .solver import build_problem, solve
-
-    from .newton import IncrementFailed
 
     start = time.perf_counter()
     config = load_config(args.config, args.set)
@@ -125,10 +196,10 @@ def _cmd_run(args) -> int:
 def _cmd_sweep(args) -> int:
     from .sweeps import load_sweep, run_sweep
 
-    sweep = load_sweep(args.sweep)
+    sweep = load_sweep(args.sweep, args.set)
     output = Path(args.output) if args.output else Path(args.sweep).with_suffix(".nc")
     ds = run_sweep(sweep, output, workers=args.workers, scheduler=args.scheduler,
-                   retry_failed=args.retry_failed)
+                   retry_failed=args.retry_failed, rerun_stale=args.rerun_stale)
     for index in zip(*(ds.status.values == 1).nonzero()):
         where = ", ".join(f"{d}={ds[d].values[i]}" for d, i in zip(ds.status.dims, index))
         print(f"  failed: {where}: {ds.error.values[index]}", file=sys.stderr)
@@ -138,7 +209,7 @@ def _cmd_sweep(args) -> int:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     handler = {"run": _cmd_run, "check": _cmd_check, "plugins": _cmd_plugins,
-               "sweep": _cmd_sweep}[args.command]
+               "sweep": _cmd_sweep, "plot": _cmd_plot, "export": _cmd_export}[args.command]
     try:
         return handler(args)
     except TensionfieldError as exc:

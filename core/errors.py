@@ -25,3 +25,7 @@ class ApproximationError(TensionfieldError, ValueError):
 
 class SolverError(TensionfieldError):
     """The solution failed (singular system, divergence)."""
+
+
+class ResultError(TensionfieldError, ValueError):
+    """A request does not fit the result dataset: a field it lacks, a step it does not have."""

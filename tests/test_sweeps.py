@@ -17,6 +17,7 @@ import tensionfield as tf
 from tensionfield.cli import main
 from tensionfield.sweeps import SweepError, case_folder, load_sweep, run_sweep
 from tensionfield.sweeps.combine import index_case_files
+from tensionfield.sweeps.runner import plan
 
 BASE = """
 [geometry]
@@ -150,10 +151,24 @@ def test_existing_cluster_by_its_address(tmp_path):
     assert any(cluster.scheduler_address in line for line in lines)
     assert any(line.startswith("[1/1] done 1, failed 0") for line in lines)
 
+    # a finished case computed by other code is kept, reported, and recomputed on request
+    import netCDF4
+
+    (path_nc,) = index_case_files(case_folder(tmp_path / "remote.nc")).values()
+    with netCDF4.Dataset(path_nc, "a") as nc:
+        nc.source_fingerprint = "0000000000000000"
+    kept = plan(load_sweep(path), tmp_path / "remote.nc")
+    assert (kept.finished, kept.stale, kept.todo) == (1, 1, [])
+    again = plan(load_sweep(path), tmp_path / "remote.nc", rerun_stale=True)
+    assert again.finished == 0 and len(again.todo) == 1
+
 
 def test_unreachable_scheduler_is_a_clear_error(tmp_path, capsys):
+    import dask
+
     path = _write(tmp_path)
-    assert main(["sweep", str(path), "--scheduler", "tcp://127.0.0.1:9"]) == 2
+    with dask.config.set({"distributed.comm.timeouts.connect": "1s"}):
+        assert main(["sweep", str(path), "--scheduler", "tcp://127.0.0.1:9"]) == 2
     err = capsys.readouterr().err
     assert "cannot reach the dask scheduler" in err and "Traceback" not in err
 
@@ -169,6 +184,8 @@ def test_unreachable_scheduler_is_a_clear_error(tmp_path, capsys):
                                                                       "a valid config"),
     ("base = 'base.toml'\n[axes]\n'approximant' = [1.0]", "dotted config key"),
     ("base = 'base.toml'\n[axes]\n'boundary.fixed.3.name' = ['a']", "array of 1 tables"),
+    ("base = 'base.toml'\nset = ['approximant=3']\n[axes]\n'nodes.spacing' = [50.0]",
+     "replace the whole section"),
     ("base = 'base.toml'\n[record]\nprobes = 1\n[axes]\n'nodes.spacing' = [50.0]",
      "record.probes"),
 ])
@@ -187,11 +204,27 @@ def test_whole_table_axis_swaps_approximants_with_different_keys(tmp_path):
 base = "base.toml"
 [axes]
 "approximant" = [{type = "fem", order = 1}, {type = "mls", degree = 1, support_radius = 150.0}]
+"material" = [{label = "soft", type = "linear-elastic", youngs_modulus = 50.0, poisson_ratio = 0.3},
+              {label = "stiff", type = "linear-elastic", youngs_modulus = 200.0, poisson_ratio = 0.3}]
 """)
     sweep = load_sweep(path)
-    assert [c.raw["approximant"]["type"] for c in sweep.cases()] == ["fem", "mls"]
+    assert [c.raw["approximant"]["type"] for c in sweep.cases()] == ["fem"] * 2 + ["mls"] * 2
     assert sweep.axes[0].labels()[0] == '{"order": 1, "type": "fem"}'
-    assert len({c.digest for c in sweep.cases()}) == 2
+    assert sweep.axes[1].labels() == ["soft", "stiff"]
+    assert "label" not in sweep.cases()[0].raw["material"]       # a label only names the value
+    assert len({c.digest for c in sweep.cases()}) == 4
+
+
+def test_set_replaces_a_whole_section(tmp_path):
+    path = _write(tmp_path, """
+base = "base.toml"
+set = ['approximant={type="fem", order=2}', "nodes.spacing=50.0"]
+[axes]
+"wrinkling.type" = ["none"]
+""")
+    (case,) = load_sweep(path).cases()
+    assert case.raw["approximant"] == {"type": "fem", "order": 2}
+    assert case.raw["nodes"]["spacing"] == 50.0
 
 
 def test_case_digest_follows_the_base_config(tmp_path):

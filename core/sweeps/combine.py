@@ -9,7 +9,7 @@ folder of case files: one dimension per axis, the recorded quantities per case, 
 from __future__ import annotations
 
 import json
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +18,7 @@ import xarray as xr
 from .. import __version__
 from ..config import plain_data
 from ..results import _units, write_dataset
-from .spec import AXIS_QUANTITIES, Case, Sweep
+from .spec import AXIS_QUANTITIES, Case, Sweep, source_fingerprint
 
 STATUS_MEANINGS = ("done", "failed", "not_run")
 STATUS = {name: code for code, name in enumerate(STATUS_MEANINGS)}
@@ -50,13 +50,16 @@ def write_case(path: Path, ds: xr.Dataset | None, case: Case, status: str, error
         "case_status": status,
         "case_error": error,
         "case_wall_time": float(wall_time),
+        "source_fingerprint": source_fingerprint(),
     })
     return write_dataset(ds, path)
 
 
-def case_status(path: Path) -> str:
+def case_attributes(path: Path) -> dict:
+    """Status and source fingerprint of a case file."""
     with xr.open_dataset(path) as ds:
-        return str(ds.attrs.get("case_status", "failed"))
+        return {"status": str(ds.attrs.get("case_status", "failed")),
+                "source_fingerprint": str(ds.attrs.get("source_fingerprint", ""))}
 
 
 def case_record(path: Path) -> xr.Dataset:
@@ -70,6 +73,7 @@ def case_record(path: Path) -> xr.Dataset:
         "wall_time": ((), float(ds.attrs.get("case_wall_time", np.nan)),
                       {"units": "s", "long_name": "wall time of the case"}),
         "case_file": ((), path.name),
+        "source_fingerprint": ((), str(ds.attrs.get("source_fingerprint", ""))),
     }
     if "iterations" in ds:
         record["iterations"] = ((), float(ds.iterations.sum()),
@@ -109,7 +113,7 @@ def _blank(template: xr.Dataset | None) -> xr.Dataset:
     """A record for a case without results: NaN quantities, status "not run"."""
     base = {"status": ((), np.int8(STATUS["not_run"])), "error": ((), ""),
             "wall_time": ((), np.nan, {"units": "s", "long_name": "wall time of the case"}),
-            "case_file": ((), "")}
+            "case_file": ((), ""), "source_fingerprint": ((), "")}
     blank = xr.Dataset({k: xr.Variable(*v) for k, v in base.items()})
     if template is not None:
         for name, var in template.data_vars.items():
@@ -144,6 +148,8 @@ def combine(sweep: Sweep, folder: Path) -> xr.Dataset:
                                  "flag_values": np.arange(3, dtype=np.int8),
                                  "flag_meanings": " ".join(STATUS_MEANINGS)})
     data["error"].attrs.update({"long_name": "error message of a failed case"})
+    data["source_fingerprint"].attrs.update({"long_name": "digest of the code that computed "
+                                                          "the case"})
     data["case_file"].attrs.update({"long_name": "file of the case's full result, in "
                                                  f"{folder.name}/"})
     coords = {d: stacked[d] for d in stacked.dims if d != "case" and d in stacked.coords}
@@ -156,7 +162,7 @@ def combine(sweep: Sweep, folder: Path) -> xr.Dataset:
             attrs["units"] = "1"
         coords[axis.dim] = xr.Variable((axis.dim,), np.asarray(axis.labels()), attrs)
     ds = xr.Dataset(data, coords=coords)
-    stamp = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    stamp = datetime.now(UTC).isoformat(timespec="seconds")
     ds.attrs = {
         "Conventions": "CF-1.10",
         "title": "tensionfield parameter sweep",

@@ -16,23 +16,23 @@ import os
 import sys
 import time
 import traceback
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import attrs
 import xarray as xr
 
 from ..errors import TensionfieldError
-from .combine import (case_folder, case_status, index_case_files, write_case, write_combined)
-from .spec import Case, Sweep, SweepError, check_cases
+from .combine import case_attributes, case_folder, index_case_files, write_case, write_combined
+from .spec import Case, Sweep, SweepError, check_cases, source_fingerprint
 
 ProgressSink = Callable[[str], None]
 
 
 def run_case(case: Case, base_dir: str, path: str) -> str:
     """Solve one case and write its file (runs on a worker); returns its status."""
-    from ..newton import IncrementFailed
     from ..config import load_config
+    from ..newton import IncrementFailed
     from ..results import to_dataset
     from ..solver import build_problem, solve
 
@@ -46,7 +46,7 @@ def run_case(case: Case, base_dir: str, path: str) -> str:
             ds = to_dataset(exc.solution)
     except TensionfieldError as exc:
         status, error = "failed", str(exc)
-    except Exception as exc:  # a defect met by one case is recorded; the sweep goes on
+    except Exception as exc:  # noqa: BLE001 - one case's defect is recorded; the sweep goes on
         status = "failed"
         error = f"{type(exc).__name__}: {exc} ({traceback.format_exc(limit=-1).strip()})"
     write_case(Path(path), ds, case, status, error, time.perf_counter() - start)
@@ -86,11 +86,12 @@ def _clock(seconds: float) -> str:
 def dask_client(workers: int | None = None, scheduler: str | None = None):
     """A client of an existing scheduler (``scheduler`` = its address) or of a new local cluster
     of ``workers`` single-threaded processes (default: one per core)."""
+    import dask
     from dask.distributed import Client, LocalCluster
 
     if scheduler is not None:
-        try:
-            client = Client(scheduler, timeout="20s")
+        try:  # waits up to dask's distributed.comm.timeouts.connect (30 s unless configured)
+            client = Client(scheduler, timeout=dask.config.get("distributed.comm.timeouts.connect"))
         except (OSError, TimeoutError) as exc:
             raise SweepError(f"cannot reach the dask scheduler at {scheduler!r} ({exc}); check "
                              f"the address, or leave out --scheduler to use a local cluster"
@@ -110,48 +111,65 @@ def dask_client(workers: int | None = None, scheduler: str | None = None):
         yield client
 
 
-def plan(sweep: Sweep, output: Path, retry_failed: bool = False) -> tuple[list[Case], int]:
+@attrs.frozen
+class Plan:
+    todo: list[Case]
+    finished: int
+    stale: int        # finished cases kept although computed by other code
+
+
+def plan(sweep: Sweep, output: Path, retry_failed: bool = False,
+         rerun_stale: bool = False) -> Plan:
     """The cases still to run, after recording the invalid ones; and how many are finished."""
     folder = case_folder(output)
     folder.mkdir(parents=True, exist_ok=True)
-    for stale in folder.glob(".case*.tmp"):  # left by a worker killed while writing
-        stale.unlink()
+    for leftover in folder.glob(".case*.tmp"):  # left by a worker killed while writing
+        leftover.unlink()
     files = index_case_files(folder)
     invalid = check_cases(sweep)
-    todo, finished = [], 0
+    current = source_fingerprint()
+    todo, finished, stale = [], 0, 0
     for case in sweep.cases():
         path = files.get(case.digest)
-        if path is not None and not (retry_failed and case_status(path) != "done"):
+        attributes = case_attributes(path) if path is not None else {}
+        other_code = attributes.get("source_fingerprint") != current
+        rerun = (retry_failed and attributes.get("status") != "done") or (
+            rerun_stale and other_code)
+        if path is not None and not rerun:
             finished += 1
+            stale += other_code
         elif case.flat in invalid:
             write_case(folder / case.file_name(), None, case, "failed",
                        f"invalid config: {invalid[case.flat]}", 0.0)
             finished += 1
         else:
-            if path is not None:
-                path.unlink()
+            if path is not None and path.name != case.file_name():
+                os.replace(path, folder / case.file_name())   # kept until its rerun replaces it
             todo.append(case)
-    return todo, finished
+    return Plan(todo, finished, stale)
 
 
 def run_sweep(sweep: Sweep, output: str | Path, workers: int | None = None,
               scheduler: str | None = None, retry_failed: bool = False,
-              progress: ProgressSink | None = None) -> xr.Dataset:
+              rerun_stale: bool = False, progress: ProgressSink | None = None) -> xr.Dataset:
     """Run every unfinished case of a sweep in parallel and write the combined dataset."""
     output = Path(output)
     sink = progress or (lambda line: print(line, file=sys.stderr, flush=True))
-    todo, finished = plan(sweep, output, retry_failed)
+    planned = plan(sweep, output, retry_failed, rerun_stale)
+    todo = planned.todo
     folder = case_folder(output)
-    sink(f"sweep {sweep.source}: {len(sweep.cases())} cases, {finished} already finished, "
-         f"{len(todo)} to run; case files in {folder}")
+    sink(f"sweep {sweep.source}: {len(sweep.cases())} cases, {planned.finished} already "
+         f"finished, {len(todo)} to run; case files in {folder}")
+    if planned.stale:
+        sink(f"note: {planned.stale} finished case(s) were computed by a different version of "
+             f"the code (source fingerprint differs); kept; --rerun-stale recomputes them")
     if todo:
         try:
             _run_cases(sweep, todo, folder, workers, scheduler, sink)
         except KeyboardInterrupt:
-            write_combined(sweep, output)
-            left = len(todo) - sum(1 for c in todo if c.digest in index_case_files(folder))
-            sink(f"interrupted: {left} case(s) not run; wrote what is finished to {output}; "
-                 f"run the same command again to resume")
+            ds = write_combined(sweep, output)
+            sink(f"interrupted: {int((ds.status == 2).sum())} case(s) not run; wrote what is "
+                 f"finished to {output}; run the same command again to resume")
             raise
     ds = write_combined(sweep, output)
     failed = int((ds.status == 1).sum())
@@ -179,7 +197,7 @@ def _run_cases(sweep: Sweep, todo: list[Case], folder: Path, workers, scheduler,
                 case = futures[future]
                 try:
                     status = future.result()
-                except Exception as exc:  # KilledWorker and the like: the case is recorded
+                except Exception as exc:  # noqa: BLE001 - KilledWorker and the like: recorded
                     status = "failed"
                     write_case(folder / case.file_name(), None, case, status,
                                f"the worker running this case died or could not run it "

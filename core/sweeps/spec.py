@@ -3,11 +3,12 @@
 ```toml
 base = "square_corner_loads.toml"        # relative to this file
 set = ["nodes.spacing=25"]               # optional overrides of the base, applied to every case
+                                         # ("approximant={type=\"fem\", order=2}" replaces a table)
 [axes]                                   # one dimension per key; the full grid of cases runs
 "approximant.type" = ["erkm", "mls", "rkpm"]
 "approximant.support" = [1.0, 2.0, 3.0]
 # a section name swaps whole tables (keys that only one type knows):
-# "approximant" = [{type = "erkm", degree = 3}, {type = "fem", order = 2}]
+# "approximant" = [{label = "ERKM", type = "erkm", degree = 3}, {label = "P2", type = "fem", order = 2}]
 [record]
 probes = [{name = "centre", at = [250.0, 250.0]}]
 ```
@@ -24,6 +25,7 @@ import copy
 import hashlib
 import itertools
 import json
+import tomllib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -69,10 +71,20 @@ class Axis:
         return all(isinstance(v, (str, int, float, bool)) for v in self.values)
 
     def labels(self) -> list:
-        """Coordinate values: the values themselves, or their JSON text if not scalars."""
+        """Coordinate values: the values themselves; for tables their ``label`` key, or else
+        their JSON text."""
         if self.scalar:
             return list(self.values)
+        if all(isinstance(v, dict) and isinstance(v.get("label"), str) for v in self.values):
+            return [v["label"] for v in self.values]
         return [json.dumps(v, sort_keys=True) for v in self.values]
+
+    def config_value(self, i: int) -> Any:
+        """The value set in the config (a table's ``label`` only names it)."""
+        value = self.values[i]
+        if isinstance(value, dict):
+            return {k: v for k, v in value.items() if k != "label"}
+        return value
 
 
 @attrs.frozen(eq=False)
@@ -114,7 +126,7 @@ class Sweep:
     def cases(self) -> list[Case]:
         out = []
         for flat, index in enumerate(itertools.product(*(range(n) for n in self.shape))):
-            values = {a.key: a.values[i] for a, i in zip(self.axes, index)}
+            values = {a.key: a.config_value(i) for a, i in zip(self.axes, index)}
             raw = case_raw(self.base_raw, values, self.record_probes)
             out.append(Case(index, flat, values, raw, case_digest(raw)))
         return out
@@ -157,13 +169,45 @@ def case_raw(base_raw: Mapping, values: Mapping[str, Any], probes) -> dict:
     return raw
 
 
+def source_fingerprint() -> str:
+    """A digest of the source of the framework and of every registered plugin package.
+
+    Stored in each case file: a resumed sweep can then tell which finished cases another
+    version of the code computed (they are reported, and recomputed with ``--rerun-stale``).
+    """
+    import importlib
+    import sys
+
+    from ..registry import KINDS, get_registry
+
+    registry = get_registry()
+    packages = {"tensionfield"} | {
+        getattr(e.spec.factory, "__module__", "tensionfield").split(".")[0]
+        for kind in KINDS for e in registry.entries(kind)}
+    digest = hashlib.sha256()
+    for name in sorted(packages):
+        module = sys.modules.get(name) or importlib.import_module(name)
+        files = getattr(module, "__file__", None)
+        root = Path(files).parent if files else None
+        if root is None:
+            continue
+        for path in sorted(root.rglob("*.py")):
+            digest.update(str(path.relative_to(root.parent)).encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
 def case_digest(raw: Mapping) -> str:
     text = json.dumps({"config": plain_data(raw), "tensionfield": __version__}, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def load_sweep(path: str | Path) -> Sweep:
-    """Read and check a sweep file; every case's config is validated before anything runs."""
+def load_sweep(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Sweep:
+    """Read and check a sweep file; every case's config is validated before anything runs.
+
+    ``overrides`` (``section.key=value``, the command line's ``--set``) apply to the base after
+    the file's own ``set``; they are part of every case's digest.
+    """
     path = Path(path)
     document = read_toml(path)
     for key in document:
@@ -175,10 +219,10 @@ def load_sweep(path: str | Path) -> Sweep:
     base = (path.resolve().parent / document["base"]).resolve()
     if not base.is_file():
         raise SweepError(f"{path}: the base config {str(base)!r} does not exist")
-    overrides = document.get("set", [])
+    extra, overrides = overrides, document.get("set", [])
     if not isinstance(overrides, list) or not all(isinstance(s, str) for s in overrides):
         raise SweepError(f"{path}: set must be an array of \"section.key=value\" strings")
-    base_raw = apply_overrides(read_toml(base), overrides)
+    base_raw = _apply_set(path, read_toml(base), list(overrides) + list(extra))
     axes = _axes(path, document.get("axes"))
     record = document.get("record", {})
     if not isinstance(record, dict):
@@ -193,6 +237,24 @@ def load_sweep(path: str | Path) -> Sweep:
     sweep = Sweep(path, base, base_raw, axes, tuple(probes), document)
     check_cases(sweep)
     return sweep
+
+
+def _apply_set(path: Path, raw: dict, overrides: list[str]) -> dict:
+    """``set`` entries: ``section.key=value`` as ``--set``, or ``section={...}`` replacing a whole
+    table (to swap to a component type whose keys differ)."""
+    whole = [s for s in overrides if "." not in s.split("=", 1)[0]]
+    raw = apply_overrides(raw, [s for s in overrides if s not in whole])
+    for item in whole:
+        key, _, text = item.partition("=")
+        try:
+            value = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = None
+        if not isinstance(value, dict):
+            raise SweepError(f"{path}: set {item!r}: give section.key=value, or section = an "
+                             f"inline table {{type = ..., ...}} to replace the whole section")
+        raw[key.strip()] = value
+    return raw
 
 
 def _axes(path: Path, table) -> tuple[Axis, ...]:
@@ -212,6 +274,8 @@ def _axes(path: Path, table) -> tuple[Axis, ...]:
         if len(set(texts)) != len(texts):
             raise SweepError(f"{path}: axis {key!r} repeats a value: {values}")
         axis = Axis(key, tuple(values))
+        if len(set(map(str, axis.labels()))) != len(values):
+            raise SweepError(f"{path}: axis {key!r} has repeated labels {axis.labels()}")
         kinds = {"number" if type(v) in (int, float) else type(v).__name__ for v in values}
         if axis.scalar and len(kinds) > 1:
             raise SweepError(f"{path}: axis {key!r} mixes types {values}; use one type")
