@@ -18,6 +18,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .approximant import ShapeFunctions
+from .constitutive import CellTangent
 
 
 def displacement_gradient(shape: ShapeFunctions, coefficients: np.ndarray) -> np.ndarray:
@@ -56,6 +57,14 @@ class Assembler:
         test_operator = sp.csr_array((vals.ravel(), (rows.ravel(), cols.ravel())),
                                      shape=(4 * n, self.size))
         self.gradient_operator_t = test_operator.T.tocsr()   # B̃ᵀ
+        self._test_operator = test_operator
+        if test_gradients is None:
+            self._trial_operator = test_operator
+        else:
+            trial_vals = np.broadcast_to(shape.gradients[:, :, None, :], (n, k, 2, 2))
+            self._trial_operator = sp.csr_array((trial_vals.ravel(),
+                                                 (rows.ravel(), cols.ravel())),
+                                                shape=(4 * n, self.size))
         self._abs_gradient_operator_t = abs(self.gradient_operator_t)
         # pattern of W A B: row 4q + m (m = iJ), columns 2 I_a + k for every a, k
         self._wab_indices = np.broadcast_to(
@@ -75,8 +84,44 @@ class Assembler:
         weighted = np.abs(membrane_force * self.weights[:, None, None]).reshape(-1)
         return float(np.linalg.norm(self._abs_gradient_operator_t @ weighted))
 
-    def tangent(self, tangent: np.ndarray) -> sp.csr_array:
-        """``K_(I,i)(K,k) = Σ_q w_q ∂_J Ψ_I A_iJkL ∂_L Ψ_K``, CSR ``(2 n_dofs)²``."""
+    def tangent(self, tangent: np.ndarray, cell_tangent: CellTangent | None = None
+                ) -> sp.csr_array:
+        """``K_(I,i)(K,k) = Σ_q w_q ∂_J Ψ_I A_iJkL ∂_L Ψ_K``, CSR ``(2 n_dofs)²``, plus the
+        coupling of the points of each cell if the model returns one (:class:`CellTangent`)."""
+        out = self._pointwise_tangent(tangent)
+        if cell_tangent is not None:
+            out = (out + self._cell_tangent(cell_tangent)).tocsr()
+            out.sum_duplicates()
+        return out
+
+    def _cell_tangent(self, cell: CellTangent) -> sp.csr_array:
+        """``Σ_c W_c Ḡ̃_cᵀ ΔC_c Ḡ_c`` with ``Ḡ_c = Σ_(q∈c) (w_q/W_c) L_q B_q`` the cell-mean Green
+        strain operator, ``(L_q δH)_IJ = sym(F_qᵀ δH_q)_IJ``: sparse products only."""
+        n, m = self._n, len(cell.moduli)
+        local = np.asarray(cell.cells)
+        area = np.bincount(local, weights=self.weights, minlength=m)
+        F = np.asarray(cell.deformation_gradient)
+        eye = np.eye(2)
+        strain_map = 0.5 * (np.einsum("qkI,JL->qIJkL", F, eye)
+                            + np.einsum("qkJ,IL->qIJkL", F, eye))
+        values = (self.weights / area[local])[:, None, None] * strain_map.reshape(n, 4, 4)
+        four = np.arange(4)
+        rows = np.broadcast_to(4 * local[:, None, None] + four[None, :, None], (n, 4, 4))
+        cols = np.broadcast_to(4 * np.arange(n)[:, None, None] + four[None, None, :], (n, 4, 4))
+        mean = sp.csr_array((values.ravel(), (rows.ravel(), cols.ravel())), shape=(4 * m, 4 * n))
+        trial = mean @ self._trial_operator
+        test = trial if self._trial_operator is self._test_operator else (
+            mean @ self._test_operator)
+        block = (area[:, None, None] * np.asarray(cell.moduli).reshape(m, 4, 4))
+        block_rows = np.broadcast_to(4 * np.arange(m)[:, None, None] + four[None, :, None],
+                                     (m, 4, 4))
+        block_cols = np.broadcast_to(4 * np.arange(m)[:, None, None] + four[None, None, :],
+                                     (m, 4, 4))
+        moduli = sp.csr_array((block.ravel(), (block_rows.ravel(), block_cols.ravel())),
+                              shape=(4 * m, 4 * m))
+        return test.T @ (moduli @ trial)
+
+    def _pointwise_tangent(self, tangent: np.ndarray) -> sp.csr_array:
         n = self._n
         wa = (np.asarray(tangent) * self.weights[:, None, None, None, None]).reshape(n, 4, 2, 2)
         data = np.einsum("qmkL,qaL->qmak", wa, self.shape.gradients)

@@ -37,6 +37,26 @@ class OutputField:
 
 
 @attrs.frozen(eq=False)
+class CellTangent:
+    """The part of a tangent that couples the points of a cell through its mean Green strain.
+
+    For a model whose relaxation is uniform per cell (Roddeman), ``S_q = S(E_q) + ΔS_c(Ē_c)``
+    with ``Ē_c = Σ_(q∈c) w_q E_q / W_c``; linearising gives, besides the pointwise tangent, the
+    cell term ``W_c δĒ_c : ΔC_c : δĒ_c``, ``δE_q = sym(F_qᵀ δH_q)``, which the assembler adds.
+
+    Attributes
+    ----------
+    cells : (n,) index of each point's cell in ``0 .. m-1``
+    moduli : (m, 2, 2, 2, 2) ``ΔC_c = dΔS_c/dĒ_c``
+    deformation_gradient : (n, 2, 2) ``F_q`` (the identity under small kinematics)
+    """
+
+    cells: np.ndarray
+    moduli: np.ndarray
+    deformation_gradient: np.ndarray
+
+
+@attrs.frozen(eq=False)
 class MaterialResponse:
     """What a constitutive model returns for ``n`` points.
 
@@ -49,6 +69,8 @@ class MaterialResponse:
     reference_force : (n, 2, 2) or None; the membrane force of the unrelaxed law, the scale
         against which residuals are measured where relaxation removes the stress (a slack
         membrane is in equilibrium with zero force)
+    cell_tangent : :class:`CellTangent` or None; the tangent's coupling between the points of a
+        cell, for models whose state lives on cells (then ``tangent`` is the pointwise part)
     """
 
     membrane_force: np.ndarray
@@ -56,6 +78,7 @@ class MaterialResponse:
     fields: Mapping[str, OutputField] = attrs.field(factory=dict)
     state: Mapping[str, np.ndarray] = attrs.field(factory=dict)
     reference_force: np.ndarray | None = None
+    cell_tangent: CellTangent | None = None
 
 
 class ConstitutiveModel(abc.ABC):
@@ -80,8 +103,10 @@ class ConstitutiveModel(abc.ABC):
                  ) -> MaterialResponse:
         """Response at deformation gradients ``(n, 2, 2)``."""
 
-    def energy_density(self, deformation_gradient: np.ndarray) -> np.ndarray:
-        """Stored energy per unit reference area, ``(n,)`` (for energy norms and checks)."""
+    def energy_density(self, deformation_gradient: np.ndarray, cells: np.ndarray | None = None,
+                       weights: np.ndarray | None = None) -> np.ndarray:
+        """Stored energy per unit reference area, ``(n,)`` (for energy norms and checks); a
+        model whose state lives on cells spreads each cell's share evenly over its points."""
         raise NotImplementedError
 
 
@@ -151,7 +176,7 @@ class LinearElastic(ConstitutiveModel):
         }
         return MaterialResponse(force, tangent, fields)
 
-    def energy_density(self, deformation_gradient):
+    def energy_density(self, deformation_gradient, cells=None, weights=None):
         strain = self.strain(np.asarray(deformation_gradient, dtype=float))
         return 0.5 * np.einsum("nij,ijkl,nkl->n", strain, self.membrane_elasticity, strain)
 

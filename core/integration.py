@@ -13,7 +13,6 @@ from typing import ClassVar
 
 import attrs
 import numpy as np
-import scipy.sparse as sp
 
 from .approximant import Approximant, ShapeFunctions
 from .discretisation import Discretisation
@@ -109,40 +108,6 @@ def subdivide_triangles(vertices: np.ndarray, levels: int) -> tuple[np.ndarray, 
         vertices = vertices.reshape(-1, 3, 2)
         parent = np.repeat(parent, 4)
     return vertices, parent
-
-
-def cell_averaged_rule(rule: QuadratureRule) -> QuadratureRule:
-    """One point per background cell carrying the cell's mean shape functions and gradients.
-
-    For a model whose state and stress are uniform per cell (Roddeman): the weak form with the
-    cell-mean deformation gradient ``F_c = Σ_q w_q F_q / W_c`` is integrated exactly by this rule
-    (``Σ_q w_q P(F_c) ∇Ψ(x_q) = W_c P(F_c) ∇̄Ψ_c``), and its tangent stays consistent.  For P1
-    finite elements it is the original rule.
-    """
-    cells, local = np.unique(rule.cells, return_inverse=True)
-    area = np.bincount(local, weights=rule.weights)
-    n, k = rule.shape.indices.shape
-    rows = np.repeat(local, k)
-    cols = rule.shape.indices.ravel()
-    scale = (rule.weights / area[local])[:, None]
-
-    def average(field):
-        out = sp.csr_array(((field * scale).ravel(), (rows, cols)),
-                           shape=(len(cells), rule.shape.n_dofs))
-        out.sum_duplicates()
-        return out
-
-    shape = ShapeFunctions.from_csr(average(rule.shape.values),
-                                    average(rule.shape.gradients[..., 0]),
-                                    average(rule.shape.gradients[..., 1]))
-    test = None
-    if rule.test_gradients is not None:
-        test = ShapeFunctions.from_csr(average(rule.shape.values),
-                                       average(rule.test_gradients[..., 0]),
-                                       average(rule.test_gradients[..., 1])).gradients
-    centroids = np.stack([np.bincount(local, weights=rule.weights * rule.points[:, d]) / area
-                          for d in range(2)], axis=1)
-    return QuadratureRule(centroids, area, cells, shape, test)
 
 
 def consistent_test_gradients(discretisation: Discretisation, approximant: Approximant,

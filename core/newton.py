@@ -116,7 +116,7 @@ class Equilibrium:
         t = self._time("constitutive", t)
         f_int = p.assembler.internal_force(response.membrane_force)
         if self.method == "penalty" and self.penalty is None:
-            K = p.assembler.tangent(response.tangent)
+            K = p.assembler.tangent(response.tangent, response.cell_tangent)
             self.penalty = (p.config["boundary"]["penalty"]
                             * float(np.mean(np.abs(K.diagonal()))))
         self._time("assembly", t)
@@ -156,7 +156,7 @@ class Equilibrium:
         p = self.problem
         t = time.perf_counter()
         if self._lu is None or not p.model.is_linear:
-            K = p.assembler.tangent(ev.response.tangent)
+            K = p.assembler.tangent(ev.response.tangent, ev.response.cell_tangent)
             t = self._time("assembly", t)
             if self.method == "penalty":
                 self._system = (K + self.penalty * (self.G.T @ self.G)).tocsc()

@@ -38,7 +38,8 @@ def _strain_energy(problem, step) -> float:
     rule = problem.rule
     F = np.eye(2) + displacement_gradient(rule.shape, step.coefficients)
     try:
-        return float(np.sum(rule.weights * problem.model.energy_density(F)))
+        return float(np.sum(rule.weights * problem.model.energy_density(
+            F, cells=rule.cells, weights=rule.weights)))
     except NotImplementedError:
         return float("nan")
 

@@ -24,7 +24,7 @@ from .constitutive import ConstitutiveModel
 from .discretisation import Discretisation
 from .errors import ConfigError
 from .newton import IncrementFailed, StepResult, solve_steps
-from .integration import QuadratureRule, cell_averaged_rule
+from .integration import QuadratureRule
 from .loads import body_force_vector, point_load_vector, traction_vector
 from .registry import get_registry
 
@@ -135,8 +135,6 @@ def build_problem(config: Config) -> Problem:
     bc, loads = config["boundary"], config["load"]
     t = time.perf_counter()
     rule = parts.integrator.prepare(disc, approximant)
-    if getattr(model, "cell_averaged", False):
-        rule = cell_averaged_rule(rule)
     t = _timed(timings, "shape_functions", t)
 
     constraints = []

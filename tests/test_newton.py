@@ -49,7 +49,7 @@ def test_tangent_is_the_derivative_of_the_residual(approximant, wrinkling, state
     states = ev.response.fields["state"].values
     assert np.mean(states == list(STATES).index(state)) > 0.25
     assert np.abs(ev.response.tangent).max() > 0
-    K = problem.assembler.tangent(ev.response.tangent)
+    K = problem.assembler.tangent(ev.response.tangent, ev.response.cell_tangent)
     for k in range(3):
         v = rng.standard_normal(d.shape)
         h = 1e-7 * np.linalg.norm(d) / np.linalg.norm(v)

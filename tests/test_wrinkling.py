@@ -8,7 +8,7 @@ import pytest
 import tensionfield as tf
 from tensionfield.constitutive import LinearElastic
 from tensionfield.testing.contract import (ConstitutiveContract,
-                                           check_tangent_by_finite_differences)
+                                           check_tangent_by_finite_differences, coupled_tangent)
 from tensionfield_wrinkle_models import (SLACK, TAUT, WRINKLED, BetaContinuous, Roddeman,
                                          SlackExtended, Unrelaxed)
 
@@ -227,3 +227,59 @@ def test_beta_continuous_equals_pipkin_where_not_slack():
     assert keep.sum() > 100 and (~keep).sum() > 20
     np.testing.assert_allclose(P_beta[keep], P_pipkin[keep], atol=1e-13 * Y)
     assert np.abs(P_beta[~keep]).max() > 0 and np.all(P_pipkin[~keep] == 0)
+
+
+# -- Roddeman: relaxation uniform per cell -------------------------------------------------------
+
+@pytest.mark.parametrize("F", [F_TAUT, F_WRINKLED, F_SLACK], ids=["taut", "wrinkled", "slack"])
+def test_roddeman_with_a_uniform_cell_is_the_pointwise_relaxed_law(F):
+    """Where F is uniform over a cell (P1 elements) the cell's relaxation is the point's."""
+    cells, weights = np.zeros(3, dtype=int), np.array([0.2, 0.5, 0.3])
+    rod = Roddeman(Y, NU, D0, regularization=0.0).evaluate(F[None].repeat(3, 0), cells=cells,
+                                                           weights=weights)
+    ref = SlackExtended(Y, NU, D0, regularization=0.0).evaluate(F[None].repeat(3, 0))
+    np.testing.assert_allclose(rod.membrane_force, ref.membrane_force, atol=1e-13)
+    for name in ("state", "beta1", "beta2", "tension_ray_angle", "thickness"):
+        np.testing.assert_allclose(rod.fields[name].values, ref.fields[name].values, atol=1e-13)
+    np.testing.assert_allclose(coupled_tangent(rod, weights).sum(axis=3),
+                               ref.tangent, atol=1e-10 * Y)
+
+
+def test_roddeman_stress_is_the_gradient_of_the_cell_relaxed_energy():
+    """Σ_q w_q P_q : δF_q = d/dε Σ_q w_q W_q(F + ε δF), with the energy of each cell relaxed as
+    a whole (its share spread over its points); cells in different states."""
+    rng = np.random.default_rng(11)
+    F = np.eye(2) + 0.04 * rng.standard_normal((12, 2, 2))
+    cells = np.repeat(np.arange(4), 3)
+    weights = rng.uniform(0.5, 1.5, 12)
+    model = Roddeman(Y, NU, D0, regularization=0.0)
+    response = model.evaluate(F, cells=cells, weights=weights)
+    assert len(set(response.fields["state"].values)) > 1
+    for _ in range(3):
+        dF = rng.standard_normal(F.shape)
+        h = 1e-6
+
+        def energy(G):
+            return np.sum(weights * model.energy_density(G, cells=cells, weights=weights))
+
+        fd = (energy(F + h * dF) - energy(F - h * dF)) / (2 * h)
+        work = np.sum(weights * np.einsum("qiJ,qiJ->q", response.membrane_force, dF))
+        assert abs(fd - work) < 1e-7 * Y
+
+
+def test_roddeman_equals_slack_extended_for_linear_elements():
+    """P1 elements: F is constant per cell, so both models give the same solve (the annulus
+    under hub torsion, wrinkled and taut zones)."""
+    base = {"geometry": {"kind": "annulus", "inner_radius": 50.0, "outer_radius": 300.0},
+            "nodes": {"spacing": 40.0}, "approximant": {"type": "fem"},
+            "material": {"type": "linear-elastic", "youngs_modulus": 1002.6,
+                         "poisson_ratio": 0.267},
+            "boundary": {"fixed": [{"name": "rim", "on": {"boundary": "outer"}}],
+                         "rotation": [{"name": "hub", "on": {"boundary": "inner"},
+                                       "angle_deg": 0.92}]},
+            "solver": {"steps": 1, "tolerance": 1e-9, "max_iterations": 60}}
+    a = tf.run({**base, "wrinkling": {"type": "roddeman"}})
+    b = tf.run({**base, "wrinkling": {"type": "slack-extended"}})
+    assert (a.state.values == 1).any() and (a.state.values == 0).any()
+    np.testing.assert_allclose(a.displacement, b.displacement, rtol=1e-7, atol=1e-10)
+    np.testing.assert_array_equal(a.state, b.state)

@@ -208,6 +208,46 @@ def check_tangent_by_finite_differences(model, F, step: float = 1e-6, rtol: floa
     assert err < rtol, f"{model.name}: tangent differs from finite differences by {err:.2e}"
 
 
+def coupled_tangent(response, weights) -> np.ndarray:
+    """The full ``dP_q/dF_r`` ``(n, 2, 2, n, 2, 2)`` of a response: its pointwise tangent plus,
+    if it has one, the cell coupling ``F_q·(w_r/W_c) ΔC_c : sym(F_rᵀ ·)`` (finite kinematics;
+    the identity for ``F`` under small)."""
+    n = len(response.tangent)
+    full = np.zeros((n, 2, 2, n, 2, 2))
+    full[np.arange(n), :, :, np.arange(n)] = response.tangent
+    cell = response.cell_tangent
+    if cell is None:
+        return full
+    F, local = cell.deformation_gradient, cell.cells
+    area = np.bincount(local, weights=weights)
+    same = local[:, None] == local[None, :]
+    share = np.where(same, weights[None, :] / area[local][:, None], 0.0)       # (q, r)
+    strain_map = 0.5 * (np.einsum("rkI,JL->rIJkL", F, np.eye(2))
+                        + np.einsum("rkJ,IL->rIJkL", F, np.eye(2)))
+    dS = np.einsum("qr,qIJMN,rMNkL->qIJrkL", share, cell.moduli[local], strain_map)
+    return full + np.einsum("qiI,qIJrkL->qiJrkL", F, dS)
+
+
+def check_cell_tangent_by_finite_differences(model, F, cells, weights, step: float = 1e-6,
+                                             rtol: float = 1e-5):
+    """For a model whose points couple within cells: the full tangent against central
+    differences of ``P`` at every point for a perturbation of each point in turn."""
+    response = model.evaluate(F, cells=cells, weights=weights)
+    full = coupled_tangent(response, weights)
+    fd = np.empty_like(full)
+    for r in range(len(F)):
+        for k in range(2):
+            for L in range(2):
+                dF = np.zeros_like(F)
+                dF[r, k, L] = step
+                plus = model.evaluate(F + dF, cells=cells, weights=weights).membrane_force
+                minus = model.evaluate(F - dF, cells=cells, weights=weights).membrane_force
+                fd[:, :, :, r, k, L] = (plus - minus) / (2 * step)
+    err = np.abs(fd - full).max() / max(np.abs(full).max(), 1e-300)
+    assert err < rtol, f"{model.name}: coupled tangent differs from finite differences by " \
+                       f"{err:.2e}"
+
+
 def check_response_shapes(model, F):
     response = model.evaluate(F)
     n = len(F)
@@ -254,6 +294,14 @@ class ConstitutiveContract:
 
     def test_undeformed_state(self, model):
         check_undeformed_state_is_stress_free(model)
+
+    def test_tangent_with_cells_matches_finite_differences(self, model):
+        """Points grouped in cells (as the solver passes them): the tangent, with any coupling
+        between the points of a cell, is the derivative of the membrane forces."""
+        F = random_deformation_gradients(9)
+        cells = np.array([4, 4, 4, 1, 1, 1, 7, 7, 9])
+        weights = np.linspace(0.5, 1.3, 9)
+        check_cell_tangent_by_finite_differences(model, F, cells, weights)
 
 
 # -- integrators ------------------------------------------------------------------------------

@@ -2,10 +2,9 @@
 
 They differ in *where* the relaxation lives (PAPER_NOTES §3):
 
-* ``roddeman`` (Roddeman et al. 1987): state, wrinkle direction, β and stress uniform over each
-  integration cell, from the cell's mean deformation gradient (``cell_averaged = True``: the
-  solver integrates it with cell-averaged gradients, so the tangent stays consistent); taut,
-  wrinkled and slack;
+* ``roddeman`` (Roddeman et al. 1987): state, wrinkle direction and β uniform over each
+  integration cell, from the cell's mean Green strain; each point keeps its elastic stress plus
+  the cell's relaxation (see :class:`Roddeman`); taut, wrinkled and slack;
 * ``beta-continuous`` (Shaw & Roy §3): β1(X) at every integration point, a continuous field;
   slack points keep the wrinkled (uniaxial, β2 = 0) response;
 * ``slack-extended`` (Eq. 23, 92): β1(X) and β2(X) at every point, slack zones carry no stress.
@@ -17,10 +16,17 @@ from typing import ClassVar
 
 import numpy as np
 
-from tensionfield.constitutive import (IDENTITY, ConstitutiveModel, MaterialResponse,
-                                       OutputField)
+from tensionfield.constitutive import (IDENTITY, CellTangent, ConstitutiveModel,
+                                       MaterialResponse, OutputField)
 
 from .relaxed import STATE_MEANINGS, relaxed_response
+
+
+def ray_angle(direction: np.ndarray) -> np.ndarray:
+    """Angle of a line direction from the x axis, in (-π/2, π/2]."""
+    angle = np.arctan2(direction[:, 1], direction[:, 0])
+    angle = np.where(angle > np.pi / 2, angle - np.pi, angle)
+    return np.where(angle <= -np.pi / 2, angle + np.pi, angle)
 
 
 class RelaxedMembrane(ConstitutiveModel):
@@ -29,7 +35,6 @@ class RelaxedMembrane(ConstitutiveModel):
     name: ClassVar[str] = ""
     slack_extended: ClassVar[bool] = True
     relax: ClassVar[bool] = True
-    cell_averaged: ClassVar[bool] = False
 
     def __init__(self, youngs_modulus: float, poisson_ratio: float, thickness: float = 1.0,
                  kinematics: str = "finite", regularization: float = 1e-6):
@@ -62,42 +67,109 @@ class RelaxedMembrane(ConstitutiveModel):
             reference = np.einsum("niK,nKJ->niJ", F, r.unrelaxed_second_piola)
             tangent = (np.einsum("ik,nJL->niJkL", IDENTITY, S)
                        + np.einsum("niI,nIJKL,nkK->niJkL", F, C, F))
-        ray = r.major_direction
-        angle = np.arctan2(ray[:, 1], ray[:, 0])
-        angle = np.where(angle > np.pi / 2, angle - np.pi, angle)
-        angle = np.where(angle <= -np.pi / 2, angle + np.pi, angle)
-        fields = {
+        fields = self.output_fields(self.strain(F), S, r.state, r.beta1, r.beta2,
+                                    ray_angle(r.major_direction), r.principal_stress,
+                                    r.principal_strain, r.thickness)
+        return MaterialResponse(force, tangent, fields, reference_force=reference)
+
+    def output_fields(self, E, S, state, beta1, beta2, angle, principal_stress,
+                      principal_strain, thickness) -> dict:
+        return {
             "stress": OutputField(S / self.thickness, "stress",
                                   "second Piola-Kirchhoff stress (relaxed)"
                                   if self.kinematics == "finite" else "stress (relaxed)"),
-            "strain": OutputField(self.strain(F), "strain", "Green-Lagrange strain"
+            "strain": OutputField(E, "strain", "Green-Lagrange strain"
                                   if self.kinematics == "finite" else "infinitesimal strain"),
-            "state": OutputField(r.state, "flag", "membrane state (Table 1 criteria)",
+            "state": OutputField(state, "flag", "membrane state (Table 1 criteria)",
                                  {"flag_values": np.array([0, 1, 2], dtype=np.int8),
                                   "flag_meanings": STATE_MEANINGS}),
-            "beta1": OutputField(r.beta1, "dimensionless",
+            "beta1": OutputField(beta1, "dimensionless",
                                  "fictive stretching across the wrinkles (beta1)"),
-            "beta2": OutputField(r.beta2, "dimensionless",
+            "beta2": OutputField(beta2, "dimensionless",
                                  "fictive stretching along the tension ray where slack (beta2)"),
             "tension_ray_angle": OutputField(angle, "angle", "tension-ray direction from the x "
                                              "axis, reference configuration"),
-            "principal_stress": OutputField(r.principal_stress, "stress",
+            "principal_stress": OutputField(principal_stress, "stress",
                                             "principal stresses (minor, major)",
                                             {"dims": ("principal",)}),
-            "principal_strain": OutputField(r.principal_strain, "strain",
+            "principal_strain": OutputField(principal_strain, "strain",
                                             "principal Green strains (minor, major)",
                                             {"dims": ("principal",)}),
-            "thickness": OutputField(r.thickness, "length", "membrane thickness"),
+            "thickness": OutputField(thickness, "length", "membrane thickness"),
         }
-        return MaterialResponse(force, tangent, fields, reference_force=reference)
 
-    def energy_density(self, deformation_gradient):
+    def energy_density(self, deformation_gradient, cells=None, weights=None):
         return self.relaxed(np.asarray(deformation_gradient, float), 0.0).energy
 
 
 class Roddeman(RelaxedMembrane):
+    """State, wrinkle direction and β uniform over each integration cell (Roddeman et al.).
+
+    The cell's relaxation is that of its mean Green strain ``Ē_c = Σ_q w_q E_q / W_c``:
+
+        S_q = S(E_q) + [S_rel(Ē_c) − S(Ē_c)],
+
+    the plain SVK stress at every point plus a correction uniform over the cell.  Because the
+    SVK energy is quadratic in E, this is the stationary point of
+    ``Σ_c [Σ_(q∈c) w_q W(E_q) + W_c (W_rel(Ē_c) − W(Ē_c))]``, i.e. of relaxing (over the wrinkle
+    direction and β, Pipkin) each cell's energy as a whole; for P1 elements (F constant per
+    cell) it is the pointwise relaxed law.  Unlike evaluating one cell-mean stress (a one-point
+    rule), every point keeps its own elastic stress, so the higher-order bases keep their
+    stiffness: only the mean strain of a cell loses the stiffness across its wrinkles.  The
+    tangent is the pointwise elastic one plus the cell coupling ``W_c δĒ_c : (C_rel − C) : δĒ_c``
+    (:class:`~tensionfield.constitutive.CellTangent`).  States, β, ray angles and thickness
+    are reported per cell; stresses per point.  Without ``cells`` each point is its own cell.
+    """
+
     name = "roddeman"
-    cell_averaged = True
+
+    def _cell_strains(self, F, cells, weights):
+        local = np.unique(cells, return_inverse=True)[1].ravel()
+        area = np.bincount(local, weights=weights)
+        E = self.strain(F)
+        mean = np.stack([np.bincount(local, weights=weights * E[:, i, j]) / area
+                         for i in range(2) for j in range(2)], axis=-1).reshape(-1, 2, 2)
+        return local, area, E, mean
+
+    def _plain(self, E):
+        return relaxed_response(E, self.youngs_modulus, self.poisson_ratio, self.thickness,
+                                relax=False)
+
+    def evaluate(self, deformation_gradient, state=None, cells=None, weights=None):
+        if cells is None or weights is None:
+            return super().evaluate(deformation_gradient)
+        F = np.asarray(deformation_gradient, dtype=float)
+        local, _, E, mean = self._cell_strains(F, np.asarray(cells), np.asarray(weights, float))
+        cell = relaxed_response(mean, self.youngs_modulus, self.poisson_ratio, self.thickness,
+                                regularization=self.regularization)
+        cell_plain, plain = self._plain(mean), self._plain(E)
+        S = plain.second_piola + (cell.second_piola - cell_plain.second_piola)[local]
+        moduli = cell.material_tangent - cell_plain.material_tangent
+        C = plain.material_tangent
+        if self.kinematics == "small":
+            force, tangent, reference = S, C, plain.second_piola
+            strain_map = np.broadcast_to(IDENTITY, F.shape)
+        else:
+            force = np.einsum("niK,nKJ->niJ", F, S)
+            reference = np.einsum("niK,nKJ->niJ", F, plain.second_piola)
+            tangent = (np.einsum("ik,nJL->niJkL", IDENTITY, S)
+                       + np.einsum("niI,nIJKL,nkK->niJkL", F, C, F))
+            strain_map = F
+        fields = self.output_fields(
+            self.strain(F), S, cell.state[local], cell.beta1[local], cell.beta2[local],
+            ray_angle(cell.major_direction)[local], np.linalg.eigvalsh(S / self.thickness),
+            plain.principal_strain, cell.thickness[local])
+        return MaterialResponse(force, tangent, fields, reference_force=reference,
+                                cell_tangent=CellTangent(local, moduli, strain_map))
+
+    def energy_density(self, deformation_gradient, cells=None, weights=None):
+        F = np.asarray(deformation_gradient, float)
+        if cells is None or weights is None:
+            return super().energy_density(F)
+        local, _, E, mean = self._cell_strains(F, np.asarray(cells), np.asarray(weights, float))
+        relaxed = relaxed_response(mean, self.youngs_modulus, self.poisson_ratio,
+                                   self.thickness).energy
+        return self._plain(E).energy + (relaxed - self._plain(mean).energy)[local]
 
 
 class BetaContinuous(RelaxedMembrane):
