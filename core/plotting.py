@@ -12,6 +12,7 @@ PosixPath('rays.png')
 
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
 
@@ -306,10 +307,31 @@ def _contours(fig, ax, tri, values, label) -> None:
         bar.set_ticks([float(values[0])])
 
 
+def cell_wise(ds: xr.Dataset) -> bool:
+    """True for a run whose wrinkling state is uniform per cell (Roddeman): its β fields are
+    drawn per cell, as the model defines them, not as a projection that would smear (and
+    overshoot below zero at) the jumps between cells."""
+    try:
+        config = json.loads(ds.attrs.get("tensionfield_config", "{}"))
+    except ValueError:
+        return False
+    return (config.get("wrinkling") or {}).get("type") == "roddeman"
+
+
 def _draw_beta(fig, ax, ds, i, tri, field, **_) -> str:
+    symbol = {"beta1": "β₁", "beta2": "β₂"}[field]
+    if cell_wise(ds) and field in ds:
+        var = ds[field]
+        cells, weights, n_cells = cell_integration(ds)
+        mean = cell_average(np.asarray(var[i], dtype=float), cells, weights, n_cells)
+        tri.set_mask(~np.isfinite(mean))
+        mesh = ax.tripcolor(tri, facecolors=np.nan_to_num(mean), cmap="viridis",
+                            edgecolors="face", linewidth=0.3)
+        units = units_label(var.attrs.get("units"))
+        fig.colorbar(mesh, ax=ax, shrink=0.85).set_label(f"{symbol} {units}, per cell")
+        return f"{symbol}: {var.attrs.get('long_name', field)} {units}, uniform per cell"
     var = ds[f"nodal_{field}"]
     values = np.asarray(var[i], dtype=float)
-    symbol = {"beta1": "β₁", "beta2": "β₂"}[field]
     units = units_label(var.attrs.get("units"))
     _contours(fig, ax, tri, values, f"{symbol} {units}")
     meaning = ds[field].attrs.get("long_name", field) if field in ds else field

@@ -409,3 +409,17 @@ def test_panels_put_results_side_by_side(wrinkled, plain, tmp_path):
     with pytest.raises(ResultError, match="wrinkling"):
         plot_panels([("ERKM", wrinkled), ("plain", plain)], "beta1", tmp_path / "q.png")
     assert not (tmp_path / "q.png").exists()
+
+
+def test_roddeman_beta_is_drawn_per_cell(tmp_path):
+    """A Roddeman run's β is uniform per cell by definition: drawn per cell, not projected."""
+    from tensionfield.plotting import cell_wise
+
+    raw = tomllib.loads(ANNULUS.read_text())
+    raw["wrinkling"] = {"type": "roddeman"}
+    raw["approximant"] = {"type": "fem", "order": 1}
+    ds = tf.run(raw, overrides=COARSE)
+    assert cell_wise(ds)
+    out = plot_result(ds, "beta1", tmp_path / "b.png", **SMALL)
+    image(out)
+    assert not cell_wise(annulus({"type": "fem", "order": 1}))

@@ -96,9 +96,11 @@ class Case:
     values: Mapping[str, Any]
     raw: Mapping[str, Any]
     digest: str
+    labels: Mapping[str, Any] = attrs.field(factory=dict)
 
     def label(self) -> str:
-        return ", ".join(f"{k}={json.dumps(v)}" for k, v in self.values.items())
+        shown = self.labels or self.values
+        return ", ".join(f"{k}={json.dumps(v)}" for k, v in shown.items())
 
     def file_name(self) -> str:
         return f"case{self.flat:04d}-{self.digest}.nc"
@@ -128,7 +130,8 @@ class Sweep:
         for flat, index in enumerate(itertools.product(*(range(n) for n in self.shape))):
             values = {a.key: a.config_value(i) for a, i in zip(self.axes, index)}
             raw = case_raw(self.base_raw, values, self.record_probes)
-            out.append(Case(index, flat, values, raw, case_digest(raw)))
+            labels = {a.key: a.labels()[i] for a, i in zip(self.axes, index)}
+            out.append(Case(index, flat, values, raw, case_digest(raw), labels))
         return out
 
 
