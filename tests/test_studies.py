@@ -102,3 +102,60 @@ def test_hub_torsion_study_coarse(tmp_path):
     assert len(written) == 6
     for path in written:
         assert matplotlib.image.imread(path).ndim == 3
+
+
+def test_square_corner_loads_coarse_run():
+    """Example 3 at its coarse spacing: the held corners carry the two diagonal loads, the
+    field is symmetric about the horizontal mid-line, and the centre displacement is within
+    the coarse ERKM's discretisation error of the converged P2 value (2.104 mm, Richardson
+    extrapolation of h = 25, 16.7, 11.1; measured here +9.6 %)."""
+    ds = tf.run(EXAMPLES / "square_corner_loads.toml")
+    last = ds.isel(step=-1)
+    total = last.reaction.sum("constraint").values
+    np.testing.assert_allclose(total, [-2 * 100.0 / np.sqrt(2), 0.0], atol=1e-6)
+    ux, uy = last.probe_displacement.sel(probe="centre").values
+    assert abs(uy) < 1e-2 * ux
+    assert abs(ux / 2.104 - 1) < 0.12
+    top, bottom = (last.probe_displacement.sel(probe=p).values
+                   for p in ("corner_top_right", "corner_bottom_right"))
+    np.testing.assert_allclose([top[0], top[1]], [bottom[0], -bottom[1]], rtol=1e-2)
+    assert float(last.area_fraction.sel(membrane_state="wrinkled")) > 0.2
+
+
+def test_triangle_apex_displacement_coarse_run():
+    """Example 2 at its coarse spacing: base and apex reactions balance, the membrane goes slack
+    on the side the apex moves towards (right of the mid-line) more than on the other, and β2
+    is never negative at the points (its definition)."""
+    ds = tf.run(EXAMPLES / "triangle_apex_displacement.toml")
+    last = ds.isel(step=-1)
+    np.testing.assert_allclose(last.reaction.sum("constraint").values, 0.0, atol=1e-8)
+    X = last.point_position.values
+    w = last.point_weight.values
+    slack = last.state.values == 2
+    right, left = np.sum(w[slack & (X[:, 0] > 500)]), np.sum(w[slack & (X[:, 0] < 500)])
+    assert right > 2 * left and right > 0
+    assert float(last.beta2.min()) >= 0.0
+    apex = last.probe_displacement.sel(probe="apex").values
+    assert abs(apex[0] - 2.0) < 0.1        # prescribed weakly on the patch edge below it
+
+
+def test_support_sensitivity_study_coarse(tmp_path):
+    """Table 2's sweep, two supports and two bases at the study's spacing (50 mm) with two load
+    steps: every case converges, MLS moves little with the support, and ERKM at 2 a_min is
+    within 3 % of the converged P2 centre displacement (2.104 mm; measured +1.1 %) while at
+    1 a_min it overestimates it (2.73 mm): the study's headline numbers."""
+    from tensionfield.sweeps import load_sweep, run_sweep
+
+    sweep_file = tmp_path / "table2.toml"
+    sweep_file.write_text(
+        f'base = "{(EXAMPLES / "square_corner_loads.toml").as_posix()}"\n'
+        'set = ["nodes.spacing=50.0", "solver.steps=2"]\n[axes]\n'
+        '"approximant.type" = ["erkm", "mls"]\n"approximant.support" = [1.0, 2.0]\n')
+    ds = run_sweep(load_sweep(sweep_file), tmp_path / "table2.nc", workers=2)
+    assert (ds.status == 0).all()
+    ux = ds.probe_displacement.sel(probe="centre", component="x")
+    mls = ux.sel(approximant_type="mls").values
+    assert abs(mls[1] / mls[0] - 1) < 0.1
+    erkm = ux.sel(approximant_type="erkm").values
+    assert abs(erkm[1] / 2.104 - 1) < 0.03
+    assert erkm[0] > 1.2 * 2.104

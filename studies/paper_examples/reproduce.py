@@ -34,7 +34,7 @@ from tensionfield.sweeps import case_folder, load_sweep, run_sweep
 
 HERE = Path(__file__).resolve().parent
 SWEEPS = ("ex1_models", "ex4_models", "table2_fem_reference", "torsion_convergence",
-          "table2_support", "ex3_models", "ex2_models")
+          "torsion_reference", "table2_support", "ex3_models", "ex2_models")
 #: paper figure numbers of each example's fields (Shaw & Roy 2007)
 FIGURES = {
     "ex1_models": {"rays": "Fig. 16", "beta1": "Fig. 17", "beta2": "Fig. 18", "state": None},
@@ -50,6 +50,7 @@ COARSE = {
     "ex4_models": ["nodes.spacing=25.0", "solver.steps=2"],   # 40 leaves 8 nodes on the hub
     "table2_fem_reference": ["solver.steps=2"],
     "torsion_convergence": ["solver.steps=2"],
+    "torsion_reference": ["solver.steps=2"],
     "table2_support": ["nodes.spacing=50.0", "solver.steps=2"],
 }
 ANNULUS = {"inner_radius": 50.0, "outer_radius": 300.0, "angle_deg": 0.92, "stiffness": 1002.6}
@@ -139,9 +140,13 @@ def torsion_convergence(output: Path, figures: Path) -> dict:
     """Hub torque against node count per approximant, and its error against wall time."""
     sweep = open_sweep(output, "torsion_convergence")
     torque = sweep.reaction_moment.sel(constraint="hub")
-    p2 = torque.sel(approximant="FEM P2")
     spacings = sweep.nodes_spacing.values
-    limit, order = richardson(p2.values, spacings)
+    ref = open_sweep(output, "torsion_reference")
+    fine = ref.reaction_moment.sel(constraint="hub")
+    limit, order = richardson(fine.values, ref.nodes_spacing.values)
+    reference_runs = {f"{h:.4g}": {"torque": float(t), "nodes": float(n), "wall_s": float(w)}
+                      for h, t, n, w in zip(ref.nodes_spacing.values, fine.values,
+                                            ref.node_count.values, ref.wall_time.values)}
     fig = Figure(figsize=(11, 4.4), layout="constrained")
     FigureCanvasAgg(fig)
     left, right = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
@@ -168,10 +173,11 @@ def torsion_convergence(output: Path, figures: Path) -> dict:
         ax.grid(True, which="both", lw=0.3)
         ax.legend(fontsize="small")
     fig.suptitle(f"Annulus under hub torsion (0.92°): reference torque {limit:.1f} N mm "
-                 f"(Richardson extrapolation of FEM P2, observed order {order:.2f})")
+                 f"(Richardson extrapolation of FEM P2 at h = 10, 7.07, 5 mm, observed order "
+                 f"{order:.2f})")
     fig.savefig(figures / "torsion_convergence.png", dpi=150)
     return {"reference_torque": limit, "reference_order": order, "runs": rows,
-            "mansfield_torque": hub_torsion(**ANNULUS)[1]}
+            "reference_runs": reference_runs, "mansfield_torque": hub_torsion(**ANNULUS)[1]}
 
 
 def example_numbers(output: Path, name: str) -> dict:
@@ -209,6 +215,66 @@ def example_numbers(output: Path, name: str) -> dict:
     return out
 
 
+def markdown_tables(results: dict) -> str:
+    """The tables of studies/README.md, from results/study.json."""
+    lines = []
+    for name in ("ex1_models", "ex2_models", "ex3_models", "ex4_models"):
+        if name not in results:
+            continue
+        lines += [f"### {name.split('_')[0]}", "",
+                  "| run | nodes | wall s | iterations per step | taut / wrinkled / slack | "
+                  "β1 max | β2 max | nodal β2 min | probes (mm) | reactions |",
+                  "|---|---|---|---|---|---|---|---|---|---|"]
+        for key, row in results[name].items():
+            if "error" in row:
+                lines.append(f"| {key} | failed: {row['error'][:160]} | | | | | | | | |")
+                continue
+            f = row["area_fraction"]
+            probes = "; ".join(f"{p} ({v[0]:.4g}, {v[1]:.4g})" for p, v in row["probes"].items())
+            reactions = "; ".join(
+                f"{k} ({v[0]:.4g}, {v[1]:.4g}) N, {row['moments'][k]:.6g} N mm"
+                for k, v in row["reactions"].items())
+            extra = (f"; rays: mean abs(sin φ − c/r) {row['ray_tangency_error']:.4f}"
+                     if "ray_tangency_error" in row else "")
+            lines.append(f"| {key} | {row['nodes']} | {row['wall_s']:.0f} | "
+                         f"{', '.join(map(str, row['iterations']))} | {f['taut']:.2f} / "
+                         f"{f['wrinkled']:.2f} / {f['slack']:.3f} | {row['beta1_max']:.3g} | "
+                         f"{row['beta2_max']:.3g} | {row['nodal_beta2_min']:.3g} | {probes} | "
+                         f"{reactions}{extra} |")
+        lines.append("")
+    if "table2" in results:
+        t = results["table2"]
+        supports = list(next(iter(t["centre_ux"].values())))
+        lines += ["### Table 2: centre u_x (mm) against the support (× a_min)", "",
+                  "| basis | " + " | ".join(supports) + " |",
+                  "|---|" + "---|" * len(supports)]
+        for kind, row in t["centre_ux"].items():
+            cells = [f"{v:.4g}" if isinstance(v, float) else "failed" for v in row.values()]
+            lines.append(f"| {kind.upper()} | " + " | ".join(cells) + " |")
+        ref = t["reference"]
+        fem = ", ".join(f"{v:.4f} (h = {h})" for h, v in ref["fem_p2"].items())
+        lines += ["", f"FEM P2: {fem}; converged value {t['reference_value']:.4f} mm"
+                  + (f" (Richardson, observed order {ref['richardson']['order']:.2f})"
+                     if "richardson" in ref else ""), ""]
+    if "torsion_convergence" in results:
+        t = results["torsion_convergence"]
+        fine = ", ".join(f"{v['torque']:.1f} (h = {h})"
+                         for h, v in t.get("reference_runs", {}).items())
+        lines += ["### Hub torque against node count", "",
+                  f"Reference {t['reference_torque']:.1f} N mm (Richardson extrapolation of "
+                  f"FEM P2 {fine}, observed order {t['reference_order']:.2f}); Mansfield's "
+                  f"small-rotation value {t['mansfield_torque']:.1f} N mm.", "",
+                  "| basis | h (mm) | nodes | torque (N mm) | error | wall s | iterations |",
+                  "|---|---|---|---|---|---|---|"]
+        for label, rows in t["runs"].items():
+            for r in rows:
+                lines.append(f"| {label} | {r['spacing']:.4g} | {r['nodes']:.0f} | "
+                             f"{r['torque']:.1f} | {r['relative_error']:+.2%} | "
+                             f"{r['wall_s']:.1f} | {r['iterations']:.0f} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--workers", type=int, default=None)
@@ -236,13 +302,15 @@ def main(argv=None) -> int:
                 print(f"wrote {path}")
     if "table2_support" in names and (output / "table2_fem_reference.nc").exists():
         results["table2"] = table2(output, figures)
-    if "torsion_convergence" in names:
+    if "torsion_convergence" in names and (output / "torsion_reference.nc").exists():
         results["torsion_convergence"] = torsion_convergence(output, figures)
     target = HERE / "results" / ("study_coarse.json" if args.coarse else "study.json")
     previous = json.loads(target.read_text()) if target.exists() else {}
     previous.update(results)
     target.write_text(json.dumps(previous, indent=1, sort_keys=True) + "\n")
-    print(f"wrote {target}")
+    tables = target.with_suffix(".md")
+    tables.write_text(markdown_tables(previous))
+    print(f"wrote {target} and {tables}")
     return 0
 
 
