@@ -130,10 +130,22 @@ SOLVER_SCHEMA = Schema((
     Param("steps", int, 1, "number of equal load steps", minimum=1),
     Param("load_factors", (list, type(None)), None, "explicit increasing load factors "
           "(instead of steps)", check=_load_factors_check),
-    Param("tolerance", float, 1e-10, "relative residual tolerance", minimum=0.0,
-          exclusive_minimum=True),
+    Param("tolerance", float, 1e-10, "relative residual tolerance (‖R‖ over the largest of "
+          "the external, internal and reaction force norms; constraint violation alike)",
+          minimum=0.0, exclusive_minimum=True),
+    Param("energy_tolerance", float, 1e-10, "energy-norm tolerance: an increment has converged "
+          "when the relative residual <= tolerance AND the energy |Δd·R| of the last Newton "
+          "correction, relative to the first of the increment, <= energy_tolerance (so at least "
+          "two corrections; the energy falls like the square of the residual, and the default "
+          "binds only where a small residual still moves the membrane far: near-free wrinkled "
+          "or slack directions)", minimum=0.0, exclusive_minimum=True),
     Param("max_iterations", int, 25, "Newton iterations per increment", minimum=1),
     Param("line_search", bool, True, "backtracking line search on the residual norm"),
+    Param("damping", float, 0.1, "Levenberg-Marquardt gain: after an increment's first "
+          "correction the tangent is K + mu K0, mu = damping * min(r, 0.1), r the relative "
+          "residual, K0 the undeformed tangent; keeps wrinkled states from flipping back and "
+          "forth, vanishes as r -> 0 (quadratic convergence kept); 0 turns it off",
+          minimum=0.0),
     Param("max_cutbacks", int, 8, "halvings of a failing increment before giving up",
           minimum=0),
     Param("regularization", float, 1e-6, "fraction of the taut tangent added where a wrinkled "

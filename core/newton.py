@@ -5,10 +5,20 @@ the equations are ``R = f_int(d) - s f_ext + Gᵀλ = 0`` and ``G d = g(s)`` (pe
 ``R = f_int - s f_ext + α Gᵀ(G d - g)``).  Prescribed displacements, rotations and loads all
 scale with ``s`` (load or displacement control alike).
 
-Per iteration the relative residual ``‖R‖ / max(‖s f_ext‖, ‖f_int‖, ‖Gᵀλ‖)`` and the relative
-constraint violation are checked against ``tolerance``; the energy norm ``|Δd·R|`` of every
-Newton increment, relative to the first of the step, is recorded beside them.  A backtracking
-line search halves the step while the residual norm does not decrease.  An increment whose
+An increment has converged when the relative residual ``‖R‖ / max(‖s f_ext‖, ‖f_int‖,
+‖Gᵀλ‖)`` and the relative constraint violation are within ``tolerance`` *and* the energy norm
+``|Δd·R|`` of the last Newton correction, relative to the first of the increment, is within
+``energy_tolerance`` (both recorded per iteration).  After an increment's first correction the
+tangent is damped, ``K + μ K0`` with ``μ = damping · min(r, 0.1)`` (Levenberg–Marquardt in the
+metric of the undeformed tangent ``K0``, vanishing with the residual ``r``): without it the
+near-free directions of a wrinkled tangent let whole rows of points along a tension ray be
+predicted taut, and the state pattern then corrects by one cell per iteration (18–25 first-step
+iterations on the hub-torsion annulus at h = 10–5 mm; 8–10 with it).  A backtracking line
+search halves the step while the residual norm does not decrease.  The Newton system is
+factorised by SuperLU (reverse Cuthill–McKee order for the wide mesh-free stencils, COLAMD for
+sparse ones); later tangents are first solved by GMRES preconditioned with the last LU, to
+``LINEAR_TOLERANCE``, and factorised afresh only when that takes more than about half a
+factorisation's worth of LU solves.  An increment whose
 iterations fail (no convergence within ``max_iterations``, non-finite values, a residual
 ``1e8`` times its start) is cut in half and retried from the last converged state, up to
 ``max_cutbacks`` times; then :class:`IncrementFailed` reports the load factor, with the steps
@@ -23,12 +33,17 @@ import attrs
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from .assembly import displacement_gradient
 from .constitutive import IDENTITY, MaterialResponse
 from .errors import SolverError
 
 EPS = np.finfo(float).eps
+#: relative residual to which a Newton system is solved when GMRES (preconditioned by an earlier
+#: LU) replaces a factorisation: far below any Newton tolerance, so the iterates are those of
+#: the exact method
+LINEAR_TOLERANCE = 1e-10
 
 
 class IncrementFailed(SolverError):
@@ -45,10 +60,11 @@ class StepResult:
     coefficients: np.ndarray          # (n_dofs, 2)
     response: MaterialResponse
     multipliers: np.ndarray           # (n_rows,) constraint-row reaction intensities
-    iterations: int                   # linear solves in this step (all sub-increments)
-    cutbacks: int
+    iterations: int                   # linear solves in this step (every attempt and
+    cutbacks: int                     # sub-increment, failed ones included)
     residual_history: tuple[float, ...]
     energy_history: tuple[float, ...]
+    factorisations: int = 0           # of those solves, the ones that factorised the tangent
 
 
 def _relative(value: float, scale: float) -> float:
@@ -58,18 +74,62 @@ def _relative(value: float, scale: float) -> float:
     return float(value / scale) if scale > 1e-280 else float("inf")
 
 
-def _factorise(matrix: sp.spmatrix):
-    try:
-        # COLAMD with partial pivoting: on wrinkled tangents (near-zero stiffness across the
-        # wrinkles) it gave a quarter of the time and half the fill of symmetric-mode minimum
-        # degree, which was only ~30% faster on taut saddle points
-        return spla.splu(matrix.tocsc(), permc_spec="COLAMD")
-    except RuntimeError as exc:
-        raise SolverError(
-            f"the linear system is singular ({exc}): the boundary conditions leave a rigid-body "
-            f"motion free, or some degree of freedom carries no stiffness (a slack region "
-            f"without regularization); constrain more or set [solver] regularization > 0"
-        ) from None
+#: a banded (reverse Cuthill–McKee) ordering is taken when its envelope predicts a factor of at
+#: most this many times nnz(A); on the saddle-point systems measured COLAMD's factors held
+#: 12–17 nnz(A) (P1, P2 and ERKM), RCM's 4–9 nnz(A) for the wide mesh-free stencils (ERKM
+#: degree 3: 3.7x faster at 11 000 unknowns) but 33–36 nnz(A) for the sparse FEM ones
+BANDED_FILL_RATIO = 10.0
+
+
+def fill_reducing_ordering(matrix: sp.sparray) -> np.ndarray | None:
+    """A symmetric permutation for the LU of ``matrix``, or ``None`` for SuperLU's COLAMD.
+
+    Wide stencils (mesh-free supports couple each unknown with a few hundred others) make the
+    graph thick: minimum-degree orderings then fill far more than a band of the width of the
+    reverse Cuthill–McKee ordering, whose factor (without pivoting) lies inside the envelope
+    ``Σ_i (i - min_j{a_ij ≠ 0})``; sparse finite-element graphs are the other way round.
+    """
+    pattern = sp.csr_array(matrix)
+    order = reverse_cuthill_mckee(pattern, symmetric_mode=True)
+    permuted = pattern[order][:, order].tocsr()
+    rows = np.arange(permuted.shape[0])
+    first = rows.copy()                             # leftmost column of each row
+    filled = permuted.indptr[:-1] < permuted.indptr[1:]
+    first[filled] = np.minimum.reduceat(permuted.indices, permuted.indptr[:-1][filled])
+    envelope = int(np.sum(rows - np.minimum(first, rows)))
+    predicted = 2 * envelope + permuted.shape[0]
+    return order if predicted <= BANDED_FILL_RATIO * max(matrix.nnz, 1) else None
+
+
+class Factorisation:
+    """Sparse LU (SuperLU, partial pivoting) of the Newton system, in a given ordering."""
+
+    def __init__(self, matrix: sp.sparray, order: np.ndarray | None):
+        self.order = order
+        try:
+            if order is None:
+                self.lu = spla.splu(sp.csc_array(matrix), permc_spec="COLAMD")
+            else:
+                self.inverse = np.empty_like(order)
+                self.inverse[order] = np.arange(len(order))
+                self.lu = spla.splu(sp.csc_array(matrix[order][:, order]),
+                                    permc_spec="NATURAL")
+        except RuntimeError as exc:
+            raise SolverError(
+                f"the linear system is singular ({exc}): the boundary conditions leave a "
+                f"rigid-body motion free, or some degree of freedom carries no stiffness (a slack "
+                f"region without regularization); constrain more or set [solver] regularization "
+                f"> 0") from None
+
+    @property
+    def fill(self) -> int:
+        """nnz(L + U)."""
+        return self.lu.L.nnz + self.lu.U.nnz
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        if self.order is None:
+            return self.lu.solve(rhs)
+        return self.lu.solve(rhs[self.order])[self.inverse]
 
 
 @attrs.frozen(eq=False)
@@ -102,6 +162,10 @@ class Equilibrium:
         self.penalty = None
         self._lu = None
         self._system = None
+        self._order = False          # chosen at the first factorisation (the pattern is fixed)
+        self._initial_tangent = None
+        self.factorisations = self.reuses = 0
+        self.factor_time = self.solve_time = 0.0
 
     def _time(self, key, start):
         now = time.perf_counter()
@@ -151,26 +215,80 @@ class Equilibrium:
                           violation if self.method != "penalty" else np.zeros(0),
                           _relative(np.linalg.norm(residual), scale), rel_c, floor)
 
-    def direction(self, ev: Evaluation) -> np.ndarray:
-        """Newton correction ``(Δd, Δλ)`` from the consistent tangent."""
+    def initial_tangent(self) -> sp.csr_array:
+        """Tangent of the undeformed state ``K0`` (the damping metric), assembled once."""
+        if self._initial_tangent is None:
+            p = self.problem
+            t = time.perf_counter()
+            F = np.broadcast_to(IDENTITY, (len(p.rule.weights), 2, 2))
+            response = p.model.evaluate(F, cells=p.rule.cells, weights=p.rule.weights)
+            t = self._time("constitutive", t)
+            self._initial_tangent = p.assembler.tangent(response.tangent,
+                                                        response.cell_tangent)
+            self._time("assembly", t)
+        return self._initial_tangent
+
+    def direction(self, ev: Evaluation, damping: float = 0.0,
+                  forcing: float = 0.0) -> np.ndarray:
+        """Newton correction ``(Δd, Δλ)`` from the consistent tangent, plus ``damping`` times
+        the undeformed tangent (Levenberg–Marquardt; zero gives the plain Newton step).
+
+        With ``forcing > 0`` the system may be solved iteratively, to ``‖A δ + r‖ <= forcing
+        ‖r‖``, by GMRES preconditioned with the LU of an earlier tangent (inexact Newton); the
+        tangent is factorised afresh when that does not converge within a few LU solves.
+        """
         p = self.problem
         t = time.perf_counter()
+        rhs = -np.concatenate([ev.residual, ev.violation])
         if self._lu is None or not p.model.is_linear:
+            if damping > 0.0:
+                K0 = self.initial_tangent()
+                t = time.perf_counter()
             K = p.assembler.tangent(ev.response.tangent, ev.response.cell_tangent)
+            if damping > 0.0:
+                K = K + damping * K0
             t = self._time("assembly", t)
             if self.method == "penalty":
-                self._system = (K + self.penalty * (self.G.T @ self.G)).tocsc()
+                system = (K + self.penalty * (self.G.T @ self.G)).tocsc()
             else:
-                self._system = sp.block_array([[K, self.G.T], [self.G, None]], format="csc")
-            self._lu = _factorise(self._system)
-        rhs = -np.concatenate([ev.residual, ev.violation])
-        delta = self._lu.solve(rhs)
-        # one step of iterative refinement recovers the accuracy lost to threshold pivoting
-        delta += self._lu.solve(rhs - self._system @ delta)
+                system = sp.block_array([[K, self.G.T], [self.G, None]], format="csc")
+            delta = None
+            if self._lu is not None and forcing > 0.0:
+                delta = self._reuse(system, rhs, forcing)
+            if delta is None:
+                if self._order is False:
+                    self._order = fill_reducing_ordering(system)
+                start = time.perf_counter()
+                self._lu = Factorisation(system, self._order)
+                self.factor_time = time.perf_counter() - start
+                self.factorisations += 1
+            self._system = system
+        else:
+            delta = None
+        if delta is None:
+            start = time.perf_counter()
+            delta = self._lu.solve(rhs)
+            self.solve_time = time.perf_counter() - start
+            # one step of iterative refinement recovers the accuracy lost to threshold pivoting
+            delta += self._lu.solve(rhs - self._system @ delta)
         self._time("solve", t)
         if not np.all(np.isfinite(delta)):
             raise FloatingPointError("the linear solve gave non-finite values")
         return delta
+
+    def _reuse(self, system, rhs, forcing) -> np.ndarray | None:
+        """GMRES on ``system`` preconditioned by the last LU; ``None`` if it did not converge
+        within the LU solves that cost about half a factorisation."""
+        budget = int(np.clip(0.5 * self.factor_time / max(self.solve_time, 1e-9), 4, 40))
+        n = system.shape[0]
+        preconditioner = spla.LinearOperator((n, n), matvec=self._lu.solve, dtype=float)
+        target = forcing * np.linalg.norm(rhs)
+        delta, _ = spla.gmres(system, rhs, M=preconditioner, rtol=forcing, atol=0.0,
+                              restart=budget, maxiter=1)
+        if np.all(np.isfinite(delta)) and np.linalg.norm(system @ delta - rhs) <= target:
+            self.reuses += 1
+            return delta
+        return None
 
     def multipliers(self, d, lam, s) -> np.ndarray:
         if self.method == "penalty":
@@ -178,30 +296,40 @@ class Equilibrium:
         return lam.copy()
 
 
-def _converged(ev: Evaluation, tolerance: float) -> bool:
+def _converged(ev: Evaluation, energy: float, solver) -> bool:
+    """Relative residual and constraint violation within ``tolerance`` and the relative energy
+    of the last correction within ``energy_tolerance``."""
+    tolerance = solver["tolerance"]
     return (ev.relative_residual <= max(tolerance, ev.floor)
-            and ev.relative_violation <= tolerance)
+            and ev.relative_violation <= tolerance
+            and energy <= solver["energy_tolerance"])
 
 
 def _increment(eq: Equilibrium, d, lam, s, solver, history, energies):
     """Newton iterations at load factor ``s`` from ``(d, λ)``; returns the converged state or
     raises ``ArithmeticError`` when the iterations fail."""
     n = eq.n
-    tol = solver["tolerance"]
+    linear = eq.problem.model.is_linear
     ev = eq.evaluate(d, lam, s)
     first_energy = None
+    energy = 1.0                # relative energy of the last correction (none yet)
     solves = 0
     for _ in range(solver["max_iterations"]):
         history.append(ev.merit)
-        if solves > 0 and _converged(ev, tol):
+        if solves > 0 and _converged(ev, energy, solver):
             return d, lam, ev, solves
-        delta = eq.direction(ev)
-        solves += 1
-        energy = abs(float(delta @ np.concatenate([ev.residual, ev.violation])))
-        first_energy = energy if first_energy is None else first_energy
-        energies.append(_relative(energy, first_energy) if first_energy else 0.0)
         # the first correction of an increment imposes the prescribed motion in full (the
-        # constraints are linear); later ones are damped while the merit does not decrease
+        # constraints are linear); later ones are damped (LM, K + μ K0) in proportion to the
+        # residual, which keeps the wrinkled tangent's near-free directions from being
+        # overshot and leaves the quadratic convergence intact (μ ~ r); the line search
+        # halves a step while the merit does not decrease
+        damping = 0.0 if solves == 0 or linear else solver["damping"] * min(ev.merit, 0.1)
+        delta = eq.direction(ev, damping, 0.0 if linear else LINEAR_TOLERANCE)
+        solves += 1
+        work = abs(float(delta @ np.concatenate([ev.residual, ev.violation])))
+        first_energy = work if first_energy is None else first_energy
+        energy = _relative(work, first_energy) if first_energy else 0.0
+        energies.append(energy)
         search = solver["line_search"] and solves > 1
         alpha, trial = 1.0, None
         for _ in range(8 if search else 1):
@@ -209,17 +337,17 @@ def _increment(eq: Equilibrium, d, lam, s, solver, history, energies):
             lam_try = lam + alpha * delta[n:] if eq.method != "penalty" else lam
             trial = eq.evaluate(d_try, lam_try, s)
             if not search or trial.merit < (1 - 1e-4 * alpha) * ev.merit \
-                    or _converged(trial, tol):
+                    or _converged(trial, energy, solver):
                 break
             alpha *= 0.5
         d, lam, ev = d_try, lam_try, trial
         if not np.isfinite(ev.merit) or ev.merit > 1e8:
             raise ArithmeticError(f"the relative residual grew to {ev.merit:.3e}")
     history.append(ev.merit)
-    if _converged(ev, tol):
+    if _converged(ev, energy, solver):
         return d, lam, ev, solves
     raise ArithmeticError(f"no convergence within {solver['max_iterations']} iterations "
-                          f"(relative residual {history[-1]:.3e})")
+                          f"(relative residual {history[-1]:.3e}, energy {energy:.3e})")
 
 
 def solve_steps(problem, timings: dict) -> tuple:
@@ -234,12 +362,13 @@ def solve_steps(problem, timings: dict) -> tuple:
     steps = []
     for target in factors:
         history, energies = [], []
-        solves = cutbacks = 0
+        cutbacks = 0
+        factorised = eq.factorisations
         ds = target - s_done
         while s_done < target - 1e-14 * max(1.0, abs(target)):
             s_try = min(target, s_done + ds) if ds > 0 else max(target, s_done + ds)
             try:
-                d_new, lam_new, ev, k = _increment(eq, d, lam, s_try, solver, history,
+                d_new, lam_new, ev, _ = _increment(eq, d, lam, s_try, solver, history,
                                                    energies)
             except (ArithmeticError, FloatingPointError, SolverError) as exc:
                 cutbacks += 1
@@ -247,12 +376,14 @@ def solve_steps(problem, timings: dict) -> tuple:
                     raise IncrementFailed(
                         f"Newton diverged at load factor {s_try:.6g} (from {s_done:.6g}, after "
                         f"{cutbacks - 1} cut-backs): {exc}; use more load steps, a larger "
-                        f"max_iterations or [solver] regularization", tuple(steps)) from None
+                        f"max_iterations, [solver] damping or regularization",
+                        tuple(steps)) from None
                 ds *= 0.5
                 continue
-            solves += k
             d, lam, s_done = d_new, lam_new, s_try
+        # one energy per linear solve, failed attempts included
         steps.append(StepResult(float(target), d.reshape(-1, 2).copy(), ev.response,
-                                eq.multipliers(d, lam, target), solves, cutbacks,
-                                tuple(history), tuple(energies)))
+                                eq.multipliers(d, lam, target), len(energies), cutbacks,
+                                tuple(history), tuple(energies),
+                                eq.factorisations - factorised))
     return tuple(steps)

@@ -17,7 +17,7 @@ APPROXIMANTS = [{"type": "fem"}, {"type": "fem", "order": 2}, {"type": "erkm", "
                 {"type": "erkm", "degree": 1, "gradients": "direct", "window": "quartic-spline"}]
 
 
-def small_problem(approximant, wrinkling, regularization=0.0):
+def small_problem(approximant, wrinkling, regularization=0.0, integration=None):
     raw = {
         "geometry": {"kind": "rectangle", "size": [1.0, 1.0]},
         "nodes": {"spacing": 0.25, "layout": "scattered", "seed": 1},
@@ -26,8 +26,33 @@ def small_problem(approximant, wrinkling, regularization=0.0):
         "wrinkling": {"type": wrinkling},
         "boundary": {"fixed": [{"on": {"edge": "left"}}]},
         "solver": {"regularization": regularization},
+        "integration": {"type": "gauss", **(integration or {})},
     }
     return build_problem(load_config(raw))
+
+
+@pytest.mark.parametrize("state", ["wrinkled", "slack"])
+def test_cell_coupled_tangent_with_corrected_test_gradients(state):
+    """Roddeman with vci: the cell coupling uses the corrected test and the plain trial
+    gradients; the assembled tangent is still the derivative of the residual."""
+    problem = small_problem({"type": "erkm", "degree": 2}, "roddeman",
+                            integration={"correction": "vci"})
+    eq = Equilibrium(problem, {})
+    rng = np.random.default_rng(2)
+    X = problem.approximant.dof_positions
+    F = np.array(STATES[state])
+    d = ((X @ (F - np.eye(2)).T) + 0.006 * np.column_stack([X[:, 0] * X[:, 1], X[:, 0] ** 2])
+         + 1e-4 * rng.standard_normal(X.shape)).ravel()
+    lam = np.zeros(problem.constraints.n_rows)
+    ev = eq.evaluate(d, lam, 1.0)
+    assert ev.response.cell_tangent is not None
+    K = problem.assembler.tangent(ev.response.tangent, ev.response.cell_tangent)
+    for _ in range(2):
+        v = rng.standard_normal(d.shape)
+        h = 1e-7 * np.linalg.norm(d) / np.linalg.norm(v)
+        fd = (eq.evaluate(d + h * v, lam, 1.0).residual
+              - eq.evaluate(d - h * v, lam, 1.0).residual) / (2 * h)
+        assert np.linalg.norm(fd - K @ v) < 1e-5 * np.linalg.norm(K @ v)
 
 
 @pytest.mark.parametrize("state", list(STATES))
@@ -94,3 +119,120 @@ def test_newton_converges_quadratically(approximant, capsys):
     orders = np.log(r[2:]) / np.log(r[1:-1]) if r[1] < 1 else np.log(r[2:] / r[1:-1]) \
         / np.log(r[1:-1] / r[:-2])
     assert np.max(orders[-2:]) > 1.6
+
+
+def newton_system(problem):
+    """The Newton matrix at a wrinkled state of ``problem`` and a right-hand side."""
+    import scipy.sparse as sp
+
+    eq = Equilibrium(problem, {})
+    X = problem.approximant.dof_positions
+    d = (0.02 * np.column_stack([X[:, 1], 0.3 * X[:, 0] * X[:, 1]])).ravel()
+    ev = eq.evaluate(d, np.zeros(problem.constraints.n_rows), 1.0)
+    K = problem.assembler.tangent(ev.response.tangent, ev.response.cell_tangent)
+    G = problem.constraints.matrix
+    A = sp.block_array([[K, G.T], [G, None]], format="csc")
+    rhs = np.random.default_rng(3).standard_normal(A.shape[0])
+    return A, rhs
+
+
+@pytest.mark.parametrize("approximant, spacing, banded",
+                         [({"type": "fem"}, 1 / 60, False),
+                          ({"type": "erkm", "degree": 3}, 1 / 24, True)], ids=["fem", "erkm"])
+def test_ordering_and_factorisation(approximant, spacing, banded):
+    """Wide mesh-free stencils take the banded (RCM) ordering, sparse FEM ones COLAMD, and the
+    choice is the one with the smaller factor; both factorisations solve the (indefinite,
+    wrinkled) saddle-point system to round-off."""
+    from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+    from tensionfield.newton import Factorisation, fill_reducing_ordering
+
+    raw = {"geometry": {"kind": "rectangle", "size": [1.0, 1.0]},
+           "nodes": {"spacing": spacing}, "approximant": approximant,
+           "material": {"type": "linear-elastic", "youngs_modulus": 100.0,
+                        "poisson_ratio": 0.3},
+           "wrinkling": {"type": "slack-extended"},
+           "boundary": {"method": "weak-lagrange", "fixed": [{"on": {"edge": "left"}}]}}
+    A, rhs = newton_system(build_problem(load_config(raw)))
+    order = fill_reducing_ordering(A)
+    assert (order is not None) == banded
+    fills = {}
+    for name, o in (("rcm", reverse_cuthill_mckee(A.tocsr(), symmetric_mode=True)),
+                    ("colamd", None)):
+        lu = Factorisation(A, o)
+        x = lu.solve(rhs)
+        x += lu.solve(rhs - A @ x)
+        backward = np.linalg.norm(A @ x - rhs) / (abs(A).sum(axis=1).max()
+                                                  * np.linalg.norm(x) + np.linalg.norm(rhs))
+        assert backward < 1e-14
+        fills[name] = lu.fill
+    chosen, other = ("rcm", "colamd") if banded else ("colamd", "rcm")
+    assert fills[chosen] < fills[other]
+
+
+def test_gmres_reuse_solves_the_current_tangent():
+    """A later tangent solved by GMRES on the previous LU meets LINEAR_TOLERANCE on the current
+    matrix, and a tangent too far from the factorised one is factorised afresh."""
+    from tensionfield.newton import LINEAR_TOLERANCE
+
+    problem = small_problem({"type": "erkm", "degree": 2}, "slack-extended", 1e-6)
+    eq = Equilibrium(problem, {})
+    X = problem.approximant.dof_positions
+    lam = np.zeros(problem.constraints.n_rows)
+    d0 = (0.02 * np.column_stack([X[:, 1], X[:, 0] * X[:, 1]])).ravel()
+    eq.direction(eq.evaluate(d0, lam, 1.0), 0.0, LINEAR_TOLERANCE)
+    assert (eq.factorisations, eq.reuses) == (1, 0)
+    ev = eq.evaluate(d0 * 1.0001, lam, 1.0)                # a nearby state: GMRES on the LU
+    delta = eq.direction(ev, 1e-7, LINEAR_TOLERANCE)
+    assert (eq.factorisations, eq.reuses) == (1, 1)
+    K = problem.assembler.tangent(ev.response.tangent, ev.response.cell_tangent) \
+        + 1e-7 * eq.initial_tangent()
+    G = problem.constraints.matrix
+    rhs = -np.concatenate([ev.residual, ev.violation])
+    applied = np.concatenate([K @ delta[:eq.n] + G.T @ delta[eq.n:], G @ delta[:eq.n]])
+    assert np.linalg.norm(applied - rhs) <= LINEAR_TOLERANCE * np.linalg.norm(rhs)
+    far = (0.05 * np.column_stack([-X[:, 0], X[:, 1] ** 2])).ravel()   # compressed: slack
+    eq.direction(eq.evaluate(far, lam, 1.0), 0.0, LINEAR_TOLERANCE)
+    assert eq.factorisations == 2
+
+
+def test_convergence_needs_the_energy_norm_too():
+    """An increment converges only when the residual AND the energy of the last correction are
+    within their tolerances: a tighter energy tolerance costs iterations, and every step ends
+    with both criteria met."""
+    from tensionfield.solver import solve
+
+    def run(energy_tolerance):
+        raw = annulus_torsion({"type": "fem"}, steps=2, spacing=40.0)
+        raw["solver"].update(tolerance=1e-10, energy_tolerance=energy_tolerance)
+        return solve(build_problem(load_config(raw))).steps
+
+    default, strict = run(1e-10), run(1e-24)
+    for steps, tol in ((default, 1e-10), (strict, 1e-24)):
+        for step in steps:
+            assert step.residual_history[-1] <= 1e-10
+            assert step.energy_history[-1] <= tol
+            assert step.iterations == len(step.energy_history) >= 2
+    assert sum(s.iterations for s in strict) > sum(s.iterations for s in default)
+
+
+def test_damping_removes_the_state_switching_plateau(capsys):
+    """Hub torsion, one step to the paper's rotation, P1 at h = 10 mm: the undamped Newton
+    iteration corrects mispredicted rows of taut points one cell per iteration (18 solves
+    measured); the residual-proportional damping converges in no more than 10 (9 measured),
+    and still ends quadratically."""
+    from tensionfield.solver import solve
+
+    counts = {}
+    for damping in (0.0, 0.1):
+        raw = annulus_torsion({"type": "fem"}, steps=1, spacing=10.0)
+        raw["nodes"]["layout"] = "grid"
+        raw["solver"].update(tolerance=1e-10, damping=damping)
+        step = solve(build_problem(load_config(raw))).steps[0]
+        counts[damping] = step.iterations
+        with capsys.disabled():
+            print(f"\n  damping {damping}: {step.iterations} iterations, residuals "
+                  + " ".join(f"{r:.1e}" for r in step.residual_history))
+    assert counts[0.1] <= 10 < counts[0.0]
+    r = step.residual_history
+    assert r[-1] < 1e-10 and r[-1] <= 1e4 * r[-2] ** 2      # r_k+1 <= C r_k², C moderate

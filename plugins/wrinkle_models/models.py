@@ -66,7 +66,7 @@ class RelaxedMembrane(ConstitutiveModel):
             force = np.einsum("niK,nKJ->niJ", F, S)
             reference = np.einsum("niK,nKJ->niJ", F, r.unrelaxed_second_piola)
             tangent = (np.einsum("ik,nJL->niJkL", IDENTITY, S)
-                       + np.einsum("niI,nIJKL,nkK->niJkL", F, C, F))
+                       + np.einsum("niI,nIJKL,nkK->niJkL", F, C, F, optimize=True))
         fields = self.output_fields(self.strain(F), S, r.state, r.beta1, r.beta2,
                                     ray_angle(r.major_direction), r.principal_stress,
                                     r.principal_strain, r.thickness)
@@ -153,7 +153,7 @@ class Roddeman(RelaxedMembrane):
             force = np.einsum("niK,nKJ->niJ", F, S)
             reference = np.einsum("niK,nKJ->niJ", F, plain.second_piola)
             tangent = (np.einsum("ik,nJL->niJkL", IDENTITY, S)
-                       + np.einsum("niI,nIJKL,nkK->niJkL", F, C, F))
+                       + np.einsum("niI,nIJKL,nkK->niJkL", F, C, F, optimize=True))
             strain_map = F
         fields = self.output_fields(
             self.strain(F), S, cell.state[local], cell.beta1[local], cell.beta2[local],
