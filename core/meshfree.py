@@ -1,13 +1,21 @@
 """Shared machinery of the kernel (moving-least-squares family) approximants: ERKM, MLS, RKPM.
 
 One place resolves the support (a multiple of ``a_min`` or an absolute radius), finds neighbours
-with the k-d tree, forms scaled monomials ``H((x - x_i)/a)``, windows ``phi((x - x_i)/a)`` and the
-moment matrix ``M(x) = sum_i H H^T phi`` (Eq. 45), Cholesky-factors it, and evaluates in chunks of
-points.  Plugins implement :meth:`KernelApproximant._shape_chunk` with their own formula.
+(:class:`~tensionfield.kernels.neighbours.NodeGrid`), forms scaled monomials ``H((x - x_i)/a)``,
+windows ``phi((x - x_i)/a)`` and the moment matrix ``M(x) = sum_i H H^T phi`` (Eq. 45),
+Cholesky-factors it, and evaluates in chunks of points written into preallocated arrays.
+Plugins implement :meth:`KernelApproximant._shape_chunk` with their own formula.
+
+Two backends compute the same things: ``"numpy"`` (whole-array operations, the reference) and
+``"numba"`` (compiled loops of :mod:`tensionfield.kernels.compiled`, several times faster: no
+temporaries the size of a chunk, moments from power sums).  ``"auto"`` takes numba when it is
+installed.  Results agree to rounding; the tests compare them.
 """
 
 from __future__ import annotations
 
+import functools
+import importlib.util
 from typing import ClassVar
 
 import attrs
@@ -17,13 +25,16 @@ from scipy.spatial import cKDTree
 from .approximant import Approximant, ShapeFunctions
 from .discretisation import Discretisation
 from .errors import ApproximationError
-from .kernels.monomials import basis_size, monomials
+from .kernels.monomials import basis_size, moment_index, monomial_table
+from .kernels.neighbours import Neighbours, NodeGrid
 from .kernels.support import minimum_support
-from .kernels.windows import SMOOTH_WINDOWS, WINDOWS, radial_window
+from .kernels.windows import SMOOTH_WINDOWS, WINDOW_CODES, WINDOWS, radial_window
 from .schema import Param
 
 #: reciprocal condition estimate below which a moment matrix counts as singular
 SINGULAR_RCOND = 1e-13
+#: ways of computing the kernel data (see the module docstring)
+BACKENDS = ("auto", "numba", "numpy")
 
 
 def kernel_params(default_window: str, smooth_window_required: bool = False,
@@ -37,35 +48,97 @@ def kernel_params(default_window: str, smooth_window_required: bool = False,
         Param("support_radius", (float, type(None)), None,
               "absolute window radius; overrides support", minimum=0.0, exclusive_minimum=True),
         Param("window", str, default_window, "window function", choices=windows),
-        Param("chunk_size", int, 8192, "points evaluated per vectorised batch", minimum=1),
+        Param("chunk_size", int, 512, "points evaluated per batch", minimum=1),
+        Param("backend", str, "auto", "numba: compiled loops; numpy: array operations (the "
+              "reference); auto: numba if installed", choices=BACKENDS),
     )
+
+
+def resolve_backend(name: str, owner: str) -> str:
+    """``"numba"`` or ``"numpy"`` for a requested backend; raises if numba is asked but absent."""
+    if name not in BACKENDS:
+        raise ApproximationError(f"{owner}: backend must be one of {', '.join(BACKENDS)}, got "
+                                 f"{name!r}")
+    if name == "numpy":
+        return name
+    installed = importlib.util.find_spec("numba") is not None
+    if name == "numba" and not installed:
+        raise ApproximationError(f"{owner}: backend = 'numba' needs the numba package; install "
+                                 f"it (pip install numba) or use backend = 'numpy'")
+    return "numba" if installed else "numpy"
 
 
 @attrs.frozen(eq=False)
 class KernelData:
-    """Per-chunk local data: neighbours, scaled offsets, monomials, window, moment factor.
+    """Per-chunk local data: neighbours, monomials, window, moment matrix and its factor.
 
-    ``offsets = x - x_i`` and ``z = offsets / a`` (``a`` the window radius); ``basis[q, j] = H(z_qj)``;
-    ``window[q, j] = phi(|z_qj|)`` (zero on padding); ``window_gradient`` is ``grad_x phi`` when
-    requested; ``cholesky`` is the lower factor of ``M(x_q)``.
+    ``monomial_table[q, a, j] = H_a(z_qj)`` with ``z = (x - x_i) / a`` (``a`` the window radius),
+    one contiguous ``(m, k)`` block per point; :attr:`basis` is the same as ``(n, k, m)``.
+    ``window[q, j] = phi(|z_qj|)`` (zero on padding; the monomials there are finite but
+    meaningless); ``window_gradient`` is ``grad_x phi`` when requested; ``cholesky`` is the
+    lower factor of ``moment`` ``M(x_q)``.  ``neighbours`` lists the first ``leading[q]``
+    columns as the nodes whose second-part box contains the point (ERKM's B-splines).
     """
 
     points: np.ndarray
-    indices: np.ndarray
-    mask: np.ndarray
-    offsets: np.ndarray
-    z: np.ndarray
-    basis: np.ndarray
+    neighbours: Neighbours
+    nodes: np.ndarray
+    window_radius: float
+    degree: int
+    table: np.ndarray | None
     window: np.ndarray
     window_gradient: np.ndarray | None
     moment: np.ndarray
-    cholesky: np.ndarray
+    cholesky: np.ndarray | None
+
+    @property
+    def indices(self) -> np.ndarray:
+        return self.neighbours.indices
+
+    @property
+    def mask(self) -> np.ndarray:
+        return self.neighbours.mask
+
+    @functools.cached_property
+    def monomial_table(self) -> np.ndarray:
+        """``(n, m, k)`` monomials: as computed, or formed now if the chunk skipped them."""
+        return self.table if self.table is not None else monomial_table(self.z, self.degree)
+
+    @property
+    def basis(self) -> np.ndarray:
+        """``H(z_qj)`` as ``(n, k, m)`` (a view of :attr:`monomial_table`)."""
+        return self.monomial_table.transpose(0, 2, 1)
+
+    @functools.cached_property
+    def offsets(self) -> np.ndarray:
+        """``x_q - x_i`` ``(n, k, 2)`` (on padding: the offset to node 0)."""
+        return self.points[:, None, :] - self.nodes[self.indices]
+
+    @functools.cached_property
+    def z(self) -> np.ndarray:
+        """The scaled offsets ``(x_q - x_i) / a``."""
+        return self.offsets / self.window_radius
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
-        """``M^{-1} rhs`` for ``rhs`` of shape ``(n, m)`` or ``(n, m, r)`` (batched LAPACK)."""
+        """``M^{-1} rhs`` for ``rhs`` ``(n, m)`` or ``(n, m, r)``: substitution with the Cholesky
+        factor, vectorised over points (loops over the ``m`` monomials); batched LU without one."""
+        if self.cholesky is None:
+            if rhs.ndim == 2:
+                return np.linalg.solve(self.moment, rhs[..., None])[..., 0]
+            return np.linalg.solve(self.moment, rhs)
         if rhs.ndim == 2:
-            return np.linalg.solve(self.moment, rhs[..., None])[..., 0]
-        return np.linalg.solve(self.moment, rhs)
+            return self.solve(rhs[..., None])[..., 0]
+        lower = self.cholesky
+        m = lower.shape[1]
+        forward = np.empty(np.broadcast_shapes(rhs.shape, lower.shape[:2] + rhs.shape[2:]))
+        for i in range(m):
+            partial = np.einsum("nj,njr->nr", lower[:, i, :i], forward[:, :i])
+            forward[:, i] = (rhs[:, i] - partial) / lower[:, i, i, None]
+        out = np.empty_like(forward)
+        for i in range(m - 1, -1, -1):
+            partial = np.einsum("nj,njr->nr", lower[:, i + 1:, i], out[:, i + 1:])
+            out[:, i] = (forward[:, i] - partial) / lower[:, i, i, None]
+        return out
 
 
 class KernelApproximant(Approximant):
@@ -75,12 +148,13 @@ class KernelApproximant(Approximant):
 
     def __init__(self, discretisation: Discretisation, degree: int = 1, support: float = 2.0,
                  support_radius: float | None = None, window: str = "quartic",
-                 chunk_size: int = 8192):
+                 chunk_size: int = 512, backend: str = "auto"):
         self.discretisation = discretisation
         self.reproduces_degree = int(degree)
         self.n_basis = basis_size(degree)
         self.window_name = window
         self.chunk_size = int(chunk_size)
+        self.backend = resolve_backend(backend, self.name)
         self.dof_positions = discretisation.nodes
         self.tree = cKDTree(discretisation.nodes)
         self.a_min = minimum_support(self.tree, discretisation.sample_points(), degree)
@@ -103,54 +177,182 @@ class KernelApproximant(Approximant):
         #: radius of the support of every shape function; the window's unless a subclass adds
         #: a part of wider support (ERKM's B-splines)
         self.support_radius = self.window_radius
+        self._node_grid: NodeGrid | None = None
+        self._node_xy: tuple[np.ndarray, np.ndarray] | None = None
+
+    @property
+    def compiled(self) -> bool:
+        """True when the kernel data come from the compiled (numba) loops."""
+        return self.backend == "numba"
+
+    def describe(self) -> dict:
+        return {**super().describe(), "backend": self.backend}
 
     # -- hooks for subclasses -------------------------------------------------------------
     def neighbour_radius(self) -> float:
         """Radius of the neighbour search (ERKM widens it to cover its B-spline part)."""
         return self.support_radius
 
+    def neighbour_boxes(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """Per-node boxes ``(lower, upper)`` ``(N, 2)`` of a second part of the shape functions.
+
+        A node is a neighbour of the points in its window disc and in its box; box members come
+        first in each row.  None (the default): the window alone.
+        """
+        return None
+
     def _shape_chunk(self, data: KernelData, derivatives: int) -> tuple:
         """Return ``(values, gradients or None, hessians or None)`` each ``(n, k[, c])``."""
         raise NotImplementedError
 
+    def _needs_monomial_table(self, derivatives: int) -> bool:
+        """Whether the formula reads ``data.monomial_table`` (a compiled formula that forms the
+        monomials itself says no, and the compiled kernel data skip them)."""
+        return True
+
+    def _shape_chunk_into(self, data: KernelData, derivatives: int, values: np.ndarray,
+                          gradients: np.ndarray | None, hessians: np.ndarray | None) -> None:
+        """Write one chunk's shape functions into views of the output (default: copy
+        :meth:`_shape_chunk`'s); a subclass may write them directly."""
+        v, g, h = self._shape_chunk(data, derivatives)
+        values[...] = v
+        if gradients is not None:
+            gradients[...] = g
+        if hessians is not None:
+            hessians[...] = h
+
+    # -- neighbours -----------------------------------------------------------------------
+    @property
+    def node_grid(self) -> NodeGrid:
+        """The cell list of the nodes (with :meth:`neighbour_boxes`), built on first use."""
+        if self._node_grid is None:
+            self._node_grid = NodeGrid.build(self.discretisation.nodes, self.neighbour_radius(),
+                                             self.neighbour_boxes())
+        return self._node_grid
+
+    def neighbours(self, points: np.ndarray) -> Neighbours:
+        """Every node whose shape function may be non-zero at each point (see NodeGrid)."""
+        points = self._checked(points)
+        return self.node_grid.neighbours(points, self.window_radius, self.neighbour_radius(),
+                                         compiled=self.compiled)
+
+    def _checked(self, points: np.ndarray) -> np.ndarray:
+        points = np.asarray(points, dtype=float).reshape(-1, 2)
+        if not np.all(np.isfinite(points)):
+            bad = points[np.flatnonzero(~np.isfinite(points).all(axis=1))[0]]
+            raise ApproximationError(f"{self.name}: point {bad.tolist()} is not finite; "
+                                     f"evaluate at finite coordinates")
+        return points
+
     # -- evaluation -----------------------------------------------------------------------
     def kernel_data(self, points: np.ndarray, window_gradient: bool = False,
-                    neighbours: tuple[np.ndarray, np.ndarray] | None = None) -> KernelData:
-        points = np.asarray(points, dtype=float).reshape(-1, 2)
-        nodes = self.discretisation.nodes
+                    neighbours: Neighbours | None = None, workspace: dict | None = None,
+                    with_monomials: bool = True) -> KernelData:
+        """The kernel data at ``points`` (one chunk).
+
+        ``neighbours`` defaults to a search; ``workspace`` (compiled backend) holds buffers
+        reused from chunk to chunk, so the arrays of the result are only valid until the next
+        call with the same workspace; ``with_monomials = False`` lets the compiled backend skip
+        the monomials (formed on access if needed after all).
+        """
+        points = self._checked(points)
         if neighbours is None:
-            neighbours = _neighbours(self.tree, points, self.neighbour_radius())
-        idx, mask = neighbours
-        offsets = points[:, None, :] - nodes[idx]
+            neighbours = self.neighbours(points)
+        if self.compiled:
+            data = self._compiled_kernel_data(points, neighbours, window_gradient, workspace,
+                                              with_monomials)
+        else:
+            data = self._numpy_kernel_data(points, neighbours, window_gradient)
+        covered = data.window.any(axis=1)
+        if not covered.all():
+            bad = points[np.flatnonzero(~covered)[0]]
+            raise ApproximationError(
+                f"{self.name}: point {bad.tolist()} lies outside every support (radius "
+                f"{self.window_radius:.6g}); it is outside the domain, or the support is too "
+                f"small: use support_radius > {self._distance_to_nearest(bad):.6g}")
+        return data
+
+    def _numpy_kernel_data(self, points, neighbours, window_gradient) -> KernelData:
+        nodes, mask = self.discretisation.nodes, neighbours.mask
+        offsets = points[:, None, :] - nodes[neighbours.indices]
         z = offsets / self.window_radius
-        basis = monomials(z, self.reproduces_degree)
+        table = monomial_table(z, self.reproduces_degree)
         if window_gradient:
             w, dw = radial_window(self.window_name, offsets, self.window_radius, gradient=True)
             dw = dw * mask[..., None]
         else:
             w, dw = radial_window(self.window_name, offsets, self.window_radius), None
         w = w * mask
-        weighted = basis * w[..., None]
-        moment = np.matmul(weighted.transpose(0, 2, 1), basis)
-        covered = (w > 0).sum(axis=1)
-        if np.any(covered == 0):
-            bad = points[np.flatnonzero(covered == 0)[0]]
-            raise ApproximationError(
-                f"{self.name}: point {bad.tolist()} lies outside every support (radius "
-                f"{self.window_radius:.6g}); it is outside the domain, or the support is too "
-                f"small: use support_radius > {self._distance_to_nearest(bad):.6g}")
-        cholesky = self._factor(moment, points)
-        return KernelData(points, idx, mask, offsets, z, basis, w, dw, moment, cholesky)
+        moment = np.matmul(table * w[:, None, :], table.transpose(0, 2, 1))
+        cholesky = self._factor(moment, points) if w.any(axis=1).all() else None
+        return KernelData(points, neighbours, nodes, self.window_radius, self.reproduces_degree,
+                          table, w, dw, moment, cholesky)
+
+    def _compiled_kernel_data(self, points, neighbours, window_gradient, workspace,
+                              with_monomials=True) -> KernelData:
+        from .kernels import compiled as jit
+
+        n, width = neighbours.indices.shape
+        m = self.n_basis
+        work = (self._workspace(n, width, window_gradient, with_monomials) if workspace is None
+                else workspace)
+
+        def view(name, *shape):
+            return work[name][:int(np.prod(shape))].reshape(shape)
+
+        table = view("table", n, m, width) if with_monomials else np.empty((1, m, 1))
+        window = view("window", n, width)
+        gradient = view("window_gradient", n, width, 2) if window_gradient else None
+        moment, lower = view("moment", n, m, m), view("cholesky", n, m, m)
+        factored = view("factored", n)
+        nodes = self.discretisation.nodes
+        jit.kernel_data(np.ascontiguousarray(points[:, 0]), np.ascontiguousarray(points[:, 1]),
+                        *self._node_coordinates(), neighbours.indices, neighbours.counts,
+                        1.0 / self.window_radius, self.reproduces_degree,
+                        WINDOW_CODES[self.window_name], window_gradient, with_monomials,
+                        moment_index(self.reproduces_degree), table, window,
+                        gradient if gradient is not None else np.zeros((1, 1, 2)),
+                        moment, lower, factored)
+        covered = window.any(axis=1)
+        cholesky = None
+        if covered.all():
+            cholesky = self._factor(moment, points, lower, factored)
+        return KernelData(points, neighbours, nodes, self.window_radius, self.reproduces_degree,
+                          table if with_monomials else None, window, gradient, moment, cholesky)
+
+    def _node_coordinates(self) -> tuple[np.ndarray, np.ndarray]:
+        """The node coordinates as two contiguous arrays (the compiled loops' layout)."""
+        if self._node_xy is None:
+            nodes = self.discretisation.nodes
+            self._node_xy = (np.ascontiguousarray(nodes[:, 0]), np.ascontiguousarray(nodes[:, 1]))
+        return self._node_xy
+
+    def _workspace(self, n: int, width: int, window_gradient: bool,
+                   monomials: bool = True) -> dict:
+        """Flat buffers for the compiled kernel data of chunks of up to ``n`` points and
+        ``width`` neighbours (views of them are reshaped per chunk, contiguous)."""
+        m = self.n_basis
+        return {"table": np.empty(n * m * width if monomials else 0),
+                "window": np.empty(n * width),
+                "window_gradient": np.empty(n * width * 2 if window_gradient else 0),
+                "moment": np.empty(n * m * m), "cholesky": np.empty(n * m * m),
+                "factored": np.empty(n, dtype=bool)}
 
     def _distance_to_nearest(self, point: np.ndarray) -> float:
         return float(self.tree.query(point)[0])
 
-    def _factor(self, moment: np.ndarray, points: np.ndarray) -> np.ndarray:
+    def _factor(self, moment: np.ndarray, points: np.ndarray, lower: np.ndarray | None = None,
+                factored: np.ndarray | None = None) -> np.ndarray:
+        """Lower Cholesky factors of the moment matrices (or check those of the compiled
+        backend); raise where one is singular, naming the support that would do."""
         try:
-            lower = np.linalg.cholesky(moment)
+            if lower is None:
+                lower = np.linalg.cholesky(moment)
+                factored = np.ones(len(moment), dtype=bool)
             diag = np.diagonal(lower, axis1=1, axis2=2)
-            rcond = (diag.min(axis=1) / diag.max(axis=1)) ** 2
-            bad = np.flatnonzero(~(rcond > SINGULAR_RCOND))
+            with np.errstate(invalid="ignore", divide="ignore"):
+                rcond = (diag.min(axis=1) / diag.max(axis=1)) ** 2
+            bad = np.flatnonzero(~(factored & (rcond > SINGULAR_RCOND)))
         except np.linalg.LinAlgError:
             eig = np.linalg.eigvalsh(moment)
             bad = np.flatnonzero(~(eig[:, 0] > SINGULAR_RCOND * eig[:, -1]))
@@ -170,30 +372,32 @@ class KernelApproximant(Approximant):
         if derivatives > self.max_derivative_order:
             raise ApproximationError(f"{self.name} offers derivatives up to order "
                                      f"{self.max_derivative_order}, {derivatives} requested")
-        points = np.asarray(points, dtype=float).reshape(-1, 2)
+        points = self._checked(points)
         # neighbours of all points in one search, then chunks of points write into
         # preallocated arrays (no per-chunk search, no padding and concatenation)
-        idx, mask = _neighbours(self.tree, points, self.neighbour_radius())
-        n, k = idx.shape
+        neighbours = self.neighbours(points)
+        n, k = neighbours.indices.shape
         values = np.zeros((n, k))
         grads = np.zeros((n, k, 2)) if derivatives >= 1 else None
         hess = np.zeros((n, k, 3)) if derivatives >= 2 else None
-        for start in range(0, n, self.chunk_size):
-            sl = slice(start, min(n, start + self.chunk_size))
-            width = max(int(mask[sl].sum(axis=1).max(initial=0)), 1)
-            data = self.kernel_data(points[sl], window_gradient=self.needs_window_gradient
-                                    and derivatives >= 1,
-                                    neighbours=(idx[sl, :width], mask[sl, :width]))
-            v, g, h = self._shape_chunk(data, derivatives)
-            values[sl, :width] = v
-            if grads is not None:
-                grads[sl, :width] = g
-            if hess is not None:
-                hess[sl, :width] = h
-        return ShapeFunctions(idx, values, grads, hess, self.n_dofs)
+        self._evaluate_into(points, neighbours, derivatives, values, grads, hess)
+        return ShapeFunctions(neighbours.indices, values, grads, hess, self.n_dofs)
 
-
-def _neighbours(tree, points, radius):
-    from .kernels.neighbours import neighbours_within
-
-    return neighbours_within(tree, points, radius)
+    def _evaluate_into(self, points: np.ndarray, neighbours: Neighbours, derivatives: int,
+                       values: np.ndarray, gradients: np.ndarray | None,
+                       hessians: np.ndarray | None) -> None:
+        """The chunk loop of :meth:`evaluate`, writing into zeroed ``(n, k[, c])`` arrays."""
+        n, k = neighbours.indices.shape
+        gradient = self.needs_window_gradient and derivatives >= 1
+        monomials = self._needs_monomial_table(derivatives)
+        chunk = max(min(self.chunk_size, n), 1)
+        workspace = self._workspace(chunk, k, gradient, monomials) if self.compiled else None
+        for start in range(0, n, chunk):
+            sl = slice(start, min(n, start + chunk))
+            rows = neighbours.rows(sl)
+            width = rows.indices.shape[1]
+            data = self.kernel_data(points[sl], window_gradient=gradient, neighbours=rows,
+                                    workspace=workspace, with_monomials=monomials)
+            self._shape_chunk_into(data, derivatives, values[sl, :width],
+                                   None if gradients is None else gradients[sl, :width],
+                                   None if hessians is None else hessians[sl, :width])

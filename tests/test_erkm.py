@@ -6,6 +6,7 @@ relative; derivatives are compared after multiplying by ``L^|beta|``.
 
 from __future__ import annotations
 
+import importlib.util
 from functools import lru_cache
 
 import numpy as np
@@ -19,8 +20,11 @@ from tensionfield.registry import get_registry
 from tensionfield.testing.fixtures import rectangle_grid, rectangle_scattered
 from tensionfield_erkm import ErkmApproximant
 from tensionfield_erkm.bsplines import open_basis
-from tensionfield_erkm.correction import moment_solve
 from tensionfield_erkm.rational import OpenKnotBasis
+
+#: the comparisons of the compiled (numba) backend with the numpy reference need numba
+needs_numba = pytest.mark.skipif(importlib.util.find_spec("numba") is None,
+                                 reason="numba is not installed")
 
 DOMAINS = {
     "grid": lambda: rectangle_grid(width=1.2, height=1.0, nx=10, ny=9, origin=(0.5, -0.25)),
@@ -252,19 +256,18 @@ def test_reproduction_fails_without_the_correction(name, knots):
     ("grid", "open", 1, 1.0), ("grid", "closed", 1, 1.0), ("scattered", "closed", 1, 1.0),
     ("grid", "open", 3, 2.0), ("scattered", "closed", 3, 2.0)])
 def test_compact_support_and_complete_neighbourhoods(name, knots, degree, support, monkeypatch):
-    """``Psi_i`` vanishes outside the union of window disc and B-spline support of node i, and a
-    wider neighbour search changes nothing (the default search misses no B-spline).
+    """``Psi_i`` vanishes outside the union of window disc and B-spline support of node i, the
+    neighbour lists hold exactly that union (B-spline members first, so the B-spline part is
+    evaluated on the leading columns only), and a wider neighbour search changes nothing.
 
     With ``support = 1`` the B-splines reach beyond the window; at degree 3 with ``support = 2``
-    the window is wider and the B-spline part is evaluated on the leading neighbour columns only.
+    the window is wider.
     """
     disc = domain(name)
     approximant = erkm(name, knots, degree, support=support)
     points = random_points(disc, 200, seed=5)
     data = approximant.kernel_data(points)
     columns = approximant.rational_part(data, 0).shape[-1]
-    assert (columns < data.indices.shape[1]) == (approximant.bsplines.reach
-                                                  < approximant.window_radius)
     shape = approximant.evaluate(points, derivatives=2)
     offsets = points[:, None, :] - disc.nodes[None]
     in_window = np.hypot(offsets[..., 0], offsets[..., 1]) < approximant.window_radius
@@ -281,6 +284,14 @@ def test_compact_support_and_complete_neighbourhoods(name, knots, degree, suppor
     outside = ~(in_window | in_bspline)
     for which in ("values", "gradients", "hessians"):
         assert np.all(dense(shape, which)[outside] == 0.0)
+    # the lists: the union, box members (exactly) in the leading columns
+    rows = np.arange(len(points))[:, None]
+    listed = np.zeros(in_window.shape, bool)
+    listed[np.nonzero(data.mask)[0], data.indices[data.mask]] = True
+    assert np.array_equal(listed, in_window | in_bspline)
+    leading = np.arange(data.indices.shape[1]) < data.neighbours.leading[:, None]
+    assert np.array_equal(in_bspline[rows, data.indices] & data.mask, leading)
+    assert columns == data.neighbours.leading.max() <= data.indices.shape[1]
     assert approximant.support_radius == max(approximant.window_radius,
                                              approximant.bsplines.reach * (1 + 1e-12))
     assert approximant.neighbour_radius() == approximant.support_radius
@@ -298,7 +309,7 @@ def test_moment_solve_matches_lapack():
     data = approximant.kernel_data(random_points(domain("scattered"), 40, seed=9))
     rhs = np.random.default_rng(9).normal(size=(40, data.basis.shape[-1], 3))
     expected = np.linalg.solve(data.moment, rhs)
-    np.testing.assert_allclose(moment_solve(data, rhs), expected, rtol=0,
+    np.testing.assert_allclose(data.solve(rhs), expected, rtol=0,
                                atol=1e-9 * np.abs(expected).max())
 
 
@@ -409,3 +420,38 @@ def test_direct_gradients_need_a_smooth_window():
 
     with pytest.raises(ApproximationError, match="smooth|window"):
         ErkmApproximant(rectangle_grid(), degree=1, gradients="direct", window="quartic")
+
+
+@needs_numba
+@pytest.mark.parametrize("name, knots, degree, params", [
+    (name, knots, degree, {}) for name, knots, degree in CASES if "500" not in name] + [
+    ("scattered", "closed", 2, {"gradients": "direct", "window": "quartic-spline"})])
+@pytest.mark.parametrize("support", [1.0, 2.0])
+def test_compiled_backend_matches_numpy(name, knots, degree, params, support):
+    """The compiled loops (kernel data; closed-knot B-splines and Eqs. 46/49) against the numpy
+    reference, for values, first and second derivatives (the last by the numpy formula)."""
+    disc = domain(name)
+    points = random_points(disc, 80, seed=11)
+    for derivatives in (1, 2) if not params else (1,):
+        shapes = {backend: erkm(name, knots, degree, support=support, backend=backend, **params)
+                  .evaluate(points, derivatives=derivatives) for backend in ("numpy", "numba")}
+        ref, got = shapes["numpy"], shapes["numba"]
+        np.testing.assert_array_equal(got.indices, ref.indices)
+        for which in ("values", "gradients", "hessians")[:derivatives + 1]:
+            reference = getattr(ref, which)
+            np.testing.assert_allclose(getattr(got, which), reference, rtol=0,
+                                       atol=1e-10 * np.abs(reference).max())
+
+
+@pytest.mark.parametrize("backend", ["numpy", pytest.param("numba", marks=needs_numba)])
+def test_point_in_a_window_but_no_bspline_box_names_the_knot_spacing(backend):
+    """Just outside a corner, within a window but in no kernel's square: both backends raise."""
+    approximant = erkm("scattered", "closed", 3, backend=backend)
+    nodes = domain("scattered").nodes
+    corner = nodes.min(axis=0)
+    point = corner - 1.01 * approximant.bsplines.half_width
+    assert np.abs(nodes - point).max(axis=1).min() > approximant.bsplines.half_width
+    assert np.hypot(*(nodes - point).T).min() < approximant.window_radius
+    with pytest.raises(ApproximationError, match="knot_spacing"):
+        approximant.evaluate(point[None], derivatives=1)
+    assert approximant.describe()["backend"] == backend

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import importlib.util
+
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree
@@ -10,6 +12,10 @@ from tensionfield.kernels.monomials import monomial_exponents, monomials, monomi
 from tensionfield.kernels.neighbours import neighbours_within
 from tensionfield.kernels.support import critical_radii
 from tensionfield.kernels.windows import WINDOWS, radial_window
+
+#: the comparisons of the compiled (numba) backend with the numpy reference need numba
+needs_numba = pytest.mark.skipif(importlib.util.find_spec("numba") is None,
+                                 reason="numba is not installed")
 
 
 @pytest.mark.parametrize("degree", range(7))
@@ -67,3 +73,102 @@ def test_critical_radius_on_a_grid():
     r2 = critical_radii(tree, np.array([[3.0, 3.0]]), 2)
     # the 5 nodes within radius 1 lie on two lines (a conic): degree 2 needs the diagonals
     assert r2[0] == pytest.approx(np.sqrt(2.0))
+
+
+# -- the cell-list search and the compiled kernel data ------------------------------------------
+BACKENDS = ("numpy", "numba")
+
+
+def _search_case(with_boxes: bool):
+    from tensionfield.kernels.neighbours import NodeGrid
+
+    rng = np.random.default_rng(4)
+    nodes = rng.random((400, 2)) * [2.0, 1.0]
+    # points inside, on nodes, on the boundary and outside the nodes' bounding box
+    points = np.concatenate([rng.random((150, 2)) * [2.4, 1.4] - 0.2, nodes[:20],
+                             [[0.0, 0.0], [2.0, 1.0], [5.0, 5.0]]])
+    boxes = None
+    if with_boxes:
+        half = rng.uniform(0.05, 0.2, (len(nodes), 2))
+        boxes = (nodes - half, nodes + 0.5 * half)          # off-centre, as open knots are
+    return NodeGrid.build(nodes, 0.15, boxes), nodes, points, boxes
+
+
+@needs_numba
+@pytest.mark.parametrize("with_boxes", [False, True])
+@pytest.mark.parametrize("compiled", [False, True])
+def test_grid_neighbours_are_the_supports_box_members_first(with_boxes, compiled):
+    """Each row holds exactly the nodes within the radius or whose box contains the point, the
+    box members (``leading``) first; both implementations give the same rows."""
+    grid, nodes, points, boxes = _search_case(with_boxes)
+    found = grid.neighbours(points, 0.12, search_radius=0.2, compiled=compiled)
+    reference = grid.neighbours(points, 0.12, search_radius=0.2, compiled=not compiled)
+    np.testing.assert_array_equal(found.indices, reference.indices)
+    np.testing.assert_array_equal(found.leading, reference.leading)
+    dist = np.linalg.norm(points[:, None] - nodes[None], axis=2)
+    in_box = np.zeros(dist.shape, bool)
+    if boxes is not None:
+        in_box = np.all((boxes[0][None] < points[:, None]) & (points[:, None] < boxes[1][None]),
+                        axis=2)
+    for q in range(len(points)):
+        row = found.indices[q, :found.counts[q]]
+        assert len(set(row)) == len(row)
+        assert set(row) == set(np.flatnonzero((dist[q] < 0.12) | in_box[q]))
+        assert set(row[:found.leading[q]]) == set(np.flatnonzero(in_box[q]))
+        assert np.all(found.indices[q, found.counts[q]:] == 0)
+    assert found.mask.sum() == found.counts.sum()
+    assert found.counts[-1] == 0                              # far outside
+
+
+@needs_numba
+def test_grid_with_clustered_nodes_bounds_its_cells():
+    from tensionfield.kernels.neighbours import NodeGrid
+
+    nodes = np.array([[0.0, 0.0], [1e-3, 0.0], [0.0, 1e-3], [1e6, 1e6]])
+    grid = NodeGrid.build(nodes, 1e-3)
+    assert grid.nx * grid.ny <= 4 * len(nodes) + 1
+    for compiled in (False, True):
+        found = grid.neighbours(nodes[:1], 2e-3, compiled=compiled)
+        assert set(found.indices[0, :found.counts[0]]) == {0, 1, 2}
+
+
+@needs_numba
+@pytest.mark.parametrize("window", list(WINDOWS))
+@pytest.mark.parametrize("degree", [0, 1, 3])
+def test_compiled_kernel_data_matches_numpy(window, degree):
+    """Monomials, window and its gradient, moment matrix (from power sums) and its Cholesky
+    factor: the compiled loops against the numpy reference, to rounding."""
+    from tensionfield.meshfree import KernelApproximant
+    from tensionfield.testing.fixtures import rectangle_scattered
+
+    class Probe(KernelApproximant):
+        name = "probe"
+
+    disc = rectangle_scattered(n=150, seed=2)
+    points = np.random.default_rng(3).random((40, 2))
+    data = {}
+    for backend in BACKENDS:
+        probe = Probe(disc, degree=degree, support=2.0, window=window, backend=backend)
+        data[backend] = probe.kernel_data(points, window_gradient=True)
+    ref, got = data["numpy"], data["numba"]
+    np.testing.assert_array_equal(got.indices, ref.indices)
+    mask = ref.mask
+    np.testing.assert_allclose(got.basis[mask], ref.basis[mask], rtol=0, atol=1e-14)
+    np.testing.assert_allclose(got.window, ref.window, rtol=0, atol=1e-14)
+    scale = np.abs(ref.window_gradient).max()
+    np.testing.assert_allclose(got.window_gradient, ref.window_gradient, rtol=0,
+                               atol=1e-13 * scale)
+    np.testing.assert_allclose(got.moment, ref.moment, rtol=1e-12, atol=1e-13)
+    np.testing.assert_allclose(got.cholesky, ref.cholesky, rtol=1e-10, atol=1e-12)
+    assert np.all(np.triu(got.cholesky, 1) == 0)
+
+
+def test_moment_index_reads_the_products_of_monomials():
+    from tensionfield.kernels.monomials import moment_index, monomial_table
+
+    z = np.random.default_rng(0).uniform(-1, 1, (3, 7, 2))
+    table = monomial_table(z, 3)                                  # (n, m, k)
+    np.testing.assert_allclose(table.transpose(0, 2, 1), monomials(z, 3), rtol=0, atol=0)
+    powers = monomials(z, 6)                                      # (n, k, 28)
+    direct = np.einsum("nak,nbk->nab", table, table)
+    np.testing.assert_allclose(powers.sum(axis=1)[:, moment_index(3)], direct, rtol=1e-13)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import importlib.util
+
 import numpy as np
 import pytest
 
@@ -11,6 +13,10 @@ from tensionfield.registry import Registry, make_plugin_manager
 from tensionfield.testing.fixtures import rectangle_grid, rectangle_scattered
 from tensionfield_mls import SCHEMA, MlsApproximant
 from tensionfield_rkpm import RkpmApproximant
+
+#: the comparisons of the compiled (numba) backend with the numpy reference need numba
+needs_numba = pytest.mark.skipif(importlib.util.find_spec("numba") is None,
+                                 reason="numba is not installed")
 
 TOL = 1e-10
 CASES = [("grid", 1), ("grid", 2), ("scattered", 1), ("scattered", 2), ("scattered", 3)]
@@ -204,3 +210,22 @@ def test_chunking_and_derivative_orders():
     assert approximant.evaluate(points, derivatives=0).gradients is None
     with pytest.raises(ApproximationError, match="derivatives"):
         approximant.evaluate(points, derivatives=2)
+
+
+@needs_numba
+@pytest.mark.parametrize("kind", ["grid", "scattered"])
+@pytest.mark.parametrize("degree, window", [(1, "quartic-spline"), (2, "cubic-spline"),
+                                            (3, "quartic-spline")])
+def test_compiled_backend_matches_numpy(kind, degree, window):
+    """The compiled kernel data (neighbours, monomials, window and its gradient, moments)
+    against the numpy reference, through the MLS formula."""
+    disc = domain(kind)
+    points = random_points(1.0)
+    shapes = {backend: MlsApproximant(disc, degree=degree, window=window, support=2.5,
+                                      backend=backend).evaluate(points)
+              for backend in ("numpy", "numba")}
+    np.testing.assert_array_equal(shapes["numba"].indices, shapes["numpy"].indices)
+    for which in ("values", "gradients"):
+        reference = getattr(shapes["numpy"], which)
+        np.testing.assert_allclose(getattr(shapes["numba"], which), reference, rtol=0,
+                                   atol=1e-11 * np.abs(reference).max())

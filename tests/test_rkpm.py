@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import importlib.util
+
 import numpy as np
 import pytest
 
@@ -10,6 +12,10 @@ from tensionfield.kernels.monomials import monomial_exponents
 from tensionfield.registry import Registry, make_plugin_manager
 from tensionfield.testing.fixtures import rectangle_grid, rectangle_scattered
 from tensionfield_rkpm import SCHEMA, RkpmApproximant
+
+#: the comparisons of the compiled (numba) backend with the numpy reference need numba
+needs_numba = pytest.mark.skipif(importlib.util.find_spec("numba") is None,
+                                 reason="numba is not installed")
 
 TOL = 1e-10
 MODES = ("direct", "implicit")
@@ -211,3 +217,27 @@ def test_chunking_and_derivative_orders():
         assert approximant.evaluate(points, derivatives=0).gradients is None
         with pytest.raises(ApproximationError, match="derivatives"):
             approximant.evaluate(points, derivatives=2)
+
+
+@needs_numba
+@pytest.mark.parametrize("mode", ["direct", "implicit"])
+@pytest.mark.parametrize("kind", ["grid", "scattered"])
+def test_compiled_backend_matches_numpy(mode, kind):
+    """The compiled kernel data against the numpy reference, through both gradient modes."""
+    disc = domain(kind)
+    points = random_points(1.0)
+    shapes = {backend: RkpmApproximant(disc, degree=2, gradients=mode, backend=backend)
+              .evaluate(points) for backend in ("numpy", "numba")}
+    np.testing.assert_array_equal(shapes["numba"].indices, shapes["numpy"].indices)
+    for which in ("values", "gradients"):
+        reference = getattr(shapes["numpy"], which)
+        np.testing.assert_allclose(getattr(shapes["numba"], which), reference, rtol=0,
+                                   atol=1e-11 * np.abs(reference).max())
+
+
+def test_numba_backend_is_reported_and_numpy_can_be_forced():
+    disc = domain("grid")
+    assert RkpmApproximant(disc, backend="numpy").describe()["backend"] == "numpy"
+    assert SCHEMA.validate({"backend": "numpy"})["backend"] == "numpy"
+    with pytest.raises(ConfigError):
+        SCHEMA.validate({"backend": "fortran"})

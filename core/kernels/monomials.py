@@ -7,7 +7,7 @@ Approximants evaluate them at *scaled* offsets ``z = (x - x_i) / a`` for conditi
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache, lru_cache
 from math import factorial
 
 import numpy as np
@@ -74,6 +74,46 @@ def _values(z: np.ndarray, degree: int) -> np.ndarray:
         np.multiply(out[first - 1], y, out=out[first + total, ...])
         start = first
     return np.moveaxis(out, 0, -1)
+
+
+def monomial_table(z: np.ndarray, degree: int) -> np.ndarray:
+    """The monomials at ``z`` ``(n, k, 2)`` with the monomial axis first: ``(n, m, k)``.
+
+    ``out[q, a, j] = H_a(z_qj)``: each point's block is a contiguous ``(m, k)`` matrix, the
+    operand of the batched products ``coefficients (n, r, m) @ table`` over neighbours.
+
+    >>> monomial_table(np.array([[[2.0, 3.0]]]), 1).tolist()
+    [[[1.0], [2.0], [3.0]]]
+    """
+    z = np.asarray(z, dtype=float)
+    n, k = z.shape[:2]
+    out = np.empty((n, basis_size(degree), k))
+    x, y = z[..., 0], z[..., 1]
+    out[:, 0] = 1.0
+    start = 0
+    for total in range(1, degree + 1):
+        first = start + total
+        np.multiply(out[:, start:first], x[:, None, :], out=out[:, first:first + total])
+        np.multiply(out[:, first - 1], y, out=out[:, first + total])
+        start = first
+    return out
+
+
+@cache
+def moment_index(degree: int) -> np.ndarray:
+    """``(m, m)`` positions of ``alpha_a + alpha_b`` in the basis of degree ``2 degree``.
+
+    ``H_a H_b = z^(alpha_a + alpha_b)``, so ``M = sum_j H_j H_j^T phi_j`` is read off the
+    ``(2p + 1)(2p + 2)/2`` sums ``sum_j z_j^gamma phi_j``.
+
+    >>> moment_index(1).tolist()
+    [[0, 1, 2], [1, 3, 4], [2, 4, 5]]
+    """
+    position = {tuple(e): i for i, e in enumerate(monomial_exponents(2 * degree).tolist())}
+    exps = monomial_exponents(degree)
+    out = np.array([[position[tuple(a + b)] for b in exps] for a in exps], dtype=np.int64)
+    out.setflags(write=False)
+    return out
 
 
 def monomials_at_origin(degree: int, derivative: tuple[int, int] = (0, 0)) -> np.ndarray:

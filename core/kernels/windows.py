@@ -44,6 +44,9 @@ WINDOWS: dict[str, Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]] = {
     "cubic-spline": cubic_spline,
 }
 
+#: the windows' numbers in the compiled loops (:func:`tensionfield.kernels.compiled._window`)
+WINDOW_CODES = {"quartic": 0, "quartic-spline": 1, "cubic-spline": 2}
+
 #: windows whose gradient is continuous everywhere (needed where the window is differentiated)
 SMOOTH_WINDOWS = ("quartic-spline", "cubic-spline")
 

@@ -29,7 +29,13 @@ scales the monomials and the window; the shape function ``Psi_i`` is non-zero on
 window disc and the B-spline support of node ``i``, so the approximant's ``support_radius`` (the
 radius of the support of every shape function, the :class:`~tensionfield.approximant.Approximant`
 contract) is ``max(a, B-spline reach)``, and the neighbour search uses it; the core's kernel data
-scales the monomials and the window by ``window_radius``.
+scales the monomials and the window by ``window_radius``.  The neighbours of a point are the nodes
+whose window disc or B-spline box contains it (:meth:`ErkmApproximant.neighbour_boxes`), box
+members first: the B-spline part is evaluated on those leading columns only, and the nodes of the
+search disc outside both supports (exact zeros) are not stored.
+
+With the numba backend, closed knots and derivatives up to the first, the B-spline part and the
+combination run as compiled loops (:mod:`.compiled`); the numpy code here is their reference.
 """
 
 from __future__ import annotations
@@ -42,7 +48,8 @@ from tensionfield.kernels.monomials import monomials
 from tensionfield.kernels.windows import SMOOTH_WINDOWS
 from tensionfield.meshfree import KernelApproximant, KernelData
 
-from .correction import moment_solve, origin_terms, reach_window
+from .bsplines import cardinal_weights
+from .correction import origin_terms
 from .rational import COVERAGE_MARGIN, ClosedKnotKernels, OpenKnotBasis, default_knot_spacing
 
 
@@ -52,7 +59,7 @@ class ErkmApproximant(KernelApproximant):
     Parameters
     ----------
     discretisation : Discretisation
-    degree, support, support_radius, window, chunk_size
+    degree, support, support_radius, window, chunk_size, backend
         as for every kernel approximant (:func:`tensionfield.meshfree.kernel_params`)
     knots : {"auto", "closed", "open"}
         ``"open"``: tensor open-knot B-splines on a rectangle grid (needs ``grid_shape``);
@@ -72,8 +79,9 @@ class ErkmApproximant(KernelApproximant):
 
     def __init__(self, discretisation: Discretisation, degree: int = 3, support: float = 2.0,
                  support_radius: float | None = None, window: str = "quartic",
-                 chunk_size: int = 8192, knots: str = "auto", bspline_degree: int = 3,
-                 knot_spacing: float | None = None, gradients: str = "eq49"):
+                 chunk_size: int = 512, knots: str = "auto", bspline_degree: int = 3,
+                 knot_spacing: float | None = None, gradients: str = "eq49",
+                 backend: str = "auto"):
         if gradients not in ("eq49", "direct"):
             raise ApproximationError(f"erkm: gradients must be 'eq49' or 'direct', got "
                                      f"{gradients!r}")
@@ -101,7 +109,8 @@ class ErkmApproximant(KernelApproximant):
         if knots == "open" and knot_spacing is not None:
             raise ApproximationError("erkm: knot_spacing applies to knots = 'closed' only; "
                                      "open knots follow the grid")
-        super().__init__(discretisation, degree, support, support_radius, window, chunk_size)
+        super().__init__(discretisation, degree, support, support_radius, window, chunk_size,
+                         backend)
         self.knots = knots
         self.bspline_degree = int(bspline_degree)
         if knots == "open":
@@ -117,8 +126,7 @@ class ErkmApproximant(KernelApproximant):
         #: radius of the support of every shape function: window disc and B-spline support
         self.support_radius = max(self.window_radius, self.bsplines.reach * (1.0 + 1e-12))
         self._origin_terms = origin_terms(self.reproduces_degree, self.window_radius)
-        self._reach_window = reach_window(self.window_name,
-                                          self.bsplines.reach / self.window_radius)
+        self._cardinal_weights = cardinal_weights(self.bspline_degree)
 
     @property
     def knot_spacing(self) -> float | None:
@@ -128,6 +136,13 @@ class ErkmApproximant(KernelApproximant):
     def neighbour_radius(self) -> float:
         """Covers the window (radius ``a``) and the B-spline support of every node."""
         return self.support_radius
+
+    def neighbour_boxes(self) -> tuple[np.ndarray, np.ndarray]:
+        """The B-spline supports: squares about the nodes (closed knots) or the tensor knot
+        spans (open knots)."""
+        if isinstance(self.bsplines, OpenKnotBasis):
+            return self.bsplines.boxes(self.discretisation.n_nodes)
+        return self.bsplines.boxes(self.discretisation.nodes)
 
     def describe(self) -> dict:
         out = super().describe()
@@ -142,32 +157,25 @@ class ErkmApproximant(KernelApproximant):
         """The B-spline part ``R`` and its derivatives on the leading columns of ``data``'s layout.
 
         Returns a stack ``(n, c, kb)``, ``c`` = 1, 3 or 6 (values; x, y; xx, xy, yy), for the first
-        ``kb <= k`` neighbour columns: every neighbour within the B-spline reach of some point of
-        the chunk lies in them (the core lists neighbours nearest first, so ``kb`` is usually
-        much smaller than ``k`` when the window is wider than the B-splines); ``R`` is zero in the
-        other columns.  Raises where no closed-knot kernel covers a point, naming the
-        ``knot_spacing`` to use.
+        ``kb`` neighbour columns: the neighbours whose B-spline box contains a point come first in
+        its row (``data.neighbours.leading``), so ``kb``, the most of them in the chunk, covers
+        every non-zero ``R``; ``R`` is zero in the other columns.  Raises where no closed-knot
+        kernel covers a point, naming the ``knot_spacing`` to use.
         """
         kb = self._bspline_columns(data)
         if isinstance(self.bsplines, OpenKnotBasis):
             return self.bsplines.evaluate(data.points, data.indices[:, :kb], data.mask[:, :kb],
                                           derivatives)
-        stack, total = self.bsplines.evaluate(data.offsets[:, :kb], data.mask[:, :kb],
-                                              derivatives)
+        offsets = data.points[:, None, :] - data.nodes[data.indices[:, :kb]]
+        stack, total = self.bsplines.evaluate(offsets, data.mask[:, :kb], derivatives)
         if np.any(total <= 0.0):
             self._raise_uncovered(data.points[np.flatnonzero(total <= 0.0)[0]])
         return stack
 
-    def _bspline_columns(self, data: KernelData) -> int:
-        """One past the last neighbour column holding a node within the B-spline reach.
-
-        Read off the window, which decreases strictly with the distance: a node is within the
-        reach iff its window value exceeds ``phi(reach / a)``.
-        """
-        if self._reach_window is None:
-            return data.indices.shape[1]
-        columns = np.flatnonzero((data.window > self._reach_window).any(axis=0))
-        return int(columns[-1]) + 1 if columns.size else 1
+    @staticmethod
+    def _bspline_columns(data: KernelData) -> int:
+        """The most box members of a point of the chunk (at least one column)."""
+        return max(int(data.neighbours.leading.max(initial=0)), 1)
 
     def _check_coverage(self, points: np.ndarray) -> None:
         """Raise before any work if a closed-knot kernel leaves one of ``points`` uncovered."""
@@ -192,9 +200,8 @@ class ErkmApproximant(KernelApproximant):
         c, kb = rational.shape[1:]
         # right-hand sides c_beta - sum_j R_j^(beta) H_j, one per derivative: (n, c, m)
         rhs = self._origin_terms[:c] - np.matmul(rational, data.basis[:, :kb])
-        coefficients = moment_solve(data, rhs.transpose(0, 2, 1))             # (n, m, c)
-        shape = np.matmul(coefficients.transpose(0, 2, 1),
-                          data.basis.transpose(0, 2, 1))                      # (n, c, k)
+        coefficients = data.solve(rhs.transpose(0, 2, 1))                     # (n, m, c)
+        shape = np.matmul(coefficients.transpose(0, 2, 1), data.monomial_table)  # (n, c, k)
         shape *= data.window[:, None, :]
         shape[..., :kb] += rational
         values = shape[:, 0]
@@ -203,6 +210,41 @@ class ErkmApproximant(KernelApproximant):
         if self.gradients == "direct" and derivatives >= 1:
             gradients = gradients + self._direct_correction(data, coefficients[:, :, 0])
         return values, gradients, hessians
+
+    def _compiled_formula(self, derivatives: int) -> bool:
+        """The compiled loops apply: numba backend, Eq. 49 derivatives up to the first."""
+        return self.compiled and derivatives <= 1 and self.gradients == "eq49"
+
+    def _needs_monomial_table(self, derivatives: int) -> bool:
+        """The closed-knot compiled loops form the monomials themselves."""
+        return not (self._compiled_formula(derivatives)
+                    and isinstance(self.bsplines, ClosedKnotKernels))
+
+    def _shape_chunk_into(self, data: KernelData, derivatives: int, values: np.ndarray,
+                          gradients: np.ndarray | None, hessians: np.ndarray | None) -> None:
+        """The compiled loops where they apply, written straight into the output; else the
+        numpy formula."""
+        if not self._compiled_formula(derivatives):
+            return super()._shape_chunk_into(data, derivatives, values, gradients, hessians)
+        from . import compiled as jit
+
+        c = 1 + 2 * derivatives
+        gradients = gradients if gradients is not None else np.zeros((1, 1, 2))
+        if isinstance(self.bsplines, OpenKnotBasis):
+            stack = np.ascontiguousarray(self.rational_part(data, derivatives))
+            jit.combine(stack, data.monomial_table, data.window, data.cholesky,
+                        self._origin_terms[:c], values, gradients)
+            return
+        total = np.empty(len(data.points))
+        jit.closed_knot_shape(np.ascontiguousarray(data.points[:, 0]),
+                              np.ascontiguousarray(data.points[:, 1]), *self._node_coordinates(),
+                              data.indices, data.neighbours.counts, data.neighbours.leading,
+                              1.0 / self.window_radius, self.reproduces_degree,
+                              1.0 / self.bsplines.knot_spacing, self.bspline_degree,
+                              self._cardinal_weights, data.window, data.cholesky,
+                              self._origin_terms[:c], values, gradients, total)
+        if np.any(total <= 0.0):
+            self._raise_uncovered(data.points[np.flatnonzero(total <= 0.0)[0]])
 
     def _direct_correction(self, data: KernelData, b: np.ndarray) -> np.ndarray:
         """``∂Ψ_i - Ψ_i^(β)`` for first derivatives: ``e_i - (Σ_j e_j H_j)ᵀ M⁻¹ H_i φ_i`` with

@@ -57,6 +57,17 @@ def cardinal_bspline(t: np.ndarray, degree: int, orders: int = 0) -> np.ndarray:
     return out
 
 
+def cardinal_weights(degree: int) -> np.ndarray:
+    """``(-1)^k C(p + 1, k) / (p - 1)!``, ``k < (p + 2) // 2``: the truncated-power weights of
+    :func:`cardinal_bspline` for values and first derivatives (the compiled loops' form).
+
+    >>> cardinal_weights(3).tolist()
+    [0.5, -2.0]
+    """
+    return np.array([(-1) ** k * comb(degree + 1, k) / factorial(degree - 1)
+                     for k in range((degree + 2) // 2)])
+
+
 def open_uniform_knots(start: float, stop: float, n_basis: int, degree: int) -> np.ndarray:
     """The open uniform knot vector of ``n_basis`` functions of ``degree`` on ``[start, stop]``.
 

@@ -21,6 +21,10 @@ from .bsplines import cardinal_bspline, greville_abscissae, open_basis, open_uni
 #: the default knot spacing makes the kernel half-width at least this multiple of the largest gap
 COVERAGE_MARGIN = 2.0
 
+#: relative widening of the B-spline supports as neighbour boxes, so that rounding in the
+#: evaluation never meets a node the box test left out (extra nodes only carry zeros)
+BOX_MARGIN = 1e-9
+
 #: multi-indices ``(beta_x, beta_y)`` of the stack components, in order
 DERIVATIVE_ORDERS = ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2))
 
@@ -84,6 +88,11 @@ class ClosedKnotKernels:
     def reach(self) -> float:
         """Largest distance from a node at which its kernel is non-zero (the square's corner)."""
         return float(np.sqrt(2.0) * self.half_width)
+
+    def boxes(self, nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The open squares ``(lower, upper)`` ``(N, 2)`` outside which node kernels vanish."""
+        half = self.half_width * (1.0 + BOX_MARGIN)
+        return nodes - half, nodes + half
 
     def evaluate(self, offsets: np.ndarray, mask: np.ndarray, derivatives: int
                  ) -> tuple[np.ndarray, np.ndarray]:
@@ -188,6 +197,20 @@ class OpenKnotBasis:
     def reach(self) -> float:
         """Largest distance from a node at which its tensor B-spline is non-zero."""
         return float(np.hypot(self.x_axis.reach, self.y_axis.reach))
+
+    def boxes(self, n_nodes: int) -> tuple[np.ndarray, np.ndarray]:
+        """The supports ``(lower, upper)`` ``(N, 2)`` of the tensor B-splines of the grid nodes,
+        ``[t_i, t_(i+p+1)]`` per axis (slightly widened: the last function is 1 at the end)."""
+        nx = len(self.x_axis.coordinates)
+        lines = np.arange(n_nodes)
+        bounds = []
+        for axis, line in ((self.x_axis, lines % nx), (self.y_axis, lines // nx)):
+            lo, hi = axis.knots[line], axis.knots[line + axis.degree + 1]
+            pad = BOX_MARGIN * (axis.knots[-1] - axis.knots[0])
+            bounds.append((lo - pad, hi + pad))
+        lower = np.column_stack([bounds[0][0], bounds[1][0]])
+        upper = np.column_stack([bounds[0][1], bounds[1][1]])
+        return lower, upper
 
     def evaluate(self, points: np.ndarray, indices: np.ndarray, mask: np.ndarray,
                  derivatives: int) -> np.ndarray:

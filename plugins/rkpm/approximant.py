@@ -22,7 +22,7 @@ class RkpmApproximant(KernelApproximant):
     discretisation : tensionfield.discretisation.Discretisation
     degree : int
         complete polynomial degree reproduced (values and gradients)
-    support, support_radius, chunk_size
+    support, support_radius, chunk_size, backend
         as for :class:`tensionfield.meshfree.KernelApproximant`
     window : str
         window name; must be one of ``SMOOTH_WINDOWS`` when ``gradients == "direct"``
@@ -47,7 +47,7 @@ class RkpmApproximant(KernelApproximant):
 
     def __init__(self, discretisation, degree: int = 1, support: float = 2.0,
                  support_radius: float | None = None, window: str = "quartic-spline",
-                 chunk_size: int = 8192, gradients: str = "direct"):
+                 chunk_size: int = 512, gradients: str = "direct", backend: str = "auto"):
         if gradients not in GRADIENT_MODES:
             modes = ", ".join(map(repr, GRADIENT_MODES))
             raise ConfigError(f"rkpm: gradients must be one of {modes}, got {gradients!r}")
@@ -63,7 +63,8 @@ class RkpmApproximant(KernelApproximant):
             raise ConfigError("rkpm: gradients = 'implicit' reproduces derivatives of the basis "
                               "polynomials, which are all zero at degree 0; use degree >= 1")
         super().__init__(discretisation, degree=degree, support=support,
-                         support_radius=support_radius, window=window, chunk_size=chunk_size)
+                         support_radius=support_radius, window=window, chunk_size=chunk_size,
+                         backend=backend)
         self.gradient_mode = gradients
         # implicit gradients never differentiate the window: skip computing its gradient
         self.needs_window_gradient = gradients == "direct"

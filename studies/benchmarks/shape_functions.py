@@ -1,14 +1,18 @@
 """Throughput of ERKM shape functions (values + first derivatives) on one core, against MLS.
 
-For scattered nodes on the unit square, degrees 2 and 3 at the default support (2 a_min) and
-degree 3 at a_min, prints points per second of ``evaluate(points, derivatives=1)`` for ERKM and
-for the registered MLS approximant (full moment-matrix derivatives) with ERKM's window radius
-and, where it differs, with ERKM's shape-function support; and splits the time per chunk into
-the kernel data (neighbours, monomials, window, moment matrix, Cholesky) and the plugin's
-formula.
+For scattered nodes on the unit square, ERKM of degree 3 (closed-knot cubic B-splines, Eq. 46
+correction, Eq. 49 derivatives) at the default support (2 a_min) and at a_min, and degree 2 at
+2 a_min, prints points per second of ``evaluate(points, derivatives=1)`` for ERKM and for the
+registered MLS approximant (full moment-matrix derivatives) of the same degree with ERKM's window
+radius and, where it differs, with ERKM's shape-function support; each with the compiled
+(numba) and the numpy backend, all cases run in turn (interleaved) so that a change of machine
+load hits them alike.  The split per point: the neighbour search, the chunk loop (kernel data
+and formula, into arrays already touched) and the rest (allocating the result and first touching
+its pages, which this VM makes expensive).
 
-Run: ``python studies/benchmarks/shape_functions.py [n_points] [n_nodes]``.  Timings are the
-best CPU time of several repeats; on a loaded machine they still vary by some ten per cent.
+Run: ``python studies/benchmarks/shape_functions.py [n_points] [n_nodes]`` (defaults 100000,
+2000).  Timings are the smallest CPU time of the repeats; on a shared machine they still vary by
+some ten per cent, so run it two or three times and quote the minimum.
 """
 
 from __future__ import annotations
@@ -18,32 +22,29 @@ import os
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
-import contextlib  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-import tensionfield.meshfree as meshfree  # noqa: E402
 from tensionfield.errors import PluginError  # noqa: E402
 from tensionfield.registry import get_registry  # noqa: E402
 from tensionfield.testing.fixtures import rectangle_scattered  # noqa: E402
 
-CHUNK = 1024
+#: (degree, support) cases; the first is the acceptance case
+CASES = ((3, 2.0), (3, 1.0), (2, 2.0))
+#: repeats of the whole evaluation per backend (numpy is slow)
+REPEATS = {"numba": 5, "numpy": 2}
+#: points of the split measurement
+SPLIT_POINTS = 20_000
 
 
-def best_of(repeats, function):
-    """Smallest CPU time of ``repeats`` calls and the last result.
-
-    CPU time of this (single-threaded) process, so that other jobs on a shared machine perturb
-    the figures less than they would wall time.
-    """
-    times, result = [], None
-    for _ in range(repeats):
-        start = time.process_time()
-        result = function()
-        times.append(time.process_time() - start)
-    return min(times), result
+def cpu_seconds(function):
+    """CPU time of this (single-threaded) process for one call, and its result: other jobs
+    on a shared machine perturb it less than wall time."""
+    start = time.process_time()
+    result = function()
+    return time.process_time() - start, result
 
 
 def build(name, disc, **params):
@@ -51,68 +52,82 @@ def build(name, disc, **params):
     return spec.factory(disc, **spec.schema.validate(params))
 
 
-@contextlib.contextmanager
-def core_monomials(function):
-    """Temporarily evaluate the core's kernel data with another monomial function (what-if)."""
-    original = meshfree.monomials
-    meshfree.monomials = function
-    try:
-        yield
-    finally:
-        meshfree.monomials = original
+def load() -> str:
+    return "load average " + " ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
-def split(approximant, chunk):
-    """Best times of the kernel data and of the plugin formula on one chunk."""
-    gradient = approximant.needs_window_gradient
-    shared, data = best_of(9, lambda: approximant.kernel_data(chunk, window_gradient=gradient))
-    formula, _ = best_of(9, lambda: approximant._shape_chunk(data, 1))
-    return shared, formula
+def split(approximant, points) -> tuple[float, float]:
+    """Per point: the neighbour search, and the chunk loop writing into touched arrays."""
+    repeats = 5 if approximant.compiled else 1
+    search, neighbours = min((cpu_seconds(lambda: approximant.neighbours(points))
+                              for _ in range(repeats)), key=lambda r: r[0])
+    n, k = neighbours.indices.shape
+    values, gradients = np.ones((n, k)), np.ones((n, k, 2))      # touched
+    values[:], gradients[:] = 0.0, 0.0
+    loop = min(cpu_seconds(lambda: approximant._evaluate_into(points, neighbours, 1, values,
+                                                              gradients, None))[0]
+               for _ in range(repeats))
+    return search / n, loop / n
 
 
-def interleaved(cases, points, repeats=7):
-    """Best CPU time of ``evaluate`` per case, the cases run in turn ``repeats`` times."""
+def interleaved(cases, points) -> list[float]:
+    """Smallest CPU time of ``evaluate`` per case, the cases run in turn."""
     best = [np.inf] * len(cases)
-    for _ in range(repeats):
-        for i, (_, approximant, monomial_function) in enumerate(cases):
-            with core_monomials(monomial_function):
-                seconds, _ = best_of(1, lambda: approximant.evaluate(points, derivatives=1))
-            best[i] = min(best[i], seconds)
+    for round_ in range(max(REPEATS.values())):
+        for i, (_, approximant) in enumerate(cases):
+            if round_ < REPEATS[approximant.backend]:
+                seconds, shape = cpu_seconds(lambda: approximant.evaluate(points, derivatives=1))
+                del shape
+                best[i] = min(best[i], seconds)
     return best
 
 
-def main(n_points: int = 20_000, n_nodes: int = 2000) -> None:
+def main(n_points: int = 100_000, n_nodes: int = 2000) -> None:
     side = int(np.sqrt(n_nodes) / 1.2)
     disc = rectangle_scattered(n=n_nodes - 4 * side, boundary_per_side=side, seed=0)
     points = np.random.default_rng(0).uniform(size=(n_points, 2))
     print(f"{disc.n_nodes} scattered nodes on the unit square (mean spacing "
           f"{disc.mean_spacing():.4g}); {n_points} random points; values + first derivatives; "
-          f"one thread; chunk_size {CHUNK}")
-    core = meshfree.monomials
-    for degree, support in ((2, 2.0), (3, 2.0), (3, 1.0)):
-        erkm = build("erkm", disc, degree=degree, support=support, chunk_size=CHUNK)
-        a = erkm.window_radius
-        data = erkm.kernel_data(points[:CHUNK])
-        neighbours = data.mask.sum(axis=1)
-        kb = erkm.rational_part(data, 1).shape[-1]
-        print(f"\ndegree {degree}: window radius a = {a:.4g} ({erkm.support_factor:g} a_min = "
+          f"one thread; {load()}")
+    summary = []
+    for degree, support in CASES:
+        probe = build("erkm", disc, degree=degree, support=support)
+        a = probe.window_radius
+        neighbours = probe.neighbours(points[:SPLIT_POINTS])
+        print(f"\ndegree {degree}: window radius a = {a:.4g} ({probe.support_factor:g} a_min = "
               f"{a / disc.mean_spacing():.3g} spacings), shape-function support "
-              f"{erkm.support_radius:.4g}\n  erkm: neighbours per point mean "
-              f"{neighbours.mean():.1f}, max {neighbours.max()}; knot_spacing "
-              f"{erkm.knot_spacing:.4g}; B-spline part on the first {kb} of "
-              f"{data.indices.shape[1]} neighbour columns")
-        cases = [("erkm (quartic window)", erkm, core)]
-        try:
-            for radius in sorted({a, erkm.support_radius}):
-                mls = build("mls", disc, degree=degree, support_radius=radius, chunk_size=CHUNK)
-                cases.append((f"mls, support_radius {radius:.4g}", mls, core))
-        except PluginError as exc:
-            print(f"  (no MLS to compare: {exc})")
-        for (label, approximant, function), seconds in zip(cases, interleaved(cases, points)):
-            with core_monomials(function):
-                shared, formula = split(approximant, points[:CHUNK])
-            print(f"  {label:30s} {len(points) / seconds:9,.0f} points/s;  per {CHUNK} points: "
-                  f"kernel data {shared * 1e3:5.1f} ms, formula {formula * 1e3:5.1f} ms")
+              f"{probe.support_radius:.4g}; erkm neighbours per point mean "
+              f"{neighbours.counts.mean():.1f}, max {neighbours.counts.max()}, of them in a "
+              f"B-spline box at most {neighbours.leading.max()} (knot_spacing "
+              f"{probe.knot_spacing:.4g})")
+        cases = []
+        for backend in ("numba", "numpy"):
+            cases.append((f"erkm {backend}", build("erkm", disc, degree=degree,
+                                                   support=support, backend=backend)))
+            try:
+                for radius in sorted({a, probe.support_radius}):
+                    mls = build("mls", disc, degree=degree, support_radius=radius,
+                                backend=backend)
+                    cases.append((f"mls {backend}, support_radius {radius:.4g}", mls))
+            except PluginError as exc:
+                print(f"  (no MLS to compare: {exc})")
+        for _, approximant in cases:                      # compile / warm up
+            approximant.evaluate(points[:500], derivatives=1)
+        seconds = interleaved(cases, points)
+        for (label, approximant), total in zip(cases, seconds):
+            search, loop = split(approximant, points[:SPLIT_POINTS])
+            rest = total / n_points - search - loop
+            print(f"  {label:40s} {n_points / total:9,.0f} points/s;  per point: search "
+                  f"{search * 1e6:5.2f} us, chunk loop {loop * 1e6:5.2f} us, rest (result "
+                  f"allocation; by difference) {rest * 1e6:5.2f} us")
+        rate = {label: n_points / s for (label, _), s in zip(cases, seconds)}
+        mls_equal = rate.get(f"mls numba, support_radius {a:.4g}")
+        summary.append((degree, support, rate["erkm numba"], mls_equal))
+    print(f"\nsummary ({load()}):")
+    for degree, support, erkm, mls in summary:
+        versus = f", MLS at equal window radius {mls:,.0f} (ERKM/MLS {erkm / mls:.2f})" if mls \
+            else ""
+        print(f"  ERKM degree {degree} at {support:g} a_min: {erkm:,.0f} points/s{versus}")
 
 
 if __name__ == "__main__":
