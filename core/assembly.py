@@ -57,20 +57,19 @@ class Assembler:
         test_operator = sp.csr_array((vals.ravel(), (rows.ravel(), cols.ravel())),
                                      shape=(4 * n, self.size))
         self.gradient_operator_t = test_operator.T.tocsr()   # B̃ᵀ
-        self._test_operator = test_operator
-        if test_gradients is None:
-            self._trial_operator = test_operator
-        else:
-            trial_vals = np.broadcast_to(shape.gradients[:, :, None, :], (n, k, 2, 2))
-            self._trial_operator = sp.csr_array((trial_vals.ravel(),
-                                                 (rows.ravel(), cols.ravel())),
-                                                shape=(4 * n, self.size))
-        self._abs_gradient_operator_t = abs(self.gradient_operator_t)
+        del test_operator
+        self._has_test_gradients = test_gradients is not None
+        self._trial_operator_cache = None
+        # |B̃ᵀ| shares the index arrays of B̃ᵀ (only the values are new)
+        g = self.gradient_operator_t
+        self._abs_gradient_operator_t = sp.csr_array((np.abs(g.data), g.indices, g.indptr),
+                                                     shape=g.shape)
         # pattern of W A B: row 4q + m (m = iJ), columns 2 I_a + k for every a, k
+        index = np.int32 if max(4 * n * 2 * k, self.size) < 2**31 - 1 else np.int64
         self._wab_indices = np.broadcast_to(
             (2 * shape.indices[:, None, :, None] + comp[None, None, None, :]),
-            (n, 4, k, 2)).reshape(-1).astype(np.int64)
-        self._wab_indptr = np.arange(0, 4 * n * 2 * k + 1, 2 * k, dtype=np.int64)
+            (n, 4, k, 2)).reshape(-1).astype(index)
+        self._wab_indptr = np.arange(0, 4 * n * 2 * k + 1, 2 * k, dtype=index)
         self._n = n
 
     def internal_force(self, membrane_force: np.ndarray) -> np.ndarray:
@@ -109,9 +108,8 @@ class Assembler:
         rows = np.broadcast_to(4 * local[:, None, None] + four[None, :, None], (n, 4, 4))
         cols = np.broadcast_to(4 * np.arange(n)[:, None, None] + four[None, None, :], (n, 4, 4))
         mean = sp.csr_array((values.ravel(), (rows.ravel(), cols.ravel())), shape=(4 * m, 4 * n))
-        trial = mean @ self._trial_operator
-        test = trial if self._trial_operator is self._test_operator else (
-            mean @ self._test_operator)
+        test = mean @ self.gradient_operator_t.T            # B̃ (a transposed view, no copy)
+        trial = mean @ self._trial_operator() if self._has_test_gradients else test
         block = (area[:, None, None] * np.asarray(cell.moduli).reshape(m, 4, 4))
         block_rows = np.broadcast_to(4 * np.arange(m)[:, None, None] + four[None, :, None],
                                      (m, 4, 4))
@@ -120,6 +118,22 @@ class Assembler:
         moduli = sp.csr_array((block.ravel(), (block_rows.ravel(), block_cols.ravel())),
                               shape=(4 * m, 4 * m))
         return test.T @ (moduli @ trial)
+
+    def _trial_operator(self) -> sp.csr_array:
+        """``B`` from the trial gradients, built on first use (only a cell-coupled model with
+        corrected test gradients needs it besides ``B̃``)."""
+        if self._trial_operator_cache is None:
+            shape, n = self.shape, self._n
+            k, comp = shape.indices.shape[1], np.arange(2)
+            rows = np.broadcast_to(4 * np.arange(n)[:, None, None, None]
+                                   + 2 * comp[None, None, :, None] + comp[None, None, None, :],
+                                   (n, k, 2, 2))
+            cols = np.broadcast_to(2 * shape.indices[:, :, None, None]
+                                   + comp[None, None, :, None], (n, k, 2, 2))
+            vals = np.broadcast_to(shape.gradients[:, :, None, :], (n, k, 2, 2))
+            self._trial_operator_cache = sp.csr_array(
+                (vals.ravel(), (rows.ravel(), cols.ravel())), shape=(4 * n, self.size))
+        return self._trial_operator_cache
 
     def _pointwise_tangent(self, tangent: np.ndarray) -> sp.csr_array:
         n = self._n
