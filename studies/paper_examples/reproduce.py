@@ -154,10 +154,10 @@ def torsion_convergence(output: Path, figures: Path) -> dict:
     for label in sweep.approximant.values:
         ok = sweep.status.sel(approximant=label) == 0
         nodes = sweep.node_count.sel(approximant=label).where(ok)
-        err = np.abs(torque.sel(approximant=label).where(ok) / limit - 1)
+        err = torque.sel(approximant=label).where(ok) / limit - 1       # signed
         wall = sweep.wall_time.sel(approximant=label).where(ok)
-        left.loglog(nodes, err, "o-", label=str(label))
-        right.loglog(wall, err, "o-", label=str(label))
+        left.loglog(nodes, np.abs(err), "o-", label=str(label))
+        right.loglog(wall, np.abs(err), "o-", label=str(label))
         rows[str(label)] = [{"spacing": float(h), "nodes": float(n), "torque": float(t),
                              "relative_error": float(e), "wall_s": float(w),
                              "iterations": float(i)}
@@ -172,9 +172,9 @@ def torsion_convergence(output: Path, figures: Path) -> dict:
         ax.set_ylabel("|hub torque / reference − 1|")
         ax.grid(True, which="both", lw=0.3)
         ax.legend(fontsize="small")
-    fig.suptitle(f"Annulus under hub torsion (0.92°): reference torque {limit:.1f} N mm "
+    fig.suptitle(f"Annulus under hub torsion (0.92°): reference torque {limit:.1f} N mm\n"
                  f"(Richardson extrapolation of FEM P2 at h = 10, 7.07, 5 mm, observed order "
-                 f"{order:.2f})")
+                 f"{order:.2f}); MLS and RKPM coincide", fontsize="medium")
     fig.savefig(figures / "torsion_convergence.png", dpi=150)
     return {"reference_torque": limit, "reference_order": order, "runs": rows,
             "reference_runs": reference_runs, "mansfield_torque": hub_torsion(**ANNULUS)[1]}
