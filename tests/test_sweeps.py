@@ -51,7 +51,7 @@ vector = [1.0, 0.0]
 SWEEP = """
 base = "base.toml"
 [axes]
-"nodes.spacing" = [100.0, 50.0]
+"nodes.spacing" = [50.0, 25.0]
 "approximant.support_radius" = [150.0, 200.0, 10.0]
 "material.poisson_ratio" = [0.2, 0.3, 0.7]
 [record]
@@ -78,7 +78,8 @@ def test_interrupted_sweep_resumes_every_case_exactly_once(tmp_path):
     folder = case_folder(output)
     proc = subprocess.Popen(_sweep_command(path, output), stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
-    while len(index_case_files(folder)) < 8 and proc.poll() is None:
+    # the 6 invalid cases are recorded before any case runs: interrupt after the first run one
+    while len(index_case_files(folder)) < 7 and proc.poll() is None:
         assert time.monotonic() < deadline, "the sweep did not start"
         time.sleep(0.02)
     proc.send_signal(signal.SIGINT)                      # Ctrl-C
@@ -89,7 +90,8 @@ def test_interrupted_sweep_resumes_every_case_exactly_once(tmp_path):
     partial = xr.open_dataset(output).load()
     assert (partial.status == 2).any(), "the interrupt came too late to test resuming"
     first = {d: (p, p.stat().st_mtime_ns) for d, p in index_case_files(folder).items()}
-    assert not list(folder.glob(".*.tmp"))
+    # a worker stopped while writing may leave its temporary file; it is never a case
+    assert all(p.suffix == ".nc" and not p.name.startswith(".") for p, _ in first.values())
 
     result = subprocess.run(_sweep_command(path, output), capture_output=True, text=True,
                             timeout=300)
@@ -97,6 +99,7 @@ def test_interrupted_sweep_resumes_every_case_exactly_once(tmp_path):
     assert f"{len(first)} already finished" in result.stderr
 
     files = index_case_files(folder)
+    assert not list(folder.glob(".*.tmp"))                   # cleaned up by the resumed run
     sweep = load_sweep(path)
     assert sorted(files) == sorted(c.digest for c in sweep.cases())      # each case once
     assert len(list(folder.glob("*.nc"))) == 18
@@ -106,7 +109,7 @@ def test_interrupted_sweep_resumes_every_case_exactly_once(tmp_path):
     ds = xr.open_dataset(output).load()
     assert ds.status.dims == ("nodes_spacing", "approximant_support_radius",
                               "material_poisson_ratio")
-    np.testing.assert_array_equal(ds.nodes_spacing, [100.0, 50.0])
+    np.testing.assert_array_equal(ds.nodes_spacing, [50.0, 25.0])
     np.testing.assert_array_equal(ds.approximant_support_radius, [150.0, 200.0, 10.0])
     assert ds.nodes_spacing.attrs["units"] == "mm"
     assert ds.approximant_support_radius.attrs["config_key"] == "approximant.support_radius"
@@ -123,10 +126,10 @@ def test_interrupted_sweep_resumes_every_case_exactly_once(tmp_path):
     assert set(ds.probe.values) == {"centre"}
 
     # the recorded quantity is the case's own result: rerun one case directly
-    case = ds.sel(nodes_spacing=50.0, approximant_support_radius=200.0,
+    case = ds.sel(nodes_spacing=25.0, approximant_support_radius=200.0,
                   material_poisson_ratio=0.3)
     direct = tf.run(tmp_path / "base.toml", overrides=[
-        "nodes.spacing=50.0", "approximant.support_radius=200.0", "material.poisson_ratio=0.3",
+        "nodes.spacing=25.0", "approximant.support_radius=200.0", "material.poisson_ratio=0.3",
         'output.probes=[{name="centre", at=[200.0, 100.0]}]'])
     np.testing.assert_allclose(case.probe_displacement.sel(probe="centre"),
                                direct.probe_displacement.isel(step=-1).sel(probe="centre"),
@@ -140,7 +143,7 @@ def test_existing_cluster_by_its_address(tmp_path):
     """The same sweep on a cluster started elsewhere, reached by its address."""
     from dask.distributed import LocalCluster
 
-    path = _write(tmp_path, SWEEP.replace("[100.0, 50.0]", "[100.0]")
+    path = _write(tmp_path, SWEEP.replace("[50.0, 25.0]", "[50.0]")
                   .replace("[150.0, 200.0, 10.0]", "[150.0]").replace("[0.2, 0.3, 0.7]", "[0.3]"))
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
                       dashboard_address=None) as cluster:

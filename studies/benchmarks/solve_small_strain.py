@@ -28,6 +28,8 @@ CASES = {
     "rkpm": {"type": "rkpm", "degree": 1, "support": 2.0},
     "erkm": {"type": "erkm", "degree": 1, "support": 2.0},
     "erkm3": {"type": "erkm", "degree": 3, "support": 1.5},
+    # the paper's ERKM (degree 3, window 1.2 a_min), as every study of studies/ uses it
+    "erkm3-paper": {"type": "erkm", "degree": 3, "support": 1.2},
 }
 
 
@@ -96,7 +98,7 @@ def one(case: str, nodes: int) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--nodes", type=int, default=10_000)
-    parser.add_argument("--cases", default="fem,fem2,mls,erkm,erkm3")
+    parser.add_argument("--cases", default="fem,fem2,mls,erkm,erkm3-paper,erkm3")
     parser.add_argument("--one", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.one:
