@@ -67,9 +67,12 @@ def _write(folder: Path, sweep: str = SWEEP) -> Path:
 
 
 def _sweep_command(path: Path, output: Path) -> list[str]:
-    return [sys.executable, "-c", "import sys; from tensionfield.cli import main; "
-            "sys.exit(main(sys.argv[1:]))", "sweep", str(path), "-o", str(output),
-            "--workers", "2"]
+    # Ctrl-C as at a terminal: a process started in the background of a non-interactive shell
+    # (as CI may start the suite) inherits SIGINT ignored, so the child restores the default
+    return [sys.executable, "-c", "import signal, sys; "
+            "signal.signal(signal.SIGINT, signal.default_int_handler); "
+            "from tensionfield.cli import main; sys.exit(main(sys.argv[1:]))",
+            "sweep", str(path), "-o", str(output), "--workers", "2"]
 
 
 def test_interrupted_sweep_resumes_every_case_exactly_once(tmp_path):
