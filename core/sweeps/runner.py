@@ -183,7 +183,8 @@ def _run_cases(sweep: Sweep, todo: list[Case], folder: Path, workers, scheduler,
 
     with dask_client(workers, scheduler) as client:
         n_workers = len(client.scheduler_info()["workers"])
-        sink(f"running on {n_workers} dask worker(s) at {client.scheduler.address}")
+        sink(f"running on {n_workers} dask worker(s) at {client.scheduler.address}"
+             + ("; the cases wait until workers join this scheduler" if not n_workers else ""))
         progress = Progress(len(todo), n_workers, sink)
         futures = {}
         for case in todo:
