@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.optimize import brentq
 
 import tensionfield as tf
+from tensionfield import references
 
 # -- D. Lamé annulus: radial wrinkles around a hole pulled inwards ----------------------------
 R_IN, R_OUT, T_OUT, T_IN = 0.2, 1.0, 1.0, 4.0       # q = T_out R_out² / (T_in R_in) = 1.25
@@ -35,8 +35,7 @@ def lame_config(approximant, spacing, extra=None):
 
 
 def lame_wrinkle_radius():
-    q = T_OUT * R_OUT**2 / (T_IN * R_IN)
-    return q - np.sqrt(q**2 - R_OUT**2)
+    return references.lame_wrinkle_radius(R_IN, R_OUT, T_IN, T_OUT)
 
 
 # stress tolerance: P1 stresses are constant per cell while σ_r ∝ 1/r, a relative error
@@ -78,13 +77,7 @@ A, B, E_T, THETA_DEG = 50.0, 125.0, 1002.6, 0.5
 
 
 def torsion_solution():
-    def f(c):
-        return c * c * (B * B - A * A) / ((A * A - c * c) * (B * B - c * c)) - np.log(
-            (B * B - c * c) / (A * A - c * c))
-    c = brentq(f, 1e-6, A * (1 - 1e-9))
-    torque = 4 * np.pi * E_T * np.radians(THETA_DEG) * c * c / np.log(
-        (B * B - c * c) / (A * A - c * c))
-    return c, torque
+    return references.hub_torsion(A, B, THETA_DEG, E_T)
 
 
 def torsion_config(approximant, spacing, extra=None):

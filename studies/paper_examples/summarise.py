@@ -23,10 +23,10 @@ import time
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import brentq
 
 import tensionfield as tf
 from tensionfield.config import apply_overrides, load_config, read_toml
+from tensionfield.references import hub_torsion
 
 #: centres of the patches where the load or the prescribed motion concentrates (per config stem)
 SINGULAR = {
@@ -36,17 +36,6 @@ SINGULAR = {
     "annulus_hub_torsion": [],
 }
 EXCLUSION_RADII = (50.0, 100.0)
-
-
-def mansfield(a, b, theta_deg, stiffness):
-    """Radius c of the circle the tension rays are tangent to, and the hub torque."""
-    def f(c):
-        return c * c * (b * b - a * a) / ((a * a - c * c) * (b * b - c * c)) - np.log(
-            (b * b - c * c) / (a * a - c * c))
-    c = brentq(f, 1e-6, a * (1 - 1e-9))
-    torque = 4 * np.pi * stiffness * np.radians(theta_deg) * c * c / np.log(
-        (b * b - c * c) / (a * a - c * c))
-    return c, torque
 
 
 def framework_commit() -> str | None:
@@ -114,7 +103,7 @@ def summarise(ds, stem: str, wall: float) -> dict:
         geo, mat = cfg["geometry"], cfg["material"]
         rot = cfg["boundary"]["rotation"][0]
         a, b = geo["inner_radius"], geo["outer_radius"]
-        c, torque = mansfield(a, b, rot["angle_deg"], mat["youngs_modulus"] * mat["thickness"])
+        c, torque = hub_torsion(a, b, rot["angle_deg"], mat["youngs_modulus"] * mat["thickness"])
         r = np.hypot(X[:, 0], X[:, 1])
         psi = np.arctan2(X[:, 1], X[:, 0])
         zone = (r > 1.2 * a) & (r < 0.9 * b)
