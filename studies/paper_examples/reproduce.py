@@ -29,7 +29,6 @@ from matplotlib.figure import Figure
 
 from tensionfield.plotting import plot_panels, plot_result
 from tensionfield.references import hub_torsion, ray_tangency_error, richardson
-from tensionfield.results import write_dataset  # noqa: F401  (re-exported for scripts)
 from tensionfield.sweeps import case_folder, load_sweep, run_sweep
 
 HERE = Path(__file__).resolve().parent
