@@ -2,10 +2,8 @@
 
 Degrees of freedom are interleaved: dof ``I`` carries coefficients ``2I`` (x) and ``2I + 1`` (y).
 The :class:`Assembler` is built once per quadrature rule (shape functions do not change between
-Newton iterations).  Test-function gradients may differ from the trial ones (variationally
-consistent integration); then ``B̃`` below is built from them.  With ``B`` the sparse gradient
-operator (rows: point ``q`` and gradient
-component ``iJ``; ``(B c)_(q,iJ) = ∂u_i/∂X_J(x_q)``) the tangent is ``K = B̃ᵀ (W A B)``:
+Newton iterations).  With ``B`` the sparse gradient operator (rows: point ``q`` and gradient
+component ``iJ``; ``(B c)_(q,iJ) = ∂u_i/∂X_J(x_q)``) the tangent is ``K = Bᵀ (W A B)``:
 ``W A B`` has the fixed pattern of ``B`` widened to both displacement components and is filled
 by one einsum; the product and the summation of duplicates run in scipy's compiled sparse
 matmul.  (Scattering per-point dense blocks through COO was an order of magnitude slower for
@@ -37,11 +35,9 @@ def load_vector(shape: ShapeFunctions, forces: np.ndarray) -> np.ndarray:
 class Assembler:
     """Internal force and tangent over one quadrature rule, with the sparse structure cached."""
 
-    def __init__(self, shape: ShapeFunctions, weights: np.ndarray,
-                 test_gradients: np.ndarray | None = None):
+    def __init__(self, shape: ShapeFunctions, weights: np.ndarray):
         if shape.gradients is None:
             raise ValueError("assembly needs shape-function gradients")
-        test = shape.gradients if test_gradients is None else test_gradients
         self.shape = shape
         self.weights = np.asarray(weights, dtype=float)
         n, k = shape.indices.shape
@@ -53,14 +49,12 @@ class Assembler:
                                + comp[None, None, None, :], (n, k, 2, 2))
         cols = np.broadcast_to(2 * shape.indices[:, :, None, None] + comp[None, None, :, None],
                                (n, k, 2, 2))
-        vals = np.broadcast_to(test[:, :, None, :], (n, k, 2, 2))
-        test_operator = sp.csr_array((vals.ravel(), (rows.ravel(), cols.ravel())),
-                                     shape=(4 * n, self.size))
-        self.gradient_operator_t = test_operator.T.tocsr()   # B̃ᵀ
-        del test_operator
-        self._has_test_gradients = test_gradients is not None
-        self._trial_operator_cache = None
-        # |B̃ᵀ| shares the index arrays of B̃ᵀ (only the values are new)
+        vals = np.broadcast_to(shape.gradients[:, :, None, :], (n, k, 2, 2))
+        operator = sp.csr_array((vals.ravel(), (rows.ravel(), cols.ravel())),
+                                shape=(4 * n, self.size))
+        self.gradient_operator_t = operator.T.tocsr()   # Bᵀ
+        del operator
+        # |Bᵀ| shares the index arrays of Bᵀ (only the values are new)
         g = self.gradient_operator_t
         self._abs_gradient_operator_t = sp.csr_array((np.abs(g.data), g.indices, g.indptr),
                                                      shape=g.shape)
@@ -94,7 +88,7 @@ class Assembler:
         return out
 
     def _cell_tangent(self, cell: CellTangent) -> sp.csr_array:
-        """``Σ_c W_c Ḡ̃_cᵀ ΔC_c Ḡ_c`` with ``Ḡ_c = Σ_(q∈c) (w_q/W_c) L_q B_q`` the cell-mean Green
+        """``Σ_c W_c Ḡ_cᵀ ΔC_c Ḡ_c`` with ``Ḡ_c = Σ_(q∈c) (w_q/W_c) L_q B_q`` the cell-mean Green
         strain operator, ``(L_q δH)_IJ = sym(F_qᵀ δH_q)_IJ``: sparse products only."""
         n, m = self._n, len(cell.moduli)
         local = np.asarray(cell.cells)
@@ -108,8 +102,7 @@ class Assembler:
         rows = np.broadcast_to(4 * local[:, None, None] + four[None, :, None], (n, 4, 4))
         cols = np.broadcast_to(4 * np.arange(n)[:, None, None] + four[None, None, :], (n, 4, 4))
         mean = sp.csr_array((values.ravel(), (rows.ravel(), cols.ravel())), shape=(4 * m, 4 * n))
-        test = mean @ self.gradient_operator_t.T            # B̃ (a transposed view, no copy)
-        trial = mean @ self._trial_operator() if self._has_test_gradients else test
+        strain = mean @ self.gradient_operator_t.T          # B (a transposed view, no copy)
         block = (area[:, None, None] * np.asarray(cell.moduli).reshape(m, 4, 4))
         block_rows = np.broadcast_to(4 * np.arange(m)[:, None, None] + four[None, :, None],
                                      (m, 4, 4))
@@ -117,23 +110,7 @@ class Assembler:
                                      (m, 4, 4))
         moduli = sp.csr_array((block.ravel(), (block_rows.ravel(), block_cols.ravel())),
                               shape=(4 * m, 4 * m))
-        return test.T @ (moduli @ trial)
-
-    def _trial_operator(self) -> sp.csr_array:
-        """``B`` from the trial gradients, built on first use (only a cell-coupled model with
-        corrected test gradients needs it besides ``B̃``)."""
-        if self._trial_operator_cache is None:
-            shape, n = self.shape, self._n
-            k, comp = shape.indices.shape[1], np.arange(2)
-            rows = np.broadcast_to(4 * np.arange(n)[:, None, None, None]
-                                   + 2 * comp[None, None, :, None] + comp[None, None, None, :],
-                                   (n, k, 2, 2))
-            cols = np.broadcast_to(2 * shape.indices[:, :, None, None]
-                                   + comp[None, None, :, None], (n, k, 2, 2))
-            vals = np.broadcast_to(shape.gradients[:, :, None, :], (n, k, 2, 2))
-            self._trial_operator_cache = sp.csr_array(
-                (vals.ravel(), (rows.ravel(), cols.ravel())), shape=(4 * n, self.size))
-        return self._trial_operator_cache
+        return strain.T @ (moduli @ strain)
 
     def _pointwise_tangent(self, tangent: np.ndarray) -> sp.csr_array:
         n = self._n

@@ -1,4 +1,7 @@
-"""Essential boundary conditions behind one interface: Lagrange multipliers or penalty.
+"""Essential boundary conditions as constraint rows: Lagrange multipliers or penalty.
+
+(Nitsche's method, the default for mesh-free bases, adds terms to the weak form instead of rows:
+:mod:`tensionfield.nitsche`; regions without edges, points, are collocated with multipliers.)
 
 Every constraint contributes rows ``G d = g`` built from the prescribed field ``ū`` sampled at
 points ``x_s`` of the region through a weight operator ``W`` (rows x samples):
@@ -226,7 +229,8 @@ def _is_identity(weights: sp.csr_array) -> bool:
             and np.array_equal(weights.indices, np.arange(n)) and np.all(weights.data == 1.0))
 
 
-def free_rigid_body_modes(system: ConstraintSystem, dof_positions: np.ndarray) -> list[str]:
+def free_rigid_body_modes(system: ConstraintSystem, dof_positions: np.ndarray,
+                          extra_rows: sp.sparray | None = None) -> list[str]:
     """Names of the rigid-body modes (x, y translation; rotation) the constraints leave free.
 
     Every basis here reproduces linear fields, so the coefficients ``d_I = r(x_I)`` of a rigid
@@ -239,9 +243,10 @@ def free_rigid_body_modes(system: ConstraintSystem, dof_positions: np.ndarray) -
     modes[:, 0, 0] = 1.0
     modes[:, 1, 1] = 1.0
     modes[:, 0, 2], modes[:, 1, 2] = -rel[:, 1], rel[:, 0]
-    if system.n_rows == 0:
+    rows = system.matrix if extra_rows is None else sp.vstack([system.matrix, extra_rows])
+    if rows.shape[0] == 0:
         return ["translation in x", "translation in y", "rotation"]
-    seen = system.matrix @ modes.reshape(-1, 3)              # (rows, 3)
+    seen = rows @ modes.reshape(-1, 3)                       # (rows, 3)
     _, sv, vt = np.linalg.svd(seen, full_matrices=True)
     sv = np.concatenate([sv, np.zeros(3 - len(sv))])
     # a mode is free when the constraints see it ~1e8 times less than the best-seen mode

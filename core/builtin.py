@@ -1,4 +1,4 @@
-"""The core's own components: the linear-elastic material and the Gauss integrator."""
+"""The core's own components: the linear-elastic material, the Gauss and the nodal integrator."""
 
 from __future__ import annotations
 
@@ -15,5 +15,6 @@ def tensionfield_constitutive_models():
 @hookimpl
 def tensionfield_integrators():
     from .integration import GAUSS_SPEC
+    from .nodal_integration import NODAL_SPEC
 
-    return [GAUSS_SPEC]
+    return [GAUSS_SPEC, NODAL_SPEC]

@@ -68,9 +68,16 @@ ROTATION_SCHEMA = Schema((
     Param("angle_deg", float, doc="rigid rotation of the region (degrees, anticlockwise)"),
     Param("center", list, [0.0, 0.0], "centre of the rotation [x, y]", check=_vector_check(2)),
     _NAME))
+BOUNDARY_METHODS = ("auto", "nitsche", "lagrange", "weak-lagrange", "penalty")
 BOUNDARY_SCHEMA = Schema((
-    Param("method", str, "lagrange", "essential-condition enforcement",
-          choices=("lagrange", "penalty", "weak-lagrange")),
+    Param("method", str, "auto", "essential-condition enforcement: nitsche (weak, consistent; "
+          "points are collocated), lagrange (multipliers at the nodes), weak-lagrange "
+          "(multiplier field on the edges), penalty; auto: the approximant's default (nitsche "
+          "for mesh-free bases, lagrange for finite elements)",
+          choices=BOUNDARY_METHODS),
+    Param("nitsche_parameter", float, 20.0, "γ of the Nitsche stabilisation β = γ c0 / h (c0 "
+          "the largest modulus of the membrane, h the boundary edge length)", minimum=0.0,
+          exclusive_minimum=True),
     Param("penalty", float, 1e8, "penalty factor relative to the mean stiffness diagonal",
           minimum=0.0, exclusive_minimum=True),
     Param("fixed", list, [], "fixed regions"),
@@ -87,7 +94,9 @@ TRACTION_SCHEMA = Schema((
     Param("normal", (float, type(None)), None,
           "normal traction p per unit length; p > 0 pulls along the outward normal",
           allow_callable=True),
-    Param("quadrature", int, 4, "Gauss points per boundary edge", minimum=1, maximum=10),
+    Param("quadrature", (int, type(None)), None, "Gauss points per boundary edge (Gauss "
+          "integration; default 4); nodal integration integrates on the points that close its "
+          "cells", minimum=1, maximum=10),
     _NAME))
 LOAD_SCHEMA = Schema((
     Param("point", list, [], "point loads"),
@@ -251,9 +260,11 @@ def validate(raw: Mapping) -> dict:
         raw["geometry"], raw.get("nodes", {}))
     tables["approximant"] = _component_table(raw, "approximant", "approximant")
     tables["material"] = _component_table(raw, "material", "constitutive")
-    tables["integration"] = _component_table(raw, "integration", "integrator",
-                                             default_type="gauss")
+    companions = approximant_companions(tables["approximant"])
+    tables["integration"] = _integration_table(raw, companions)
     boundary = BOUNDARY_SCHEMA.validate(raw.get("boundary", {}), "boundary")
+    if boundary["method"] == "auto":
+        boundary["method"] = companions["boundary"]["method"]
     boundary["fixed"] = _validate_list(boundary["fixed"], FIXED_SCHEMA, "boundary.fixed")
     boundary["displacement"] = _validate_list(boundary["displacement"], DISPLACEMENT_SCHEMA,
                                               "boundary.displacement")
@@ -267,6 +278,13 @@ def validate(raw: Mapping) -> dict:
         if (t["vector"] is None) == (t["normal"] is None):
             raise ConfigError(f"load.traction[{k}] needs exactly one of vector = [tx, ty] or "
                               f"normal = p")
+    if tables["integration"]["type"] != "gauss":
+        for k, t in enumerate(load["traction"]):
+            if t["quadrature"] is not None:
+                raise ConfigError(
+                    f"load.traction[{k}].quadrature applies to [integration] type = \"gauss\"; "
+                    f"{tables['integration']['type']} integration integrates tractions on the "
+                    f"points that close its cells (remove the key)")
     tables["load"] = load
     output = OUTPUT_SCHEMA.validate(raw.get("output", {}), "output")
     output["probes"] = _validate_list(output["probes"], PROBE_SCHEMA, "output.probes")
@@ -286,6 +304,31 @@ def validate(raw: Mapping) -> dict:
         raise ConfigError("[boundary] constrains nothing: add a [[boundary.fixed]] or "
                           "[[boundary.displacement]] region, or the problem has rigid-body modes")
     return tables
+
+
+def approximant_companions(approximant: Mapping) -> dict:
+    """The integrator and boundary method an approximant declares for its resolved table (its
+    spec's ``companions``): ``{"integration": {...}, "boundary": {"method": ...}}``."""
+    spec = get_registry().get("approximant", approximant["type"])
+    if spec.companions is None:
+        return {"integration": {"type": "gauss"}, "boundary": {"method": "lagrange"}}
+    return spec.companions(approximant)
+
+
+def _integration_table(raw: Mapping, companions: Mapping) -> dict:
+    """``[integration]``: as given, or the approximant's companion integrator where the type is
+    absent or ``"auto"`` (the companion's keys are defaults, the user's win)."""
+    table = dict(raw.get("integration", {}))
+    if table.get("type", "auto") != "auto":
+        return _component_table({"integration": table}, "integration", "integrator")
+    table.pop("type", None)
+    merged = {**companions["integration"], **table}
+    try:
+        return _component_table({"integration": merged}, "integration", "integrator")
+    except ConfigError as exc:
+        raise ConfigError(f"{exc} (the integrator defaults to {merged['type']!r} for this "
+                          f"approximant; set [integration] type = \"gauss\" to use Gauss "
+                          f"cells)") from None
 
 
 def _validate_list(items, schema: Schema, where: str) -> list[dict]:

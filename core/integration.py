@@ -50,16 +50,20 @@ class QuadratureRule:
     points : (n, 2) positions in the reference configuration
     weights : (n,) area weights (sum = domain area)
     cells : (n,) background cell of each point (-1 where a point belongs to no cell)
-    shape : shape functions (values and first derivatives) at the points
-    test_gradients : (n, k, 2) or None; gradients of the *test* functions when they differ from
-        ``shape.gradients`` (variationally consistent integration: a Petrov–Galerkin form)
+    shape : shape functions (values and first derivatives) at the points; for a nodal rule the
+        "derivatives" are the smoothed gradients of the nodal cells
+    stabilisation : an object with ``stiffness(moduli) -> csr`` (a constant stiffness added to
+        the weak form, e.g. :class:`~tensionfield.nodal_integration.SubcellStabilisation`), or
+        None
+    nodal : True when the points are the nodes, each weighted by its nodal cell (SCNI)
     """
 
     points: np.ndarray
     weights: np.ndarray
     cells: np.ndarray
     shape: ShapeFunctions
-    test_gradients: np.ndarray | None = None
+    stabilisation: object | None = None
+    nodal: bool = False
 
     @property
     def n_points(self) -> int:
@@ -78,9 +82,102 @@ class Integrator(abc.ABC):
         """``(points, weights, cells)`` of the rule (no shape functions)."""
 
     def prepare(self, discretisation: Discretisation, approximant: Approximant) -> QuadratureRule:
+        """The rule's points with their shape functions, followed by the Gauss points of every
+        boundary edge (:data:`BOUNDARY_ORDER` each) with weight zero: they add nothing to the
+        domain integrals, and give weakly imposed conditions the stress and gradient at the
+        boundary itself (:meth:`boundary_rule`)."""
         points, weights, cells = self.points(discretisation)
+        edges = discretisation.boundary_edges
+        bpoints, _, edge_of = segment_points(discretisation.nodes[edges[:, 0]],
+                                             discretisation.nodes[edges[:, 1]], BOUNDARY_ORDER)
+        bcells = boundary_edge_cells(discretisation)[edge_of]
+        points = np.concatenate([points, bpoints])
+        cells = np.concatenate([cells, bcells])
+        self._boundary_offset = len(weights)
+        weights = np.concatenate([weights, np.zeros(len(bpoints))])
         shape = approximant.evaluate(points, derivatives=1, cells=cells)
         return QuadratureRule(points, weights, cells, shape)
+
+    def boundary_rule(self, discretisation: Discretisation, approximant: Approximant,
+                      rule: QuadratureRule, edges: np.ndarray, order: int | None = None
+                      ) -> "BoundaryRule":
+        """Quadrature on boundary edges (indices into ``discretisation.boundary_edges``) for
+        tractions and weakly imposed conditions: ``order`` Gauss points per edge (default
+        :data:`BOUNDARY_ORDER`).  Each point is hosted by the rule point whose stress and
+        gradient operator stand for the boundary's: with the default order the zero-weight
+        point at the same position (:meth:`prepare`), else the nearest point of the edge's cell.
+        """
+        edges = np.asarray(edges, dtype=np.int64)
+        pairs = discretisation.boundary_edges[edges]
+        start, end = discretisation.nodes[pairs[:, 0]], discretisation.nodes[pairs[:, 1]]
+        q = order or BOUNDARY_ORDER
+        points, weights, edge_of = segment_points(start, end, q)
+        tangent = end - start
+        normal = np.column_stack([tangent[:, 1], -tangent[:, 0]])
+        normal /= np.linalg.norm(normal, axis=1)[:, None]
+        offset = getattr(self, "_boundary_offset", None)
+        if q == BOUNDARY_ORDER and offset is not None:
+            host = offset + (edges[:, None] * q + np.arange(q)).ravel()
+        else:
+            cell = boundary_edge_cells(discretisation)[edges][edge_of]
+            host = nearest_point_of_cell(rule, points, cell)
+        return BoundaryRule(points, weights, normal[edge_of], host, edge_of)
+
+
+#: Gauss points per boundary edge of the default boundary rule
+BOUNDARY_ORDER = 4
+
+
+@attrs.frozen(eq=False)
+class BoundaryRule:
+    """Quadrature points on boundary edges.
+
+    Attributes
+    ----------
+    points : (n, 2) reference positions
+    weights : (n,) length weights
+    normals : (n, 2) outward unit normals
+    host : (n,) the rule point whose stress and gradient operator the boundary point uses
+    edge : (n,) index of the point's edge in the edge list the rule was built for
+    """
+
+    points: np.ndarray
+    weights: np.ndarray
+    normals: np.ndarray
+    host: np.ndarray
+    edge: np.ndarray
+
+
+def boundary_edge_cells(discretisation: Discretisation) -> np.ndarray:
+    """The triangle of each boundary edge ``(B,)``."""
+    tri = discretisation.triangles
+    n = discretisation.n_nodes
+    a = tri.reshape(-1)
+    b = tri[:, [1, 2, 0]].reshape(-1)
+    keys = np.minimum(a, b) * n + np.maximum(a, b)
+    owner = np.repeat(np.arange(len(tri)), 3)
+    order = np.argsort(keys, kind="stable")
+    e = discretisation.boundary_edges
+    wanted = np.minimum(e[:, 0], e[:, 1]) * n + np.maximum(e[:, 0], e[:, 1])
+    pos = np.searchsorted(keys[order], wanted)
+    return owner[order][pos]
+
+
+def nearest_point_of_cell(rule: QuadratureRule, points: np.ndarray, cell: np.ndarray
+                          ) -> np.ndarray:
+    """For each point, the nearest rule point whose cell is ``cell`` (the rule's points of a
+    cell are found by sorting, no loop over points)."""
+    order = np.argsort(rule.cells, kind="stable")
+    sorted_cells = rule.cells[order]
+    first = np.searchsorted(sorted_cells, cell, side="left")
+    count = np.searchsorted(sorted_cells, cell, side="right") - first
+    width = max(int(count.max(initial=1)), 1)
+    slots = first[:, None] + np.arange(width)
+    valid = np.arange(width) < count[:, None]
+    candidates = order[np.minimum(slots, len(order) - 1)]
+    dist = np.linalg.norm(rule.points[candidates] - points[:, None, :], axis=-1)
+    dist = np.where(valid, dist, np.inf)
+    return candidates[np.arange(len(points)), np.argmin(dist, axis=1)]
 
 
 def triangle_points(vertices: np.ndarray, order: int):
@@ -110,43 +207,6 @@ def subdivide_triangles(vertices: np.ndarray, levels: int) -> tuple[np.ndarray, 
     return vertices, parent
 
 
-def consistent_test_gradients(discretisation: Discretisation, approximant: Approximant,
-                              weights: np.ndarray, shape: ShapeFunctions,
-                              boundary_points: int = 5) -> np.ndarray:
-    """Test-function gradients satisfying the integration constraint exactly (linear VCI).
-
-    Galerkin exactness for linear fields needs ``∫ ∇Ψ_I dA = ∮ Ψ_I n ds`` for every dof, which
-    Gauss quadrature of mesh-free shape functions breaks.  Following Chen, Hillman & Rüter (2013,
-    *IJNME* 95:387) the test gradients become ``∇Ψ_I + ξ_I Ψ_I`` with the constant
-    ``ξ_I = (∮ Ψ_I n ds - Σ_q w_q ∇Ψ_I) / Σ_q w_q Ψ_I`` per dof, which restores the constraint
-    under the same quadrature; the trial gradients are unchanged, so gradients of linear fields
-    stay exact and the linear patch test passes to round-off (with a consistent boundary
-    treatment).
-    """
-    n_dofs = shape.n_dofs
-    idx = shape.indices.ravel()
-    volume_gradient = np.stack([np.bincount(idx, weights=(shape.gradients[..., d]
-                                                          * weights[:, None]).ravel(),
-                                            minlength=n_dofs) for d in range(2)], axis=1)
-    mass = np.bincount(idx, weights=(shape.values * weights[:, None]).ravel(), minlength=n_dofs)
-    edges = discretisation.boundary_edges
-    start, end = discretisation.nodes[edges[:, 0]], discretisation.nodes[edges[:, 1]]
-    bpoints, bweights, segment = segment_points(start, end, boundary_points)
-    tangent = end - start
-    outward = np.column_stack([tangent[:, 1], -tangent[:, 0]])
-    outward /= np.linalg.norm(outward, axis=1)[:, None]
-    bshape = approximant.evaluate(bpoints, derivatives=0)
-    bidx = bshape.indices.ravel()
-    flux = np.stack([np.bincount(bidx, weights=(bshape.values * (bweights * outward[segment, d])
-                                                [:, None]).ravel(), minlength=n_dofs)
-                     for d in range(2)], axis=1)
-    scale = np.abs(mass).max()
-    tiny = np.abs(mass) < 1e-12 * scale
-    correction = np.where(tiny[:, None], 0.0,
-                          (flux - volume_gradient) / np.where(tiny, 1.0, mass)[:, None])
-    return shape.gradients + correction[shape.indices] * shape.values[..., None]
-
-
 class GaussIntegrator(Integrator):
     """Gauss quadrature on the background triangles: 1, 3, 6 or 7 points per cell, optionally
     on each cell's ``4**subdivisions`` midpoint sub-triangles.
@@ -154,31 +214,21 @@ class GaussIntegrator(Integrator):
     Mesh-free shape functions are rational and their supports do not align with the cells, so
     Gauss quadrature leaves an integration error that does not shrink when cells and supports are
     refined together; subdividing the cells lowers it (the paper's "cells much smaller than the
-    support", §5.3).
+    support", §5.3).  With mesh-free bases this is the paper's recipe and fails the linear
+    patch test (README, "Defaults"); the consistent choice is ``nodal``.
     """
 
     name = "gauss"
 
-    def __init__(self, points: int = 3, subdivisions: int = 0, correction: str = "none",
-                 boundary_points: int = 5):
+    def __init__(self, points: int = 3, subdivisions: int = 0):
         self.order = int(points)
         self.subdivisions = int(subdivisions)
-        self.correction = correction
-        self.boundary_points = int(boundary_points)
         self.exact_degree = TRIANGLE_RULES[self.order][2]
 
     def points(self, discretisation):
         cells, parent = subdivide_triangles(discretisation.cell_vertices(), self.subdivisions)
         points, weights, sub = triangle_points(cells, self.order)
         return points, weights, parent[sub]
-
-    def prepare(self, discretisation, approximant):
-        rule = super().prepare(discretisation, approximant)
-        if self.correction == "none":
-            return rule
-        test = consistent_test_gradients(discretisation, approximant, rule.weights, rule.shape,
-                                         self.boundary_points)
-        return QuadratureRule(rule.points, rule.weights, rule.cells, rule.shape, test)
 
 
 def segment_points(start: np.ndarray, end: np.ndarray, order: int):
@@ -197,10 +247,5 @@ GAUSS_SPEC = IntegratorSpec(
     schema=Schema((Param("points", int, 3, "Gauss points per background triangle",
                          choices=tuple(TRIANGLE_RULES)),
                    Param("subdivisions", int, 0, "split each cell into 4**subdivisions "
-                         "sub-triangles for the quadrature", minimum=0, maximum=5),
-                   Param("correction", str, "none", "none, or vci: variationally consistent "
-                         "test gradients (exact linear patch test for mesh-free bases)",
-                         choices=("none", "vci")),
-                   Param("boundary_points", int, 5, "Gauss points per boundary edge for the "
-                         "vci boundary integral", minimum=1, maximum=10))),
+                         "sub-triangles for the quadrature", minimum=0, maximum=5))),
     description="Gauss quadrature on the background Delaunay triangles (1/3/6/7 points)")

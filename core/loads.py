@@ -6,8 +6,7 @@ import numpy as np
 
 from .approximant import Approximant
 from .assembly import load_vector
-from .discretisation import Discretisation
-from .integration import QuadratureRule, segment_points
+from .integration import BoundaryRule, QuadratureRule
 
 
 def _as_field(value, points: np.ndarray) -> np.ndarray:
@@ -24,27 +23,23 @@ def point_load_vector(approximant: Approximant, positions: np.ndarray, forces: n
     return load_vector(shape, np.asarray(forces, float))
 
 
-def traction_vector(discretisation: Discretisation, approximant: Approximant,
-                    edges: np.ndarray, vector=None, normal=None, order: int = 4) -> np.ndarray:
-    """``∫ t · η ds`` over boundary edges (force per unit length, reference configuration).
+def traction_vector(approximant: Approximant, rule: BoundaryRule, vector=None,
+                    normal=None) -> np.ndarray:
+    """``∫ t · η ds`` over boundary edges (force per unit length, reference configuration),
+    with the integrator's boundary rule (for nodal integration, the points that close the nodal
+    cells: the linear patch test needs the two to agree).
 
     ``vector`` is ``[tx, ty]`` or a callable of positions; ``normal`` is ``p`` (or a callable),
     applied along the outward normal of each edge.
     """
-    e = discretisation.boundary_edges[edges]
-    start, end = discretisation.nodes[e[:, 0]], discretisation.nodes[e[:, 1]]
-    points, weights, segment = segment_points(start, end, order)
+    points = rule.points
     if vector is not None:
         t = _as_field(vector, points)
     else:
-        tangent = end - start
-        # domain on the left of each oriented boundary edge: outward normal = (t_y, -t_x)
-        outward = np.column_stack([tangent[:, 1], -tangent[:, 0]])
-        outward /= np.linalg.norm(outward, axis=1)[:, None]
         p = normal(points) if callable(normal) else np.full(len(points), float(normal))
-        t = np.asarray(p, float)[:, None] * outward[segment]
+        t = np.asarray(p, float)[:, None] * rule.normals
     shape = approximant.evaluate(points, derivatives=0)
-    return load_vector(shape, t * weights[:, None])
+    return load_vector(shape, t * rule.weights[:, None])
 
 
 def body_force_vector(rule: QuadratureRule, body) -> np.ndarray:

@@ -179,6 +179,11 @@ class Equilibrium:
         response = p.model.evaluate(F, cells=p.rule.cells, weights=p.rule.weights)
         t = self._time("constitutive", t)
         f_int = p.assembler.internal_force(response.membrane_force)
+        if p.stabilisation is not None:
+            f_int = f_int + p.stabilisation @ d
+        weak = None
+        if p.nitsche is not None:
+            weak = p.nitsche.force(d, s, response)
         if self.method == "penalty" and self.penalty is None:
             K = p.assembler.tangent(response.tangent, response.cell_tangent)
             self.penalty = (p.config["boundary"]["penalty"]
@@ -191,6 +196,8 @@ class Equilibrium:
             reaction = self.penalty * (self.G.T @ violation)
         else:
             reaction = self.G.T @ lam
+        if weak is not None:
+            reaction = reaction + weak
         residual = f_int - f_ext + reaction
         scale = max(np.linalg.norm(f_ext), np.linalg.norm(f_int), np.linalg.norm(reaction))
         reference = response.membrane_force
@@ -223,8 +230,8 @@ class Equilibrium:
             F = np.broadcast_to(IDENTITY, (len(p.rule.weights), 2, 2))
             response = p.model.evaluate(F, cells=p.rule.cells, weights=p.rule.weights)
             t = self._time("constitutive", t)
-            self._initial_tangent = p.assembler.tangent(response.tangent,
-                                                        response.cell_tangent)
+            self._initial_tangent = self._with_weak_terms(
+                p.assembler.tangent(response.tangent, response.cell_tangent), None)
             self._time("assembly", t)
         return self._initial_tangent
 
@@ -244,12 +251,15 @@ class Equilibrium:
             if damping > 0.0:
                 K0 = self.initial_tangent()
                 t = time.perf_counter()
-            K = p.assembler.tangent(ev.response.tangent, ev.response.cell_tangent)
+            K = self._with_weak_terms(
+                p.assembler.tangent(ev.response.tangent, ev.response.cell_tangent), ev.response)
             if damping > 0.0:
                 K = K + damping * K0
             t = self._time("assembly", t)
             if self.method == "penalty":
                 system = (K + self.penalty * (self.G.T @ self.G)).tocsc()
+            elif self.G.shape[0] == 0:
+                system = K.tocsc()
             else:
                 system = sp.block_array([[K, self.G.T], [self.G, None]], format="csc")
             delta = None
@@ -275,6 +285,16 @@ class Equilibrium:
         if not np.all(np.isfinite(delta)):
             raise FloatingPointError("the linear solve gave non-finite values")
         return delta
+
+    def _with_weak_terms(self, K: sp.csr_array, response) -> sp.csr_array:
+        """``K`` plus the integrator's stabilisation and the Nitsche Jacobian (``response``
+        None: at rest)."""
+        p = self.problem
+        if p.stabilisation is not None:
+            K = K + p.stabilisation
+        if p.nitsche is not None:
+            K = K + p.nitsche.stiffness(response, linear=p.model.is_linear)
+        return sp.csr_array(K)
 
     def _reuse(self, system, rhs, forcing) -> np.ndarray | None:
         """GMRES on ``system`` preconditioned by the last LU; ``None`` if it did not converge

@@ -58,8 +58,15 @@ class ComponentSpec:
 
 @attrs.frozen
 class ApproximantSpec(ComponentSpec):
-    """``factory(discretisation, **params) -> Approximant``."""
+    """``factory(discretisation, **params) -> Approximant``.
 
+    ``companions(table) -> {"integration": {"type": ..., ...}, "boundary": {"method": ...}}``
+    names the integrator and boundary method the approximant is consistent with, for its
+    resolved config table; they are the defaults of ``[integration]`` and ``[boundary] method``
+    (None: Gauss cells and collocated multipliers, right for interpolating bases).
+    """
+
+    companions: Callable[[dict], dict] | None = attrs.field(default=None, repr=False)
     kind = "approximant"
 
 

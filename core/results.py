@@ -56,7 +56,7 @@ def to_dataset(solution: Solution) -> xr.Dataset:
     u = lambda q: _units(q, units)  # noqa: E731
     disc, rule = problem.discretisation, problem.rule
     steps = solution.steps
-    names = [c.name for c in problem.constraints.constraints]
+    names = problem.constraint_names
 
     disp = np.stack([problem.node_shape.interpolate(s.coefficients) for s in steps])
     probe = np.stack([problem.probe_shape.interpolate(s.coefficients) for s in steps])

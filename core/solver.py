@@ -23,9 +23,10 @@ from .config import Config
 from .constitutive import ConstitutiveModel
 from .discretisation import Discretisation
 from .errors import ConfigError
-from .newton import IncrementFailed, StepResult, solve_steps
 from .integration import QuadratureRule
 from .loads import body_force_vector, point_load_vector, traction_vector
+from .newton import IncrementFailed, StepResult, solve_steps
+from .nitsche import NitscheCondition, NitscheTerms
 from .registry import get_registry
 
 
@@ -46,6 +47,16 @@ class Problem:
     probe_names: tuple[str, ...]
     probe_positions: np.ndarray
     timings: dict
+    nitsche: NitscheTerms | None = None
+    stabilisation: object | None = None     # constant stiffness (csr) of the integrator
+
+    @property
+    def constraint_names(self) -> list[str]:
+        """Names of every essential condition: the constraint rows' first, then Nitsche's."""
+        names = [c.name for c in self.constraints.constraints]
+        if self.nitsche is not None:
+            names += [c.name for c in self.nitsche.conditions]
+        return names
 
 
 @attrs.frozen(eq=False)
@@ -122,7 +133,8 @@ def build_components(config: Config, timings: dict | None = None) -> Components:
             f"[integration] integrates polynomials of degree {integrator.exact_degree} exactly, "
             f"but {approximant.name} {approximant.describe().get('order', '')} needs degree "
             f"{approximant.required_quadrature_degree} (else the stiffness is singular); use "
-            f"more points per cell (points = 3 integrates degree 2)")
+            f"[integration] type = \"gauss\" with enough points per cell (points = 3 "
+            f"integrates degree 2)")
     return Components(disc, regions, traction_regions, approximant, integrator, model)
 
 
@@ -137,7 +149,10 @@ def build_problem(config: Config) -> Problem:
     rule = parts.integrator.prepare(disc, approximant)
     t = _timed(timings, "shape_functions", t)
 
-    constraints = []
+    F_rest = np.broadcast_to(np.eye(2), (rule.n_points, 2, 2))
+    rest_tangent = model.evaluate(F_rest, cells=rule.cells, weights=rule.weights).tangent
+    method = bc["method"]
+    constraints, nitsche_conditions = [], []
     names = set()
     for (group, k), region in regions.items():
         item = bc[group][k]
@@ -151,32 +166,43 @@ def build_problem(config: Config) -> Problem:
             prescribed = rigid_rotation(item["angle_deg"], item["center"])
         else:
             prescribed = affine_displacement(item["value"], item["gradient"])
+        components = tuple(COMPONENT_INDEX[c] for c in item.get("components", ["x", "y"]))
+        if method == "nitsche" and len(region.edges):
+            brule = parts.integrator.boundary_rule(disc, approximant, rule, region.edges)
+            pairs = disc.boundary_edges[region.edges]
+            length = np.linalg.norm(disc.nodes[pairs[:, 1]] - disc.nodes[pairs[:, 0]], axis=1)
+            nitsche_conditions.append(NitscheCondition(name, brule, components, prescribed,
+                                                       length[brule.edge]))
+            continue
         # an interpolating basis is enforced exactly (and consistently) by collocation; its
         # trace has no room for the corner-split multiplier field (the saddle point would be
         # singular), so weak-lagrange applies to non-interpolating bases only
-        if (bc["method"] == "weak-lagrange" and len(region.edges)
+        if (method == "weak-lagrange" and len(region.edges)
                 and not approximant.interpolating):
             samples, weights = multiplier_field_operator(disc, region.edges)
         else:
             samples, weights = collocation_operator(
                 collocation_points(disc, approximant, region.nodes, region.edges))
-        components = item.get("components", ["x", "y"])
-        constraints.append(Constraint(name, samples, weights,
-                                      tuple(COMPONENT_INDEX[c] for c in components),
-                                      prescribed))
+        constraints.append(Constraint(name, samples, weights, components, prescribed))
     system = build_constraint_system(approximant, constraints)
-    free = free_rigid_body_modes(system, approximant.dof_positions)
+    nitsche = (NitscheTerms(nitsche_conditions, approximant, rule, rest_tangent,
+                            bc["nitsche_parameter"]) if nitsche_conditions else None)
+    free = free_rigid_body_modes(system, approximant.dof_positions,
+                                 None if nitsche is None else nitsche.seen_rows())
     if free:
         raise ConfigError(f"the boundary conditions leave rigid-body motion free "
                           f"({', '.join(free)}); constrain more components in [boundary]")
+    stabilisation = (None if rule.stabilisation is None
+                     else rule.stabilisation.stiffness(rest_tangent))
 
     external = np.zeros(2 * approximant.n_dofs)
     if loads["point"]:
         external += point_load_vector(approximant, [p["at"] for p in loads["point"]],
                                       [p["force"] for p in loads["point"]])
     for item, region in zip(loads["traction"], traction_regions):
-        external += traction_vector(disc, approximant, region.edges, item["vector"],
-                                    item["normal"], item["quadrature"])
+        brule = parts.integrator.boundary_rule(disc, approximant, rule, region.edges,
+                                               item["quadrature"])
+        external += traction_vector(approximant, brule, item["vector"], item["normal"])
     if loads["body"] is not None:
         external += body_force_vector(rule, loads["body"])
 
@@ -185,11 +211,11 @@ def build_problem(config: Config) -> Problem:
     probe_positions = np.array([p["at"] for p in probes], dtype=float).reshape(-1, 2)
     probe_shape = approximant.evaluate(probe_positions, derivatives=0)
     t = _timed(timings, "shape_functions", t)
-    assembler = Assembler(rule.shape, rule.weights, rule.test_gradients)
+    assembler = Assembler(rule.shape, rule.weights)
     _timed(timings, "assembly", t)
     return Problem(config, disc, approximant, rule, model, assembler, system, external,
                    node_shape, probe_shape, tuple(p["name"] for p in probes), probe_positions,
-                   timings)
+                   timings, nitsche, stabilisation)
 
 
 def solve(problem: Problem) -> Solution:
@@ -214,4 +240,9 @@ def constraint_reactions(solution: Solution, step: StepResult):
     for constraint in problem.constraints.constraints:
         shape = problem.approximant.evaluate(constraint.samples, derivatives=0)
         deformed.append(constraint.samples + shape.interpolate(step.coefficients))
-    return problem.constraints.reactions(step.multipliers, deformed)
+    force, moment = problem.constraints.reactions(step.multipliers, deformed)
+    if problem.nitsche is not None:
+        f, m = problem.nitsche.reactions(step.coefficients.reshape(-1), step.load_factor,
+                                         step.response)
+        force, moment = np.concatenate([force, f]), np.concatenate([moment, m])
+    return force, moment

@@ -55,10 +55,15 @@ class TestGauss(IntegratorContract):
               {"points": 3, "subdivisions": 1}]
 
 
+class TestNodal(IntegratorContract):
+    name = "nodal"
+    params = [{}, {"segment_points": 1, "stabilisation": "none"}, {"segment_points": 3}]
+
+
 def test_every_registered_component_is_covered():
     from tensionfield.registry import get_registry
 
     reg = get_registry()
     assert sorted(reg.names("constitutive")) == sorted(
         ["linear-elastic", "unrelaxed", "roddeman", "beta-continuous", "slack-extended"])
-    assert sorted(reg.names("integrator")) == ["gauss"]
+    assert sorted(reg.names("integrator")) == ["gauss", "nodal"]

@@ -309,7 +309,10 @@ class ConstitutiveContract:
 def check_integrator_exactness(integrator, discretisation):
     """The rule integrates monomials of its declared degree exactly over the cells."""
     points, weights, cells = integrator.points(discretisation)
-    assert np.all((cells >= 0) & (cells < len(discretisation.triangles)))
+    if getattr(integrator, "nodal", False):
+        assert len(points) <= discretisation.n_nodes and np.all(weights > 0)
+    else:
+        assert np.all((cells >= 0) & (cells < len(discretisation.triangles)))
     area = discretisation.cell_areas().sum()
     assert abs(weights.sum() - area) < 1e-12 * area
     # reference: the degree-5 rule on each cell's 16 sub-triangles (exact up to degree 5)
@@ -324,6 +327,29 @@ def check_integrator_exactness(integrator, discretisation):
     got = weights @ monomials(z, degree)
     err = np.abs(got - exact).max() / area
     assert err < 1e-12, f"{integrator.name}: degree-{degree} monomials integrated with {err:.2e}"
+
+
+def check_integration_constraint(integrator, discretisation, approximant, tolerance=1e-12):
+    """Assert ``Σ_q w_q ∇Ψ_I(x_q) = ∮ Ψ_I n ds`` (the integrator's boundary rule on every
+    boundary edge) for every dof, relative to ``max_I ∮ |Ψ_I| ds``."""
+    rule = integrator.prepare(discretisation, approximant)
+    n = approximant.n_dofs
+    idx = rule.shape.indices.ravel()
+    volume = np.stack([np.bincount(idx, weights=(rule.shape.gradients[..., d]
+                                                 * rule.weights[:, None]).ravel(), minlength=n)
+                       for d in range(2)], axis=1)
+    edges = np.arange(len(discretisation.boundary_edges))
+    boundary = integrator.boundary_rule(discretisation, approximant, rule, edges)
+    shape = approximant.evaluate(boundary.points, derivatives=0)
+    bidx = shape.indices.ravel()
+    flux = np.stack([np.bincount(bidx, weights=(shape.values * (boundary.weights
+                                                                * boundary.normals[:, d])[:, None]
+                                                 ).ravel(), minlength=n) for d in range(2)],
+                    axis=1)
+    scale = np.bincount(bidx, weights=np.abs(shape.values * boundary.weights[:, None]).ravel(),
+                        minlength=n).max()
+    err = np.abs(volume - flux).max() / scale
+    assert err < tolerance, f"{integrator.name}: integration constraint violated by {err:.2e}"
 
 
 class IntegratorContract:
@@ -346,6 +372,14 @@ class IntegratorContract:
 
     def test_exactness(self, integrator, discretisation):
         check_integrator_exactness(integrator, discretisation)
+
+    def test_integration_constraint(self, integrator, discretisation):
+        """``Σ_q w_q ∇Ψ_I(x_q) = ∮ Ψ_I n ds`` for every dof, the boundary integral taken with
+        the integrator's own boundary rule (P1 shape functions: Gauss cells satisfy it
+        exactly, nodal cells by the divergence theorem) — the condition of an exact linear
+        patch test."""
+        check_integration_constraint(integrator, discretisation,
+                                     build_approximant("fem", discretisation))
 
     def test_rule_carries_shape_functions(self, integrator, discretisation):
         approximant = build_approximant("fem", discretisation)

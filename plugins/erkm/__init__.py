@@ -8,6 +8,7 @@ polynomials of ``degree`` together with their first and second derivatives (Eqs.
 from __future__ import annotations
 
 from tensionfield.meshfree import kernel_params
+from tensionfield.recipes import meshfree_companions
 from tensionfield.registry import ApproximantSpec, hookimpl
 from tensionfield.schema import Param, Schema
 
@@ -17,6 +18,7 @@ __all__ = ["ErkmApproximant", "ERKM_SPEC"]
 
 ERKM_SPEC = ApproximantSpec(
     name="erkm",
+    companions=meshfree_companions,
     factory=ErkmApproximant,
     schema=Schema(kernel_params("quartic", default_degree=3) + (
         Param("knots", str, "auto", "B-spline knots: 'open' (rectangle grids), 'closed' (any "

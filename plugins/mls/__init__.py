@@ -6,6 +6,7 @@ Registers the approximant ``"mls"``; the formulation is in :mod:`.moving_least_s
 from __future__ import annotations
 
 from tensionfield.meshfree import kernel_params
+from tensionfield.recipes import meshfree_companions
 from tensionfield.registry import ApproximantSpec, hookimpl
 from tensionfield.schema import Schema
 
@@ -20,5 +21,6 @@ SCHEMA = Schema(kernel_params("quartic-spline", smooth_window_required=True, def
 @hookimpl
 def tensionfield_approximants():
     return [ApproximantSpec(
+        companions=meshfree_companions,
         name="mls", factory=MlsApproximant, schema=SCHEMA,
         description="moving least squares (Lancaster-Salkauskas) with full derivatives")]

@@ -7,6 +7,7 @@ with direct or implicit (synchronised) gradients, see :mod:`.corrected_kernel`.
 from __future__ import annotations
 
 from tensionfield.meshfree import kernel_params
+from tensionfield.recipes import meshfree_companions
 from tensionfield.registry import ApproximantSpec, hookimpl
 from tensionfield.schema import Param, Schema
 
@@ -26,6 +27,7 @@ SCHEMA = Schema(kernel_params("quartic-spline", smooth_window_required=False, de
 @hookimpl
 def tensionfield_approximants():
     return [ApproximantSpec(
+        companions=meshfree_companions,
         name="rkpm", factory=RkpmApproximant, schema=SCHEMA,
         description="reproducing kernel particle method (Liu et al. 1995), direct or implicit "
                     "gradients")]

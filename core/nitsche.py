@@ -1,0 +1,209 @@
+"""Nitsche's method for essential conditions on boundary edges (fixed, displacement, rotation).
+
+On a constrained part ``Γ_c`` with prescribed ``ū`` and the projection ``P_c`` onto the
+constrained components, the residual gains (symmetric variant, Nitsche 1971)::
+
+    R(u; v) += - ∮ P_c(P N)·v ds - ∮ P_c(C₀:∇v N)·(u - ū) ds + ∮ β P_c(u - ū)·v ds
+
+``P N`` is the traction of the first Piola membrane force, ``C₀`` the material's tangent at rest.
+The first term is the boundary integral of integration by parts that a function not vanishing on
+``Γ_c`` leaves (consistency); the second symmetrises the small-strain system (``A = C₀`` there) and
+vanishes for the exact solution, so consistency holds for finite kinematics too, where the tangent
+``A(u)`` of the first term makes the (exact) Jacobian non-symmetric; the third makes the form
+coercive for ``β = γ c₀ / h`` with ``c₀`` the largest eigenvalue of ``C₀``, ``h`` the length of
+the boundary edge and ``γ`` dimensionless (``[boundary] nitsche_parameter``).  An exact linear
+field satisfies the discrete equations exactly: with a consistent integrator (nodal
+integration, whose boundary rule closes its cells) the linear patch test passes to round-off.
+
+The traction and ``∇v`` at a boundary point are those of its *host* rule point (the nodal cell
+that the boundary point closes, or for Gauss cells the nearest point of the edge's triangle), so
+the model is never evaluated twice.  The reaction of the support on the body is
+``∮ P_c(P N - β (u - ū)) ds``; with the internal forces (``Σ_I ∇Ψ_I = 0``) it balances the loads
+exactly at equilibrium.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import attrs
+import numpy as np
+import scipy.sparse as sp
+
+from .approximant import Approximant
+from .constitutive import MaterialResponse
+from .integration import BoundaryRule, QuadratureRule
+
+#: default γ of ``β = γ c₀ / h``
+NITSCHE_PARAMETER = 20.0
+
+
+@attrs.frozen(eq=False)
+class NitscheCondition:
+    """One configured condition on boundary edges."""
+
+    name: str
+    rule: BoundaryRule
+    components: tuple[int, ...]
+    prescribed: Callable[[np.ndarray, float], np.ndarray]
+    edge_length: np.ndarray           # (n,) length of each point's boundary edge
+
+
+def value_operator(indices: np.ndarray, values: np.ndarray, n_dofs: int) -> sp.csr_array:
+    """``(2n, 2 n_dofs)``: row ``2b + i`` gives ``u_i(x_b)`` from interleaved coefficients."""
+    n, k = indices.shape
+    comp = np.arange(2)
+    rows = np.broadcast_to(2 * np.arange(n)[:, None, None] + comp[None, None, :], (n, k, 2))
+    cols = np.broadcast_to(2 * indices[:, :, None] + comp[None, None, :], (n, k, 2))
+    vals = np.broadcast_to(values[:, :, None], (n, k, 2))
+    return sp.csr_array((vals.ravel(), (rows.ravel(), cols.ravel())), shape=(2 * n, 2 * n_dofs))
+
+
+def gradient_operator(indices: np.ndarray, gradients: np.ndarray, n_dofs: int) -> sp.csr_array:
+    """``(4n, 2 n_dofs)``: row ``4b + 2i + J`` gives ``∂u_i/∂X_J``."""
+    n, k = indices.shape
+    comp = np.arange(2)
+    rows = np.broadcast_to(4 * np.arange(n)[:, None, None, None] + 2 * comp[None, None, :, None]
+                           + comp[None, None, None, :], (n, k, 2, 2))
+    cols = np.broadcast_to(2 * indices[:, :, None, None] + comp[None, None, :, None],
+                           (n, k, 2, 2))
+    vals = np.broadcast_to(gradients[:, :, None, :], (n, k, 2, 2))
+    return sp.csr_array((vals.ravel(), (rows.ravel(), cols.ravel())), shape=(4 * n, 2 * n_dofs))
+
+
+def block_diagonal(blocks: np.ndarray) -> sp.csr_array:
+    """Sparse block-diagonal matrix of ``(n, r, c)`` blocks."""
+    n, r, c = blocks.shape
+    rows = np.broadcast_to(r * np.arange(n)[:, None, None] + np.arange(r)[None, :, None],
+                           (n, r, c))
+    cols = np.broadcast_to(c * np.arange(n)[:, None, None] + np.arange(c)[None, None, :],
+                           (n, r, c))
+    return sp.csr_array((blocks.ravel(), (rows.ravel(), cols.ravel())), shape=(n * r, n * c))
+
+
+def effective_tangent(response: MaterialResponse, points: np.ndarray) -> np.ndarray:
+    """``dP/dF`` at rule points: the pointwise tangent plus, for a cell-coupled model whose cell
+    holds that point alone (nodal integration), the cell part ``F ΔC F`` (for cells of several
+    points the cell coupling is left out: the Newton matrix is then approximate there)."""
+    tangent = np.array(response.tangent[points])
+    cell = response.cell_tangent
+    if cell is not None:
+        cells = np.asarray(cell.cells)
+        alone = np.bincount(cells, minlength=len(cell.moduli))[cells[points]] == 1
+        F = np.asarray(cell.deformation_gradient)[points]
+        moduli = np.asarray(cell.moduli)[cells[points]]
+        extra = np.einsum("niK,nKJML,nkM->niJkL", F, moduli, F)
+        tangent[alone] += extra[alone]
+    return tangent
+
+
+class NitscheTerms:
+    """The Nitsche contributions of all conditions, with the operators built once.
+
+    Parameters
+    ----------
+    conditions : the conditions, each with its boundary rule
+    approximant, rule : the basis and the domain quadrature (hosts index its points)
+    rest_tangent : (n_points, 2, 2, 2, 2) the material tangent at rest at the rule points
+    parameter : γ of ``β = γ c₀ / h``
+    """
+
+    def __init__(self, conditions: list[NitscheCondition], approximant: Approximant,
+                 rule: QuadratureRule, rest_tangent: np.ndarray,
+                 parameter: float = NITSCHE_PARAMETER):
+        self.conditions = tuple(conditions)
+        self.parameter = float(parameter)
+        cat = np.concatenate
+        self.points = cat([c.rule.points for c in conditions])
+        self.weights = cat([c.rule.weights for c in conditions])
+        self.normals = cat([c.rule.normals for c in conditions])
+        self.host = cat([c.rule.host for c in conditions])
+        self.condition = cat([np.full(len(c.rule.weights), k) for k, c in enumerate(conditions)])
+        mask = np.zeros((len(self.weights), 2))
+        for k, c in enumerate(conditions):
+            mask[np.ix_(self.condition == k, list(c.components))] = 1.0
+        self.mask = mask
+        n_dofs = approximant.n_dofs
+        self.size = 2 * n_dofs
+        shape = approximant.evaluate(self.points, derivatives=0)
+        self.values = value_operator(shape.indices, shape.values, n_dofs)
+        self.gradients = gradient_operator(rule.shape.indices[self.host],
+                                           rule.shape.gradients[self.host], n_dofs)
+        self.rest = np.asarray(rest_tangent)[self.host]                 # C₀ at the hosts
+        c0 = np.linalg.eigvalsh(0.5 * (self.rest.reshape(-1, 4, 4)
+                                       + self.rest.reshape(-1, 4, 4).transpose(0, 2, 1)))[:, -1]
+        length = cat([c.edge_length for c in conditions])
+        self.beta = self.parameter * np.abs(c0) / length
+        # constant parts: β Vᵀ W P_c V  -  Bᵀ W T(C₀)ᵀ P_c V
+        wm = self.weights[:, None] * self.mask
+        self._penalty = (self.values.T @ (sp.diags_array((self.beta[:, None] * wm).ravel())
+                                          @ self.values)).tocsr()
+        t_rest = self._traction_map(self.rest)                          # (n, 2, 4)
+        sym = block_diagonal(np.transpose(t_rest * wm[:, :, None], (0, 2, 1)))   # (4n, 2n)
+        self._symmetric = (self.gradients.T @ (sym @ self.values)).tocsr()
+        self._constant = (self._penalty - self._symmetric).tocsr()
+        self._consistency_rest = None
+
+    def _traction_map(self, tangent: np.ndarray) -> np.ndarray:
+        """``T[b, i, (k, L)] = Σ_J A_iJkL N_J``: the traction's derivative by ``∇u`` ``(n, 2, 4)``."""
+        return np.einsum("biJkL,bJ->bikL", tangent, self.normals).reshape(-1, 2, 4)
+
+    def prescribed(self, load_factor: float) -> np.ndarray:
+        out = np.zeros((len(self.weights), 2))
+        for k, c in enumerate(self.conditions):
+            sel = self.condition == k
+            out[sel] = c.prescribed(self.points[sel], load_factor)
+        return out
+
+    def gap(self, d: np.ndarray, load_factor: float) -> np.ndarray:
+        """``P_c (u_h - ū)`` at the boundary points ``(n, 2)``."""
+        u = (self.values @ d).reshape(-1, 2)
+        return self.mask * (u - self.prescribed(load_factor))
+
+    def tractions(self, response: MaterialResponse) -> np.ndarray:
+        """``P_c (P N)`` at the boundary points from the hosts' membrane forces."""
+        P = np.asarray(response.membrane_force)[self.host]
+        return self.mask * np.einsum("biJ,bJ->bi", P, self.normals)
+
+    def force(self, d: np.ndarray, load_factor: float, response: MaterialResponse) -> np.ndarray:
+        """The residual contribution, flat ``2 n_dofs``."""
+        gap = self.gap(d, load_factor)
+        w = self.weights[:, None]
+        boundary = w * (self.beta[:, None] * gap - self.tractions(response))
+        stress = np.einsum("bi,biJkL,bJ->bkL", gap, self.rest, self.normals)
+        return self.values.T @ boundary.ravel() - self.gradients.T @ (w[:, :, None]
+                                                                       * stress).ravel()
+
+    def stiffness(self, response: MaterialResponse | None, linear: bool = False
+                  ) -> sp.csr_array:
+        """The exact Jacobian of :meth:`force` (``response`` None: at rest)."""
+        if response is None or linear:
+            if self._consistency_rest is None:
+                self._consistency_rest = self._consistency(self.rest)
+            consistency = self._consistency_rest
+        else:
+            consistency = self._consistency(effective_tangent(response, self.host))
+        return (self._constant - consistency).tocsr()
+
+    def _consistency(self, tangent: np.ndarray) -> sp.csr_array:
+        """``Vᵀ W P_c T(A) B`` (the derivative of the traction term, before its sign)."""
+        wm = self.weights[:, None] * self.mask
+        block = block_diagonal(self._traction_map(tangent) * wm[:, :, None])       # (2n, 4n)
+        return (self.values.T @ (block @ self.gradients)).tocsr()
+
+    def reactions(self, d: np.ndarray, load_factor: float, response: MaterialResponse):
+        """Per condition: the support's force on the body ``(m, 2)`` and its moment about the
+        origin, at deformed positions."""
+        gap = self.gap(d, load_factor)
+        local = self.weights[:, None] * (self.tractions(response) - self.beta[:, None] * gap)
+        m = len(self.conditions)
+        force = np.stack([np.bincount(self.condition, weights=local[:, i], minlength=m)
+                          for i in range(2)], axis=1)
+        x = self.points + (self.values @ d).reshape(-1, 2)
+        arm = x[:, 0] * local[:, 1] - x[:, 1] * local[:, 0]
+        return force, np.bincount(self.condition, weights=arm, minlength=m)
+
+    def seen_rows(self) -> sp.csr_array:
+        """``P_c V``: the rows through which the conditions see a motion (rigid-body check)."""
+        keep = self.mask.ravel() > 0
+        return self.values[np.flatnonzero(keep)]
