@@ -88,21 +88,10 @@ class Assembler:
         return out
 
     def _cell_tangent(self, cell: CellTangent) -> sp.csr_array:
-        """``Σ_c W_c Ḡ_cᵀ ΔC_c Ḡ_c`` with ``Ḡ_c = Σ_(q∈c) (w_q/W_c) L_q B_q`` the cell-mean Green
-        strain operator, ``(L_q δH)_IJ = sym(F_qᵀ δH_q)_IJ``: sparse products only."""
-        n, m = self._n, len(cell.moduli)
-        local = np.asarray(cell.cells)
-        area = np.bincount(local, weights=self.weights, minlength=m)
-        F = np.asarray(cell.deformation_gradient)
-        eye = np.eye(2)
-        strain_map = 0.5 * (np.einsum("qkI,JL->qIJkL", F, eye)
-                            + np.einsum("qkJ,IL->qIJkL", F, eye))
-        values = (self.weights / area[local])[:, None, None] * strain_map.reshape(n, 4, 4)
+        """``Σ_c W_c Ḡ_cᵀ ΔC_c Ḡ_c`` (see :meth:`cell_strain_operator`): sparse products only."""
+        strain, area = self.cell_strain_operator(cell)
+        m = len(cell.moduli)
         four = np.arange(4)
-        rows = np.broadcast_to(4 * local[:, None, None] + four[None, :, None], (n, 4, 4))
-        cols = np.broadcast_to(4 * np.arange(n)[:, None, None] + four[None, None, :], (n, 4, 4))
-        mean = sp.csr_array((values.ravel(), (rows.ravel(), cols.ravel())), shape=(4 * m, 4 * n))
-        strain = mean @ self.gradient_operator_t.T          # B (a transposed view, no copy)
         block = (area[:, None, None] * np.asarray(cell.moduli).reshape(m, 4, 4))
         block_rows = np.broadcast_to(4 * np.arange(m)[:, None, None] + four[None, :, None],
                                      (m, 4, 4))
@@ -111,6 +100,28 @@ class Assembler:
         moduli = sp.csr_array((block.ravel(), (block_rows.ravel(), block_cols.ravel())),
                               shape=(4 * m, 4 * m))
         return strain.T @ (moduli @ strain)
+
+    def cell_strain_operator(self, cell: CellTangent) -> tuple[sp.csr_array, np.ndarray]:
+        """``Ḡ`` ``(4m, 2 n_dofs)``, rows ``4c + 2I + J``: the variation of the cell-mean Green
+        strain ``Ḡ_c = Σ_(q∈c) (w_q/W_c) L_q B_q``, ``(L_q δH)_IJ = sym(F_qᵀ δH_q)_IJ``, and
+        the cell areas ``W_c``."""
+        n, m = self._n, len(cell.moduli)
+        local = np.asarray(cell.cells)
+        area = np.bincount(local, weights=self.weights, minlength=m)
+        F = np.asarray(cell.deformation_gradient)
+        eye = np.eye(2)
+        strain_map = 0.5 * (np.einsum("qkI,JL->qIJkL", F, eye)
+                            + np.einsum("qkJ,IL->qIJkL", F, eye))
+        count = np.bincount(local, minlength=m)
+        empty = area[local] <= 0            # zero-weight cells: the plain mean of their points
+        share = np.where(empty, 1.0 / np.maximum(count[local], 1),
+                         self.weights / np.where(empty, 1.0, area[local]))
+        values = share[:, None, None] * strain_map.reshape(n, 4, 4)
+        four = np.arange(4)
+        rows = np.broadcast_to(4 * local[:, None, None] + four[None, :, None], (n, 4, 4))
+        cols = np.broadcast_to(4 * np.arange(n)[:, None, None] + four[None, None, :], (n, 4, 4))
+        mean = sp.csr_array((values.ravel(), (rows.ravel(), cols.ravel())), shape=(4 * m, 4 * n))
+        return (mean @ self.gradient_operator_t.T).tocsr(), area   # B: a transposed view
 
     def _pointwise_tangent(self, tangent: np.ndarray) -> sp.csr_array:
         n = self._n

@@ -148,7 +148,7 @@ def _cmd_run(args) -> int:
     from .config import load_config
     from .newton import IncrementFailed
     from .results import to_dataset, write_dataset
-    from .solver import build_problem, solve
+    from .solver import build_problem, method_summary, solve
 
     start = time.perf_counter()
     config = load_config(args.config, args.set)
@@ -172,6 +172,7 @@ def _cmd_run(args) -> int:
     print(f"wrote {output}: {ds.sizes['node']} nodes, {ds.sizes['point']} integration points, "
           f"{len(solution.steps)} step(s), {last.iterations} iteration(s) in the last, "
           f"relative residual {last.residual_history[-1]:.2e}")
+    print(f"  method: {method_summary(solution.problem)}")
     print(f"  max |displacement component| = {umax:.6g} {ds.displacement.attrs['units']}")
     print("  Newton iterations per step: " + ", ".join(str(int(k)) for k in ds.iterations.values)
           + (f" ({int(ds.cutbacks.sum())} cut-backs)" if int(ds.cutbacks.sum()) else ""))

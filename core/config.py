@@ -155,6 +155,11 @@ SOLVER_SCHEMA = Schema((
           "residual, K0 the undeformed tangent; keeps wrinkled states from flipping back and "
           "forth, vanishes as r -> 0 (quadratic convergence kept); 0 turns it off",
           minimum=0.0),
+    Param("linear_solver", str, "auto", "auto: sparse Cholesky (CHOLMOD, the optional extra "
+          "tensionfield[cholmod]) for symmetric positive definite Newton systems (small strain "
+          "with Nitsche conditions), else LU; lu: SuperLU; cholesky: CHOLMOD; amg: pyamg "
+          "preconditioned CG (symmetric positive definite only)",
+          choices=("auto", "lu", "cholesky", "amg")),
     Param("max_cutbacks", int, 8, "halvings of a failing increment before giving up",
           minimum=0),
     Param("regularization", float, 1e-6, "fraction of the taut tangent added where a wrinkled "
@@ -261,6 +266,9 @@ def validate(raw: Mapping) -> dict:
     tables["approximant"] = _component_table(raw, "approximant", "approximant")
     tables["material"] = _component_table(raw, "material", "constitutive")
     companions = approximant_companions(tables["approximant"])
+    for key, value in companions.get("approximant", {}).items():
+        if tables["approximant"].get(key, value) is None:
+            tables["approximant"][key] = value
     tables["integration"] = _integration_table(raw, companions)
     boundary = BOUNDARY_SCHEMA.validate(raw.get("boundary", {}), "boundary")
     if boundary["method"] == "auto":

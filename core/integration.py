@@ -53,9 +53,11 @@ class QuadratureRule:
     shape : shape functions (values and first derivatives) at the points; for a nodal rule the
         "derivatives" are the smoothed gradients of the nodal cells
     stabilisation : an object with ``stiffness(moduli) -> csr`` (a constant stiffness added to
-        the weak form, e.g. :class:`~tensionfield.nodal_integration.SubcellStabilisation`), or
-        None
-    nodal : True when the points are the nodes, each weighted by its nodal cell (SCNI)
+        the weak form), or None
+    nodal : True for nodal integration: the first points are the nodes (weighted by their nodal
+        cells), any further ones smoothing sub-cells
+    background_cells : (n,) or None; the background triangle of each point where ``cells``
+        means something else (nodal integration: each point is its own cell)
     """
 
     points: np.ndarray
@@ -64,6 +66,13 @@ class QuadratureRule:
     shape: ShapeFunctions
     stabilisation: object | None = None
     nodal: bool = False
+    background_cells: np.ndarray | None = None
+
+    @property
+    def point_cells(self) -> np.ndarray:
+        """The background triangle of each point, -1 for a point in none (a nodal cell spans
+        several): what outputs average over."""
+        return self.cells if self.background_cells is None else self.background_cells
 
     @property
     def n_points(self) -> int:

@@ -1,10 +1,25 @@
 """Shared machinery of the kernel (moving-least-squares family) approximants: ERKM, MLS, RKPM.
 
-One place resolves the support (a multiple of ``a_min`` or an absolute radius), finds neighbours
-(:class:`~tensionfield.kernels.neighbours.NodeGrid`), forms scaled monomials ``H((x - x_i)/a)``,
-windows ``phi((x - x_i)/a)`` and the moment matrix ``M(x) = sum_i H H^T phi`` (Eq. 45),
+One place resolves the supports, finds neighbours
+(:class:`~tensionfield.kernels.neighbours.NodeGrid`), forms scaled monomials ``H((x - x_i)/s)``,
+windows ``phi(|x - x_i| / a_i)`` and the moment matrix ``M(x) = sum_i H H^T phi`` (Eq. 45),
 Cholesky-factors it, and evaluates in chunks of points written into preallocated arrays.
 Plugins implement :meth:`KernelApproximant._shape_chunk` with their own formula.
+
+Supports.  With ``support_sizing = "per-node"`` (the default) node ``I`` has its own window radius
+``a_I = support * a_min_I``, ``a_min_I`` the smallest radius of its window that keeps every moment
+matrix in the triangles invertible (:func:`~tensionfield.kernels.support.minimum_supports`):
+small where the nodes are dense or regular, large only near the corners and gaps that need it.
+With ``"uniform"`` every node has ``support * a_min``, ``a_min = max_I a_min_I`` (fixed by the
+worst sample point, as it always was); an absolute ``support_radius`` is uniform too.
+
+Two lengths.  The window of node ``i`` is scaled by its radius ``a_i``; the monomials by ONE
+length ``s`` for all nodes and points, the :attr:`~KernelApproximant.monomial_scale` (the mean
+window radius; in uniform sizing the window radius, as before).  ``s`` only conditions the moment
+matrix, and the formulas assume it constant: ``d/dx H((x - x_i)/s) = H' / s`` (MLS, RKPM direct
+gradients), ERKM's origin terms ``c_beta = (-1/s)^|beta| H^(beta)(0)`` (Eq. 49) and RKPM's
+synchronised gradients all come from differentiating ``H((x0 - y)/s)`` with ``s`` fixed; a scale
+moving with ``x`` (say ``a_i`` of the nearest node) would add terms ``ds/dx`` to each of them.
 
 Two backends compute the same things: ``"numpy"`` (whole-array operations, the reference) and
 ``"numba"`` (compiled loops of :mod:`tensionfield.kernels.compiled`, several times faster: no
@@ -27,14 +42,17 @@ from .discretisation import Discretisation
 from .errors import ApproximationError
 from .kernels.monomials import basis_size, moment_index, monomial_table
 from .kernels.neighbours import Neighbours, NodeGrid
-from .kernels.support import minimum_support
+from .kernels.support import minimum_supports
 from .kernels.windows import SMOOTH_WINDOWS, WINDOW_CODES, WINDOWS, radial_window
+from .recipes import RECIPES, meshfree_companions
 from .schema import Param
 
 #: reciprocal condition estimate below which a moment matrix counts as singular
 SINGULAR_RCOND = 1e-13
 #: ways of computing the kernel data (see the module docstring)
 BACKENDS = ("auto", "numba", "numpy")
+#: ways of sizing the window radii (see the module docstring)
+SUPPORT_SIZINGS = ("per-node", "uniform")
 
 
 def kernel_params(default_window: str, smooth_window_required: bool = False,
@@ -44,10 +62,24 @@ def kernel_params(default_window: str, smooth_window_required: bool = False,
     return (
         Param("degree", int, default_degree, "complete polynomial degree reproduced", minimum=0,
               maximum=6),
-        Param("support", float, 2.0, "window radius as a multiple of a_min (>= 1)", minimum=1.0),
+        Param("support", float, 2.0, "window radius as a multiple of the minimum support (>= 1): "
+              "of each node's a_min_I (support_sizing = 'per-node') or of the global a_min "
+              "('uniform')", minimum=1.0),
         Param("support_radius", (float, type(None)), None,
-              "absolute window radius; overrides support", minimum=0.0, exclusive_minimum=True),
-        Param("window", str, default_window, "window function", choices=windows),
+              "absolute window radius, the same for every node; overrides support and "
+              "support_sizing", minimum=0.0, exclusive_minimum=True),
+        Param("support_sizing", (str, type(None)), None, "per-node: each node's window radius "
+              "is support x its own minimum support a_min_I; uniform: support x a_min for every "
+              "node (a_min fixed by the worst sample point); default: per-node (the paper's "
+              "recipe: uniform)", choices=SUPPORT_SIZINGS + (None,)),
+        Param("recipe", str, "consistent", "consistent: nodal integration (SCNI) and Nitsche "
+              "conditions, exact linear patch test; shaw-roy-2007: the paper's Gauss cells, "
+              "collocated multipliers and one support for all nodes (fails the patch test; "
+              "README, Defaults)", choices=RECIPES),
+        Param("window", (str, type(None)) if default_window is None else str, default_window,
+              "window function" + (" (default from the recipe: quartic-spline; the paper's: "
+                                   "quartic)" if default_window is None else ""),
+              choices=windows + ((None,) if default_window is None else ())),
         Param("chunk_size", int, 512, "points evaluated per batch", minimum=1),
         Param("backend", str, "auto", "numba: compiled loops; numpy: array operations (the "
               "reference); auto: numba if installed", choices=BACKENDS),
@@ -72,9 +104,10 @@ def resolve_backend(name: str, owner: str) -> str:
 class KernelData:
     """Per-chunk local data: neighbours, monomials, window, moment matrix and its factor.
 
-    ``monomial_table[q, a, j] = H_a(z_qj)`` with ``z = (x - x_i) / a`` (``a`` the window radius),
-    one contiguous ``(m, k)`` block per point; :attr:`basis` is the same as ``(n, k, m)``.
-    ``window[q, j] = phi(|z_qj|)`` (zero on padding; the monomials there are finite but
+    ``monomial_table[q, a, j] = H_a(z_qj)`` with ``z = (x - x_i) / s`` (``s`` the
+    ``monomial_scale``, one length for all nodes), one contiguous ``(m, k)`` block per point;
+    :attr:`basis` is the same as ``(n, k, m)``.  ``window[q, j] = phi(|x_q - x_i| / a_i)``
+    (``a_i`` the node's window radius; zero on padding; the monomials there are finite but
     meaningless); ``window_gradient`` is ``grad_x phi`` when requested; ``cholesky`` is the
     lower factor of ``moment`` ``M(x_q)``.  ``neighbours`` lists the first ``leading[q]``
     columns as the nodes whose second-part box contains the point (ERKM's B-splines).
@@ -83,7 +116,7 @@ class KernelData:
     points: np.ndarray
     neighbours: Neighbours
     nodes: np.ndarray
-    window_radius: float
+    monomial_scale: float
     degree: int
     table: np.ndarray | None
     window: np.ndarray
@@ -116,8 +149,8 @@ class KernelData:
 
     @functools.cached_property
     def z(self) -> np.ndarray:
-        """The scaled offsets ``(x_q - x_i) / a``."""
-        return self.offsets / self.window_radius
+        """The scaled offsets ``(x_q - x_i) / s`` (``s`` the monomial scale)."""
+        return self.offsets / self.monomial_scale
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         """``M^{-1} rhs`` for ``rhs`` ``(n, m)`` or ``(n, m, r)``: substitution with the Cholesky
@@ -142,13 +175,48 @@ class KernelData:
 
 
 class KernelApproximant(Approximant):
-    """Base of the kernel approximants; subclasses set ``name`` and implement ``_shape_chunk``."""
+    """Base of the kernel approximants; subclasses set ``name`` and implement ``_shape_chunk``.
+
+    Attributes
+    ----------
+    a_min_per_node : (N,) array
+        ``a_min_I``, a window radius of each node keeping every moment matrix in the triangles
+        invertible (:func:`~tensionfield.kernels.support.minimum_supports`)
+    a_min : float
+        the global minimum support ``max_I a_min_I`` (the uniform sizing's unit, as it always
+        was: invertible moment matrices at the sample points)
+    support_sizing : {"per-node", "uniform"}
+        as configured; ``"uniform"`` whenever an absolute ``support_radius`` is given
+    support_factor : float
+        ``support``, or ``support_radius / a_min``
+    window_radii : (N,) array
+        the window radius ``a_I`` of each node
+    window_radius : float
+        the largest window radius (the radius of every window in uniform sizing)
+    monomial_scale : float
+        the one length ``s`` of the monomials ``H((x - x_i)/s)``: the mean window radius (the
+        window radius in uniform sizing)
+    support_radius : float
+        the radius of the support of every shape function (here the largest window radius)
+    """
 
     needs_window_gradient: ClassVar[bool] = False
 
     def __init__(self, discretisation: Discretisation, degree: int = 1, support: float = 2.0,
                  support_radius: float | None = None, window: str = "quartic",
-                 chunk_size: int = 512, backend: str = "auto"):
+                 chunk_size: int = 512, backend: str = "auto",
+                 support_sizing: str | None = None, recipe: str = "consistent"):
+        if recipe not in RECIPES:
+            raise ApproximationError(f"{self.name}: recipe must be one of "
+                                     f"{', '.join(map(repr, RECIPES))}, got {recipe!r}")
+        self.recipe = recipe
+        if support_sizing is None:
+            support_sizing = meshfree_companions({"recipe": recipe})["approximant"][
+                "support_sizing"]
+        if support_sizing not in SUPPORT_SIZINGS:
+            raise ApproximationError(
+                f"{self.name}: support_sizing must be one of "
+                f"{', '.join(map(repr, SUPPORT_SIZINGS))}, got {support_sizing!r}")
         self.discretisation = discretisation
         self.reproduces_degree = int(degree)
         self.n_basis = basis_size(degree)
@@ -157,7 +225,10 @@ class KernelApproximant(Approximant):
         self.backend = resolve_backend(backend, self.name)
         self.dof_positions = discretisation.nodes
         self.tree = cKDTree(discretisation.nodes)
-        self.a_min = minimum_support(self.tree, discretisation.sample_points(), degree)
+        self.a_min, self.a_min_per_node = minimum_supports(
+            self.tree, discretisation.nodes, discretisation.triangles, degree)
+        self.a_min_per_node.setflags(write=False)
+        n_nodes = len(self.a_min_per_node)
         if support_radius is not None:
             if support_radius < self.a_min:
                 raise ApproximationError(
@@ -165,18 +236,31 @@ class KernelApproximant(Approximant):
                     f"{self.a_min:.6g} (the smallest radius with invertible moment matrices for "
                     f"degree {degree}); use support_radius >= {self.a_min:.6g}, or give support as "
                     f"a multiple of a_min (support >= 1)")
-            self.window_radius = float(support_radius)
-            self.support_factor = self.window_radius / self.a_min
+            self.support_sizing = "uniform"
+            self.support_factor = float(support_radius) / self.a_min
+            self.window_radii = np.full(n_nodes, float(support_radius))
         else:
             if support < 1.0:
+                unit = "a_min_I (each node's minimum support)" if support_sizing == "per-node" \
+                    else "a_min"
                 raise ApproximationError(
-                    f"{self.name}: support = {support:g} x a_min is below 1; use support >= 1 "
-                    f"(a_min = {self.a_min:.6g})")
+                    f"{self.name}: support = {support:g} x {unit} is below 1; use support >= 1 "
+                    f"(a_min = {self.a_min:.6g}; a_min_I from "
+                    f"{self.a_min_per_node.min():.6g} to {self.a_min:.6g})")
+            self.support_sizing = support_sizing
             self.support_factor = float(support)
-            self.window_radius = self.support_factor * self.a_min
-        #: radius of the support of every shape function; the window's unless a subclass adds
-        #: a part of wider support (ERKM's B-splines)
+            unit = self.a_min_per_node if support_sizing == "per-node" \
+                else np.full(n_nodes, self.a_min)
+            self.window_radii = self.support_factor * unit
+        self.window_radii.setflags(write=False)
+        self.window_radius = float(self.window_radii.max())
+        # one length for the monomials (module docstring); uniform: the window radius itself
+        self.monomial_scale = (self.window_radius if self.support_sizing == "uniform"
+                               else float(self.window_radii.mean()))
+        #: radius of the support of every shape function; the largest window's unless a
+        #: subclass adds a part of wider support (ERKM's B-splines)
         self.support_radius = self.window_radius
+        self._inverse_window_radii = np.ascontiguousarray(1.0 / self.window_radii)
         self._node_grid: NodeGrid | None = None
         self._node_xy: tuple[np.ndarray, np.ndarray] | None = None
 
@@ -186,7 +270,13 @@ class KernelApproximant(Approximant):
         return self.backend == "numba"
 
     def describe(self) -> dict:
-        return {**super().describe(), "backend": self.backend}
+        """Traits as plain data, with the backend and the sizing of the window radii."""
+        return {**super().describe(), "backend": self.backend,
+                "support_sizing": self.support_sizing,
+                "support_factor": float(self.support_factor),
+                "window_radius_mean": float(self.window_radii.mean()),
+                "window_radius_max": float(self.window_radius),
+                "monomial_scale": float(self.monomial_scale)}
 
     # -- hooks for subclasses -------------------------------------------------------------
     def neighbour_radius(self) -> float:
@@ -233,7 +323,7 @@ class KernelApproximant(Approximant):
     def neighbours(self, points: np.ndarray) -> Neighbours:
         """Every node whose shape function may be non-zero at each point (see NodeGrid)."""
         points = self._checked(points)
-        return self.node_grid.neighbours(points, self.window_radius, self.neighbour_radius(),
+        return self.node_grid.neighbours(points, self.window_radii, self.neighbour_radius(),
                                          compiled=self.compiled)
 
     def _checked(self, points: np.ndarray) -> np.ndarray:
@@ -267,25 +357,26 @@ class KernelApproximant(Approximant):
         if not covered.all():
             bad = points[np.flatnonzero(~covered)[0]]
             raise ApproximationError(
-                f"{self.name}: point {bad.tolist()} lies outside every support (radius "
-                f"{self.window_radius:.6g}); it is outside the domain, or the support is too "
-                f"small: use support_radius > {self._distance_to_nearest(bad):.6g}")
+                f"{self.name}: point {bad.tolist()} lies outside every support ({self._radii()}"
+                f"); it is outside the domain, or the support is too small: use "
+                f"support_radius > {self._distance_to_nearest(bad):.6g}")
         return data
 
     def _numpy_kernel_data(self, points, neighbours, window_gradient) -> KernelData:
         nodes, mask = self.discretisation.nodes, neighbours.mask
         offsets = points[:, None, :] - nodes[neighbours.indices]
-        z = offsets / self.window_radius
+        z = offsets / self.monomial_scale
         table = monomial_table(z, self.reproduces_degree)
+        radii = self.window_radii[neighbours.indices]                       # a_i: (n, k)
         if window_gradient:
-            w, dw = radial_window(self.window_name, offsets, self.window_radius, gradient=True)
+            w, dw = radial_window(self.window_name, offsets, radii, gradient=True)
             dw = dw * mask[..., None]
         else:
-            w, dw = radial_window(self.window_name, offsets, self.window_radius), None
+            w, dw = radial_window(self.window_name, offsets, radii), None
         w = w * mask
         moment = np.matmul(table * w[:, None, :], table.transpose(0, 2, 1))
         cholesky = self._factor(moment, points) if w.any(axis=1).all() else None
-        return KernelData(points, neighbours, nodes, self.window_radius, self.reproduces_degree,
+        return KernelData(points, neighbours, nodes, self.monomial_scale, self.reproduces_degree,
                           table, w, dw, moment, cholesky)
 
     def _compiled_kernel_data(self, points, neighbours, window_gradient, workspace,
@@ -308,7 +399,8 @@ class KernelApproximant(Approximant):
         nodes = self.discretisation.nodes
         jit.kernel_data(np.ascontiguousarray(points[:, 0]), np.ascontiguousarray(points[:, 1]),
                         *self._node_coordinates(), neighbours.indices, neighbours.counts,
-                        1.0 / self.window_radius, self.reproduces_degree,
+                        self._inverse_window_radii, 1.0 / self.monomial_scale,
+                        self.reproduces_degree,
                         WINDOW_CODES[self.window_name], window_gradient, with_monomials,
                         moment_index(self.reproduces_degree), table, window,
                         gradient if gradient is not None else np.zeros((1, 1, 2)),
@@ -317,7 +409,7 @@ class KernelApproximant(Approximant):
         cholesky = None
         if covered.all():
             cholesky = self._factor(moment, points, lower, factored)
-        return KernelData(points, neighbours, nodes, self.window_radius, self.reproduces_degree,
+        return KernelData(points, neighbours, nodes, self.monomial_scale, self.reproduces_degree,
                           table if with_monomials else None, window, gradient, moment, cholesky)
 
     def _node_coordinates(self) -> tuple[np.ndarray, np.ndarray]:
@@ -337,6 +429,13 @@ class KernelApproximant(Approximant):
                 "window_gradient": np.empty(n * width * 2 if window_gradient else 0),
                 "moment": np.empty(n * m * m), "cholesky": np.empty(n * m * m),
                 "factored": np.empty(n, dtype=bool)}
+
+    def _radii(self) -> str:
+        """The window radii in words, for messages."""
+        if self.support_sizing == "uniform":
+            return f"window radius {self.window_radius:.6g}"
+        return (f"window radii {self.window_radii.min():.6g} to {self.window_radius:.6g}, "
+                f"{self.support_factor:g} x a_min_I per node")
 
     def _distance_to_nearest(self, point: np.ndarray) -> float:
         return float(self.tree.query(point)[0])
@@ -362,7 +461,7 @@ class KernelApproximant(Approximant):
             need = float(np.sort(self.tree.query(p, k=min(4 * self.n_basis, self.tree.n))[0])[-1])
             raise ApproximationError(
                 f"{self.name}: the moment matrix is singular at {p.tolist()} ({bad.size} point(s)) "
-                f"with window radius {self.window_radius:.6g}; the point is outside the domain "
+                f"with {self._radii()}; the point is outside the domain "
                 f"or the support is too small: use a larger support (a_min = {self.a_min:.6g}; "
                 f"about {need:.6g} covers this point)")
         return lower

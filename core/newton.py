@@ -15,8 +15,9 @@ near-free directions of a wrinkled tangent let whole rows of points along a tens
 predicted taut, and the state pattern then corrects by one cell per iteration (18–25 first-step
 iterations on the hub-torsion annulus at h = 10–5 mm; 8–10 with it).  A backtracking line
 search halves the step while the residual norm does not decrease.  The Newton system is
-factorised by SuperLU (reverse Cuthill–McKee order for the wide mesh-free stencils, COLAMD for
-sparse ones); later tangents are first solved by GMRES preconditioned with the last LU, to
+factorised by :func:`tensionfield.linear_solvers.factorise` (``[solver] linear_solver``: by
+default sparse Cholesky where the system is symmetric and scikit-sparse is installed, else
+SuperLU, in reverse Cuthill–McKee order for the wide mesh-free stencils, COLAMD for sparse ones); later tangents are first solved by GMRES preconditioned with the last LU, to
 ``LINEAR_TOLERANCE``, and factorised afresh only when that takes more than about half a
 factorisation's worth of LU solves.  An increment whose
 iterations fail (no convergence within ``max_iterations``, non-finite values, a residual
@@ -33,11 +34,11 @@ import attrs
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from .assembly import displacement_gradient
 from .constitutive import IDENTITY, MaterialResponse
 from .errors import SolverError
+from .linear_solvers import factorise, fill_reducing_ordering
 
 EPS = np.finfo(float).eps
 #: relative residual to which a Newton system is solved when GMRES (preconditioned by an earlier
@@ -72,64 +73,6 @@ def _relative(value: float, scale: float) -> float:
     if value == 0.0:
         return 0.0
     return float(value / scale) if scale > 1e-280 else float("inf")
-
-
-#: a banded (reverse Cuthill–McKee) ordering is taken when its envelope predicts a factor of at
-#: most this many times nnz(A); on the saddle-point systems measured COLAMD's factors held
-#: 12–17 nnz(A) (P1, P2 and ERKM), RCM's 4–9 nnz(A) for the wide mesh-free stencils (ERKM
-#: degree 3: 3.7x faster at 11 000 unknowns) but 33–36 nnz(A) for the sparse FEM ones
-BANDED_FILL_RATIO = 10.0
-
-
-def fill_reducing_ordering(matrix: sp.sparray) -> np.ndarray | None:
-    """A symmetric permutation for the LU of ``matrix``, or ``None`` for SuperLU's COLAMD.
-
-    Wide stencils (mesh-free supports couple each unknown with a few hundred others) make the
-    graph thick: minimum-degree orderings then fill far more than a band of the width of the
-    reverse Cuthill–McKee ordering, whose factor (without pivoting) lies inside the envelope
-    ``Σ_i (i - min_j{a_ij ≠ 0})``; sparse finite-element graphs are the other way round.
-    """
-    pattern = sp.csr_array(matrix)
-    order = reverse_cuthill_mckee(pattern, symmetric_mode=True)
-    permuted = pattern[order][:, order].tocsr()
-    rows = np.arange(permuted.shape[0])
-    first = rows.copy()                             # leftmost column of each row
-    filled = permuted.indptr[:-1] < permuted.indptr[1:]
-    first[filled] = np.minimum.reduceat(permuted.indices, permuted.indptr[:-1][filled])
-    envelope = int(np.sum(rows - np.minimum(first, rows)))
-    predicted = 2 * envelope + permuted.shape[0]
-    return order if predicted <= BANDED_FILL_RATIO * max(matrix.nnz, 1) else None
-
-
-class Factorisation:
-    """Sparse LU (SuperLU, partial pivoting) of the Newton system, in a given ordering."""
-
-    def __init__(self, matrix: sp.sparray, order: np.ndarray | None):
-        self.order = order
-        try:
-            if order is None:
-                self.lu = spla.splu(sp.csc_array(matrix), permc_spec="COLAMD")
-            else:
-                self.inverse = np.empty_like(order)
-                self.inverse[order] = np.arange(len(order))
-                self.lu = spla.splu(sp.csc_array(matrix[order][:, order]),
-                                    permc_spec="NATURAL")
-        except RuntimeError as exc:
-            raise SolverError(
-                f"the linear system is singular ({exc}): the boundary conditions leave a "
-                f"rigid-body motion free, or some degree of freedom carries no stiffness (a slack "
-                f"region without regularization); constrain more or set [solver] regularization "
-                f"> 0") from None
-
-    @property
-    def fill(self) -> int:
-        """nnz(L + U)."""
-        return self.lu.L.nnz + self.lu.U.nnz
-
-    def solve(self, rhs: np.ndarray) -> np.ndarray:
-        if self.order is None:
-            return self.lu.solve(rhs)
-        return self.lu.solve(rhs[self.order])[self.inverse]
 
 
 @attrs.frozen(eq=False)
@@ -269,7 +212,8 @@ class Equilibrium:
                 if self._order is False:
                     self._order = fill_reducing_ordering(system)
                 start = time.perf_counter()
-                self._lu = Factorisation(system, self._order)
+                self._lu = factorise(system, p.config["solver"]["linear_solver"],
+                                     order=self._order)
                 self.factor_time = time.perf_counter() - start
                 self.factorisations += 1
             self._system = system
@@ -277,14 +221,22 @@ class Equilibrium:
             delta = None
         if delta is None:
             start = time.perf_counter()
+            # (with one step of iterative refinement, which recovers the accuracy lost to
+            # threshold pivoting)
             delta = self._lu.solve(rhs)
             self.solve_time = time.perf_counter() - start
-            # one step of iterative refinement recovers the accuracy lost to threshold pivoting
-            delta += self._lu.solve(rhs - self._system @ delta)
         self._time("solve", t)
         if not np.all(np.isfinite(delta)):
             raise FloatingPointError("the linear solve gave non-finite values")
         return delta
+
+    def tangent(self, ev: Evaluation) -> sp.csr_array:
+        """The Jacobian of :attr:`Evaluation.residual` by the coefficients: the assembled
+        tangent plus the integrator's stabilisation and the Nitsche terms (not the constraint
+        rows)."""
+        p = self.problem
+        return self._with_weak_terms(
+            p.assembler.tangent(ev.response.tangent, ev.response.cell_tangent), ev.response)
 
     def _with_weak_terms(self, K: sp.csr_array, response) -> sp.csr_array:
         """``K`` plus the integrator's stabilisation and the Nitsche Jacobian (``response``
@@ -293,7 +245,8 @@ class Equilibrium:
         if p.stabilisation is not None:
             K = K + p.stabilisation
         if p.nitsche is not None:
-            K = K + p.nitsche.stiffness(response, linear=p.model.is_linear)
+            K = K + p.nitsche.stiffness(response, linear=p.model.is_linear,
+                                        assembler=p.assembler)
         return sp.csr_array(K)
 
     def _reuse(self, system, rhs, forcing) -> np.ndarray | None:
@@ -301,7 +254,7 @@ class Equilibrium:
         within the LU solves that cost about half a factorisation."""
         budget = int(np.clip(0.5 * self.factor_time / max(self.solve_time, 1e-9), 4, 40))
         n = system.shape[0]
-        preconditioner = spla.LinearOperator((n, n), matvec=self._lu.solve, dtype=float)
+        preconditioner = spla.LinearOperator((n, n), matvec=self._lu.apply, dtype=float)
         target = forcing * np.linalg.norm(rhs)
         delta, _ = spla.gmres(system, rhs, M=preconditioner, rtol=forcing, atol=0.0,
                               restart=budget, maxiter=1)

@@ -81,22 +81,6 @@ def block_diagonal(blocks: np.ndarray) -> sp.csr_array:
     return sp.csr_array((blocks.ravel(), (rows.ravel(), cols.ravel())), shape=(n * r, n * c))
 
 
-def effective_tangent(response: MaterialResponse, points: np.ndarray) -> np.ndarray:
-    """``dP/dF`` at rule points: the pointwise tangent plus, for a cell-coupled model whose cell
-    holds that point alone (nodal integration), the cell part ``F ΔC F`` (for cells of several
-    points the cell coupling is left out: the Newton matrix is then approximate there)."""
-    tangent = np.array(response.tangent[points])
-    cell = response.cell_tangent
-    if cell is not None:
-        cells = np.asarray(cell.cells)
-        alone = np.bincount(cells, minlength=len(cell.moduli))[cells[points]] == 1
-        F = np.asarray(cell.deformation_gradient)[points]
-        moduli = np.asarray(cell.moduli)[cells[points]]
-        extra = np.einsum("niK,nKJML,nkM->niJkL", F, moduli, F)
-        tangent[alone] += extra[alone]
-    return tangent
-
-
 class NitscheTerms:
     """The Nitsche contributions of all conditions, with the operators built once.
 
@@ -174,16 +158,39 @@ class NitscheTerms:
         return self.values.T @ boundary.ravel() - self.gradients.T @ (w[:, :, None]
                                                                        * stress).ravel()
 
-    def stiffness(self, response: MaterialResponse | None, linear: bool = False
-                  ) -> sp.csr_array:
-        """The exact Jacobian of :meth:`force` (``response`` None: at rest)."""
+    def stiffness(self, response: MaterialResponse | None, linear: bool = False,
+                  assembler=None) -> sp.csr_array:
+        """The exact Jacobian of :meth:`force` (``response`` None: at rest).
+
+        A cell-coupled model (Roddeman) makes a host's traction depend on its cell's mean
+        strain; that part, ``P_c N·F ΔC Ḡ_c``, needs the ``assembler`` 's cell operator.
+        """
         if response is None or linear:
             if self._consistency_rest is None:
                 self._consistency_rest = self._consistency(self.rest)
             consistency = self._consistency_rest
         else:
-            consistency = self._consistency(effective_tangent(response, self.host))
+            consistency = self._consistency(np.asarray(response.tangent)[self.host])
+            if response.cell_tangent is not None and assembler is not None:
+                consistency = consistency + self._cell_consistency(response.cell_tangent,
+                                                                   assembler)
         return (self._constant - consistency).tocsr()
+
+    def _cell_consistency(self, cell, assembler) -> sp.csr_array:
+        """``Vᵀ W P_c T_cell Ḡ``: the traction's dependence on the hosts' cell-mean strain,
+        ``dP_iJ = F_iK ΔC_KJML δĒ_ML``."""
+        strain, _ = assembler.cell_strain_operator(cell)            # (4m, 2 n_dofs)
+        cells = np.asarray(cell.cells)[self.host]
+        F = np.asarray(cell.deformation_gradient)[self.host]
+        moduli = np.asarray(cell.moduli)[cells]
+        traction = np.einsum("biK,bKJML,bJ->biML", F, moduli, self.normals).reshape(-1, 2, 4)
+        wm = self.weights[:, None] * self.mask
+        block = block_diagonal(traction * wm[:, :, None])             # (2n, 4n)
+        n = len(self.host)
+        rows = (4 * np.arange(n)[:, None] + np.arange(4)).ravel()
+        cols = (4 * cells[:, None] + np.arange(4)).ravel()
+        select = sp.csr_array((np.ones(4 * n), (rows, cols)), shape=(4 * n, strain.shape[0]))
+        return (self.values.T @ (block @ (select @ strain))).tocsr()
 
     def _consistency(self, tangent: np.ndarray) -> sp.csr_array:
         """``Vᵀ W P_c T(A) B`` (the derivative of the traction term, before its sign)."""

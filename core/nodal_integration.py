@@ -21,17 +21,18 @@ conforming partition of the triangulated domain, like Voronoi cells clipped to i
 clipping of curved or re-entrant boundaries (written here because no kept library builds it:
 scipy's Voronoi diagram is unclipped).
 
-**Stabilisation.** Nodal integration alone leaves zero-energy modes (oscillations that the cell
-averages do not see).  ``stabilisation = "subcell"`` adds the modified-SCNI term of Puso, Chen,
+**Stabilisation.** Nodal integration alone under-integrates: modes that oscillate inside a
+cell cost little energy.  ``stabilisation = "subcell"`` is the modified SCNI of Puso, Chen,
 Zywicz & Elmer (2008, *IJNME* 74:416): with ``b̃_s`` the smoothed gradient of the sub-cell ``s``
-(a node's quadrilateral in one triangle) and ``H`` the displacement gradient,
-``Π_stab = Σ_s (α/2) A_s (H_s - H_L):C₀:(H_s - H_L)``, ``C₀`` the material's tangent at rest.
-It vanishes for every affine displacement (so the patch test and rigid motions of any size are
-untouched), is quadratic in the displacements and is assembled once.  With ``α = 1`` (the
-default) a linear problem's energy equals that of smoothing on the sub-cells themselves, since
-``Σ_(s∈L) A_s (H_s - H_L) = 0``; on the Timoshenko cantilever (MLS degree 1, h = 0.5) the
-relative L2 error is 1.9e-3 without stabilisation, 1.1e-3 with α = 0.5, 3.6e-4 with α = 1 and
-1.2e-3 with α = 2.
+(a node's quadrilateral in one triangle), the energy is ``(1 - α) Σ_L A_L W(F̃_L) + α Σ_s A_s
+W(F̃_s)``.  For a linear material this is nodal integration plus ``Σ_s (α/2) A_s (H_s - H_L):C:
+(H_s - H_L)`` (since ``Σ_(s∈L) A_s (H_s - H_L) = 0``); written as further smoothing domains it
+holds for any material, and a wrinkled or slack sub-cell relaxes like any other point (a
+stabilisation with the taut moduli at rest stiffened the wrinkled hub-torsion membrane: torque
++5.2 % against -1.2 % without, ERKM degree 2, h = 10).  Every smoothing domain satisfies the
+divergence theorem, so the patch test holds for any ``α``.  On the Timoshenko cantilever (MLS
+degree 1, h = 0.5) the relative L2 error is 1.9e-3 with ``α = 0``, 1.1e-3 with 0.5, 3.6e-4 with
+1 (the default: smoothing on the sub-cells, nodal points at zero weight) and 1.2e-3 with 2.
 
 **Boundary.** Tractions and Nitsche terms must be integrated with the very points that close the
 cells on the boundary, else the patch test fails by their quadrature error; :meth:`boundary_rule`
@@ -242,22 +243,29 @@ class NodalIntegrator(Integrator):
         nodal_gradient = (average @ subcell_gradient).tocsr()[keep]
         node_values = approximant.evaluate(discretisation.nodes[keep],
                                            derivatives=0).matrix("values")
-        indices, (vals, grads) = padded_rows(len(keep), [node_values.astype(complex),
-                                                         nodal_gradient])
+        points, weights = discretisation.nodes[keep], area[keep]
+        gradient_rows, value_rows = nodal_gradient, node_values
+        alpha = self.stabilisation_factor if self.stabilisation == "subcell" else 0.0
+        if alpha > 0.0:
+            # sub-cells as further smoothing domains: weight α A_s, the nodal cells (1 - α) A_L
+            v = discretisation.nodes[discretisation.triangles]
+            mids = 0.5 * (v + v[:, [1, 2, 0]])
+            quads = np.stack([v, mids, np.repeat(v.mean(axis=1)[:, None], 3, axis=1),
+                              mids[:, [2, 0, 1]]], axis=2).reshape(-1, 4, 2)
+            centroids = quads.mean(axis=1)
+            sub_values = approximant.evaluate(centroids, derivatives=0).matrix("values")
+            points = np.concatenate([points, centroids])
+            weights = np.concatenate([(1.0 - alpha) * weights, alpha * cells.subcell_area])
+            gradient_rows = sp.vstack([nodal_gradient, subcell_gradient], format="csr")
+            value_rows = sp.vstack([node_values, sub_values], format="csr")
+        indices, (vals, grads) = padded_rows(len(points), [value_rows.astype(complex),
+                                                           gradient_rows])
         gradients = np.stack([grads.real, grads.imag], axis=-1)
         shape = ShapeFunctions(indices, vals.real.copy(), gradients, None, approximant.n_dofs)
-        stabilisation = None
-        if self.stabilisation == "subcell" and self.stabilisation_factor > 0:
-            local = np.full(discretisation.n_nodes, -1)
-            local[keep] = np.arange(len(keep))
-            owner = local[cells.subcell_node]
-            spread = sp.csr_array((np.ones(len(owner)), (np.arange(len(owner)), owner)),
-                                  shape=(len(owner), len(keep)))
-            stabilisation = SubcellStabilisation(
-                (subcell_gradient - spread @ nodal_gradient).tocsr(),
-                self.stabilisation_factor * cells.subcell_area, owner)
-        return QuadratureRule(discretisation.nodes[keep], area[keep], np.arange(len(keep)),
-                              shape, stabilisation=stabilisation, nodal=True)
+        background = np.concatenate([np.full(len(keep), -1),
+                                     np.arange(len(points) - len(keep)) // 3])
+        return QuadratureRule(points, weights, np.arange(len(points)), shape, nodal=True,
+                              background_cells=background)
 
     def boundary_rule(self, discretisation, approximant, rule, edges, order=None):
         """The Gauss points of the half edges that close the nodal cells on the boundary,
@@ -279,59 +287,6 @@ class NodalIntegrator(Integrator):
         edge_of = np.repeat(np.arange(len(edges)), 2 * self.order)
         return BoundaryRule(cells.points[pts], cells._weights[pts], normal[edge_of],
                             local[owner], edge_of)
-
-
-class SubcellStabilisation:
-    """The constant sub-cell stabilisation stiffness ``K_s = Σ_s w_s D_sᵀ C₀ D_s``.
-
-    ``difference`` is the complex ``(n_sub, n_dofs)`` operator ``b̃_s - b̃_L(s)`` (x + i y),
-    ``weights`` ``α A_s``, ``owner`` the rule point of each sub-cell (whose ``C₀`` it uses).
-    """
-
-    def __init__(self, difference: sp.csr_array, weights: np.ndarray, owner: np.ndarray):
-        self.difference = difference
-        self.weights = np.asarray(weights, dtype=float)
-        self.owner = owner
-
-    def stiffness(self, moduli: np.ndarray) -> sp.csr_array:
-        """``K_s`` (interleaved dofs, ``2 n_dofs`` square) for tangents at rest ``(n, 2, 2, 2,
-        2)`` at the rule points."""
-        D = [sp.csr_array(self.difference.real), sp.csr_array(self.difference.imag)]
-        C = np.asarray(moduli)[self.owner]
-        uniform = np.allclose(C, C[:1], rtol=1e-12, atol=0.0)
-        n = self.difference.shape[1]
-        blocks = [[None, None], [None, None]]
-        products = {}
-        for J in range(2):
-            for L in range(2):
-                if uniform:
-                    products[J, L] = (D[J].T @ (D[L] * self.weights[:, None])).tocsr()
-        for i in range(2):
-            for k in range(2):
-                total = sp.csr_array((n, n))
-                for J in range(2):
-                    for L in range(2):
-                        if uniform:
-                            c = float(C[0, i, J, k, L])
-                            if c != 0.0:
-                                total = total + c * products[J, L]
-                        else:
-                            c = self.weights * C[:, i, J, k, L]
-                            if np.any(c):
-                                total = total + D[J].T @ (D[L] * c[:, None])
-                blocks[i][k] = total
-        # interleave: dof 2I + i
-        out = sum(sp.kron(blocks[i][k], _unit(i, k), format="csr")
-                  for i in range(2) for k in range(2))
-        out = sp.csr_array(out)
-        out.sum_duplicates()
-        return out
-
-
-def _unit(i: int, k: int) -> sp.csr_array:
-    e = np.zeros((2, 2))
-    e[i, k] = 1.0
-    return sp.csr_array(e)
 
 
 NODAL_SPEC = IntegratorSpec(

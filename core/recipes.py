@@ -19,7 +19,26 @@ _COMPANIONS = {
 }
 
 
+#: the approximant keys a recipe sets where the config leaves them unset
+_APPROXIMANT = {"consistent": {"support_sizing": "per-node"},
+                "shaw-roy-2007": {"support_sizing": "uniform"}}
+#: ERKM's derivative formula and window in addition: the true derivative (which needs the
+#: smooth quartic spline window), or the paper's Eq. 49 with its quartic window (Eq. 62)
+_ERKM = {"consistent": {"gradients": "direct", "window": "quartic-spline"},
+         "shaw-roy-2007": {"gradients": "eq49", "window": "quartic"}}
+
+
 def meshfree_companions(table: dict) -> dict:
-    """The integrator and boundary method of a kernel approximant's resolved config table."""
+    """The integrator, boundary method and unset approximant keys of a kernel approximant's
+    resolved config table, by its ``recipe``."""
     recipe = table.get("recipe", "consistent") or "consistent"
-    return {section: dict(values) for section, values in _COMPANIONS[recipe].items()}
+    out = {section: dict(values) for section, values in _COMPANIONS[recipe].items()}
+    out["approximant"] = dict(_APPROXIMANT[recipe])
+    return out
+
+
+def erkm_companions(table: dict) -> dict:
+    """:func:`meshfree_companions` plus ERKM's derivative formula."""
+    out = meshfree_companions(table)
+    out["approximant"].update(_ERKM[table.get("recipe", "consistent") or "consistent"])
+    return out

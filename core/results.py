@@ -86,7 +86,7 @@ def to_dataset(solution: Solution) -> xr.Dataset:
                            {"units": u("length"), "long_name": "integration point position"}),
         "point_weight": (("point",), rule.weights,
                          {"units": u("area"), "long_name": "integration weight"}),
-        "point_cell": (("point",), rule.cells.astype(np.int32),
+        "point_cell": (("point",), rule.point_cells.astype(np.int32),
                        {"units": "1", "long_name": "background cell of the integration point"}),
         "reaction": (("step", "constraint", "component"), force,
                      {"units": u("force"), "long_name": "reaction force of the constraint on "

@@ -233,6 +233,37 @@ def solve(problem: Problem) -> Solution:
     return Solution(problem, steps, timings)
 
 
+def stencil_sizes(problem: Problem) -> tuple[float, int]:
+    """Mean and largest number of dofs coupled at an integration point (the non-zero shape
+    functions or gradients per point): the cost figure of a basis."""
+    shape = problem.rule.shape
+    live = shape.values != 0
+    if shape.gradients is not None:
+        live |= np.any(shape.gradients != 0, axis=-1)
+    counts = live.sum(axis=1)
+    return float(counts.mean()), int(counts.max(initial=0))
+
+
+def method_summary(problem: Problem) -> str:
+    """One line: approximant, recipe, integrator, boundary method, support and stencil."""
+    cfg = problem.config
+    info = problem.approximant.describe()
+    approx = cfg["approximant"]
+    parts = [f"{info['name']}"
+             + (f" degree {approx['degree']}" if "degree" in approx else "")
+             + (f" order {approx['order']}" if "order" in approx else "")
+             + (f" (recipe {approx['recipe']})" if "recipe" in approx else ""),
+             f"{cfg['integration']['type']} integration", f"{cfg['boundary']['method']} "
+             f"conditions"]
+    if info.get("support_sizing"):
+        parts.append(f"{info['support_sizing']} supports {info['support_factor']:g} x a_min "
+                     f"(window radius mean {info['window_radius_mean']:.4g}, max "
+                     f"{info['window_radius_max']:.4g})")
+    mean, largest = stencil_sizes(problem)
+    parts.append(f"stencil mean {mean:.1f}, max {largest} nodes per point")
+    return "; ".join(parts)
+
+
 def constraint_reactions(solution: Solution, step: StepResult):
     """Per-constraint reaction force ``(n, 2)`` and moment about the origin, deformed positions."""
     problem = solution.problem

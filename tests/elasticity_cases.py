@@ -34,8 +34,10 @@ class Timoshenko:
         s = self.stress(X)
         return s[:, :, 0]          # σ·n with n = (1, 0)
 
-    def config(self, approximant: dict, spacing: float, points: int = 6, layout="grid"):
-        return {
+    def config(self, approximant: dict, spacing: float, points: int | None = 6, layout="grid"):
+        """The cantilever config; ``points = None`` leaves integration (and the traction's
+        quadrature) at the approximant's defaults."""
+        raw = {
             "geometry": {"kind": "rectangle", "size": [self.L, self.D],
                          "origin": [0.0, -self.D / 2]},
             "nodes": {"spacing": spacing, "layout": layout},
@@ -50,6 +52,10 @@ class Timoshenko:
                                    "quadrature": 5}]},
             "output": {"probes": [{"name": "tip", "at": [self.L, 0.0]}]},
         }
+        if points is None:
+            del raw["integration"]
+            del raw["load"]["traction"][0]["quadrature"]
+        return raw
 
 
 def solve_config(raw: dict):

@@ -201,8 +201,8 @@ def test_nodal_integration_satisfies_the_integration_constraint(name):
                                          {"type": "rkpm", "degree": 2}],
                          ids=["mls-wide", "rkpm-2"])
 def test_stabilisation_vanishes_for_affine_fields_and_stiffens_soft_modes(approximant):
-    """The sub-cell term is zero for u = G X (any G, so the patch test is untouched) and leaves
-    exactly the three rigid modes free, while it raises the softest deformation mode of plain
+    """The sub-cell smoothing domains see u = G X exactly (so the patch test is untouched),
+    leave exactly the three rigid modes free and raise the softest deformation mode of plain
     SCNI (the near-zero-energy modes that nodal integration under-integrates) severalfold."""
     raw = base_config("mls", "rectangle", "scattered")
     raw["approximant"] = approximant
@@ -214,11 +214,11 @@ def test_stabilisation_vanishes_for_affine_fields_and_stiffens_soft_modes(approx
         problem = build_problem(load_config(raw))
         K = problem.assembler.tangent(problem.model.evaluate(
             np.broadcast_to(np.eye(2), (problem.rule.n_points, 2, 2))).tangent)
-        if problem.stabilisation is not None:
-            affine = (problem.discretisation.nodes @ GRADIENT.T).ravel()
-            size = np.abs(problem.stabilisation).max() * np.abs(affine).max()
-            assert np.abs(problem.stabilisation @ affine).max() < 1e-12 * size
-            K = K + problem.stabilisation
+        affine = (problem.discretisation.nodes @ GRADIENT.T).ravel()
+        # an affine field has the same smoothed gradient G on every nodal cell and sub-cell
+        H = np.einsum("qjd,qji->qid", problem.rule.shape.gradients,
+                      affine.reshape(-1, 2)[problem.rule.shape.indices])
+        assert np.abs(H - GRADIENT).max() < 1e-12
         eig = np.linalg.eigvalsh(K.toarray())
         assert int(np.sum(eig < 1e-10 * eig[-1])) == 3
         softest[stabilisation] = eig[3] / eig[-1]

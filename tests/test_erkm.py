@@ -47,6 +47,9 @@ def domain(name):
 
 @lru_cache(maxsize=None)
 def erkm(name, knots, degree, **params):
+    """ERKM as the paper defines it (Eq. 49 derivatives, quartic window) unless ``params`` say
+    otherwise: these tests are about its formulas."""
+    params = {"gradients": "eq49", "window": "quartic", **params}
     return ErkmApproximant(domain(name), degree=degree, knots=knots, **params)
 
 
@@ -108,7 +111,9 @@ def dense_rational(approximant, points, derivatives):
 def test_registered_with_schema_and_auto_knots():
     spec = get_registry().get("approximant", "erkm")
     params = spec.schema.validate({"degree": 2})
-    assert params["window"] == "quartic" and params["bspline_degree"] == 3
+    # window and derivative formula follow the recipe where unset
+    assert params["window"] is None and params["gradients"] is None
+    assert params["recipe"] == "consistent" and params["bspline_degree"] == 3
     on_grid = spec.factory(domain("grid"), **params)
     on_scattered = spec.factory(domain("scattered"), **params)
     assert isinstance(on_grid, ErkmApproximant)
@@ -137,7 +142,8 @@ def test_uncovered_point_names_the_knot_spacing():
     # a point outside the domain that the (wide) window reaches but no B-spline kernel does
     approximant = erkm("scattered", "closed", 1, support=3.0)
     beyond = np.array([[-1.5 * approximant.bsplines.half_width, 0.45]])
-    assert approximant.tree.query(beyond)[0] < approximant.window_radius
+    assert np.any(np.hypot(*(approximant.discretisation.nodes - beyond).T)
+                  < approximant.window_radii)
     with pytest.raises(ApproximationError, match=r"covered by no B-spline.*knot_spacing >= "):
         approximant.evaluate(beyond)
 
@@ -270,7 +276,7 @@ def test_compact_support_and_complete_neighbourhoods(name, knots, degree, suppor
     columns = approximant.rational_part(data, 0).shape[-1]
     shape = approximant.evaluate(points, derivatives=2)
     offsets = points[:, None, :] - disc.nodes[None]
-    in_window = np.hypot(offsets[..., 0], offsets[..., 1]) < approximant.window_radius
+    in_window = np.hypot(offsets[..., 0], offsets[..., 1]) < approximant.window_radii
     if knots == "closed":
         in_bspline = np.abs(offsets).max(axis=2) < approximant.bsplines.half_width
     else:
@@ -355,14 +361,16 @@ def test_first_derivatives_against_finite_differences(name, knots, degree):
     disc = domain(name)
     approximant = erkm(name, knots, degree)
     points = random_points(disc, 60, seed=8)
-    a, length = approximant.window_radius, box(disc)[1].max()
+    # windows with each node's radius, monomials with the one monomial scale
+    a, length = approximant.monomial_scale, box(disc)[1].max()
     data = approximant.kernel_data(points)
     rational = approximant.rational_part(data, 0)[:, 0]
     rational = np.pad(rational, [(0, 0), (0, data.indices.shape[1] - rational.shape[1])])
     origin = monomials_at_origin(degree)
     b = np.linalg.solve(data.moment, (origin - np.einsum("qj,qjm->qm", rational,
                                                          data.basis))[..., None])[..., 0]
-    window, window_gradient = radial_window(approximant.window_name, data.offsets, a,
+    window, window_gradient = radial_window(approximant.window_name, data.offsets,
+                                            approximant.window_radii[data.indices],
                                             gradient=True)
     window, window_gradient = window * data.mask, window_gradient * data.mask[..., None]
     correction = []
@@ -426,14 +434,17 @@ def test_direct_gradients_need_a_smooth_window():
 @pytest.mark.parametrize("name, knots, degree, params", [
     (name, knots, degree, {}) for name, knots, degree in CASES if "500" not in name] + [
     ("scattered", "closed", 2, {"gradients": "direct", "window": "quartic-spline"})])
-@pytest.mark.parametrize("support", [1.0, 2.0])
-def test_compiled_backend_matches_numpy(name, knots, degree, params, support):
+@pytest.mark.parametrize("support, sizing", [(1.0, "per-node"), (2.0, "per-node"),
+                                            (2.0, "uniform")])
+def test_compiled_backend_matches_numpy(name, knots, degree, params, support, sizing):
     """The compiled loops (kernel data; closed-knot B-splines and Eqs. 46/49) against the numpy
-    reference, for values, first and second derivatives (the last by the numpy formula)."""
+    reference, for values, first and second derivatives (the last by the numpy formula), with
+    window radii per node (the default) and uniform."""
     disc = domain(name)
     points = random_points(disc, 80, seed=11)
     for derivatives in (1, 2) if not params else (1,):
-        shapes = {backend: erkm(name, knots, degree, support=support, backend=backend, **params)
+        shapes = {backend: erkm(name, knots, degree, support=support, backend=backend,
+                                support_sizing=sizing, **params)
                   .evaluate(points, derivatives=derivatives) for backend in ("numpy", "numba")}
         ref, got = shapes["numpy"], shapes["numba"]
         np.testing.assert_array_equal(got.indices, ref.indices)
@@ -451,7 +462,7 @@ def test_point_in_a_window_but_no_bspline_box_names_the_knot_spacing(backend):
     corner = nodes.min(axis=0)
     point = corner - 1.01 * approximant.bsplines.half_width
     assert np.abs(nodes - point).max(axis=1).min() > approximant.bsplines.half_width
-    assert np.hypot(*(nodes - point).T).min() < approximant.window_radius
+    assert np.any(np.hypot(*(nodes - point).T) < approximant.window_radii)
     with pytest.raises(ApproximationError, match="knot_spacing"):
         approximant.evaluate(point[None], derivatives=1)
     assert approximant.describe()["backend"] == backend

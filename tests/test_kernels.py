@@ -52,6 +52,20 @@ def test_window_gradient_by_finite_differences(name):
     assert np.all(radial_window(name, np.array([[1.0, 0.0], [0.8, 0.8]]), 1.0) == 0)
 
 
+@pytest.mark.parametrize("name", list(WINDOWS))
+def test_window_gradient_with_a_radius_per_node(name):
+    """``phi(|x - x_i| / a_i)`` with an array of radii, and its gradient by finite differences."""
+    rng = np.random.default_rng(1)
+    x = rng.uniform(-1.0, 1.0, (60, 2))
+    radius = rng.uniform(0.8, 1.6, 60)
+    w, grad = radial_window(name, x, radius, gradient=True)
+    np.testing.assert_allclose(w, WINDOWS[name](np.linalg.norm(x, axis=1) / radius)[0])
+    h = 1e-6
+    fd = np.stack([radial_window(name, x + step, radius) - radial_window(name, x - step, radius)
+                   for step in ([h, 0.0], [0.0, h])], axis=-1) / (2 * h)
+    np.testing.assert_allclose(grad, fd, atol=1e-6)
+
+
 def test_neighbours_match_brute_force():
     rng = np.random.default_rng(1)
     nodes, points = rng.random((300, 2)), rng.random((40, 2))
@@ -95,14 +109,20 @@ def _search_case(with_boxes: bool):
 
 
 @needs_numba
+@pytest.mark.parametrize("per_node", [False, True])
 @pytest.mark.parametrize("with_boxes", [False, True])
 @pytest.mark.parametrize("compiled", [False, True])
-def test_grid_neighbours_are_the_supports_box_members_first(with_boxes, compiled):
-    """Each row holds exactly the nodes within the radius or whose box contains the point, the
-    box members (``leading``) first; both implementations give the same rows."""
+def test_grid_neighbours_are_the_supports_box_members_first(with_boxes, compiled, per_node):
+    """Each row holds exactly the nodes within their radius (one for all, or one per node) or
+    whose box contains the point, the box members (``leading``) first; both implementations
+    give the same rows."""
     grid, nodes, points, boxes = _search_case(with_boxes)
-    found = grid.neighbours(points, 0.12, search_radius=0.2, compiled=compiled)
-    reference = grid.neighbours(points, 0.12, search_radius=0.2, compiled=not compiled)
+    radius = (np.random.default_rng(5).uniform(0.03, 0.18, len(nodes)) if per_node
+              else np.full(len(nodes), 0.12))
+    search = 0.2 if with_boxes or not per_node else None        # default: the largest radius
+    found = grid.neighbours(points, radius if per_node else 0.12, search_radius=search,
+                            compiled=compiled)
+    reference = grid.neighbours(points, radius, search_radius=search, compiled=not compiled)
     np.testing.assert_array_equal(found.indices, reference.indices)
     np.testing.assert_array_equal(found.leading, reference.leading)
     dist = np.linalg.norm(points[:, None] - nodes[None], axis=2)
@@ -113,7 +133,7 @@ def test_grid_neighbours_are_the_supports_box_members_first(with_boxes, compiled
     for q in range(len(points)):
         row = found.indices[q, :found.counts[q]]
         assert len(set(row)) == len(row)
-        assert set(row) == set(np.flatnonzero((dist[q] < 0.12) | in_box[q]))
+        assert set(row) == set(np.flatnonzero((dist[q] < radius) | in_box[q]))
         assert set(row[:found.leading[q]]) == set(np.flatnonzero(in_box[q]))
         assert np.all(found.indices[q, found.counts[q]:] == 0)
     assert found.mask.sum() == found.counts.sum()
@@ -133,11 +153,13 @@ def test_grid_with_clustered_nodes_bounds_its_cells():
 
 
 @needs_numba
+@pytest.mark.parametrize("sizing", ["per-node", "uniform"])
 @pytest.mark.parametrize("window", list(WINDOWS))
 @pytest.mark.parametrize("degree", [0, 1, 3])
-def test_compiled_kernel_data_matches_numpy(window, degree):
+def test_compiled_kernel_data_matches_numpy(window, degree, sizing):
     """Monomials, window and its gradient, moment matrix (from power sums) and its Cholesky
-    factor: the compiled loops against the numpy reference, to rounding."""
+    factor: the compiled loops against the numpy reference, to rounding, with window radii per
+    node or uniform; and the window against its definition with each node's radius."""
     from tensionfield.meshfree import KernelApproximant
     from tensionfield.testing.fixtures import rectangle_scattered
 
@@ -148,9 +170,16 @@ def test_compiled_kernel_data_matches_numpy(window, degree):
     points = np.random.default_rng(3).random((40, 2))
     data = {}
     for backend in BACKENDS:
-        probe = Probe(disc, degree=degree, support=2.0, window=window, backend=backend)
+        probe = Probe(disc, degree=degree, support=2.0, window=window, backend=backend,
+                      support_sizing=sizing)
         data[backend] = probe.kernel_data(points, window_gradient=True)
     ref, got = data["numpy"], data["numba"]
+    assert (np.ptp(probe.window_radii) > 0) == (sizing == "per-node")
+    radii = probe.window_radii[ref.indices]
+    distance = np.linalg.norm(ref.offsets, axis=2)
+    expected = WINDOWS[window](distance / radii)[0] * ref.mask
+    np.testing.assert_allclose(ref.window, expected, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(ref.z, ref.offsets / probe.monomial_scale, rtol=1e-15)
     np.testing.assert_array_equal(got.indices, ref.indices)
     mask = ref.mask
     np.testing.assert_allclose(got.basis[mask], ref.basis[mask], rtol=0, atol=1e-14)

@@ -186,14 +186,15 @@ def test_compact_support_and_padding():
     points = random_points(1.0)
     shapes = approximant.evaluate(points)
     distance = np.linalg.norm(points[:, None, :] - disc.nodes[None, :, :], axis=-1)
-    outside = distance >= approximant.support_radius
+    outside = distance >= approximant.window_radii[None, :]     # each node's own radius
+    assert approximant.support_radius == approximant.window_radii.max()
     values = shapes.matrix().toarray()
     grads = dense_gradients(shapes)
     assert outside.any() and (~outside).any()
     assert np.all(values[outside] == 0.0) and np.all(grads[outside] == 0.0)
     assert np.count_nonzero(values) == np.count_nonzero(~outside)
     entry_distance = np.linalg.norm(points[:, None, :] - disc.nodes[shapes.indices], axis=-1)
-    padding = entry_distance >= approximant.support_radius
+    padding = entry_distance >= approximant.window_radii[shapes.indices]
     assert padding.any()
     assert np.all(shapes.values[padding] == 0.0) and np.all(shapes.gradients[padding] == 0.0)
 
@@ -216,13 +217,14 @@ def test_chunking_and_derivative_orders():
 @pytest.mark.parametrize("kind", ["grid", "scattered"])
 @pytest.mark.parametrize("degree, window", [(1, "quartic-spline"), (2, "cubic-spline"),
                                             (3, "quartic-spline")])
-def test_compiled_backend_matches_numpy(kind, degree, window):
+@pytest.mark.parametrize("sizing", ["per-node", "uniform"])
+def test_compiled_backend_matches_numpy(kind, degree, window, sizing):
     """The compiled kernel data (neighbours, monomials, window and its gradient, moments)
-    against the numpy reference, through the MLS formula."""
+    against the numpy reference, through the MLS formula, with per-node and uniform radii."""
     disc = domain(kind)
     points = random_points(1.0)
     shapes = {backend: MlsApproximant(disc, degree=degree, window=window, support=2.5,
-                                      backend=backend).evaluate(points)
+                                      backend=backend, support_sizing=sizing).evaluate(points)
               for backend in ("numpy", "numba")}
     np.testing.assert_array_equal(shapes["numba"].indices, shapes["numpy"].indices)
     for which in ("values", "gradients"):

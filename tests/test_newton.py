@@ -26,41 +26,27 @@ def small_problem(approximant, wrinkling, regularization=0.0, integration=None):
         "wrinkling": {"type": wrinkling},
         "boundary": {"fixed": [{"on": {"edge": "left"}}]},
         "solver": {"regularization": regularization},
-        "integration": {"type": "gauss", **(integration or {})},
     }
+    if integration is not None:
+        raw["integration"] = integration
     return build_problem(load_config(raw))
 
 
-@pytest.mark.parametrize("state", ["wrinkled", "slack"])
-def test_cell_coupled_tangent_with_corrected_test_gradients(state):
-    """Roddeman with vci: the cell coupling uses the corrected test and the plain trial
-    gradients; the assembled tangent is still the derivative of the residual."""
-    problem = small_problem({"type": "erkm", "degree": 2}, "roddeman",
-                            integration={"correction": "vci"})
-    eq = Equilibrium(problem, {})
-    rng = np.random.default_rng(2)
-    X = problem.approximant.dof_positions
-    F = np.array(STATES[state])
-    d = ((X @ (F - np.eye(2)).T) + 0.006 * np.column_stack([X[:, 0] * X[:, 1], X[:, 0] ** 2])
-         + 1e-4 * rng.standard_normal(X.shape)).ravel()
-    lam = np.zeros(problem.constraints.n_rows)
-    ev = eq.evaluate(d, lam, 1.0)
-    assert ev.response.cell_tangent is not None
-    K = problem.assembler.tangent(ev.response.tangent, ev.response.cell_tangent)
-    for _ in range(2):
-        v = rng.standard_normal(d.shape)
-        h = 1e-7 * np.linalg.norm(d) / np.linalg.norm(v)
-        fd = (eq.evaluate(d + h * v, lam, 1.0).residual
-              - eq.evaluate(d - h * v, lam, 1.0).residual) / (2 * h)
-        assert np.linalg.norm(fd - K @ v) < 1e-5 * np.linalg.norm(K @ v)
+#: every approximant at its defaults, and the mesh-free ones on Gauss cells too
+TANGENT_CASES = ([(a, None) for a in APPROXIMANTS]
+                 + [(a, {"type": "gauss"}) for a in APPROXIMANTS if a["type"] != "fem"])
 
 
 @pytest.mark.parametrize("state", list(STATES))
 @pytest.mark.parametrize("wrinkling", ["slack-extended", "roddeman", "beta-continuous"])
-@pytest.mark.parametrize("approximant", APPROXIMANTS,
-                         ids=lambda a: "-".join(map(str, a.values())))
-def test_tangent_is_the_derivative_of_the_residual(approximant, wrinkling, state):
-    problem = small_problem(approximant, wrinkling)
+@pytest.mark.parametrize("approximant, integration", TANGENT_CASES,
+                         ids=lambda a: "-".join(map(str, a.values())) if a else "default")
+def test_tangent_is_the_derivative_of_the_residual(approximant, wrinkling, state, integration):
+    """The full Jacobian (assembled tangent, cell coupling, nodal stabilisation and, for
+    mesh-free bases, the Nitsche terms under finite kinematics) against central differences
+    of the residual, at the defaults (nodal integration for mesh-free bases) and on Gauss
+    cells."""
+    problem = small_problem(approximant, wrinkling, integration=integration)
     eq = Equilibrium(problem, {})
     rng = np.random.default_rng(0)
     X = problem.approximant.dof_positions
@@ -74,7 +60,7 @@ def test_tangent_is_the_derivative_of_the_residual(approximant, wrinkling, state
     states = ev.response.fields["state"].values
     assert np.mean(states == list(STATES).index(state)) > 0.25
     assert np.abs(ev.response.tangent).max() > 0
-    K = problem.assembler.tangent(ev.response.tangent, ev.response.cell_tangent)
+    K = eq.tangent(ev)
     for k in range(3):
         v = rng.standard_normal(d.shape)
         h = 1e-7 * np.linalg.norm(d) / np.linalg.norm(v)
@@ -129,7 +115,7 @@ def newton_system(problem):
     X = problem.approximant.dof_positions
     d = (0.02 * np.column_stack([X[:, 1], 0.3 * X[:, 0] * X[:, 1]])).ravel()
     ev = eq.evaluate(d, np.zeros(problem.constraints.n_rows), 1.0)
-    K = problem.assembler.tangent(ev.response.tangent, ev.response.cell_tangent)
+    K = eq.tangent(ev)
     G = problem.constraints.matrix
     A = sp.block_array([[K, G.T], [G, None]], format="csc")
     rhs = np.random.default_rng(3).standard_normal(A.shape[0])
@@ -145,7 +131,7 @@ def test_ordering_and_factorisation(approximant, spacing, banded):
     wrinkled) saddle-point system to round-off."""
     from scipy.sparse.csgraph import reverse_cuthill_mckee
 
-    from tensionfield.newton import Factorisation, fill_reducing_ordering
+    from tensionfield.linear_solvers import Factorisation, fill_reducing_ordering
 
     raw = {"geometry": {"kind": "rectangle", "size": [1.0, 1.0]},
            "nodes": {"spacing": spacing}, "approximant": approximant,
@@ -185,7 +171,7 @@ def test_gmres_reuse_solves_the_current_tangent():
     ev = eq.evaluate(d0 * 1.0001, lam, 1.0)                # a nearby state: GMRES on the LU
     delta = eq.direction(ev, 1e-7, LINEAR_TOLERANCE)
     assert (eq.factorisations, eq.reuses) == (1, 1)
-    K = problem.assembler.tangent(ev.response.tangent, ev.response.cell_tangent) \
+    K = eq.tangent(ev) \
         + 1e-7 * eq.initial_tangent()
     G = problem.constraints.matrix
     rhs = -np.concatenate([ev.residual, ev.violation])

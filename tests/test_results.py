@@ -24,9 +24,8 @@ def uniaxial(approximant, **kw):
         "approximant": approximant,
         "material": {"type": "linear-elastic", "youngs_modulus": 200.0, "poisson_ratio": 0.25,
                      "thickness": 0.5},
-        "integration": {"type": "gauss", "points": 3, "correction": kw.get("correction", "none")},
         "analysis": {"kinematics": "small"},
-        "boundary": {"method": kw.get("method", "lagrange"),
+        "boundary": {"method": kw.get("method", "auto"),
                      "fixed": [{"name": "left", "on": {"edge": "left"}, "components": ["x"]},
                                {"name": "pin", "on": {"point": [0.0, 0.0]},
                                 "components": ["y"]}],
@@ -60,13 +59,13 @@ def test_contract_variables_and_cf_attributes(dataset):
 
 @pytest.mark.parametrize("approximant,options", [
     ({"type": "fem"}, {}),
-    ({"type": "mls", "degree": 1}, {"method": "weak-lagrange", "correction": "vci"}),
-    ({"type": "erkm", "degree": 1}, {"method": "weak-lagrange", "correction": "vci"}),
-    ({"type": "erkm", "degree": 3}, {"method": "weak-lagrange", "correction": "vci"}),
+    ({"type": "mls", "degree": 1}, {}),
+    ({"type": "erkm", "degree": 1}, {}),
+    ({"type": "erkm", "degree": 3}, {}),
 ])
 def test_uniaxial_state_is_exact(approximant, options):
     """A homogeneous state lies in every basis: stresses, reactions and probes are exact (for
-    mesh-free bases with the consistent boundary treatment and test gradients)."""
+    mesh-free bases at their defaults: nodal integration and Nitsche)."""
     ds = uniaxial(approximant, **options)
     E, nu, t = 200.0, 0.25, 0.5
     eps = 1e-3

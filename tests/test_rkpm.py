@@ -191,7 +191,8 @@ def test_compact_support_and_padding(mode):
     points = random_points(1.0)
     shapes = approximant.evaluate(points)
     distance = np.linalg.norm(points[:, None, :] - disc.nodes[None, :, :], axis=-1)
-    outside = distance >= approximant.support_radius
+    outside = distance >= approximant.window_radii[None, :]     # each node's own radius
+    assert approximant.support_radius == approximant.window_radii.max()
     values = shapes.matrix().toarray()
     grads = dense_gradients(shapes)
     assert outside.any() and (~outside).any()
@@ -199,7 +200,7 @@ def test_compact_support_and_padding(mode):
     assert np.count_nonzero(values) == np.count_nonzero(~outside)   # every node inside counts
     # padded entries (and any entry whose node is outside the support) carry exact zeros
     entry_distance = np.linalg.norm(points[:, None, :] - disc.nodes[shapes.indices], axis=-1)
-    padding = entry_distance >= approximant.support_radius
+    padding = entry_distance >= approximant.window_radii[shapes.indices]
     assert padding.any()
     assert np.all(shapes.values[padding] == 0.0) and np.all(shapes.gradients[padding] == 0.0)
 
@@ -222,11 +223,14 @@ def test_chunking_and_derivative_orders():
 @needs_numba
 @pytest.mark.parametrize("mode", ["direct", "implicit"])
 @pytest.mark.parametrize("kind", ["grid", "scattered"])
-def test_compiled_backend_matches_numpy(mode, kind):
-    """The compiled kernel data against the numpy reference, through both gradient modes."""
+@pytest.mark.parametrize("sizing", ["per-node", "uniform"])
+def test_compiled_backend_matches_numpy(mode, kind, sizing):
+    """The compiled kernel data against the numpy reference, through both gradient modes, with
+    per-node and uniform radii."""
     disc = domain(kind)
     points = random_points(1.0)
-    shapes = {backend: RkpmApproximant(disc, degree=2, gradients=mode, backend=backend)
+    shapes = {backend: RkpmApproximant(disc, degree=2, gradients=mode, backend=backend,
+                                       support_sizing=sizing)
               .evaluate(points) for backend in ("numpy", "numba")}
     np.testing.assert_array_equal(shapes["numba"].indices, shapes["numpy"].indices)
     for which in ("values", "gradients"):

@@ -21,7 +21,7 @@ def lame_config(approximant, spacing, extra=None):
         "material": {"type": "linear-elastic", "youngs_modulus": 1000.0, "poisson_ratio": 0.3},
         "wrinkling": {"type": "slack-extended"},
         "analysis": {"kinematics": "small"},
-        "integration": {"type": "gauss", "points": 3, **(extra or {})},
+        **({} if extra is None else {"integration": {"type": "gauss", "points": 3, **extra}}),
         # symmetry lines remove the rigid-body modes without disturbing the axisymmetric field
         "boundary": {"fixed": [
             {"name": "x-axis", "on": {"box": [[R_IN * 0.9, -1e-9], [R_OUT * 1.1, 1e-9]]},
@@ -43,7 +43,7 @@ def lame_wrinkle_radius():
 @pytest.mark.parametrize("approximant,extra,stress_tol",
                          [({"type": "fem"}, {}, 0.08),
                           ({"type": "fem", "order": 2}, {}, 0.02),
-                          ({"type": "erkm", "degree": 2}, {"correction": "vci"}, 0.02)],
+                          ({"type": "erkm", "degree": 2}, None, 0.02)],
                          ids=["fem1", "fem2", "erkm2"])
 def test_lame_wrinkled_zone_radius(approximant, extra, stress_tol, capsys):
     """The wrinkled zone is the annulus R_in < r < L with L = q - sqrt(q² - R_out²); its radius,
@@ -88,7 +88,7 @@ def torsion_config(approximant, spacing, extra=None):
         "material": {"type": "linear-elastic", "youngs_modulus": E_T, "poisson_ratio": 0.267},
         "wrinkling": {"type": "slack-extended"},
         "analysis": {"kinematics": "small"},
-        "integration": {"type": "gauss", "points": 3, **(extra or {})},
+        **({} if extra is None else {"integration": {"type": "gauss", "points": 3, **extra}}),
         "boundary": {"fixed": [{"name": "rim", "on": {"boundary": "outer"}}],
                      "rotation": [{"name": "hub", "on": {"boundary": "inner"},
                                    "angle_deg": THETA_DEG}]},
@@ -126,7 +126,7 @@ def test_hub_torsion_fem_converges_to_the_tension_field_torque(capsys):
 def test_hub_torsion_erkm(capsys):
     c, torque = torsion_solution()
     err, ray, last = torsion_errors(
-        tf.run(torsion_config({"type": "erkm", "degree": 2}, 10.0, {"correction": "vci"})), c,
+        tf.run(torsion_config({"type": "erkm", "degree": 2}, 10.0)), c,
         torque)
     with capsys.disabled():
         print(f"\n  hub torsion ERKM degree 2 h=10: torque error {err:+.4f}, mean |sin φ - c/r| "

@@ -132,9 +132,10 @@ class TestUnrelaxedContract(ConstitutiveContract):
 APPROXIMANTS = [
     ({"type": "fem"}, {}),
     ({"type": "fem", "order": 2}, {}),
-    ({"type": "erkm", "degree": 2}, {"correction": "vci"}),
-    ({"type": "mls", "degree": 1}, {"correction": "vci"}),
-    ({"type": "rkpm", "degree": 2}, {"correction": "vci"}),
+    # mesh-free bases at their defaults (nodal integration, Nitsche)
+    ({"type": "erkm", "degree": 2}, None),
+    ({"type": "mls", "degree": 1}, None),
+    ({"type": "rkpm", "degree": 2}, None),
 ]
 
 
@@ -146,9 +147,9 @@ def homogeneous(F, approximant, integration, wrinkling, W=2.0, H=1.0):
         "material": {"type": "linear-elastic", "youngs_modulus": Y, "poisson_ratio": NU,
                      "thickness": D0},
         "wrinkling": {"type": wrinkling},
-        "integration": {"type": "gauss", "points": 3, **integration},
-        "boundary": {"method": "weak-lagrange",
-                     "displacement": [
+        **({} if integration is None else
+           {"integration": {"type": "gauss", "points": 3, **integration}}),
+        "boundary": {"displacement": [
                          {"name": "bottom", "on": {"edge": "bottom"},
                           "gradient": (F - np.eye(2)).tolist()},
                          {"name": "top", "on": {"edge": "top"},

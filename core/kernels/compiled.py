@@ -32,7 +32,8 @@ def _cell_of(p, origin, cell, n):
 @jit
 def count_neighbours(px, py, x, y, boxes, has_boxes, start, nx, ny, ox, oy, cell, walk, r2,
                      counts, leading):
-    """``counts[q]``: nodes within ``sqrt(r2)`` of point ``q`` or inside their box;
+    """``counts[q]``: nodes ``i`` within ``sqrt(r2[i])`` (their squared window radii, in the
+    grid's sorted order) of point ``q`` or inside their box;
     ``leading[q]``: those inside their box."""
     for q in range(px.shape[0]):
         cx = _cell_of(px[q], ox, cell, nx)
@@ -45,7 +46,7 @@ def count_neighbours(px, py, x, y, boxes, has_boxes, start, nx, ny, ox, oy, cell
             for i in range(start[row * nx + c0], start[row * nx + c1]):
                 dx = px[q] - x[i]
                 dy = py[q] - y[i]
-                near = dx * dx + dy * dy < r2
+                near = dx * dx + dy * dy < r2[i]
                 if has_boxes:
                     inside = ((boxes[0, i] < px[q]) & (px[q] < boxes[1, i])
                               & (boxes[2, i] < py[q]) & (py[q] < boxes[3, i]))
@@ -80,7 +81,7 @@ def fill_neighbours(px, py, x, y, boxes, has_boxes, start, nx, ny, ox, oy, cell,
             for i in range(start[row * nx + c0], start[row * nx + c1]):
                 dx = px[q] - x[i]
                 dy = py[q] - y[i]
-                near = dx * dx + dy * dy < r2
+                near = dx * dx + dy * dy < r2[i]
                 inside = False
                 if has_boxes:
                     inside = ((boxes[0, i] < px[q]) & (px[q] < boxes[1, i])
@@ -122,25 +123,29 @@ def _window_values(r, count, code, w, dw, gradient):
 
 
 @jit
-def kernel_data(px, py, node_x, node_y, indices, counts, inv_radius, degree, window_code,
-                gradient, with_basis, moment_index, basis, window, window_gradient, moment, lower,
-                factored):
+def kernel_data(px, py, node_x, node_y, indices, counts, inv_radii, inv_scale, degree,
+                window_code, gradient, with_basis, moment_index, basis, window, window_gradient,
+                moment, lower, factored):
     """Per point ``q`` of a chunk: scaled monomials, window, moment matrix and its Cholesky factor.
 
-    If ``with_basis``, ``basis[q, a, j] = H_a(z_qj)``, ``z = (x_q - x_i) / a`` (padding
-    columns: ``H(0)``; a formula that forms the monomials itself skips the table);
-    ``window[q, j] = phi(|z_qj|)`` (zero on padding) and, if ``gradient``,
-    ``window_gradient[q, j] = grad_x phi``.  ``M = sum_j H_j H_j^T phi_j`` is assembled from the
-    ``(2p + 1)(2p + 2)/2`` power sums ``sum_j z^gamma phi_j``, ``|gamma| <= 2p``:
-    ``M[a, b]`` is the sum of exponent ``alpha_a + alpha_b`` (``moment_index[a, b]``), not the
-    ``m^2`` products.  ``lower[q]`` is its Cholesky factor; ``factored[q]`` is False where a
-    pivot is not positive.
+    Two lengths: the window radius ``a_i`` of each node (``inv_radii[i] = 1 / a_i``) and the one
+    monomial scale ``s`` (``inv_scale = 1 / s``).  If ``with_basis``,
+    ``basis[q, a, j] = H_a(z_qj)``, ``z = (x_q - x_i) / s`` (padding columns: ``H(0)``; a formula
+    that forms the monomials itself skips the table); ``window[q, j] = phi(|x_q - x_i| / a_i)``
+    (zero on padding) and, if ``gradient``, ``window_gradient[q, j] = grad_x phi``.
+    ``M = sum_j H_j H_j^T phi_j`` is assembled from the ``(2p + 1)(2p + 2)/2`` power sums
+    ``sum_j z^gamma phi_j``, ``|gamma| <= 2p``: ``M[a, b]`` is the sum of exponent
+    ``alpha_a + alpha_b`` (``moment_index[a, b]``), not the ``m^2`` products.  ``lower[q]`` is its
+    Cholesky factor; ``factored[q]`` is False where a pivot is not positive.
     """
     n, width = indices.shape
     m = basis.shape[1]
     n_powers = (2 * degree + 1) * (2 * degree + 2) // 2
+    dx = np.zeros(width)
+    dy = np.zeros(width)
     zx = np.zeros(width)
     zy = np.zeros(width)
+    inv_a = np.empty(width)
     r = np.empty(width)
     dw = np.empty(width)
     powers = np.empty((n_powers, width))
@@ -150,13 +155,17 @@ def kernel_data(px, py, node_x, node_y, indices, counts, inv_radius, degree, win
         row = indices[q]
         for j in range(count):
             i = row[j]
-            zx[j] = (px[q] - node_x[i]) * inv_radius
-            zy[j] = (py[q] - node_y[i]) * inv_radius
+            dx[j] = px[q] - node_x[i]
+            dy[j] = py[q] - node_y[i]
+            inv_a[j] = inv_radii[i]
         for j in range(count, width):
-            zx[j] = 0.0
-            zy[j] = 0.0
+            dx[j] = 0.0
+            dy[j] = 0.0
+        for j in range(width):
+            zx[j] = dx[j] * inv_scale
+            zy[j] = dy[j] * inv_scale
         for j in range(count):
-            r[j] = np.sqrt(zx[j] * zx[j] + zy[j] * zy[j])
+            r[j] = np.sqrt(dx[j] * dx[j] + dy[j] * dy[j]) * inv_a[j]
         w = window[q]
         _window_values(r, count, window_code, w, dw, gradient)
         for j in range(count, width):
@@ -164,9 +173,10 @@ def kernel_data(px, py, node_x, node_y, indices, counts, inv_radius, degree, win
         if gradient:
             g = window_gradient[q]
             for j in range(count):
-                scale = dw[j] * inv_radius / r[j] if r[j] > 0.0 else 0.0
-                g[j, 0] = scale * zx[j]
-                g[j, 1] = scale * zy[j]
+                # phi'(r) (x - x_i) / (a_i |x - x_i|), |x - x_i| = a_i r
+                scale = dw[j] * inv_a[j] * inv_a[j] / r[j] if r[j] > 0.0 else 0.0
+                g[j, 0] = scale * dx[j]
+                g[j, 1] = scale * dy[j]
             for j in range(count, width):
                 g[j, 0] = 0.0
                 g[j, 1] = 0.0

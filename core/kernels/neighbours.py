@@ -1,7 +1,7 @@
 """Neighbour search for the kernel approximants, returned as padded arrays.
 
 A node is a *neighbour* of a point ``x`` when its shape function may be non-zero there: ``x``
-lies in the node's window disc ``|x - x_i| < radius``, or, when the approximant has a second
+lies in the node's window disc ``|x - x_i| < a_i`` (a radius per node, or one for all), or, when the approximant has a second
 part of other support (ERKM's B-splines), in the node's open *box* ``lower_i < x < upper_i``.
 Every row lists the box members first, then the nodes in the disc only; ``leading[q]`` counts the
 box members, so a part supported on the boxes is evaluated on the leading columns alone.
@@ -106,15 +106,20 @@ class NodeGrid:
         """Cells to walk on each side of a point's cell: ``ceil(search_radius / cell)``."""
         return max(int(np.ceil(search_radius / self.cell)), 1)
 
-    def neighbours(self, points: np.ndarray, radius: float, search_radius: float | None = None,
-                   compiled: bool = False) -> Neighbours:
-        """Neighbours of ``points`` ``(n, 2)``: within ``radius``, or inside their box.
+    def neighbours(self, points: np.ndarray, radius: float | np.ndarray,
+                   search_radius: float | None = None, compiled: bool = False) -> Neighbours:
+        """Neighbours of ``points`` ``(n, 2)``: nodes within their radius, or inside their box.
 
-        ``search_radius`` (default ``radius``) must cover every box: nodes farther than it in
-        either coordinate are never examined.
+        ``radius`` is one window radius for all nodes or an ``(N,)`` array of radii ``a_i``
+        (in the order of the nodes given to :meth:`build`); node ``i`` is kept where
+        ``|x - x_i| < a_i``.  ``search_radius`` (default the largest radius) must cover every
+        disc and box: nodes farther than it in either coordinate are never examined.
         """
         points = np.asarray(points, dtype=float).reshape(-1, 2)
-        walk = self.reach(radius if search_radius is None else search_radius)
+        radii = np.broadcast_to(np.asarray(radius, dtype=float), self.x.shape)
+        walk = self.reach(float(radii.max(initial=0.0)) if search_radius is None
+                          else search_radius)
+        r2 = np.ascontiguousarray(radii[self.order] ** 2)   # squared radii in sorted order
         if compiled:
             from . import compiled as jit
 
@@ -123,13 +128,13 @@ class NodeGrid:
             leading = np.empty(len(points), dtype=np.int64)
             args = (px, py, self.x, self.y, self._boxes_or_empty(), self.boxes is not None,
                     self.start, self.nx, self.ny, self.origin[0], self.origin[1], self.cell,
-                    walk, radius * radius)
+                    walk, r2)
             jit.count_neighbours(*args, counts, leading)
             width = max(int(counts.max(initial=0)), 1)
             indices = np.zeros((len(points), width), dtype=INDEX_DTYPE)
             jit.fill_neighbours(*args, self.order, leading, indices)
         else:
-            blocks = [self._block(points[s:s + SEARCH_BLOCK], radius, walk)
+            blocks = [self._block(points[s:s + SEARCH_BLOCK], r2, walk)
                       for s in range(0, len(points), SEARCH_BLOCK)]
             counts = np.concatenate([b[1] for b in blocks] or [np.zeros(0, np.int64)])
             leading = np.concatenate([b[2] for b in blocks] or [np.zeros(0, np.int64)])
@@ -144,7 +149,7 @@ class NodeGrid:
     def _boxes_or_empty(self) -> np.ndarray:
         return self.boxes if self.boxes is not None else np.zeros((4, 1))
 
-    def _block(self, points: np.ndarray, radius: float, walk: int):
+    def _block(self, points: np.ndarray, r2: np.ndarray, walk: int):
         """The vectorised search on one block: candidates of the ``2 walk + 1`` cell-row runs,
         classified (0 box, 1 disc only, 2 neither) and compacted by a stable argsort of the
         one-byte class (a radix sort)."""
@@ -163,7 +168,7 @@ class NodeGrid:
         valid = (run < length[..., None]).reshape(n, -1)
         dx = points[:, :1] - self.x[candidates]
         dy = points[:, 1:] - self.y[candidates]
-        in_disc = valid & (dx * dx + dy * dy < radius * radius)
+        in_disc = valid & (dx * dx + dy * dy < r2[candidates])
         key = np.where(in_disc, np.uint8(1), np.uint8(2))
         if self.boxes is not None:
             px, py = points[:, :1], points[:, 1:]

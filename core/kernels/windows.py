@@ -51,11 +51,17 @@ WINDOW_CODES = {"quartic": 0, "quartic-spline": 1, "cubic-spline": 2}
 SMOOTH_WINDOWS = ("quartic-spline", "cubic-spline")
 
 
-def radial_window(name: str, offsets: np.ndarray, radius: float,
+def radial_window(name: str, offsets: np.ndarray, radius: float | np.ndarray,
                   gradient: bool = False):
     """Window values at ``offsets = x - x_i`` of shape ``(..., 2)``; optionally ``grad_x phi``.
 
-    The gradient at ``r = 0`` is taken as zero (exact for the smooth windows).
+    ``radius`` is a scalar or an array of the shape ``offsets.shape[:-1]`` (one radius per
+    offset: the window radius ``a_i`` of each neighbour), so ``phi(|x - x_i| / a_i)`` and
+    ``grad_x phi = phi'(r) (x - x_i) / (a_i |x - x_i|)``.  The gradient at ``r = 0`` is taken as
+    zero (exact for the smooth windows).
+
+    >>> radial_window("quartic", np.array([[0.5, 0.0], [0.5, 0.0]]), np.array([1.0, 2.0])).tolist()
+    [0.0625, 0.31640625]
     """
     dist = np.sqrt(np.einsum("...i,...i->...", offsets, offsets))
     r = dist / radius

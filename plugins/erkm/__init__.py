@@ -8,7 +8,7 @@ polynomials of ``degree`` together with their first and second derivatives (Eqs.
 from __future__ import annotations
 
 from tensionfield.meshfree import kernel_params
-from tensionfield.recipes import meshfree_companions
+from tensionfield.recipes import erkm_companions
 from tensionfield.registry import ApproximantSpec, hookimpl
 from tensionfield.schema import Param, Schema
 
@@ -18,17 +18,18 @@ __all__ = ["ErkmApproximant", "ERKM_SPEC"]
 
 ERKM_SPEC = ApproximantSpec(
     name="erkm",
-    companions=meshfree_companions,
+    companions=erkm_companions,
     factory=ErkmApproximant,
-    schema=Schema(kernel_params("quartic", default_degree=3) + (
+    schema=Schema(kernel_params(None, default_degree=3) + (
         Param("knots", str, "auto", "B-spline knots: 'open' (rectangle grids), 'closed' (any "
               "domain) or 'auto' (open on rectangle grids, else closed)",
               choices=("auto", "closed", "open")),
         Param("bspline_degree", int, 3, "degree of the B-spline part", minimum=1, maximum=7),
-        Param("gradients", str, "eq49", "eq49: the paper's derivatives (no moment-matrix "
+        Param("gradients", (str, type(None)), None, "direct: the exact derivative (needs a "
+              "smooth window; the default); eq49: the paper's derivatives (no moment-matrix "
               "derivative; they reproduce polynomial derivatives but are not the derivative of "
-              "the shape function); direct: the exact derivative (needs a smooth window)",
-              choices=("eq49", "direct")),
+              "the shape function; the default of recipe = 'shaw-roy-2007').  Nodal integration "
+              "uses values only", choices=("eq49", "direct", None)),
         Param("knot_spacing", (float, type(None)), None,
               "closed knots: absolute knot spacing of the node kernels (default from the node "
               "spacing)", minimum=0.0, exclusive_minimum=True),

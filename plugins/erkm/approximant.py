@@ -5,7 +5,7 @@ projection onto the complete polynomials of degree ``p`` (Eq. 46)::
 
     Psi_i(x) = R_i(x) + [H(0) - sum_j R_j(x) H_j]^T M^-1(x) H_i phi_i,
 
-with the scaled monomials ``H_j = H((x - x_j)/a)``, the window ``phi_i = phi(|x - x_i|/a)`` and the
+with the scaled monomials ``H_j = H((x - x_j)/a)``, the window ``phi_i = phi(|x - x_i|/a_i)`` and the
 moment matrix ``M = sum_j H_j H_j^T phi_j`` (Eq. 45).  Derivatives follow Eq. 49 (the printed
 Eq. 61 drops its leading ``R_i^(beta)``), without any derivative of ``M`` or ``phi``::
 
@@ -24,12 +24,14 @@ H_j]`` and ``e_i = b^T D(H_i phi_i)``, the identity
 ``D Psi_i = Psi_i^(beta) + e_i - (sum_j e_j H_j)^T M^-1 H_i phi_i`` holds (tested); the two agree
 exactly where ``b = 0`` (degree 0, or where the B-splines already reproduce the polynomials).
 
-Two radii: the *window radius* ``a`` (``support`` x ``a_min`` or ``support_radius`` in the config)
-scales the monomials and the window; the shape function ``Psi_i`` is non-zero on the union of the
-window disc and the B-spline support of node ``i``, so the approximant's ``support_radius`` (the
-radius of the support of every shape function, the :class:`~tensionfield.approximant.Approximant`
-contract) is ``max(a, B-spline reach)``, and the neighbour search uses it; the core's kernel data
-scales the monomials and the window by ``window_radius``.  The neighbours of a point are the nodes
+Lengths: the *window radius* ``a_i`` of node ``i`` (``support`` x ``a_min_i`` per node by
+default, ``support`` x ``a_min`` with ``support_sizing = "uniform"``, or ``support_radius``)
+scales its window; the monomials are scaled by one length ``a`` for all nodes, the core's
+``monomial_scale`` (the mean window radius), which the derivation of ``c_beta`` above needs
+constant.  The shape function ``Psi_i`` is non-zero on the union of the window disc and the
+B-spline support of node ``i``, so the approximant's ``support_radius`` (the radius of the
+support of every shape function, the :class:`~tensionfield.approximant.Approximant` contract) is
+``max(max_i a_i, B-spline reach)``, and the neighbour search uses it.  The neighbours of a point are the nodes
 whose window disc or B-spline box contains it (:meth:`ErkmApproximant.neighbour_boxes`), box
 members first: the B-spline part is evaluated on those leading columns only, and the nodes of the
 search disc outside both supports (exact zeros) are not stored.
@@ -47,6 +49,7 @@ from tensionfield.errors import ApproximationError
 from tensionfield.kernels.monomials import monomials
 from tensionfield.kernels.windows import SMOOTH_WINDOWS
 from tensionfield.meshfree import KernelApproximant, KernelData
+from tensionfield.recipes import erkm_companions
 
 from .bsplines import cardinal_weights
 from .correction import origin_terms
@@ -59,7 +62,7 @@ class ErkmApproximant(KernelApproximant):
     Parameters
     ----------
     discretisation : Discretisation
-    degree, support, support_radius, window, chunk_size, backend
+    degree, support, support_radius, support_sizing, window, chunk_size, backend
         as for every kernel approximant (:func:`tensionfield.meshfree.kernel_params`)
     knots : {"auto", "closed", "open"}
         ``"open"``: tensor open-knot B-splines on a rectangle grid (needs ``grid_shape``);
@@ -78,10 +81,16 @@ class ErkmApproximant(KernelApproximant):
     max_derivative_order = 2
 
     def __init__(self, discretisation: Discretisation, degree: int = 3, support: float = 2.0,
-                 support_radius: float | None = None, window: str = "quartic",
+                 support_radius: float | None = None, window: str | None = None,
                  chunk_size: int = 512, knots: str = "auto", bspline_degree: int = 3,
-                 knot_spacing: float | None = None, gradients: str = "eq49",
-                 backend: str = "auto"):
+                 knot_spacing: float | None = None, gradients: str | None = None,
+                 backend: str = "auto", support_sizing: str | None = None,
+                 recipe: str = "consistent"):
+        # unset keys follow the recipe (tensionfield.recipes): the exact derivative with the
+        # smooth quartic spline window, or the paper's Eq. 49 with its quartic window
+        defaults = erkm_companions({"recipe": recipe})["approximant"]
+        window = defaults["window"] if window is None else window
+        gradients = defaults["gradients"] if gradients is None else gradients
         if gradients not in ("eq49", "direct"):
             raise ApproximationError(f"erkm: gradients must be 'eq49' or 'direct', got "
                                      f"{gradients!r}")
@@ -110,7 +119,7 @@ class ErkmApproximant(KernelApproximant):
             raise ApproximationError("erkm: knot_spacing applies to knots = 'closed' only; "
                                      "open knots follow the grid")
         super().__init__(discretisation, degree, support, support_radius, window, chunk_size,
-                         backend)
+                         backend, support_sizing, recipe)
         self.knots = knots
         self.bspline_degree = int(bspline_degree)
         if knots == "open":
@@ -123,9 +132,9 @@ class ErkmApproximant(KernelApproximant):
                 raise ApproximationError(f"erkm: knot_spacing must be > 0, got {spacing}")
             self.bsplines = ClosedKnotKernels(self.bspline_degree, spacing)
             self._check_coverage(discretisation.sample_points())
-        #: radius of the support of every shape function: window disc and B-spline support
+        #: radius of the support of every shape function: window discs and B-spline support
         self.support_radius = max(self.window_radius, self.bsplines.reach * (1.0 + 1e-12))
-        self._origin_terms = origin_terms(self.reproduces_degree, self.window_radius)
+        self._origin_terms = origin_terms(self.reproduces_degree, self.monomial_scale)
         self._cardinal_weights = cardinal_weights(self.bspline_degree)
 
     @property
@@ -134,7 +143,7 @@ class ErkmApproximant(KernelApproximant):
         return getattr(self.bsplines, "knot_spacing", None)
 
     def neighbour_radius(self) -> float:
-        """Covers the window (radius ``a``) and the B-spline support of every node."""
+        """Covers the window (radius ``a_i``) and the B-spline support of every node."""
         return self.support_radius
 
     def neighbour_boxes(self) -> tuple[np.ndarray, np.ndarray]:
@@ -212,8 +221,10 @@ class ErkmApproximant(KernelApproximant):
         return values, gradients, hessians
 
     def _compiled_formula(self, derivatives: int) -> bool:
-        """The compiled loops apply: numba backend, Eq. 49 derivatives up to the first."""
-        return self.compiled and derivatives <= 1 and self.gradients == "eq49"
+        """The compiled loops apply: numba backend, values, or Eq. 49 derivatives up to the
+        first."""
+        return self.compiled and (derivatives == 0
+                                  or (derivatives == 1 and self.gradients == "eq49"))
 
     def _needs_monomial_table(self, derivatives: int) -> bool:
         """The closed-knot compiled loops form the monomials themselves."""
@@ -239,7 +250,7 @@ class ErkmApproximant(KernelApproximant):
         jit.closed_knot_shape(np.ascontiguousarray(data.points[:, 0]),
                               np.ascontiguousarray(data.points[:, 1]), *self._node_coordinates(),
                               data.indices, data.neighbours.counts, data.neighbours.leading,
-                              1.0 / self.window_radius, self.reproduces_degree,
+                              1.0 / self.monomial_scale, self.reproduces_degree,
                               1.0 / self.bsplines.knot_spacing, self.bspline_degree,
                               self._cardinal_weights, data.window, data.cholesky,
                               self._origin_terms[:c], values, gradients, total)
@@ -248,8 +259,9 @@ class ErkmApproximant(KernelApproximant):
 
     def _direct_correction(self, data: KernelData, b: np.ndarray) -> np.ndarray:
         """``∂Ψ_i - Ψ_i^(β)`` for first derivatives: ``e_i - (Σ_j e_j H_j)ᵀ M⁻¹ H_i φ_i`` with
-        ``e_i = bᵀ ∂(H_i φ_i)`` and ``b`` the value-correction coefficients (Eq. 44)."""
-        a = self.window_radius
+        ``e_i = bᵀ ∂(H_i φ_i)`` and ``b`` the value-correction coefficients (Eq. 44); ``∂H_i``
+        with the monomial scale, ``∂φ_i`` (from the kernel data) with each node's radius."""
+        a = data.monomial_scale
         out = np.empty(data.window.shape + (2,))
         for d, beta in enumerate([(1, 0), (0, 1)]):
             dbasis = monomials(data.z, self.reproduces_degree, beta) / a       # ∂H_i

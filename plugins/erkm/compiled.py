@@ -123,13 +123,14 @@ def _monomials(zx, zy, degree, basis):
 
 
 @jit
-def closed_knot_shape(px, py, node_x, node_y, indices, counts, leading, inv_radius, degree,
+def closed_knot_shape(px, py, node_x, node_y, indices, counts, leading, inv_scale, degree,
                       inv_spacing, bspline_degree, weights, window, lower, origin, values,
                       gradients, total):
     """Closed-knot ERKM values (``c = 1``) or values and gradients (``c = 3`` rows of
     ``origin``) of a chunk, written into ``values (n, k)`` and ``gradients (n, k, 2)``.
 
-    The monomials ``H((x - x_i)/a)`` of each point are formed here, in a table the size of one
+    The monomials ``H((x - x_i)/s)`` (``inv_scale = 1 / s``, the monomial scale; the window
+    with each node's radius comes from the core's kernel data) of each point are formed here, in a table the size of one
     point that stays in cache (the core's kernel data skip theirs).  The B-spline part:
     kernels ``N_i = B(t_x) B(t_y)``, ``t = (x - x_i)/h``, on the first ``leading[q]`` columns,
     rationally normalised (``R = N / S``, quotient-rule derivatives); ``total[q] = S`` (zero:
@@ -161,8 +162,8 @@ def closed_knot_shape(px, py, node_x, node_y, indices, counts, leading, inv_radi
             tx[j] = zx[j] * inv_spacing
             ty[j] = zy[j] * inv_spacing
         for j in range(count):
-            zx[j] *= inv_radius
-            zy[j] *= inv_radius
+            zx[j] *= inv_scale
+            zy[j] *= inv_scale
         _monomials(zx, zy, degree, basis)
         _cardinal(tx, lead, bspline_degree, weights, bx, dbx)
         _cardinal(ty, lead, bspline_degree, weights, by, dby)

@@ -14,14 +14,15 @@ from tensionfield.kernels.monomials import monomials_at_origin
 from .rational import DERIVATIVE_ORDERS
 
 
-def origin_terms(degree: int, window_radius: float) -> np.ndarray:
+def origin_terms(degree: int, monomial_scale: float) -> np.ndarray:
     """Rows ``c_beta = (-1)^|beta| a^-|beta| H^(beta)(0)`` for :data:`DERIVATIVE_ORDERS` ``(6, m)``.
 
-    ``a`` is the window radius that scales the monomials ``H((x - x_i)/a)``.
+    ``a`` is the monomial scale, the one length scaling the monomials ``H((x - x_i)/a)`` (it
+    must be the same for all nodes and points: ``c_beta`` differentiates ``H`` with ``a`` fixed).
 
     >>> origin_terms(1, 2.0).tolist()[:3]
     [[1.0, 0.0, 0.0], [0.0, -0.5, 0.0], [0.0, 0.0, -0.5]]
     """
-    rows = [(-1.0 / window_radius) ** (bx + by) * monomials_at_origin(degree, (bx, by))
+    rows = [(-1.0 / monomial_scale) ** (bx + by) * monomials_at_origin(degree, (bx, by))
             for bx, by in DERIVATIVE_ORDERS]
     return np.stack(rows) + 0.0                       # no signed zeros

@@ -19,8 +19,9 @@ class MlsApproximant(KernelApproximant):
     discretisation : tensionfield.discretisation.Discretisation
     degree : int
         complete polynomial degree of the basis (reproduced by values and gradients)
-    support, support_radius, chunk_size, backend
-        as for :class:`tensionfield.meshfree.KernelApproximant`
+    support, support_radius, support_sizing, chunk_size, backend
+        as for :class:`tensionfield.meshfree.KernelApproximant` (window radii per node by
+        default; the monomials use the one ``monomial_scale``)
     window : str
         one of ``SMOOTH_WINDOWS``: the derivatives differentiate the window
 
@@ -39,18 +40,19 @@ class MlsApproximant(KernelApproximant):
 
     def __init__(self, discretisation, degree: int = 1, support: float = 2.0,
                  support_radius: float | None = None, window: str = "quartic-spline",
-                 chunk_size: int = 512, backend: str = "auto"):
+                 chunk_size: int = 512, backend: str = "auto",
+                 support_sizing: str | None = None, recipe: str = "consistent"):
         if window not in SMOOTH_WINDOWS:
             raise ConfigError(
                 f"mls: window = {window!r} has no continuous gradient, and MLS derivatives "
                 f"differentiate the window; use one of {', '.join(map(repr, SMOOTH_WINDOWS))}")
         super().__init__(discretisation, degree=degree, support=support,
                          support_radius=support_radius, window=window, chunk_size=chunk_size,
-                         backend=backend)
+                         backend=backend, support_sizing=support_sizing, recipe=recipe)
 
     def _shape_chunk(self, data: KernelData, derivatives: int) -> tuple:
         values, gradients = mls_shape_functions(data, self.reproduces_degree,
-                                                self.support_radius, derivatives)
+                                                data.monomial_scale, derivatives)
         return values, gradients, None
 
     def describe(self) -> dict:

@@ -1,20 +1,22 @@
 """Lancaster–Salkauskas moving least squares in the classic ``A(x)``, ``B(x)`` formulation.
 
-The local fit at ``x`` uses a *fixed* polynomial basis ``p(y) = H((xr - y) / a)`` about a
-reference point ``xr``.  With ``p_i = p(x_i)``,
+The local fit at ``x`` uses a *fixed* polynomial basis ``p(y) = H((xr - y) / s)`` about a
+reference point ``xr`` (``s`` the monomial scale, one length for all nodes; the windows
+``phi_i`` have a radius ``a_i`` per node).  With ``p_i = p(x_i)``,
 
     A(x) = sum_i p_i p_i^T phi_i(x),    B(x) = [p_i phi_i(x)],
     Psi_i(x) = p(x)^T A^{-1}(x) p_i phi_i(x) = c^T p_i phi_i,    c = A^{-1} p(x).
 
 Since ``p_i`` does not move with ``x``, only the window and ``p(x)`` carry ``x``:
 
-    dA = sum_i p_i p_i^T dphi_i,    dp(x) = -H^(e_d)(0) / a  (at xr = x),
+    dA = sum_i p_i p_i^T dphi_i,    dp(x) = -H^(e_d)(0) / s  (at xr = x),
     dc = A^{-1} (dp - dA c),        dPsi_i = (p_i . dc) phi_i + (p_i . c) dphi_i,
 
 the full derivative (inverse of ``A`` differentiated), not the diffuse one.  The complete
 polynomial space does not depend on ``xr``, so neither does ``Psi_i``; the formulas are taken at
-``xr = x`` after differentiating, which makes ``p_i = H((x - x_i)/a)``, ``A`` the core's moment
-matrix and ``p(x) = H(0)`` (best conditioned: every offset scaled into the unit disc).
+``xr = x`` after differentiating, which makes ``p_i = H((x - x_i)/s)``, ``A`` the core's moment
+matrix and ``p(x) = H(0)`` (well conditioned: the offsets scaled to about the unit disc).  ``s``
+must not vary with ``x`` (it would add ``ds/dx`` terms to ``dp``), hence one scale for all.
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ def mls_shape_functions(data, degree: int, radius: float, derivatives: int
     degree : int
         degree of the basis
     radius : float
-        support radius ``a``
+        the monomial scale ``s`` (``data.monomial_scale``)
     derivatives : int
         0 for values only, 1 for values and gradients
 

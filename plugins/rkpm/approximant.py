@@ -22,8 +22,9 @@ class RkpmApproximant(KernelApproximant):
     discretisation : tensionfield.discretisation.Discretisation
     degree : int
         complete polynomial degree reproduced (values and gradients)
-    support, support_radius, chunk_size, backend
-        as for :class:`tensionfield.meshfree.KernelApproximant`
+    support, support_radius, support_sizing, chunk_size, backend
+        as for :class:`tensionfield.meshfree.KernelApproximant` (window radii per node by
+        default; the monomials use the one ``monomial_scale``)
     window : str
         window name; must be one of ``SMOOTH_WINDOWS`` when ``gradients == "direct"``
     gradients : {"direct", "implicit"}
@@ -47,7 +48,8 @@ class RkpmApproximant(KernelApproximant):
 
     def __init__(self, discretisation, degree: int = 1, support: float = 2.0,
                  support_radius: float | None = None, window: str = "quartic-spline",
-                 chunk_size: int = 512, gradients: str = "direct", backend: str = "auto"):
+                 chunk_size: int = 512, gradients: str = "direct", backend: str = "auto",
+                 support_sizing: str | None = None, recipe: str = "consistent"):
         if gradients not in GRADIENT_MODES:
             modes = ", ".join(map(repr, GRADIENT_MODES))
             raise ConfigError(f"rkpm: gradients must be one of {modes}, got {gradients!r}")
@@ -64,13 +66,13 @@ class RkpmApproximant(KernelApproximant):
                               "polynomials, which are all zero at degree 0; use degree >= 1")
         super().__init__(discretisation, degree=degree, support=support,
                          support_radius=support_radius, window=window, chunk_size=chunk_size,
-                         backend=backend)
+                         backend=backend, support_sizing=support_sizing, recipe=recipe)
         self.gradient_mode = gradients
         # implicit gradients never differentiate the window: skip computing its gradient
         self.needs_window_gradient = gradients == "direct"
 
     def _shape_chunk(self, data: KernelData, derivatives: int) -> tuple:
-        degree, radius = self.reproduces_degree, self.support_radius
+        degree, radius = self.reproduces_degree, data.monomial_scale
         if self.gradient_mode == "implicit":
             values, gradients = implicit_shape_functions(data, degree, radius, derivatives)
             return values, gradients, None

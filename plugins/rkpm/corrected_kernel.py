@@ -1,8 +1,9 @@
 """The reproducing-kernel correction of Liu et al. (1995) and its two kinds of gradient.
 
-With scaled monomials ``H_i = H(z_i)``, ``z_i = (x - x_i) / a``, window ``phi_i`` and moment
-matrix ``M(x) = sum_i H_i H_i^T phi_i`` (built by :mod:`tensionfield.meshfree`), the corrected
-kernel is
+With scaled monomials ``H_i = H(z_i)``, ``z_i = (x - x_i) / a`` (``a`` the monomial scale, one
+constant length for all nodes: the derivations below differentiate ``z`` with ``a`` fixed),
+window ``phi_i`` (of radius ``a_i`` per node; only ``dphi_i`` sees it) and moment matrix
+``M(x) = sum_i H_i H_i^T phi_i`` (built by :mod:`tensionfield.meshfree`), the corrected kernel is
 
     Psi_i(x) = H(0)^T M^{-1}(x) H_i phi_i = b^T H_i phi_i,    b = M^{-1} H(0).
 
@@ -100,7 +101,8 @@ def direct_gradients(data, degree: int, radius: float, coefficients: np.ndarray,
                      fitted: np.ndarray) -> np.ndarray:
     """``grad_x Psi_i`` by differentiating ``M^{-1}``, ``H_i`` and ``phi_i``: ``(n, k, 2)``.
 
-    ``data.window_gradient`` must hold ``grad_x phi_i`` (a differentiable window).
+    ``data.window_gradient`` must hold ``grad_x phi_i`` (a differentiable window); ``radius``
+    is the monomial scale ``a`` (``data.monomial_scale``).
     ``coefficients`` and ``fitted`` come from :func:`corrected_kernel`.  Both directions go
     through each batched product together (last axis ``d``).
     """
@@ -124,7 +126,8 @@ def implicit_shape_functions(data, degree: int, radius: float, derivatives: int
                              ) -> tuple[np.ndarray, np.ndarray | None]:
     """Values and implicit (synchronised) gradients ``Psi_i^(beta)``, ``|beta| = 1``.
 
-    One solve with the right-hand sides ``H(0)`` and ``-H^(e_d)(0) / a`` gives all of them.
+    One solve with the right-hand sides ``H(0)`` and ``-H^(e_d)(0) / a`` gives all of them
+    (``a = radius``, the monomial scale).
 
     Returns
     -------

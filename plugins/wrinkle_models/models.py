@@ -22,6 +22,13 @@ from tensionfield.constitutive import (IDENTITY, CellTangent, ConstitutiveModel,
 from .relaxed import STATE_MEANINGS, relaxed_response
 
 
+def cell_shares(local: np.ndarray, weights: np.ndarray, area: np.ndarray) -> np.ndarray:
+    """Each point's share ``w_q / W_c`` of its cell's mean, ``1 / n_c`` in a cell of zero area."""
+    count = np.bincount(local)
+    empty = area[local] <= 0
+    return np.where(empty, 1.0 / count[local], weights / np.where(empty, 1.0, area[local]))
+
+
 def ray_angle(direction: np.ndarray) -> np.ndarray:
     """Angle of a line direction from the x axis, in (-π/2, π/2]."""
     angle = np.arctan2(direction[:, 1], direction[:, 0])
@@ -127,7 +134,10 @@ class Roddeman(RelaxedMembrane):
         local = np.unique(cells, return_inverse=True)[1].ravel()
         area = np.bincount(local, weights=weights)
         E = self.strain(F)
-        mean = np.stack([np.bincount(local, weights=weights * E[:, i, j]) / area
+        # a cell of zero weight (points that only report, like nodal integration's nodes at
+        # the default stabilisation) takes the plain mean of its points
+        share = cell_shares(local, weights, area)
+        mean = np.stack([np.bincount(local, weights=share * E[:, i, j])
                          for i in range(2) for j in range(2)], axis=-1).reshape(-1, 2, 2)
         return local, area, E, mean
 

@@ -1,6 +1,7 @@
 """Throughput of ERKM shape functions (values + first derivatives) on one core, against MLS.
 
-For scattered nodes on the unit square, ERKM of degree 3 (closed-knot cubic B-splines, Eq. 46
+For scattered nodes on the unit square, ERKM (uniform window radii: ``support_sizing =
+"uniform"``, so that MLS can be given the same radius) of degree 3 (closed-knot cubic B-splines, Eq. 46
 correction, Eq. 49 derivatives) at the default support (2 a_min) and at a_min, and degree 2 at
 2 a_min, prints points per second of ``evaluate(points, derivatives=1)`` for ERKM and for the
 registered MLS approximant (full moment-matrix derivatives) of the same degree with ERKM's window
@@ -9,6 +10,10 @@ radius and, where it differs, with ERKM's shape-function support; each with the 
 load hits them alike.  The split per point: the neighbour search, the chunk loop (kernel data
 and formula, into arrays already touched) and the rest (allocating the result and first touching
 its pages, which this VM makes expensive).
+
+Then window radii sized per node against uniform ones (``support_sizing``, at the default
+support 2): for ERKM of degree 3 and MLS of degrees 1 and 2, the mean and largest number of
+neighbours per point and points per second (numba backend, values + first derivatives).
 
 Run: ``python studies/benchmarks/shape_functions.py [n_points] [n_nodes]`` (defaults 100000,
 2000).  Timings are the smallest CPU time of the repeats; on a shared machine they still vary by
@@ -37,6 +42,8 @@ CASES = ((3, 2.0), (3, 1.0), (2, 2.0))
 REPEATS = {"numba": 5, "numpy": 2}
 #: points of the split measurement
 SPLIT_POINTS = 20_000
+#: (approximant, degree) cases of the per-node against uniform comparison
+SIZING_CASES = (("erkm", 3), ("mls", 1), ("mls", 2))
 
 
 def cpu_seconds(function):
@@ -82,6 +89,27 @@ def interleaved(cases, points) -> list[float]:
     return best
 
 
+def sizing_comparison(disc, points) -> None:
+    """Neighbours per point and points/s with per-node and with uniform window radii."""
+    print(f"\nwindow radii per node against uniform (support 2, numba; {load()}):")
+    cases = []
+    for name, degree in SIZING_CASES:
+        for sizing in ("per-node", "uniform"):
+            seconds, approximant = cpu_seconds(lambda: build(name, disc, degree=degree,
+                                                             support_sizing=sizing,
+                                                             backend="numba"))
+            approximant.evaluate(points[:500], derivatives=1)             # compile / warm up
+            cases.append((f"{name} degree {degree}, {sizing}", approximant, seconds))
+    best = interleaved([(label, approximant) for label, approximant, _ in cases], points)
+    for (label, approximant, setup), total in zip(cases, best):
+        counts = approximant.neighbours(points[:SPLIT_POINTS]).counts
+        radii = approximant.window_radii
+        print(f"  {label:28s} neighbours per point mean {counts.mean():6.1f}, max "
+              f"{counts.max():4d}; window radius mean {radii.mean():.4g}, max {radii.max():.4g} "
+              f"(a_min {approximant.a_min:.4g}); {len(points) / total:9,.0f} points/s; "
+              f"setup {setup:.2f} s")
+
+
 def main(n_points: int = 100_000, n_nodes: int = 2000) -> None:
     side = int(np.sqrt(n_nodes) / 1.2)
     disc = rectangle_scattered(n=n_nodes - 4 * side, boundary_per_side=side, seed=0)
@@ -89,9 +117,12 @@ def main(n_points: int = 100_000, n_nodes: int = 2000) -> None:
     print(f"{disc.n_nodes} scattered nodes on the unit square (mean spacing "
           f"{disc.mean_spacing():.4g}); {n_points} random points; values + first derivatives; "
           f"one thread; {load()}")
+    if "--sizing-only" in sys.argv:
+        sizing_comparison(disc, points)
+        return
     summary = []
     for degree, support in CASES:
-        probe = build("erkm", disc, degree=degree, support=support)
+        probe = build("erkm", disc, degree=degree, support=support, support_sizing="uniform")
         a = probe.window_radius
         neighbours = probe.neighbours(points[:SPLIT_POINTS])
         print(f"\ndegree {degree}: window radius a = {a:.4g} ({probe.support_factor:g} a_min = "
@@ -103,7 +134,8 @@ def main(n_points: int = 100_000, n_nodes: int = 2000) -> None:
         cases = []
         for backend in ("numba", "numpy"):
             cases.append((f"erkm {backend}", build("erkm", disc, degree=degree,
-                                                   support=support, backend=backend)))
+                                                   support=support, backend=backend,
+                                                   support_sizing="uniform")))
             try:
                 for radius in sorted({a, probe.support_radius}):
                     mls = build("mls", disc, degree=degree, support_radius=radius,
@@ -128,7 +160,8 @@ def main(n_points: int = 100_000, n_nodes: int = 2000) -> None:
         versus = f", MLS at equal window radius {mls:,.0f} (ERKM/MLS {erkm / mls:.2f})" if mls \
             else ""
         print(f"  ERKM degree {degree} at {support:g} a_min: {erkm:,.0f} points/s{versus}")
+    sizing_comparison(disc, points)
 
 
 if __name__ == "__main__":
-    main(*(int(arg) for arg in sys.argv[1:3]))
+    main(*(int(arg) for arg in sys.argv[1:3] if arg.isdigit()))

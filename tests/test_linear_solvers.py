@@ -1,0 +1,233 @@
+"""The linear solvers of tensionfield.linear_solvers: accuracy against a dense solve, the auto
+rule's fall-backs, and the errors for a missing library."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from tensionfield.config import load_config
+from tensionfield.constitutive import IDENTITY
+from tensionfield.errors import ConfigError, SolverError
+from tensionfield.linear_solvers import (
+    CHOLMOD_MISSING,
+    KINDS,
+    NotPositiveDefinite,
+    SolverUnavailable,
+    cholmod_available,
+    factorise,
+    is_symmetric,
+    rigid_body_modes,
+)
+from tensionfield.solver import build_problem
+
+needs_cholmod = pytest.mark.skipif(not cholmod_available(), reason="scikit-sparse not installed")
+
+
+def laplacian(n: int) -> sp.csr_array:
+    """The 5-point Laplacian on an n x n grid with Dirichlet ends (SPD)."""
+    T = sp.diags_array([-1.0, 2.0, -1.0], offsets=[-1, 0, 1], shape=(n, n))
+    eye = sp.eye_array(n)
+    return sp.csr_array(sp.kron(T, eye) + sp.kron(eye, T))
+
+
+def penalty_stiffness(approximant: dict, spacing: float):
+    """``K + α GᵀG`` of a small-strain square clamped on its left edge (SPD), its right-hand
+    side and the rigid-body modes of its dofs."""
+    raw = {"geometry": {"kind": "rectangle", "size": [1.0, 1.0]},
+           "nodes": {"spacing": spacing}, "approximant": approximant,
+           "material": {"type": "linear-elastic", "youngs_modulus": 100.0,
+                        "poisson_ratio": 0.3},
+           "analysis": {"kinematics": "small"},
+           "boundary": {"method": "penalty", "penalty": 1e4,
+                        "fixed": [{"on": {"edge": "left"}}]},
+           "load": {"traction": [{"on": {"edge": "right"}, "vector": [1.0, 0.5]}]}}
+    p = build_problem(load_config(raw))
+    F = np.broadcast_to(IDENTITY, (p.rule.n_points, 2, 2))
+    response = p.model.evaluate(F, cells=p.rule.cells, weights=p.rule.weights)
+    K = p.assembler.tangent(response.tangent, response.cell_tangent)
+    alpha = p.config["boundary"]["penalty"] * float(np.mean(np.abs(K.diagonal())))
+    G = p.constraints.matrix
+    return (sp.csr_array(K + alpha * (G.T @ G)), p.external_force,
+            rigid_body_modes(p.approximant.dof_positions))
+
+
+def available_kinds():
+    return [pytest.param(k, marks=needs_cholmod) if k == "cholesky" else k for k in KINDS]
+
+
+def dense_error(A, x, rhs) -> float:
+    exact = np.linalg.solve(A.toarray(), rhs)
+    return float(np.linalg.norm(x - exact) / np.linalg.norm(exact))
+
+
+@pytest.mark.parametrize("kind", available_kinds())
+def test_kinds_solve_a_laplacian(kind):
+    """κ(A) ~ 400 here: a direct solve is exact to ~κ·eps, CG to its tolerance times κ."""
+    A = laplacian(24)
+    rhs = np.random.default_rng(1).standard_normal(A.shape[0])
+    solver = factorise(A, kind)
+    assert solver.name == ("cholesky" if kind == "auto" and cholmod_available()
+                           else "lu" if kind == "auto" else kind)
+    bound = 1e-12 if solver.name != "amg" else 400 * 1e-10
+    assert dense_error(A, solver.solve(rhs), rhs) < bound
+    assert solver.fill >= A.nnz // 2 and solver.setup_time >= 0.0
+
+
+@pytest.mark.parametrize("kind", available_kinds())
+@pytest.mark.parametrize("approximant, spacing", [({"type": "fem", "order": 1}, 1 / 16),
+                                                  ({"type": "fem", "order": 2}, 1 / 8),
+                                                  ({"type": "mls", "degree": 1}, 1 / 12)],
+                         ids=["P1", "P2", "MLS1"])
+def test_kinds_solve_an_elastic_stiffness(kind, approximant, spacing):
+    """The penalty stiffness of the project's own discretisations (κ ~ 1e7–1e8) solved as a
+    dense LU does: residual and difference from the dense solution at round-off times κ for the
+    direct kinds (measured 1e-13 and 1e-12), at the tolerance for AMG."""
+    A, rhs, modes = penalty_stiffness(approximant, spacing)
+    assert is_symmetric(A)
+    options = {"near_nullspace": modes, "tolerance": 1e-12} if kind == "amg" else {}
+    solver = factorise(A, kind, **options)
+    x = solver.solve(rhs)
+    assert np.linalg.norm(A @ x - rhs) / np.linalg.norm(rhs) < 1e-10
+    assert dense_error(A, x, rhs) < 1e-9
+
+
+@needs_cholmod
+def test_auto_takes_cholesky_for_spd():
+    A = laplacian(10)
+    assert factorise(A).name == "cholesky"
+    assert factorise(A, symmetric=False).name == "lu"         # the caller's word is taken
+
+
+def test_auto_falls_back_to_lu_on_indefinite_symmetric():
+    """A shifted Laplacian (eigenvalues of both signs) is symmetric but not positive definite:
+    CHOLMOD (when installed) refuses it and LU solves it."""
+    A = sp.csr_array(laplacian(12) - 1.0 * sp.eye_array(144))
+    eigenvalues = np.linalg.eigvalsh(A.toarray())
+    assert eigenvalues.min() < 0 < eigenvalues.max() and is_symmetric(A)
+    rhs = np.linspace(-1.0, 1.0, 144)
+    solver = factorise(A)
+    assert solver.name == "lu"
+    assert dense_error(A, solver.solve(rhs), rhs) < 1e-12
+
+
+@needs_cholmod
+@pytest.mark.parametrize("shift", [1.0, 0.75], ids=["zero-pivot", "negative-pivot"])
+def test_cholesky_refuses_indefinite(shift):
+    """Either kind of failed pivot (exactly zero, or negative, which a simplicial LDLᵀ would
+    pass silently) is reported, with what to use instead."""
+    A = sp.csr_array(laplacian(12) - shift * sp.eye_array(144))
+    with pytest.raises(NotPositiveDefinite, match="linear_solver = 'lu'"):
+        factorise(A, "cholesky")
+    small = sp.csr_array([[2.0, 1.0], [1.0, -3.0]])
+    with pytest.raises(NotPositiveDefinite):
+        factorise(small, "cholesky")
+
+
+def test_auto_takes_lu_for_non_symmetric():
+    rng = np.random.default_rng(2)
+    A = sp.csr_array(laplacian(10) + sp.random_array((100, 100), density=0.02, rng=rng))
+    assert not is_symmetric(A)
+    rhs = rng.standard_normal(100)
+    solver = factorise(A)
+    assert solver.name == "lu"
+    assert dense_error(A, solver.solve(rhs), rhs) < 1e-12
+    for kind in ("cholesky", "amg"):
+        with pytest.raises(ConfigError, match="needs a symmetric matrix"):
+            factorise(A, kind)
+
+
+def test_unknown_kind():
+    with pytest.raises(ConfigError, match="one of auto, lu, cholesky, amg, got 'qr'"):
+        factorise(laplacian(3), "qr")
+
+
+def test_lu_singular_matrix_message():
+    A = sp.csr_array(np.diag([1.0, 2.0, 0.0]))
+    with pytest.raises(SolverError, match="the linear system is singular .*regularization"):
+        factorise(A, "lu")
+
+
+def test_cholesky_without_scikit_sparse_says_what_to_install(monkeypatch):
+    """Requested explicitly without the library: the message says what to install; auto falls
+    back to LU silently.  Runs only where scikit-sparse is missing."""
+    if cholmod_available():
+        pytest.skip("scikit-sparse is installed")
+    with pytest.raises(SolverUnavailable) as info:
+        factorise(laplacian(4), "cholesky")
+    assert CHOLMOD_MISSING in str(info.value)
+    assert CHOLMOD_MISSING == ("install scikit-sparse (pip install 'tensionfield[cholmod]') or "
+                               "use linear_solver = 'lu'")
+    assert isinstance(info.value, ImportError)
+    assert factorise(laplacian(4)).name == "lu"
+
+
+def test_cholesky_with_the_library_blocked(monkeypatch):
+    """Where scikit-sparse IS installed, hide it: the same message and fall-back."""
+    pytest.importorskip("sksparse.cholmod")
+    import sys
+
+    import tensionfield.linear_solvers as ls
+
+    monkeypatch.setitem(sys.modules, "sksparse", None)
+    monkeypatch.setitem(sys.modules, "sksparse.cholmod", None)
+    ls.cholmod_available.cache_clear()
+    try:
+        with pytest.raises(SolverUnavailable, match="pip install 'tensionfield\\[cholmod\\]'"):
+            factorise(laplacian(4), "cholesky")
+        assert factorise(laplacian(4)).name == "lu"
+    finally:
+        ls.cholmod_available.cache_clear()
+
+
+def test_lu_apply_is_one_substitution_and_solve_refines():
+    """``apply`` is the plain LU solve (the GMRES preconditioner of newton.py), ``solve`` adds a
+    refinement step: on a badly scaled matrix the refined residual is no larger."""
+    rng = np.random.default_rng(4)
+    scale = sp.diags_array(10.0 ** rng.uniform(-4, 4, 144))
+    A = sp.csr_array(scale @ laplacian(12) @ scale + sp.random_array((144, 144), density=0.05,
+                                                                     rng=rng))
+    rhs = rng.standard_normal(144)
+    solver = factorise(A, "lu")
+    once, refined = solver.apply(rhs), solver.solve(rhs)
+    assert np.linalg.norm(A @ refined - rhs) <= np.linalg.norm(A @ once - rhs) * (1 + 1e-12)
+    assert np.allclose(refined, once + solver.apply(rhs - A @ once), rtol=0, atol=0)
+
+
+def test_amg_reports_non_convergence():
+    A = laplacian(16)
+    solver = factorise(A, "amg", tolerance=1e-14, max_iterations=2)
+    with pytest.raises(NotPositiveDefinite, match="did not reach the relative residual"):
+        solver.solve(np.ones(A.shape[0]))
+
+
+def test_rigid_body_modes_are_the_null_space_of_an_unconstrained_stiffness():
+    raw = {"geometry": {"kind": "rectangle", "size": [2.0, 1.0]}, "nodes": {"spacing": 0.25},
+           "approximant": {"type": "fem", "order": 2},
+           "material": {"type": "linear-elastic", "youngs_modulus": 10.0,
+                        "poisson_ratio": 0.25},
+           "analysis": {"kinematics": "small"},
+           "boundary": {"method": "penalty", "fixed": [{"on": {"edge": "left"}}]}}
+    p = build_problem(load_config(raw))
+    F = np.broadcast_to(IDENTITY, (p.rule.n_points, 2, 2))
+    K = p.assembler.tangent(p.model.evaluate(F, cells=p.rule.cells,
+                                             weights=p.rule.weights).tangent)
+    modes = rigid_body_modes(p.approximant.dof_positions)
+    assert modes.shape == (K.shape[0], 3)
+    assert np.abs(K @ modes).max() < 1e-10 * abs(K).max() * np.abs(modes).max()
+
+
+@needs_cholmod
+def test_cholesky_in_a_given_order_and_in_its_own():
+    """A banded order kept by CHOLMOD (the mesh-free choice) and CHOLMOD's own order (the FEM
+    choice) give the same solution; the band of the RCM order fills more on a 2D grid."""
+    from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+    A = laplacian(20)
+    rhs = np.random.default_rng(5).standard_normal(A.shape[0])
+    banded = factorise(A, "cholesky", order=reverse_cuthill_mckee(A, symmetric_mode=True))
+    own = factorise(A, "cholesky", order=None)
+    for solver in (banded, own):
+        assert dense_error(A, solver.solve(rhs), rhs) < 1e-12
+    assert banded.fill > own.fill
