@@ -52,7 +52,9 @@ def test_check_validates_without_solving(example, tmp_path, capsys):
     (["--set", "approximant.support_radius=1.0"], "a_min"),
     (["--set", "boundary.fixed=[{on = {edge = \"lft\"}}]"], "lft"),
     (["--set", "boundary.fixed=[{on = {point = [1.0, 1.0]}}]"], "point"),
-    (["--set", "integration.points=4"], "points must be one of"),
+    (["--set", "integration.type=gauss", "--set", "integration.points=4"],
+     "points must be one of"),
+    (["--set", "integration.points=4"], "set [integration] type = \"gauss\""),
     (["--set", "geometry.size=[-1.0, 5.0]"], "size"),
 ])
 @pytest.mark.parametrize("command", ["run", "check"])

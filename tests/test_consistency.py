@@ -159,6 +159,7 @@ def test_smoothed_gradients_are_cell_averages(geometry):
     raw = base_config("mls", geometry, "scattered")
     raw["approximant"]["degree"] = 2
     raw["boundary"] = {"fixed": [{"on": {"boundary": "all"}}]}
+    raw["integration"] = {"type": "nodal", "stabilisation": "none"}   # the nodal cells alone
     problem = build_problem(load_config(raw))
     rule, disc = problem.rule, problem.discretisation
     X = disc.nodes

@@ -45,7 +45,7 @@ def config(approximant, spacing, steps):
                      "thickness": 1.0},
         "wrinkling": {"type": "slack-extended"},
         "analysis": {"kinematics": "finite"},
-        "integration": {"type": "gauss", "points": 3, "correction": "none"},
+        "integration": {"type": "gauss", "points": 3},
         "boundary": {"method": "weak-lagrange",
                      "fixed": [{"name": "rim", "on": {"boundary": "outer"}}],
                      "rotation": [{"name": "hub", "on": {"boundary": "inner"},
