@@ -38,7 +38,15 @@ def meshfree_companions(table: dict) -> dict:
 
 
 def erkm_companions(table: dict) -> dict:
-    """:func:`meshfree_companions` plus ERKM's derivative formula."""
+    """:func:`meshfree_companions` plus ERKM's derivative formula and window.
+
+    A window given without a continuous gradient (the paper's quartic) keeps Eq. 49, the only
+    derivative it allows (nodal integration needs none).
+    """
+    from .kernels.windows import SMOOTH_WINDOWS
+
     out = meshfree_companions(table)
     out["approximant"].update(_ERKM[table.get("recipe", "consistent") or "consistent"])
+    if table.get("window") is not None and table["window"] not in SMOOTH_WINDOWS:
+        out["approximant"]["gradients"] = "eq49"
     return out

@@ -88,7 +88,7 @@ class ErkmApproximant(KernelApproximant):
                  recipe: str = "consistent"):
         # unset keys follow the recipe (tensionfield.recipes): the exact derivative with the
         # smooth quartic spline window, or the paper's Eq. 49 with its quartic window
-        defaults = erkm_companions({"recipe": recipe})["approximant"]
+        defaults = erkm_companions({"recipe": recipe, "window": window})["approximant"]
         window = defaults["window"] if window is None else window
         gradients = defaults["gradients"] if gradients is None else gradients
         if gradients not in ("eq49", "direct"):

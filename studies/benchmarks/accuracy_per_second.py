@@ -14,17 +14,21 @@ Problems (the error is measured over a refinement sequence of the nominal node s
    constraint's reaction moment about the centre) against a reference torque: Richardson
    extrapolation of FEM P2 on its two finest meshes, with the order observed on its three
    finest (h measured as sqrt(area / dof-nodes), the meshes are not nested); the finest P2
-   torque if the observed order is not in [1, 8] or the P2 differences do not shrink.  P2 runs
-   two levels finer than the others (7 and 5 mm) for that purpose, so the reference comes from
-   P2 at 7 and 5 mm with the order observed on 10, 7, 5 mm.
+   torque if the observed order is not in [1, 8] or the P2 differences do not shrink.  Spacings
+   40, 28, 20, 14, 10, 7 mm; P2 runs one level finer (5 mm) for the reference, which so comes
+   from P2 at 7 and 5 mm with the order observed on 10, 7, 5 mm.  Its uncertainty (the size of
+   the Richardson correction, ~0.2 %) is printed: it is of the order of the 0.1 % target.
 2. Timoshenko cantilever (tests/elasticity_cases.py, small strain, exact solution): relative
    L2 and energy-norm errors at the quadrature points and the relative tip-deflection error.
 
 Wall time is ``build_problem`` + ``solve`` (``time.perf_counter``); a case under 1 s is run
 three times and timed by the fastest (sub-second timings are noisy).  The numba-compiled kernels
-(and their on-disk cache load) cost a first-call overhead: before any timing, one tiny warm-up
-case per method and problem is run and its time printed next to a second, identical run, so
-that the compile / cache-load cost is excluded from the measurements and reported separately.
+cost a first-call overhead (compilation, or loading numba's on-disk cache, ``cache=True``):
+before any timing, one tiny warm-up case per method and problem is run and its time printed
+next to a second, identical run, so that this cost is excluded from the measurements and
+reported separately.  With a warm on-disk cache it is a few tenths of a second; with a cold one
+(e.g. ``NUMBA_CACHE_DIR`` pointing at an empty directory) about 3 s each for the first MLS
+and the first ERKM case, ~6 s in all (measured on 2 cores).
 A case that takes more than ``--max-case-seconds`` (60 s) is not refined further, and a level
 whose predicted time (the last time scaled by the growth in nodes to the power 1.3) exceeds the
 budget is skipped; each skip is printed with its reason.  A failing case is printed as failed
@@ -70,8 +74,8 @@ METHODS = {
     f"ERKM {SR}": {"type": "erkm", "recipe": SR},
 }
 
-TORSION_SPACINGS = [40.0, 28.0, 20.0, 14.0, 10.0]
-TORSION_REFERENCE_EXTRA = [7.0, 5.0]     # FEM P2 only, for the reference
+TORSION_SPACINGS = [40.0, 28.0, 20.0, 14.0, 10.0, 7.0]
+TORSION_REFERENCE_EXTRA = [5.0]          # FEM P2 only, for the reference
 CANTILEVER_SPACINGS = [4.0, 2.0, 1.0, 0.5]
 CANTILEVER_EXTRA = 0.25                  # FEM P1/P2 and MLS only, if fast enough
 CANTILEVER_EXTRA_METHODS = ("FEM P1", "FEM P2", "MLS")
