@@ -25,6 +25,8 @@ def _parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="solve a config and write the result (netCDF)")
     run.add_argument("config", help="TOML config file")
     run.add_argument("-o", "--output", help="result file (default: [output] file)")
+    run.add_argument("-q", "--quiet", action="store_true",
+                     help="no progress lines (they are shown only on a terminal anyway)")
     run.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                      help="override a config value (TOML syntax); repeatable")
     check = sub.add_parser("check", help="validate a config without solving")
@@ -148,13 +150,16 @@ def _cmd_run(args) -> int:
     from .config import load_config
     from .newton import IncrementFailed
     from .results import to_dataset, write_dataset
+    from .progress import StepProgress
     from .solver import build_problem, method_summary, solve
 
     start = time.perf_counter()
     config = load_config(args.config, args.set)
     output = Path(args.output) if args.output else config.output_path()
     try:
-        solution = solve(build_problem(config))
+        problem = build_problem(config)
+        with StepProgress(problem.rule, enabled=False if args.quiet else None) as progress:
+            solution = solve(problem, progress)
     except IncrementFailed as exc:
         # keep what converged: the file holds the converged steps, marked as incomplete
         if exc.solution is not None:

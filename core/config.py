@@ -136,6 +136,15 @@ def _load_factors_check(value):
 
 
 SOLVER_SCHEMA = Schema((
+    Param("type", str, "newton", "newton: Newton-Raphson with adaptive increments; "
+          "dynamic-relaxation: explicit fictitious dynamics with kinetic damping (Barnes), no "
+          "tangent solve (slower, but needs no invertible tangent)",
+          choices=("newton", "dynamic-relaxation")),
+    Param("relaxation_tolerance", float, 1e-8, "dynamic relaxation: relative residual at "
+          "which a load step has converged (it converges linearly)", minimum=0.0,
+          exclusive_minimum=True),
+    Param("relaxation_iterations", int, 200_000, "dynamic relaxation: time steps per load "
+          "step before giving up", minimum=1),
     Param("steps", int, 1, "number of equal load steps", minimum=1),
     Param("load_factors", (list, type(None)), None, "explicit increasing load factors "
           "(instead of steps)", check=_load_factors_check),

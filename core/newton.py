@@ -5,8 +5,9 @@ the equations are ``R = f_int(d) - s f_ext + Gᵀλ = 0`` and ``G d = g(s)`` (pe
 ``R = f_int - s f_ext + α Gᵀ(G d - g)``).  Prescribed displacements, rotations and loads all
 scale with ``s`` (load or displacement control alike).
 
-An increment has converged when the relative residual ``‖R‖ / max(‖s f_ext‖, ‖f_int‖,
-‖Gᵀλ‖)`` and the relative constraint violation are within ``tolerance`` *and* the energy norm
+An increment has converged when the relative residual ``‖R‖ / max(‖s f_ext‖, ‖r‖)`` (``r``
+the reactions: the force actually carried) and the relative constraint violation are within
+``tolerance`` (or the residual is at the round-off of the forces summed) *and* the energy norm
 ``|Δd·R|`` of the last Newton correction, relative to the first of the increment, is within
 ``energy_tolerance`` (both recorded per iteration).  After an increment's first correction the
 tangent is damped, ``K + μ K0`` with ``μ = damping · min(r, 0.1)`` (Levenberg–Marquardt in the
@@ -66,6 +67,7 @@ class StepResult:
     residual_history: tuple[float, ...]
     energy_history: tuple[float, ...]
     factorisations: int = 0           # of those solves, the ones that factorised the tangent
+    increments: tuple[float, ...] = ()   # load factors of the converged sub-increments
 
 
 def _relative(value: float, scale: float) -> float:
@@ -142,13 +144,14 @@ class Equilibrium:
         if weak is not None:
             reaction = reaction + weak
         residual = f_int - f_ext + reaction
-        scale = max(np.linalg.norm(f_ext), np.linalg.norm(f_int), np.linalg.norm(reaction))
+        # the force actually carried: the loads and the reactions (not the unrelaxed force a
+        # wrinkled membrane does not carry, which made the test up to 270x looser than it read)
+        scale = max(np.linalg.norm(f_ext), np.linalg.norm(reaction))
         reference = response.membrane_force
         if response.reference_force is not None:
-            # a relaxed (slack) membrane may carry no force at all: measure the residual against
-            # the force the unrelaxed law would carry at the same deformation
+            # a relaxed (slack) membrane may carry no force at all: the round-off floor is set
+            # by the force the unrelaxed law would carry at the same deformation
             reference = response.reference_force
-            scale = max(scale, np.linalg.norm(p.assembler.internal_force(reference)))
         floor = _relative(1e3 * EPS * p.assembler.internal_force_magnitude(reference), scale)
         if self.method == "penalty":
             # α Gᵀ(G d - g) carries round-off ~ α·eps relative to the reactions; the violation
@@ -323,8 +326,22 @@ def _increment(eq: Equilibrium, d, lam, s, solver, history, energies):
                           f"(relative residual {history[-1]:.3e}, energy {energy:.3e})")
 
 
-def solve_steps(problem, timings: dict) -> tuple:
-    """Run the configured load steps; return the converged :class:`StepResult` tuple."""
+#: an increment converged in at most this many linear solves lets the next grow by GROWTH; one
+#: needing at least HARD_SOLVES makes it shrink by SHRINK (a failed one is cut in half)
+EASY_SOLVES, HARD_SOLVES = 4, 12
+GROWTH, SHRINK = 1.5, 0.5
+
+
+def solve_steps(problem, timings: dict, progress=None) -> tuple:
+    """Run the configured load steps; return the converged :class:`StepResult` tuple.
+
+    Each step (a configured load factor) is reached by one or more increments whose size
+    adapts: the first is the whole first step; the size grows by :data:`GROWTH` after an easy
+    increment, shrinks to :data:`SHRINK` of a hard one, is halved after a failed one (up to
+    ``max_cutbacks`` failures per step), and carries over to the next step; an increment never
+    passes the step's load factor, where the results are reported.
+    ``progress(index, n_steps, result)``, if given, is called after every converged step.
+    """
     solver = problem.config["solver"]
     factors = solver["load_factors"] or list(
         np.linspace(0.0, 1.0, solver["steps"] + 1)[1:])
@@ -333,16 +350,25 @@ def solve_steps(problem, timings: dict) -> tuple:
     lam = np.zeros(eq.G.shape[0])
     s_done = 0.0
     steps = []
-    for target in factors:
+    carried = None                  # the adapted increment size, carried from step to step
+    ev = None
+    for index, target in enumerate(factors):
         history, energies = [], []
         cutbacks = 0
         factorised = eq.factorisations
-        ds = target - s_done
+        span = target - s_done
+        ds = span if carried is None else carried
+        # growth and shrinking never take the size below the smallest the cut-backs allow
+        smallest = span * 0.5 ** solver["max_cutbacks"]
+        increments = []
         while s_done < target - 1e-14 * max(1.0, abs(target)):
-            s_try = min(target, s_done + ds) if ds > 0 else max(target, s_done + ds)
+            s_try = s_done + ds
+            if target - s_try < 0.5 * ds:      # no sliver before the step's end: take it
+                s_try = target
+            attempted = s_try - s_done
             try:
-                d_new, lam_new, ev, _ = _increment(eq, d, lam, s_try, solver, history,
-                                                   energies)
+                d_new, lam_new, ev, solves = _increment(eq, d, lam, s_try, solver, history,
+                                                        energies)
             except (ArithmeticError, FloatingPointError, SolverError) as exc:
                 cutbacks += 1
                 if cutbacks > solver["max_cutbacks"]:
@@ -351,12 +377,27 @@ def solve_steps(problem, timings: dict) -> tuple:
                         f"{cutbacks - 1} cut-backs): {exc}; use more load steps, a larger "
                         f"max_iterations, [solver] damping or regularization",
                         tuple(steps)) from None
-                ds *= 0.5
+                ds = 0.5 * attempted
                 continue
             d, lam, s_done = d_new, lam_new, s_try
+            increments.append(float(s_try))
+            # the size adapts from the one tried (clipping at a step's end does not shrink it)
+            if solves <= EASY_SOLVES:
+                ds *= GROWTH
+            elif solves >= HARD_SOLVES:
+                ds = max(SHRINK * attempted, smallest)
+        if ev is None or not increments:
+            # a step that coincides with the last (to 1e-14): its state, evaluated there
+            ev = eq.evaluate(d, lam, target)
+            history.append(ev.merit)
+        s_done = max(s_done, target)
+        if increments:
+            carried = ds
         # one energy per linear solve, failed attempts included
         steps.append(StepResult(float(target), d.reshape(-1, 2).copy(), ev.response,
                                 eq.multipliers(d, lam, target), len(energies), cutbacks,
                                 tuple(history), tuple(energies),
-                                eq.factorisations - factorised))
+                                eq.factorisations - factorised, tuple(increments)))
+        if progress is not None:
+            progress(index, len(factors), steps[-1])
     return tuple(steps)

@@ -109,6 +109,14 @@ def to_dataset(solution: Solution) -> xr.Dataset:
     }
     data["cutbacks"] = (("step",), np.array([s.cutbacks for s in steps], dtype=np.int32),
                         {"units": "1", "long_name": "increment cut-backs"})
+    width = max(max((len(s.increments) for s in steps), default=1), 1)
+    reached = np.full((len(steps), width), np.nan)
+    for k, s in enumerate(steps):
+        reached[k, :len(s.increments)] = s.increments
+    data["increment_load_factor"] = (
+        ("step", "increment"), reached,
+        {"units": "1", "long_name": "load factor of each converged increment of the step "
+                                    "(adaptive stepping; NaN past the step's last)"})
     data["energy_norm"] = (("step",), np.array([s.energy_history[-1] if s.energy_history
                                                 else 0.0 for s in steps]),
                            {"units": "1", "long_name": "energy norm |Δd·R| of the last Newton "

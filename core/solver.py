@@ -218,15 +218,27 @@ def build_problem(config: Config) -> Problem:
                    timings, nitsche, stabilisation)
 
 
-def solve(problem: Problem) -> Solution:
-    """Newton–Raphson in load steps (:mod:`tensionfield.newton`).
+def solve(problem: Problem, progress=None) -> Solution:
+    """Newton–Raphson in load steps (:mod:`tensionfield.newton`), or dynamic relaxation
+    (:mod:`tensionfield.dynamic_relaxation`) with ``[solver] type = "dynamic-relaxation"``.
 
-    Raises :class:`~tensionfield.newton.IncrementFailed` (a :class:`SolverError`) when an
-    increment fails after every cut-back; its ``solution`` holds the converged steps.
+    ``progress(index, n_steps, step)`` is called after each converged load step.  Raises
+    :class:`~tensionfield.newton.IncrementFailed` (a :class:`SolverError`) when an increment
+    fails after every cut-back; its ``solution`` holds the converged steps.
     """
     timings = dict(problem.timings)
+    solver = problem.config["solver"]
     try:
-        steps = solve_steps(problem, timings)
+        if solver["type"] == "dynamic-relaxation":
+            from .dynamic_relaxation import relax_steps
+
+            steps = relax_steps(problem, timings, tolerance=solver["relaxation_tolerance"],
+                                max_iterations=solver["relaxation_iterations"])
+            if progress is not None:
+                for index, step in enumerate(steps):
+                    progress(index, len(steps), step)
+        else:
+            steps = solve_steps(problem, timings, progress)
     except IncrementFailed as exc:
         exc.solution = Solution(problem, exc.steps, timings) if exc.steps else None
         raise

@@ -46,8 +46,8 @@ def every_solve_balances(monkeypatch):
 
     original = solver.solve_steps
 
-    def checked(problem, timings):
-        steps = original(problem, timings)
+    def checked(problem, timings, progress=None):
+        steps = original(problem, timings, progress)
         check_equilibrium(problem, steps)
         return steps
 

@@ -1,0 +1,106 @@
+"""Adaptive load stepping and the per-step progress lines."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+
+import tensionfield.newton as newton
+from tensionfield.config import load_config
+from tensionfield.progress import StepProgress, step_line
+from tensionfield.solver import build_problem, solve
+
+
+def plate(steps=1, **solver):
+    return {
+        "geometry": {"kind": "rectangle", "size": [2.0, 1.0]},
+        "nodes": {"spacing": 0.25},
+        "approximant": {"type": "fem", "order": 1},
+        "material": {"type": "linear-elastic", "youngs_modulus": 100.0, "poisson_ratio": 0.3},
+        "wrinkling": {"type": "slack-extended"},
+        "boundary": {"fixed": [{"on": {"edge": "left"}}],
+                     "displacement": [{"on": {"edge": "right"}, "value": [0.1, 0.02]}]},
+        "solver": {"steps": steps, **solver},
+    }
+
+
+def test_increments_shrink_on_failure_and_grow_after_easy_ones(monkeypatch):
+    """An increment longer than 0.3 fails (a synthetic hard stretch); the increment size is
+    halved on failure and grows by GROWTH after each easy success, so the step is reached
+    with increments that both shrink and grow, none longer than 0.3."""
+    original = newton._increment
+    reached = [0.0]
+
+    def hard_beyond(eq, d, lam, s, solver, history, energies):
+        if s - reached[0] > 0.3 + 1e-12:
+            raise ArithmeticError("synthetic: increment too long")
+        out = original(eq, d, lam, s, solver, history, energies)
+        reached[0] = s
+        return out
+
+    monkeypatch.setattr(newton, "_increment", hard_beyond)
+    monkeypatch.setattr(newton, "EASY_SOLVES", 100)      # every converged increment is easy
+    solution = solve(build_problem(load_config(plate(steps=1))))
+    step = solution.steps[-1]
+    sizes = np.diff([0.0, *step.increments])
+    assert step.increments[-1] == 1.0 and step.cutbacks > 0
+    assert np.all(sizes <= 0.3 + 1e-12)
+    assert np.any(sizes[1:] > sizes[:-1] * (newton.GROWTH - 1e-9))   # grew after an easy one
+    assert len(step.increments) >= 4
+
+
+def test_adapted_increment_carries_to_the_next_step(monkeypatch):
+    """After a step that needed a cut-back, the next starts from the adapted (smaller but
+    grown) increment instead of its whole span."""
+    original = newton._increment
+    reached = [0.0]
+    tried = []
+
+    def hard_first(eq, d, lam, s, solver, history, energies):
+        tried.append(s - reached[0])
+        if reached[0] == 0.0 and s > 0.3:
+            raise ArithmeticError("synthetic: first increment too long")
+        out = original(eq, d, lam, s, solver, history, energies)
+        reached[0] = s
+        return out
+
+    monkeypatch.setattr(newton, "_increment", hard_first)
+    monkeypatch.setattr(newton, "EASY_SOLVES", 100)
+    solution = solve(build_problem(load_config(plate(steps=2))))
+    second = solution.steps[1]
+    # the first step: 0.5 fails, 0.25 converges, the size grows to 0.375 and the next try is
+    # clipped at the step's end 0.5
+    assert solution.steps[0].increments == (0.25, 0.5)
+    assert solution.steps[0].cutbacks == 1
+    # the second step starts from the carried size (0.5625 > its span): one increment
+    assert second.increments == (1.0,) and second.cutbacks == 0
+    assert tried[:3] == [0.5, 0.25, 0.25]
+
+
+def test_nearly_equal_load_factors_do_not_crash():
+    """Two load factors 1e-15 apart: the second step takes the state of the first."""
+    solution = solve(build_problem(load_config(plate(load_factors=[0.5, 0.5 + 1e-15, 1.0]))))
+    assert [s.load_factor for s in solution.steps] == [0.5, 0.5 + 1e-15, 1.0]
+    np.testing.assert_array_equal(solution.steps[1].coefficients, solution.steps[0].coefficients)
+
+
+def test_progress_prints_one_line_per_step_when_enabled():
+    problem = build_problem(load_config(plate(steps=3)))
+    stream = io.StringIO()
+    with StepProgress(problem.rule, enabled=True, stream=stream) as progress:
+        solution = solve(problem, progress)
+    text = stream.getvalue()
+    for k in range(3):
+        assert f"step {k + 1}/3" in text
+    assert "taut/wrinkled/slack" in text
+    assert step_line(2, 3, solution.steps[-1], problem.rule).startswith("step 3/3  load factor 1")
+
+
+def test_progress_is_silent_when_disabled_or_not_a_terminal():
+    problem = build_problem(load_config(plate(steps=2)))
+    for enabled in (False, None):          # None: a StringIO is not a terminal
+        stream = io.StringIO()
+        with StepProgress(problem.rule, enabled=enabled, stream=stream) as progress:
+            solve(problem, progress)
+        assert stream.getvalue() == ""
