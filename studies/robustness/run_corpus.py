@@ -1,0 +1,322 @@
+"""Run the robustness corpus: every problem x approximant x wrinkle model at the solver defaults.
+
+Each case runs in its own subprocess with a wall-time limit (a case over it counts as failed,
+"timeout"); its record (status, message, load factor reached, Newton iterations per step, wall
+time, reaction balance, area fractions) is written to ``results/<mode>/<case>.json``, and the
+table of all records replaces the one between the markers in ``README.md``::
+
+    python studies/robustness/run_corpus.py                 # the full grid (120 cases)
+    python studies/robustness/run_corpus.py --quick         # coarse meshes: a smoke test
+    python studies/robustness/run_corpus.py --problems 01,hub_torsion --bases P1,ERKM
+
+Finished cases are kept: running the same command again runs only the missing ones
+(``--rerun`` runs them all again).  ``--source DIR`` runs another source tree (a checkout or a
+``git archive`` export holding ``core/`` and ``plugins/``) instead of the installed one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import tomllib
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+PROBLEMS_DIR = HERE / "problems"
+APPROXIMANTS = {
+    "P1": {"type": "fem", "order": 1},
+    "P2": {"type": "fem", "order": 2},
+    "MLS": {"type": "mls"},
+    "RKPM": {"type": "rkpm"},
+    "ERKM": {"type": "erkm"},
+}
+WRINKLING = ("slack-extended", "roddeman")
+QUICK_COARSENING = 3.0          # --quick: node spacing times this (a ninth of the nodes; 3 keeps
+                                # the point supports of 05 on nodes)
+WORKERS_NOTE = ""
+TABLE_BEGIN, TABLE_END = "<!-- corpus-table:begin -->", "<!-- corpus-table:end -->"
+PLUGIN_PACKAGES = ("erkm", "fem", "mls", "rkpm", "wrinkle_models")
+
+
+def problem_files() -> list[Path]:
+    return sorted(PROBLEMS_DIR.glob("*.toml"))
+
+
+def case_config(path: Path, basis: str, wrinkling: str, quick: bool) -> dict:
+    """The problem's config with the approximant and the wrinkle model of the case."""
+    raw = tomllib.loads(path.read_text())
+    raw["approximant"] = dict(APPROXIMANTS[basis])
+    raw["wrinkling"] = {"type": wrinkling}
+    raw.pop("output", None)
+    if quick:
+        raw["nodes"]["spacing"] *= QUICK_COARSENING
+    return raw
+
+
+# -- one case, in its own process ---------------------------------------------------------------
+
+def run_case(path: Path, basis: str, wrinkling: str, quick: bool) -> dict:
+    import numpy as np
+
+    from tensionfield.config import load_config
+    from tensionfield.errors import SolverError
+    from tensionfield.newton import IncrementFailed
+    from tensionfield.solver import Solution, build_problem, constraint_reactions, solve
+
+    record = {"problem": path.stem, "basis": basis, "wrinkling": wrinkling}
+    start = time.perf_counter()
+    problem = build_problem(load_config(case_config(path, basis, wrinkling, quick),
+                                        base_dir=path.parent))
+    record["nodes"] = int(problem.discretisation.nodes.shape[0])
+    record["dofs"] = int(2 * problem.approximant.n_dofs)
+    try:
+        solution = solve(problem)
+        steps, status, message = solution.steps, "converged", ""
+    except IncrementFailed as exc:
+        steps, status, message = exc.steps, "failed", str(exc)
+    except (SolverError, ArithmeticError, FloatingPointError, np.linalg.LinAlgError) as exc:
+        steps, status, message = (), "failed", f"{type(exc).__name__}: {exc}"
+    record["wall"] = time.perf_counter() - start
+    record.update(status=status, message=message, steps=len(steps),
+                  load_factor=steps[-1].load_factor if steps else 0.0,
+                  iterations=[int(s.iterations) for s in steps],
+                  cutbacks=[int(s.cutbacks) for s in steps])
+    if steps:
+        step = steps[-1]
+        force, _ = constraint_reactions(Solution(problem, tuple(steps), {}), step)
+        load = step.load_factor * problem.external_force.reshape(-1, 2).sum(axis=0)
+        internal = problem.assembler.internal_force_magnitude(step.response.membrane_force)
+        if step.response.reference_force is not None:
+            internal = max(internal, problem.assembler.internal_force_magnitude(
+                step.response.reference_force))
+        # the scale of tests/conftest.py: the forces that cancel
+        scale = max(np.abs(force).sum(), np.abs(load).sum(), internal, 1e-300)
+        record["imbalance"] = float(np.abs(force.sum(axis=0) + load).max())
+        record["balance"] = record["imbalance"] / scale
+        record["reaction_sum_abs"] = float(np.abs(force).sum())
+        state = step.response.fields["state"].values
+        w = problem.rule.weights
+        record["area_fraction"] = [float(np.sum(w * (state == k)) / np.sum(w)) for k in range(3)]
+        record["max_displacement"] = float(np.abs(
+            problem.node_shape.interpolate(step.coefficients)).max())
+    return record
+
+
+def worker_main(args) -> None:
+    path = PROBLEMS_DIR / f"{args.case[0]}.toml"
+    try:
+        record = run_case(path, args.case[1], args.case[2], args.quick)
+    except Exception as exc:          # an error building the case: record it, never hide it
+        record = {"problem": path.stem, "basis": args.case[1], "wrinkling": args.case[2],
+                  "status": "error", "message": f"{type(exc).__name__}: {exc}", "steps": 0,
+                  "load_factor": 0.0, "iterations": [], "wall": float("nan")}
+    Path(args.json).write_text(json.dumps(record, indent=1))
+
+
+# -- the grid ---------------------------------------------------------------------------------
+
+def source_path(source: Path | None) -> str | None:
+    """A directory of links naming ``source``'s packages as installed (for PYTHONPATH)."""
+    if source is None:
+        return None
+    links = Path(tempfile.mkdtemp(prefix="tensionfield_source_"))
+    (links / "tensionfield").symlink_to(source.resolve() / "core")
+    for name in PLUGIN_PACKAGES:
+        (links / f"tensionfield_{name}").symlink_to(source.resolve() / "plugins" / name)
+    return str(links)
+
+
+def launch(case, out: Path, quick: bool, timeout: float, pythonpath: str | None) -> dict:
+    problem, basis, wrinkling = case
+    env = dict(os.environ)
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
+                "NUMBA_NUM_THREADS"):
+        env[var] = "1"                 # one core per case; the cases run side by side
+    if pythonpath:
+        env["PYTHONPATH"] = pythonpath + os.pathsep + env.get("PYTHONPATH", "")
+    command = [sys.executable, str(Path(__file__).resolve()), "--case", problem, basis,
+               wrinkling, "--json", str(out)] + (["--quick"] if quick else [])
+    start = time.perf_counter()
+    try:
+        proc = subprocess.run(command, env=env, capture_output=True, text=True,
+                              timeout=timeout)
+    except subprocess.TimeoutExpired:
+        record = {"problem": problem, "basis": basis, "wrinkling": wrinkling,
+                  "status": "timeout", "message": f"over {timeout:.0f} s", "steps": 0,
+                  "load_factor": float("nan"), "iterations": [], "wall": timeout}
+        out.write_text(json.dumps(record, indent=1))
+        return record
+    if proc.returncode != 0 or not out.exists():
+        tail = (proc.stderr.strip().splitlines() or ["(no output)"])[-1]
+        record = {"problem": problem, "basis": basis, "wrinkling": wrinkling,
+                  "status": "error", "message": f"exit {proc.returncode}: {tail}", "steps": 0,
+                  "load_factor": 0.0, "iterations": [], "wall": time.perf_counter() - start}
+        out.write_text(json.dumps(record, indent=1))
+        return record
+    return json.loads(out.read_text())
+
+
+def abbreviate(message: str) -> str:
+    """The gist of a failure message, short enough for a table cell."""
+    m = message.split("; use more load steps")[0]
+    m = re.sub(r"Newton diverged at load factor ([\d.e+-]+) \(from ([\d.e+-]+), after (\d+) "
+               r"cut-backs\): ", r"λ \1 (from \2, \3 cut-backs): ", m)
+    m = re.sub(r"no convergence within (\d+) iterations", r"no convergence in \1 it.", m)
+    m = re.sub(r"relative residual", "res.", m)
+    m = re.sub(r"(\d\.\d)\d+e", r"\1e", m)
+    return m.replace("|", "/")[:110]
+
+
+def fmt(x, spec=".2g"):
+    return "–" if x is None or x != x else format(x, spec)
+
+
+def reached(record: dict) -> float:
+    """The load factor reached: the last converged step's, or, for a failed step, the last
+    converged sub-increment's (the "from" of the failure message)."""
+    value = record.get("load_factor", float("nan"))
+    m = re.search(r"\(from ([\d.e+-]+),", record.get("message", ""))
+    return max(value, float(m.group(1))) if m and value == value else value
+
+
+def table(records: list[dict]) -> str:
+    lines = ["| problem | basis | wrinkling | nodes | result | λ reached | it./step med / max "
+             "| wall s | balance | taut / wrinkled / slack |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in records:
+        it = r.get("iterations") or []
+        iters = f"{statistics.median(it):g} / {max(it)}" if it else "–"
+        result = "converged" if r["status"] == "converged" else \
+            f"**{r['status']}**: {abbreviate(r.get('message', ''))}"
+        af = r.get("area_fraction")
+        areas = " / ".join(f"{a:.2f}" for a in af) if af else "–"
+        lines.append(f"| {r['problem']} | {r['basis']} | {r['wrinkling']} | "
+                     f"{r.get('nodes', '–')} | {result} | {fmt(reached(r), '.3g')} | "
+                     f"{iters} | {fmt(r.get('wall'), '.1f')} | {fmt(r.get('balance'), '.1e')} | "
+                     f"{areas} |")
+    return "\n".join(lines)
+
+
+def summary(records: list[dict], wall: float | None) -> str:
+    n = len(records)
+    ok = [r for r in records if r["status"] == "converged"]
+    by = {}
+    for r in records:
+        by.setdefault(r["status"], 0)
+        by[r["status"]] += 1
+    text = f"{len(ok)} of {n} cases converge (" + ", ".join(f"{k}: {v}" for k, v in
+                                                              sorted(by.items())) + ")."
+    for key, names in (("basis", list(APPROXIMANTS)), ("wrinkling", list(WRINKLING))):
+        parts = []
+        for name in names:
+            sel = [r for r in records if r[key] == name]
+            if sel:
+                parts.append(f"{name} {sum(r['status'] == 'converged' for r in sel)}/{len(sel)}")
+        text += f"  By {key}: " + ", ".join(parts) + "."
+    total = sum(r["wall"] for r in records if r.get("wall") == r.get("wall"))
+    text += f"  Sum of the case wall times: {total / 60:.1f} min"
+    text += "." if wall is None else f"; elapsed, {WORKERS_NOTE}: {wall / 60:.1f} min."
+    return text
+
+
+def write_readme(text: str) -> None:
+    readme = HERE / "README.md"
+    if not readme.exists():
+        return
+    body = readme.read_text()
+    if TABLE_BEGIN in body and TABLE_END in body:
+        head, rest = body.split(TABLE_BEGIN, 1)
+        _, tail = rest.split(TABLE_END, 1)
+        readme.write_text(f"{head}{TABLE_BEGIN}\n{text}\n{TABLE_END}{tail}")
+
+
+def select(names: list[str], wanted: str | None) -> list[str]:
+    if not wanted:
+        return names
+    keys = [w.strip() for w in wanted.split(",") if w.strip()]
+    chosen = [n for n in names if any(n == k or n.startswith(k + "_") or k in n for k in keys)]
+    if not chosen:
+        raise SystemExit(f"no problem matches {wanted!r}; problems: {', '.join(names)}")
+    return chosen
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="coarse meshes (smoke test)")
+    parser.add_argument("--problems", help="comma-separated problem names, prefixes or numbers")
+    parser.add_argument("--bases", help=f"comma-separated subset of {','.join(APPROXIMANTS)}")
+    parser.add_argument("--wrinkling", help=f"comma-separated subset of {','.join(WRINKLING)}")
+    parser.add_argument("--timeout", type=float, default=120.0, help="seconds per case")
+    parser.add_argument("--workers", type=int, default=2, help="cases run side by side")
+    parser.add_argument("--rerun", action="store_true", help="rerun finished cases")
+    parser.add_argument("--source", type=Path, help="source tree to run instead of the "
+                        "installed package (holds core/ and plugins/)")
+    parser.add_argument("--no-readme", action="store_true", help="leave README.md alone")
+    parser.add_argument("--case", nargs=3, help=argparse.SUPPRESS)
+    parser.add_argument("--json", help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.case:
+        worker_main(args)
+        return
+
+    problems = select([p.stem for p in problem_files()], args.problems)
+    bases = args.bases.split(",") if args.bases else list(APPROXIMANTS)
+    wrinkling = args.wrinkling.split(",") if args.wrinkling else list(WRINKLING)
+    unknown = [b for b in bases if b not in APPROXIMANTS] + \
+        [w for w in wrinkling if w not in WRINKLING]
+    if unknown:
+        raise SystemExit(f"unknown basis or wrinkle model: {', '.join(unknown)}")
+    mode = "quick" if args.quick else "full"
+    out_dir = HERE / "results" / mode
+    out_dir.mkdir(parents=True, exist_ok=True)
+    cases = [(p, b, w) for p in problems for b in bases for w in wrinkling]
+    pythonpath = source_path(args.source)
+    start = time.perf_counter()
+    done = [0]
+
+    def one(case):
+        out = out_dir / ("__".join(case) + ".json")
+        if out.exists() and not args.rerun:
+            record = json.loads(out.read_text())
+        else:
+            out.unlink(missing_ok=True)
+            launched[0] += 1
+            record = launch(case, out, args.quick, args.timeout, pythonpath)
+        done[0] += 1
+        print(f"[{done[0]}/{len(cases)}] {' '.join(case)}: {record['status']} "
+              f"(λ {fmt(reached(record), '.3g')}, {fmt(record.get('wall'), '.1f')} s)"
+              f"{'' if record['status'] == 'converged' else ' ' + abbreviate(record['message'])}",
+              flush=True)
+        return record
+
+    launched = [0]
+    with ThreadPoolExecutor(max_workers=args.workers) as pool:
+        records = list(pool.map(one, cases))
+    wall = time.perf_counter() - start
+    run_file = out_dir / "run.json"
+    if launched[0] or not run_file.exists():
+        run_file.write_text(json.dumps({"elapsed": wall, "workers": args.workers,
+                                        "timeout": args.timeout, "launched": launched[0]}))
+    run = json.loads(run_file.read_text())
+    global WORKERS_NOTE
+    WORKERS_NOTE = (f"{run['workers']} cases side by side, {run['timeout']:.0f} s limit per case, "
+                    f"last run that computed cases ({run['launched']})")
+    wall = run["elapsed"]
+    text = summary(records, wall) + "\n\n" + table(records)
+    (out_dir / "corpus.md").write_text(text + "\n")
+    print("\n" + text)
+    if not args.quick and not args.no_readme and not args.problems and not args.bases \
+            and not args.wrinkling:
+        write_readme(text)
+
+
+if __name__ == "__main__":
+    main()
