@@ -52,8 +52,6 @@ class QuadratureRule:
     cells : (n,) background cell of each point (-1 where a point belongs to no cell)
     shape : shape functions (values and first derivatives) at the points; for a nodal rule the
         "derivatives" are the smoothed gradients of the nodal cells
-    stabilisation : an object with ``stiffness(moduli) -> csr`` (a constant stiffness added to
-        the weak form), or None
     nodal : True for nodal integration: the first points are the nodes (weighted by their nodal
         cells), any further ones smoothing sub-cells
     background_cells : (n,) or None; the background triangle of each point where ``cells``
@@ -64,7 +62,6 @@ class QuadratureRule:
     weights: np.ndarray
     cells: np.ndarray
     shape: ShapeFunctions
-    stabilisation: object | None = None
     nodal: bool = False
     background_cells: np.ndarray | None = None
 

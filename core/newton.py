@@ -124,8 +124,6 @@ class Equilibrium:
         response = p.model.evaluate(F, cells=p.rule.cells, weights=p.rule.weights)
         t = self._time("constitutive", t)
         f_int = p.assembler.internal_force(response.membrane_force)
-        if p.stabilisation is not None:
-            f_int = f_int + p.stabilisation @ d
         weak = None
         if p.nitsche is not None:
             weak = p.nitsche.force(d, s, response)
@@ -235,18 +233,14 @@ class Equilibrium:
 
     def tangent(self, ev: Evaluation) -> sp.csr_array:
         """The Jacobian of :attr:`Evaluation.residual` by the coefficients: the assembled
-        tangent plus the integrator's stabilisation and the Nitsche terms (not the constraint
-        rows)."""
+        tangent plus the Nitsche terms (not the constraint rows)."""
         p = self.problem
         return self._with_weak_terms(
             p.assembler.tangent(ev.response.tangent, ev.response.cell_tangent), ev.response)
 
     def _with_weak_terms(self, K: sp.csr_array, response) -> sp.csr_array:
-        """``K`` plus the integrator's stabilisation and the Nitsche Jacobian (``response``
-        None: at rest)."""
+        """``K`` plus the Nitsche Jacobian (``response`` None: at rest)."""
         p = self.problem
-        if p.stabilisation is not None:
-            K = K + p.stabilisation
         if p.nitsche is not None:
             K = K + p.nitsche.stiffness(response, linear=p.model.is_linear,
                                         assembler=p.assembler)

@@ -31,8 +31,9 @@ holds for any material, and a wrinkled or slack sub-cell relaxes like any other 
 stabilisation with the taut moduli at rest stiffened the wrinkled hub-torsion membrane: torque
 +5.2 % against -1.2 % without, ERKM degree 2, h = 10).  Every smoothing domain satisfies the
 divergence theorem, so the patch test holds for any ``α``.  On the Timoshenko cantilever (MLS
-degree 1, h = 0.5) the relative L2 error is 1.9e-3 with ``α = 0``, 1.1e-3 with 0.5, 3.6e-4 with
-1 (the default: smoothing on the sub-cells, nodal points at zero weight) and 1.2e-3 with 2.
+degree 1, h = 0.5) the relative L2 error is 1.9e-3 with ``α = 0``, 1.1e-3 with 0.5 and 3.6e-4 with 1 (the default:
+smoothing on the sub-cells, the nodal points kept at zero weight as the hosts of the boundary
+terms and the outputs at the nodes).
 
 **Boundary.** Tractions and Nitsche terms must be integrated with the very points that close the
 cells on the boundary, else the patch test fails by their quadrature error; :meth:`boundary_rule`
@@ -297,8 +298,8 @@ NODAL_SPEC = IntegratorSpec(
         Param("stabilisation", str, "subcell", "subcell: modified SCNI (Puso et al. 2008) "
               "against the zero-energy modes of nodal integration; none: plain SCNI",
               choices=STABILISATIONS),
-        Param("stabilisation_factor", float, 1.0, "α of the sub-cell stabilisation energy "
-              "(α/2) Σ A_s (H_s - H_L):C0:(H_s - H_L)", minimum=0.0),
+        Param("stabilisation_factor", float, 1.0, "α: the energy is (1 - α) Σ_L A_L W(F_L) + "
+              "α Σ_s A_s W(F_s) over nodal cells L and sub-cells s", minimum=0.0, maximum=1.0),
     )),
     description="stabilized conforming nodal integration (SCNI) on median-dual nodal cells, "
                 "sub-cell stabilisation; consistent for every mesh-free basis")

@@ -48,7 +48,6 @@ class Problem:
     probe_positions: np.ndarray
     timings: dict
     nitsche: NitscheTerms | None = None
-    stabilisation: object | None = None     # constant stiffness (csr) of the integrator
 
     @property
     def constraint_names(self) -> list[str]:
@@ -192,8 +191,6 @@ def build_problem(config: Config) -> Problem:
     if free:
         raise ConfigError(f"the boundary conditions leave rigid-body motion free "
                           f"({', '.join(free)}); constrain more components in [boundary]")
-    stabilisation = (None if rule.stabilisation is None
-                     else rule.stabilisation.stiffness(rest_tangent))
 
     external = np.zeros(2 * approximant.n_dofs)
     if loads["point"]:
@@ -215,7 +212,7 @@ def build_problem(config: Config) -> Problem:
     _timed(timings, "assembly", t)
     return Problem(config, disc, approximant, rule, model, assembler, system, external,
                    node_shape, probe_shape, tuple(p["name"] for p in probes), probe_positions,
-                   timings, nitsche, stabilisation)
+                   timings, nitsche)
 
 
 def solve(problem: Problem, progress=None) -> Solution:
