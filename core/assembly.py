@@ -24,6 +24,19 @@ def displacement_gradient(shape: ShapeFunctions, coefficients: np.ndarray) -> np
     return np.einsum("qaJ,qai->qiJ", shape.gradients, coefficients[shape.indices])
 
 
+def gradient_operator(indices: np.ndarray, gradients: np.ndarray, n_dofs: int) -> sp.csr_array:
+    """``B`` ``(4n, 2 n_dofs)``: row ``4q + 2i + J`` gives ``∂u_i/∂X_J`` at point ``q`` from
+    interleaved coefficients (padded shape-function gradients ``(n, k, 2)``)."""
+    n, k = indices.shape
+    comp = np.arange(2)
+    rows = np.broadcast_to(4 * np.arange(n)[:, None, None, None] + 2 * comp[None, None, :, None]
+                           + comp[None, None, None, :], (n, k, 2, 2))
+    cols = np.broadcast_to(2 * indices[:, :, None, None] + comp[None, None, :, None],
+                           (n, k, 2, 2))
+    vals = np.broadcast_to(gradients[:, :, None, :], (n, k, 2, 2))
+    return sp.csr_array((vals.ravel(), (rows.ravel(), cols.ravel())), shape=(4 * n, 2 * n_dofs))
+
+
 def load_vector(shape: ShapeFunctions, forces: np.ndarray) -> np.ndarray:
     """Consistent vector ``f_(I,i) = Σ_q Ψ_I(x_q) F_i(q)`` of point forces ``(n, 2)`` (already
     multiplied by their quadrature weights), flat, length ``2 n_dofs``."""
@@ -42,16 +55,8 @@ class Assembler:
         self.weights = np.asarray(weights, dtype=float)
         n, k = shape.indices.shape
         self.size = 2 * shape.n_dofs
-        q = np.arange(n)
         comp = np.arange(2)
-        # B: row 4q + 2i + J, column 2 I_a + i, value ∂_J Ψ_a
-        rows = np.broadcast_to(4 * q[:, None, None, None] + 2 * comp[None, None, :, None]
-                               + comp[None, None, None, :], (n, k, 2, 2))
-        cols = np.broadcast_to(2 * shape.indices[:, :, None, None] + comp[None, None, :, None],
-                               (n, k, 2, 2))
-        vals = np.broadcast_to(shape.gradients[:, :, None, :], (n, k, 2, 2))
-        operator = sp.csr_array((vals.ravel(), (rows.ravel(), cols.ravel())),
-                                shape=(4 * n, self.size))
+        operator = gradient_operator(shape.indices, shape.gradients, shape.n_dofs)
         self.gradient_operator_t = operator.T.tocsr()   # Bᵀ
         del operator
         # |Bᵀ| shares the index arrays of Bᵀ (only the values are new)

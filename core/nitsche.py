@@ -31,6 +31,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .approximant import Approximant
+from .assembly import gradient_operator
 from .constitutive import MaterialResponse
 from .integration import BoundaryRule, QuadratureRule
 
@@ -57,18 +58,6 @@ def value_operator(indices: np.ndarray, values: np.ndarray, n_dofs: int) -> sp.c
     cols = np.broadcast_to(2 * indices[:, :, None] + comp[None, None, :], (n, k, 2))
     vals = np.broadcast_to(values[:, :, None], (n, k, 2))
     return sp.csr_array((vals.ravel(), (rows.ravel(), cols.ravel())), shape=(2 * n, 2 * n_dofs))
-
-
-def gradient_operator(indices: np.ndarray, gradients: np.ndarray, n_dofs: int) -> sp.csr_array:
-    """``(4n, 2 n_dofs)``: row ``4b + 2i + J`` gives ``∂u_i/∂X_J``."""
-    n, k = indices.shape
-    comp = np.arange(2)
-    rows = np.broadcast_to(4 * np.arange(n)[:, None, None, None] + 2 * comp[None, None, :, None]
-                           + comp[None, None, None, :], (n, k, 2, 2))
-    cols = np.broadcast_to(2 * indices[:, :, None, None] + comp[None, None, :, None],
-                           (n, k, 2, 2))
-    vals = np.broadcast_to(gradients[:, :, None, :], (n, k, 2, 2))
-    return sp.csr_array((vals.ravel(), (rows.ravel(), cols.ravel())), shape=(4 * n, 2 * n_dofs))
 
 
 def block_diagonal(blocks: np.ndarray) -> sp.csr_array:

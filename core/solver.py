@@ -273,6 +273,23 @@ def method_summary(problem: Problem) -> str:
     return "; ".join(parts)
 
 
+def equilibrium_balance(solution: Solution, step: StepResult) -> tuple[float, float]:
+    """``(|Σ reactions + Σ loads|, scale)`` of a converged step: the global imbalance and the
+    size of the forces that cancel (reactions, loads, and the terms summed into the internal
+    force, of the unrelaxed law where a membrane is slack); a consistent method balances to the
+    solver's tolerance times the scale."""
+    problem = solution.problem
+    force, _ = constraint_reactions(solution, step)
+    # Σ_I Ψ_I = 1: the resultant of the consistent load vector is the sum of its entries
+    load = step.load_factor * problem.external_force.reshape(-1, 2).sum(axis=0)
+    internal = problem.assembler.internal_force_magnitude(step.response.membrane_force)
+    if step.response.reference_force is not None:
+        internal = max(internal, problem.assembler.internal_force_magnitude(
+            step.response.reference_force))
+    scale = max(float(np.abs(force).sum()), float(np.abs(load).sum()), internal, 1e-300)
+    return float(np.abs(force.sum(axis=0) + load).max()), scale
+
+
 def constraint_reactions(solution: Solution, step: StepResult):
     """Per-constraint reaction force ``(n, 2)`` and moment about the origin, deformed positions."""
     problem = solution.problem

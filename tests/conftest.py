@@ -15,7 +15,7 @@ EQUILIBRIUM_TOLERANCE = 1e-8
 
 
 def check_equilibrium(problem, steps) -> None:
-    from tensionfield.solver import Solution, constraint_reactions
+    from tensionfield.solver import Solution, equilibrium_balance
 
     solution = Solution(problem, tuple(steps), {})
     tolerance = EQUILIBRIUM_TOLERANCE
@@ -24,19 +24,10 @@ def check_equilibrium(problem, steps) -> None:
         # penalty residuals carry round-off ~ α eps (the Newton floor, tensionfield.newton)
         tolerance = max(tolerance, 100 * np.finfo(float).eps * boundary["penalty"])
     for step in steps:
-        force, _ = constraint_reactions(solution, step)
-        load = step.load_factor * problem.external_force.reshape(-1, 2).sum(axis=0)
-        internal = problem.assembler.internal_force_magnitude(step.response.membrane_force)
-        if step.response.reference_force is not None:
-            # a slack membrane carries nothing: measure against the unrelaxed force, as the
-            # Newton test does
-            internal = max(internal, problem.assembler.internal_force_magnitude(
-                step.response.reference_force))
-        scale = max(np.abs(force).sum(), np.abs(load).sum(), internal, 1e-300)
-        imbalance = np.abs(force.sum(axis=0) + load).max()
+        imbalance, scale = equilibrium_balance(solution, step)
         assert imbalance <= tolerance * scale, (
-            f"reactions {force.sum(axis=0)} do not balance the loads {load} at load factor "
-            f"{step.load_factor} (imbalance {imbalance:.3e} of {scale:.3e})")
+            f"reactions do not balance the loads at load factor {step.load_factor} "
+            f"(imbalance {imbalance:.3e} of {scale:.3e})")
 
 
 @pytest.fixture(autouse=True)

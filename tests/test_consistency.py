@@ -15,7 +15,7 @@ import pytest
 
 from tensionfield.config import load_config
 from tensionfield.registry import get_registry
-from tensionfield.solver import build_problem, constraint_reactions, solve
+from tensionfield.solver import build_problem, equilibrium_balance, solve
 
 E, NU = 1000.0, 0.25
 GRADIENT = np.array([[0.2, 0.3], [0.1, 0.4]])
@@ -49,20 +49,10 @@ def base_config(name, geometry, layout):
             "analysis": {"kinematics": "small"}}
 
 
-def total_load(problem, load_factor=1.0) -> np.ndarray:
-    """The resultant of the external loads (Σ_I Ψ_I = 1: the sum of the consistent vector)."""
-    return load_factor * problem.external_force.reshape(-1, 2).sum(axis=0)
-
-
 def assert_equilibrium(problem, solution, tolerance=1e-8):
-    """Σ reactions + Σ loads = 0, relative to the largest of them."""
-    step = solution.steps[-1]
-    force, _ = constraint_reactions(solution, step)
-    load = total_load(problem, step.load_factor)
-    # the size of the forces that cancel (a self-equilibrated load has no resultant)
-    internal = problem.assembler.internal_force_magnitude(step.response.membrane_force)
-    scale = max(np.abs(force).sum(), np.abs(load).sum(), internal, 1e-300)
-    assert np.abs(force.sum(axis=0) + load).max() < tolerance * scale
+    """Σ reactions + Σ loads = 0, relative to the forces that cancel."""
+    imbalance, scale = equilibrium_balance(solution, solution.steps[-1])
+    assert imbalance < tolerance * scale
 
 
 def nodal_error(problem, solution, exact) -> float:

@@ -69,7 +69,9 @@ def run_case(path: Path, basis: str, wrinkling: str, quick: bool) -> dict:
     from tensionfield.config import load_config
     from tensionfield.errors import SolverError
     from tensionfield.newton import IncrementFailed
-    from tensionfield.solver import Solution, build_problem, constraint_reactions, solve
+    from tensionfield.progress import state_fractions
+    from tensionfield.solver import (Solution, build_problem, constraint_reactions,
+                                     equilibrium_balance, solve)
 
     record = {"problem": path.stem, "basis": basis, "wrinkling": wrinkling}
     start = time.perf_counter()
@@ -91,20 +93,13 @@ def run_case(path: Path, basis: str, wrinkling: str, quick: bool) -> dict:
                   cutbacks=[int(s.cutbacks) for s in steps])
     if steps:
         step = steps[-1]
-        force, _ = constraint_reactions(Solution(problem, tuple(steps), {}), step)
-        load = step.load_factor * problem.external_force.reshape(-1, 2).sum(axis=0)
-        internal = problem.assembler.internal_force_magnitude(step.response.membrane_force)
-        if step.response.reference_force is not None:
-            internal = max(internal, problem.assembler.internal_force_magnitude(
-                step.response.reference_force))
-        # the scale of tests/conftest.py: the forces that cancel
-        scale = max(np.abs(force).sum(), np.abs(load).sum(), internal, 1e-300)
-        record["imbalance"] = float(np.abs(force.sum(axis=0) + load).max())
-        record["balance"] = record["imbalance"] / scale
+        solution = Solution(problem, tuple(steps), {})
+        force, _ = constraint_reactions(solution, step)
+        imbalance, scale = equilibrium_balance(solution, step)      # as tests/conftest.py
+        record["imbalance"] = imbalance
+        record["balance"] = imbalance / scale
         record["reaction_sum_abs"] = float(np.abs(force).sum())
-        state = step.response.fields["state"].values
-        w = problem.rule.weights
-        record["area_fraction"] = [float(np.sum(w * (state == k)) / np.sum(w)) for k in range(3)]
+        record["area_fraction"] = list(state_fractions(problem.rule, step))
         record["max_displacement"] = float(np.abs(
             problem.node_shape.interpolate(step.coefficients)).max())
     return record
