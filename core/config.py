@@ -123,7 +123,18 @@ WRINKLING_SCHEMA = Schema((
     Param("type", (str, type(None)), None, "tension-field model: none (the plain law, states "
           "classified), roddeman, beta-continuous or slack-extended; absent: the plain law",
           choices=WRINKLING_TYPES + (None,)),
+    Param("residual_stiffness", float, 0.0, "fraction eps of the taut energy kept in every "
+          "state, W = (1 - eps) W_relaxed + eps W_taut, in stress and tangent alike: slack "
+          "and wrinkled zones then carry eps times the unrelaxed stress (compression), which "
+          "changes the answer by O(eps); 0 is the exact tension-field model",
+          minimum=0.0, maximum=0.5),
+    Param("smoothing", float, 0.0, "width (a strain) over which the relaxed energy's kinks "
+          "at the taut/wrinkled/slack transitions are smoothed (C2); changes the answer by "
+          "O(width); 0 is exact (the solver's continuation smooths only on the way)",
+          minimum=0.0),
 ))
+
+
 def _load_factors_check(value):
     if value is None:
         return None
@@ -157,13 +168,25 @@ SOLVER_SCHEMA = Schema((
           "two corrections; the energy falls like the square of the residual, and the default "
           "binds only where a small residual still moves the membrane far: near-free wrinkled "
           "or slack directions)", minimum=0.0, exclusive_minimum=True),
-    Param("max_iterations", int, 25, "Newton iterations per increment", minimum=1),
-    Param("line_search", bool, True, "backtracking line search on the residual norm"),
-    Param("damping", float, 0.1, "Levenberg-Marquardt gain: after an increment's first "
-          "correction the tangent is K + mu K0, mu = damping * min(r, 0.1), r the relative "
-          "residual, K0 the undeformed tangent; keeps wrinkled states from flipping back and "
-          "forth, vanishes as r -> 0 (quadratic convergence kept); 0 turns it off",
-          minimum=0.0),
+    Param("max_iterations", int, 50, "Newton iterations (linear solves) per increment and "
+          "continuation level", minimum=1),
+    Param("line_search", bool, True, "globalisation by the total potential energy: a "
+          "Newton correction must decrease it (energy line search, Armijo), and the ratio of "
+          "the actual to the predicted decrease adapts the Levenberg-Marquardt shift (a trust "
+          "region); false: full Newton steps"),
+    Param("damping", float, 0.1, "initial Levenberg-Marquardt gain theta: the system is "
+          "K + mu K0, mu = theta * min(r, 1) (r the relative residual, K0 the undeformed "
+          "tangent), theta adapted by the energy ratio and carried between increments; "
+          "mu vanishes with r, so the final convergence stays quadratic", minimum=0.0),
+    Param("fallback", str, "dynamic-relaxation", "when Newton and its continuation fail "
+          "an increment: dynamic-relaxation relaxes it by kinetic damping (no tangent solve) "
+          "and Newton finishes from there; none: cut back at once (penalty conditions "
+          "always)", choices=("dynamic-relaxation", "none")),
+    Param("fallback_iterations", int, 20_000, "time steps the dynamic-relaxation fallback "
+          "may take per increment", minimum=1),
+    Param("continuation", bool, True, "when an increment fails with the exact relaxed "
+          "energy, solve it again through smoothed energies whose band (a strain) is driven "
+          "to zero, the last solve exact (wrinkle models only); then cut back"),
     Param("linear_solver", str, "auto", "auto: sparse Cholesky (CHOLMOD, the optional extra "
           "tensionfield[cholmod]) for symmetric positive definite Newton systems (small strain "
           "with Nitsche conditions), else LU; lu: SuperLU; cholesky: CHOLMOD; amg: pyamg "
@@ -171,8 +194,10 @@ SOLVER_SCHEMA = Schema((
           choices=("auto", "lu", "cholesky", "amg")),
     Param("max_cutbacks", int, 8, "halvings of a failing increment before giving up",
           minimum=0),
-    Param("regularization", float, 1e-6, "fraction of the taut tangent added where a wrinkled "
-          "or slack state carries no stiffness (tangent only; stresses unchanged)",
+    Param("regularization", float, 0.0, "fraction of the taut tangent added where a wrinkled "
+          "or slack state carries no stiffness (tangent only, stresses unchanged: an "
+          "inconsistent tangent, Newton then converges linearly; the shift of the "
+          "Levenberg-Marquardt globalisation already keeps the systems regular)",
           minimum=0.0, maximum=1.0),
 ))
 

@@ -71,6 +71,10 @@ class MaterialResponse:
         membrane is in equilibrium with zero force)
     cell_tangent : :class:`CellTangent` or None; the tangent's coupling between the points of a
         cell, for models whose state lives on cells (then ``tangent`` is the pointwise part)
+    energy : (n,) or None; stored energy per unit reference area, whose weighted sum over the
+        points is the potential that ``membrane_force`` derives from (the Newton merit); None
+        for a model that has no potential (the solver then calls
+        :meth:`ConstitutiveModel.energy_density`)
     """
 
     membrane_force: np.ndarray
@@ -79,6 +83,7 @@ class MaterialResponse:
     state: Mapping[str, np.ndarray] = attrs.field(factory=dict)
     reference_force: np.ndarray | None = None
     cell_tangent: CellTangent | None = None
+    energy: np.ndarray | None = None
 
 
 class ConstitutiveModel(abc.ABC):
@@ -174,7 +179,8 @@ class LinearElastic(ConstitutiveModel):
                                   "infinitesimal strain" if self.kinematics == "small"
                                   else "Green-Lagrange strain"),
         }
-        return MaterialResponse(force, tangent, fields)
+        energy = 0.5 * self.thickness * np.einsum("nij,nij->n", stress, strain)
+        return MaterialResponse(force, tangent, fields, energy=energy)
 
     def energy_density(self, deformation_gradient, cells=None, weights=None):
         strain = self.strain(np.asarray(deformation_gradient, dtype=float))

@@ -86,7 +86,7 @@ class RelaxationStep(StepResult):
     mass_doublings: int = 0          # unstable motions restarted with doubled masses
 
 
-class _Constraints:
+class ConstraintProjection:
     """Constraint rows ``G`` in the metric of the masses: projection and correction."""
 
     def __init__(self, G: sp.csr_array):
@@ -152,7 +152,7 @@ def _converged(ev, tolerance: float) -> bool:
             and ev.relative_violation <= tolerance)
 
 
-def _relax(eq: Equilibrium, cons: _Constraints, d, lam, s, tolerance, max_iterations,
+def relax_increment(eq: Equilibrium, cons: ConstraintProjection, d, lam, s, tolerance, max_iterations,
            mass_update, mass, timings):
     """Kinetic-damping iterations at load factor ``s`` from rest at ``(d, λ)``.
 
@@ -307,14 +307,14 @@ def relax_steps(problem, timings: dict, tolerance: float = 1e-8,
     solver = problem.config["solver"]
     factors = solver["load_factors"] or list(np.linspace(0.0, 1.0, solver["steps"] + 1)[1:])
     eq = Equilibrium(problem, timings)
-    cons = _Constraints(eq.G)
+    cons = ConstraintProjection(eq.G)
     d = np.zeros(eq.n)
     lam = np.zeros(eq.G.shape[0])
     mass = None
     steps = []
     for target in factors:
         try:
-            d, lam, ev, mass, stats = _relax(eq, cons, d, lam, float(target), tolerance,
+            d, lam, ev, mass, stats = relax_increment(eq, cons, d, lam, float(target), tolerance,
                                              int(max_iterations), mass_update, mass, timings)
         except (ArithmeticError, FloatingPointError) as exc:
             raise IncrementFailed(

@@ -147,6 +147,16 @@ class NitscheTerms:
         return self.values.T @ boundary.ravel() - self.gradients.T @ (w[:, :, None]
                                                                        * stress).ravel()
 
+    def potential(self, d: np.ndarray, load_factor: float, response: MaterialResponse) -> float:
+        """``Σ_b w_b [½ β |g|² − g·(P N)]``, ``g`` the gap: the boundary part of the total
+        potential whose gradient is :meth:`force` (exactly under small strain; under finite
+        strain :meth:`force` takes the symmetric term's tangent at rest, so the two gradients
+        differ by ``g·(A − A0)N``, which vanishes with the gap or the strain)."""
+        gap = self.gap(d, load_factor)
+        local = 0.5 * self.beta * np.einsum("bi,bi->b", gap, gap) \
+            - np.einsum("bi,bi->b", gap, self.tractions(response))
+        return float(self.weights @ local)
+
     def stiffness(self, response: MaterialResponse | None, linear: bool = False,
                   assembler=None) -> sp.csr_array:
         """The exact Jacobian of :meth:`force` (``response`` None: at rest).

@@ -119,6 +119,8 @@ def build_components(config: Config, timings: dict | None = None) -> Components:
 
         name = WRINKLING_TYPES[wrinkling]
         extra["regularization"] = config["solver"]["regularization"]
+        extra["residual_stiffness"] = config["wrinkling"]["residual_stiffness"]
+        extra["smoothing"] = config["wrinkling"]["smoothing"]
     model = registry.get("constitutive", name).factory(
         kinematics=config["analysis"]["kinematics"], **material, **extra)
     table = dict(config["integration"])

@@ -44,12 +44,18 @@ class RelaxedMembrane(ConstitutiveModel):
     relax: ClassVar[bool] = True
 
     def __init__(self, youngs_modulus: float, poisson_ratio: float, thickness: float = 1.0,
-                 kinematics: str = "finite", regularization: float = 1e-6):
+                 kinematics: str = "finite", regularization: float = 0.0,
+                 residual_stiffness: float = 0.0, smoothing: float = 0.0):
         self.youngs_modulus = float(youngs_modulus)
         self.poisson_ratio = float(poisson_ratio)
         self.thickness = float(thickness)
         self.kinematics = kinematics
         self.regularization = float(regularization)
+        #: fraction of the taut energy kept in every state (0: the exact relaxed energy)
+        self.residual_stiffness = float(residual_stiffness)
+        #: width (a strain) of the smoothed relaxed energy; 0 is the exact one (the solver's
+        #: continuation lowers it to this configured value, see tensionfield.newton)
+        self.smoothing = self.configured_smoothing = float(smoothing)
 
     def strain(self, F: np.ndarray) -> np.ndarray:
         if self.kinematics == "small":
@@ -61,7 +67,8 @@ class RelaxedMembrane(ConstitutiveModel):
         return relaxed_response(self.strain(F), self.youngs_modulus, self.poisson_ratio,
                                 self.thickness, slack=self.slack_extended, relax=self.relax,
                                 regularization=self.regularization if regularization is None
-                                else regularization)
+                                else regularization, smoothing=self.smoothing,
+                                residual_stiffness=self.residual_stiffness)
 
     def evaluate(self, deformation_gradient, state=None, cells=None, weights=None):
         F = np.asarray(deformation_gradient, dtype=float)
@@ -77,7 +84,8 @@ class RelaxedMembrane(ConstitutiveModel):
         fields = self.output_fields(self.strain(F), S, r.state, r.beta1, r.beta2,
                                     ray_angle(r.major_direction), r.principal_stress,
                                     r.principal_strain, r.thickness)
-        return MaterialResponse(force, tangent, fields, reference_force=reference)
+        return MaterialResponse(force, tangent, fields, reference_force=reference,
+                                energy=r.energy)
 
     def output_fields(self, E, S, state, beta1, beta2, angle, principal_stress,
                       principal_strain, thickness) -> dict:
@@ -151,7 +159,8 @@ class Roddeman(RelaxedMembrane):
         F = np.asarray(deformation_gradient, dtype=float)
         local, _, E, mean = self._cell_strains(F, np.asarray(cells), np.asarray(weights, float))
         cell = relaxed_response(mean, self.youngs_modulus, self.poisson_ratio, self.thickness,
-                                regularization=self.regularization)
+                                regularization=self.regularization, smoothing=self.smoothing,
+                                residual_stiffness=self.residual_stiffness)
         cell_plain, plain = self._plain(mean), self._plain(E)
         S = plain.second_piola + (cell.second_piola - cell_plain.second_piola)[local]
         moduli = cell.material_tangent - cell_plain.material_tangent
@@ -169,8 +178,10 @@ class Roddeman(RelaxedMembrane):
             self.strain(F), S, cell.state[local], cell.beta1[local], cell.beta2[local],
             ray_angle(cell.major_direction)[local], np.linalg.eigvalsh(S / self.thickness),
             plain.principal_strain, cell.thickness[local])
+        energy = plain.energy + (cell.energy - cell_plain.energy)[local]
         return MaterialResponse(force, tangent, fields, reference_force=reference,
-                                cell_tangent=CellTangent(local, moduli, strain_map))
+                                cell_tangent=CellTangent(local, moduli, strain_map),
+                                energy=energy)
 
     def energy_density(self, deformation_gradient, cells=None, weights=None):
         F = np.asarray(deformation_gradient, float)
@@ -178,7 +189,8 @@ class Roddeman(RelaxedMembrane):
             return super().energy_density(F)
         local, _, E, mean = self._cell_strains(F, np.asarray(cells), np.asarray(weights, float))
         relaxed = relaxed_response(mean, self.youngs_modulus, self.poisson_ratio,
-                                   self.thickness).energy
+                                   self.thickness, smoothing=self.smoothing,
+                                residual_stiffness=self.residual_stiffness).energy
         return self._plain(E).energy + (relaxed - self._plain(mean).energy)[local]
 
 

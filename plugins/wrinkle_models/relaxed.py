@@ -68,9 +68,78 @@ def _outer(a, b):
     return a[:, :, None] * b[:, None, :]
 
 
+def smoothed_square(x: np.ndarray, width: float):
+    """``φ(x) ≈ ⟨x⟩²`` blended over ``|x| < width`` so that ``φ''`` is continuous, and its
+    first two derivatives.
+
+    ``φ'' = 2 h(t)``, ``h = 3t² − 2t³`` the smoothstep of ``t = (x + width)/(2 width)``, so
+    ``φ = 0`` for ``x <= −width`` and ``φ = x² + width²/5`` for ``x >= width`` (the constant is
+    the blend's: forces only see ``φ'``, which is ``2x`` there).  ``width = 0``: ``⟨x⟩²``.
+    """
+    if width <= 0.0:
+        positive = np.maximum(x, 0.0)
+        return positive**2, 2.0 * positive, 2.0 * (x > 0.0)
+    t = np.clip((x + width) / (2.0 * width), 0.0, 1.0)
+    inside = (t > 0.0) & (t < 1.0)
+    above = t >= 1.0
+    value = np.where(above, x**2 + 0.2 * width**2,
+                     np.where(inside, 8.0 * width**2 * (t**4 / 4 - t**5 / 10), 0.0))
+    slope = np.where(above, 2.0 * x, np.where(inside, 4.0 * width * (t**3 - t**4 / 2), 0.0))
+    curvature = np.where(above, 2.0, np.where(inside, 2.0 * (3 * t**2 - 2 * t**3), 0.0))
+    return value, slope, curvature
+
+
+def smoothed_relaxed(E: np.ndarray, youngs_modulus: float, poisson_ratio: float,
+                     thickness: float, width: float, slack: bool = True):
+    """The relaxed energy with its kinks smoothed: ``(W, S, C)`` at Green strains ``E``.
+
+    In principal strains the relaxed SVK energy is exactly
+    ``W = ½ D0 Y [⟨E2⟩² + ⟨E1 + ν E2⟩² / (1 − ν²)]`` (taut: both terms, the plane-stress
+    energy; wrinkled: the first; slack: neither); ``⟨x⟩²`` is replaced by
+    :func:`smoothed_square` of ``width`` (a strain), ``φ(x)``, in the second term and by
+    ``φ((1 + ν) x) / (1 + ν)²`` in the first, which makes ``W`` twice continuously
+    differentiable across the taut/wrinkled/slack transitions (and at equal principal strains)
+    and equal to the exact energy's derivatives outside a band of that width.
+    ``slack=False`` (β-continuous): ``E2²`` in the first term.
+    ``S = Σ ∂W/∂Ea Na⊗Na`` and ``C = Σ ∂²W/∂Ea∂Eb (Na⊗Na)⊗(Nb⊗Nb)
+    + (∂W/∂E2 − ∂W/∂E1)/(2 (E2 − E1)) M⊗M``.
+    """
+    Y, nu, D0 = float(youngs_modulus), float(poisson_ratio), float(thickness)
+    c = 1.0 / (1.0 - nu**2)
+    e1, e2, N1, N2 = symmetric_eigen(E)
+    q = e1 + nu * e2
+    fq, dq, ddq = smoothed_square(q, width)
+    if slack:
+        # ψ(x) = φ((1 + ν) x) / (1 + ν)²: with it ∂W/∂E1 = ∂W/∂E2 where E1 = E2, so the
+        # smoothed energy stays differentiable at equibiaxial strain (a plain φ(E2) would put
+        # a kink there, inside the band)
+        a = 1.0 + nu
+        f2, d2, dd2 = smoothed_square(a * e2, width)
+        f2, d2 = f2 / a**2, d2 / a
+    else:
+        f2, d2, dd2 = e2**2, 2.0 * e2, np.full_like(e2, 2.0)
+    k = 0.5 * D0 * Y
+    W = k * (f2 + c * fq)
+    W1, W2 = k * c * dq, k * (d2 + c * nu * dq)
+    W11, W12, W22 = k * c * ddq, k * c * nu * ddq, k * (dd2 + c * nu**2 * ddq)
+    P11, P22 = _outer(N1, N1), _outer(N2, N2)
+    M = _outer(N1, N2) + _outer(N2, N1)
+    gap = e2 - e1
+    close = gap <= 1e-12 * np.maximum(np.abs(e2), 1.0)
+    spin = np.where(close, W22 - W12, (W2 - W1) / np.where(close, 1.0, gap))
+    S = W1[:, None, None] * P11 + W2[:, None, None] * P22
+    outer = lambda a, b: np.einsum("nij,nkl->nijkl", a, b)          # noqa: E731
+    C = (W11[:, None, None, None, None] * outer(P11, P11)
+         + W12[:, None, None, None, None] * (outer(P11, P22) + outer(P22, P11))
+         + W22[:, None, None, None, None] * outer(P22, P22)
+         + (0.5 * spin)[:, None, None, None, None] * outer(M, M))
+    return W, S, C
+
+
 def relaxed_response(E: np.ndarray, youngs_modulus: float, poisson_ratio: float,
                      thickness: float, slack: bool = True, relax: bool = True,
-                     regularization: float = 0.0) -> RelaxedResponse:
+                     regularization: float = 0.0, smoothing: float = 0.0,
+                     residual_stiffness: float = 0.0) -> RelaxedResponse:
     """Relaxed response at Green strains ``E (n, 2, 2)``.
 
     ``slack=False`` keeps the wrinkled (uniaxial, ``β2 = 0``) response where the membrane is
@@ -117,6 +186,18 @@ def relaxed_response(E: np.ndarray, youngs_modulus: float, poisson_ratio: float,
         soft = (use_uniaxial | use_zero)[:, None, None, None, None]
         C = C + regularization * np.where(soft, C_taut, 0.0)
     W = np.where(use_uniaxial, W_uni, np.where(use_zero, 0.0, W_taut))
+    if relax and smoothing > 0.0:
+        W, S, C = smoothed_relaxed(E, Y, nu, D0, smoothing, slack)
+        if regularization > 0.0:
+            soft = (use_uniaxial | use_zero)[:, None, None, None, None]
+            C = C + regularization * np.where(soft, C_taut, 0.0)
+    if relax and residual_stiffness > 0.0:
+        # a fraction ε of the taut energy kept everywhere, in energy, stress and tangent alike:
+        # W = (1 − ε) W_rel + ε W_taut (the taut state is unchanged)
+        eps = float(residual_stiffness)
+        W = (1.0 - eps) * W + eps * W_taut
+        S = (1.0 - eps) * S + eps * S_taut
+        C = (1.0 - eps) * C + eps * C_taut
 
     beta1 = np.zeros(n)
     beta2 = np.zeros(n)

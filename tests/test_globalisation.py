@@ -1,0 +1,270 @@
+"""Newton globalised by the total potential energy (issue 9): the potential whose gradient the
+residual is, the energy line search and trust region, the smoothed relaxed energy with its
+continuation, and the consistent residual stiffness."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tensionfield import newton
+from tensionfield.config import load_config
+from tensionfield.newton import Equilibrium
+from tensionfield.solver import build_problem, solve
+from tensionfield_wrinkle_models.relaxed import (SLACK, TAUT, WRINKLED, relaxed_response,
+                                                 smoothed_relaxed)
+
+Y, NU, D0 = 100.0, 0.3, 1.0
+
+
+def random_strains(n=3000, scale=0.01, seed=0):
+    rng = np.random.default_rng(seed)
+    E = rng.normal(scale=scale, size=(n, 2, 2))
+    return 0.5 * (E + np.swapaxes(E, 1, 2))
+
+
+def test_smoothed_energy_of_zero_width_is_the_closed_form():
+    """``½ D0 Y [⟨E2⟩² + ⟨E1 + ν E2⟩²/(1 − ν²)]`` in principal strains is the relaxed energy:
+    at zero width its stress and tangent equal the state-by-state closed form (Table 1) in all
+    three states."""
+    E = random_strains()
+    exact = relaxed_response(E, Y, NU, D0)
+    assert {TAUT, WRINKLED, SLACK} <= set(np.unique(exact.state))
+    W, S, C = smoothed_relaxed(E, Y, NU, D0, 0.0)
+    assert np.allclose(W, exact.energy, rtol=0, atol=1e-14)
+    assert np.allclose(S, exact.second_piola, rtol=0, atol=1e-12)
+    assert np.allclose(C, exact.material_tangent, rtol=0, atol=1e-10)
+
+
+@pytest.mark.parametrize("slack", [True, False], ids=["slack-extended", "beta-continuous"])
+@pytest.mark.parametrize("width", [1e-3, 1e-2])
+def test_smoothed_energy_derivatives_by_finite_differences(slack, width):
+    """S = ∂W/∂E and C = ∂S/∂E by central differences, in and outside the smoothing band."""
+    E = random_strains(n=2000, seed=1)
+    W, S, C = smoothed_relaxed(E, Y, NU, D0, width, slack)
+    h = 1e-7
+    for i in range(2):
+        for j in range(2):
+            dE = np.zeros((2, 2))
+            dE[i, j] += h / 2
+            dE[j, i] += h / 2
+            Wp, Sp, _ = smoothed_relaxed(E + dE, Y, NU, D0, width, slack)
+            Wm, Sm, _ = smoothed_relaxed(E - dE, Y, NU, D0, width, slack)
+            assert np.abs((Wp - Wm) / (2 * h) - S[:, i, j]).max() < 1e-7
+            sym = 0.5 * (C[:, :, :, i, j] + C[:, :, :, j, i])
+            # (relative 1e-6: the band's third derivative ~ Y/width² sets the differences' error)
+            assert np.abs((Sp - Sm) / (2 * h) - sym).max() < 1e-6 * np.abs(C).max()
+
+
+def test_smoothed_energy_is_smooth_at_equal_principal_strains():
+    """At equibiaxial strain inside the band, the stress does not jump between the two
+    orderings of nearly equal principal strains (a kink the first term's scaling removes)."""
+    width = 1e-3
+    e = np.linspace(-2 * width, 2 * width, 41)
+    split = 1e-9
+    a = np.zeros((len(e), 2, 2))
+    a[:, 0, 0], a[:, 1, 1] = e + split, e - split
+    b = np.zeros((len(e), 2, 2))
+    b[:, 0, 0], b[:, 1, 1] = e - split, e + split
+    _, Sa, _ = smoothed_relaxed(a, Y, NU, D0, width)
+    _, Sb, _ = smoothed_relaxed(b, Y, NU, D0, width)
+    # the xx stress of the two is the same to O(split): no switch of branch
+    assert np.abs(Sa[:, 0, 0] - Sb[:, 0, 0]).max() < 1e3 * split * Y
+
+
+def test_residual_stiffness_is_consistent_and_leaves_taut_points_alone():
+    """W = (1 − ε) W_rel + ε W_taut: stress and tangent are its derivatives, taut points are
+    unchanged, and a slack point carries ε times the unrelaxed stress."""
+    E = random_strains(n=2000, seed=2)
+    eps = 1e-3
+    r = relaxed_response(E, Y, NU, D0, residual_stiffness=eps)
+    exact = relaxed_response(E, Y, NU, D0)
+    taut = exact.state == TAUT
+    assert np.allclose(r.second_piola[taut], exact.second_piola[taut], rtol=0, atol=1e-14)
+    slack = exact.state == SLACK
+    assert np.allclose(r.second_piola[slack], eps * exact.unrelaxed_second_piola[slack],
+                       rtol=0, atol=1e-14)
+    h = 1e-7
+    dE = np.zeros((2, 2))
+    dE[0, 1] = dE[1, 0] = h / 2
+    plus = relaxed_response(E + dE, Y, NU, D0, residual_stiffness=eps)
+    minus = relaxed_response(E - dE, Y, NU, D0, residual_stiffness=eps)
+    assert np.abs((plus.energy - minus.energy) / (2 * h) - r.second_piola[:, 0, 1]).max() < 1e-7
+    sym = 0.5 * (r.material_tangent[:, :, :, 0, 1] + r.material_tangent[:, :, :, 1, 0])
+    fd = (plus.second_piola - minus.second_piola) / (2 * h)
+    assert np.abs(fd - sym).max() < 1e-5
+
+
+def sheet(approximant, boundary=None, wrinkling="slack-extended", spacing=0.2, **solver):
+    """Unit square clamped at the bottom, its top edge moved (0.05, 0.01): sheared, wrinkled."""
+    raw = {
+        "geometry": {"kind": "rectangle", "size": [1.0, 1.0]},
+        "nodes": {"spacing": spacing},
+        "approximant": approximant,
+        "material": {"type": "linear-elastic", "youngs_modulus": 100.0, "poisson_ratio": 0.3},
+        "wrinkling": {"type": wrinkling},
+        "analysis": {"kinematics": "finite"},
+        "boundary": {"fixed": [{"on": {"edge": "bottom"}}],
+                     "displacement": [{"on": {"edge": "top"}, "value": [0.05, 0.01]}]},
+        "solver": {"steps": 1, **solver},
+    }
+    if boundary is not None:
+        raw["boundary"]["method"] = boundary
+    return build_problem(load_config(raw))
+
+
+@pytest.mark.parametrize("approximant, boundary", [
+    ({"type": "fem"}, None), ({"type": "fem"}, "penalty"), ({"type": "mls", "degree": 1}, None)],
+    ids=["fem-lagrange", "fem-penalty", "mls-nitsche"])
+def test_the_residual_is_the_gradient_of_the_potential(approximant, boundary):
+    """Central differences of the total potential Π along random directions equal R·v (with
+    multipliers, R is the gradient of the Lagrangian Π + λ·(G d − g); Nitsche under finite
+    strain: to the gap times the change of tangent, small here)."""
+    problem = sheet(approximant, boundary)
+    eq = Equilibrium(problem, {})
+    rng = np.random.default_rng(4)
+    X = problem.approximant.dof_positions
+    d = (0.03 * np.column_stack([X[:, 1], 0.2 * X[:, 0] * X[:, 1]])
+         + 1e-3 * rng.standard_normal(X.shape)).ravel()
+    lam = rng.standard_normal(eq.G.shape[0])
+    ev = eq.evaluate(d, lam, 1.0)
+    for _ in range(3):
+        v = rng.standard_normal(eq.n)
+        h = 1e-6
+        fd = (eq.evaluate(d + h * v, lam, 1.0).potential
+              - eq.evaluate(d - h * v, lam, 1.0).potential) / (2 * h)
+        exact = float(ev.residual @ v)
+        tol = 1e-6 if boundary != "nitsche" and approximant["type"] == "fem" else 1e-3
+        assert abs(fd - exact) <= tol * np.abs(ev.residual).sum() * np.abs(v).max()
+
+
+@pytest.mark.parametrize("approximant", [{"type": "fem"}, {"type": "fem", "order": 2}],
+                         ids=["P1", "P2"])
+def test_globalisation_decreases_the_energy_monotonically(approximant, monkeypatch):
+    """Every accepted correction after the one that imposes the prescribed motion lowers the
+    total potential (up to its round-off), on a wrinkled sheet solved in one step."""
+    records = []
+    original = newton._line_search
+
+    def recording(eq, d, lam, delta, ev, s, slope, curvature, solver):
+        out = original(eq, d, lam, delta, ev, s, slope, curvature, solver)
+        records.append((ev.potential, out[2].potential, max(ev.energy_noise,
+                                                            out[2].energy_noise), slope))
+        return out
+
+    monkeypatch.setattr(newton, "_line_search", recording)
+    solution = solve(sheet(approximant, spacing=0.1))
+    assert solution.steps[-1].load_factor == 1.0
+    assert len(records) >= 2
+    for before, after, noise, slope in records:
+        assert slope < 0.0                  # each correction is a descent direction
+        assert after <= before + noise
+    assert records[-1][1] < records[0][0]
+
+
+# Quadratic final convergence under the globalisation is tests/test_newton.py's
+# test_newton_converges_quadratically (hub torsion, default solver).  On the sheared sheet here
+# it is linear at the end (rate ~0.45): points at the free corners sit on the wrinkled/slack
+# kink (E2 -> 0) at the solution, where the relaxed energy is not twice differentiable.
+
+
+def test_continuation_converges_to_the_unsmoothed_answer():
+    """The smoothed problems' solutions approach the exact tension-field one as the band
+    shrinks (the error falls with the width), and the exact one is the continuation's end."""
+    problem = sheet({"type": "fem"}, spacing=0.1)
+    exact = solve(problem).steps[-1].coefficients
+    errors = []
+    for width in (1e-2, 1e-3, 1e-4):
+        problem.model.smoothing = width
+        try:
+            smoothed = solve(problem).steps[-1].coefficients
+        finally:
+            problem.model.smoothing = 0.0
+        errors.append(np.abs(smoothed - exact).max() / np.abs(exact).max())
+    assert errors[0] > errors[1] > errors[2]
+    assert errors[2] < 1e-2
+
+
+def reaction_and_energy(problem, step):
+    from tensionfield.solver import Solution, constraint_reactions
+
+    force, _ = constraint_reactions(Solution(problem, (step,), {}), step)
+    eq = Equilibrium(problem, {})
+    d = step.coefficients.ravel()
+    # per support (bottom, top): the resultant of each cancels the other's
+    return force, eq.evaluate(d, step.multipliers, step.load_factor).potential
+
+
+def test_continuation_rescues_an_increment_the_exact_energy_fails(monkeypatch):
+    """When the exact energy's iterations fail, the increment is solved through smoothed
+    energies and ends exact: the reactions and the potential equal the plain solve's (the
+    displacements of slack points are not unique, the minimum and the forces are)."""
+    problem = sheet({"type": "fem"}, spacing=0.1)
+    plain_force, plain_energy = reaction_and_energy(problem, solve(problem).steps[-1])
+    calls = []
+    original = newton._increment
+
+    def failing_first(eq, d, lam, s, solver, history, energies):
+        calls.append(eq.problem.model.smoothing)
+        if len(calls) == 1:
+            # a strained last iterate: its strain sets the first smoothing band
+            raise newton.IterationsFailed("forced", (d + 0.01 * np.sin(np.arange(len(d))), lam))
+        return original(eq, d, lam, s, solver, history, energies)
+
+    monkeypatch.setattr(newton, "_increment", failing_first)
+    # no cut-back allowed: the continuation is tried at once (else after the first cut-back)
+    problem = sheet({"type": "fem"}, spacing=0.1, max_cutbacks=0)
+    step = solve(problem).steps[-1]
+    print("smoothing of the successive solves:", calls)
+    assert calls[0] == 0.0 and calls[1] > 0.0
+    assert problem.model.smoothing == 0.0
+    force, energy = reaction_and_energy(problem, step)
+    assert np.abs(force - plain_force).max() <= 1e-8 * np.abs(plain_force).max()
+    assert abs(energy - plain_energy) <= 1e-10 * abs(plain_energy)
+
+
+def test_dynamic_relaxation_fallback_finishes_what_newton_could_not(monkeypatch):
+    """Newton's first attempt fails (forced), continuation off: dynamic relaxation relaxes the
+    increment, Newton polishes it, and the reactions and the potential are the plain solve's."""
+    problem = sheet({"type": "fem"}, spacing=0.1)
+    plain_force, plain_energy = reaction_and_energy(problem, solve(problem).steps[-1])
+    calls = []
+    original = newton._increment
+
+    def failing_first(eq, d, lam, s, solver, history, energies):
+        calls.append(float(np.abs(d).max()))
+        if len(calls) == 1:
+            raise newton.IterationsFailed("forced", (d, lam))
+        return original(eq, d, lam, s, solver, history, energies)
+
+    relaxed = []
+    from tensionfield import dynamic_relaxation
+
+    original_relax = dynamic_relaxation.relax_increment
+
+    def recording(*args, **kwargs):
+        out = original_relax(*args, **kwargs)
+        relaxed.append(out[4]["iterations"])
+        return out
+
+    monkeypatch.setattr(newton, "_increment", failing_first)
+    monkeypatch.setattr(dynamic_relaxation, "relax_increment", recording)
+    problem = sheet({"type": "fem"}, spacing=0.1, max_cutbacks=0, continuation=False)
+    step = solve(problem).steps[-1]
+    assert len(relaxed) == 1 and relaxed[0] > 10        # the relaxation ran, and moved
+    assert len(calls) == 2 and calls[1] > 0.0           # Newton restarted from its state
+    force, energy = reaction_and_energy(problem, step)
+    assert np.abs(force - plain_force).max() <= 1e-8 * np.abs(plain_force).max()
+    assert abs(energy - plain_energy) <= 1e-10 * abs(plain_energy)
+
+
+def test_no_fallback_and_no_continuation_means_the_plain_failure():
+    """With both off an increment Newton cannot finish is cut back and reported, and the
+    message says what was tried."""
+    from tensionfield.newton import IncrementFailed
+
+    problem = sheet({"type": "fem"}, spacing=0.1, max_cutbacks=0, continuation=False,
+                    fallback="none", max_iterations=3)
+    with pytest.raises(IncrementFailed, match="no convergence within 3 iterations") as info:
+        solve(problem)
+    assert "dynamic relaxation" not in str(info.value)

@@ -1,0 +1,90 @@
+"""A coarse subset of the robustness corpus (studies/robustness, issue 9) at the solver
+defaults, and dynamic relaxation against Newton on three of its problems.
+
+The cases run in this process on the corpus runner's configs with ``--quick`` spacing (a third
+of the node density per direction).  Every one must converge with the default solver, its
+reactions balancing the loads (also checked for every solve by tests/conftest.py).  The subset is
+the one measured to converge at the defaults (studies/robustness/README.md, "Quick grid"); the
+full grid is the study's, too long for CI.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tensionfield.config import load_config
+from tensionfield.dynamic_relaxation import relax_steps
+from tensionfield.solver import Solution, build_problem, constraint_reactions, solve
+
+from conftest import check_equilibrium
+
+ROOT = Path(__file__).resolve().parents[1]
+RUNNER = ROOT / "studies" / "robustness" / "run_corpus.py"
+
+
+def corpus():
+    spec = importlib.util.spec_from_file_location("run_corpus", RUNNER)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault("run_corpus", module)
+    spec.loader.exec_module(module)
+    return module
+
+
+RUNNER_MODULE = corpus()
+
+
+def problem_path(prefix: str) -> Path:
+    return next(RUNNER_MODULE.PROBLEMS_DIR.glob(f"{prefix}_*.toml"))
+
+
+#: (problem, basis, wrinkle model): coarse, one of each kind of load (prescribed edge motion,
+#: loads on chamfers, hub rotation, radial traction, pure slack)
+SUBSET = [
+    ("04", "P1", "slack-extended"),
+    ("05", "MLS", "slack-extended"),
+    ("07", "P2", "roddeman"),
+    ("09", "RKPM", "slack-extended"),
+    ("12", "P1", "slack-extended"),
+]
+
+
+@pytest.mark.parametrize("prefix, basis, wrinkling", SUBSET,
+                         ids=["-".join(case) for case in SUBSET])
+def test_corpus_case_converges_at_the_defaults(prefix, basis, wrinkling):
+    record = RUNNER_MODULE.run_case(problem_path(prefix), basis, wrinkling, quick=True)
+    assert record["status"] == "converged", record["message"]
+    assert record["load_factor"] == 1.0
+    assert record["balance"] <= 1e-8
+
+
+#: three corpus problems, P1 at the quick spacing, for the two solver families
+AGREEMENT = ["05", "07", "09"]
+
+
+@pytest.mark.parametrize("prefix", AGREEMENT)
+def test_dynamic_relaxation_and_newton_agree_on_corpus_problems(prefix):
+    """The kinetic-damping relaxation and Newton reach the same equilibrium: displacements and
+    reactions to 1e-5, wrinkle states point by point (these three have no slack zone, where
+    displacements would not be unique)."""
+    raw = RUNNER_MODULE.case_config(problem_path(prefix), "P1", "slack-extended", quick=True)
+    problem = build_problem(load_config(raw, base_dir=RUNNER_MODULE.PROBLEMS_DIR))
+    newton = solve(problem)
+    steps = relax_steps(problem, {}, tolerance=1e-9)
+    check_equilibrium(problem, steps)
+    theirs, ours = newton.steps[-1], steps[-1]
+    assert ours.load_factor == theirs.load_factor == 1.0
+    state = theirs.response.fields["state"].values
+    assert np.mean(state == 2) < 0.01
+    scale = np.abs(theirs.coefficients).max()
+    assert np.abs(ours.coefficients - theirs.coefficients).max() <= 1e-5 * scale
+    force, _ = constraint_reactions(Solution(problem, steps, {}), ours)
+    reference, _ = constraint_reactions(newton, theirs)
+    loads = np.abs(problem.external_force).sum() + np.abs(reference).sum()
+    assert np.abs(force - reference).max() <= 1e-5 * loads
+    agree = np.mean(ours.response.fields["state"].values == state)
+    assert agree >= 0.99
