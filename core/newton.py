@@ -55,6 +55,8 @@ EPS = np.finfo(float).eps
 #: the smallest force scale of the relative residual, as a share of the force magnitude of the
 #: unrelaxed law at the same deformation (binds only where the membrane carries almost nothing)
 UNRELAXED_SHARE = 1e-3
+#: the "state" output's flag of a taut point (taut 0, wrinkled 1, slack 2)
+TAUT_FLAG = 0
 #: relative residual to which a Newton system is solved when GMRES (preconditioned by an earlier
 #: LU) replaces a factorisation: far below any Newton tolerance, so the iterates are those of
 #: the exact method
@@ -186,11 +188,17 @@ class Equilibrium:
         potential, noise = self._potential(d, lam, s, F, response, f_ext, violation)
         inverted = 0
         if p.model.kinematics == "finite":
-            # a membrane cannot turn inside out: where det F <= 0 the state is inadmissible
-            # (St. Venant-Kirchhoff has equilibria there, under compression beyond its limit
-            # load), and the energy line search treats it as infinitely high
+            # a membrane that carries stress cannot turn inside out: where det F <= 0 the state
+            # is inadmissible (St. Venant-Kirchhoff has equilibria there, under compression
+            # beyond its limit load), and the energy line search treats it as infinitely high;
+            # only taut points count: a relaxed membrane contracts across its wrinkles, and a
+            # slack zone crumples, at no cost (their in-plane map may fold)
             det = F[:, 0, 0] * F[:, 1, 1] - F[:, 0, 1] * F[:, 1, 0]
-            inverted = int(np.count_nonzero((det <= 0.0) & (p.rule.weights > 0.0)))
+            bad = (det <= 0.0) & (p.rule.weights > 0.0)
+            state = response.fields.get("state")
+            if state is not None and bad.any():
+                bad &= np.asarray(state.values) == TAUT_FLAG
+            inverted = int(np.count_nonzero(bad))
             if inverted:
                 potential = np.inf
         # the force actually carried: the loads and the reactions (not the unrelaxed force a
