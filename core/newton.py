@@ -463,10 +463,13 @@ def _increment(eq: Equilibrium, d, lam, s, solver, history, energies):
     n = eq.n
     linear = eq.problem.model.is_linear
     ev = eq.evaluate(d, lam, s)
+    start_potential = ev.potential
     first_energy = None
     energy = 1.0                # relative energy of the last correction (none yet)
     solves = 0
-    feasible = eq.method != "lagrange" or not len(ev.violation) or \
+    # with multipliers (lagrange, weak-lagrange) the first correction imposes the increment's
+    # prescribed motion; the energy globalises only the corrections on the constraints
+    feasible = eq.method == "penalty" or not len(ev.violation) or \
         ev.relative_violation <= solver["tolerance"]
     if ev.relative_residual <= ev.floor and ev.relative_violation <= solver["tolerance"] \
             and np.isfinite(ev.potential):
@@ -515,8 +518,26 @@ def _increment(eq: Equilibrium, d, lam, s, solver, history, energies):
     if _converged(ev, energy, solver):
         return _admissible(d, lam, ev, solves)
     raise IterationsFailed(f"no convergence within {solver['max_iterations']} iterations "
-                           f"(relative residual {history[-1]:.3e}, energy {energy:.3e})",
-                           (d, lam))
+                           f"(relative residual {history[-1]:.3e}, energy {energy:.3e})"
+                           + _mechanism(eq, d, start_potential, ev), (d, lam))
+
+
+#: a failed increment whose displacements exceed this multiple of the body's size while its
+#: potential fell is reported as a mechanism
+MECHANISM_SPAN = 10.0
+
+
+def _mechanism(eq: Equilibrium, d, start_potential: float, ev: Evaluation) -> str:
+    """A note for the failure message when the iterations look like a mechanism: the
+    potential fell while the membrane moved by many times its own size."""
+    nodes = eq.problem.discretisation.nodes
+    size = float(np.ptp(nodes, axis=0).max())
+    moved = float(np.abs(d).max(initial=0.0))
+    if size > 0 and moved > MECHANISM_SPAN * size and ev.potential < start_potential:
+        return (f"; the potential kept falling while the membrane moved {moved / size:.3g} "
+                f"times its size: no equilibrium, a mechanism (a load on a part that is free "
+                f"to move, or held only by a slack zone); support it")
+    return ""
 
 
 #: continuation: the first smoothing band is this fraction of the RMS principal strain of the
@@ -662,8 +683,9 @@ def solve_steps(problem, timings: dict, progress=None) -> tuple:
                 if cutbacks > solver["max_cutbacks"]:
                     raise IncrementFailed(
                         f"Newton diverged at load factor {s_try:.6g} (from {s_done:.6g}, after "
-                        f"{cutbacks - 1} cut-backs): {exc}; use more load steps, a larger "
-                        f"max_iterations, [solver] damping or regularization",
+                        f"{cutbacks - 1} cut-backs): {exc}; use more load steps or a larger "
+                        f"max_iterations (where zones carry no stiffness, [wrinkling] "
+                        f"residual_stiffness > 0 helps, at the price of a changed answer)",
                         tuple(steps)) from None
                 ds = 0.5 * attempted
                 continue

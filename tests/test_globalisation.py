@@ -268,3 +268,18 @@ def test_no_fallback_and_no_continuation_means_the_plain_failure():
     with pytest.raises(IncrementFailed, match="no convergence within 3 iterations") as info:
         solve(problem)
     assert "dynamic relaxation" not in str(info.value)
+
+
+def test_a_failure_that_looks_like_a_mechanism_says_so():
+    """The note on a failed increment: the potential fell while the membrane moved many times
+    its size (no equilibrium), and nothing when it did not move so far."""
+    problem = sheet({"type": "fem"})
+    eq = Equilibrium(problem, {})
+    lam = np.zeros(eq.G.shape[0])
+    start = eq.evaluate(np.zeros(eq.n), lam, 1.0)
+    far = np.zeros(eq.n)
+    far[1::2] = -50.0                  # the whole sheet 50 sizes down: the loads did work
+    moved = eq.evaluate(far, lam, 0.0)
+    note = newton._mechanism(eq, far, start.potential + 1.0, moved)
+    assert "no equilibrium, a mechanism" in note and "50 times its size" in note
+    assert newton._mechanism(eq, 0.1 * far / 50.0, start.potential + 1.0, moved) == ""

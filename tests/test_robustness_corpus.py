@@ -42,14 +42,19 @@ def problem_path(prefix: str) -> Path:
     return next(RUNNER_MODULE.PROBLEMS_DIR.glob(f"{prefix}_*.toml"))
 
 
-#: (problem, basis, wrinkle model): coarse, one of each kind of load (prescribed edge motion,
-#: loads on chamfers, hub rotation, radial traction, pure slack)
+#: (problem, basis, wrinkle model): coarse, one of each kind of load (a corner point force, a
+#: prescribed edge motion, loads on chamfers, hub rotation, radial traction, in-plane bending,
+#: a point force on a free edge, pure slack); 01, 10, 11 and 12 failed for every basis before
+#: the energy globalisation
 SUBSET = [
+    ("01", "P1", "slack-extended"),
     ("04", "P1", "slack-extended"),
     ("05", "MLS", "slack-extended"),
     ("07", "P2", "roddeman"),
     ("09", "RKPM", "slack-extended"),
-    ("12", "P1", "slack-extended"),
+    ("10", "MLS", "slack-extended"),
+    ("11", "P1", "slack-extended"),
+    ("12", "P2", "slack-extended"),
 ]
 
 
