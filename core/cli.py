@@ -97,10 +97,23 @@ def _selection(items: list[str]) -> dict:
     return out
 
 
+def _checked_result(args):
+    """The result to draw or export, after checking the output path (not the result itself,
+    no directory or device); a failed run's result is drawn with a warning."""
+    from .safe_output import output_target
+
+    output_target(args.output, inputs=[args.result], what="output")
+    ds = _open_result(args.result)
+    if ds.attrs.get("status") == "failed":
+        print(f"warning: {args.result} holds the converged steps of a failed run "
+              f"({ds.attrs.get('error', 'no message')[:200]})", file=sys.stderr)
+    return ds
+
+
 def _cmd_plot(args) -> int:
     from .plotting import is_sweep, plot_result, plot_sweep
 
-    ds = _open_result(args.result)
+    ds = _checked_result(args)
     if is_sweep(ds):
         path = plot_sweep(ds, args.field, args.output, x=args.x, hue=args.hue,
                           select=_selection(args.select))
@@ -114,7 +127,7 @@ def _cmd_plot(args) -> int:
 def _cmd_export(args) -> int:
     from .export import export_vtu
 
-    path = export_vtu(_open_result(args.result), args.output, step=args.step)
+    path = export_vtu(_checked_result(args), args.output, step=args.step)
     print(f"wrote {path}")
     return 0
 
@@ -153,21 +166,30 @@ def _cmd_run(args) -> int:
     from .progress import StepProgress
     from .solver import build_problem, method_summary, solve
 
+    from .safe_output import failed_path, output_target
+
     start = time.perf_counter()
     config = load_config(args.config, args.set)
-    output = Path(args.output) if args.output else config.output_path()
+    # the output is checked before any work: not a directory, device, FIFO or socket, not the
+    # config itself (a symlink is written through)
+    output = output_target(args.output if args.output is not None else config.output_path(),
+                           inputs=[args.config], what="output")
     try:
         problem = build_problem(config)
         with StepProgress(problem.rule, enabled=False if args.quiet else None) as progress:
             solution = solve(problem, progress)
     except IncrementFailed as exc:
         # keep what converged: the file holds the converged steps, marked as incomplete
+        # (to a file of its own: an existing complete result at the output is never replaced
+        # by a partial one)
         if exc.solution is not None:
             ds = to_dataset(exc.solution)
             ds.attrs["status"] = "failed"
             ds.attrs["error"] = str(exc)
-            write_dataset(ds, output)
-            print(f"wrote the {len(exc.solution.steps)} converged step(s) to {output}",
+            partial = failed_path(output)
+            write_dataset(ds, partial)
+            print(f"wrote the {len(exc.solution.steps)} converged step(s) to {partial}"
+                  + (f" ({output} is left as it was)" if output.exists() else ""),
                   file=sys.stderr)
         raise
     ds = to_dataset(solution)
@@ -202,8 +224,12 @@ def _cmd_run(args) -> int:
 def _cmd_sweep(args) -> int:
     from .sweeps import load_sweep, run_sweep
 
+    from .safe_output import output_target
+
+    output = output_target(args.output if args.output is not None
+                           else Path(args.sweep).with_suffix(".nc"), inputs=[args.sweep],
+                           what="output")
     sweep = load_sweep(args.sweep, args.set)
-    output = Path(args.output) if args.output else Path(args.sweep).with_suffix(".nc")
     ds = run_sweep(sweep, output, workers=args.workers, scheduler=args.scheduler,
                    retry_failed=args.retry_failed, rerun_stale=args.rerun_stale)
     for index in zip(*(ds.status.values == 1).nonzero()):

@@ -4,7 +4,8 @@
 as point data (``displacement`` as a 3-vector, so ParaView's *Warp By Vector* applies it), every
 integration-point field averaged over each cell as cell data.  The helpers below it
 (:func:`step_index`, :func:`cell_average`, :func:`cell_majority`, :func:`cell_direction`,
-:func:`atomic_path`) are the single implementation that :mod:`tensionfield.plotting` uses too.
+are the single implementation that :mod:`tensionfield.plotting` uses too; files are written by
+:func:`tensionfield.safe_output.atomic_path`, as every writer.
 
 >>> import tensionfield as tf                                        # doctest: +SKIP
 >>> ds = tf.run(tf.example_path("plate_tension.toml"))               # doctest: +SKIP
@@ -14,11 +15,7 @@ PosixPath('plate.vtu')
 
 from __future__ import annotations
 
-import contextlib
 import json
-import os
-import tempfile
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +23,7 @@ import xarray as xr
 
 from .config import WRINKLING_TYPES
 from .errors import ResultError
+from .safe_output import atomic_path
 
 #: variables that only a run with a wrinkling model records
 WRINKLING_VARIABLES = ("state", "beta1", "beta2", "tension_ray_angle", "principal_stress",
@@ -162,26 +160,6 @@ def cell_state(ds: xr.Dataset, step: int) -> np.ndarray:
     cells, weights, n_cells = cell_integration(ds)
     flags = np.asarray(ds["state"][i], dtype=np.int64)
     return cell_majority(flags, codes, cells, weights, n_cells)
-
-
-@contextlib.contextmanager
-def atomic_path(output: str | Path) -> Iterator[Path]:
-    """A temporary name beside ``output`` (same suffix) that becomes ``output`` on success.
-
-    Whatever the body raises, no file is left at ``output`` nor at the temporary name.
-    """
-    output = Path(output)
-    output.parent.mkdir(parents=True, exist_ok=True)
-    fd, name = tempfile.mkstemp(prefix=f".{output.stem}.", suffix=output.suffix,
-                                dir=output.parent)
-    os.close(fd)
-    try:
-        yield Path(name)
-        os.replace(name, output)
-    except BaseException:
-        if os.path.exists(name):
-            os.unlink(name)
-        raise
 
 
 def _pad3(vectors: np.ndarray) -> np.ndarray:

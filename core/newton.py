@@ -139,7 +139,6 @@ class Equilibrium:
         self.hessian = None          # the unshifted Jacobian of the last direction
         self._gram = None
         self.projection = None       # the constraint projection of the relaxation fallback
-        self.relaxation_iterations = 0
         #: Levenberg–Marquardt gain θ (the shift is θ r K0, r the relative residual), adapted
         #: by the ratio of actual to predicted energy decrease and carried between increments
         self.gain = float(problem.config["solver"]["damping"])
@@ -616,7 +615,6 @@ def _fall_back(eq: Equilibrium, d, lam, s, solver, history, energies, failure):
             eq, eq.projection, d, lam, s, FALLBACK_TOLERANCE, solver["fallback_iterations"],
             "reset", None, eq.timings)
         history.extend(stats["residual_history"])
-        eq.relaxation_iterations += stats["iterations"]
         d_n, lam_n, ev, solves = _increment(eq, d_r, lam_r, s, solver, history, energies)
     except (ArithmeticError, FloatingPointError) as exc:
         raise IterationsFailed(f"{failure}; then dynamic relaxation: {exc}",

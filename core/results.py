@@ -9,8 +9,6 @@ coefficients), ``point_position``, ``point_weight``, ``stress``, ``strain``, ``r
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -201,16 +199,10 @@ def l2_projector(rule):
 
 
 def write_dataset(ds: xr.Dataset, path: str | Path) -> Path:
-    """Write whole or not at all: to a temporary file beside the target, then rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
+    """Write whole or not at all (:func:`tensionfield.safe_output.atomic_path`: a temporary
+    file beside the target, then renamed; symlinks written through; the umask honoured)."""
+    from .safe_output import atomic_path
+
+    with atomic_path(path) as tmp:
         ds.to_netcdf(tmp, engine="netcdf4")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    return Path(path)

@@ -119,15 +119,19 @@ max_cutbacks = 2
 
 def test_divergence_keeps_the_converged_steps(tmp_path, capsys):
     """A load step that diverges after every cut-back: one message naming the load factor, exit
-    2, and a complete file holding the converged step, marked as failed."""
+    2, and a complete file holding the converged step, marked as failed, beside the output
+    (``bar.failed.nc``): an existing complete result at the output is left as it was."""
     config = tmp_path / "bar.toml"
     config.write_text(COMPRESSED_BAR)
     out = tmp_path / "bar.nc"
+    out.write_bytes(b"an earlier complete result")
     assert main(["run", str(config), "-o", str(out)]) == 2
     err = capsys.readouterr().err
     assert "diverged at load factor" in err and "cut-backs" in err
     assert "Traceback" not in err
-    with xr.open_dataset(out) as ds:
+    assert "bar.failed.nc" in err and "is left as it was" in err
+    assert out.read_bytes() == b"an earlier complete result"
+    with xr.open_dataset(tmp_path / "bar.failed.nc") as ds:
         assert ds.sizes["step"] == 1
         assert float(ds.load_factor[0]) == pytest.approx(0.01)
         assert ds.attrs["status"] == "failed"

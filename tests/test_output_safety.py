@@ -1,0 +1,165 @@
+"""Output never destroys a file (issue 10): the output path is checked before any work, written
+through symlinks, with the umask's permissions, and never onto the input being read."""
+
+from __future__ import annotations
+
+import os
+import stat
+
+import pytest
+import xarray as xr
+
+from tensionfield.cli import main
+from tensionfield.errors import ConfigError
+from tensionfield.safe_output import atomic_path, failed_path, output_target
+
+PLATE = '''
+[geometry]
+kind = "rectangle"
+size = [2.0, 1.0]
+[nodes]
+spacing = 0.5
+[approximant]
+type = "fem"
+[material]
+type = "linear-elastic"
+youngs_modulus = 100.0
+poisson_ratio = 0.3
+[analysis]
+kinematics = "small"
+[[boundary.fixed]]
+on = {edge = "left"}
+[[load.traction]]
+on = {edge = "right"}
+vector = [1.0, 0.0]
+'''
+
+
+@pytest.fixture
+def config(tmp_path):
+    path = tmp_path / "plate.toml"
+    path.write_text(PLATE)
+    return path
+
+
+def run(config, output, capsys):
+    code = main(["run", str(config), "-o", str(output), "-q"])
+    captured = capsys.readouterr()
+    assert "Traceback" not in captured.err
+    return code, captured.err
+
+
+def test_output_onto_the_config_is_refused_and_the_config_kept(config, capsys):
+    code, err = run(config, config, capsys)
+    assert code == 2 and "is the input file" in err and "another output path" in err
+    assert config.read_text() == PLATE
+
+
+def test_output_onto_the_config_through_a_symlink_is_refused(config, tmp_path, capsys):
+    link = tmp_path / "alias.nc"
+    link.symlink_to(config)
+    code, err = run(config, link, capsys)
+    assert code == 2 and "is the input file" in err
+    assert config.read_text() == PLATE and link.is_symlink()
+
+
+def test_a_directory_is_refused_before_any_work(config, tmp_path, capsys, monkeypatch):
+    import tensionfield.solver as solver
+
+    def never(*args, **kwargs):
+        raise AssertionError("the problem was built although the output is refused")
+
+    monkeypatch.setattr(solver, "build_problem", never)
+    code, err = run(config, tmp_path, capsys)
+    assert code == 2 and "is a directory" in err and "regular file" in err
+
+
+def test_a_fifo_is_refused_and_stays_a_fifo(config, tmp_path, capsys):
+    fifo = tmp_path / "pipe.nc"
+    os.mkfifo(fifo)
+    code, err = run(config, fifo, capsys)
+    assert code == 2 and "is a FIFO" in err
+    assert stat.S_ISFIFO(os.stat(fifo).st_mode)
+
+
+def test_a_device_is_refused():
+    with pytest.raises(ConfigError, match="is a device"):
+        output_target("/dev/null")
+
+
+def test_an_empty_output_path_is_refused(config, capsys):
+    code, err = run(config, "", capsys)
+    assert code == 2 and "path is empty" in err
+
+
+def test_a_symlink_is_written_through_and_stays_a_link(config, tmp_path, capsys):
+    target = tmp_path / "real.nc"
+    target.write_bytes(b"old")
+    link = tmp_path / "link.nc"
+    link.symlink_to(target)
+    code, _ = run(config, link, capsys)
+    assert code == 0
+    assert link.is_symlink() and os.readlink(link) == str(target)
+    with xr.open_dataset(target) as ds:
+        assert ds.sizes["step"] == 1
+
+
+@pytest.mark.parametrize("umask, mode", [(0o022, 0o644), (0o077, 0o600), (0o002, 0o664)])
+def test_result_files_get_the_permissions_of_the_umask(config, tmp_path, capsys, umask, mode):
+    old = os.umask(umask)
+    try:
+        code, _ = run(config, tmp_path / "out.nc", capsys)
+    finally:
+        os.umask(old)
+    assert code == 0
+    assert stat.S_IMODE(os.stat(tmp_path / "out.nc").st_mode) == mode
+
+
+def test_a_failing_writer_leaves_the_existing_file_and_no_temporary(tmp_path):
+    target = tmp_path / "keep.nc"
+    target.write_bytes(b"complete")
+    with pytest.raises(RuntimeError):
+        with atomic_path(target) as tmp:
+            tmp.write_bytes(b"half")
+            raise RuntimeError("interrupted")
+    assert target.read_bytes() == b"complete"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["keep.nc"]
+
+
+def test_the_failed_result_has_a_name_of_its_own():
+    assert failed_path("runs/hub.nc").as_posix() == "runs/hub.failed.nc"
+    assert failed_path("hub").as_posix() == "hub.failed.nc"
+
+
+def test_a_sweep_cannot_write_onto_its_sweep_file(tmp_path, capsys):
+    sweep = tmp_path / "s.toml"
+    sweep.write_text("not even read: the output is refused first")
+    assert main(["sweep", str(sweep), "-o", str(sweep)]) == 2
+    err = capsys.readouterr().err
+    assert "is the input file" in err and "Traceback" not in err
+    assert sweep.read_text() == "not even read: the output is refused first"
+
+
+def test_plot_and_export_refuse_to_write_onto_the_result(config, tmp_path, capsys):
+    result = tmp_path / "r.nc"
+    assert run(config, result, capsys)[0] == 0
+    before = result.read_bytes()
+    for command in (["plot", str(result), "--field", "state", "-o", str(result)],
+                    ["export", str(result), "-o", str(result)]):
+        assert main(command) == 2
+        err = capsys.readouterr().err
+        assert "is the input file" in err and "Traceback" not in err
+    assert result.read_bytes() == before
+
+
+def test_plot_warns_on_a_failed_result(tmp_path, capsys):
+    from test_cli import COMPRESSED_BAR
+
+    config = tmp_path / "bar.toml"
+    config.write_text(COMPRESSED_BAR)
+    assert main(["run", str(config), "-o", str(tmp_path / "bar.nc"), "-q"]) == 2
+    capsys.readouterr()
+    partial = tmp_path / "bar.failed.nc"
+    assert main(["export", str(partial), "-o", str(tmp_path / "bar.vtu")]) == 0
+    err = capsys.readouterr().err
+    assert "warning" in err and "failed run" in err
