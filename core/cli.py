@@ -149,7 +149,12 @@ def _cmd_check(args) -> int:
     from .config import load_config
     from .solver import build_components
 
+    from .safe_output import output_target
+
     config = load_config(args.config, args.set)
+    # what run would refuse before any work: the [output] file (a directory, a device, the
+    # config itself)
+    output_target(config.output_path(), inputs=[args.config], what="[output] file")
     parts = build_components(config)
     disc, info = parts.discretisation, parts.approximant.describe()
     a_min = "n/a" if info["a_min"] is None else f"{info['a_min']:.6g}"

@@ -163,3 +163,15 @@ def test_plot_warns_on_a_failed_result(tmp_path, capsys):
     assert main(["export", str(partial), "-o", str(tmp_path / "bar.vtu")]) == 0
     err = capsys.readouterr().err
     assert "warning" in err and "failed run" in err
+
+
+def test_check_refuses_an_output_file_that_run_would_refuse(config, tmp_path, capsys):
+    text = PLATE + f'[output]\nfile = "{config}"\n'
+    config.write_text(text)
+    assert main(["check", str(config)]) == 2
+    err = capsys.readouterr().err
+    assert "[output] file" in err and "is the input file" in err and "Traceback" not in err
+    assert config.read_text() == text
+    config.write_text(PLATE + f'[output]\nfile = "{tmp_path}"\n')
+    assert main(["check", str(config)]) == 2
+    assert "is a directory" in capsys.readouterr().err
