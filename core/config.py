@@ -342,6 +342,11 @@ def validate(raw: Mapping) -> dict:
         raise ConfigError(f"[wrinkling] type = {tables['wrinkling']['type']!r} relaxes the "
                           f"isotropic linear-elastic membrane; set [material] type = "
                           f"\"linear-elastic\"")
+    for key in ("residual_stiffness", "smoothing"):
+        if tables["wrinkling"]["type"] is None and tables["wrinkling"][key] != 0.0:
+            raise ConfigError(f"[wrinkling] {key} applies to a wrinkle model, and [wrinkling] "
+                              f"type is not set: set type = \"slack-extended\" (or "
+                              f"\"roddeman\", \"beta-continuous\") or remove {key}")
     if not boundary["fixed"] and not boundary["displacement"] and not boundary["rotation"]:
         raise ConfigError("[boundary] constrains nothing: add a [[boundary.fixed]] or "
                           "[[boundary.displacement]] region, or the problem has rigid-body modes")

@@ -283,3 +283,15 @@ def test_a_failure_that_looks_like_a_mechanism_says_so():
     note = newton._mechanism(eq, far, start.potential + 1.0, moved)
     assert "no equilibrium, a mechanism" in note and "50 times its size" in note
     assert newton._mechanism(eq, 0.1 * far / 50.0, start.potential + 1.0, moved) == ""
+
+
+@pytest.mark.parametrize("key", ["residual_stiffness", "smoothing"])
+def test_wrinkle_options_without_a_wrinkle_model_are_refused(key):
+    from tensionfield.errors import ConfigError
+
+    raw = {"geometry": {"kind": "rectangle", "size": [1.0, 1.0]}, "nodes": {"spacing": 0.5},
+           "approximant": {"type": "fem"},
+           "material": {"type": "linear-elastic", "youngs_modulus": 1.0, "poisson_ratio": 0.3},
+           "wrinkling": {key: 1e-3}, "boundary": {"fixed": [{"on": {"edge": "left"}}]}}
+    with pytest.raises(ConfigError, match=rf"\[wrinkling\] {key} applies to a wrinkle model"):
+        load_config(raw)
