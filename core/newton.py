@@ -399,7 +399,7 @@ def _shift(eq: Equilibrium, ev: Evaluation, solver, first: bool) -> float:
 
 
 def _line_search(eq: Equilibrium, d, lam, delta, ev: Evaluation, s, slope: float,
-                 curvature: float, solver):
+                 curvature: float):
     """Energy line search along ``delta`` (a descent direction, ``slope = R·Δd < 0``).
 
     A trial point is accepted when the potential decreased by the Armijo fraction of its
@@ -503,7 +503,7 @@ def _increment(eq: Equilibrium, d, lam, s, solver, history, energies):
         else:
             curvature = float(delta[:n] @ (eq.hessian @ delta[:n]))
             d, lam, ev, alpha, ratio = _line_search(eq, d, lam, delta, ev, s, slope,
-                                                    curvature, solver)
+                                                    curvature)
             # the trust region: the full step's energy ratio adapts the shift
             if ratio > RATIO_GOOD:
                 eq.gain = max(eq.gain * GAIN_DOWN, GAIN_MIN)
@@ -546,10 +546,11 @@ CONTINUATION_START, CONTINUATION_RATIO, CONTINUATION_LEVELS = 0.5, 0.1, 4
 
 
 def _strain_scale(eq: Equilibrium, d) -> float:
-    """Weighted RMS of the Green strain's principal values at ``d`` (0 if not finite)."""
+    """Weighted RMS of the strain's principal values at ``d`` (0 if not finite), in the
+    model's own strain measure (a wrinkle model's ``strain``)."""
     p = eq.problem
     F = IDENTITY + displacement_gradient(p.rule.shape, d.reshape(-1, 2))
-    E = 0.5 * (np.einsum("nki,nkj->nij", F, F) - IDENTITY)
+    E = p.model.strain(F)
     w = p.rule.weights
     value = float(np.sqrt((w @ np.einsum("nij,nij->n", E, E)) / max(w.sum(), 1e-300)))
     return value if np.isfinite(value) else 0.0

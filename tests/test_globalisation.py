@@ -146,8 +146,8 @@ def test_globalisation_decreases_the_energy_monotonically(approximant, monkeypat
     records = []
     original = newton._line_search
 
-    def recording(eq, d, lam, delta, ev, s, slope, curvature, solver):
-        out = original(eq, d, lam, delta, ev, s, slope, curvature, solver)
+    def recording(eq, d, lam, delta, ev, s, slope, curvature):
+        out = original(eq, d, lam, delta, ev, s, slope, curvature)
         records.append((ev.potential, out[2].potential, max(ev.energy_noise,
                                                             out[2].energy_noise), slope))
         return out

@@ -4,63 +4,48 @@ through symlinks, with the umask's permissions, and never onto the input being r
 from __future__ import annotations
 
 import os
+import shutil
 import stat
 
 import pytest
 import xarray as xr
 
+from tensionfield import example_path
 from tensionfield.cli import main
 from tensionfield.errors import ConfigError
 from tensionfield.safe_output import atomic_path, failed_path, output_target
 
-PLATE = '''
-[geometry]
-kind = "rectangle"
-size = [2.0, 1.0]
-[nodes]
-spacing = 0.5
-[approximant]
-type = "fem"
-[material]
-type = "linear-elastic"
-youngs_modulus = 100.0
-poisson_ratio = 0.3
-[analysis]
-kinematics = "small"
-[[boundary.fixed]]
-on = {edge = "left"}
-[[load.traction]]
-on = {edge = "right"}
-vector = [1.0, 0.0]
-'''
-
+from test_cli import COMPRESSED_BAR, SMALL
 
 @pytest.fixture
 def config(tmp_path):
+    """The shipped plate example (coarsened by test_cli's SMALL overrides)."""
     path = tmp_path / "plate.toml"
-    path.write_text(PLATE)
+    shutil.copy(example_path("plate_tension.toml"), path)
     return path
 
 
 def run(config, output, capsys):
-    code = main(["run", str(config), "-o", str(output), "-q"])
+    code = main(["run", str(config), "-o", str(output), "-q", *SMALL])
     captured = capsys.readouterr()
     assert "Traceback" not in captured.err
     return code, captured.err
 
 
 def test_output_onto_the_config_is_refused_and_the_config_kept(config, capsys):
+    text = config.read_text()
     code, err = run(config, config, capsys)
     assert code == 2 and "is the input file" in err and "another output path" in err
-    assert config.read_text() == PLATE
+    assert config.read_text() == text
 
 
 def test_output_onto_the_config_through_a_symlink_is_refused(config, tmp_path, capsys):
+    text = config.read_text()
     link = tmp_path / "alias.nc"
     link.symlink_to(config)
     code, err = run(config, link, capsys)
     assert code == 2 and "is the input file" in err
-    assert config.read_text() == PLATE and link.is_symlink()
+    assert config.read_text() == text and link.is_symlink()
 
 
 def test_a_directory_is_refused_before_any_work(config, tmp_path, capsys, monkeypatch):
@@ -153,8 +138,6 @@ def test_plot_and_export_refuse_to_write_onto_the_result(config, tmp_path, capsy
 
 
 def test_plot_warns_on_a_failed_result(tmp_path, capsys):
-    from test_cli import COMPRESSED_BAR
-
     config = tmp_path / "bar.toml"
     config.write_text(COMPRESSED_BAR)
     assert main(["run", str(config), "-o", str(tmp_path / "bar.nc"), "-q"]) == 2
@@ -166,12 +149,10 @@ def test_plot_warns_on_a_failed_result(tmp_path, capsys):
 
 
 def test_check_refuses_an_output_file_that_run_would_refuse(config, tmp_path, capsys):
-    text = PLATE + f'[output]\nfile = "{config}"\n'
-    config.write_text(text)
-    assert main(["check", str(config)]) == 2
+    text = config.read_text()
+    assert main(["check", str(config), "--set", f'output.file="{config}"']) == 2
     err = capsys.readouterr().err
     assert "[output] file" in err and "is the input file" in err and "Traceback" not in err
     assert config.read_text() == text
-    config.write_text(PLATE + f'[output]\nfile = "{tmp_path}"\n')
-    assert main(["check", str(config)]) == 2
+    assert main(["check", str(config), "--set", f'output.file="{tmp_path}"']) == 2
     assert "is a directory" in capsys.readouterr().err

@@ -177,20 +177,18 @@ def relaxed_response(E: np.ndarray, youngs_modulus: float, poisson_ratio: float,
 
     use_uniaxial = (wrinkled | (is_slack & ~slack)) & relax
     use_zero = is_slack & slack & relax
-    S = np.where(use_uniaxial[:, None, None], S_uni, S_taut)
-    S = np.where(use_zero[:, None, None], 0.0, S)
-    C = np.where(use_uniaxial[:, None, None, None, None], C_uni,
-                 np.broadcast_to(C_taut, (n, 2, 2, 2, 2)))
-    C = np.where(use_zero[:, None, None, None, None], 0.0, C)
+    if relax and smoothing > 0.0:
+        W, S, C = smoothed_relaxed(E, Y, nu, D0, smoothing, slack)
+    else:
+        S = np.where(use_uniaxial[:, None, None], S_uni, S_taut)
+        S = np.where(use_zero[:, None, None], 0.0, S)
+        C = np.where(use_uniaxial[:, None, None, None, None], C_uni,
+                     np.broadcast_to(C_taut, (n, 2, 2, 2, 2)))
+        C = np.where(use_zero[:, None, None, None, None], 0.0, C)
+        W = np.where(use_uniaxial, W_uni, np.where(use_zero, 0.0, W_taut))
     if regularization > 0.0:
         soft = (use_uniaxial | use_zero)[:, None, None, None, None]
         C = C + regularization * np.where(soft, C_taut, 0.0)
-    W = np.where(use_uniaxial, W_uni, np.where(use_zero, 0.0, W_taut))
-    if relax and smoothing > 0.0:
-        W, S, C = smoothed_relaxed(E, Y, nu, D0, smoothing, slack)
-        if regularization > 0.0:
-            soft = (use_uniaxial | use_zero)[:, None, None, None, None]
-            C = C + regularization * np.where(soft, C_taut, 0.0)
     if relax and residual_stiffness > 0.0:
         # a fraction ε of the taut energy kept everywhere, in energy, stress and tangent alike:
         # W = (1 − ε) W_rel + ε W_taut (the taut state is unchanged)

@@ -50,11 +50,15 @@ def problem_files() -> list[Path]:
     return sorted(PROBLEMS_DIR.glob("*.toml"))
 
 
-def case_config(path: Path, basis: str, wrinkling: str, quick: bool) -> dict:
-    """The problem's config with the approximant and the wrinkle model of the case."""
+def case_config(path: Path, basis: str, wrinkling: str, quick: bool,
+                boundary: str | None = None) -> dict:
+    """The problem's config with the approximant and the wrinkle model of the case (and, if
+    given, a boundary method instead of the basis' default)."""
     raw = tomllib.loads(path.read_text())
     raw["approximant"] = dict(APPROXIMANTS[basis])
     raw["wrinkling"] = {"type": wrinkling}
+    if boundary is not None:
+        raw.setdefault("boundary", {})["method"] = boundary
     raw.pop("output", None)
     if quick:
         raw["nodes"]["spacing"] *= QUICK_COARSENING
@@ -63,7 +67,8 @@ def case_config(path: Path, basis: str, wrinkling: str, quick: bool) -> dict:
 
 # -- one case, in its own process ---------------------------------------------------------------
 
-def run_case(path: Path, basis: str, wrinkling: str, quick: bool) -> dict:
+def run_case(path: Path, basis: str, wrinkling: str, quick: bool,
+             boundary: str | None = None) -> dict:
     import numpy as np
 
     from tensionfield.config import load_config
@@ -75,7 +80,7 @@ def run_case(path: Path, basis: str, wrinkling: str, quick: bool) -> dict:
 
     record = {"problem": path.stem, "basis": basis, "wrinkling": wrinkling}
     start = time.perf_counter()
-    problem = build_problem(load_config(case_config(path, basis, wrinkling, quick),
+    problem = build_problem(load_config(case_config(path, basis, wrinkling, quick, boundary),
                                         base_dir=path.parent))
     record["nodes"] = int(problem.discretisation.nodes.shape[0])
     record["dofs"] = int(2 * problem.approximant.n_dofs)
@@ -108,7 +113,7 @@ def run_case(path: Path, basis: str, wrinkling: str, quick: bool) -> dict:
 def worker_main(args) -> None:
     path = PROBLEMS_DIR / f"{args.case[0]}.toml"
     try:
-        record = run_case(path, args.case[1], args.case[2], args.quick)
+        record = run_case(path, args.case[1], args.case[2], args.quick, args.boundary)
     except Exception as exc:          # an error building the case: record it, never hide it
         record = {"problem": path.stem, "basis": args.case[1], "wrinkling": args.case[2],
                   "status": "error", "message": f"{type(exc).__name__}: {exc}", "steps": 0,
@@ -129,7 +134,8 @@ def source_path(source: Path | None) -> str | None:
     return str(links)
 
 
-def launch(case, out: Path, quick: bool, timeout: float, pythonpath: str | None) -> dict:
+def launch(case, out: Path, quick: bool, timeout: float, pythonpath: str | None,
+           boundary: str | None = None) -> dict:
     problem, basis, wrinkling = case
     env = dict(os.environ)
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
@@ -138,7 +144,8 @@ def launch(case, out: Path, quick: bool, timeout: float, pythonpath: str | None)
     if pythonpath:
         env["PYTHONPATH"] = pythonpath + os.pathsep + env.get("PYTHONPATH", "")
     command = [sys.executable, str(Path(__file__).resolve()), "--case", problem, basis,
-               wrinkling, "--json", str(out)] + (["--quick"] if quick else [])
+               wrinkling, "--json", str(out)] + (["--quick"] if quick else []) \
+        + (["--boundary", boundary] if boundary else [])
     start = time.perf_counter()
     try:
         proc = subprocess.run(command, env=env, capture_output=True, text=True,
@@ -255,6 +262,9 @@ def main(argv=None) -> None:
     parser.add_argument("--source", type=Path, help="source tree to run instead of the "
                         "installed package (holds core/ and plugins/)")
     parser.add_argument("--no-readme", action="store_true", help="leave README.md alone")
+    parser.add_argument("--boundary", help="boundary method for every case instead of each "
+                        "basis' default (records go to results/<mode>-<method>/, the README "
+                        "table is left alone)")
     parser.add_argument("--case", nargs=3, help=argparse.SUPPRESS)
     parser.add_argument("--json", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -269,7 +279,7 @@ def main(argv=None) -> None:
         [w for w in wrinkling if w not in WRINKLING]
     if unknown:
         raise SystemExit(f"unknown basis or wrinkle model: {', '.join(unknown)}")
-    mode = "quick" if args.quick else "full"
+    mode = ("quick" if args.quick else "full") + (f"-{args.boundary}" if args.boundary else "")
     out_dir = HERE / "results" / mode
     out_dir.mkdir(parents=True, exist_ok=True)
     cases = [(p, b, w) for p in problems for b in bases for w in wrinkling]
@@ -284,7 +294,7 @@ def main(argv=None) -> None:
         else:
             out.unlink(missing_ok=True)
             launched[0] += 1
-            record = launch(case, out, args.quick, args.timeout, pythonpath)
+            record = launch(case, out, args.quick, args.timeout, pythonpath, args.boundary)
         done[0] += 1
         print(f"[{done[0]}/{len(cases)}] {' '.join(case)}: {record['status']} "
               f"(λ {fmt(reached(record), '.3g')}, {fmt(record.get('wall'), '.1f')} s)"
@@ -309,6 +319,7 @@ def main(argv=None) -> None:
     (out_dir / "corpus.md").write_text(text + "\n")
     print("\n" + text)
     if not args.quick and not args.no_readme and not args.problems and not args.bases \
+            and not args.boundary \
             and not args.wrinkling:
         write_readme(text)
 
