@@ -78,7 +78,7 @@ def output_target(path: str | Path, inputs: Iterable[str | Path] = (),
 
 @contextlib.contextmanager
 def atomic_path(output: str | Path) -> Iterator[Path]:
-    """A temporary name beside ``output`` (same suffix) that becomes ``output`` on success.
+    """A temporary name beside ``output`` that becomes ``output`` on success.
 
     ``output`` is resolved first (a symlink is written through, not replaced) and checked by
     :func:`output_target`.  Whatever the body raises, no file is left at the temporary name and
@@ -86,8 +86,9 @@ def atomic_path(output: str | Path) -> Iterator[Path]:
     """
     target = output_target(output)
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, name = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=target.suffix,
-                                dir=target.parent)
+    # ".NAME.XXXX.tmp": a writer killed mid-way leaves a name the sweep runner's resume
+    # recognises and removes (every writer names its format, none infers it from the suffix)
+    fd, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     os.close(fd)
     try:
         yield Path(name)
