@@ -112,6 +112,8 @@ class Evaluation:
     energy_noise: float = 0.0   # its round-off: differences below it are not measurable
     multipliers: np.ndarray | None = None   # the λ evaluated (fitted ones, if asked for)
     inverted: int = 0           # points of positive weight with det F <= 0 (finite strain)
+    coefficients: np.ndarray | None = None  # the d evaluated
+    load_factor: float = 0.0                # and its load factor
 
     @property
     def merit(self) -> float:
@@ -166,7 +168,7 @@ class Equilibrium:
         f_int = p.assembler.internal_force(response.membrane_force)
         weak = None
         if p.nitsche is not None:
-            weak = p.nitsche.force(d, s, response)
+            weak = p.nitsche.force(d, s, response, assembler=p.assembler)
         if self.method == "penalty" and self.penalty is None:
             K = p.assembler.tangent(response.tangent, response.cell_tangent)
             self.penalty = (p.config["boundary"]["penalty"]
@@ -229,7 +231,7 @@ class Equilibrium:
         return Evaluation(response, residual,
                           violation if self.method != "penalty" else np.zeros(0),
                           _relative(np.linalg.norm(residual), scale), rel_c, floor,
-                          potential, noise, lam, inverted)
+                          potential, noise, lam, inverted, d, s)
 
     def _fitted_multipliers(self, gradient: np.ndarray) -> np.ndarray:
         """``λ = −(G Gᵀ)⁻¹ G ∇Π``, the Gram matrix factorised once."""
@@ -288,8 +290,7 @@ class Equilibrium:
             if damping > 0.0:
                 K0 = self.initial_tangent()
                 t = time.perf_counter()
-            K = self._with_weak_terms(
-                p.assembler.tangent(ev.response.tangent, ev.response.cell_tangent), ev.response)
+            K = self.tangent(ev)
             self.hessian = K
             if damping > 0.0:
                 K = K + damping * K0
@@ -333,14 +334,18 @@ class Equilibrium:
         tangent plus the Nitsche terms (not the constraint rows)."""
         p = self.problem
         return self._with_weak_terms(
-            p.assembler.tangent(ev.response.tangent, ev.response.cell_tangent), ev.response)
+            p.assembler.tangent(ev.response.tangent, ev.response.cell_tangent), ev.response,
+            ev)
 
-    def _with_weak_terms(self, K: sp.csr_array, response) -> sp.csr_array:
+    def _with_weak_terms(self, K: sp.csr_array, response, ev: Evaluation | None = None
+                         ) -> sp.csr_array:
         """``K`` plus the Nitsche Jacobian (``response`` None: at rest)."""
         p = self.problem
         if p.nitsche is not None:
-            K = K + p.nitsche.stiffness(response, linear=p.model.is_linear,
-                                        assembler=p.assembler)
+            K = K + p.nitsche.stiffness(
+                response, linear=p.model.is_linear, assembler=p.assembler,
+                d=None if ev is None else ev.coefficients,
+                load_factor=0.0 if ev is None else ev.load_factor, model=p.model)
         return sp.csr_array(K)
 
     def _reuse(self, system, rhs, forcing) -> np.ndarray | None:

@@ -1,19 +1,35 @@
 """Nitsche's method for essential conditions on boundary edges (fixed, displacement, rotation).
 
-On a constrained part ``Γ_c`` with prescribed ``ū`` and the projection ``P_c`` onto the
-constrained components, the residual gains (symmetric variant, Nitsche 1971)::
+On a constrained part ``Γ_c`` with prescribed ``ū``, the gap ``g = P_c(u - ū)`` (``P_c`` the
+projection onto the constrained components) and the traction ``t = P_c(P N)`` of the first Piola
+membrane force, the total potential gains (symmetric variant, Nitsche 1971)::
 
-    R(u; v) += - ∮ P_c(P N)·v ds - ∮ P_c(C₀:∇v N)·(u - ū) ds + ∮ β P_c(u - ū)·v ds
+    Π_N(u) = ∮ [½ β |g|² - g·t] ds
 
-``P N`` is the traction of the first Piola membrane force, ``C₀`` the material's tangent at rest.
-The first term is the boundary integral of integration by parts that a function not vanishing on
-``Γ_c`` leaves (consistency); the second symmetrises the small-strain system (``A = C₀`` there) and
-vanishes for the exact solution, so consistency holds for finite kinematics too, where the tangent
-``A(u)`` of the first term makes the (exact) Jacobian non-symmetric; the third makes the form
-coercive for ``β = γ c₀ / h`` with ``c₀`` the largest eigenvalue of ``C₀``, ``h`` the length of
-the boundary edge and ``γ`` dimensionless (``[boundary] nitsche_parameter``).  An exact linear
-field satisfies the discrete equations exactly: with a consistent integrator (nodal
-integration, whose boundary rule closes its cells) the linear patch test passes to round-off.
+and the residual its exact gradient::
+
+    R(u; v) += ∮ β g·v ds - ∮ t·v ds - ∮ g·(A:∇v N) ds,     A = dP/dF at the current state.
+
+The second term is the boundary integral of integration by parts that a function not vanishing
+on ``Γ_c`` leaves (consistency); the third symmetrises the system and vanishes for the exact
+solution (``g = 0``); the first makes the form coercive for ``β = γ c₀ / h`` with ``c₀`` the
+largest eigenvalue of the tangent at rest ``C₀``, ``h`` the length of the boundary edge and ``γ``
+dimensionless (``[boundary] nitsche_parameter``).  Under small strain ``A = C₀`` and the system
+is symmetric and linear.  Under finite strain the third term takes the *current* tangent, so
+the residual is the gradient of ``Π_N`` and the Newton merit (the total potential) sees exactly
+what the residual does; an earlier variant took ``C₀`` there, which is consistent too but not a
+gradient, and made the energy line search fight the residual on mesh-free bases.
+
+The Jacobian of the third term, ``-∮ g·(dA/dF:∇δu N):∇v``, needs the third derivative of the
+stored energy; it is formed by central differences of the tangent at the boundary's host points
+(for a cell-coupled model, Roddeman, from its pointwise law: exact in taut cells and cells of
+one point, approximate in relaxed cells of several points), and dropped at points whose state
+changes within the difference step, where the relaxed energy is not twice differentiable.  It scales with the gap, which vanishes under refinement, so leaving it out
+costs only the last digits of quadratic convergence.
+
+An exact linear field satisfies the discrete equations exactly: with a consistent integrator
+(nodal integration, whose boundary rule closes its cells) the linear patch test passes to
+round-off.
 
 The traction and ``∇v`` at a boundary point are those of its *host* rule point (the nodal cell
 that the boundary point closes, or for Gauss cells the nearest point of the edge's triangle), so
@@ -32,7 +48,7 @@ import scipy.sparse as sp
 
 from .approximant import Approximant
 from .assembly import gradient_operator
-from .constitutive import MaterialResponse
+from .constitutive import IDENTITY, MaterialResponse
 from .integration import BoundaryRule, QuadratureRule
 
 #: default γ of ``β = γ c₀ / h``
@@ -107,19 +123,59 @@ class NitscheTerms:
                                        + self.rest.reshape(-1, 4, 4).transpose(0, 2, 1)))[:, -1]
         length = cat([c.edge_length for c in conditions])
         self.beta = self.parameter * np.abs(c0) / length
-        # constant parts: β Vᵀ W P_c V  -  Bᵀ W T(C₀)ᵀ P_c V
+        # the constant part β Vᵀ W P_c V
         wm = self.weights[:, None] * self.mask
         self._penalty = (self.values.T @ (sp.diags_array((self.beta[:, None] * wm).ravel())
                                           @ self.values)).tocsr()
-        t_rest = self._traction_map(self.rest)                          # (n, 2, 4)
-        sym = block_diagonal(np.transpose(t_rest * wm[:, :, None], (0, 2, 1)))   # (4n, 2n)
-        self._symmetric = (self.gradients.T @ (sym @ self.values)).tocsr()
-        self._constant = (self._penalty - self._symmetric).tocsr()
-        self._consistency_rest = None
+        self._weighted_values = (sp.diags_array(wm.ravel()) @ self.values).tocsr()   # W P_c V
+        self._rest_operator = None
+        self._rest_stiffness = None
+        self._cached = (None, None)          # (response, its traction operator)
 
     def _traction_map(self, tangent: np.ndarray) -> np.ndarray:
         """``T[b, i, (k, L)] = Σ_J A_iJkL N_J``: the traction's derivative by ``∇u`` ``(n, 2, 4)``."""
         return np.einsum("biJkL,bJ->bikL", tangent, self.normals).reshape(-1, 2, 4)
+
+    def traction_operator(self, response: MaterialResponse | None,
+                          assembler=None) -> sp.csr_array:
+        """``D = d t / d d`` ``(2n, 2 n_dofs)``: the derivative of the boundary tractions
+        ``t = P_c(P N)`` by the coefficients (``response`` None: at rest).
+
+        A cell-coupled model (Roddeman) makes a host's traction depend on its cell's mean
+        strain as well; that part, ``P_c N·F ΔC Ḡ_c``, needs the ``assembler`` 's cell operator.
+        """
+        if response is None:
+            if self._rest_operator is None:
+                self._rest_operator = self._pointwise_operator(self.rest)
+            return self._rest_operator
+        cached, operator = self._cached
+        if cached is response:
+            return operator
+        operator = self._pointwise_operator(np.asarray(response.tangent)[self.host])
+        if response.cell_tangent is not None and assembler is not None:
+            operator = (operator + self._cell_operator(response.cell_tangent, assembler)).tocsr()
+        self._cached = (response, operator)
+        return operator
+
+    def _pointwise_operator(self, tangent: np.ndarray) -> sp.csr_array:
+        """``P_c T(A) B``: the traction's dependence on the hosts' displacement gradients."""
+        block = block_diagonal(self._traction_map(tangent) * self.mask[:, :, None])  # (2n, 4n)
+        return (block @ self.gradients).tocsr()
+
+    def _cell_operator(self, cell, assembler) -> sp.csr_array:
+        """``P_c T_cell Ḡ``: the traction's dependence on the hosts' cell-mean strain,
+        ``dP_iJ = F_iK ΔC_KJML δĒ_ML``."""
+        strain, _ = assembler.cell_strain_operator(cell)            # (4m, 2 n_dofs)
+        cells = np.asarray(cell.cells)[self.host]
+        F = np.asarray(cell.deformation_gradient)[self.host]
+        moduli = np.asarray(cell.moduli)[cells]
+        traction = np.einsum("biK,bKJML,bJ->biML", F, moduli, self.normals).reshape(-1, 2, 4)
+        block = block_diagonal(traction * self.mask[:, :, None])      # (2n, 4n)
+        n = len(self.host)
+        rows = (4 * np.arange(n)[:, None] + np.arange(4)).ravel()
+        cols = (4 * cells[:, None] + np.arange(4)).ravel()
+        select = sp.csr_array((np.ones(4 * n), (rows, cols)), shape=(4 * n, strain.shape[0]))
+        return (block @ (select @ strain)).tocsr()
 
     def prescribed(self, load_factor: float) -> np.ndarray:
         out = np.zeros((len(self.weights), 2))
@@ -138,64 +194,80 @@ class NitscheTerms:
         P = np.asarray(response.membrane_force)[self.host]
         return self.mask * np.einsum("biJ,bJ->bi", P, self.normals)
 
-    def force(self, d: np.ndarray, load_factor: float, response: MaterialResponse) -> np.ndarray:
-        """The residual contribution, flat ``2 n_dofs``."""
+    def force(self, d: np.ndarray, load_factor: float, response: MaterialResponse,
+              assembler=None) -> np.ndarray:
+        """The residual contribution, flat ``2 n_dofs``: the gradient of :meth:`potential`,
+        ``Vᵀ W (β g − t) − Dᵀ W g``."""
         gap = self.gap(d, load_factor)
         w = self.weights[:, None]
         boundary = w * (self.beta[:, None] * gap - self.tractions(response))
-        stress = np.einsum("bi,biJkL,bJ->bkL", gap, self.rest, self.normals)
-        return self.values.T @ boundary.ravel() - self.gradients.T @ (w[:, :, None]
-                                                                       * stress).ravel()
+        operator = self.traction_operator(response, assembler)
+        return self.values.T @ boundary.ravel() - operator.T @ (w * gap).ravel()
 
     def potential(self, d: np.ndarray, load_factor: float, response: MaterialResponse) -> float:
         """``Σ_b w_b [½ β |g|² − g·(P N)]``, ``g`` the gap: the boundary part of the total
-        potential whose gradient is :meth:`force` (exactly under small strain; under finite
-        strain :meth:`force` takes the symmetric term's tangent at rest, so the two gradients
-        differ by ``g·(A − A0)N``, which vanishes with the gap or the strain)."""
+        potential whose gradient is :meth:`force`."""
         gap = self.gap(d, load_factor)
         local = 0.5 * self.beta * np.einsum("bi,bi->b", gap, gap) \
             - np.einsum("bi,bi->b", gap, self.tractions(response))
         return float(self.weights @ local)
 
     def stiffness(self, response: MaterialResponse | None, linear: bool = False,
-                  assembler=None) -> sp.csr_array:
-        """The exact Jacobian of :meth:`force` (``response`` None: at rest).
+                  assembler=None, d: np.ndarray | None = None, load_factor: float = 0.0,
+                  model=None) -> sp.csr_array:
+        """The Jacobian of :meth:`force` (``response`` None, or a linear model: at rest).
 
-        A cell-coupled model (Roddeman) makes a host's traction depend on its cell's mean
-        strain; that part, ``P_c N·F ΔC Ḡ_c``, needs the ``assembler`` 's cell operator.
+        ``β VᵀWP_cV − VᵀW D − DᵀW P_c V − H``; ``H``, the gap times the derivative of the
+        tangent, is added when ``d``, ``load_factor`` and the pointwise ``model`` are given.
         """
         if response is None or linear:
-            if self._consistency_rest is None:
-                self._consistency_rest = self._consistency(self.rest)
-            consistency = self._consistency_rest
-        else:
-            consistency = self._consistency(np.asarray(response.tangent)[self.host])
-            if response.cell_tangent is not None and assembler is not None:
-                consistency = consistency + self._cell_consistency(response.cell_tangent,
-                                                                   assembler)
-        return (self._constant - consistency).tocsr()
+            if self._rest_stiffness is None:
+                operator = self.traction_operator(None)
+                coupling = self._weighted_values.T @ operator
+                self._rest_stiffness = (self._penalty - coupling - coupling.T).tocsr()
+            return self._rest_stiffness
+        operator = self.traction_operator(response, assembler)
+        coupling = (self._weighted_values.T @ operator).tocsr()
+        K = self._penalty - coupling - coupling.T
+        if d is not None and model is not None:
+            K = K - self._tangent_change(d, load_factor, response, model)
+        return K.tocsr()
 
-    def _cell_consistency(self, cell, assembler) -> sp.csr_array:
-        """``Vᵀ W P_c T_cell Ḡ``: the traction's dependence on the hosts' cell-mean strain,
-        ``dP_iJ = F_iK ΔC_KJML δĒ_ML``."""
-        strain, _ = assembler.cell_strain_operator(cell)            # (4m, 2 n_dofs)
-        cells = np.asarray(cell.cells)[self.host]
-        F = np.asarray(cell.deformation_gradient)[self.host]
-        moduli = np.asarray(cell.moduli)[cells]
-        traction = np.einsum("biK,bKJML,bJ->biML", F, moduli, self.normals).reshape(-1, 2, 4)
-        wm = self.weights[:, None] * self.mask
-        block = block_diagonal(traction * wm[:, :, None])             # (2n, 4n)
+    def _tangent_change(self, d, load_factor, response, model) -> sp.csr_array:
+        """``H = Bᵀ W G B``, ``G_(kL)(mN) = Σ g_i N_J ∂A_iJkL/∂F_mN`` at the hosts, by central
+        differences of the model's tangent (no model exposes its third derivative).  Points
+        whose state changes within the step, where the relaxed energy has no second
+        derivative, are left out.  For a cell-coupled model (Roddeman) the pointwise law
+        stands in for the cell's: exact at a host alone in its cell or in a taut cell, an
+        approximation in a relaxed cell of several points (the cell coupling of the traction's
+        second derivative is not formed)."""
+        gap = self.gap(d, load_factor)
+        active = np.flatnonzero(np.abs(gap).max(axis=1) > 0.0)
         n = len(self.host)
-        rows = (4 * np.arange(n)[:, None] + np.arange(4)).ravel()
-        cols = (4 * cells[:, None] + np.arange(4)).ravel()
-        select = sp.csr_array((np.ones(4 * n), (rows, cols)), shape=(4 * n, strain.shape[0]))
-        return (self.values.T @ (block @ (select @ strain))).tocsr()
-
-    def _consistency(self, tangent: np.ndarray) -> sp.csr_array:
-        """``Vᵀ W P_c T(A) B`` (the derivative of the traction term, before its sign)."""
-        wm = self.weights[:, None] * self.mask
-        block = block_diagonal(self._traction_map(tangent) * wm[:, :, None])       # (2n, 4n)
-        return (self.values.T @ (block @ self.gradients)).tocsr()
+        G = np.zeros((n, 4, 4))
+        if len(active):
+            F = IDENTITY + (self.gradients @ d).reshape(-1, 2, 2)[active]
+            state = response.fields.get("state")
+            base = None if state is None else np.asarray(state.values)[self.host][active]
+            smooth = np.ones(len(active), dtype=bool)
+            step = 1e-6 * np.maximum(1.0, np.abs(F).max(axis=(1, 2)))
+            for m in range(2):
+                for N in range(2):
+                    shift = np.zeros((len(active), 2, 2))
+                    shift[:, m, N] = step
+                    up, down = model.evaluate(F + shift), model.evaluate(F - shift)
+                    dA = (np.asarray(up.tangent) - np.asarray(down.tangent)) \
+                        / (2.0 * step)[:, None, None, None, None]
+                    G[active, :, 2 * m + N] = np.einsum(
+                        "bi,bJ,biJkL->bkL", gap[active], self.normals[active],
+                        dA).reshape(-1, 4)
+                    if base is not None:
+                        smooth &= (np.asarray(up.fields["state"].values) == base) \
+                            & (np.asarray(down.fields["state"].values) == base)
+            G[active[~smooth]] = 0.0
+            G = 0.5 * (G + np.transpose(G, (0, 2, 1)))
+        block = block_diagonal(G * self.weights[:, None, None])
+        return (self.gradients.T @ (block @ self.gradients)).tocsr()
 
     def reactions(self, d: np.ndarray, load_factor: float, response: MaterialResponse):
         """Per condition: the support's force on the body ``(m, 2)`` and its moment about the

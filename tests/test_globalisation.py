@@ -134,7 +134,7 @@ def test_the_residual_is_the_gradient_of_the_potential(approximant, boundary):
         fd = (eq.evaluate(d + h * v, lam, 1.0).potential
               - eq.evaluate(d - h * v, lam, 1.0).potential) / (2 * h)
         exact = float(ev.residual @ v)
-        tol = 1e-6 if boundary != "nitsche" and approximant["type"] == "fem" else 1e-3
+        tol = 1e-6
         assert abs(fd - exact) <= tol * np.abs(ev.residual).sum() * np.abs(v).max()
 
 
