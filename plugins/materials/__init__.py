@@ -1,0 +1,32 @@
+"""Membrane materials as pure kernels, and a tension-field relaxation that works over any of them.
+
+=================  ================================================  ==========================
+material           parameters                                        kernel / record
+=================  ================================================  ==========================
+linear-elastic     youngs_modulus, poisson_ratio, thickness          isotropic_svk / IsotropicSVK
+orthotropic        youngs_modulus_1, youngs_modulus_2,               orthotropic_svk / Orthotropic
+                   shear_modulus_12, poisson_ratio_12, angle_deg,
+                   thickness
+neo-hookean        shear_modulus, thickness                          neo_hookean / NeoHookean
+=================  ================================================  ==========================
+
+Each kernel maps Green strains ``E (n, 2, 2)`` to a :class:`MembraneStress` (energy, second Piola
+membrane force, material tangent, thickness); each record validates its parameters once and
+offers ``response(E)``.
+Not yet registered as plugins: a ConstitutiveModel wraps them with :func:`first_piola`.
+"""
+
+from __future__ import annotations
+
+from .isotropic import IsotropicSVK, isotropic_svk, validate_isotropic
+from .law import MembraneMaterial, MembraneStress, first_piola, green_strain
+from .neo_hookean import NeoHookean, neo_hookean, validate_neo_hookean
+from .orthotropic import (Orthotropic, material_axes, orthotropic_elasticity, orthotropic_svk,
+                          validate_orthotropic)
+
+__all__ = [
+    "IsotropicSVK", "MembraneMaterial", "MembraneStress", "NeoHookean", "Orthotropic",
+    "first_piola", "green_strain", "isotropic_svk", "material_axes", "neo_hookean",
+    "orthotropic_elasticity", "orthotropic_svk", "validate_isotropic", "validate_neo_hookean",
+    "validate_orthotropic",
+]
