@@ -4,6 +4,7 @@ validation, the neo-Hookean closed forms."""
 
 from __future__ import annotations
 
+import attrs
 import numpy as np
 import pytest
 from scipy.optimize import brentq
@@ -12,6 +13,7 @@ from tensionfield.constitutive import LinearElastic
 from tensionfield_materials import (IsotropicSVK, NeoHookean, Orthotropic, first_piola,
                                     green_strain, isotropic_svk, neo_hookean, orthotropic_svk,
                                     validate_orthotropic)
+from tensionfield_materials.contract import check_material
 
 EPS = np.finfo(float).eps
 MATERIALS = {
@@ -34,83 +36,37 @@ def rotation(angle):
     return np.array([[c, -s], [s, c]])
 
 
-def symmetric_unit(K, L):
-    """``sym(e_K ⊗ e_L)``: a perturbation of E that keeps it symmetric."""
-    D = np.zeros((2, 2))
-    D[K, L] += 0.5
-    D[L, K] += 0.5
-    return D
-
-
-def fd_tangent(response, E, h):
-    """Central differences of S in each symmetric direction: ``(S(E+hD) − S(E−hD)) / 2h``,
-    which is ``C : D = C_IJKL`` for a tangent with the minor symmetries."""
-    out = np.empty(E.shape + (2, 2))
-    for K in range(2):
-        for L in range(2):
-            D = h * symmetric_unit(K, L)
-            out[..., K, L] = (response(E + D).second_piola
-                              - response(E - D).second_piola) / (2 * h)
-    return out
-
-
-def fd_stress(response, E, h):
-    out = np.empty(E.shape)
-    for K in range(2):
-        for L in range(2):
-            D = h * symmetric_unit(K, L)
-            out[:, K, L] = (response(E + D).energy - response(E - D).energy) / (2 * h)
-    return out
-
-
-def assert_second_order(exact, differences, h):
-    """Central differences converge at second order: halving h divides the error by 4 (at
-    least 3 here) until it reaches round-off, ~ eps |value| / h (a hundred times that allowed).
-    A wrong derivative stalls at its error instead."""
-    coarse = np.abs(exact - differences(h)).max()
-    fine = np.abs(exact - differences(h / 2)).max()
-    roundoff = 100 * EPS / (h / 2) * np.abs(exact).max()
-    assert fine <= max(coarse / 3, roundoff), (coarse, fine, roundoff)
-
-
-H = 1e-3
+@pytest.mark.parametrize("name", MATERIALS)
+def test_material_contract(name):
+    """FD tangent and energy gradient (second-order convergence), tangent symmetries, frame
+    indifference, zero stress at rest."""
+    check_material(MATERIALS[name], random_deformation_gradients(40))
 
 
 @pytest.mark.parametrize("name", MATERIALS)
-def test_tangent_is_the_derivative_of_the_stress(name):
+def test_contract_catches_a_wrong_tangent(name):
+    """The FD check fails for a tangent off by 1 %."""
     material = MATERIALS[name]
-    E = green_strain(random_deformation_gradients(40))
-    C = material.response(E).material_tangent
-    assert_second_order(C, lambda h: fd_tangent(material.response, E, h), H)
+
+    class Wrong:
+        thickness = material.thickness
+        name = "wrong"
+
+        def response(self, E):
+            r = material.response(E)
+            return attrs.evolve(r, material_tangent=1.01 * r.material_tangent)
+
+    with pytest.raises(AssertionError, match="tangent dS/dE"):
+        check_material(Wrong(), random_deformation_gradients(10))
 
 
 @pytest.mark.parametrize("name", MATERIALS)
-def test_stress_is_the_derivative_of_the_energy(name):
-    material = MATERIALS[name]
-    E = green_strain(random_deformation_gradients(40))
-    S = material.response(E).second_piola
-    assert_second_order(S, lambda h: fd_stress(material.response, E, h), H)
-
-
-@pytest.mark.parametrize("name", MATERIALS)
-def test_tangent_symmetries(name):
-    C = MATERIALS[name].response(green_strain(random_deformation_gradients(20))).material_tangent
-    scale = np.abs(C).max()
-    assert np.abs(C - C.transpose(0, 2, 1, 3, 4)).max() <= 10 * EPS * scale
-    assert np.abs(C - C.transpose(0, 1, 2, 4, 3)).max() <= 10 * EPS * scale
-    assert np.abs(C - C.transpose(0, 3, 4, 1, 2)).max() <= 10 * EPS * scale
-
-
-@pytest.mark.parametrize("name", MATERIALS)
-def test_frame_indifference(name):
-    """F → QF leaves W and S unchanged and rotates P = F S with Q."""
+def test_first_piola_is_frame_indifferent(name):
+    """F → QF rotates P = F S with Q."""
     material = MATERIALS[name]
     F = random_deformation_gradients(30)
     Q = np.stack([rotation(a) for a in np.linspace(0.1, 6.0, len(F))])
     plain, turned = material.response(green_strain(F)), material.response(green_strain(Q @ F))
-    scale = np.abs(plain.second_piola).max()
-    assert np.abs(plain.energy - turned.energy).max() <= 100 * EPS * np.abs(plain.energy).max()
-    assert np.abs(plain.second_piola - turned.second_piola).max() <= 100 * EPS * scale
     P, _ = first_piola(F, plain)
     P_turned, _ = first_piola(Q @ F, turned)
     assert np.abs(Q @ P - P_turned).max() <= 100 * EPS * np.abs(P).max()

@@ -12,7 +12,9 @@ neo-hookean        shear_modulus, thickness                          neo_hookean
 
 Each kernel maps Green strains ``E (n, 2, 2)`` to a :class:`MembraneStress` (energy, second Piola
 membrane force, material tangent, thickness); each record validates its parameters once and
-offers ``response(E)``.
+offers ``response(E)``.  :func:`numerical_relaxation` relaxes any such material by Roddeman's
+fictive deformation (taut / wrinkled / slack, β1, β2, the tension ray, the consistent tangent),
+and reproduces the isotropic closed form of :mod:`tensionfield_wrinkle_models.relaxed`.
 Not yet registered as plugins: a ConstitutiveModel wraps them with :func:`first_piola`.
 """
 
@@ -23,10 +25,13 @@ from .law import MembraneMaterial, MembraneStress, first_piola, green_strain
 from .neo_hookean import NeoHookean, neo_hookean, validate_neo_hookean
 from .orthotropic import (Orthotropic, material_axes, orthotropic_elasticity, orthotropic_svk,
                           validate_orthotropic)
+from .relaxation import (SLACK, TAUT, WRINKLED, RelaxationError, RelaxationResult,
+                         classify_states, numerical_relaxation)
 
 __all__ = [
-    "IsotropicSVK", "MembraneMaterial", "MembraneStress", "NeoHookean", "Orthotropic",
+    "SLACK", "TAUT", "WRINKLED", "IsotropicSVK", "MembraneMaterial", "MembraneStress",
+    "NeoHookean", "Orthotropic", "RelaxationError", "RelaxationResult", "classify_states",
     "first_piola", "green_strain", "isotropic_svk", "material_axes", "neo_hookean",
-    "orthotropic_elasticity", "orthotropic_svk", "validate_isotropic", "validate_neo_hookean",
-    "validate_orthotropic",
+    "numerical_relaxation", "orthotropic_elasticity", "orthotropic_svk", "validate_isotropic",
+    "validate_neo_hookean", "validate_orthotropic",
 ]
