@@ -119,6 +119,7 @@ MATERIALS = {
                                shear_modulus_12=15.0, poisson_ratio_12=0.35, angle_deg=25.0,
                                thickness=0.8),
     "strongly-orthotropic": Orthotropic(100.0, 5.0, 2.0, 1.5, angle_deg=-70.0),
+    "extremely-orthotropic": Orthotropic(100.0, 1.0, 0.5, 0.9, angle_deg=-70.0),
     "neo-hookean": NeoHookean(shear_modulus=2.0, thickness=1.5),
 }
 
@@ -431,3 +432,18 @@ def test_non_convergence_is_reported():
     assert numerical_relaxation(material, E).converged.all()
     with pytest.raises(ValueError, match="on_failure"):
         numerical_relaxation(material, E, on_failure="ignore")
+
+
+def test_nearly_undetermined_ray_in_an_extremely_orthotropic_sheet():
+    """E1/E2 = 100 in nearly equibiaxial compression, β-continuous: the ray is only weakly
+    determined (the θ-stiffness ~ 1e-4 of the stresses) and the residual curve r1 = 0 bends
+    sharply, where a plain Newton step on (θ, t) crawls; the step's re-solve of t at the trial
+    angle converges."""
+    material = MATERIALS["extremely-orthotropic"]
+    rng = np.random.default_rng(8)
+    m = 40
+    e = rng.uniform(-0.4, -0.2, m)
+    F = gradients_with_principal_strains(e * (1 + rng.uniform(0.0, 0.02, m)), e, rng)
+    result = numerical_relaxation(material, green_strain(F), slack=False)
+    assert result.converged.all() and np.all(result.state == SLACK)
+    check_relaxed(result, F, scale=np.abs(result.unrelaxed_second_piola).max(), slack=False)

@@ -46,14 +46,18 @@ point where the Newton finds none (``β1 < 0`` or no tension along the ray) is r
 Solution: one batched Newton over all relaxed points at once, started from the best of the
 principal directions and a grid of angles under the quadratic model of the relaxed energy
 (:func:`_start_angle`; a far better start than the principal directions for a strongly
-orthotropic law), with the turn of the ray limited and the step halved until ``|r|`` decreases.
-It converges in 2–5 iterations for the SVK laws and up to ~13 for neo-Hookean at large
-strains.  The ray is accurate to about ``tolerance`` over the relative θ-stiffness, as an
-eigenvector is to ``eps`` over the relative gap of its eigenvalues.  Each iteration evaluates
+orthotropic law), with the turn of the ray limited and the step halved until ``|r|`` decreases;
+a trial that does not decrease it gets ``t`` re-solved from ``r1 = 0`` at its angle first
+(where the ray is nearly undetermined the curve ``r1 = 0`` bends sharply and the linear step
+leaves it).  Measured over 36 000 random F (|F − I| up to ~1.5, det F > 0.1): 2–6 iterations
+for orthotropic SVK up to E1/E2 = 100, up to 17 for neo-Hookean at 10× contractions (the
+fictive strain ``t`` grows geometrically from its linear estimate there).  The ray is
+accurate to about ``tolerance`` over the relative θ-stiffness, as an eigenvector is to ``eps``
+over the relative gap of its eigenvalues.  Each iteration evaluates
 the material on the points still active, in numpy; a compiled (numba) kernel fusing the
 material, the residual and the 2×2 solve would remove the temporaries of the ``(m, 2, 2, 2, 2)``
-contractions, but it is material-specific and not worth it at ~1e5 points/s (measured: 3000
-points, 0.03–0.05 s).
+contractions, but it is material-specific and not worth it now: ~1e5 points/s (36 000 points
+in 0.2–0.5 s for SVK, 0.7–0.9 s for neo-Hookean).
 """
 
 from __future__ import annotations
@@ -185,6 +189,21 @@ def _newton_step(r, J, fixed):
     return np.where(fixed, 0.0, d_theta), np.where(fixed, one_d, d_t)
 
 
+def _trial(material, E, C, det_C, theta, t, fallback_t, target):
+    """Evaluate a trial ``(θ, t)``: ``(r, J, θ-stiffness, admissible, decreased)``, where
+    admissible means ``C̄`` positive definite (``1 + 2 t M·CM / det C > 0``; otherwise the
+    system is evaluated at ``fallback_t``) and decreased ``|r| < target``."""
+    cos, sin = np.cos(theta), np.sin(theta)
+    ray_stretch = (cos * (C[:, 0, 0] * cos + C[:, 0, 1] * sin)
+                   + sin * (C[:, 1, 0] * cos + C[:, 1, 1] * sin))
+    admissible = 1.0 + 2.0 * t * ray_stretch / det_C > 0.0
+    with np.errstate(all="ignore"):
+        r, J, schur, _, _ = _system(material, E, theta, np.where(admissible, t, fallback_t))
+    ok = admissible & np.all(np.isfinite(J.reshape(-1, 4)), axis=1) & (
+        np.linalg.norm(r, axis=1) < target)
+    return r, J, schur, admissible, ok
+
+
 def _solve(material, E, theta, t, scale, tolerance, direction_tolerance, max_iterations,
            max_turn=np.pi / 8, halvings=12):
     """Batched, safeguarded Newton on ``r(θ, t) = 0`` over all points at once.
@@ -219,15 +238,20 @@ def _solve(material, E, theta, t, scale, tolerance, direction_tolerance, max_ite
             i = active[trial]
             th = theta[i] + alpha[trial] * d_theta[trial]
             tt = t[i] + alpha[trial] * d_t[trial]
-            cos, sin = np.cos(th), np.sin(th)
-            ray_stretch = (cos * (C[i, 0, 0] * cos + C[i, 0, 1] * sin)
-                           + sin * (C[i, 1, 0] * cos + C[i, 1, 1] * sin))
-            admissible = 1.0 + 2.0 * tt * ray_stretch / det_C[i] > 0.0
-            with np.errstate(all="ignore"):
-                rr, jj, ss, _, _ = _system(material, E[i], th, np.where(admissible, tt, t[i]))
-            ok = admissible & np.all(np.isfinite(jj.reshape(-1, 4)), axis=1) & (
-                np.linalg.norm(rr, axis=1) < (1.0 - 1e-4 * alpha[trial])
-                * np.linalg.norm(r[trial], axis=1))
+            target = (1.0 - 1e-4 * alpha[trial]) * np.linalg.norm(r[trial], axis=1)
+            rr, jj, ss, admissible, ok = _trial(material, E[i], C[i], det_C[i], th, tt, t[i],
+                                                target)
+            # second chance at the same angle: t re-solved from r1 = 0 (the step follows the
+            # curve r1 = 0 only to first order, which fails where the ray is nearly undetermined)
+            redo = np.flatnonzero(~ok & admissible)
+            if len(redo):
+                tc = tt[redo] - rr[redo, 0] / np.where(jj[redo, 0, 1] != 0, jj[redo, 0, 1], _TINY)
+                rc, jc, sc, _, okc = _trial(material, E[i[redo]], C[i[redo]], det_C[i[redo]],
+                                            th[redo], tc, tt[redo], target[redo])
+                better = redo[okc]
+                tt[better], rr[better], jj[better], ss[better] = tc[okc], rc[okc], jc[okc], \
+                    sc[okc]
+                ok[better] = True
             last = alpha[trial] <= 2.0**-halvings
             accept = ok | (last & admissible)
             a = trial[accept]
