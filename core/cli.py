@@ -145,9 +145,32 @@ def _cmd_plugins(_args) -> int:
     return 0
 
 
+def build_checked_problem(config):
+    """Everything ``run`` builds and checks before solving (the discretisation, regions,
+    approximant, integrator, constraints and their rigid-body modes, load vectors and probes),
+    with point loads and probes tested against a mesh, which validation cannot read (for the
+    other geometry kinds validation tests them)."""
+    from .config import point_positions
+    from .geometry import check_positions
+    from .solver import build_problem
+
+    problem = build_problem(config)
+    check_positions(config["geometry"], point_positions(config.tables), problem.discretisation)
+    return problem
+
+
+def _announce_size(config) -> None:
+    """An estimate of a large job's nodes and memory, before anything is built."""
+    from .geometry import LARGE_JOB_NODES, estimated_nodes, memory_estimate
+
+    nodes = estimated_nodes(config["geometry"], config["nodes"])
+    if nodes is not None and nodes >= LARGE_JOB_NODES:
+        print(f"note: a large job: about {nodes:.3g} nodes, needing at least "
+              f"{memory_estimate(nodes)} of memory", file=sys.stderr)
+
+
 def _cmd_check(args) -> int:
     from .config import load_config
-    from .solver import build_components
 
     from .safe_output import output_target
 
@@ -155,8 +178,9 @@ def _cmd_check(args) -> int:
     # what run would refuse before any work: the [output] file (a directory, a device, the
     # config itself)
     output_target(config.output_path(), inputs=[args.config], what="[output] file")
-    parts = build_components(config)
-    disc, info = parts.discretisation, parts.approximant.describe()
+    _announce_size(config)
+    problem = build_checked_problem(config)
+    disc, info = problem.discretisation, problem.approximant.describe()
     a_min = "n/a" if info["a_min"] is None else f"{info['a_min']:.6g}"
     print(f"{args.config}: valid; {disc.n_nodes} nodes, {len(disc.triangles)} cells, "
           f"{info['name']} with {info['n_dofs']} dofs, support radius "
@@ -169,7 +193,7 @@ def _cmd_run(args) -> int:
     from .newton import IncrementFailed
     from .results import to_dataset, write_dataset
     from .progress import StepProgress
-    from .solver import build_problem, method_summary, solve
+    from .solver import method_summary, solve
 
     from .safe_output import failed_path, output_target
 
@@ -179,8 +203,9 @@ def _cmd_run(args) -> int:
     # config itself (a symlink is written through)
     output = output_target(args.output if args.output is not None else config.output_path(),
                            inputs=[args.config], what="output")
+    _announce_size(config)
     try:
-        problem = build_problem(config)
+        problem = build_checked_problem(config)
         with StepProgress(problem.rule, enabled=False if args.quiet else None) as progress:
             solution = solve(problem, progress)
     except IncrementFailed as exc:
@@ -228,12 +253,14 @@ def _cmd_run(args) -> int:
 
 def _cmd_sweep(args) -> int:
     from .sweeps import load_sweep, run_sweep
+    from .sweeps.runner import check_cluster
 
     from .safe_output import output_target
 
     output = output_target(args.output if args.output is not None
                            else Path(args.sweep).with_suffix(".nc"), inputs=[args.sweep],
                            what="output")
+    check_cluster(args.workers, args.scheduler)
     sweep = load_sweep(args.sweep, args.set)
     ds = run_sweep(sweep, output, workers=args.workers, scheduler=args.scheduler,
                    retry_failed=args.retry_failed, rerun_stale=args.rerun_stale)

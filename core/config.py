@@ -9,6 +9,7 @@ the resolved config written to each result states everything the run used.
 from __future__ import annotations
 
 import copy
+import datetime
 import tomllib
 from collections.abc import Mapping
 from pathlib import Path
@@ -135,14 +136,31 @@ WRINKLING_SCHEMA = Schema((
 ))
 
 
+#: most load steps a run may take (each is a full nonlinear solve; their results are stored)
+MAX_STEPS = 10_000
+#: smallest load increment relative to the last (target) load factor that the step loop can
+#: resolve: below it an increment is lost in the round-off of the load factor
+MIN_RELATIVE_INCREMENT = 1e-9
+
+
 def _load_factors_check(value):
     if value is None:
         return None
     if not value or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
                             for v in value):
         return "must be a non-empty list of numbers"
-    if any(b <= a for a, b in zip([0.0] + list(value), value)):
+    if len(value) > MAX_STEPS:
+        return f"must list at most {MAX_STEPS} load factors, {len(value)} given"
+    increments = [b - a for a, b in zip([0.0] + list(value), value)]
+    if any(d <= 0 for d in increments):
         return "must increase from above 0 (each step's load factor, the last usually 1.0)"
+    target = float(value[-1])
+    k = min(range(len(increments)), key=increments.__getitem__)
+    if increments[k] < MIN_RELATIVE_INCREMENT * target:
+        where = (f"the first is only {increments[k]:.3g}" if k == 0 else
+                 f"factors {k - 1} and {k} differ by only {increments[k]:.3g}")
+        return (f"must increase in steps of at least {MIN_RELATIVE_INCREMENT:g} of the last "
+                f"({target:g}), but {where}: drop the repeated or tiny step")
     return None
 
 
@@ -155,8 +173,8 @@ SOLVER_SCHEMA = Schema((
           "which a load step has converged (it converges linearly)", minimum=0.0,
           exclusive_minimum=True),
     Param("relaxation_iterations", int, 200_000, "dynamic relaxation: time steps per load "
-          "step before giving up", minimum=1),
-    Param("steps", int, 1, "number of equal load steps", minimum=1),
+          "step before giving up", minimum=1, maximum=100_000_000),
+    Param("steps", int, 1, "number of equal load steps", minimum=1, maximum=MAX_STEPS),
     Param("load_factors", (list, type(None)), None, "explicit increasing load factors "
           "(instead of steps)", check=_load_factors_check),
     Param("tolerance", float, 1e-10, "relative residual tolerance (‖R‖ over the largest of "
@@ -169,7 +187,7 @@ SOLVER_SCHEMA = Schema((
           "binds only where a small residual still moves the membrane far: near-free wrinkled "
           "or slack directions)", minimum=0.0, exclusive_minimum=True),
     Param("max_iterations", int, 50, "Newton iterations (linear solves) per increment and "
-          "continuation level", minimum=1),
+          "continuation level", minimum=1, maximum=10_000),
     Param("line_search", bool, True, "globalisation by the total potential energy: a "
           "Newton correction must decrease it (energy line search, Armijo), and the ratio of "
           "the actual to the predicted decrease adapts the Levenberg-Marquardt shift (a trust "
@@ -183,7 +201,7 @@ SOLVER_SCHEMA = Schema((
           "and Newton finishes from there; none: cut back at once (penalty conditions "
           "always)", choices=("dynamic-relaxation", "none")),
     Param("fallback_iterations", int, 20_000, "time steps the dynamic-relaxation fallback "
-          "may take per increment", minimum=1),
+          "may take per increment", minimum=1, maximum=100_000_000),
     Param("continuation", bool, True, "when an increment fails with the exact relaxed "
           "energy, solve it again through smoothed energies whose band (a strain) is driven "
           "to zero, the last solve exact (wrinkle models only); then cut back"),
@@ -193,7 +211,7 @@ SOLVER_SCHEMA = Schema((
           "preconditioned CG (symmetric positive definite only)",
           choices=("auto", "lu", "cholesky", "amg")),
     Param("max_cutbacks", int, 8, "halvings of a failing increment before giving up",
-          minimum=0),
+          minimum=0, maximum=40),
     Param("regularization", float, 0.0, "fraction of the taut tangent added where a wrinkled "
           "or slack state carries no stiffness (tangent only, stresses unchanged: an "
           "inconsistent tangent, Newton then converges linearly; the shift of the "
@@ -220,31 +238,93 @@ class Config:
         return self.base_dir / self.tables["output"]["file"]
 
 
-def read_toml(path: str | Path) -> dict:
-    path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"config file {str(path)!r} does not exist")
+#: deepest nesting of arrays and tables a config may hold (the deepest valid one is 4: a box
+#: region of a traction in an array of tables)
+MAX_DEPTH = 32
+#: largest config or sweep file read (a 2000-vertex polygon is about 100 kB)
+MAX_FILE_BYTES = 16 * 2**20
+_BOM = b"\xef\xbb\xbf"
+
+
+def nesting_depth(value: Any) -> int:
+    """Depth of nested arrays and tables (a scalar is 0, ``[1, [2]]`` is 2); iterative, so a
+    hostile document cannot exhaust the interpreter's stack.
+
+    >>> nesting_depth(3.0), nesting_depth([1.0, [2.0]]), nesting_depth({"a": {"b": []}})
+    (0, 2, 3)
+    """
+    depth, level = 0, [value]
+    while True:
+        containers = [v for v in level if isinstance(v, (list, tuple, Mapping))]
+        if not containers:
+            return depth
+        depth += 1
+        level = [v for item in containers
+                 for v in (item.values() if isinstance(item, Mapping) else item)]
+
+
+def parse_toml(text: str, where: str) -> dict:
+    """Parse TOML text; every fault is a :class:`ConfigError` naming ``where``."""
     try:
-        with path.open("rb") as handle:
-            return tomllib.load(handle)
+        document = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+        raise ConfigError(f"{where}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(f"{where}: arrays or tables nested too deeply to parse; a config "
+                          f"nests at most {MAX_DEPTH} levels") from None
+    if nesting_depth(document) > MAX_DEPTH:
+        raise ConfigError(f"{where}: arrays or tables nested more than {MAX_DEPTH} levels deep; "
+                          f"no config key takes that: flatten the value")
+    return document
+
+
+def read_toml(path: str | Path) -> dict:
+    """Read a TOML file (UTF-8, a leading byte-order mark allowed)."""
+    path = Path(path)
+    if not path.exists():
+        raise ConfigError(f"config file {str(path)!r} does not exist")
+    if not path.is_file():
+        raise ConfigError(f"{str(path)!r} is not a regular file; give the path of a TOML file")
+    size = path.stat().st_size
+    if size > MAX_FILE_BYTES:
+        raise ConfigError(f"{path}: {size / 2**20:.0f} MiB is too large for a config (at most "
+                          f"{MAX_FILE_BYTES // 2**20} MiB); put large data in a mesh file "
+                          f"(geometry.kind = \"mesh\")")
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot be read ({exc.strerror or exc})") from None
+    if data.startswith(_BOM):
+        data = data[len(_BOM):]
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data[:exc.start].count(b"\n") + 1
+        raise ConfigError(f"{path}: not UTF-8 text (byte 0x{data[exc.start]:02x} on line "
+                          f"{line}); save the file as UTF-8") from None
+    return parse_toml(text, str(path))
 
 
 def apply_overrides(raw: dict, overrides: list[str] | tuple[str, ...]) -> dict:
     """Apply ``section.key=value`` overrides (value in TOML syntax, bare words as strings)."""
     out = copy.deepcopy(raw)
     for item in overrides:
-        if "=" not in item:
+        if not isinstance(item, str) or "=" not in item:
             raise ConfigError(f"--set {item!r}: use section.key=value")
         key, text = item.split("=", 1)
-        path = key.strip().split(".")
+        path = [part.strip() for part in key.split(".")]
         if len(path) < 2 or not all(path):
             raise ConfigError(f"--set {item!r}: the key must be section.key, e.g. approximant.type")
         try:
             value = tomllib.loads(f"v = {text}")["v"]
         except tomllib.TOMLDecodeError:
             value = text.strip()
+        except RecursionError:
+            raise ConfigError(f"--set {item!r}: the value nests arrays or tables too deeply "
+                              f"(at most {MAX_DEPTH} levels)") from None
+        if nesting_depth(value) > MAX_DEPTH:
+            raise ConfigError(f"--set {item!r}: the value nests arrays or tables more than "
+                              f"{MAX_DEPTH} levels deep")
         table = out
         for part in path[:-1]:
             table = table.setdefault(part, {})
@@ -269,11 +349,14 @@ def load_config(source: str | Path | Mapping, overrides: list[str] | tuple[str, 
 
 def _component_table(raw: Mapping, section: str, kind: str, default_type: str | None = None,
                      context: Mapping | None = None) -> dict:
-    table = dict(raw.get(section, {}))
+    table = _table(raw, section)
     name = table.pop("type", default_type)
     if name is None:
         raise ConfigError(f"[{section}] needs a type (registered: "
                           f"{', '.join(get_registry().names(kind))})")
+    if not isinstance(name, str):
+        raise ConfigError(f"{section}.type must be a name (a string), got {name!r}; registered: "
+                          f"{', '.join(get_registry().names(kind))}")
     try:
         spec = get_registry().get(kind, name)
     except PluginError as exc:
@@ -282,9 +365,18 @@ def _component_table(raw: Mapping, section: str, kind: str, default_type: str | 
     return {"type": name, **resolved}
 
 
+def _table(raw: Mapping, section: str) -> dict:
+    """A copy of section ``section`` of the raw config (``{}`` when absent)."""
+    table = raw.get(section, {})
+    if not isinstance(table, Mapping):
+        raise ConfigError(f"[{section}] must be a table (section.key = value lines under "
+                          f"[{section}]), got {table!r}")
+    return dict(table)
+
+
 def validate(raw: Mapping) -> dict:
     """Validate a raw config mapping; return the resolved tables."""
-    from .geometry import validate_geometry_tables
+    from .geometry import check_positions, validate_geometry_tables
 
     if not isinstance(raw, Mapping):
         raise ConfigError("a config must be a table of sections")
@@ -334,9 +426,14 @@ def validate(raw: Mapping) -> dict:
     if len(set(names)) != len(names):
         raise ConfigError(f"output.probes: probe names must be distinct, got {names}")
     tables["output"] = output
+    check_positions(tables["geometry"], point_positions(tables))
     tables["units"] = UNITS_SCHEMA.validate(raw.get("units", {}), "units")
     tables["analysis"] = ANALYSIS_SCHEMA.validate(raw.get("analysis", {}), "analysis")
     tables["solver"] = SOLVER_SCHEMA.validate(raw.get("solver", {}), "solver")
+    if tables["solver"]["load_factors"] is not None and "steps" in raw.get("solver", {}):
+        raise ConfigError(f"give one of solver.steps (equal steps) and solver.load_factors "
+                          f"(explicit factors), not both: steps = {raw['solver']['steps']!r} "
+                          f"would be ignored; remove one")
     tables["wrinkling"] = WRINKLING_SCHEMA.validate(raw.get("wrinkling", {}), "wrinkling")
     if tables["wrinkling"]["type"] is not None and tables["material"]["type"] != "linear-elastic":
         raise ConfigError(f"[wrinkling] type = {tables['wrinkling']['type']!r} relaxes the "
@@ -353,6 +450,15 @@ def validate(raw: Mapping) -> dict:
     return tables
 
 
+def point_positions(tables: Mapping) -> dict[str, Any]:
+    """``{config key: [x, y]}`` of every point load and probe of resolved tables (for
+    :func:`tensionfield.geometry.check_positions`)."""
+    positions = {f"load.point[{k}].at": p["at"] for k, p in enumerate(tables["load"]["point"])}
+    positions.update({f"output.probes[{k}].at": p["at"]
+                      for k, p in enumerate(tables["output"]["probes"])})
+    return positions
+
+
 def approximant_companions(approximant: Mapping) -> dict:
     """The integrator and boundary method an approximant declares for its resolved table (its
     spec's ``companions``): ``{"integration": {...}, "boundary": {"method": ...}}``."""
@@ -365,7 +471,7 @@ def approximant_companions(approximant: Mapping) -> dict:
 def _integration_table(raw: Mapping, companions: Mapping) -> dict:
     """``[integration]``: as given, or the approximant's companion integrator where the type is
     absent or ``"auto"`` (the companion's keys are defaults, the user's win)."""
-    table = dict(raw.get("integration", {}))
+    table = _table(raw, "integration")
     if table.get("type", "auto") != "auto":
         return _component_table({"integration": table}, "integration", "integrator")
     table.pop("type", None)
@@ -392,4 +498,6 @@ def plain_data(value: Any) -> Any:
         return [plain_data(v) for v in value]
     if callable(value):
         return f"<callable {getattr(value, '__qualname__', repr(value))}>"
+    if isinstance(value, (datetime.date, datetime.time)):   # TOML dates and times
+        return value.isoformat()
     return value

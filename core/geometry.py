@@ -35,7 +35,8 @@ from .schema import Param, Schema
 
 __all__ = ["GEOMETRY_SCHEMAS", "NODES_SCHEMA", "KINDS", "LAYOUTS", "build_discretisation",
            "validate_geometry", "validate_geometry_tables", "read_mesh", "PolygonDomain",
-           "AnnulusDomain", "polygon_vertices", "segment_distance"]
+           "AnnulusDomain", "polygon_vertices", "segment_distance", "check_positions",
+           "estimated_nodes", "node_limit"]
 
 KINDS = ("rectangle", "polygon", "annulus", "mesh")
 LAYOUTS = ("grid", "scattered")
@@ -43,9 +44,17 @@ LAYOUTS = ("grid", "scattered")
 MARGIN = 0.5
 #: geometric tolerance relative to the domain size
 TOLERANCE = 1e-8
-#: largest number of nodes a [nodes] table may ask for
+#: largest number of nodes a [nodes] table may ask for, whatever the memory
 MAX_NODES = 4_000_000
+#: peak memory of a solve per node, for the node bound and the estimate of large jobs: the
+#: 10^5-node MLS plate of studies/README peaked at 5.6 GB (56 kB per node); P2 and large
+#: supports need more, so this is the least a job needs
+BYTES_PER_NODE = 64 * 2**10
+#: nodes from which check and run print their estimate
+LARGE_JOB_NODES = 20_000
 _MAX_SPLITS = 12
+#: most vertices of a polygon (its simplicity test is quadratic in them)
+MAX_POLYGON_VERTICES = 2000
 
 
 def _pair(label: str, positive: bool = False):
@@ -64,6 +73,10 @@ def _check_vertices(value):
         return "must be a list of [x, y] pairs of numbers"
     if len(value) < 3:
         return "must list at least 3 vertices [[x, y], ...]"
+    if len(value) > MAX_POLYGON_VERTICES:
+        return (f"must list at most {MAX_POLYGON_VERTICES} vertices ({len(value)} given; the "
+                f"simplicity test compares every pair of edges): simplify the outline, or mesh "
+                f"it and give geometry.kind = \"mesh\"")
     return None
 
 
@@ -180,6 +193,63 @@ def build_discretisation(geometry: Mapping, nodes: Mapping | None = None,
                                      description=description)
 
 
+def check_positions(geometry: Mapping, positions: Mapping[str, object],
+                    discretisation: Discretisation | None = None) -> None:
+    """Refuse any position outside the domain: ``positions`` maps a config key (``"load.point[0]
+    .at"``) to ``[x, y]``.
+
+    Every basis is defined on the domain only (a moving least-squares fit outside it
+    extrapolates silently), so a point load or probe must lie in it, on the boundary included
+    (to :data:`TOLERANCE` of the domain's size).  The exact domain of a ``rectangle``,
+    ``polygon`` or ``annulus`` is tested from the validated ``[geometry]`` table alone; a mesh is
+    tested against its triangles, so needs the ``discretisation`` (without it a mesh's positions
+    are not tested).
+
+    >>> check_positions({"kind": "rectangle", "size": [2.0, 1.0], "origin": [0.0, 0.0]},
+    ...                 {"output.probes[0].at": [3.0, 0.5]})
+    Traceback (most recent call last):
+    ...
+    tensionfield.errors.ConfigError: output.probes[0].at = [3.0, 0.5] lies outside the rectangle, 1 from its boundary; give a position in the domain (its bounding box is [0, 2] x [0, 1])
+    """
+    keys = [k for k, v in positions.items() if not callable(v)]
+    if not keys:
+        return
+    points = np.array([positions[k] for k in keys], dtype=float).reshape(-1, 2)
+    if geometry["kind"] == "mesh":
+        if discretisation is None:
+            return
+        inside, distance = _in_triangles(discretisation, points)
+        lo, hi = discretisation.bounds
+    else:
+        domain, _ = _domain(geometry)
+        inside, distance = domain(points), domain.boundary_distance(points)
+        lo, hi = domain.bounds
+    if inside.all():
+        return
+    k = int(np.flatnonzero(~inside)[0])
+    raise ConfigError(f"{keys[k]} = {points[k].tolist()} lies outside the {geometry['kind']}, "
+                      f"{distance[k]:.4g} from its boundary; give a position in the domain (its "
+                      f"bounding box is [{lo[0]:g}, {hi[0]:g}] x [{lo[1]:g}, {hi[1]:g}])")
+
+
+def _in_triangles(disc: Discretisation, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Whether each point lies in a triangle of the mesh (to :data:`TOLERANCE` of its size), and
+    its distance to the mesh's boundary edges."""
+    size = float(np.ptp(disc.nodes, axis=0).max())
+    v = disc.cell_vertices()
+    e1, e2 = v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]
+    det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    boundary = disc.nodes[disc.boundary_edges]
+    distance = segment_distance(points, boundary[:, 0], boundary[:, 1])
+    inside = distance <= TOLERANCE * size
+    for k in np.flatnonzero(~inside):
+        r = points[k] - v[:, 0]
+        a = (r[:, 0] * e2[:, 1] - r[:, 1] * e2[:, 0]) / det
+        b = (e1[:, 0] * r[:, 1] - e1[:, 1] * r[:, 0]) / det
+        inside[k] = bool(np.any((a >= 0) & (b >= 0) & (a + b <= 1)))
+    return inside, distance
+
+
 def _domain(geo: dict):
     kind = geo["kind"]
     if kind == "rectangle":
@@ -199,19 +269,69 @@ def _domain(geo: dict):
     return PolygonDomain(vertices, TOLERANCE * size), {"kind": kind, **description}
 
 
+def available_memory() -> int:
+    """Bytes of memory available to a new job (``MemAvailable`` of ``/proc/meminfo``; elsewhere
+    the physical memory)."""
+    import os
+
+    try:
+        with open("/proc/meminfo") as handle:
+            for line in handle:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (OSError, ValueError, AttributeError):
+        return 8 * 2**30
+
+
+def node_limit() -> int:
+    """Most nodes a job may have here: :data:`MAX_NODES`, or fewer where the available memory
+    holds fewer at :data:`BYTES_PER_NODE`."""
+    return int(min(MAX_NODES, available_memory() // BYTES_PER_NODE))
+
+
+def memory_estimate(n_nodes: float) -> str:
+    """The least peak memory of a job with ``n_nodes`` nodes, as text (``"1.3 GB"``).
+
+    >>> memory_estimate(100_000)
+    '6.6 GB'
+    """
+    return f"{n_nodes * BYTES_PER_NODE / 1e9:.2g} GB"
+
+
+def estimated_nodes(geometry: Mapping, nodes: Mapping) -> float | None:
+    """Number of nodes the validated ``[geometry]`` and ``[nodes]`` tables give (None for a
+    mesh), from the domain's area and perimeter, before anything is built."""
+    if geometry["kind"] == "mesh":
+        return None
+    domain, _ = _domain(geometry)
+    spacing = _resolve_spacing(nodes, domain, geometry["kind"])
+    return _node_estimate(domain, spacing)
+
+
+def _node_estimate(domain, spacing: float) -> float:
+    """Nodes of a layout at ``spacing``: area / s^2 + perimeter / (2 s) + 1."""
+    return domain.area / spacing**2 + 0.5 * domain.perimeter / spacing + 1.0
+
+
 def _resolve_spacing(table: dict, domain, kind: str) -> float:
     spacing, count = table["spacing"], table["count"]
     if spacing is not None and count is not None:
         raise ConfigError("give nodes.spacing or nodes.count, not both")
     area, half_perimeter, width = domain.area, 0.5 * domain.perimeter, domain.width
 
-    def estimate(s):  # nodes of a layout at spacing s: area/s^2 + perimeter/(2 s) + 1
-        return area / s**2 + half_perimeter / s + 1.0
+    def estimate(s):
+        return _node_estimate(domain, s)
+
+    def spacing_for(n):  # the spacing whose estimate is n nodes
+        return float(2 * area / (np.sqrt(half_perimeter**2 + 4 * area * (n - 1))
+                                 - half_perimeter))
 
     if count is not None:
-        root = np.sqrt(half_perimeter**2 + 4 * area * (count - 1))
-        inverse = (root - half_perimeter) / (2 * area)
-        spacing = float(1.0 / inverse)
+        spacing = spacing_for(count)
         if spacing > width * (1 + 1e-12):
             raise ConfigError(f"nodes.count = {count} is too few for this {kind} (it gives a "
                               f"spacing of {spacing:g}, more than the {domain.width_name} "
@@ -222,10 +342,16 @@ def _resolve_spacing(table: dict, domain, kind: str) -> float:
     elif spacing > width:
         raise ConfigError(f"nodes.spacing = {spacing:g} is larger than the domain (the "
                           f"{domain.width_name} is {width:g}); use nodes.spacing <= {width:g}")
-    if estimate(spacing) > MAX_NODES:
-        raise ConfigError(f"nodes.{'count' if count else 'spacing'} would create about "
-                          f"{estimate(spacing):.3g} nodes (at most {MAX_NODES} allowed); "
-                          f"{'lower nodes.count' if count else 'increase nodes.spacing'}")
+    limit = node_limit()
+    if estimate(spacing) > limit:
+        change = (f"use nodes.count <= {limit}" if count is not None else
+                  f"use nodes.spacing >= {spacing_for(limit):.4g}")
+        raise ConfigError(
+            f"nodes.{'count' if count is not None else 'spacing'} = "
+            f"{count if count is not None else spacing:g} would create about "
+            f"{estimate(spacing):.3g} nodes, needing at least {memory_estimate(estimate(spacing))}"
+            f" of memory ({BYTES_PER_NODE // 2**10} kB per node); this machine has "
+            f"{available_memory() / 1e9:.3g} GB available, enough for {limit} nodes: {change}")
     return spacing
 
 

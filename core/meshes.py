@@ -41,6 +41,13 @@ def read_mesh(path: Path | str) -> Discretisation:
         raise ConfigError(f"geometry.file: cannot read mesh {str(path)!r}: {reason or exc!r}; "
                           f"give a mesh in a format meshio reads (gmsh .msh, .vtu, ...)") from exc
     points = np.asarray(mesh.points, float)
+    if points.ndim != 2 or points.shape[1] < 2:
+        raise ConfigError(f"geometry.file: mesh {path.name!r} has no 2-D points (point array of "
+                          f"shape {points.shape}); export a plane mesh")
+    if (bad := np.flatnonzero(~np.isfinite(points).all(axis=1))).size:
+        raise ConfigError(f"geometry.file: mesh {path.name!r} has {bad.size} point(s) with a "
+                          f"non-finite coordinate (first: point {int(bad[0])}, "
+                          f"{points[bad[0]].tolist()}); repair the mesh")
     scale = float(np.ptp(points[:, :2], axis=0).max()) if len(points) else 1.0
     if points.shape[1] > 2 and np.ptp(points[:, 2]) > 1e-9 * max(scale, 1e-300):
         raise ConfigError(f"geometry.file: mesh {path.name!r} is not plane (its z coordinates "
@@ -51,6 +58,17 @@ def read_mesh(path: Path | str) -> Discretisation:
         raise ConfigError(f"geometry.file: mesh {path.name!r} has no triangle cells (cell types "
                           f"found: {found}); export a triangle mesh")
     corners = np.concatenate(blocks).astype(np.int64)
+    if (bad := np.flatnonzero(((corners < 0) | (corners >= len(points))).any(axis=1))).size:
+        raise ConfigError(f"geometry.file: mesh {path.name!r}: triangle {int(bad[0])} refers to "
+                          f"points {corners[bad[0]].tolist()} but the mesh has {len(points)} "
+                          f"points (indices 0 to {len(points) - 1}); repair the mesh")
+    from .geometry import memory_estimate, node_limit
+
+    limit = node_limit()
+    if len(points) > limit:
+        raise ConfigError(f"geometry.file: mesh {path.name!r} has {len(points)} points, needing "
+                          f"at least {memory_estimate(len(points))} of memory; this machine has "
+                          f"room for {limit} nodes: use a coarser mesh")
     used, inverse = np.unique(corners, return_inverse=True)
     nodes, triangles = points[used, :2], inverse.reshape(corners.shape)
     renumber = np.full(len(points), -1, np.int64)

@@ -7,6 +7,7 @@ small: types, ranges, choices, defaults and "did you mean" for misspelt keys.
 from __future__ import annotations
 
 import difflib
+import math
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -21,7 +22,43 @@ def _type_name(kind: Any) -> str:
     if isinstance(kind, tuple):
         return " or ".join(_type_name(k) for k in kind)
     return {float: "a number", int: "an integer", str: "a string", bool: "true/false",
-            list: "an array", dict: "a table"}.get(kind, getattr(kind, "__name__", str(kind)))
+            list: "an array", tuple: "an array", dict: "a table", type(None): "left out"
+            }.get(kind, getattr(kind, "__name__", str(kind)))
+
+
+def shown(value: Any, width: int = 120) -> str:
+    """``repr(value)``, cut to about ``width`` characters (a message quotes a long array by its
+    head and length).
+
+    >>> shown(list(range(100)), width=20)
+    '[0, 1, 2, 3, 4, 5, ... (100 items)'
+    """
+    text = repr(value)
+    if len(text) <= width:
+        return text
+    count = f" ({len(value)} items)" if isinstance(value, (list, tuple, Mapping)) else ""
+    return text[:width].rsplit(" ", 1)[0] + " ..." + count
+
+
+def first_non_finite(value: Any) -> float | None:
+    """The first infinite or NaN number in a value (searched through arrays and tables), or
+    ``None`` when every number is finite.
+
+    >>> first_non_finite([[0.0, 1.0], [2.0, float("inf")]])
+    inf
+    >>> first_non_finite({"at": [1.0, 2.0]}) is None
+    True
+    """
+    pending = [value]
+    while pending:
+        item = pending.pop()
+        if isinstance(item, float) and not math.isfinite(item):
+            return item
+        if isinstance(item, Mapping):
+            pending.extend(item.values())
+        elif isinstance(item, (list, tuple)):
+            pending.extend(item)
+    return None
 
 
 @attrs.frozen
@@ -64,12 +101,18 @@ class Param:
                 ok = True
                 break
         if not ok:
-            raise ConfigError(f"{key} must be {_type_name(self.kind)}, got {value!r}")
+            raise ConfigError(f"{key} must be {_type_name(self.kind)}, got {shown(value)}")
+        bad = first_non_finite(value)
+        if bad is not None:
+            raise ConfigError(f"{key} must be a finite number, got {shown(value)}; give a "
+                              f"finite value" if isinstance(value, float) else
+                              f"{key} must hold finite numbers only, got {shown(value)} (holding "
+                              f"{bad}); give finite values")
         if self.choices is not None and value not in self.choices:
             near = difflib.get_close_matches(str(value), [str(c) for c in self.choices], n=1)
             hint = f" (did you mean {near[0]!r}?)" if near else ""
             raise ConfigError(f"{key} must be one of {', '.join(map(repr, self.choices))}, "
-                              f"got {value!r}{hint}")
+                              f"got {shown(value)}{hint}")
         if isinstance(value, (int, float)) and not isinstance(value, bool):
             if self.minimum is not None:
                 if self.exclusive_minimum and not value > self.minimum:
@@ -81,7 +124,7 @@ class Param:
         if self.check is not None:
             message = self.check(value)
             if message:
-                raise ConfigError(f"{key} {message}, got {value!r}")
+                raise ConfigError(f"{key} {message}, got {shown(value)}")
         return value
 
 
@@ -102,7 +145,8 @@ class Schema:
         known = {p.name: p for p in self.params}
         for key in table:
             if key not in known and key not in ignore:
-                raise ConfigError(unknown_key_message(key, list(known) + list(ignore), where))
+                raise ConfigError(unknown_key_message(str(key), list(known) + list(ignore),
+                                                      where))
         resolved: dict[str, Any] = {}
         for param in self.params:
             if param.name in table:

@@ -5,9 +5,11 @@ from __future__ import annotations
 import io
 
 import numpy as np
+import pytest
 
 import tensionfield.newton as newton
 from tensionfield.config import load_config
+from tensionfield.errors import ConfigError
 from tensionfield.progress import StepProgress, step_line
 from tensionfield.solver import build_problem, solve
 
@@ -21,7 +23,7 @@ def plate(steps=1, **solver):
         "wrinkling": {"type": "slack-extended"},
         "boundary": {"fixed": [{"on": {"edge": "left"}}],
                      "displacement": [{"on": {"edge": "right"}, "value": [0.1, 0.02]}]},
-        "solver": {"steps": steps, **solver},
+        "solver": {**({} if "load_factors" in solver else {"steps": steps}), **solver},
     }
 
 
@@ -79,8 +81,16 @@ def test_adapted_increment_carries_to_the_next_step(monkeypatch):
 
 
 def test_nearly_equal_load_factors_do_not_crash():
-    """Two load factors 1e-15 apart: the second step takes the state of the first."""
-    solution = solve(build_problem(load_config(plate(load_factors=[0.5, 0.5 + 1e-15, 1.0]))))
+    """Two load factors 1e-15 apart: the second step takes the state of the first.
+
+    Validation refuses such factors (increments below 1e-9 of the last, tests/test_bad_inputs);
+    the step loop must still not crash on them, so they are put into a validated config."""
+    factors = [0.5, 0.5 + 1e-15, 1.0]
+    with pytest.raises(ConfigError, match="at least 1e-09 of the last"):
+        load_config(plate(load_factors=factors))
+    config = load_config(plate(load_factors=[0.5, 1.0]))
+    config["solver"]["load_factors"] = factors
+    solution = solve(build_problem(config))
     assert [s.load_factor for s in solution.steps] == [0.5, 0.5 + 1e-15, 1.0]
     np.testing.assert_array_equal(solution.steps[1].coefficients, solution.steps[0].coefficients)
 

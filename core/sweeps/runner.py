@@ -31,15 +31,17 @@ ProgressSink = Callable[[str], None]
 
 def run_case(case: Case, base_dir: str, path: str) -> str:
     """Solve one case and write its file (runs on a worker); returns its status."""
+    from ..cli import build_checked_problem
     from ..config import load_config
     from ..newton import IncrementFailed
     from ..results import to_dataset
-    from ..solver import build_problem, solve
+    from ..solver import solve
 
     start = time.perf_counter()
     ds, status, error = None, "done", ""
     try:
-        ds = to_dataset(solve(build_problem(load_config(case.raw, base_dir=base_dir))))
+        config = load_config(case.raw, base_dir=base_dir)
+        ds = to_dataset(solve(build_checked_problem(config)))
     except IncrementFailed as exc:
         status, error = "failed", str(exc)
         if exc.solution is not None:
@@ -82,6 +84,44 @@ def _clock(seconds: float) -> str:
     return f"{seconds // 3600}:{seconds // 60 % 60:02d}:{seconds % 60:02d}"
 
 
+def check_cluster(workers: int | None = None, scheduler: str | None = None) -> None:
+    """Refuse a worker count below 1 or a scheduler address dask cannot parse (before any
+    work; whether the scheduler answers is known only on connecting).
+
+    >>> check_cluster(scheduler="tcp://10.0.0.5:8786")
+    >>> check_cluster(scheduler="tcp://10.0.0.5")
+    Traceback (most recent call last):
+    ...
+    tensionfield.sweeps.spec.SweepError: --scheduler 'tcp://10.0.0.5': the address has no port; give PROTOCOL://HOST:PORT, e.g. tcp://10.0.0.5:8786
+    """
+    if workers is not None and workers < 1:
+        raise SweepError(f"--workers must be at least 1, got {workers}")
+    if scheduler is None:
+        return
+    from distributed.comm.addressing import parse_address, parse_host_port
+    from distributed.comm.registry import backends
+
+    usage = "give PROTOCOL://HOST:PORT, e.g. tcp://10.0.0.5:8786"
+    try:
+        scheme, location = parse_address(scheduler)
+    except (ValueError, TypeError) as exc:
+        raise SweepError(f"--scheduler {scheduler!r}: not an address ({exc}); {usage}") from None
+    if scheme not in backends:
+        raise SweepError(f"--scheduler {scheduler!r}: unknown protocol {scheme!r} (dask knows "
+                         f"{', '.join(sorted(backends))}); {usage}")
+    if scheme != "inproc":
+        try:
+            host, port = parse_host_port(location)
+        except (ValueError, TypeError) as exc:
+            missing = "missing port" in str(exc)
+            raise SweepError(f"--scheduler {scheduler!r}: "
+                             + ("the address has no port" if missing else
+                                f"not a host and port ({exc})") + f"; {usage}") from None
+        if not host or not 0 < int(port) < 65536:
+            raise SweepError(f"--scheduler {scheduler!r}: host {host!r}, port {port}: a port "
+                             f"is 1 to 65535 and the host not empty; {usage}")
+
+
 @contextlib.contextmanager
 def dask_client(workers: int | None = None, scheduler: str | None = None):
     """A client of an existing scheduler (``scheduler`` = its address) or of a new local cluster
@@ -89,10 +129,11 @@ def dask_client(workers: int | None = None, scheduler: str | None = None):
     import dask
     from dask.distributed import Client, LocalCluster
 
+    check_cluster(workers, scheduler)
     if scheduler is not None:
         try:  # waits up to dask's distributed.comm.timeouts.connect (30 s unless configured)
             client = Client(scheduler, timeout=dask.config.get("distributed.comm.timeouts.connect"))
-        except (OSError, TimeoutError) as exc:
+        except (OSError, TimeoutError, ValueError) as exc:
             raise SweepError(f"cannot reach the dask scheduler at {scheduler!r} ({exc}); check "
                              f"the address, or leave out --scheduler to use a local cluster"
                              ) from None
@@ -101,8 +142,6 @@ def dask_client(workers: int | None = None, scheduler: str | None = None):
         finally:
             client.close()
         return
-    if workers is not None and workers < 1:
-        raise SweepError(f"--workers must be at least 1, got {workers}")
     n = workers or os.cpu_count() or 1
     one_thread = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
     with LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
@@ -116,6 +155,19 @@ class Plan:
     todo: list[Case]
     finished: int
     stale: int        # finished cases kept although computed by other code
+    moved: tuple[tuple[Path, Path], ...] = ()   # unreadable case files and where they went
+
+
+def move_aside(path: Path) -> Path:
+    """Rename an unreadable case file to ``NAME.unreadable`` (``NAME.unreadable.1``, ... if
+    taken), out of the case files' pattern, so the case runs again and nothing is deleted."""
+    target = path.with_name(path.name + ".unreadable")
+    k = 0
+    while target.exists():
+        k += 1
+        target = path.with_name(f"{path.name}.unreadable.{k}")
+    os.replace(path, target)
+    return target
 
 
 def plan(sweep: Sweep, output: Path, retry_failed: bool = False,
@@ -128,10 +180,14 @@ def plan(sweep: Sweep, output: Path, retry_failed: bool = False,
     files = index_case_files(folder)
     invalid = check_cases(sweep)
     current = source_fingerprint()
-    todo, finished, stale = [], 0, 0
+    todo, finished, stale, moved = [], 0, 0, []
     for case in sweep.cases():
         path = files.get(case.digest)
-        attributes = case_attributes(path) if path is not None else {}
+        try:
+            attributes = case_attributes(path) if path is not None else {}
+        except Exception:  # noqa: BLE001 - truncated, not netCDF: netCDF4 raises many types
+            moved.append((path, move_aside(path)))
+            path, attributes = None, {}
         other_code = attributes.get("source_fingerprint") != current
         rerun = (retry_failed and attributes.get("status") != "done") or (
             rerun_stale and other_code)
@@ -146,7 +202,7 @@ def plan(sweep: Sweep, output: Path, retry_failed: bool = False,
             if path is not None and path.name != case.file_name():
                 os.replace(path, folder / case.file_name())   # kept until its rerun replaces it
             todo.append(case)
-    return Plan(todo, finished, stale)
+    return Plan(todo, finished, stale, tuple(moved))
 
 
 def run_sweep(sweep: Sweep, output: str | Path, workers: int | None = None,
@@ -160,6 +216,9 @@ def run_sweep(sweep: Sweep, output: str | Path, workers: int | None = None,
     folder = case_folder(output)
     sink(f"sweep {sweep.source}: {len(sweep.cases())} cases, {planned.finished} already "
          f"finished, {len(todo)} to run; case files in {folder}")
+    for path, target in planned.moved:
+        sink(f"note: case file {path.name} could not be read (truncated or not netCDF); moved "
+             f"it to {target.name} and its case runs again")
     if planned.stale:
         sink(f"note: {planned.stale} finished case(s) were computed by a different version of "
              f"the code (source fingerprint differs); kept; --rerun-stale recomputes them")

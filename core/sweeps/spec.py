@@ -25,6 +25,7 @@ import copy
 import hashlib
 import itertools
 import json
+import math
 import tomllib
 from collections.abc import Mapping
 from pathlib import Path
@@ -33,11 +34,14 @@ from typing import Any
 import attrs
 
 from .. import __version__
-from ..config import apply_overrides, load_config, plain_data, read_toml
+from ..config import (MAX_DEPTH, apply_overrides, load_config, nesting_depth, plain_data,
+                      read_toml)
 from ..errors import ConfigError, TensionfieldError
 from ..schema import unknown_key_message
 
 TOP_LEVEL_KEYS = ("base", "set", "axes", "record")
+#: most cases of one sweep
+MAX_CASES = 10_000
 RECORD_KEYS = ("probes",)
 
 # Physical quantity of the axis keys that have one (units then come from the base's [units]).
@@ -77,7 +81,7 @@ class Axis:
             return list(self.values)
         if all(isinstance(v, dict) and isinstance(v.get("label"), str) for v in self.values):
             return [v["label"] for v in self.values]
-        return [json.dumps(v, sort_keys=True) for v in self.values]
+        return [json.dumps(plain_data(v), sort_keys=True) for v in self.values]
 
     def config_value(self, i: int) -> Any:
         """The value set in the config (a table's ``label`` only names it)."""
@@ -251,8 +255,11 @@ def _apply_set(path: Path, raw: dict, overrides: list[str]) -> dict:
         key, _, text = item.partition("=")
         try:
             value = tomllib.loads(f"v = {text}")["v"]
-        except tomllib.TOMLDecodeError:
+        except (tomllib.TOMLDecodeError, RecursionError):
             value = None
+        if isinstance(value, dict) and nesting_depth(value) > MAX_DEPTH:
+            raise SweepError(f"{path}: set {item!r}: the table nests more than {MAX_DEPTH} "
+                             f"levels deep")
         if not isinstance(value, dict):
             raise SweepError(f"{path}: set {item!r}: give section.key=value, or section = an "
                              f"inline table {{type = ..., ...}} to replace the whole section")
@@ -273,7 +280,7 @@ def _axes(path: Path, table) -> tuple[Axis, ...]:
             raise SweepError(f"{path}: axis {key!r} must be a dotted config key such as "
                              f"\"approximant.type\", or a section name whose values are whole "
                              f"tables (\"approximant\" = [{{type = \"fem\", order = 2}}, ...])")
-        texts = [json.dumps(v, sort_keys=True) for v in values]
+        texts = [json.dumps(plain_data(v), sort_keys=True) for v in values]
         if len(set(texts)) != len(texts):
             raise SweepError(f"{path}: axis {key!r} repeats a value: {values}")
         axis = Axis(key, tuple(values))
@@ -283,6 +290,11 @@ def _axes(path: Path, table) -> tuple[Axis, ...]:
         if axis.scalar and len(kinds) > 1:
             raise SweepError(f"{path}: axis {key!r} mixes types {values}; use one type")
         axes.append(axis)
+    count = math.prod(len(a.values) for a in axes)
+    if count > MAX_CASES:
+        raise SweepError(f"{path}: the axes make {count} cases (at most {MAX_CASES}, each a "
+                         f"full solve, all validated before any runs); split the sweep into "
+                         f"several files or give fewer values")
     dims = [a.dim for a in axes]
     if len(set(dims)) != len(dims):
         raise SweepError(f"{path}: two axes map to the same dimension name: {dims}")
