@@ -383,6 +383,10 @@ def validate(raw: Mapping) -> dict:
     for section in raw:
         if section not in SECTIONS:
             raise ConfigError(unknown_key_message(section, list(SECTIONS), ""))
+    for section, table in raw.items():
+        if not isinstance(table, Mapping):
+            raise ConfigError(f"[{section}] must be a table (key = value lines under a "
+                              f"[{section}] header), got {section} = {table!r}")
     for section in REQUIRED_SECTIONS:
         if section not in raw:
             raise ConfigError(f"the config has no [{section}] section; add one")

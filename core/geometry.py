@@ -348,7 +348,7 @@ def _resolve_spacing(table: dict, domain, kind: str) -> float:
                   f"use nodes.spacing >= {spacing_for(limit):.4g}")
         raise ConfigError(
             f"nodes.{'count' if count is not None else 'spacing'} = "
-            f"{count if count is not None else spacing:g} would create about "
+            f"{count if count is not None else format(spacing, 'g')} would create about "
             f"{estimate(spacing):.3g} nodes, needing at least {memory_estimate(estimate(spacing))}"
             f" of memory ({BYTES_PER_NODE // 2**10} kB per node); this machine has "
             f"{available_memory() / 1e9:.3g} GB available, enough for {limit} nodes: {change}")

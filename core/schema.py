@@ -41,23 +41,26 @@ def shown(value: Any, width: int = 120) -> str:
 
 
 def first_non_finite(value: Any) -> float | None:
-    """The first infinite or NaN number in a value (searched through arrays and tables), or
-    ``None`` when every number is finite.
+    """The first infinite or NaN number in a value (searched through arrays and a table), or
+    ``None`` when every number is finite.  The tables of an array of tables are not searched:
+    their own schema checks them, and names their keys.
 
     >>> first_non_finite([[0.0, 1.0], [2.0, float("inf")]])
     inf
-    >>> first_non_finite({"at": [1.0, 2.0]}) is None
+    >>> first_non_finite({"box": [[0.0, 0.0], [1.0, float("nan")]]})
+    nan
+    >>> first_non_finite([{"at": [float("nan"), 2.0]}]) is None
     True
     """
-    pending = [value]
+    pending = list(value.values()) if isinstance(value, Mapping) else [value]
     while pending:
         item = pending.pop()
         if isinstance(item, float) and not math.isfinite(item):
             return item
-        if isinstance(item, Mapping):
+        if isinstance(item, (list, tuple)):
+            pending.extend(v for v in item if not isinstance(v, Mapping))
+        elif isinstance(item, Mapping) and item is not value:
             pending.extend(item.values())
-        elif isinstance(item, (list, tuple)):
-            pending.extend(item)
     return None
 
 
