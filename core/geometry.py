@@ -314,7 +314,7 @@ def estimated_nodes(geometry: Mapping, nodes: Mapping) -> float | None:
 
 def _node_estimate(domain, spacing: float) -> float:
     """Nodes of a layout at ``spacing``: area / s^2 + perimeter / (2 s) + 1."""
-    return domain.area / spacing**2 + 0.5 * domain.perimeter / spacing + 1.0
+    return domain.area / spacing / spacing + 0.5 * domain.perimeter / spacing + 1.0
 
 
 def _resolve_spacing(table: dict, domain, kind: str) -> float:

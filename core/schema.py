@@ -20,7 +20,7 @@ _REQUIRED = object()
 
 def _type_name(kind: Any) -> str:
     if isinstance(kind, tuple):
-        return " or ".join(_type_name(k) for k in kind)
+        return " or ".join(dict.fromkeys(_type_name(k) for k in kind))
     return {float: "a number", int: "an integer", str: "a string", bool: "true/false",
             list: "an array", tuple: "an array", dict: "a table", type(None): "left out"
             }.get(kind, getattr(kind, "__name__", str(kind)))

@@ -206,7 +206,10 @@ CONFIG_CASES = [
     ("nothing-constrained", ["boundary.fixed=[]"], ["[boundary] constrains nothing", "add a"]),
     ("wrinkling-type-list", ["wrinkling.type=[1]"], ["wrinkling.type", "a string or left out"]),
     ("material-section-a-number", ["material=3"], ["material=3", "section.key"]),
+    ("size-a-string", ['geometry.size="wide"'], ["geometry.size", "must be an array, got"]),
     # found by the fuzzing (tests/test_fuzz.py)
+    ("fuzz-spacing-subnormal", ["nodes.spacing=5e-324"],   # ZeroDivisionError in the estimate
+     ["nodes.spacing = 4.94066e-324", "about inf nodes", "use nodes.spacing >="]),
 ]
 
 

@@ -99,11 +99,26 @@ def check_compact_support(approximant, points):
 
 
 def check_interpolation(approximant):
+    """The ``interpolating`` trait is what the basis does at its dof positions.
+
+    An interpolating basis (finite elements, P2 midpoints included) has ``Ψ_I(x_J) = δ_IJ``;
+    a non-interpolating one must not (the trait selects the boundary method and how nodal
+    values are read, so a basis that interpolates must say so), and its nodal values
+    ``Σ_I Ψ_I(x_J) d_I`` are still a partition of unity at the dofs.
+    """
     shape = approximant.evaluate(approximant.dof_positions, derivatives=0)
     dense = shape.matrix("values").toarray()
+    assert dense.shape == (approximant.n_dofs, approximant.n_dofs)
     err = np.abs(dense - np.eye(approximant.n_dofs)).max()
     if approximant.interpolating:
-        assert err < VALUE_TOL, f"{approximant.name} declares interpolating but Ψ_I(x_J) ≠ δ_IJ"
+        assert err < VALUE_TOL, (f"{approximant.name} declares interpolating but Ψ_I(x_J) "
+                                 f"differs from δ_IJ by {err:.2e}")
+    else:
+        assert err > 1e3 * VALUE_TOL, (f"{approximant.name} declares interpolating = False but "
+                                       f"Ψ_I(x_J) = δ_IJ to {err:.2e}: declare it interpolating")
+        unity = np.abs(dense.sum(axis=1) - 1).max()
+        assert unity < VALUE_TOL, (f"{approximant.name}: Σ_I Ψ_I(x_J) - 1 reaches {unity:.2e} "
+                                   f"at the dofs")
 
 
 def check_traits(approximant, name):
@@ -120,6 +135,11 @@ def check_a_min_error(name, discretisation, params):
     resolved = spec.schema.validate(dict(params or {}), "approximant")
     approximant = spec.factory(discretisation, **resolved)
     if approximant.a_min is None:
+        # no minimum support (a finite-element basis: its support is the mesh's): then no
+        # support key may be taken either, since nothing could check it
+        taken = {"support", "support_radius"} & set(spec.schema.names())
+        assert not taken, (f"{name} has no a_min but takes {', '.join(sorted(taken))}: a "
+                           f"support below the minimum would go unchecked")
         return
     assert approximant.support_radius >= approximant.a_min * (1 - 1e-12)
     if "support_radius" in resolved:
