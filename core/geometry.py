@@ -269,15 +269,18 @@ def _domain(geo: dict):
     return PolygonDomain(vertices, TOLERANCE * size), {"kind": kind, **description}
 
 
-def available_memory() -> int:
-    """Bytes of memory available to a new job (``MemAvailable`` of ``/proc/meminfo``; elsewhere
-    the physical memory)."""
+def physical_memory() -> int:
+    """Bytes of physical memory (``MemTotal`` of ``/proc/meminfo``, else ``sysconf``).
+
+    The node bound uses the machine's memory, not what happens to be free at the moment: a
+    job that fits must not be refused because another one runs beside it.
+    """
     import os
 
     try:
         with open("/proc/meminfo") as handle:
             for line in handle:
-                if line.startswith("MemAvailable:"):
+                if line.startswith("MemTotal:"):
                     return int(line.split()[1]) * 1024
     except (OSError, ValueError, IndexError):
         pass
@@ -288,9 +291,9 @@ def available_memory() -> int:
 
 
 def node_limit() -> int:
-    """Most nodes a job may have here: :data:`MAX_NODES`, or fewer where the available memory
+    """Most nodes a job may have here: :data:`MAX_NODES`, or fewer where the machine's memory
     holds fewer at :data:`BYTES_PER_NODE`."""
-    return int(min(MAX_NODES, available_memory() // BYTES_PER_NODE))
+    return int(min(MAX_NODES, physical_memory() // BYTES_PER_NODE))
 
 
 def memory_estimate(n_nodes: float) -> str:
@@ -351,7 +354,7 @@ def _resolve_spacing(table: dict, domain, kind: str) -> float:
             f"{count if count is not None else format(spacing, 'g')} would create about "
             f"{estimate(spacing):.3g} nodes, needing at least {memory_estimate(estimate(spacing))}"
             f" of memory ({BYTES_PER_NODE // 2**10} kB per node); this machine has "
-            f"{available_memory() / 1e9:.3g} GB available, enough for {limit} nodes: {change}")
+            f"{physical_memory() / 1e9:.3g} GB of memory, enough for {limit} nodes: {change}")
     return spacing
 
 

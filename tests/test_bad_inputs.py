@@ -407,18 +407,18 @@ def test_large_job_prints_its_estimate(plate, capsys, monkeypatch):
     assert "valid; 36 nodes" in captured.out
 
 
-def test_node_bound_follows_the_available_memory(plate, tmp_path, capsys, monkeypatch):
-    """The bound on the nodes is the memory available over BYTES_PER_NODE: with 1 GB, about
-    16 000 nodes; the message gives the estimate and the spacing that fits."""
+def test_node_bound_follows_the_machine_memory(plate, tmp_path, capsys, monkeypatch):
+    """The bound on the nodes is the machine's memory over BYTES_PER_NODE: with 1 GB, about
+    15 000 nodes; the message gives the estimate and the spacing that fits."""
     from tensionfield import geometry
 
-    monkeypatch.setattr(geometry, "available_memory", lambda: 10**9)
+    monkeypatch.setattr(geometry, "physical_memory", lambda: 10**9)
     plate.write_text(plate.read_text().replace('type = "erkm"\ndegree = 3\nsupport = 2.0',
                                                'type = "fem"'))
     limit = 10**9 // geometry.BYTES_PER_NODE
     assert geometry.node_limit() == limit
     message = _refused(capsys, tmp_path, ["check", str(plate), "--set", "nodes.spacing=2.5"],
-                       ["nodes.spacing = 2.5", "about 4.04e+04 nodes", "1 GB available",
+                       ["nodes.spacing = 2.5", "about 4.04e+04 nodes", "1 GB of memory",
                         f"enough for {limit} nodes"])
     spacing = float(message.rsplit(">= ", 1)[1])
     # the spacing it proposes is accepted, and gives about the bound

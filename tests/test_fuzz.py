@@ -293,8 +293,16 @@ def assert_one_outcome(command: str, code: int, out: str, err: str) -> None:
     assert len(lines) == 1 and lines[0].startswith(f"tensionfield {command}: error: "), err
 
 
+#: nodes a generated job may have: the bound is exercised, and a fuzzing run beside other
+#: work never builds a problem of the machine's size
+FUZZ_NODE_LIMIT = 2000
+
+
 def _check_in_folder(text: bytes | str, sets: list[str] = (), command: str = "check") -> None:
-    with tempfile.TemporaryDirectory() as name:
+    from unittest import mock
+
+    with tempfile.TemporaryDirectory() as name, mock.patch(
+            "tensionfield.geometry.node_limit", lambda: FUZZ_NODE_LIMIT):
         folder = Path(name)
         path = folder / "c.toml"
         path.write_bytes(text if isinstance(text, bytes) else text.encode())
