@@ -305,9 +305,29 @@ def read_toml(path: str | Path) -> dict:
     return parse_toml(text, str(path))
 
 
+#: keys that are alternatives to each other: an override of one replaces the other
+ALTERNATIVES = {("solver", "load_factors"): ("solver", "steps"),
+                ("solver", "steps"): ("solver", "load_factors"),
+                ("nodes", "spacing"): ("nodes", "count"), ("nodes", "count"): ("nodes", "spacing")}
+
+
 def apply_overrides(raw: dict, overrides: list[str] | tuple[str, ...]) -> dict:
-    """Apply ``section.key=value`` overrides (value in TOML syntax, bare words as strings)."""
+    """Apply ``section.key=value`` overrides (value in TOML syntax, bare words as strings).
+
+    An override of one of two alternative keys (:data:`ALTERNATIVES`: ``solver.steps`` or
+    ``solver.load_factors``, ``nodes.spacing`` or ``nodes.count``) replaces the other one of
+    the file; both given in one place is an error of validation.
+
+    >>> apply_overrides({"solver": {"steps": 5}}, ["solver.load_factors=[0.5, 1.0]"])
+    {'solver': {'load_factors': [0.5, 1.0]}}
+    """
     out = copy.deepcopy(raw)
+    overridden = {tuple(part.strip() for part in item.split("=", 1)[0].split("."))
+                  for item in overrides if isinstance(item, str)}
+    for key in overridden:
+        other = ALTERNATIVES.get(key)
+        if other is not None and other not in overridden and isinstance(out.get(other[0]), dict):
+            out[other[0]].pop(other[1], None)
     for item in overrides:
         if not isinstance(item, str) or "=" not in item:
             raise ConfigError(f"--set {item!r}: use section.key=value")

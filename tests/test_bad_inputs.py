@@ -425,3 +425,15 @@ def test_node_bound_follows_the_machine_memory(plate, tmp_path, capsys, monkeypa
     assert main(["check", str(plate), "--set", f"nodes.spacing={spacing * 1.01}"]) == 0
     nodes = int(capsys.readouterr().out.split("valid; ")[1].split()[0])
     assert 0.9 * limit <= nodes <= limit
+
+
+def test_an_override_replaces_its_alternative(plate, capsys):
+    """``--set`` of one of two alternatives (nodes.spacing / nodes.count, solver.steps /
+    solver.load_factors) replaces the other of the file; both in the file is refused."""
+    plate.write_text(plate.read_text() + "\n[solver]\nsteps = 3\n")
+    assert main(["check", str(plate), "--set", "nodes.count=36", "--set",
+                 "approximant.degree=2", "--set", "solver.load_factors=[0.5, 1.0]"]) == 0
+    assert "valid; 36 nodes" in capsys.readouterr().out
+    plate.write_text(plate.read_text() + "load_factors = [0.5, 1.0]\n")
+    assert main(["check", str(plate), *SMALL]) == 2
+    assert "give one of solver.steps" in capsys.readouterr().err
