@@ -112,8 +112,8 @@ class Evaluation:
     energy_noise: float = 0.0   # its round-off: differences below it are not measurable
     multipliers: np.ndarray | None = None   # the λ evaluated (fitted ones, if asked for)
     inverted: int = 0           # points of positive weight with det F <= 0 (finite strain)
-    coefficients: np.ndarray | None = None  # the d evaluated
-    load_factor: float = 0.0                # and its load factor
+    #: the residual minus the potential's gradient (Nitsche under finite strain), or None
+    non_gradient: np.ndarray | None = None
 
     @property
     def merit(self) -> float:
@@ -166,9 +166,11 @@ class Equilibrium:
         response = p.model.evaluate(F, cells=p.rule.cells, weights=p.rule.weights)
         t = self._time("constitutive", t)
         f_int = p.assembler.internal_force(response.membrane_force)
-        weak = None
+        weak = non_gradient = None
         if p.nitsche is not None:
             weak = p.nitsche.force(d, s, response, assembler=p.assembler)
+            if not p.model.is_linear:
+                non_gradient = p.nitsche.non_gradient(d, s, response, assembler=p.assembler)
         if self.method == "penalty" and self.penalty is None:
             K = p.assembler.tangent(response.tangent, response.cell_tangent)
             self.penalty = (p.config["boundary"]["penalty"]
@@ -231,7 +233,7 @@ class Equilibrium:
         return Evaluation(response, residual,
                           violation if self.method != "penalty" else np.zeros(0),
                           _relative(np.linalg.norm(residual), scale), rel_c, floor,
-                          potential, noise, lam, inverted, d, s)
+                          potential, noise, lam, inverted, non_gradient)
 
     def _fitted_multipliers(self, gradient: np.ndarray) -> np.ndarray:
         """``λ = −(G Gᵀ)⁻¹ G ∇Π``, the Gram matrix factorised once."""
@@ -334,18 +336,14 @@ class Equilibrium:
         tangent plus the Nitsche terms (not the constraint rows)."""
         p = self.problem
         return self._with_weak_terms(
-            p.assembler.tangent(ev.response.tangent, ev.response.cell_tangent), ev.response,
-            ev)
+            p.assembler.tangent(ev.response.tangent, ev.response.cell_tangent), ev.response)
 
-    def _with_weak_terms(self, K: sp.csr_array, response, ev: Evaluation | None = None
-                         ) -> sp.csr_array:
+    def _with_weak_terms(self, K: sp.csr_array, response) -> sp.csr_array:
         """``K`` plus the Nitsche Jacobian (``response`` None: at rest)."""
         p = self.problem
         if p.nitsche is not None:
-            K = K + p.nitsche.stiffness(
-                response, linear=p.model.is_linear, assembler=p.assembler,
-                d=None if ev is None else ev.coefficients,
-                load_factor=0.0 if ev is None else ev.load_factor, model=p.model)
+            K = K + p.nitsche.stiffness(response, linear=p.model.is_linear,
+                                        assembler=p.assembler)
         return sp.csr_array(K)
 
     def _reuse(self, system, rhs, forcing) -> np.ndarray | None:
@@ -403,6 +401,17 @@ def _shift(eq: Equilibrium, ev: Evaluation, solver, first: bool) -> float:
     return max(eq.gain * min(ev.merit, 1.0), SHIFT_FLOOR)
 
 
+def _merit_change(ev: Evaluation, trial: Evaluation, step) -> float:
+    """The change of the merit from ``ev`` to ``trial`` (a ``step`` apart): the potential's,
+    plus the path integral of the residual's non-gradient part along the step (trapezoidal),
+    so that the merit's slope is the residual's (Nitsche under finite strain,
+    :meth:`tensionfield.nitsche.NitscheTerms.non_gradient`)."""
+    change = trial.potential - ev.potential
+    if ev.non_gradient is not None and trial.non_gradient is not None:
+        change += 0.5 * float((ev.non_gradient + trial.non_gradient) @ step)
+    return change
+
+
 def _line_search(eq: Equilibrium, d, lam, delta, ev: Evaluation, s, slope: float,
                  curvature: float):
     """Energy line search along ``delta`` (a descent direction, ``slope = R·Δd < 0``).
@@ -425,7 +434,7 @@ def _line_search(eq: Equilibrium, d, lam, delta, ev: Evaluation, s, slope: float
         else:
             trial = eq.evaluate(d_try, lam, s, fit_multipliers=True)
         lam_try = trial.multipliers
-        change = trial.potential - ev.potential
+        change = _merit_change(ev, trial, alpha * delta[:n])
         noise = max(ev.energy_noise, trial.energy_noise)
         predicted = -(alpha * slope + 0.5 * alpha**2 * curvature)
         if full_ratio is None:

@@ -2,34 +2,31 @@
 
 On a constrained part ``Γ_c`` with prescribed ``ū``, the gap ``g = P_c(u - ū)`` (``P_c`` the
 projection onto the constrained components) and the traction ``t = P_c(P N)`` of the first Piola
-membrane force, the total potential gains (symmetric variant, Nitsche 1971)::
+membrane force, the residual gains (symmetric variant, Nitsche 1971)::
 
-    Π_N(u) = ∮ [½ β |g|² - g·t] ds
+    R(u; v) += ∮ β g·v ds - ∮ t·v ds - ∮ g·(C₀:∇v N) ds
 
-and the residual its exact gradient::
+``C₀`` is the material's tangent at rest.  The second term is the boundary integral of
+integration by parts that a function not vanishing on ``Γ_c`` leaves (consistency); the third
+symmetrises the small-strain system (``A = C₀`` there) and vanishes for the exact solution, so
+consistency holds for finite kinematics too, where the tangent ``A(u)`` of the second term makes
+the (exact) Jacobian non-symmetric; the first makes the form coercive for ``β = γ c₀ / h`` with
+``c₀`` the largest eigenvalue of ``C₀``, ``h`` the length of the boundary edge and ``γ``
+dimensionless (``[boundary] nitsche_parameter``).  An exact linear field satisfies the discrete
+equations exactly: with a consistent integrator (nodal integration, whose boundary rule closes
+its cells) the linear patch test passes to round-off.
 
-    R(u; v) += ∮ β g·v ds - ∮ t·v ds - ∮ g·(A:∇v N) ds,     A = dP/dF at the current state.
-
-The second term is the boundary integral of integration by parts that a function not vanishing
-on ``Γ_c`` leaves (consistency); the third symmetrises the system and vanishes for the exact
-solution (``g = 0``); the first makes the form coercive for ``β = γ c₀ / h`` with ``c₀`` the
-largest eigenvalue of the tangent at rest ``C₀``, ``h`` the length of the boundary edge and ``γ``
-dimensionless (``[boundary] nitsche_parameter``).  Under small strain ``A = C₀`` and the system
-is symmetric and linear.  Under finite strain the third term takes the *current* tangent, so
-the residual is the gradient of ``Π_N`` and the Newton merit (the total potential) sees exactly
-what the residual does; an earlier variant took ``C₀`` there, which is consistent too but not a
-gradient, and made the energy line search fight the residual on mesh-free bases.
-
-The Jacobian of the third term, ``-∮ g·(dA/dF:∇δu N):∇v``, needs the third derivative of the
-stored energy; it is formed by central differences of the tangent at the boundary's host points
-(for a cell-coupled model, Roddeman, from its pointwise law: exact in taut cells and cells of
-one point, approximate in relaxed cells of several points), and dropped at points whose state
-changes within the difference step, where the relaxed energy is not twice differentiable.  It scales with the gap, which vanishes under refinement, so leaving it out
-costs only the last digits of quadratic convergence.
-
-An exact linear field satisfies the discrete equations exactly: with a consistent integrator
-(nodal integration, whose boundary rule closes its cells) the linear patch test passes to
-round-off.
+Under finite strain this residual is not the gradient of a potential: the boundary potential
+``Π_N = ∮ [½ β |g|² - g·t] ds`` has the *current* tangent ``A`` in the third term, and the two
+differ by ``(D − D₀)ᵀ W g`` (``D = dt/du``; :meth:`NitscheTerms.non_gradient`), which vanishes
+with the gap.  The energy line search adds its path integral to the potential
+(:mod:`tensionfield.newton`), so that it measures a function whose slope is the residual's.
+The exact gradient itself is no residual to solve: the relaxed tangent ``A`` jumps where a
+boundary point changes state, so that residual jumps too, and under hub torsion its equations
+had no solution near the kink (Newton cycled between its two sides with a relative residual of
+2e-4); freezing ``A`` at the increment's start instead makes the answer depend on the load path
+(0.5 % on a coarse mesh-free sheet between Newton and dynamic relaxation).  ``C₀`` is smooth
+(constant), consistent, and path-independent.
 
 The traction and ``∇v`` at a boundary point are those of its *host* rule point (the nodal cell
 that the boundary point closes, or for Gauss cells the nearest point of the edge's triangle), so
@@ -48,7 +45,7 @@ import scipy.sparse as sp
 
 from .approximant import Approximant
 from .assembly import gradient_operator
-from .constitutive import IDENTITY, MaterialResponse
+from .constitutive import MaterialResponse
 from .integration import BoundaryRule, QuadratureRule
 
 #: default γ of ``β = γ c₀ / h``
@@ -196,78 +193,41 @@ class NitscheTerms:
 
     def force(self, d: np.ndarray, load_factor: float, response: MaterialResponse,
               assembler=None) -> np.ndarray:
-        """The residual contribution, flat ``2 n_dofs``: the gradient of :meth:`potential`,
-        ``Vᵀ W (β g − t) − Dᵀ W g``."""
+        """The residual contribution, flat ``2 n_dofs``: ``Vᵀ W (β g − t) − D₀ᵀ W g``."""
         gap = self.gap(d, load_factor)
         w = self.weights[:, None]
         boundary = w * (self.beta[:, None] * gap - self.tractions(response))
-        operator = self.traction_operator(response, assembler)
-        return self.values.T @ boundary.ravel() - operator.T @ (w * gap).ravel()
+        return self.values.T @ boundary.ravel() \
+            - self.traction_operator(None).T @ (w * gap).ravel()
+
+    def non_gradient(self, d: np.ndarray, load_factor: float, response: MaterialResponse,
+                     assembler=None) -> np.ndarray:
+        """``(D − D₀)ᵀ W g``: :meth:`force` minus the gradient of :meth:`potential` (zero under
+        small strain and where the gap vanishes)."""
+        wg = (self.weights[:, None] * self.gap(d, load_factor)).ravel()
+        return self.traction_operator(response, assembler).T @ wg \
+            - self.traction_operator(None).T @ wg
 
     def potential(self, d: np.ndarray, load_factor: float, response: MaterialResponse) -> float:
         """``Σ_b w_b [½ β |g|² − g·(P N)]``, ``g`` the gap: the boundary part of the total
-        potential whose gradient is :meth:`force`."""
+        potential, whose gradient is :meth:`force` minus :meth:`non_gradient`."""
         gap = self.gap(d, load_factor)
         local = 0.5 * self.beta * np.einsum("bi,bi->b", gap, gap) \
             - np.einsum("bi,bi->b", gap, self.tractions(response))
         return float(self.weights @ local)
 
     def stiffness(self, response: MaterialResponse | None, linear: bool = False,
-                  assembler=None, d: np.ndarray | None = None, load_factor: float = 0.0,
-                  model=None) -> sp.csr_array:
-        """The Jacobian of :meth:`force` (``response`` None, or a linear model: at rest).
-
-        ``β VᵀWP_cV − VᵀW D − DᵀW P_c V − H``; ``H``, the gap times the derivative of the
-        tangent, is added when ``d``, ``load_factor`` and the pointwise ``model`` are given.
-        """
+                  assembler=None) -> sp.csr_array:
+        """The exact Jacobian of :meth:`force` (``response`` None, or a linear model: at
+        rest): ``β VᵀWP_cV − VᵀW D − D₀ᵀ W P_c V``."""
+        if self._rest_stiffness is None:
+            coupling = self._weighted_values.T @ self.traction_operator(None)
+            self._rest_symmetric = coupling.T.tocsr()
+            self._rest_stiffness = (self._penalty - coupling - coupling.T).tocsr()
         if response is None or linear:
-            if self._rest_stiffness is None:
-                operator = self.traction_operator(None)
-                coupling = self._weighted_values.T @ operator
-                self._rest_stiffness = (self._penalty - coupling - coupling.T).tocsr()
             return self._rest_stiffness
-        operator = self.traction_operator(response, assembler)
-        coupling = (self._weighted_values.T @ operator).tocsr()
-        K = self._penalty - coupling - coupling.T
-        if d is not None and model is not None:
-            K = K - self._tangent_change(d, load_factor, response, model)
-        return K.tocsr()
-
-    def _tangent_change(self, d, load_factor, response, model) -> sp.csr_array:
-        """``H = Bᵀ W G B``, ``G_(kL)(mN) = Σ g_i N_J ∂A_iJkL/∂F_mN`` at the hosts, by central
-        differences of the model's tangent (no model exposes its third derivative).  Points
-        whose state changes within the step, where the relaxed energy has no second
-        derivative, are left out.  For a cell-coupled model (Roddeman) the pointwise law
-        stands in for the cell's: exact at a host alone in its cell or in a taut cell, an
-        approximation in a relaxed cell of several points (the cell coupling of the traction's
-        second derivative is not formed)."""
-        gap = self.gap(d, load_factor)
-        active = np.flatnonzero(np.abs(gap).max(axis=1) > 0.0)
-        n = len(self.host)
-        G = np.zeros((n, 4, 4))
-        if len(active):
-            F = IDENTITY + (self.gradients @ d).reshape(-1, 2, 2)[active]
-            state = response.fields.get("state")
-            base = None if state is None else np.asarray(state.values)[self.host][active]
-            smooth = np.ones(len(active), dtype=bool)
-            step = 1e-6 * np.maximum(1.0, np.abs(F).max(axis=(1, 2)))
-            for m in range(2):
-                for N in range(2):
-                    shift = np.zeros((len(active), 2, 2))
-                    shift[:, m, N] = step
-                    up, down = model.evaluate(F + shift), model.evaluate(F - shift)
-                    dA = (np.asarray(up.tangent) - np.asarray(down.tangent)) \
-                        / (2.0 * step)[:, None, None, None, None]
-                    G[active, :, 2 * m + N] = np.einsum(
-                        "bi,bJ,biJkL->bkL", gap[active], self.normals[active],
-                        dA).reshape(-1, 4)
-                    if base is not None:
-                        smooth &= (np.asarray(up.fields["state"].values) == base) \
-                            & (np.asarray(down.fields["state"].values) == base)
-            G[active[~smooth]] = 0.0
-            G = 0.5 * (G + np.transpose(G, (0, 2, 1)))
-        block = block_diagonal(G * self.weights[:, None, None])
-        return (self.gradients.T @ (block @ self.gradients)).tocsr()
+        coupling = self._weighted_values.T @ self.traction_operator(response, assembler)
+        return (self._penalty - coupling - self._rest_symmetric).tocsr()
 
     def reactions(self, d: np.ndarray, load_factor: float, response: MaterialResponse):
         """Per condition: the support's force on the body ``(m, 2)`` and its moment about the

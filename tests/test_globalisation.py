@@ -119,7 +119,7 @@ def sheet(approximant, boundary=None, wrinkling="slack-extended", spacing=0.2, *
 def test_the_residual_is_the_gradient_of_the_potential(approximant, boundary):
     """Central differences of the total potential Π along random directions equal R·v (with
     multipliers, R is the gradient of the Lagrangian Π + λ·(G d − g); Nitsche under finite
-    strain: to the gap times the change of tangent, small here)."""
+    strain: R less its non-gradient part (D − D₀)ᵀ W g, which is not small here)."""
     problem = sheet(approximant, boundary)
     eq = Equilibrium(problem, {})
     rng = np.random.default_rng(4)
@@ -133,7 +133,8 @@ def test_the_residual_is_the_gradient_of_the_potential(approximant, boundary):
         h = 1e-6
         fd = (eq.evaluate(d + h * v, lam, 1.0).potential
               - eq.evaluate(d - h * v, lam, 1.0).potential) / (2 * h)
-        exact = float(ev.residual @ v)
+        gradient = ev.residual if ev.non_gradient is None else ev.residual - ev.non_gradient
+        exact = float(gradient @ v)
         tol = 1e-6
         assert abs(fd - exact) <= tol * np.abs(ev.residual).sum() * np.abs(v).max()
 
