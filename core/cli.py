@@ -133,13 +133,14 @@ def _cmd_export(args) -> int:
 
 
 def _cmd_plugins(_args) -> int:
-    from .registry import KINDS, get_registry
+    from .registry import KIND_TITLES, KINDS, get_registry
 
     registry = get_registry()
-    titles = {"approximant": "approximants", "constitutive": "constitutive models",
-              "integrator": "integrators"}
+    notes = {"material": "  ([material] type; every wrinkle model relaxes every material)",
+             "wrinkle_model": "  ([wrinkling] type)",
+             "constitutive": "  ([material] type without wrinkling; the older hook)"}
     for kind in KINDS:
-        print(f"{titles[kind]}:")
+        print(f"{KIND_TITLES[kind]}s:{notes.get(kind, '')}")
         for entry in registry.entries(kind):
             print(f"  {entry.spec.name:<20} {entry.spec.description}  [{entry.source}]")
     return 0

@@ -17,6 +17,7 @@ from typing import Any
 
 import attrs
 
+from .constitutive import build_constitutive_model
 from .errors import ConfigError, PluginError
 from .registry import get_registry
 from .schema import Param, Schema, unknown_key_message
@@ -119,11 +120,10 @@ ANALYSIS_SCHEMA = Schema((
     Param("kinematics", str, "finite", "finite (total Lagrangian, Green strain) or small "
           "(linear)", choices=("small", "finite")),
 ))
-WRINKLING_TYPES = ("none", "roddeman", "beta-continuous", "slack-extended")
 WRINKLING_SCHEMA = Schema((
-    Param("type", (str, type(None)), None, "tension-field model: none (the plain law, states "
-          "classified), roddeman, beta-continuous or slack-extended; absent: the plain law",
-          choices=WRINKLING_TYPES + (None,)),
+    Param("type", (str, type(None)), None, "wrinkle model: a registered name (built in: none, "
+          "the plain law with the states classified; roddeman; beta-continuous; "
+          "slack-extended; see tensionfield plugins); absent: the plain law"),
     Param("residual_stiffness", float, 0.0, "fraction eps of the taut energy kept in every "
           "state, W = (1 - eps) W_relaxed + eps W_taut, in stress and tangent alike: slack "
           "and wrinkled zones then carry eps times the unrelaxed stress (compression), which "
@@ -385,6 +385,40 @@ def _component_table(raw: Mapping, section: str, kind: str, default_type: str | 
     return {"type": name, **resolved}
 
 
+def _material_table(raw: Mapping) -> dict:
+    """``[material]``: a registered material (``tensionfield_materials``) or, for the older
+    hook, a registered constitutive model, its keys validated by its schema."""
+    registry = get_registry()
+    table = _table(raw, "material")
+    name = table.get("type")
+    if isinstance(name, str) and name not in registry.names("material") \
+            and name in registry.names("constitutive"):
+        return _component_table(raw, "material", "constitutive")
+    if isinstance(name, str) and name not in registry.names("material"):
+        try:
+            registry.get("material", name)
+        except PluginError as exc:
+            raise ConfigError(f"[material] type: {exc}; constitutive models without wrinkling: "
+                              f"{', '.join(registry.names('constitutive'))}") from None
+    return _component_table(raw, "material", "material")
+
+
+def _wrinkling_table(raw: Mapping) -> dict:
+    """``[wrinkling]``: the common keys, then the wrinkle model's own (its schema)."""
+    table = _table(raw, "wrinkling")
+    name = table.get("type")
+    if name is None or not isinstance(name, str):
+        return WRINKLING_SCHEMA.validate(table, "wrinkling")
+    try:
+        spec = get_registry().get("wrinkle_model", name)
+    except PluginError as exc:
+        raise ConfigError(f"[wrinkling] type: {exc}") from None
+    own = tuple(spec.schema.names())
+    common = WRINKLING_SCHEMA.validate(table, "wrinkling", ignore=own)
+    return {**common, **spec.schema.validate({k: v for k, v in table.items() if k in own},
+                                             "wrinkling")}
+
+
 def _table(raw: Mapping, section: str) -> dict:
     """A copy of section ``section`` of the raw config (``{}`` when absent)."""
     table = raw.get(section, {})
@@ -414,7 +448,7 @@ def validate(raw: Mapping) -> dict:
     tables["geometry"], tables["nodes"] = validate_geometry_tables(
         raw["geometry"], raw.get("nodes", {}))
     tables["approximant"] = _component_table(raw, "approximant", "approximant")
-    tables["material"] = _component_table(raw, "material", "constitutive")
+    tables["material"] = _material_table(raw)
     companions = approximant_companions(tables["approximant"])
     for key, value in companions.get("approximant", {}).items():
         if tables["approximant"].get(key, value) is None:
@@ -458,16 +492,17 @@ def validate(raw: Mapping) -> dict:
         raise ConfigError(f"give one of solver.steps (equal steps) and solver.load_factors "
                           f"(explicit factors), not both: steps = {raw['solver']['steps']!r} "
                           f"would be ignored; remove one")
-    tables["wrinkling"] = WRINKLING_SCHEMA.validate(raw.get("wrinkling", {}), "wrinkling")
-    if tables["wrinkling"]["type"] is not None and tables["material"]["type"] != "linear-elastic":
-        raise ConfigError(f"[wrinkling] type = {tables['wrinkling']['type']!r} relaxes the "
-                          f"isotropic linear-elastic membrane; set [material] type = "
-                          f"\"linear-elastic\"")
+    tables["wrinkling"] = _wrinkling_table(raw)
     for key in ("residual_stiffness", "smoothing"):
         if tables["wrinkling"]["type"] is None and tables["wrinkling"][key] != 0.0:
             raise ConfigError(f"[wrinkling] {key} applies to a wrinkle model, and [wrinkling] "
                               f"type is not set: set type = \"slack-extended\" (or "
                               f"\"roddeman\", \"beta-continuous\") or remove {key}")
+    # the material and wrinkle model built once, cheaply: the material's own validation (an
+    # orthotropic stiffness that is not positive definite, ...) and what a wrinkle model cannot
+    # honour for it are refused here, before any work
+    build_constitutive_model(tables["material"], tables["wrinkling"],
+                             tables["analysis"]["kinematics"], tables["solver"]["regularization"])
     if not boundary["fixed"] and not boundary["displacement"] and not boundary["rotation"]:
         raise ConfigError("[boundary] constrains nothing: add a [[boundary.fixed]] or "
                           "[[boundary.displacement]] region, or the problem has rigid-body modes")

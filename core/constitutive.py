@@ -5,6 +5,13 @@ membrane force ``P`` (force per unit reference length: stress times thickness), 
 tangent ``A = dP/dF`` of shape ``(n, 2, 2, 2, 2)`` and named per-point output fields.  Under
 ``small`` kinematics the strain is ``sym(F - I)`` and ``P`` is the Cauchy membrane force; under
 ``finite`` kinematics the strain is Green's ``E = (FᵀF - I)/2`` and ``P = F S``.
+
+A *membrane material* (the ``tensionfield_materials`` hook) is the pure part of such a model: at
+Green strains it returns a :class:`MembraneStress`; :class:`MaterialModel` makes it a
+ConstitutiveModel, and a wrinkle model (the ``tensionfield_wrinkle_models`` hook) relaxes it.
+:func:`build_constitutive_model` resolves ``[material]`` and ``[wrinkling]`` through the registry.
+The membrane state codes (:data:`TAUT`, :data:`WRINKLED`, :data:`SLACK`) are shared by every
+wrinkle model.
 """
 
 from __future__ import annotations
@@ -16,10 +23,77 @@ from typing import ClassVar
 import attrs
 import numpy as np
 
-from .registry import ConstitutiveModelSpec
+from .errors import ConfigError
+from .registry import ConstitutiveModelSpec, get_registry
 from .schema import Param, Schema
 
 IDENTITY = np.eye(2)
+
+#: membrane states (Table 1), as written to results with ``flag_values``/``flag_meanings``
+TAUT, WRINKLED, SLACK = 0, 1, 2
+STATE_MEANINGS = "taut wrinkled slack"
+
+
+def symmetric_eigen(E: np.ndarray):
+    """Eigenvalues ``e1 <= e2`` and unit eigenvectors ``N1, N2`` of symmetric ``(n, 2, 2)``.
+
+    Closed form; for (numerically) equal eigenvalues the x and y axes are returned.
+
+    >>> e1, e2, N1, N2 = symmetric_eigen(np.array([[[1.0, 0.0], [0.0, 3.0]]]))
+    >>> float(e1[0]), float(e2[0]), N2[0].round(12).tolist()
+    (1.0, 3.0, [0.0, 1.0])
+    """
+    a, b, c = E[:, 0, 0], E[:, 0, 1], E[:, 1, 1]
+    mean = 0.5 * (a + c)
+    radius = np.hypot(0.5 * (a - c), b)
+    e1, e2 = mean - radius, mean + radius
+    # angle of the major direction: tan(2θ) = 2b / (a - c)
+    theta = 0.5 * np.arctan2(2.0 * b, a - c)
+    N2 = np.stack([np.cos(theta), np.sin(theta)], axis=-1)
+    N1 = np.stack([-np.sin(theta), np.cos(theta)], axis=-1)
+    return e1, e2, N1, N2
+
+
+@attrs.frozen(eq=False)
+class MembraneStress:
+    """A membrane material's response at ``n`` points (what ``record.response(E)`` returns).
+
+    Attributes
+    ----------
+    energy : (n,) stored energy per unit reference area
+    second_piola : (n, 2, 2) second Piola membrane force ``S = ∂W/∂E`` (stress times the
+        reference thickness)
+    material_tangent : (n, 2, 2, 2, 2) ``∂S_IJ/∂E_KL`` (may be a read-only broadcast view)
+    thickness : (n,) current thickness
+    """
+
+    energy: np.ndarray
+    second_piola: np.ndarray
+    material_tangent: np.ndarray
+    thickness: np.ndarray
+
+
+def green_strain(deformation_gradient: np.ndarray) -> np.ndarray:
+    """``E = (FᵀF − I) / 2`` for ``F`` of shape ``(n, 2, 2)``."""
+    F = np.asarray(deformation_gradient, dtype=float)
+    return 0.5 * (np.einsum("nki,nkj->nij", F, F) - IDENTITY)
+
+
+def small_strain(deformation_gradient: np.ndarray) -> np.ndarray:
+    """``ε = sym(F − I)`` for ``F`` of shape ``(n, 2, 2)``."""
+    H = np.asarray(deformation_gradient, dtype=float) - IDENTITY
+    return 0.5 * (H + np.swapaxes(H, 1, 2))
+
+
+def first_piola(deformation_gradient: np.ndarray, response: MembraneStress):
+    """``(P, A)``: the first Piola membrane force ``P = F S`` and its tangent
+    ``A_iJkL = ∂P_iJ/∂F_kL = δ_ik S_JL + F_iI C_IJKL F_kK``."""
+    F = np.asarray(deformation_gradient, dtype=float)
+    S, C = response.second_piola, response.material_tangent
+    P = np.einsum("niK,nKJ->niJ", F, S)
+    A = (np.einsum("ik,nJL->niJkL", IDENTITY, S)
+         + np.einsum("niI,nIJKL,nkK->niJkL", F, C, F, optimize=True))
+    return P, A
 
 
 @attrs.frozen(eq=False)
@@ -204,3 +278,108 @@ LINEAR_ELASTIC_SCHEMA = Schema((
 LINEAR_ELASTIC_SPEC = ConstitutiveModelSpec(
     name="linear-elastic", factory=LinearElastic, schema=LINEAR_ELASTIC_SCHEMA,
     description="isotropic plane stress: Hooke (small) or St. Venant-Kirchhoff (finite)")
+
+
+@attrs.frozen
+class LinearisedMaterial:
+    """A material linearised at rest, ``S = 𝒞₀ : E`` with ``𝒞₀`` its tangent at ``E = 0``: what
+    ``small`` kinematics uses (the same law for St. Venant–Kirchhoff materials)."""
+
+    name: str
+    thickness: float
+    moduli: np.ndarray = attrs.field(eq=False, repr=False)
+
+    @classmethod
+    def of(cls, material) -> "LinearisedMaterial":
+        rest = material.response(np.zeros((1, 2, 2)))
+        return cls(f"{material.name} (linearised)", float(material.thickness),
+                   np.array(rest.material_tangent[0]))
+
+    def response(self, green_strain: np.ndarray) -> MembraneStress:
+        E = np.asarray(green_strain, dtype=float)
+        S = np.einsum("IJKL,nKL->nIJ", self.moduli, E)
+        return MembraneStress(0.5 * np.einsum("nIJ,nIJ->n", S, E), S,
+                              np.broadcast_to(self.moduli, (len(E), 2, 2, 2, 2)),
+                              np.full(len(E), self.thickness))
+
+
+class MaterialModel(ConstitutiveModel):
+    """Any membrane material as a ConstitutiveModel, without wrinkling.
+
+    ``finite``: ``E`` Green's strain, ``P = F S(E)`` (:func:`first_piola`); ``small``: the
+    material linearised at rest (:class:`LinearisedMaterial`), ``P = S(ε)``, a linear model.
+    """
+
+    def __init__(self, material, kinematics: str = "finite"):
+        self.material = material
+        self.name = material.name
+        self.kinematics = kinematics
+        self.law = material if kinematics == "finite" else LinearisedMaterial.of(material)
+
+    @property
+    def is_linear(self) -> bool:
+        return self.kinematics == "small"
+
+    def strain(self, F: np.ndarray) -> np.ndarray:
+        return green_strain(F) if self.kinematics == "finite" else small_strain(F)
+
+    def evaluate(self, deformation_gradient, state=None, cells=None, weights=None):
+        F = np.asarray(deformation_gradient, dtype=float)
+        E = self.strain(F)
+        r = self.law.response(E)
+        if self.kinematics == "finite":
+            force, tangent = first_piola(F, r)
+            stress_name = "second Piola-Kirchhoff stress"
+        else:
+            force = r.second_piola
+            tangent = np.broadcast_to(r.material_tangent, (len(F), 2, 2, 2, 2))
+            stress_name = "Cauchy stress"
+        fields = {
+            "stress": OutputField(r.second_piola / self.law.thickness, "stress", stress_name),
+            "strain": OutputField(E, "strain", "Green-Lagrange strain"
+                                  if self.kinematics == "finite" else "infinitesimal strain"),
+            "thickness": OutputField(np.asarray(r.thickness, float), "length",
+                                     "membrane thickness"),
+        }
+        return MaterialResponse(force, tangent, fields, energy=r.energy)
+
+    def energy_density(self, deformation_gradient, cells=None, weights=None):
+        return self.law.response(self.strain(np.asarray(deformation_gradient, float))).energy
+
+
+def build_constitutive_model(material: Mapping, wrinkling: Mapping | None = None,
+                             kinematics: str = "finite",
+                             regularization: float = 0.0) -> ConstitutiveModel:
+    """The ConstitutiveModel of resolved ``[material]`` and ``[wrinkling]`` tables.
+
+    ``[material] type`` names a registered material (``tensionfield_materials``): its record is
+    built (which validates its parameters) and, with a ``[wrinkling] type``, relaxed by that
+    registered wrinkle model; without one it is the material's own model or
+    :class:`MaterialModel`.  A name registered only as a constitutive model (the older
+    ``tensionfield_constitutive_models`` hook) is built directly, without wrinkling.  Raises
+    :class:`ConfigError` naming the key, the value and the registered names.
+    """
+    registry = get_registry()
+    table = dict(material)
+    name = table.pop("type")
+    options = dict(wrinkling or {})
+    wrinkle_name = options.pop("type", None)
+    if name not in registry.names("material"):
+        if wrinkle_name is not None:
+            raise ConfigError(
+                f"[wrinkling] type = {wrinkle_name!r} relaxes a membrane material, and "
+                f"[material] type = {name!r} is a constitutive model, not a registered material "
+                f"(materials: {', '.join(registry.names('material'))}); choose one of those or "
+                f"remove [wrinkling] type")
+        return registry.get("constitutive", name).factory(kinematics=kinematics, **table)
+    spec = registry.get("material", name)
+    try:
+        record = spec.factory(**table)
+    except ValueError as exc:
+        raise ConfigError(f"[material] type = {name!r}: {exc}") from None
+    if wrinkle_name is None:
+        return (spec.model(record, kinematics) if spec.model is not None
+                else MaterialModel(record, kinematics))
+    wrinkle = registry.get("wrinkle_model", wrinkle_name)
+    return wrinkle.factory(record, kinematics=kinematics, regularization=regularization,
+                           **options)

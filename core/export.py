@@ -21,7 +21,6 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from .config import WRINKLING_TYPES
 from .errors import ResultError
 from .safe_output import atomic_path
 
@@ -51,6 +50,12 @@ def step_index(ds: xr.Dataset, step: int) -> int:
     return int(step) % n
 
 
+def _wrinkle_model_names() -> list[str]:
+    from .registry import get_registry
+
+    return get_registry().names("wrinkle_model")
+
+
 def wrinkling_hint(ds: xr.Dataset) -> str:
     """Why a wrinkling variable is missing from ``ds`` and what to change."""
     try:
@@ -60,7 +65,7 @@ def wrinkling_hint(ds: xr.Dataset) -> str:
     if wrinkling is None and "state" not in ds:
         return ("no wrinkling model in this run ([wrinkling] type is not set: the plain "
                 "elastic law, no membrane states); run with [wrinkling] type = "
-                "\"slack-extended\" (or one of " + ", ".join(WRINKLING_TYPES) + "; \"none\" "
+                "\"slack-extended\" (or one of " + ", ".join(_wrinkle_model_names()) + "; \"none\" "
                 "classifies the states without relaxing the stress)")
     return "the file does not record it"
 

@@ -26,3 +26,16 @@ def tensionfield_constitutive_models() -> Iterable["ConstitutiveModelSpec"]:  # 
 @hookspec
 def tensionfield_integrators() -> Iterable["IntegratorSpec"]:  # noqa: F821
     """Integrators (quadrature of the weak form) this plugin provides."""
+
+
+@hookspec
+def tensionfield_materials() -> Iterable["MaterialSpec"]:  # noqa: F821
+    """Membrane materials (energy, second Piola force and material tangent from Green strains,
+    vectorised over points) this plugin provides; ``[material] type`` selects one by name and
+    every registered wrinkle model relaxes it."""
+
+
+@hookspec
+def tensionfield_wrinkle_models() -> Iterable["WrinkleModelSpec"]:  # noqa: F821
+    """Wrinkle models (a tension-field relaxation built over any registered material) this
+    plugin provides; ``[wrinkling] type`` selects one by name."""

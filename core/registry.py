@@ -11,7 +11,7 @@ True
 from __future__ import annotations
 
 import importlib
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from functools import lru_cache
 
 import attrs
@@ -32,13 +32,20 @@ BUILTIN_PLUGINS: tuple[str, ...] = (
     "tensionfield_rkpm",
     "tensionfield_fem",
     "tensionfield_wrinkle_models",
+    "tensionfield_materials",
 )
 
 KINDS = {
     "approximant": "tensionfield_approximants",
     "constitutive": "tensionfield_constitutive_models",
     "integrator": "tensionfield_integrators",
+    "material": "tensionfield_materials",
+    "wrinkle_model": "tensionfield_wrinkle_models",
 }
+#: how a kind is named in messages and listings
+KIND_TITLES = {"approximant": "approximant", "constitutive": "constitutive model",
+               "integrator": "integrator", "material": "material",
+               "wrinkle_model": "wrinkle model"}
 
 
 @attrs.frozen
@@ -84,8 +91,46 @@ class IntegratorSpec(ComponentSpec):
     kind = "integrator"
 
 
+@attrs.frozen
+class MaterialSpec(ComponentSpec):
+    """A membrane material: ``factory(**params)`` builds its record (validating the parameters,
+    raising ``ValueError`` with a message that names the parameter, its value and the allowed
+    range), which has a ``name``, a reference ``thickness`` and a vectorised
+    ``response(green_strain (n, 2, 2)) -> MembraneStress`` (energy, second Piola membrane force
+    ``S = ∂W/∂E``, material tangent ``∂S/∂E``, current thickness; see
+    :class:`tensionfield.constitutive.MembraneStress`), stress-free at ``E = 0``.
+
+    ``example`` holds typical parameters (the contract suite relaxes every material with every
+    wrinkle model at them).  ``model(record, kinematics) -> ConstitutiveModel`` is the material's
+    own model without wrinkling (a fast path); None: the generic
+    :class:`tensionfield.constitutive.MaterialModel`.
+    """
+
+    example: Mapping = attrs.field(factory=dict, repr=False)
+    model: Callable | None = attrs.field(default=None, repr=False)
+    kind = "material"
+
+
+@attrs.frozen
+class WrinkleModelSpec(ComponentSpec):
+    """A wrinkle model: ``factory(material, *, kinematics, regularization, residual_stiffness,
+    smoothing, **params) -> ConstitutiveModel`` relaxes the record of any registered material
+    (``params``: the model's own ``[wrinkling]`` keys, validated by ``schema``); it raises
+    :class:`~tensionfield.errors.ConfigError` for an option it cannot honour for that material.
+
+    Traits the contract suite checks: ``relaxes`` (False: the plain law with the states only
+    classified, ``none``), ``slack_carries_nothing`` (False: slack points keep a uniaxial
+    response that may be compressive along the ray, ``beta-continuous``).
+    """
+
+    relaxes: bool = True
+    slack_carries_nothing: bool = True
+    kind = "wrinkle_model"
+
+
 _SPEC_TYPES = {"approximant": ApproximantSpec, "constitutive": ConstitutiveModelSpec,
-               "integrator": IntegratorSpec}
+               "integrator": IntegratorSpec, "material": MaterialSpec,
+               "wrinkle_model": WrinkleModelSpec}
 
 
 @attrs.frozen
@@ -132,7 +177,7 @@ class Registry:
             known = self.names(kind)
             near = difflib.get_close_matches(str(name), known, n=1)
             hint = f"; did you mean {near[0]!r}?" if near else ""
-            raise PluginError(f"no {kind} named {name!r}{hint} "
+            raise PluginError(f"no {KIND_TITLES.get(kind, kind)} named {name!r}{hint} "
                               f"(registered: {', '.join(known) or 'none'})") from None
 
     def source(self, kind: str, name: str) -> str:

@@ -20,7 +20,7 @@ from .boundary import (COMPONENT_INDEX, Constraint, ConstraintSystem, affine_dis
                        build_constraint_system, collocation_operator, collocation_points,
                        free_rigid_body_modes, multiplier_field_operator, rigid_rotation)
 from .config import Config
-from .constitutive import ConstitutiveModel
+from .constitutive import ConstitutiveModel, build_constitutive_model
 from .discretisation import Discretisation
 from .errors import ConfigError
 from .integration import QuadratureRule
@@ -110,19 +110,9 @@ def build_components(config: Config, timings: dict | None = None) -> Components:
             raise ConfigError(f"load.traction[{k}].on = {item['on']} selects no boundary edge; "
                               f"a traction needs an edge or boundary region")
         traction_regions.append(region)
-    material = dict(config["material"])
-    name = material.pop("type")
-    extra = {}
-    wrinkling = config["wrinkling"]["type"]
-    if wrinkling is not None:
-        from tensionfield_wrinkle_models import WRINKLING_TYPES
-
-        name = WRINKLING_TYPES[wrinkling]
-        extra["regularization"] = config["solver"]["regularization"]
-        extra["residual_stiffness"] = config["wrinkling"]["residual_stiffness"]
-        extra["smoothing"] = config["wrinkling"]["smoothing"]
-    model = registry.get("constitutive", name).factory(
-        kinematics=config["analysis"]["kinematics"], **material, **extra)
+    model = build_constitutive_model(config["material"], config["wrinkling"],
+                                     config["analysis"]["kinematics"],
+                                     config["solver"]["regularization"])
     table = dict(config["integration"])
     integrator = registry.get("integrator", table.pop("type")).factory(**table)
     t = _timed(timings, "regions", t)

@@ -15,7 +15,9 @@ membrane force, material tangent, thickness); each record validates its paramete
 offers ``response(E)``.  :func:`numerical_relaxation` relaxes any such material by Roddeman's
 fictive deformation (taut / wrinkled / slack, β1, β2, the tension ray, the consistent tangent),
 and reproduces the isotropic closed form of :mod:`tensionfield_wrinkle_models.relaxed`.
-Not yet registered as plugins: a ConstitutiveModel wraps them with :func:`first_piola`.
+
+The three are registered through the ``tensionfield_materials`` hook (:data:`MATERIAL_SPECS`):
+``[material] type`` selects one, and every registered wrinkle model relaxes it.
 """
 
 from __future__ import annotations
@@ -26,12 +28,21 @@ from .neo_hookean import NeoHookean, neo_hookean, validate_neo_hookean
 from .orthotropic import (Orthotropic, material_axes, orthotropic_elasticity, orthotropic_svk,
                           validate_orthotropic)
 from .relaxation import (SLACK, TAUT, WRINKLED, RelaxationError, RelaxationResult,
-                         classify_states, numerical_relaxation)
+                         classify_states, numerical_relaxation, unrelaxed_response)
+from .specs import MATERIAL_SPECS
 
 __all__ = [
     "SLACK", "TAUT", "WRINKLED", "IsotropicSVK", "MembraneMaterial", "MembraneStress",
     "NeoHookean", "Orthotropic", "RelaxationError", "RelaxationResult", "classify_states",
     "first_piola", "green_strain", "isotropic_svk", "material_axes", "neo_hookean",
     "numerical_relaxation", "orthotropic_elasticity", "orthotropic_svk", "validate_isotropic",
-    "validate_neo_hookean", "validate_orthotropic",
+    "validate_neo_hookean", "validate_orthotropic", "unrelaxed_response", "MATERIAL_SPECS",
 ]
+
+
+from tensionfield.registry import hookimpl  # noqa: E402
+
+
+@hookimpl
+def tensionfield_materials():
+    return list(MATERIAL_SPECS)

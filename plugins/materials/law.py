@@ -11,35 +11,20 @@ A material here is hyperelastic and written in the reference configuration: at G
 
 Frame indifference is built in: everything depends on ``F`` only through ``C = FᵀF``.  A
 constitutive model turns this into the first Piola force ``P = F S`` and the tangent
-``A_iJkL = δ_ik S_JL + F_iI C_IJKL F_kK`` (as :mod:`tensionfield_wrinkle_models.models` does).
+``A_iJkL = δ_ik S_JL + F_iI C_IJKL F_kK`` (:func:`tensionfield.constitutive.first_piola`).
 """
 
 from __future__ import annotations
 
 from typing import ClassVar, Protocol
 
-import attrs
 import numpy as np
 
-IDENTITY = np.eye(2)
+# the record and the two maps live in the core, which every plugin shares
+from tensionfield.constitutive import IDENTITY, MembraneStress, first_piola, green_strain
 
-
-@attrs.frozen(eq=False)
-class MembraneStress:
-    """A material's response at ``n`` points.
-
-    Attributes
-    ----------
-    energy : (n,) stored energy per unit reference area
-    second_piola : (n, 2, 2) second Piola membrane force ``S = ∂W/∂E``
-    material_tangent : (n, 2, 2, 2, 2) ``∂S_IJ/∂E_KL`` (may be a read-only broadcast view)
-    thickness : (n,) current thickness
-    """
-
-    energy: np.ndarray
-    second_piola: np.ndarray
-    material_tangent: np.ndarray
-    thickness: np.ndarray
+__all__ = ["IDENTITY", "MembraneMaterial", "MembraneStress", "first_piola", "green_strain",
+           "positive", "require"]
 
 
 class MembraneMaterial(Protocol):
@@ -54,23 +39,6 @@ class MembraneMaterial(Protocol):
     thickness: float
 
     def response(self, green_strain: np.ndarray) -> MembraneStress: ...
-
-
-def green_strain(deformation_gradient: np.ndarray) -> np.ndarray:
-    """``E = (FᵀF − I) / 2`` for ``F`` of shape ``(n, 2, 2)``."""
-    F = np.asarray(deformation_gradient, dtype=float)
-    return 0.5 * (np.einsum("nki,nkj->nij", F, F) - IDENTITY)
-
-
-def first_piola(deformation_gradient: np.ndarray, response: MembraneStress):
-    """``(P, A)``: the first Piola membrane force ``P = F S`` and its tangent
-    ``A_iJkL = ∂P_iJ/∂F_kL = δ_ik S_JL + F_iI C_IJKL F_kK`` (what a ConstitutiveModel returns)."""
-    F = np.asarray(deformation_gradient, dtype=float)
-    S, C = response.second_piola, response.material_tangent
-    P = np.einsum("niK,nKJ->niJ", F, S)
-    A = (np.einsum("ik,nJL->niJkL", IDENTITY, S)
-         + np.einsum("niI,nIJKL,nkK->niJkL", F, C, F, optimize=True))
-    return P, A
 
 
 def require(name: str, value: float, condition: bool, allowed: str) -> None:

@@ -65,12 +65,12 @@ from __future__ import annotations
 import attrs
 import numpy as np
 
-from tensionfield_wrinkle_models.relaxed import SLACK, TAUT, WRINKLED, symmetric_eigen
+from tensionfield.constitutive import SLACK, TAUT, WRINKLED, symmetric_eigen
 
 from .law import IDENTITY, MembraneMaterial
 
 __all__ = ["SLACK", "TAUT", "WRINKLED", "RelaxationError", "RelaxationResult", "classify_states",
-           "numerical_relaxation"]
+           "numerical_relaxation", "unrelaxed_response"]
 
 _TINY = 1e-300
 
@@ -376,3 +376,20 @@ def numerical_relaxation(material: MembraneMaterial, green_strain: np.ndarray, *
     return RelaxationResult(S, C, state, beta1, beta2, minor, major, np.stack([e1, e2], -1),
                             principal_stress, thickness, W, S0, converged, iterations,
                             fixed_direction)
+
+
+def unrelaxed_response(material: MembraneMaterial, green_strain: np.ndarray) -> RelaxationResult:
+    """The plain response of ``material`` at ``E (n, 2, 2)`` with the states only classified
+    (compression allowed), in the fields of :func:`numerical_relaxation`: ``β1 = β2 = 0``, the
+    directions and principal values those of the stress."""
+    E = np.asarray(green_strain, dtype=float)
+    n = len(E)
+    plain = material.response(E)
+    S = plain.second_piola
+    e1, e2, _, _ = symmetric_eigen(E)
+    s1, s2, sN1, sN2 = symmetric_eigen(S)
+    return RelaxationResult(S, plain.material_tangent, classify_states(E, S), np.zeros(n),
+                            np.zeros(n), sN1, sN2, np.stack([e1, e2], -1),
+                            np.stack([s1, s2], -1) / float(material.thickness),
+                            np.asarray(plain.thickness, float), plain.energy, S,
+                            np.ones(n, bool), np.zeros(n, int), np.zeros(n, bool))

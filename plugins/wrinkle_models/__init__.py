@@ -1,20 +1,29 @@
-"""Wrinkle models (Roddeman, β-continuous, slack-extended) as ConstitutiveModel plugins.
+"""Wrinkle models (Roddeman, β-continuous, slack-extended) over any membrane material.
 
-Selected by ``[wrinkling] type``; they take the ``[material]`` parameters of the isotropic
-linear-elastic (St. Venant–Kirchhoff) membrane.  ``[wrinkling] type = "none"`` selects
-``unrelaxed``: the plain law with the states classified, compression allowed.
+Registered through the ``tensionfield_wrinkle_models`` hook and selected by ``[wrinkling]
+type``; each relaxes the record of whichever registered material ``[material]`` names.  The
+isotropic St. Venant–Kirchhoff membrane (``linear-elastic``) is relaxed in closed form
+(:mod:`.models`, the fast path); every other material by the numerical relaxation
+(:mod:`.numerical`).  ``none`` is the plain law with the states classified, compression
+allowed.  The closed-form classes stay registered as constitutive models (the older hook).
 """
 
 from __future__ import annotations
 
-from tensionfield.constitutive import LINEAR_ELASTIC_SCHEMA
-from tensionfield.registry import ConstitutiveModelSpec, hookimpl
+from tensionfield.constitutive import LINEAR_ELASTIC_SCHEMA, SLACK, TAUT, WRINKLED
+from tensionfield.errors import ConfigError
+from tensionfield.registry import ConstitutiveModelSpec, WrinkleModelSpec, hookimpl
+from tensionfield_materials import IsotropicSVK
 
 from .models import BetaContinuous, Roddeman, SlackExtended, Unrelaxed
-from .relaxed import SLACK, TAUT, WRINKLED, relaxed_response
+from .numerical import (NumericalBetaContinuous, NumericalRelaxation, NumericalRoddeman,
+                        NumericalSlackExtended, NumericalUnrelaxed)
+from .relaxed import relaxed_response
 
 __all__ = ["Roddeman", "BetaContinuous", "SlackExtended", "Unrelaxed", "relaxed_response",
-           "TAUT", "WRINKLED", "SLACK"]
+           "NumericalRelaxation", "NumericalRoddeman", "NumericalBetaContinuous",
+           "NumericalSlackExtended", "NumericalUnrelaxed", "relaxation_factory",
+           "WRINKLE_MODEL_SPECS", "TAUT", "WRINKLED", "SLACK"]
 
 _DESCRIPTIONS = {
     Roddeman: "tension-field relaxation uniform per integration cell (Roddeman et al. 1987)",
@@ -23,9 +32,53 @@ _DESCRIPTIONS = {
     Unrelaxed: "plain St. Venant-Kirchhoff with states classified, compression allowed",
 }
 
-#: [wrinkling] type -> registered constitutive model
-WRINKLING_TYPES = {"none": "unrelaxed", "roddeman": "roddeman",
-                   "beta-continuous": "beta-continuous", "slack-extended": "slack-extended"}
+
+def relaxation_factory(closed_form, numerical):
+    """A :class:`~tensionfield.registry.WrinkleModelSpec` factory: ``closed_form`` (a class of
+    :mod:`.models`) for the isotropic SVK record, ``numerical`` (its :mod:`.numerical`
+    counterpart) for any other material."""
+
+    def build(material, *, kinematics: str = "finite", regularization: float = 0.0,
+              residual_stiffness: float = 0.0, smoothing: float = 0.0):
+        if type(material) is IsotropicSVK:
+            return closed_form(material.youngs_modulus, material.poisson_ratio,
+                               material.thickness, kinematics=kinematics,
+                               regularization=regularization,
+                               residual_stiffness=residual_stiffness, smoothing=smoothing)
+        if smoothing > 0.0 and numerical.relax:
+            raise ConfigError(
+                f"[wrinkling] smoothing = {smoothing!r}: the smoothed relaxed energy exists in "
+                f"closed form for [material] type = \"linear-elastic\" only, and "
+                f"{material.name!r} is relaxed numerically; remove smoothing "
+                f"(residual_stiffness works with every material)")
+        return numerical(material, kinematics=kinematics, regularization=regularization,
+                         residual_stiffness=residual_stiffness)
+
+    return build
+
+
+WRINKLE_MODEL_SPECS = (
+    WrinkleModelSpec(name="none", factory=relaxation_factory(Unrelaxed, NumericalUnrelaxed),
+                     description="the plain law with the states classified (compression "
+                                 "allowed)", relaxes=False),
+    WrinkleModelSpec(name="roddeman", factory=relaxation_factory(Roddeman, NumericalRoddeman),
+                     description="tension field uniform per integration cell, from the cell's "
+                                 "mean strain (Roddeman et al. 1987); taut, wrinkled, slack"),
+    WrinkleModelSpec(name="beta-continuous",
+                     factory=relaxation_factory(BetaContinuous, NumericalBetaContinuous),
+                     description="pointwise, continuous beta1 (Shaw & Roy 2007 §3); slack "
+                                 "points keep the uniaxial response",
+                     slack_carries_nothing=False),
+    WrinkleModelSpec(name="slack-extended",
+                     factory=relaxation_factory(SlackExtended, NumericalSlackExtended),
+                     description="pointwise beta1 and beta2: wrinkled and slack zones, slack "
+                                 "carries nothing (Shaw & Roy Eq. 23)"),
+)
+
+
+@hookimpl
+def tensionfield_wrinkle_models():
+    return list(WRINKLE_MODEL_SPECS)
 
 
 @hookimpl

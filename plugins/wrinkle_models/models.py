@@ -64,11 +64,23 @@ class RelaxedMembrane(ConstitutiveModel):
         return 0.5 * (np.einsum("nki,nkj->nij", F, F) - IDENTITY)
 
     def relaxed(self, F: np.ndarray, regularization: float | None = None):
-        return relaxed_response(self.strain(F), self.youngs_modulus, self.poisson_ratio,
+        """The relaxed response at deformation gradients ``F`` (the model's strain of them)."""
+        return self.relax_strain(self.strain(F), regularization)
+
+    def relax_strain(self, E: np.ndarray, regularization: float | None = None):
+        """The relaxed response at strains ``E (n, 2, 2)``: a record with the fields of
+        :class:`~tensionfield_wrinkle_models.relaxed.RelaxedResponse` (the closed form here;
+        the numerical relaxation for other materials, :mod:`.numerical`)."""
+        return relaxed_response(E, self.youngs_modulus, self.poisson_ratio,
                                 self.thickness, slack=self.slack_extended, relax=self.relax,
                                 regularization=self.regularization if regularization is None
                                 else regularization, smoothing=self.smoothing,
                                 residual_stiffness=self.residual_stiffness)
+
+    def plain_strain(self, E: np.ndarray):
+        """The unrelaxed response at strains ``E`` with the states classified."""
+        return relaxed_response(E, self.youngs_modulus, self.poisson_ratio, self.thickness,
+                                relax=False)
 
     def evaluate(self, deformation_gradient, state=None, cells=None, weights=None):
         F = np.asarray(deformation_gradient, dtype=float)
@@ -149,19 +161,13 @@ class Roddeman(RelaxedMembrane):
                          for i in range(2) for j in range(2)], axis=-1).reshape(-1, 2, 2)
         return local, area, E, mean
 
-    def _plain(self, E):
-        return relaxed_response(E, self.youngs_modulus, self.poisson_ratio, self.thickness,
-                                relax=False)
-
     def evaluate(self, deformation_gradient, state=None, cells=None, weights=None):
         if cells is None or weights is None:
             return super().evaluate(deformation_gradient)
         F = np.asarray(deformation_gradient, dtype=float)
         local, _, E, mean = self._cell_strains(F, np.asarray(cells), np.asarray(weights, float))
-        cell = relaxed_response(mean, self.youngs_modulus, self.poisson_ratio, self.thickness,
-                                regularization=self.regularization, smoothing=self.smoothing,
-                                residual_stiffness=self.residual_stiffness)
-        cell_plain, plain = self._plain(mean), self._plain(E)
+        cell = self.relax_strain(mean)
+        cell_plain, plain = self.plain_strain(mean), self.plain_strain(E)
         S = plain.second_piola + (cell.second_piola - cell_plain.second_piola)[local]
         moduli = cell.material_tangent - cell_plain.material_tangent
         C = plain.material_tangent
@@ -188,10 +194,8 @@ class Roddeman(RelaxedMembrane):
         if cells is None or weights is None:
             return super().energy_density(F)
         local, _, E, mean = self._cell_strains(F, np.asarray(cells), np.asarray(weights, float))
-        relaxed = relaxed_response(mean, self.youngs_modulus, self.poisson_ratio,
-                                   self.thickness, smoothing=self.smoothing,
-                                residual_stiffness=self.residual_stiffness).energy
-        return self._plain(E).energy + (relaxed - self._plain(mean).energy)[local]
+        relaxed = self.relax_strain(mean, 0.0).energy
+        return self.plain_strain(E).energy + (relaxed - self.plain_strain(mean).energy)[local]
 
 
 class BetaContinuous(RelaxedMembrane):

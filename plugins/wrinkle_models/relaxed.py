@@ -25,24 +25,11 @@ from __future__ import annotations
 import attrs
 import numpy as np
 
-TAUT, WRINKLED, SLACK = 0, 1, 2
-STATE_MEANINGS = "taut wrinkled slack"
+from tensionfield.constitutive import SLACK, STATE_MEANINGS, TAUT, WRINKLED, symmetric_eigen
 
-
-def symmetric_eigen(E: np.ndarray):
-    """Eigenvalues ``e1 <= e2`` and unit eigenvectors ``N1, N2`` of symmetric ``(n, 2, 2)``.
-
-    Closed form; for (numerically) equal eigenvalues the x and y axes are returned.
-    """
-    a, b, c = E[:, 0, 0], E[:, 0, 1], E[:, 1, 1]
-    mean = 0.5 * (a + c)
-    radius = np.hypot(0.5 * (a - c), b)
-    e1, e2 = mean - radius, mean + radius
-    # angle of the major direction: tan(2θ) = 2b / (a - c)
-    theta = 0.5 * np.arctan2(2.0 * b, a - c)
-    N2 = np.stack([np.cos(theta), np.sin(theta)], axis=-1)
-    N1 = np.stack([-np.sin(theta), np.cos(theta)], axis=-1)
-    return e1, e2, N1, N2
+# the state codes and the closed-form eigen-decomposition are shared by every wrinkle model
+__all__ = ["SLACK", "STATE_MEANINGS", "TAUT", "WRINKLED", "RelaxedResponse", "relaxed_response",
+           "smoothed_relaxed", "smoothed_square", "symmetric_eigen"]
 
 
 @attrs.frozen(eq=False)
