@@ -67,3 +67,60 @@ def test_every_registered_component_is_covered():
     assert sorted(reg.names("constitutive")) == sorted(
         ["linear-elastic", "unrelaxed", "roddeman", "beta-continuous", "slack-extended"])
     assert sorted(reg.names("integrator")) == ["gauss", "nodal"]
+
+
+# -- membrane materials and wrinkle models (tensionfield.testing.membranes) -------------------
+
+from tensionfield.testing.membranes import MaterialContract, WrinkleModelContract  # noqa: E402
+
+
+class TestLinearElasticMaterial(MaterialContract):
+    name = "linear-elastic"
+    params = [{"youngs_modulus": 100.0, "poisson_ratio": 0.3, "thickness": 1.0},
+              {"youngs_modulus": 3e7, "poisson_ratio": -0.2, "thickness": 0.01}]
+    invalid = [{"poisson_ratio": 0.5}, {"youngs_modulus": -1.0}]
+
+
+class TestOrthotropicMaterial(MaterialContract):
+    name = "orthotropic"
+    params = [{"youngs_modulus_1": 120.0, "youngs_modulus_2": 30.0, "shear_modulus_12": 15.0,
+               "poisson_ratio_12": 0.35, "angle_deg": 25.0, "thickness": 0.8},
+              {"youngs_modulus_1": 10.0, "youngs_modulus_2": 400.0, "shear_modulus_12": 2.0,
+               "poisson_ratio_12": 0.1, "angle_deg": -70.0}]
+    # positive definite iff poisson_ratio_12² < E1/E2 = 4
+    invalid = [{"poisson_ratio_12": 2.0}, {"poisson_ratio_12": -2.5}]
+
+
+class TestNeoHookeanMaterial(MaterialContract):
+    name = "neo-hookean"
+    params = [{"shear_modulus": 2.0, "thickness": 1.5}, {"shear_modulus": 0.4}]
+    invalid = [{"shear_modulus": float("nan")}]
+
+
+class TestNoWrinkling(WrinkleModelContract):
+    name = "none"
+
+
+class TestRoddemanOverEveryMaterial(WrinkleModelContract):
+    name = "roddeman"
+
+
+class TestBetaContinuousOverEveryMaterial(WrinkleModelContract):
+    name = "beta-continuous"
+
+
+class TestSlackExtendedOverEveryMaterial(WrinkleModelContract):
+    name = "slack-extended"
+
+
+def test_every_registered_material_and_wrinkle_model_is_covered():
+    from tensionfield.registry import get_registry
+
+    reg = get_registry()
+    assert reg.names("material") == sorted(
+        cls.name for cls in (TestLinearElasticMaterial, TestOrthotropicMaterial,
+                             TestNeoHookeanMaterial))
+    assert reg.names("wrinkle_model") == sorted(
+        cls.name for cls in (TestNoWrinkling, TestRoddemanOverEveryMaterial,
+                             TestBetaContinuousOverEveryMaterial,
+                             TestSlackExtendedOverEveryMaterial))

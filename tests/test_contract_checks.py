@@ -29,3 +29,81 @@ def test_interpolation_check_catches_a_false_trait(layout, name, params, interpo
     check_interpolation(approximant)                       # the true trait passes
     with pytest.raises(AssertionError, match="declares interpolating"):
         check_interpolation(Declared(approximant, not interpolates))
+
+
+# -- the membrane checks (tensionfield.testing.membranes) catch what they claim ---------------
+
+import attrs  # noqa: E402
+import numpy as np  # noqa: E402
+
+from tensionfield.testing.membranes import (check_energy_consistency,  # noqa: E402
+                                            check_model_frame_indifference,
+                                            check_relaxed_model,
+                                            check_taut_points_keep_the_material,
+                                            check_uniform_cells_are_pointwise, material_model,
+                                            membrane_states_sample)
+
+ORTHO = {"youngs_modulus_1": 120.0, "youngs_modulus_2": 30.0, "shear_modulus_12": 15.0,
+         "poisson_ratio_12": 0.35, "angle_deg": 25.0}
+
+
+class Altered:
+    """A model whose responses are passed through ``change(F, response)``."""
+
+    def __init__(self, model, change):
+        self._inner, self._change = model, change
+
+    def __getattr__(self, name):
+        return getattr(self._inner, name)
+
+    def evaluate(self, F, state=None, cells=None, weights=None):
+        return self._change(F, self._inner.evaluate(F, cells=cells, weights=weights))
+
+
+@pytest.mark.parametrize("material", ["linear-elastic", "orthotropic"])
+def test_relaxation_check_catches_an_unrelaxed_model(material):
+    """The plain law with the states classified (``none``) carries compression across its
+    wrinkles: the check that passes slack-extended fails it."""
+    params = ORTHO if material == "orthotropic" else {"youngs_modulus": 100.0,
+                                                       "poisson_ratio": 0.3}
+    F = membrane_states_sample(30, seed=2)
+    relaxed = material_model(material, params, "finite", "slack-extended")
+    plain = material_model(material, params, "finite", "none")
+    scale = np.abs(plain.evaluate(F).membrane_force).max()
+    check_relaxed_model(relaxed, F, scale)
+    with pytest.raises(AssertionError, match="across its wrinkles"):
+        check_relaxed_model(plain, F, scale)
+
+
+def test_energy_and_frame_checks_catch_wrong_models():
+    model = material_model("neo-hookean", {"shear_modulus": 2.0}, "finite", "slack-extended")
+    F = membrane_states_sample(12)
+    check_energy_consistency(model, F)
+    check_model_frame_indifference(model, F)
+    scaled = Altered(model, lambda F, r: attrs.evolve(r, energy=1.01 * r.energy))
+    with pytest.raises(AssertionError, match="force dW/dF"):
+        check_energy_consistency(scaled, F)
+    # a force that ignores the rotation of the deformed membrane (P = S, not F S)
+    unrotated = Altered(model, lambda F, r: attrs.evolve(
+        r, membrane_force=np.linalg.solve(F, r.membrane_force)))
+    with pytest.raises(AssertionError, match="does not rotate"):
+        check_model_frame_indifference(unrotated, F)
+
+
+def test_taut_and_cell_checks_catch_wrong_models():
+    model = material_model("orthotropic", ORTHO, "finite", "roddeman")
+    plain = material_model("orthotropic", ORTHO, "finite")
+    F = membrane_states_sample(30, seed=3)
+    check_taut_points_keep_the_material(model, plain, F)
+    stiffer = Altered(model, lambda F, r: attrs.evolve(r, membrane_force=1.001 * r.membrane_force))
+    with pytest.raises(AssertionError, match="taut point"):
+        check_taut_points_keep_the_material(stiffer, plain, F)
+    check_uniform_cells_are_pointwise(model, F[:9])
+
+    def first_point_of_each_cell(F, r):
+        if r.cell_tangent is None:
+            return r
+        return attrs.evolve(r, membrane_force=r.membrane_force * (1.0 + 0.01 * (
+            np.arange(len(F)) % 3 == 0))[:, None, None])
+    with pytest.raises(AssertionError, match="uniform cells"):
+        check_uniform_cells_are_pointwise(Altered(model, first_point_of_each_cell), F[:9])

@@ -13,7 +13,7 @@ from tensionfield.constitutive import LinearElastic
 from tensionfield_materials import (IsotropicSVK, NeoHookean, Orthotropic, first_piola,
                                     green_strain, isotropic_svk, neo_hookean, orthotropic_svk,
                                     validate_orthotropic)
-from tensionfield_materials.contract import check_material
+from tensionfield.testing.membranes import check_material
 
 EPS = np.finfo(float).eps
 MATERIALS = {

@@ -13,7 +13,7 @@ from scipy.optimize import brentq, minimize_scalar
 from tensionfield_materials import (SLACK, TAUT, WRINKLED, IsotropicSVK, NeoHookean,
                                     Orthotropic, RelaxationError, green_strain,
                                     numerical_relaxation)
-from tensionfield_materials.contract import (check_relaxed, check_second_order,
+from tensionfield.testing.membranes import (check_relaxed, check_second_order,
                                              finite_difference_stress,
                                              finite_difference_tangent)
 from tensionfield_wrinkle_models import relaxed
