@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import sys
 
+import numpy as np
+
 import pytest
 
 from tensionfield import hookspecs
@@ -122,3 +124,94 @@ def test_plugins_command_lists_components(capsys):
     for name in ("erkm", "mls", "rkpm", "fem", "linear-elastic", "gauss"):
         assert name in out
     assert "tensionfield_erkm" in out
+
+
+# -- a third-party material and wrinkle model, installed for real -----------------------------
+
+import os  # noqa: E402
+import shutil  # noqa: E402
+import subprocess  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+EXAMPLE_PLUGIN = Path(__file__).parent / "example_plugin"
+
+
+@pytest.fixture
+def example_environment(tmp_path):
+    """``tests/example_plugin`` installed in a temporary environment: the package and a
+    dist-info with its entry point in ``site``, on ``PYTHONPATH`` of the processes run there
+    (found by importlib.metadata exactly as an installed wheel is).  Returns ``(run, work)``:
+    ``run(*args)`` runs the interpreter there, ``work`` holds the example's config and suite."""
+    site = tmp_path / "site"
+    shutil.copytree(EXAMPLE_PLUGIN / "tensionfield_example", site / "tensionfield_example")
+    info = site / "tensionfield_example-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: tensionfield-example\n"
+                                   "Version: 0.1\n")
+    (info / "entry_points.txt").write_text("[tensionfield]\nexample = tensionfield_example\n")
+    (info / "RECORD").write_text("")
+    work = tmp_path / "work"
+    work.mkdir()
+    for name in ("example.toml", "contract_suite.py"):
+        shutil.copy(EXAMPLE_PLUGIN / name, work / name)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [str(site)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
+
+    def run(*args):
+        return subprocess.run([sys.executable, *args], cwd=work, env=env, capture_output=True,
+                              text=True, timeout=600)
+
+    return run, work
+
+
+def test_example_plugin_runs_end_to_end_and_passes_the_contract(example_environment, tmp_path):
+    """Listed by ``tensionfield plugins``, selected from a TOML config and solved through the
+    CLI; the answer is that of the built-in linear-elastic material (the same law in E, ν)
+    under slack-extended, which takes the closed form: the two relaxations agree.  Then the
+    plugin's own contract suite passes."""
+    import xarray as xr
+
+    from tensionfield.cli import main
+
+    run, work = example_environment
+    listing = run("-m", "tensionfield.cli", "plugins")
+    assert listing.returncode == 0, listing.stderr
+    for name in ("lame-svk", "pipkin"):
+        line = next(line for line in listing.stdout.splitlines() if line.split()[:1] == [name])
+        assert "tensionfield-example (entry point)" in line
+    solved = run("-m", "tensionfield.cli", "run", "example.toml", "-o", "plugin.nc", "-q")
+    assert solved.returncode == 0, solved.stderr
+    plugin = xr.load_dataset(work / "plugin.nc")
+    assert (plugin["state"].isel(step=-1) == 1).any()            # wrinkled somewhere
+    # the plugin lives in the temporary environment only, not in this process
+    assert "tensionfield_example" not in sys.modules
+    assert "lame-svk" not in Registry(make_plugin_manager()).names("material")
+
+    lam, mu = 60.0, 40.0
+    youngs, poisson = mu * (3 * lam + 2 * mu) / (lam + mu), lam / (2 * (lam + mu))
+    text = (work / "example.toml").read_text()
+    plugin_tables = text[text.index("[material]"):text.index("[solver]")]
+    builtin_config = tmp_path / "builtin.toml"
+    builtin_config.write_text(text.replace(plugin_tables, (
+        f'[material]\ntype = "linear-elastic"\nyoungs_modulus = {youngs!r}\n'
+        f'poisson_ratio = {poisson!r}\nthickness = 0.1\n[wrinkling]\n'
+        f'type = "slack-extended"\n')))
+    assert main(["run", str(builtin_config), "-o", str(tmp_path / "builtin.nc"), "-q"]) == 0
+    builtin = xr.load_dataset(tmp_path / "builtin.nc")
+    u, u0 = plugin["displacement"].values, builtin["displacement"].values
+    assert np.abs(u - u0).max() <= 1e-8 * np.abs(u0).max()
+    assert np.array_equal(plugin["state"].values, builtin["state"].values)
+
+    suite = run("-m", "pytest", "contract_suite.py", "-q", "-p", "no:cacheprovider")
+    assert suite.returncode == 0, suite.stdout[-3000:] + suite.stderr[-2000:]
+    assert " passed" in suite.stdout and "failed" not in suite.stdout and \
+        "skipped" not in suite.stdout
+
+
+def test_example_plugin_bad_parameters_are_refused(example_environment):
+    run, _ = example_environment
+    checked = run("-m", "tensionfield.cli", "check", "example.toml", "--set",
+                  "material.lame_lambda=-30.0")
+    assert checked.returncode == 2
+    assert "lame_lambda must be > -2/3 shear_modulus" in checked.stderr
+    assert "Traceback" not in checked.stderr

@@ -1,0 +1,29 @@
+"""The example plugin's contract suite, as its author runs it: ``pytest contract_suite.py``
+with the plugin installed."""
+
+from tensionfield.registry import get_registry
+from tensionfield.testing.membranes import MaterialContract, WrinkleModelContract
+
+
+class TestLameSVK(MaterialContract):
+    name = "lame-svk"
+    params = [{"lame_lambda": 60.0, "shear_modulus": 40.0, "thickness": 0.5},
+              {"lame_lambda": -10.0, "shear_modulus": 30.0}]
+    invalid = [{"shear_modulus": 0.0}, {"lame_lambda": -30.0}]
+
+
+class TestPipkin(WrinkleModelContract):
+    """Pipkin over every registered material, the plugin's own included."""
+
+    name = "pipkin"
+    options = {"relaxation_tolerance": 1e-13}
+
+
+class TestSlackExtendedRelaxesTheNewMaterial(WrinkleModelContract):
+    name = "slack-extended"
+
+
+def test_both_are_registered_from_the_entry_point():
+    registry = get_registry()
+    assert "entry point" in registry.source("material", "lame-svk")
+    assert "entry point" in registry.source("wrinkle_model", "pipkin")

@@ -1,0 +1,100 @@
+"""An example third-party plugin: one membrane material and one wrinkle model.
+
+Installed as a distribution whose entry point in the group ``tensionfield`` names this module,
+it adds
+
+* the material ``lame-svk``: the isotropic St. Venant–Kirchhoff membrane in Lamé's parameters
+  (``lame_lambda``, ``shear_modulus``, ``thickness``), written from scratch (so that the wrinkle
+  models relax it numerically: it is not the built-in ``linear-elastic`` record);
+* the wrinkle model ``pipkin``: Pipkin's relaxed energy (taut, wrinkled, slack carrying nothing)
+  by the public numerical relaxation, with its own ``[wrinkling]`` key
+  ``relaxation_tolerance``.
+
+Selected from a config by ``[material] type = "lame-svk"`` and ``[wrinkling] type = "pipkin"``;
+``contract_suite.py`` beside this package runs the contract suite on both.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import attrs
+import numpy as np
+
+from tensionfield.constitutive import MembraneStress
+from tensionfield.errors import ConfigError
+from tensionfield.registry import MaterialSpec, WrinkleModelSpec, hookimpl
+from tensionfield.schema import Param, Schema
+from tensionfield_wrinkle_models import NumericalSlackExtended
+
+
+@attrs.frozen
+class LameSVK:
+    """``S = H0 [λ̄ tr(E) I + 2 μ E]``, ``λ̄ = 2λμ/(λ + 2μ)`` (plane stress of the 3-D pair)."""
+
+    name: ClassVar[str] = "lame-svk"
+    lame_lambda: float = attrs.field(converter=float)
+    shear_modulus: float = attrs.field(converter=float)
+    thickness: float = attrs.field(default=1.0, converter=float)
+
+    def __attrs_post_init__(self):
+        if not self.shear_modulus > 0.0:
+            raise ValueError(f"shear_modulus must be > 0, got {self.shear_modulus!r}")
+        if not self.lame_lambda > -2.0 * self.shear_modulus / 3.0:
+            raise ValueError(f"lame_lambda must be > -2/3 shear_modulus = "
+                             f"{-2.0 * self.shear_modulus / 3.0:g} (a positive bulk modulus), "
+                             f"got {self.lame_lambda!r}")
+
+    def response(self, green_strain: np.ndarray) -> MembraneStress:
+        E = np.asarray(green_strain, dtype=float)
+        lam, mu, H0 = self.lame_lambda, self.shear_modulus, self.thickness
+        lam_bar = 2.0 * lam * mu / (lam + 2.0 * mu)
+        trace = E[:, 0, 0] + E[:, 1, 1]
+        identity = np.eye(2)
+        S = H0 * (lam_bar * trace[:, None, None] * identity + 2.0 * mu * E)
+        moduli = H0 * (lam_bar * np.einsum("ij,kl->ijkl", identity, identity)
+                       + mu * (np.einsum("ik,jl->ijkl", identity, identity)
+                               + np.einsum("il,jk->ijkl", identity, identity)))
+        e33 = -lam / (lam + 2.0 * mu) * trace
+        return MembraneStress(0.5 * np.einsum("nij,nij->n", S, E), S,
+                              np.broadcast_to(moduli, (len(E), 2, 2, 2, 2)),
+                              H0 * np.sqrt(np.maximum(1.0 + 2.0 * e33, 0.0)))
+
+
+class Pipkin(NumericalSlackExtended):
+    """The slack-extended relaxation of any material, with its own Newton tolerance."""
+
+    name = "pipkin"
+
+
+def _pipkin(material, *, kinematics="finite", regularization=0.0, residual_stiffness=0.0,
+            smoothing=0.0, relaxation_tolerance=1e-13):
+    if residual_stiffness or smoothing:
+        raise ConfigError("[wrinkling] type = \"pipkin\" is the exact relaxed energy: remove "
+                          "residual_stiffness and smoothing")
+    return Pipkin(material, kinematics=kinematics, regularization=regularization,
+                  relaxation_options={"tolerance": relaxation_tolerance})
+
+
+@hookimpl
+def tensionfield_materials():
+    schema = Schema((
+        Param("lame_lambda", float, doc="Lamé's first parameter λ, 3-D (stress units)"),
+        Param("shear_modulus", float, doc="shear modulus μ (stress units)"),
+        Param("thickness", float, 1.0, "reference thickness (length units)", minimum=0.0,
+              exclusive_minimum=True),
+    ))
+    return [MaterialSpec(name="lame-svk", factory=LameSVK, schema=schema,
+                         description="isotropic St. Venant-Kirchhoff in Lamé's parameters "
+                                     "(example plugin)",
+                         example={"lame_lambda": 60.0, "shear_modulus": 40.0})]
+
+
+@hookimpl
+def tensionfield_wrinkle_models():
+    schema = Schema((Param("relaxation_tolerance", float, 1e-13, "relative residual at which "
+                           "the pointwise relaxation stops", minimum=0.0,
+                           exclusive_minimum=True, maximum=1e-6),))
+    return [WrinkleModelSpec(name="pipkin", factory=_pipkin, schema=schema,
+                             description="Pipkin's relaxed energy, numerically (example "
+                                         "plugin)")]
