@@ -146,20 +146,6 @@ def _cmd_plugins(_args) -> int:
     return 0
 
 
-def build_checked_problem(config):
-    """Everything ``run`` builds and checks before solving (the discretisation, regions,
-    approximant, integrator, constraints and their rigid-body modes, load vectors and probes),
-    with point loads and probes tested against a mesh, which validation cannot read (for the
-    other geometry kinds validation tests them)."""
-    from .config import point_positions
-    from .geometry import check_positions
-    from .solver import build_problem
-
-    problem = build_problem(config)
-    check_positions(config["geometry"], point_positions(config.tables), problem.discretisation)
-    return problem
-
-
 def _announce_size(config) -> None:
     """An estimate of a large job's nodes and memory, before anything is built."""
     from .geometry import LARGE_JOB_NODES, estimated_nodes, memory_estimate
@@ -172,6 +158,7 @@ def _announce_size(config) -> None:
 
 def _cmd_check(args) -> int:
     from .config import load_config
+    from .solver import build_problem
 
     from .safe_output import output_target
 
@@ -180,7 +167,7 @@ def _cmd_check(args) -> int:
     # config itself)
     output_target(config.output_path(), inputs=[args.config], what="[output] file")
     _announce_size(config)
-    problem = build_checked_problem(config)
+    problem = build_problem(config)
     disc, info = problem.discretisation, problem.approximant.describe()
     a_min = "n/a" if info["a_min"] is None else f"{info['a_min']:.6g}"
     print(f"{args.config}: valid; {disc.n_nodes} nodes, {len(disc.triangles)} cells, "
@@ -194,7 +181,7 @@ def _cmd_run(args) -> int:
     from .newton import IncrementFailed
     from .results import to_dataset, write_dataset
     from .progress import StepProgress
-    from .solver import method_summary, solve
+    from .solver import build_problem, method_summary, solve
 
     from .safe_output import failed_path, output_target
 
@@ -206,7 +193,7 @@ def _cmd_run(args) -> int:
                            inputs=[args.config], what="output")
     _announce_size(config)
     try:
-        problem = build_checked_problem(config)
+        problem = build_problem(config)
         with StepProgress(problem.rule, enabled=False if args.quiet else None) as progress:
             solution = solve(problem, progress)
     except IncrementFailed as exc:

@@ -90,13 +90,17 @@ def build_components(config: Config, timings: dict | None = None) -> Components:
     regions, a support below a_min, an integrator too weak for the approximant): ``tensionfield
     check`` stops here.
     """
-    from .geometry import build_discretisation
+    from .config import point_positions
+    from .geometry import build_discretisation, check_positions
     from .regions import select_region
 
     registry = get_registry()
     timings = {} if timings is None else timings
     t = time.perf_counter()
     disc = build_discretisation(config["geometry"], config["nodes"], base_dir=config.base_dir)
+    # point loads and probes against the domain (validation tested them for the exact
+    # geometries; a mesh's triangles are known only now)
+    check_positions(config["geometry"], point_positions(config.tables), disc)
     t = _timed(timings, "discretisation", t)
     bc = config["boundary"]
     regions = {}
@@ -149,7 +153,8 @@ def build_problem(config: Config) -> Problem:
         item = bc[group][k]
         name = item["name"] or f"{group}[{k}]"
         if name in names:
-            raise ConfigError(f"boundary.{group}[{k}]: constraint name {name!r} is used twice")
+            raise ConfigError(f"boundary.{group}[{k}]: constraint name {name!r} is used twice; "
+                              f"give each condition its own name")
         names.add(name)
         if group == "fixed":
             prescribed = affine_displacement([0.0, 0.0], None)

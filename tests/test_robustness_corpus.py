@@ -45,9 +45,13 @@ def problem_path(prefix: str) -> Path:
 #: (problem, basis, wrinkle model): coarse, one of each kind of load (a corner point force, a
 #: prescribed edge motion, loads on chamfers, hub rotation, radial traction, in-plane bending,
 #: a point force on a free edge, pure slack); 01, 10, 11 and 12 failed for every basis before
-#: the energy globalisation
+#: the energy globalisation; 01 and 12 with MLS (Nitsche) failed until the line search measured
+#: the Nitsche residual's non-gradient part, and 07 with MLS with the exact-gradient variant
 SUBSET = [
     ("01", "P1", "slack-extended"),
+    ("01", "MLS", "slack-extended"),
+    ("07", "MLS", "slack-extended"),
+    ("12", "MLS", "slack-extended"),
     ("04", "P1", "slack-extended"),
     ("05", "MLS", "slack-extended"),
     ("07", "P2", "roddeman"),

@@ -31,17 +31,16 @@ ProgressSink = Callable[[str], None]
 
 def run_case(case: Case, base_dir: str, path: str) -> str:
     """Solve one case and write its file (runs on a worker); returns its status."""
-    from ..cli import build_checked_problem
     from ..config import load_config
     from ..newton import IncrementFailed
     from ..results import to_dataset
-    from ..solver import solve
+    from ..solver import build_problem, solve
 
     start = time.perf_counter()
     ds, status, error = None, "done", ""
     try:
         config = load_config(case.raw, base_dir=base_dir)
-        ds = to_dataset(solve(build_checked_problem(config)))
+        ds = to_dataset(solve(build_problem(config)))
     except IncrementFailed as exc:
         status, error = "failed", str(exc)
         if exc.solution is not None:

@@ -1,6 +1,7 @@
 """Print the markdown tables of README.md from the summaries in results/*.json.
 
-    python studies/paper_examples/make_tables.py
+    python studies/paper_examples/make_tables.py            # the main table
+    python studies/paper_examples/make_tables.py defaults   # the runs at the defaults
 """
 
 from __future__ import annotations
@@ -136,8 +137,42 @@ def sensitivity_table():
         print(f"| {tag} | {text} | | | | | |")
 
 
+def defaults_table():
+    """The runs of run_defaults.sh: each example at the solver's defaults, example 2 with every
+    basis at its defaults (converged or not)."""
+    print("| run | defaults | nodes | wall s | result | Newton iterations per step | "
+          "taut / wrinkled / slack | key probe u (mm) | reactions (N; N mm) |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for path in sorted((HERE / "results").glob("defaults_*.json")):
+        d = load(path.stem)
+        if d is None:
+            continue
+        tag = path.stem.removeprefix("defaults_")
+        if "failed" in d:
+            print(f"| {tag} | {d.get('defaults')} | | {d['wall_s']:.0f} | **failed**: "
+                  f"{d['failed'][:160]} | | | | |")
+            continue
+        f = d["fractions"]
+        probe = KEY_PROBE[d["config"]]
+        u = d["probes"][probe]
+        if d["config"] == "annulus_hub_torsion":
+            reac = (f"hub torque {d['torque_hub']:.0f} ({d['torque_error']:+.1%} vs "
+                    f"Mansfield)")
+        else:
+            reac = "; ".join(f"{k} ({v[0]:.3g}, {v[1]:.3g})" for k, v in d["reactions"].items())
+        print(f"| {tag} | {d.get('defaults')} | {d['nodes']} | {d['wall_s']:.0f} | converged | "
+              f"{', '.join(map(str, d['iterations']))} | "
+              f"{f['taut']:.2f} / {f['wrinkled']:.2f} / {f['slack']:.3f} | "
+              f"{probe} ({u[0]:.4g}, {u[1]:.4g}) | {reac} |")
+
+
 if __name__ == "__main__":
-    main_table()
+    import sys
+
+    if sys.argv[1:] == ["defaults"]:
+        defaults_table()
+    else:
+        main_table()
     print()
     probes_table()
     print()

@@ -26,6 +26,7 @@ import numpy as np
 
 import tensionfield as tf
 from tensionfield.config import apply_overrides, load_config, read_toml
+from tensionfield.newton import IncrementFailed
 from tensionfield.references import hub_torsion
 
 #: centres of the patches where the load or the prescribed motion concentrates (per config stem)
@@ -126,6 +127,11 @@ def main(argv=None):
     parser.add_argument("--scale-load", type=float, default=1.0)
     parser.add_argument("--approximant", help="replace the [approximant] table, as JSON, e.g. "
                         "'{\"type\": \"fem\", \"order\": 2}' (a cross-check run)")
+    parser.add_argument("--defaults", choices=("solver", "all"),
+                        help="what a user gets by omission: 'solver' drops the config's [solver] "
+                             "settings but its steps; 'all' also its boundary method, its "
+                             "[integration] and the approximant's options (each basis at its "
+                             "defaults)")
     parser.add_argument("--out", help="also write the result (netCDF)")
     parser.add_argument("--json", action="store_true", help="print one JSON line only")
     args = parser.parse_args(argv)
@@ -144,14 +150,27 @@ def main(argv=None):
                           else args.scale_load * t[key])
     if args.approximant:
         raw["approximant"] = json.loads(args.approximant)
+    if args.defaults:
+        solver = raw.get("solver", {})
+        raw["solver"] = {k: solver[k] for k in ("steps", "load_factors") if k in solver}
+    if args.defaults == "all":
+        raw.pop("integration", None)
+        raw.get("boundary", {}).pop("method", None)
+        raw["approximant"] = {"type": raw["approximant"]["type"]}
     config = load_config(raw, base_dir=path.resolve().parent)
     start = time.perf_counter()
-    ds = tf.run(config, output=args.out)
-    wall = time.perf_counter() - start
-    out = summarise(ds, path.stem, wall)
+    try:
+        ds = tf.run(config, output=args.out)
+    except IncrementFailed as exc:
+        # a failure is a result too (the defaults study records which bases fail)
+        out = {"config": path.stem, "failed": str(exc),
+               "wall_s": round(time.perf_counter() - start, 1)}
+    else:
+        out = summarise(ds, path.stem, time.perf_counter() - start)
     out["commit"] = framework_commit()
     out["set"] = args.set + ([f"approximant={args.approximant}"] if args.approximant else [])
     out["scale_load"] = args.scale_load
+    out["defaults"] = args.defaults
     if args.json:
         print(json.dumps(out))
     else:
