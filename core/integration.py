@@ -16,6 +16,7 @@ import numpy as np
 
 from .approximant import Approximant, ShapeFunctions
 from .discretisation import Discretisation
+from .regions import outward_normals
 from .registry import IntegratorSpec
 from .schema import Param, Schema
 
@@ -118,9 +119,7 @@ class Integrator(abc.ABC):
         start, end = discretisation.nodes[pairs[:, 0]], discretisation.nodes[pairs[:, 1]]
         q = order or BOUNDARY_ORDER
         points, weights, edge_of = segment_points(start, end, q)
-        tangent = end - start
-        normal = np.column_stack([tangent[:, 1], -tangent[:, 0]])
-        normal /= np.linalg.norm(normal, axis=1)[:, None]
+        normal = outward_normals(discretisation, edges)
         offset = getattr(self, "_boundary_offset", None)
         if q == BOUNDARY_ORDER and offset is not None:
             host = offset + (edges[:, None] * q + np.arange(q)).ravel()

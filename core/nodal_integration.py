@@ -49,6 +49,7 @@ from .approximant import Approximant, ShapeFunctions
 from .discretisation import Discretisation
 from .errors import ApproximationError
 from .integration import BoundaryRule, Integrator, QuadratureRule, segment_points
+from .regions import outward_normals
 from .registry import IntegratorSpec
 from .schema import Param, Schema
 
@@ -282,9 +283,7 @@ class NodalIntegrator(Integrator):
         keep = np.flatnonzero(area > 0)
         local = np.full(discretisation.n_nodes, -1)
         local[keep] = np.arange(len(keep))
-        tangent = discretisation.nodes[pairs[:, 1]] - discretisation.nodes[pairs[:, 0]]
-        normal = np.column_stack([tangent[:, 1], -tangent[:, 0]])
-        normal /= np.linalg.norm(normal, axis=1)[:, None]
+        normal = outward_normals(discretisation, edges)
         edge_of = np.repeat(np.arange(len(edges)), 2 * self.order)
         return BoundaryRule(cells.points[pts], cells._weights[pts], normal[edge_of],
                             local[owner], edge_of)
