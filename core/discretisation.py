@@ -23,6 +23,18 @@ def _frozen_array(dtype):
     return convert
 
 
+def signed_triangle_areas(vertices: np.ndarray) -> np.ndarray:
+    """Signed areas ``(...,)`` of triangles with vertices ``(..., 3, 2)``: positive for a
+    counter-clockwise triangle, negative for a clockwise one, zero for a degenerate one.
+
+    >>> signed_triangle_areas(np.array([[[0.0, 0.0], [2.0, 0.0], [0.0, 1.0]],
+    ...                                 [[0.0, 0.0], [0.0, 1.0], [2.0, 0.0]]]))
+    array([ 1., -1.])
+    """
+    e1, e2 = vertices[..., 1, :] - vertices[..., 0, :], vertices[..., 2, :] - vertices[..., 0, :]
+    return 0.5 * (e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0])
+
+
 @attrs.frozen(eq=False)
 class Discretisation:
     """Nodes and background mesh of a plane domain.
@@ -63,9 +75,8 @@ class Discretisation:
         return self.nodes[self.triangles]
 
     def cell_areas(self) -> np.ndarray:
-        v = self.cell_vertices()
-        e1, e2 = v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]
-        return 0.5 * (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+        """``(M,)`` signed areas of the background triangles (positive: counter-clockwise)."""
+        return signed_triangle_areas(self.cell_vertices())
 
     def sample_points(self) -> np.ndarray:
         """Points that probe the whole domain: nodes, cell centroids, cell edge midpoints."""
@@ -113,8 +124,7 @@ def delaunay_triangles(nodes: np.ndarray, contains=None) -> np.ndarray:
         tri = Delaunay(nodes, qhull_options="QJ")
     simplices = tri.simplices.astype(np.int64)
     v = nodes[simplices]
-    e1, e2 = v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]
-    area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    area = np.abs(signed_triangle_areas(v))
     keep = area > 1e-10 * np.median(area)
     if contains is not None:
         keep &= contains(v.mean(axis=1))
@@ -122,9 +132,7 @@ def delaunay_triangles(nodes: np.ndarray, contains=None) -> np.ndarray:
 
 
 def orient_counter_clockwise(nodes: np.ndarray, triangles: np.ndarray) -> np.ndarray:
-    v = nodes[triangles]
-    e1, e2 = v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]
-    flip = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0] < 0
+    flip = signed_triangle_areas(nodes[triangles]) < 0
     out = triangles.copy()
     out[flip, 1], out[flip, 2] = triangles[flip, 2], triangles[flip, 1]
     return out

@@ -27,7 +27,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 from scipy.stats import qmc
 
-from .discretisation import Discretisation, delaunay_triangles
+from .discretisation import Discretisation, delaunay_triangles, signed_triangle_areas
 from .errors import ConfigError
 from .domains import AnnulusDomain, PolygonDomain, polygon_vertices, segment_distance  # noqa: F401
 from .meshes import read_mesh  # noqa: F401
@@ -238,7 +238,7 @@ def _in_triangles(disc: Discretisation, points: np.ndarray) -> tuple[np.ndarray,
     size = float(np.ptp(disc.nodes, axis=0).max())
     v = disc.cell_vertices()
     e1, e2 = v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]
-    det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    det = 2.0 * signed_triangle_areas(v)
     boundary = disc.nodes[disc.boundary_edges]
     distance = segment_distance(points, boundary[:, 0], boundary[:, 1])
     inside = distance <= TOLERANCE * size

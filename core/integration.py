@@ -15,7 +15,7 @@ import attrs
 import numpy as np
 
 from .approximant import Approximant, ShapeFunctions
-from .discretisation import Discretisation
+from .discretisation import Discretisation, signed_triangle_areas
 from .regions import outward_normals
 from .registry import IntegratorSpec
 from .schema import Param, Schema
@@ -189,8 +189,7 @@ def triangle_points(vertices: np.ndarray, order: int):
     """Gauss points and weights on triangles ``(M, 3, 2)``: ``(M*q, 2)``, ``(M*q,)``, cells."""
     bary, w, _ = TRIANGLE_RULES[order]
     points = np.einsum("qa,mad->mqd", bary, vertices).reshape(-1, 2)
-    e1, e2 = vertices[:, 1] - vertices[:, 0], vertices[:, 2] - vertices[:, 0]
-    area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    area = np.abs(signed_triangle_areas(vertices))
     weights = (area[:, None] * w[None, :]).ravel()
     cells = np.repeat(np.arange(len(vertices)), len(w))
     return points, weights, cells

@@ -10,7 +10,7 @@ import attrs
 import meshio
 import numpy as np
 
-from .discretisation import Discretisation
+from .discretisation import Discretisation, signed_triangle_areas
 from .errors import ApproximationError, ConfigError
 
 _TRIANGLES = ("triangle", "triangle6", "triangle7")
@@ -73,10 +73,8 @@ def read_mesh(path: Path | str) -> Discretisation:
     nodes, triangles = points[used, :2], inverse.reshape(corners.shape)
     renumber = np.full(len(points), -1, np.int64)
     renumber[used] = np.arange(len(used))
-    v = nodes[triangles]
-    e1, e2 = v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]
-    area = np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
-    if (flat := np.flatnonzero(area <= 1e-12 * scale**2)).size:
+    twice_area = 2.0 * np.abs(signed_triangle_areas(nodes[triangles]))
+    if (flat := np.flatnonzero(twice_area <= 1e-12 * scale**2)).size:
         raise ConfigError(f"geometry.file: mesh {path.name!r} has {flat.size} triangle(s) of zero "
                           f"area (first: cell {int(flat[0])}); repair the mesh")
     groups = _physical_groups(mesh)

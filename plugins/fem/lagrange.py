@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from tensionfield.discretisation import signed_triangle_areas
+
 #: local vertex pairs of the three edges of a triangle, in the order of the P2 edge dofs
 LOCAL_EDGES = np.array([[0, 1], [1, 2], [2, 0]])
 
@@ -39,8 +41,7 @@ def cell_geometry(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndar
     centroids = vertices.mean(axis=1)
     local = vertices - centroids[:, None, :]
     after, before = np.roll(local, -1, axis=1), np.roll(local, -2, axis=1)  # p_j and p_k
-    e1, e2 = local[:, 1] - local[:, 0], local[:, 2] - local[:, 0]
-    areas = 0.5 * (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    areas = signed_triangle_areas(local)
     with np.errstate(divide="ignore", invalid="ignore"):
         gradients = np.stack([after[..., 1] - before[..., 1], before[..., 0] - after[..., 0]],
                              axis=-1) / (2.0 * areas[:, None, None])
