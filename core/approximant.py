@@ -42,25 +42,6 @@ class ShapeFunctions:
     def n_points(self) -> int:
         return self.indices.shape[0]
 
-    @classmethod
-    def from_csr(cls, values: sp.csr_array, dx: sp.csr_array | None = None,
-                 dy: sp.csr_array | None = None) -> "ShapeFunctions":
-        """Padded form of CSR matrices that share one sparsity pattern."""
-        lengths = np.diff(values.indptr)
-        n, k = values.shape[0], max(int(lengths.max(initial=0)), 1)
-        rows = np.repeat(np.arange(n), lengths)
-        slot = np.arange(values.nnz) - values.indptr[rows]
-        indices = np.zeros((n, k), dtype=np.int64)
-        indices[rows, slot] = values.indices
-
-        def pad(m):
-            out = np.zeros((n, k))
-            out[rows, slot] = m.data
-            return out
-
-        gradients = None if dx is None else np.stack([pad(dx), pad(dy)], axis=-1)
-        return cls(indices, pad(values), gradients, None, values.shape[1])
-
     def matrix(self, which: str = "values") -> sp.csr_array:
         """The ``(n_points, n_dofs)`` CSR matrix of values, or of ``"dx"``/``"dy"`` derivatives."""
         data = {"values": self.values,

@@ -367,8 +367,8 @@ def load_config(source: str | Path | Mapping, overrides: list[str] | tuple[str, 
     return Config(validate(raw), root, where)
 
 
-def _component_table(raw: Mapping, section: str, kind: str, default_type: str | None = None,
-                     context: Mapping | None = None) -> dict:
+def _component_table(raw: Mapping, section: str, kind: str, default_type: str | None = None
+                     ) -> dict:
     table = _table(raw, section)
     name = table.pop("type", default_type)
     if name is None:

@@ -121,7 +121,7 @@ class MedianDualCells:
         self.edge_nodes = np.column_stack([e_lo, e_hi])
         starts = np.concatenate([med_start, half_start])
         ends = np.concatenate([med_end, half_end])
-        self.points, self._weights, self._segment = segment_points(starts, ends, self.order)
+        self.points, self._weights, _ = segment_points(starts, ends, self.order)
         self._direction = ends - starts                           # (S, 2)
         self.n_median = 3 * m
         self.n_edges = n_edges

@@ -7,7 +7,6 @@ goes to a file or a pipe prints nothing extra.
 from __future__ import annotations
 
 import sys
-import time
 
 import numpy as np
 
@@ -53,7 +52,6 @@ class StepProgress:
         self.enabled = (self.stream.isatty() if enabled is None else enabled)
         self._progress = None
         self._task = None
-        self._start = time.perf_counter()
 
     def __enter__(self):
         if self.enabled:

@@ -143,7 +143,6 @@ class Registry:
     """All components by kind and name, from a loaded plugin manager."""
 
     def __init__(self, manager: pluggy.PluginManager):
-        self.manager = manager
         self._components: dict[str, dict[str, Registered]] = {}
         for kind, hook_name in KINDS.items():
             found: dict[str, Registered] = {}
