@@ -6,7 +6,6 @@ relative; derivatives are compared after multiplying by ``L^|beta|``.
 
 from __future__ import annotations
 
-import importlib.util
 from functools import lru_cache
 
 import numpy as np
@@ -22,9 +21,7 @@ from tensionfield_erkm import ErkmApproximant
 from tensionfield_erkm.bsplines import open_basis
 from tensionfield_erkm.rational import OpenKnotBasis
 
-#: the comparisons of the compiled (numba) backend with the numpy reference need numba
-needs_numba = pytest.mark.skipif(importlib.util.find_spec("numba") is None,
-                                 reason="numba is not installed")
+from meshfree_cases import needs_numba
 
 DOMAINS = {
     "grid": lambda: rectangle_grid(width=1.2, height=1.0, nx=10, ny=9, origin=(0.5, -0.25)),

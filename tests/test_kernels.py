@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
-
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree
@@ -13,9 +11,7 @@ from tensionfield.kernels.neighbours import neighbours_within
 from tensionfield.kernels.support import critical_radii
 from tensionfield.kernels.windows import WINDOWS, radial_window
 
-#: the comparisons of the compiled (numba) backend with the numpy reference need numba
-needs_numba = pytest.mark.skipif(importlib.util.find_spec("numba") is None,
-                                 reason="numba is not installed")
+from meshfree_cases import needs_numba
 
 
 @pytest.mark.parametrize("degree", range(7))

@@ -2,62 +2,25 @@
 
 from __future__ import annotations
 
-import importlib.util
-
 import numpy as np
 import pytest
 
 from tensionfield.errors import ApproximationError, ConfigError
 from tensionfield.kernels.monomials import monomial_exponents
 from tensionfield.registry import Registry, make_plugin_manager
-from tensionfield.testing.fixtures import rectangle_grid, rectangle_scattered
 from tensionfield_mls import SCHEMA, MlsApproximant
 from tensionfield_rkpm import RkpmApproximant
 
-#: the comparisons of the compiled (numba) backend with the numpy reference need numba
-needs_numba = pytest.mark.skipif(importlib.util.find_spec("numba") is None,
-                                 reason="numba is not installed")
-
-TOL = 1e-10
-CASES = [("grid", 1), ("grid", 2), ("scattered", 1), ("scattered", 2), ("scattered", 3)]
+from meshfree_cases import (CASES, TOL, dense_gradients, domain, fd_gradients, needs_numba,
+                            scaled_monomial)
 
 
 # -- helpers ----------------------------------------------------------------------------------
-def domain(kind: str, size: float = 1.0):
-    if kind == "grid":
-        return rectangle_grid(width=size, height=size, nx=9, ny=9)
-    return rectangle_scattered(width=size, height=size, n=120)
-
-
 def random_points(size: float, n: int = 300, seed: int = 11) -> np.ndarray:
     """Random points in the square plus its corners and two edge points."""
     rng = np.random.default_rng(seed)
     edges = size * np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0.5, 0], [1, 0.61]])
     return np.concatenate([size * rng.random((n, 2)), edges])
-
-
-def scaled_monomial(x: np.ndarray, alpha, size: float):
-    """``q = ((x - c)/L)^alpha`` about the centre ``c`` and ``L * grad q`` (both O(1))."""
-    z = (x - 0.5 * size) / size
-    ax, ay = alpha
-    value = z[:, 0] ** ax * z[:, 1] ** ay
-    gx = ax * z[:, 0] ** max(ax - 1, 0) * z[:, 1] ** ay
-    gy = ay * z[:, 0] ** ax * z[:, 1] ** max(ay - 1, 0)
-    return value, np.column_stack([gx, gy])
-
-
-def dense_gradients(shapes) -> np.ndarray:
-    return np.stack([shapes.matrix("dx").toarray(), shapes.matrix("dy").toarray()], axis=-1)
-
-
-def fd_gradients(approximant, points: np.ndarray, h: float) -> np.ndarray:
-    """Central differences of the shape functions: ``(n, n_dofs, 2)`` dense."""
-    out = []
-    for step in (np.array([h, 0.0]), np.array([0.0, h])):
-        plus = approximant.evaluate(points + step, derivatives=0).matrix().toarray()
-        minus = approximant.evaluate(points - step, derivatives=0).matrix().toarray()
-        out.append((plus - minus) / (2 * h))
-    return np.stack(out, axis=-1)
 
 
 def assert_reproduces(shapes, nodes, points, degree, size):

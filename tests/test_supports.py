@@ -9,7 +9,6 @@ agreement of the backends, and that per-node windows hold fewer neighbours.
 
 from __future__ import annotations
 
-import importlib.util
 from functools import lru_cache
 
 import numpy as np
@@ -24,8 +23,7 @@ from tensionfield.kernels.support import (UNISOLVENCE_TOL, critical_sets, minimu
 from tensionfield.meshfree import KernelApproximant
 from tensionfield.registry import get_registry
 
-needs_numba = pytest.mark.skipif(importlib.util.find_spec("numba") is None,
-                                 reason="numba is not installed")
+from meshfree_cases import needs_numba
 
 GEOMETRIES = {
     "rectangle-grid": ({"kind": "rectangle", "size": [1.0, 0.8]}, {"spacing": 0.1}),
