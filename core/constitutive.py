@@ -73,6 +73,25 @@ class MembraneStress:
     thickness: np.ndarray
 
 
+def constant_moduli_response(moduli: np.ndarray, green_strain: np.ndarray,
+                             thickness) -> MembraneStress:
+    """The St. Venant–Kirchhoff response of constant moduli ``𝒞 (2, 2, 2, 2)`` (thickness
+    included): ``S = 𝒞 : E``, ``W = ½ S : E``, the tangent ``𝒞`` at every point (a broadcast
+    view), and ``thickness`` (a number for every point, or ``(n,)``).
+
+    >>> C = np.zeros((2, 2, 2, 2)); C[0, 0, 0, 0] = 100.0
+    >>> r = constant_moduli_response(C, np.array([[[0.01, 0.0], [0.0, 0.0]]]), 2.0)
+    >>> float(r.second_piola[0, 0, 0]), float(r.energy[0]), r.thickness.tolist()
+    (1.0, 0.005, [2.0])
+    """
+    E = np.asarray(green_strain, dtype=float)
+    S = np.einsum("IJKL,nKL->nIJ", moduli, E)
+    if np.ndim(thickness) == 0:
+        thickness = np.full(len(E), float(thickness))
+    return MembraneStress(0.5 * np.einsum("nIJ,nIJ->n", S, E), S,
+                          np.broadcast_to(moduli, (len(E), 2, 2, 2, 2)), thickness)
+
+
 def green_strain(deformation_gradient: np.ndarray) -> np.ndarray:
     """``E = (FᵀF − I) / 2`` for ``F`` of shape ``(n, 2, 2)``."""
     F = np.asarray(deformation_gradient, dtype=float)
@@ -296,11 +315,7 @@ class LinearisedMaterial:
                    np.array(rest.material_tangent[0]))
 
     def response(self, green_strain: np.ndarray) -> MembraneStress:
-        E = np.asarray(green_strain, dtype=float)
-        S = np.einsum("IJKL,nKL->nIJ", self.moduli, E)
-        return MembraneStress(0.5 * np.einsum("nIJ,nIJ->n", S, E), S,
-                              np.broadcast_to(self.moduli, (len(E), 2, 2, 2, 2)),
-                              np.full(len(E), self.thickness))
+        return constant_moduli_response(self.moduli, green_strain, self.thickness)
 
 
 class MaterialModel(ConstitutiveModel):

@@ -15,7 +15,8 @@ from typing import ClassVar
 import attrs
 import numpy as np
 
-from tensionfield.constitutive import isotropic_tensor, plane_stress_moduli
+from tensionfield.constitutive import (constant_moduli_response, isotropic_tensor,
+                                       plane_stress_moduli)
 
 from .law import MembraneStress, positive, require
 
@@ -42,11 +43,8 @@ def isotropic_svk(green_strain: np.ndarray, youngs_modulus: float, poisson_ratio
     E = np.asarray(green_strain, dtype=float)
     Y, nu, H0 = float(youngs_modulus), float(poisson_ratio), float(thickness)
     moduli = H0 * isotropic_tensor(*plane_stress_moduli(Y, nu))
-    S = np.einsum("IJKL,nKL->nIJ", moduli, E)
-    W = 0.5 * np.einsum("nIJ,nIJ->n", S, E)
     e33 = -nu / (1.0 - nu) * (E[:, 0, 0] + E[:, 1, 1])
-    return MembraneStress(W, S, np.broadcast_to(moduli, (len(E), 2, 2, 2, 2)),
-                          H0 * np.sqrt(np.maximum(1.0 + 2.0 * e33, 0.0)))
+    return constant_moduli_response(moduli, E, H0 * np.sqrt(np.maximum(1.0 + 2.0 * e33, 0.0)))
 
 
 @attrs.frozen

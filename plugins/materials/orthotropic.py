@@ -20,6 +20,8 @@ from typing import ClassVar
 import attrs
 import numpy as np
 
+from tensionfield.constitutive import constant_moduli_response
+
 from .law import MembraneStress, positive, require
 
 
@@ -77,14 +79,10 @@ def orthotropic_svk(green_strain: np.ndarray, youngs_modulus_1: float, youngs_mo
     >>> round(float(r.second_piola[0, 1, 1]), 12)      # axis 1 (stiff) along y
     1.0
     """
-    E = np.asarray(green_strain, dtype=float)
     positive("thickness", thickness)
     moduli = float(thickness) * orthotropic_elasticity(
         youngs_modulus_1, youngs_modulus_2, shear_modulus_12, poisson_ratio_12, angle_deg)
-    S = np.einsum("IJKL,nKL->nIJ", moduli, E)
-    W = 0.5 * np.einsum("nIJ,nIJ->n", S, E)
-    return MembraneStress(W, S, np.broadcast_to(moduli, (len(E), 2, 2, 2, 2)),
-                          np.full(len(E), float(thickness)))
+    return constant_moduli_response(moduli, green_strain, thickness)
 
 
 @attrs.frozen
@@ -111,8 +109,4 @@ class Orthotropic:
             self.poisson_ratio_12, self.angle_deg)
 
     def response(self, green_strain: np.ndarray) -> MembraneStress:
-        E = np.asarray(green_strain, dtype=float)
-        S = np.einsum("IJKL,nKL->nIJ", self.moduli, E)
-        return MembraneStress(0.5 * np.einsum("nIJ,nIJ->n", S, E), S,
-                              np.broadcast_to(self.moduli, (len(E), 2, 2, 2, 2)),
-                              np.full(len(E), self.thickness))
+        return constant_moduli_response(self.moduli, green_strain, self.thickness)
