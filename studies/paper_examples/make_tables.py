@@ -173,7 +173,7 @@ if __name__ == "__main__":
         defaults_table()
     else:
         main_table()
-    print()
-    probes_table()
-    print()
-    sensitivity_table()
+        print()
+        probes_table()
+        print()
+        sensitivity_table()
