@@ -156,7 +156,8 @@ def main(argv=None):
     if args.defaults == "all":
         raw.pop("integration", None)
         raw.get("boundary", {}).pop("method", None)
-        raw["approximant"] = {"type": raw["approximant"]["type"]}
+        if not args.approximant:    # a given --approximant is the basis as meant (FEM order)
+            raw["approximant"] = {"type": raw["approximant"]["type"]}
     config = load_config(raw, base_dir=path.resolve().parent)
     start = time.perf_counter()
     try:
