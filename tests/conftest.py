@@ -8,8 +8,12 @@ all essential conditions plus the applied loads sum to zero at every converged l
 
 from __future__ import annotations
 
+import shutil
+
 import numpy as np
 import pytest
+
+from tensionfield import example_path
 
 EQUILIBRIUM_TOLERANCE = 1e-8
 
@@ -44,3 +48,12 @@ def every_solve_balances(monkeypatch):
 
     monkeypatch.setattr(solver, "solve_steps", checked)
     yield
+
+
+@pytest.fixture
+def example(tmp_path):
+    """The shipped plate example (``tensionfield run`` 's README example), copied to a
+    temporary directory (tests/test_cli.py, tests/test_output_safety.py)."""
+    target = tmp_path / "plate.toml"
+    shutil.copy(example_path("plate_tension.toml"), target)
+    return target

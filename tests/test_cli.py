@@ -2,22 +2,13 @@
 
 from __future__ import annotations
 
-import shutil
 
 import pytest
 import xarray as xr
 
-from tensionfield import example_path
 from tensionfield.cli import main
 
 SMALL = ["--set", "nodes.spacing=100.0", "--set", "approximant.degree=2"]
-
-
-@pytest.fixture
-def example(tmp_path):
-    target = tmp_path / "plate.toml"
-    shutil.copy(example_path("plate_tension.toml"), target)
-    return target
 
 
 def test_run_writes_a_result(example, tmp_path, capsys):

@@ -4,13 +4,11 @@ through symlinks, with the umask's permissions, and never onto the input being r
 from __future__ import annotations
 
 import os
-import shutil
 import stat
 
 import pytest
 import xarray as xr
 
-from tensionfield import example_path
 from tensionfield.cli import main
 from tensionfield.errors import ConfigError
 from tensionfield.safe_output import atomic_path, failed_path, output_target
@@ -18,11 +16,9 @@ from tensionfield.safe_output import atomic_path, failed_path, output_target
 from test_cli import COMPRESSED_BAR, SMALL
 
 @pytest.fixture
-def config(tmp_path):
-    """The shipped plate example (coarsened by test_cli's SMALL overrides)."""
-    path = tmp_path / "plate.toml"
-    shutil.copy(example_path("plate_tension.toml"), path)
-    return path
+def config(example):
+    """The shipped plate example (conftest's fixture), coarsened by test_cli's SMALL."""
+    return example
 
 
 def run(config, output, capsys):

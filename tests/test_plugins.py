@@ -33,17 +33,23 @@ def tensionfield_approximants():
 '''
 
 
+def write_dist_info(site: Path, module: str, distribution: str, entry: str) -> None:
+    """A dist-info for ``module`` in ``site`` with its entry point in the ``tensionfield``
+    group: what installing a wheel leaves, found by importlib.metadata."""
+    info = site / f"{module}-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {distribution}\n"
+                                   "Version: 0.1\n")
+    (info / "entry_points.txt").write_text(f"[tensionfield]\n{entry} = {module}\n")
+    (info / "RECORD").write_text("")
+
+
 @pytest.fixture
 def installed_toy_plugin(tmp_path, monkeypatch):
     """An installed distribution on sys.path: module plus dist-info with an entry point, found
     by importlib.metadata exactly as an installed wheel is."""
     (tmp_path / "toy_tensionfield_plugin.py").write_text(TOY_PLUGIN)
-    info = tmp_path / "toy_tensionfield_plugin-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: toy-tensionfield-plugin\n"
-                                   "Version: 0.1\n")
-    (info / "entry_points.txt").write_text("[tensionfield]\ntoy = toy_tensionfield_plugin\n")
-    (info / "RECORD").write_text("")
+    write_dist_info(tmp_path, "toy_tensionfield_plugin", "toy-tensionfield-plugin", "toy")
     monkeypatch.syspath_prepend(str(tmp_path))
     yield
     sys.modules.pop("toy_tensionfield_plugin", None)
@@ -144,12 +150,7 @@ def example_environment(tmp_path):
     ``run(*args)`` runs the interpreter there, ``work`` holds the example's config and suite."""
     site = tmp_path / "site"
     shutil.copytree(EXAMPLE_PLUGIN / "tensionfield_example", site / "tensionfield_example")
-    info = site / "tensionfield_example-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: tensionfield-example\n"
-                                   "Version: 0.1\n")
-    (info / "entry_points.txt").write_text("[tensionfield]\nexample = tensionfield_example\n")
-    (info / "RECORD").write_text("")
+    write_dist_info(site, "tensionfield_example", "tensionfield-example", "example")
     work = tmp_path / "work"
     work.mkdir()
     for name in ("example.toml", "contract_suite.py"):

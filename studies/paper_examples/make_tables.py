@@ -67,6 +67,15 @@ def label(d):
     return f"{name}, h={d['spacing']:g}"
 
 
+def reactions_text(d, rim: bool = False) -> str:
+    """The reactions column: the hub torque against Mansfield for the annulus (and the rim's
+    moment), else each constraint's force."""
+    if d["config"] == "annulus_hub_torsion":
+        text = f"hub torque {d['torque_hub']:.0f} ({d['torque_error']:+.1%} vs Mansfield)"
+        return text + (f", rim {d['moments']['rim']:.0f}" if rim else "")
+    return "; ".join(f"{k} ({v[0]:.3g}, {v[1]:.3g})" for k, v in d["reactions"].items())
+
+
 def main_table():
     print("| run | nodes | wall s | Newton iterations per step | taut / wrinkled / slack | "
           "β1 max (points) | β1 max, r > 100 mm | β2 max (points) | nodal β2 min | "
@@ -80,11 +89,7 @@ def main_table():
         f = d["fractions"]
         probe = KEY_PROBE[d["config"]]
         u = d["probes"][probe]
-        if d["config"] == "annulus_hub_torsion":
-            reac = (f"hub torque {d['torque_hub']:.0f} ({d['torque_error']:+.1%} vs Mansfield), "
-                    f"rim {d['moments']['rim']:.0f}")
-        else:
-            reac = "; ".join(f"{k} ({v[0]:.3g}, {v[1]:.3g})" for k, v in d["reactions"].items())
+        reac = reactions_text(d, rim=True)
         print(f"| ex{tag[2]} {label(d)} | {d['nodes']} | {d['wall_s']:.0f} | "
               f"{', '.join(map(str, d['iterations']))} | "
               f"{f['taut']:.2f} / {f['wrinkled']:.2f} / {f['slack']:.3f} | "
@@ -155,11 +160,7 @@ def defaults_table():
         f = d["fractions"]
         probe = KEY_PROBE[d["config"]]
         u = d["probes"][probe]
-        if d["config"] == "annulus_hub_torsion":
-            reac = (f"hub torque {d['torque_hub']:.0f} ({d['torque_error']:+.1%} vs "
-                    f"Mansfield)")
-        else:
-            reac = "; ".join(f"{k} ({v[0]:.3g}, {v[1]:.3g})" for k, v in d["reactions"].items())
+        reac = reactions_text(d)
         print(f"| {tag} | {d.get('defaults')} | {d['nodes']} | {d['wall_s']:.0f} | converged | "
               f"{', '.join(map(str, d['iterations']))} | "
               f"{f['taut']:.2f} / {f['wrinkled']:.2f} / {f['slack']:.3f} | "
