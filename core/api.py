@@ -13,9 +13,9 @@ from pathlib import Path
 
 import xarray as xr
 
-from .config import Config, load_config
-from .results import to_dataset, write_dataset
-from .solver import build_problem, solve
+from .output.results import to_dataset, write_dataset
+from .problem.config import Config, load_config
+from .solution.solver import build_problem, solve
 
 
 def run(config: Config | str | Path | Mapping, overrides=(), output: str | Path | None = None

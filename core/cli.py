@@ -100,7 +100,7 @@ def _selection(items: list[str]) -> dict:
 def _checked_result(args):
     """The result to draw or export, after checking the output path (not the result itself,
     no directory or device); a failed run's result is drawn with a warning."""
-    from .safe_output import output_target
+    from .output.safe_output import output_target
 
     output_target(args.output, inputs=[args.result], what="output")
     ds = _open_result(args.result)
@@ -111,7 +111,7 @@ def _checked_result(args):
 
 
 def _cmd_plot(args) -> int:
-    from .plotting import is_sweep, plot_result, plot_sweep
+    from .output.plotting import is_sweep, plot_result, plot_sweep
 
     ds = _checked_result(args)
     if is_sweep(ds):
@@ -125,7 +125,7 @@ def _cmd_plot(args) -> int:
 
 
 def _cmd_export(args) -> int:
-    from .export import export_vtu
+    from .output.export import export_vtu
 
     path = export_vtu(_checked_result(args), args.output, step=args.step)
     print(f"wrote {path}")
@@ -133,7 +133,7 @@ def _cmd_export(args) -> int:
 
 
 def _cmd_plugins(_args) -> int:
-    from .registry import KIND_TITLES, KINDS, get_registry
+    from .plugin_framework.registry import KIND_TITLES, KINDS, get_registry
 
     registry = get_registry()
     notes = {"material": "  ([material] type; every wrinkle model relaxes every material)",
@@ -148,7 +148,7 @@ def _cmd_plugins(_args) -> int:
 
 def _announce_size(config) -> None:
     """An estimate of a large job's nodes and memory, before anything is built."""
-    from .geometry import LARGE_JOB_NODES, estimated_nodes, memory_estimate
+    from .problem.geometry import LARGE_JOB_NODES, estimated_nodes, memory_estimate
 
     nodes = estimated_nodes(config["geometry"], config["nodes"])
     if nodes is not None and nodes >= LARGE_JOB_NODES:
@@ -157,10 +157,10 @@ def _announce_size(config) -> None:
 
 
 def _cmd_check(args) -> int:
-    from .config import load_config
-    from .solver import build_problem
+    from .problem.config import load_config
+    from .solution.solver import build_problem
 
-    from .safe_output import output_target
+    from .output.safe_output import output_target
 
     config = load_config(args.config, args.set)
     # what run would refuse before any work: the [output] file (a directory, a device, the
@@ -177,13 +177,13 @@ def _cmd_check(args) -> int:
 
 
 def _cmd_run(args) -> int:
-    from .config import load_config
-    from .newton import IncrementFailed
-    from .results import to_dataset, write_dataset
-    from .progress import StepProgress
-    from .solver import build_problem, method_summary, solve
+    from .problem.config import load_config
+    from .solution.newton import IncrementFailed
+    from .output.results import to_dataset, write_dataset
+    from .solution.progress import StepProgress
+    from .solution.solver import build_problem, method_summary, solve
 
-    from .safe_output import failed_path, output_target
+    from .output.safe_output import failed_path, output_target
 
     start = time.perf_counter()
     config = load_config(args.config, args.set)
@@ -243,7 +243,7 @@ def _cmd_sweep(args) -> int:
     from .sweeps import load_sweep, run_sweep
     from .sweeps.runner import check_cluster
 
-    from .safe_output import output_target
+    from .output.safe_output import output_target
 
     output = output_target(args.output if args.output is not None
                            else Path(args.sweep).with_suffix(".nc"), inputs=[args.sweep],

@@ -19,13 +19,13 @@ EQUILIBRIUM_TOLERANCE = 1e-8
 
 
 def check_equilibrium(problem, steps) -> None:
-    from tensionfield.solver import Solution, equilibrium_balance
+    from tensionfield.solution.solver import Solution, equilibrium_balance
 
     solution = Solution(problem, tuple(steps), {})
     tolerance = EQUILIBRIUM_TOLERANCE
     boundary = problem.config["boundary"]
     if boundary["method"] == "penalty":
-        # penalty residuals carry round-off ~ α eps (the Newton floor, tensionfield.newton)
+        # penalty residuals carry round-off ~ α eps (the Newton floor, tensionfield.solution.newton)
         tolerance = max(tolerance, 100 * np.finfo(float).eps * boundary["penalty"])
     for step in steps:
         imbalance, scale = equilibrium_balance(solution, step)
@@ -37,7 +37,7 @@ def check_equilibrium(problem, steps) -> None:
 @pytest.fixture(autouse=True)
 def every_solve_balances(monkeypatch):
     """Wrap the load-step loop so that each converged solution is checked."""
-    import tensionfield.solver as solver
+    import tensionfield.solution.solver as solver
 
     original = solver.solve_steps
 

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from tensionfield.assembly import displacement_gradient
-from tensionfield.solver import build_problem, solve
-from tensionfield.config import load_config
+from tensionfield.physics.assembly import displacement_gradient
+from tensionfield.solution.solver import build_problem, solve
+from tensionfield.problem.config import load_config
 
 
 class Timoshenko:

@@ -18,7 +18,7 @@ import pytest
 
 from tensionfield import example_path
 from tensionfield.cli import main
-from tensionfield.config import MAX_DEPTH
+from tensionfield.problem.config import MAX_DEPTH
 
 from test_cli import SMALL
 
@@ -46,7 +46,7 @@ set = ["nodes.spacing=100.0", "approximant.degree=2"]
 
 def _l_shape_mesh(path: Path, points=None, triangles=None) -> Path:
     """An L-shaped triangle mesh (the unit squares [0,2]x[0,1] and [0,1]x[1,2])."""
-    from tensionfield.geometry import build_discretisation
+    from tensionfield.problem.geometry import build_discretisation
 
     disc = build_discretisation({"kind": "polygon", "vertices": [[0, 0], [2, 0], [2, 1], [1, 1],
                                                                  [1, 2], [0, 2]]},
@@ -398,7 +398,7 @@ def test_large_job_prints_its_estimate(plate, capsys, monkeypatch):
     """From LARGE_JOB_NODES nodes on, check and run print the nodes and memory they expect
     (from the domain's area and perimeter, before anything is built): at SMALL's spacing the
     estimate is exact for the plate's grid, 6 x 6 nodes."""
-    from tensionfield import geometry
+    from tensionfield.problem import geometry
 
     monkeypatch.setattr(geometry, "LARGE_JOB_NODES", 30)
     assert main(["check", str(plate), *SMALL]) == 0
@@ -410,7 +410,7 @@ def test_large_job_prints_its_estimate(plate, capsys, monkeypatch):
 def test_node_bound_follows_the_machine_memory(plate, tmp_path, capsys, monkeypatch):
     """The bound on the nodes is the machine's memory over BYTES_PER_NODE: with 1 GB, about
     15 000 nodes; the message gives the estimate and the spacing that fits."""
-    from tensionfield import geometry
+    from tensionfield.problem import geometry
 
     monkeypatch.setattr(geometry, "physical_memory", lambda: 10**9)
     plate.write_text(plate.read_text().replace('type = "erkm"\ndegree = 3\nsupport = 2.0',

@@ -13,9 +13,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tensionfield.config import load_config
-from tensionfield.registry import get_registry
-from tensionfield.solver import build_problem, equilibrium_balance, solve
+from tensionfield.plugin_framework.registry import get_registry
+from tensionfield.problem.config import load_config
+from tensionfield.solution.solver import build_problem, equilibrium_balance, solve
 
 E, NU = 1000.0, 0.25
 GRADIENT = np.array([[0.2, 0.3], [0.1, 0.4]])
@@ -178,7 +178,7 @@ def test_smoothed_gradients_are_cell_averages(geometry):
 def test_nodal_integration_satisfies_the_integration_constraint(name):
     """``Σ_L A_L b̃_I(x_L) = ∮ Ψ_I n ds`` for mesh-free shape functions (Gauss cells violate it,
     which is why they fail the patch test)."""
-    from tensionfield.nodal_integration import NodalIntegrator
+    from tensionfield.discretisation.nodal_integration import NodalIntegrator
     from tensionfield.testing.contract import check_integration_constraint
 
     raw = base_config(name, "annulus", "scattered")

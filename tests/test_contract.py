@@ -35,7 +35,7 @@ class TestFem(ApproximantContract):
 
 
 def test_every_registered_approximant_is_covered():
-    from tensionfield.registry import get_registry
+    from tensionfield.plugin_framework.registry import get_registry
 
     assert sorted(get_registry().names("approximant")) == sorted(CASES)
 
@@ -61,7 +61,7 @@ class TestNodal(IntegratorContract):
 
 
 def test_every_registered_component_is_covered():
-    from tensionfield.registry import get_registry
+    from tensionfield.plugin_framework.registry import get_registry
 
     reg = get_registry()
     assert sorted(reg.names("constitutive")) == sorted(
@@ -114,7 +114,7 @@ class TestSlackExtendedOverEveryMaterial(WrinkleModelContract):
 
 
 def test_every_registered_material_and_wrinkle_model_is_covered():
-    from tensionfield.registry import get_registry
+    from tensionfield.plugin_framework.registry import get_registry
 
     reg = get_registry()
     assert reg.names("material") == sorted(

@@ -10,7 +10,7 @@ import pkgutil
 import pytest
 
 import tensionfield
-from tensionfield.registry import BUILTIN_PLUGINS
+from tensionfield.plugin_framework.registry import BUILTIN_PLUGINS
 
 
 def _modules() -> list[str]:
@@ -31,8 +31,9 @@ MODULES = _modules()
 
 def test_the_examples_are_found():
     """The finder sees the modules known to hold examples (so an empty list cannot pass)."""
-    assert {"tensionfield.config", "tensionfield.schema", "tensionfield.geometry",
-            "tensionfield.registry"} <= set(MODULES)
+    assert {"tensionfield.problem.config", "tensionfield.problem.schema",
+            "tensionfield.problem.geometry",
+            "tensionfield.plugin_framework.registry"} <= set(MODULES)
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -1,6 +1,6 @@
-"""Dynamic relaxation with kinetic damping (tensionfield.dynamic_relaxation) against Newton:
-the same equilibrium (displacements and reactions) on a linear problem and on three wrinkling
-ones, with kinetic-energy resets and a falling residual."""
+"""Dynamic relaxation with kinetic damping (tensionfield.solution.dynamic_relaxation) against
+Newton: the same equilibrium (displacements and reactions) on a linear problem and on three
+wrinkling ones, with kinetic-energy resets and a falling residual."""
 
 from __future__ import annotations
 
@@ -9,11 +9,11 @@ import pytest
 from conftest import check_equilibrium
 from test_newton import annulus_torsion
 
-from tensionfield.config import load_config
-from tensionfield.dynamic_relaxation import relax_steps
 from tensionfield.errors import ConfigError
-from tensionfield.newton import IncrementFailed
-from tensionfield.solver import Solution, build_problem, constraint_reactions, solve
+from tensionfield.problem.config import load_config
+from tensionfield.solution.dynamic_relaxation import relax_steps
+from tensionfield.solution.newton import IncrementFailed
+from tensionfield.solution.solver import Solution, build_problem, constraint_reactions, solve
 
 MATERIAL = {"type": "linear-elastic", "youngs_modulus": 100.0, "poisson_ratio": 0.3}
 
@@ -134,8 +134,8 @@ def test_failures_say_what_to_change():
 def test_selected_by_solver_type_and_agrees_with_newton():
     """``[solver] type = "dynamic-relaxation"`` runs it through the ordinary solve: the same
     equilibrium as Newton's on a wrinkled hub torsion (FEM P1, coarse)."""
-    from tensionfield.config import load_config
-    from tensionfield.solver import build_problem, solve
+    from tensionfield.problem.config import load_config
+    from tensionfield.solution.solver import build_problem, solve
 
     raw = {"geometry": {"kind": "annulus", "inner_radius": 50.0, "outer_radius": 300.0},
            "nodes": {"spacing": 40.0}, "approximant": {"type": "fem", "order": 1},

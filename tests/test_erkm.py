@@ -13,9 +13,9 @@ import pytest
 from scipy.interpolate import BSpline
 
 from tensionfield.errors import ApproximationError, ConfigError
-from tensionfield.kernels.monomials import monomials, monomials_at_origin
-from tensionfield.kernels.windows import radial_window
-from tensionfield.registry import get_registry
+from tensionfield.discretisation.kernels.monomials import monomials, monomials_at_origin
+from tensionfield.discretisation.kernels.windows import radial_window
+from tensionfield.plugin_framework.registry import get_registry
 from tensionfield.testing.fixtures import rectangle_grid, rectangle_scattered
 from tensionfield_erkm import ErkmApproximant
 from tensionfield_erkm.bsplines import open_basis

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from tensionfield.errors import ApproximationError, ConfigError
-from tensionfield.registry import Registry, make_plugin_manager
+from tensionfield.plugin_framework.registry import Registry, make_plugin_manager
 from tensionfield.testing.fixtures import rectangle_grid, rectangle_scattered
 from tensionfield_fem import FemApproximant
 from tensionfield_fem import location as fem_location

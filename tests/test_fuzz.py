@@ -1,6 +1,6 @@
 """Property-based fuzzing of the command line (issue 10).
 
-Configs are generated from the schemas (every table's :class:`~tensionfield.schema.Param`):
+Configs are generated from the schemas (every table's :class:`~tensionfield.problem.schema.Param`):
 valid values, and mutated ones (wrong types, non-finite and out-of-range numbers, dates, deep
 nesting, missing and unknown keys), random bytes as a config file, and ``--set`` strings.  The
 property: ``check`` (or a tiny ``run``) exits 0 with its result, or exits 2 with one message and
@@ -30,10 +30,10 @@ hypothesis = pytest.importorskip("hypothesis")   # the test extra installs it
 from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
-from tensionfield import config as cfg  # noqa: E402
 from tensionfield.cli import main  # noqa: E402
-from tensionfield.geometry import GEOMETRY_SCHEMAS, NODES_SCHEMA  # noqa: E402
-from tensionfield.registry import get_registry  # noqa: E402
+from tensionfield.plugin_framework.registry import get_registry  # noqa: E402
+from tensionfield.problem import config as cfg  # noqa: E402
+from tensionfield.problem.geometry import GEOMETRY_SCHEMAS, NODES_SCHEMA  # noqa: E402
 
 settings.register_profile("ci", max_examples=40, deadline=None, derandomize=True,
                           suppress_health_check=[HealthCheck.too_slow])
@@ -302,7 +302,7 @@ def _check_in_folder(text: bytes | str, sets: list[str] = (), command: str = "ch
     from unittest import mock
 
     with tempfile.TemporaryDirectory() as name, mock.patch(
-            "tensionfield.geometry.node_limit", lambda: FUZZ_NODE_LIMIT):
+            "tensionfield.problem.geometry.node_limit", lambda: FUZZ_NODE_LIMIT):
         folder = Path(name)
         path = folder / "c.toml"
         path.write_bytes(text if isinstance(text, bytes) else text.encode())

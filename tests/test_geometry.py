@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from tensionfield.discretisation import check_distinct_nodes
+from tensionfield.discretisation.nodes import check_distinct_nodes
 from tensionfield.errors import ConfigError
-from tensionfield.geometry import (GEOMETRY_SCHEMAS, NODES_SCHEMA, PolygonDomain,
-                                   build_discretisation, conforming_triangulation,
-                                   polygon_vertices, validate_geometry_tables)
+from tensionfield.problem.geometry import (GEOMETRY_SCHEMAS, NODES_SCHEMA, PolygonDomain,
+                                           build_discretisation, conforming_triangulation,
+                                           polygon_vertices, validate_geometry_tables)
 
 SEED_TRIANGLE = {"kind": "polygon", "vertices": [[0, 0], [1000, 0], [500, 1000]]}
 L_SHAPE = {"kind": "polygon", "vertices": [[0, 0], [2, 0], [2, 1], [1, 1], [1, 2], [0, 2]]}

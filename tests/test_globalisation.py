@@ -7,10 +7,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tensionfield import newton
-from tensionfield.config import load_config
-from tensionfield.newton import Equilibrium
-from tensionfield.solver import build_problem, solve
+from tensionfield.solution import newton
+from tensionfield.problem.config import load_config
+from tensionfield.solution.newton import Equilibrium
+from tensionfield.solution.solver import build_problem, solve
 from tensionfield_wrinkle_models.relaxed import (SLACK, TAUT, WRINKLED, relaxed_response,
                                                  smoothed_relaxed)
 
@@ -187,7 +187,7 @@ def test_continuation_converges_to_the_unsmoothed_answer():
 
 
 def reaction_and_energy(problem, step):
-    from tensionfield.solver import Solution, constraint_reactions
+    from tensionfield.solution.solver import Solution, constraint_reactions
 
     force, _ = constraint_reactions(Solution(problem, (step,), {}), step)
     eq = Equilibrium(problem, {})
@@ -239,7 +239,7 @@ def test_dynamic_relaxation_fallback_finishes_what_newton_could_not(monkeypatch)
         return original(eq, d, lam, s, solver, history, energies)
 
     relaxed = []
-    from tensionfield import dynamic_relaxation
+    from tensionfield.solution import dynamic_relaxation
 
     original_relax = dynamic_relaxation.relax_increment
 
@@ -262,7 +262,7 @@ def test_dynamic_relaxation_fallback_finishes_what_newton_could_not(monkeypatch)
 def test_no_fallback_and_no_continuation_means_the_plain_failure():
     """With both off an increment Newton cannot finish is cut back and reported, and the
     message says what was tried."""
-    from tensionfield.newton import IncrementFailed
+    from tensionfield.solution.newton import IncrementFailed
 
     problem = sheet({"type": "fem"}, spacing=0.1, max_cutbacks=0, continuation=False,
                     fallback="none", max_iterations=3)

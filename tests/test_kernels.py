@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from tensionfield.kernels.monomials import monomial_exponents, monomials, monomials_at_origin
-from tensionfield.kernels.neighbours import neighbours_within
-from tensionfield.kernels.support import critical_radii
-from tensionfield.kernels.windows import WINDOWS, radial_window
+from tensionfield.discretisation.kernels.monomials import (monomial_exponents, monomials,
+                                                           monomials_at_origin)
+from tensionfield.discretisation.kernels.neighbours import neighbours_within
+from tensionfield.discretisation.kernels.support import critical_radii
+from tensionfield.discretisation.kernels.windows import WINDOWS, radial_window
 
 from meshfree_cases import needs_numba
 
@@ -90,7 +91,7 @@ BACKENDS = ("numpy", "numba")
 
 
 def _search_case(with_boxes: bool):
-    from tensionfield.kernels.neighbours import NodeGrid
+    from tensionfield.discretisation.kernels.neighbours import NodeGrid
 
     rng = np.random.default_rng(4)
     nodes = rng.random((400, 2)) * [2.0, 1.0]
@@ -138,7 +139,7 @@ def test_grid_neighbours_are_the_supports_box_members_first(with_boxes, compiled
 
 @needs_numba
 def test_grid_with_clustered_nodes_bounds_its_cells():
-    from tensionfield.kernels.neighbours import NodeGrid
+    from tensionfield.discretisation.kernels.neighbours import NodeGrid
 
     nodes = np.array([[0.0, 0.0], [1e-3, 0.0], [0.0, 1e-3], [1e6, 1e6]])
     grid = NodeGrid.build(nodes, 1e-3)
@@ -156,7 +157,7 @@ def test_compiled_kernel_data_matches_numpy(window, degree, sizing):
     """Monomials, window and its gradient, moment matrix (from power sums) and its Cholesky
     factor: the compiled loops against the numpy reference, to rounding, with window radii per
     node or uniform; and the window against its definition with each node's radius."""
-    from tensionfield.meshfree import KernelApproximant
+    from tensionfield.discretisation.meshfree import KernelApproximant
     from tensionfield.testing.fixtures import rectangle_scattered
 
     class Probe(KernelApproximant):
@@ -189,7 +190,7 @@ def test_compiled_kernel_data_matches_numpy(window, degree, sizing):
 
 
 def test_moment_index_reads_the_products_of_monomials():
-    from tensionfield.kernels.monomials import moment_index, monomial_table
+    from tensionfield.discretisation.kernels.monomials import moment_index, monomial_table
 
     z = np.random.default_rng(0).uniform(-1, 1, (3, 7, 2))
     table = monomial_table(z, 3)                                  # (n, m, k)

@@ -1,5 +1,5 @@
-"""The linear solvers of tensionfield.linear_solvers: accuracy against a dense solve, the auto
-rule's fall-backs, and the errors for a missing library."""
+"""The linear solvers of tensionfield.solution.linear_solvers: accuracy against a dense solve, the
+auto rule's fall-backs, and the errors for a missing library."""
 
 from __future__ import annotations
 
@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from tensionfield.config import load_config
-from tensionfield.constitutive import IDENTITY
 from tensionfield.errors import ConfigError, SolverError
-from tensionfield.linear_solvers import (
+from tensionfield.physics.constitutive import IDENTITY
+from tensionfield.problem.config import load_config
+from tensionfield.solution.linear_solvers import (
     CHOLMOD_MISSING,
     KINDS,
     NotPositiveDefinite,
@@ -20,7 +20,7 @@ from tensionfield.linear_solvers import (
     is_symmetric,
     rigid_body_modes,
 )
-from tensionfield.solver import build_problem
+from tensionfield.solution.solver import build_problem
 
 needs_cholmod = pytest.mark.skipif(not cholmod_available(), reason="scikit-sparse not installed")
 
@@ -168,7 +168,7 @@ def test_cholesky_with_the_library_blocked(monkeypatch):
     pytest.importorskip("sksparse.cholmod")
     import sys
 
-    import tensionfield.linear_solvers as ls
+    import tensionfield.solution.linear_solvers as ls
 
     monkeypatch.setitem(sys.modules, "sksparse", None)
     monkeypatch.setitem(sys.modules, "sksparse.cholmod", None)

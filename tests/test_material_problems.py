@@ -17,9 +17,9 @@ import pytest
 import xarray as xr
 
 from tensionfield.cli import main
-from tensionfield.config import load_config
-from tensionfield.constitutive import TAUT, WRINKLED, green_strain
-from tensionfield.solver import build_problem
+from tensionfield.problem.config import load_config
+from tensionfield.physics.constitutive import TAUT, WRINKLED, green_strain
+from tensionfield.solution.solver import build_problem
 from tensionfield_materials import NeoHookean, Orthotropic, numerical_relaxation
 from tensionfield_wrinkle_models import NumericalSlackExtended, SlackExtended
 

@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tensionfield.config import load_config
-from tensionfield.newton import Equilibrium
-from tensionfield.solver import build_problem
+from tensionfield.problem.config import load_config
+from tensionfield.solution.newton import Equilibrium
+from tensionfield.solution.solver import build_problem
 
 STATES = {"taut": [[1.01, 0.0], [0.0, 1.004]], "wrinkled": [[1.0, 0.05], [0.0, 1.0]],
           "slack": [[0.99, 0.0], [0.0, 0.995]]}
@@ -52,8 +52,8 @@ def test_tangent_is_the_derivative_of_the_residual(approximant, wrinkling, state
     if wrinkling == "roddeman" and integration is not None:
         # Nitsche's Jacobian on relaxed Gauss cells of several points lacks the cell coupling
         # of the traction's second derivative, a term proportional to the gap u - ū on the
-        # clamped edge (tensionfield.nitsche), large at this state that ignores the clamp; the
-        # cell coupling of the bulk tangent is checked with the multiplier field instead
+        # clamped edge (tensionfield.physics.nitsche), large at this state that ignores the clamp;
+        # the cell coupling of the bulk tangent is checked with the multiplier field instead
         boundary = "weak-lagrange"
     problem = small_problem(approximant, wrinkling, integration=integration, boundary=boundary)
     eq = Equilibrium(problem, {})
@@ -99,7 +99,7 @@ def annulus_torsion(approximant, angle=0.92, steps=1, spacing=25.0):
                          ids=["fem", "erkm"])
 def test_newton_converges_quadratically(approximant, capsys):
     """Wrinkled hub torsion: once in the basin each residual is about the square of the last."""
-    from tensionfield.solver import solve
+    from tensionfield.solution.solver import solve
 
     problem = build_problem(load_config(annulus_torsion(approximant, spacing=40.0)))
     solution = solve(problem)
@@ -140,7 +140,7 @@ def test_ordering_and_factorisation(approximant, spacing, banded):
     wrinkled) saddle-point system to round-off."""
     from scipy.sparse.csgraph import reverse_cuthill_mckee
 
-    from tensionfield.linear_solvers import Factorisation, fill_reducing_ordering
+    from tensionfield.solution.linear_solvers import Factorisation, fill_reducing_ordering
 
     raw = {"geometry": {"kind": "rectangle", "size": [1.0, 1.0]},
            "nodes": {"spacing": spacing}, "approximant": approximant,
@@ -168,7 +168,7 @@ def test_ordering_and_factorisation(approximant, spacing, banded):
 def test_gmres_reuse_solves_the_current_tangent():
     """A later tangent solved by GMRES on the previous LU meets LINEAR_TOLERANCE on the current
     matrix, and a tangent too far from the factorised one is factorised afresh."""
-    from tensionfield.newton import LINEAR_TOLERANCE
+    from tensionfield.solution.newton import LINEAR_TOLERANCE
 
     problem = small_problem({"type": "erkm", "degree": 2}, "slack-extended", 1e-6)
     eq = Equilibrium(problem, {})
@@ -195,7 +195,7 @@ def test_convergence_needs_the_energy_norm_too():
     """An increment converges only when the residual AND the energy of the last correction are
     within their tolerances: a tighter energy tolerance costs iterations, and every step ends
     with both criteria met."""
-    from tensionfield.solver import solve
+    from tensionfield.solution.solver import solve
 
     def run(energy_tolerance):
         raw = annulus_torsion({"type": "fem"}, steps=2, spacing=40.0)
@@ -216,7 +216,7 @@ def test_damping_removes_the_state_switching_plateau(capsys):
     iteration corrects mispredicted rows of taut points one cell per iteration (18 solves
     measured); the residual-proportional damping converges in no more than 10 (9 measured),
     and still ends quadratically."""
-    from tensionfield.solver import solve
+    from tensionfield.solution.solver import solve
 
     counts = {}
     for damping in (0.0, 0.1):

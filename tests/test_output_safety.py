@@ -11,7 +11,7 @@ import xarray as xr
 
 from tensionfield.cli import main
 from tensionfield.errors import ConfigError
-from tensionfield.safe_output import atomic_path, failed_path, output_target
+from tensionfield.output.safe_output import atomic_path, failed_path, output_target
 
 from test_cli import COMPRESSED_BAR, SMALL
 
@@ -45,7 +45,7 @@ def test_output_onto_the_config_through_a_symlink_is_refused(config, tmp_path, c
 
 
 def test_a_directory_is_refused_before_any_work(config, tmp_path, capsys, monkeypatch):
-    import tensionfield.solver as solver
+    import tensionfield.solution.solver as solver
 
     def never(*args, **kwargs):
         raise AssertionError("the problem was built although the output is refused")

@@ -16,18 +16,18 @@ import xarray as xr
 import tensionfield as tf
 from tensionfield.cli import main
 from tensionfield.errors import TensionfieldError
-from tensionfield.export import ResultError, cell_state, export_vtu
-from tensionfield.plotting import (
-    STATE_COLOURS,
-    is_sweep,
-    magnification,
-    plot_result,
-    plot_sweep,
-    principal_values,
-    ray_segments,
-    sweep_lines,
-)
-from tensionfield.results import write_dataset
+from tensionfield.output.export import ResultError, cell_state, export_vtu
+from tensionfield.output.plotting import (
+           STATE_COLOURS,
+           is_sweep,
+           magnification,
+           plot_result,
+           plot_sweep,
+           principal_values,
+           ray_segments,
+           sweep_lines,
+       )
+from tensionfield.output.results import write_dataset
 
 ROOT = Path(__file__).resolve().parents[1]
 ANNULUS = ROOT / "studies" / "paper_examples" / "annulus_hub_torsion.toml"
@@ -400,7 +400,7 @@ def test_bad_plot_and_export_requests_exit_2_without_a_traceback(wrinkled, tmp_p
 
 
 def test_panels_put_results_side_by_side(wrinkled, plain, tmp_path):
-    from tensionfield.plotting import plot_panels
+    from tensionfield.output.plotting import plot_panels
 
     out = plot_panels([("ERKM", wrinkled), ("again", wrinkled), ("third", wrinkled)], "beta1",
                       tmp_path / "p.png", columns=2, panel_size=(3.0, 2.5), dpi=50)
@@ -413,7 +413,7 @@ def test_panels_put_results_side_by_side(wrinkled, plain, tmp_path):
 
 def test_roddeman_beta_is_drawn_per_cell(tmp_path):
     """A Roddeman run's β is uniform per cell by definition: drawn per cell, not projected."""
-    from tensionfield.plotting import cell_wise
+    from tensionfield.output.plotting import cell_wise
 
     raw = tomllib.loads(ANNULUS.read_text())
     raw["wrinkling"] = {"type": "roddeman"}

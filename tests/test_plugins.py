@@ -8,17 +8,17 @@ import numpy as np
 
 import pytest
 
-from tensionfield import hookspecs
+from tensionfield.plugin_framework import hookspecs
 from tensionfield.errors import PluginError
-from tensionfield.registry import KINDS, Registry, hookimpl, make_plugin_manager
+from tensionfield.plugin_framework.registry import KINDS, Registry, hookimpl, make_plugin_manager
 from tensionfield.testing.contract import (check_partition_of_unity, check_reproduction,
                                            check_traits, interior_points)
 from tensionfield.testing.fixtures import rectangle_scattered
 
 TOY_PLUGIN = '''
 """A third-party approximant: RKPM of degree 1 under another name."""
-from tensionfield.registry import ApproximantSpec, hookimpl
-from tensionfield.schema import Schema
+from tensionfield.plugin_framework.registry import ApproximantSpec, hookimpl
+from tensionfield.problem.schema import Schema
 from tensionfield_rkpm import RkpmApproximant
 
 

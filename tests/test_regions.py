@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from tensionfield.errors import ConfigError
-from tensionfield.geometry import build_discretisation, segment_distance
-from tensionfield.regions import Region, edge_lengths, outward_normals, select_region
+from tensionfield.problem.geometry import build_discretisation, segment_distance
+from tensionfield.problem.regions import Region, edge_lengths, outward_normals, select_region
 from tensionfield.testing.fixtures import rectangle_scattered
 
 WHERE = "boundary.fixed[0].on"

@@ -9,7 +9,7 @@ import pytest
 import xarray as xr
 
 import tensionfield as tf
-from tensionfield.results import write_dataset
+from tensionfield.output.results import write_dataset
 
 CONTRACT = ["reference_position", "displacement", "point_position", "point_weight", "stress",
             "strain", "reaction", "reaction_moment", "probe_displacement", "iterations",

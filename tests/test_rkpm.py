@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from tensionfield.errors import ApproximationError, ConfigError
-from tensionfield.kernels.monomials import monomial_exponents
-from tensionfield.registry import Registry, make_plugin_manager
+from tensionfield.discretisation.kernels.monomials import monomial_exponents
+from tensionfield.plugin_framework.registry import Registry, make_plugin_manager
 from tensionfield.testing.fixtures import rectangle_grid
 from tensionfield_rkpm import SCHEMA, RkpmApproximant
 

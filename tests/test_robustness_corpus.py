@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tensionfield.config import load_config
-from tensionfield.dynamic_relaxation import relax_steps
-from tensionfield.solver import Solution, build_problem, constraint_reactions, solve
+from tensionfield.problem.config import load_config
+from tensionfield.solution.dynamic_relaxation import relax_steps
+from tensionfield.solution.solver import Solution, build_problem, constraint_reactions, solve
 
 from conftest import check_equilibrium
 

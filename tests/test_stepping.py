@@ -7,11 +7,11 @@ import io
 import numpy as np
 import pytest
 
-import tensionfield.newton as newton
-from tensionfield.config import load_config
+import tensionfield.solution.newton as newton
 from tensionfield.errors import ConfigError
-from tensionfield.progress import StepProgress, step_line
-from tensionfield.solver import build_problem, solve
+from tensionfield.problem.config import load_config
+from tensionfield.solution.progress import StepProgress, step_line
+from tensionfield.solution.solver import build_problem, solve
 
 
 def plate(steps=1, **solver):

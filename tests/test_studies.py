@@ -73,7 +73,7 @@ def test_hub_torsion_study_coarse(tmp_path):
     and the pointwise models agree, and every figure is drawn."""
     import matplotlib.image
 
-    from tensionfield.references import hub_torsion
+    from tensionfield.physics.references import hub_torsion
 
     study = _reproduce()
     study.run_sweeps(["ex4_models"], tmp_path, workers=2, coarse=True)

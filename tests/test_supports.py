@@ -1,10 +1,10 @@
 """Window radii sized per node: a_min_I, the evaluation with it, and its effect on neighbours.
 
 ``support_sizing = "per-node"`` gives node I the window radius ``support * a_min_I``
-(:func:`tensionfield.kernels.support.minimum_support_per_node`); ``"uniform"`` gives every node
-``support * a_min``.  The tests state the bound (every moment matrix in the triangles invertible,
-and not vacuous), polynomial reproduction with per-node radii for the three kernel approximants,
-agreement of the backends, and that per-node windows hold fewer neighbours.
+(:func:`tensionfield.discretisation.kernels.support.minimum_support_per_node`); ``"uniform"`` gives
+every node ``support * a_min``.  The tests state the bound (every moment matrix in the triangles
+invertible, and not vacuous), polynomial reproduction with per-node radii for the three kernel
+approximants, agreement of the backends, and that per-node windows hold fewer neighbours.
 """
 
 from __future__ import annotations
@@ -16,12 +16,13 @@ import pytest
 from scipy.spatial import cKDTree
 
 from tensionfield.errors import ApproximationError, ConfigError
-from tensionfield.geometry import build_discretisation
-from tensionfield.kernels.monomials import monomial_exponents, monomials
-from tensionfield.kernels.support import (UNISOLVENCE_TOL, critical_sets, minimum_support,
-                                          minimum_support_per_node, sample_cover)
-from tensionfield.meshfree import KernelApproximant
-from tensionfield.registry import get_registry
+from tensionfield.problem.geometry import build_discretisation
+from tensionfield.discretisation.kernels.monomials import monomial_exponents, monomials
+from tensionfield.discretisation.kernels.support import (UNISOLVENCE_TOL, critical_sets,
+                                                         minimum_support, minimum_support_per_node,
+                                                         sample_cover)
+from tensionfield.discretisation.meshfree import KernelApproximant
+from tensionfield.plugin_framework.registry import get_registry
 
 from meshfree_cases import needs_numba
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import tensionfield as tf
-from tensionfield import references
+from tensionfield.physics import references
 
 # -- D. Lamé annulus: radial wrinkles around a hole pulled inwards ----------------------------
 R_IN, R_OUT, T_OUT, T_IN = 0.2, 1.0, 1.0, 4.0       # q = T_out R_out² / (T_in R_in) = 1.25

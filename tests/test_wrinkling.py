@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import tensionfield as tf
-from tensionfield.constitutive import LinearElastic
+from tensionfield.physics.constitutive import LinearElastic
 from tensionfield.testing.contract import (ConstitutiveContract,
                                            check_tangent_by_finite_differences, coupled_tangent)
 from tensionfield_wrinkle_models import (SLACK, TAUT, WRINKLED, BetaContinuous, Roddeman,

@@ -1,5 +1,10 @@
 """Parameter sweeps: the full grid of cases of a base config, run in parallel on dask, one
-netCDF file per case and a combined dataset with one dimension per axis."""
+netCDF file per case and a combined dataset with one dimension per axis.
+
+spec          the sweep file: a base config, the axes to vary and what to record
+runner        running the cases on dask.distributed, resumably
+combine       the case files and the combined sweep dataset
+"""
 
 from .combine import STATUS, case_folder, case_record, combine
 from .runner import dask_client, run_sweep

@@ -16,8 +16,8 @@ import numpy as np
 import xarray as xr
 
 from .. import __version__
-from ..config import plain_data
-from ..results import _units, write_dataset
+from ..output.results import _units, write_dataset
+from ..problem.config import plain_data
 from .spec import AXIS_QUANTITIES, Case, Sweep, source_fingerprint
 
 STATUS_MEANINGS = ("done", "failed", "not_run")
@@ -178,7 +178,7 @@ def combine(sweep: Sweep, folder: Path) -> xr.Dataset:
 
 
 def _base_units(sweep: Sweep) -> dict:
-    from ..config import UNITS_SCHEMA
+    from ..problem.config import UNITS_SCHEMA
 
     return UNITS_SCHEMA.validate(dict(sweep.base_raw.get("units", {})), "units")
 

@@ -31,10 +31,10 @@ ProgressSink = Callable[[str], None]
 
 def run_case(case: Case, base_dir: str, path: str) -> str:
     """Solve one case and write its file (runs on a worker); returns its status."""
-    from ..config import load_config
-    from ..newton import IncrementFailed
-    from ..results import to_dataset
-    from ..solver import build_problem, solve
+    from ..output.results import to_dataset
+    from ..problem.config import load_config
+    from ..solution.newton import IncrementFailed
+    from ..solution.solver import build_problem, solve
 
     start = time.perf_counter()
     ds, status, error = None, "done", ""

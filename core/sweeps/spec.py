@@ -34,10 +34,10 @@ from typing import Any
 import attrs
 
 from .. import __version__
-from ..config import (MAX_DEPTH, apply_overrides, load_config, nesting_depth, plain_data,
-                      read_toml)
+from ..problem.config import (MAX_DEPTH, apply_overrides, load_config, nesting_depth, plain_data,
+                              read_toml)
 from ..errors import ConfigError, TensionfieldError
-from ..schema import unknown_key_message
+from ..problem.schema import unknown_key_message
 
 TOP_LEVEL_KEYS = ("base", "set", "axes", "record")
 #: most cases of one sweep
@@ -185,7 +185,7 @@ def source_fingerprint() -> str:
     import importlib
     import sys
 
-    from ..registry import KINDS, get_registry
+    from ..plugin_framework.registry import KINDS, get_registry
 
     registry = get_registry()
     packages = {"tensionfield"} | {

@@ -18,9 +18,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ..discretisation.kernels.monomials import monomials
 from ..errors import ApproximationError
-from ..kernels.monomials import monomials
-from ..registry import get_registry
+from ..plugin_framework.registry import get_registry
 from .fixtures import rectangle_grid, rectangle_scattered
 
 VALUE_TOL = 1e-10
@@ -336,7 +336,7 @@ def check_integrator_exactness(integrator, discretisation):
     area = discretisation.cell_areas().sum()
     assert abs(weights.sum() - area) < 1e-12 * area
     # reference: the degree-5 rule on each cell's 16 sub-triangles (exact up to degree 5)
-    from ..integration import subdivide_triangles, triangle_points
+    from ..discretisation.integration import subdivide_triangles, triangle_points
 
     fine, _ = subdivide_triangles(discretisation.cell_vertices(), 2)
     ref_points, ref_weights, _ = triangle_points(fine, 7)

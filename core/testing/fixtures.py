@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.stats import qmc
 
-from ..discretisation import Discretisation
-from ..geometry import grid_triangles
+from ..discretisation.nodes import Discretisation
+from ..problem.geometry import grid_triangles
 
 
 def rectangle_grid(width: float = 1.0, height: float = 1.0, nx: int = 9, ny: int = 9,

@@ -26,8 +26,8 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from ..constitutive import TAUT, WRINKLED, build_constitutive_model, green_strain
-from ..registry import get_registry
+from ..physics.constitutive import TAUT, WRINKLED, build_constitutive_model, green_strain
+from ..plugin_framework.registry import get_registry
 from .contract import (check_cell_tangent_by_finite_differences, check_response_shapes,
                        check_tangent_by_finite_differences,
                        check_undeformed_state_is_stress_free)

@@ -7,10 +7,10 @@ polynomials of ``degree`` together with their first and second derivatives (Eqs.
 
 from __future__ import annotations
 
-from tensionfield.meshfree import kernel_params
-from tensionfield.recipes import erkm_companions
-from tensionfield.registry import ApproximantSpec, hookimpl
-from tensionfield.schema import Param, Schema
+from tensionfield.discretisation.meshfree import kernel_params
+from tensionfield.discretisation.recipes import erkm_companions
+from tensionfield.plugin_framework.registry import ApproximantSpec, hookimpl
+from tensionfield.problem.schema import Param, Schema
 
 from .approximant import ErkmApproximant
 

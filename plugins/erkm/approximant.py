@@ -30,11 +30,12 @@ scales its window; the monomials are scaled by one length ``a`` for all nodes, t
 ``monomial_scale`` (the mean window radius), which the derivation of ``c_beta`` above needs
 constant.  The shape function ``Psi_i`` is non-zero on the union of the window disc and the
 B-spline support of node ``i``, so the approximant's ``support_radius`` (the radius of the
-support of every shape function, the :class:`~tensionfield.approximant.Approximant` contract) is
-``max(max_i a_i, B-spline reach)``, and the neighbour search uses it.  The neighbours of a point are the nodes
-whose window disc or B-spline box contains it (:meth:`ErkmApproximant.neighbour_boxes`), box
-members first: the B-spline part is evaluated on those leading columns only, and the nodes of the
-search disc outside both supports (exact zeros) are not stored.
+support of every shape function, the :class:`~tensionfield.discretisation.approximant.Approximant`
+contract) is ``max(max_i a_i, B-spline reach)``, and the neighbour search uses it.  The neighbours
+of a point are the nodes whose window disc or B-spline box contains it
+(:meth:`ErkmApproximant.neighbour_boxes`), box members first: the B-spline part is evaluated on
+those leading columns only, and the nodes of the search disc outside both supports (exact zeros) are
+not stored.
 
 With the numba backend, closed knots and derivatives up to the first, the B-spline part and the
 combination run as compiled loops (:mod:`.compiled`); the numpy code here is their reference.
@@ -44,12 +45,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from tensionfield.discretisation import Discretisation
+from tensionfield.discretisation.kernels.monomials import monomials
+from tensionfield.discretisation.kernels.windows import SMOOTH_WINDOWS
+from tensionfield.discretisation.meshfree import KernelApproximant, KernelData
+from tensionfield.discretisation.nodes import Discretisation
+from tensionfield.discretisation.recipes import erkm_companions
 from tensionfield.errors import ApproximationError
-from tensionfield.kernels.monomials import monomials
-from tensionfield.kernels.windows import SMOOTH_WINDOWS
-from tensionfield.meshfree import KernelApproximant, KernelData
-from tensionfield.recipes import erkm_companions
 
 from .bsplines import cardinal_weights
 from .correction import origin_terms
@@ -63,7 +64,7 @@ class ErkmApproximant(KernelApproximant):
     ----------
     discretisation : Discretisation
     degree, support, support_radius, support_sizing, window, chunk_size, backend
-        as for every kernel approximant (:func:`tensionfield.meshfree.kernel_params`)
+        as for every kernel approximant (:func:`tensionfield.discretisation.meshfree.kernel_params`)
     knots : {"auto", "closed", "open"}
         ``"open"``: tensor open-knot B-splines on a rectangle grid (needs ``grid_shape``);
         ``"closed"``: a uniform B-spline kernel about every node (any domain); ``"auto"``: open
@@ -86,8 +87,8 @@ class ErkmApproximant(KernelApproximant):
                  knot_spacing: float | None = None, gradients: str | None = None,
                  backend: str = "auto", support_sizing: str | None = None,
                  recipe: str = "consistent"):
-        # unset keys follow the recipe (tensionfield.recipes): the exact derivative with the
-        # smooth quartic spline window, or the paper's Eq. 49 with its quartic window
+        # unset keys follow the recipe (tensionfield.discretisation.recipes): the exact derivative
+        # with the smooth quartic spline window, or the paper's Eq. 49 with its quartic window
         defaults = erkm_companions({"recipe": recipe, "window": window})["approximant"]
         window = defaults["window"] if window is None else window
         gradients = defaults["gradients"] if gradients is None else gradients

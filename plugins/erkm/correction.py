@@ -2,14 +2,15 @@
 
 The correction coefficients at ``x`` solve ``M(x) b_beta = c_beta - sum_j R_j^(beta)(x) H_j`` for
 every derivative ``beta`` at once (with the Cholesky factor the core's kernel data hold,
-:meth:`tensionfield.meshfree.KernelData.solve`); :func:`origin_terms` builds ``c_beta``.
+:meth:`tensionfield.discretisation.meshfree.KernelData.solve`); :func:`origin_terms` builds
+``c_beta``.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from tensionfield.kernels.monomials import monomials_at_origin
+from tensionfield.discretisation.kernels.monomials import monomials_at_origin
 
 from .rational import DERIVATIVE_ORDERS
 

@@ -14,7 +14,7 @@ import numpy as np
 
 from tensionfield.errors import ApproximationError
 
-from tensionfield.discretisation import Discretisation
+from tensionfield.discretisation.nodes import Discretisation
 
 from .bsplines import cardinal_bspline, greville_abscissae, open_basis, open_uniform_knots
 

@@ -9,8 +9,8 @@
 from __future__ import annotations
 
 from tensionfield.errors import ConfigError
-from tensionfield.registry import ApproximantSpec, hookimpl
-from tensionfield.schema import Param, Schema
+from tensionfield.plugin_framework.registry import ApproximantSpec, hookimpl
+from tensionfield.problem.schema import Param, Schema
 
 from .approximant import FemApproximant
 from .location import CellLocator

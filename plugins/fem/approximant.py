@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from tensionfield.approximant import Approximant, ShapeFunctions
-from tensionfield.discretisation import Discretisation
+from tensionfield.discretisation.approximant import Approximant, ShapeFunctions
+from tensionfield.discretisation.nodes import Discretisation
 from tensionfield.errors import ApproximationError
 
 from .lagrange import DOFS_PER_CELL, SHAPE_FUNCTIONS, cell_geometry, edges_of
@@ -132,8 +132,8 @@ class FemApproximant(Approximant):
 
         ``cells (n,)`` gives the triangle holding each point and skips point location; it is
         checked to contain its point.  Entries ``-1`` (a point of no known cell, as in
-        :class:`~tensionfield.integration.QuadratureRule`) are located.  Each point has ``3`` (P1)
-        or ``6`` (P2) non-zeros.
+        :class:`~tensionfield.discretisation.integration.QuadratureRule`) are located.  Each point
+        has ``3`` (P1) or ``6`` (P2) non-zeros.
         """
         if not 0 <= derivatives <= self.max_derivative_order:
             raise ApproximationError(f"fem offers derivatives of order 0 to "

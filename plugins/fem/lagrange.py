@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tensionfield.discretisation import signed_triangle_areas
+from tensionfield.discretisation.nodes import signed_triangle_areas
 
 #: local vertex pairs of the three edges of a triangle, in the order of the P2 edge dofs
 LOCAL_EDGES = np.array([[0, 1], [1, 2], [2, 0]])

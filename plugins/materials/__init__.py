@@ -40,7 +40,7 @@ __all__ = [
 ]
 
 
-from tensionfield.registry import hookimpl  # noqa: E402
+from tensionfield.plugin_framework.registry import hookimpl  # noqa: E402
 
 
 @hookimpl

@@ -15,8 +15,8 @@ from typing import ClassVar
 import attrs
 import numpy as np
 
-from tensionfield.constitutive import (constant_moduli_response, isotropic_tensor,
-                                       plane_stress_moduli)
+from tensionfield.physics.constitutive import (constant_moduli_response, isotropic_tensor,
+                                               plane_stress_moduli)
 
 from .law import MembraneStress, positive, require
 

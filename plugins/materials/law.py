@@ -11,7 +11,7 @@ A material here is hyperelastic and written in the reference configuration: at G
 
 Frame indifference is built in: everything depends on ``F`` only through ``C = FᵀF``.  A
 constitutive model turns this into the first Piola force ``P = F S`` and the tangent
-``A_iJkL = δ_ik S_JL + F_iI C_IJKL F_kK`` (:func:`tensionfield.constitutive.first_piola`).
+``A_iJkL = δ_ik S_JL + F_iI C_IJKL F_kK`` (:func:`tensionfield.physics.constitutive.first_piola`).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from typing import ClassVar, Protocol
 import numpy as np
 
 # the record and the two maps live in the core, which every plugin shares
-from tensionfield.constitutive import IDENTITY, MembraneStress, first_piola, green_strain
+from tensionfield.physics.constitutive import IDENTITY, MembraneStress, first_piola, green_strain
 
 __all__ = ["IDENTITY", "MembraneMaterial", "MembraneStress", "first_piola", "green_strain",
            "positive", "require"]

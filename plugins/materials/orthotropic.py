@@ -20,7 +20,7 @@ from typing import ClassVar
 import attrs
 import numpy as np
 
-from tensionfield.constitutive import constant_moduli_response
+from tensionfield.physics.constitutive import constant_moduli_response
 
 from .law import MembraneStress, positive, require
 

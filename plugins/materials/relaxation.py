@@ -65,7 +65,7 @@ from __future__ import annotations
 import attrs
 import numpy as np
 
-from tensionfield.constitutive import SLACK, TAUT, WRINKLED, symmetric_eigen
+from tensionfield.physics.constitutive import SLACK, TAUT, WRINKLED, symmetric_eigen
 
 from .law import IDENTITY, MembraneMaterial
 

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from tensionfield.constitutive import LINEAR_ELASTIC_SCHEMA, LinearElastic
-from tensionfield.registry import MaterialSpec
-from tensionfield.schema import Param, Schema
+from tensionfield.physics.constitutive import LINEAR_ELASTIC_SCHEMA, LinearElastic
+from tensionfield.plugin_framework.registry import MaterialSpec
+from tensionfield.problem.schema import Param, Schema
 
 from .isotropic import IsotropicSVK
 from .neo_hookean import NeoHookean

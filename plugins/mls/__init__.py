@@ -5,10 +5,10 @@ Registers the approximant ``"mls"``; the formulation is in :mod:`.moving_least_s
 
 from __future__ import annotations
 
-from tensionfield.meshfree import kernel_params
-from tensionfield.recipes import meshfree_companions
-from tensionfield.registry import ApproximantSpec, hookimpl
-from tensionfield.schema import Schema
+from tensionfield.discretisation.meshfree import kernel_params
+from tensionfield.discretisation.recipes import meshfree_companions
+from tensionfield.plugin_framework.registry import ApproximantSpec, hookimpl
+from tensionfield.problem.schema import Schema
 
 from .approximant import MlsApproximant
 

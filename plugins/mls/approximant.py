@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from typing import ClassVar
 
+from tensionfield.discretisation.kernels.windows import SMOOTH_WINDOWS
+from tensionfield.discretisation.meshfree import KernelApproximant, KernelData
 from tensionfield.errors import ConfigError
-from tensionfield.kernels.windows import SMOOTH_WINDOWS
-from tensionfield.meshfree import KernelApproximant, KernelData
 
 from .moving_least_squares import mls_shape_functions
 
@@ -16,12 +16,12 @@ class MlsApproximant(KernelApproximant):
 
     Parameters
     ----------
-    discretisation : tensionfield.discretisation.Discretisation
+    discretisation : tensionfield.discretisation.nodes.Discretisation
     degree : int
         complete polynomial degree of the basis (reproduced by values and gradients)
     support, support_radius, support_sizing, chunk_size, backend
-        as for :class:`tensionfield.meshfree.KernelApproximant` (window radii per node by
-        default; the monomials use the one ``monomial_scale``)
+        as for :class:`tensionfield.discretisation.meshfree.KernelApproximant` (window radii per
+        node by default; the monomials use the one ``monomial_scale``)
     window : str
         one of ``SMOOTH_WINDOWS``: the derivatives differentiate the window
 

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tensionfield.kernels.monomials import monomials_at_origin
+from tensionfield.discretisation.kernels.monomials import monomials_at_origin
 
 
 def mls_shape_functions(data, degree: int, radius: float, derivatives: int
@@ -32,7 +32,7 @@ def mls_shape_functions(data, degree: int, radius: float, derivatives: int
 
     Parameters
     ----------
-    data : tensionfield.meshfree.KernelData
+    data : tensionfield.discretisation.meshfree.KernelData
         neighbours, basis ``p_i`` (``data.basis``), window and, for derivatives, its gradient
     degree : int
         degree of the basis

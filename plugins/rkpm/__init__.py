@@ -6,10 +6,10 @@ with direct or implicit (synchronised) gradients, see :mod:`.corrected_kernel`.
 
 from __future__ import annotations
 
-from tensionfield.meshfree import kernel_params
-from tensionfield.recipes import meshfree_companions
-from tensionfield.registry import ApproximantSpec, hookimpl
-from tensionfield.schema import Param, Schema
+from tensionfield.discretisation.meshfree import kernel_params
+from tensionfield.discretisation.recipes import meshfree_companions
+from tensionfield.plugin_framework.registry import ApproximantSpec, hookimpl
+from tensionfield.problem.schema import Param, Schema
 
 from .approximant import GRADIENT_MODES, RkpmApproximant
 

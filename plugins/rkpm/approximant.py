@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from typing import ClassVar
 
+from tensionfield.discretisation.kernels.windows import SMOOTH_WINDOWS, WINDOWS
+from tensionfield.discretisation.meshfree import KernelApproximant, KernelData
 from tensionfield.errors import ConfigError
-from tensionfield.kernels.windows import SMOOTH_WINDOWS, WINDOWS
-from tensionfield.meshfree import KernelApproximant, KernelData
 
 from .corrected_kernel import corrected_kernel, direct_gradients, implicit_shape_functions
 
@@ -19,12 +19,12 @@ class RkpmApproximant(KernelApproximant):
 
     Parameters
     ----------
-    discretisation : tensionfield.discretisation.Discretisation
+    discretisation : tensionfield.discretisation.nodes.Discretisation
     degree : int
         complete polynomial degree reproduced (values and gradients)
     support, support_radius, support_sizing, chunk_size, backend
-        as for :class:`tensionfield.meshfree.KernelApproximant` (window radii per node by
-        default; the monomials use the one ``monomial_scale``)
+        as for :class:`tensionfield.discretisation.meshfree.KernelApproximant` (window radii per
+        node by default; the monomials use the one ``monomial_scale``)
     window : str
         window name; must be one of ``SMOOTH_WINDOWS`` when ``gradients == "direct"``
     gradients : {"direct", "implicit"}

@@ -3,7 +3,8 @@
 With scaled monomials ``H_i = H(z_i)``, ``z_i = (x - x_i) / a`` (``a`` the monomial scale, one
 constant length for all nodes: the derivations below differentiate ``z`` with ``a`` fixed),
 window ``phi_i`` (of radius ``a_i`` per node; only ``dphi_i`` sees it) and moment matrix
-``M(x) = sum_i H_i H_i^T phi_i`` (built by :mod:`tensionfield.meshfree`), the corrected kernel is
+``M(x) = sum_i H_i H_i^T phi_i`` (built by :mod:`tensionfield.discretisation.meshfree`), the
+corrected kernel is
 
     Psi_i(x) = H(0)^T M^{-1}(x) H_i phi_i = b^T H_i phi_i,    b = M^{-1} H(0).
 
@@ -37,7 +38,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from tensionfield.kernels.monomials import monomial_exponents, monomials_at_origin
+from tensionfield.discretisation.kernels.monomials import monomial_exponents, monomials_at_origin
 
 
 @lru_cache(maxsize=None)
@@ -81,7 +82,7 @@ def corrected_kernel(data, degree: int) -> tuple[np.ndarray, np.ndarray, np.ndar
 
     Parameters
     ----------
-    data : tensionfield.meshfree.KernelData
+    data : tensionfield.discretisation.meshfree.KernelData
     degree : int
         degree of the basis in ``data``
 

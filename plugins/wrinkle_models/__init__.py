@@ -10,9 +10,9 @@ allowed.  The closed-form classes stay registered as constitutive models (the ol
 
 from __future__ import annotations
 
-from tensionfield.constitutive import LINEAR_ELASTIC_SCHEMA, SLACK, TAUT, WRINKLED
+from tensionfield.physics.constitutive import LINEAR_ELASTIC_SCHEMA, SLACK, TAUT, WRINKLED
 from tensionfield.errors import ConfigError
-from tensionfield.registry import ConstitutiveModelSpec, WrinkleModelSpec, hookimpl
+from tensionfield.plugin_framework.registry import ConstitutiveModelSpec, WrinkleModelSpec, hookimpl
 from tensionfield_materials import IsotropicSVK
 
 from .models import BetaContinuous, Roddeman, SlackExtended, Unrelaxed
@@ -34,8 +34,8 @@ _DESCRIPTIONS = {
 
 
 def relaxation_factory(closed_form, numerical):
-    """A :class:`~tensionfield.registry.WrinkleModelSpec` factory: ``closed_form`` (a class of
-    :mod:`.models`) for the isotropic SVK record, ``numerical`` (its :mod:`.numerical`
+    """A :class:`~tensionfield.plugin_framework.registry.WrinkleModelSpec` factory: ``closed_form``
+    (a class of :mod:`.models`) for the isotropic SVK record, ``numerical`` (its :mod:`.numerical`
     counterpart) for any other material."""
 
     def build(material, *, kinematics: str = "finite", regularization: float = 0.0,

@@ -16,8 +16,8 @@ from typing import ClassVar
 
 import numpy as np
 
-from tensionfield.constitutive import (IDENTITY, CellTangent, ConstitutiveModel,
-                                       MaterialResponse, OutputField)
+from tensionfield.physics.constitutive import (IDENTITY, CellTangent, ConstitutiveModel,
+                                               MaterialResponse, OutputField)
 
 from .relaxed import STATE_MEANINGS, relaxed_response
 
@@ -54,7 +54,7 @@ class RelaxedMembrane(ConstitutiveModel):
         #: fraction of the taut energy kept in every state (0: the exact relaxed energy)
         self.residual_stiffness = float(residual_stiffness)
         #: width (a strain) of the smoothed relaxed energy; 0 is the exact one (the solver's
-        #: continuation lowers it to this configured value, see tensionfield.newton)
+        #: continuation lowers it to this configured value, see tensionfield.solution.newton)
         self.smoothing = self.configured_smoothing = float(smoothing)
 
     def strain(self, F: np.ndarray) -> np.ndarray:
@@ -144,7 +144,7 @@ class Roddeman(RelaxedMembrane):
     rule), every point keeps its own elastic stress, so the higher-order bases keep their
     stiffness: only the mean strain of a cell loses the stiffness across its wrinkles.  The
     tangent is the pointwise elastic one plus the cell coupling ``W_c δĒ_c : (C_rel − C) : δĒ_c``
-    (:class:`~tensionfield.constitutive.CellTangent`).  States, β, ray angles and thickness
+    (:class:`~tensionfield.physics.constitutive.CellTangent`).  States, β, ray angles and thickness
     are reported per cell; stresses per point.  Without ``cells`` each point is its own cell.
     """
 

@@ -20,7 +20,7 @@ from __future__ import annotations
 import attrs
 import numpy as np
 
-from tensionfield.constitutive import TAUT, LinearisedMaterial
+from tensionfield.physics.constitutive import TAUT, LinearisedMaterial
 from tensionfield_materials import numerical_relaxation, unrelaxed_response
 
 from .models import BetaContinuous, Roddeman, SlackExtended, Unrelaxed

@@ -25,7 +25,7 @@ from __future__ import annotations
 import attrs
 import numpy as np
 
-from tensionfield.constitutive import SLACK, STATE_MEANINGS, TAUT, WRINKLED, symmetric_eigen
+from tensionfield.physics.constitutive import SLACK, STATE_MEANINGS, TAUT, WRINKLED, symmetric_eigen
 
 # the state codes and the closed-form eigen-decomposition are shared by every wrinkle model
 __all__ = ["SLACK", "STATE_MEANINGS", "TAUT", "WRINKLED", "RelaxedResponse", "relaxed_response",

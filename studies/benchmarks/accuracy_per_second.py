@@ -59,8 +59,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tests"))
 from elasticity_cases import Timoshenko, error_norms
 
-from tensionfield.config import load_config
-from tensionfield.solver import build_problem, constraint_reactions, solve
+from tensionfield.problem.config import load_config
+from tensionfield.solution.solver import build_problem, constraint_reactions, solve
 
 SR = "shaw-roy-2007"
 METHODS = {

@@ -62,9 +62,9 @@ APPROXIMANTS = {
 
 
 def one(kind: str, spacing: float, steps: int) -> dict:
-    from tensionfield.config import load_config
-    from tensionfield.results import to_dataset
-    from tensionfield.solver import build_problem, solve
+    from tensionfield.output.results import to_dataset
+    from tensionfield.problem.config import load_config
+    from tensionfield.solution.solver import build_problem, solve
 
     start = time.perf_counter()
     problem = build_problem(load_config(config(APPROXIMANTS[kind], spacing, steps)))

@@ -1,4 +1,5 @@
-"""Benchmark: the kinds of :func:`tensionfield.linear_solvers.factorise` on real SPD stiffnesses.
+"""Benchmark: the kinds of :func:`tensionfield.solution.linear_solvers.factorise` on real SPD
+stiffnesses.
 
 Each system is the small-strain stiffness of a 48 x 12 cantilever (plane stress, clamped on the
 left edge, end shear on the right), with the clamp enforced by a penalty, ``K + α GᵀG``
@@ -53,10 +54,10 @@ def build(case: str, nodes: int, boundary: str, path: str) -> dict:
     import numpy as np
     import scipy.sparse as sp
 
-    from tensionfield.config import load_config
-    from tensionfield.constitutive import IDENTITY
-    from tensionfield.linear_solvers import rigid_body_modes
-    from tensionfield.solver import build_problem
+    from tensionfield.physics.constitutive import IDENTITY
+    from tensionfield.problem.config import load_config
+    from tensionfield.solution.linear_solvers import rigid_body_modes
+    from tensionfield.solution.solver import build_problem
 
     start = time.perf_counter()
     approximant, per_spacing = CASES[case]
@@ -105,7 +106,7 @@ def run(path: str, kind: str, tolerance: float) -> dict:
     import numpy as np
     import scipy.sparse as sp
 
-    from tensionfield.linear_solvers import factorise, is_symmetric
+    from tensionfield.solution.linear_solvers import factorise, is_symmetric
 
     saved = np.load(path)
     A = sp.csr_array((saved["data"], saved["indices"], saved["indptr"]),

@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from tensionfield.config import load_config
-from tensionfield.solver import build_problem, solve
+from tensionfield.problem.config import load_config
+from tensionfield.solution.solver import build_problem, solve
 
 E, NU, SIGMA = 1000.0, 0.25, 1.0
 

@@ -33,7 +33,7 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 
 from tensionfield.errors import PluginError  # noqa: E402
-from tensionfield.registry import get_registry  # noqa: E402
+from tensionfield.plugin_framework.registry import get_registry  # noqa: E402
 from tensionfield.testing.fixtures import rectangle_scattered  # noqa: E402
 
 #: (degree, support) cases; the first is the acceptance case

@@ -49,9 +49,9 @@ def _resident_mb() -> float:
 def one(case: str, nodes: int, problem_kind: str = "plate") -> dict:
     import numpy as np
 
-    from tensionfield.config import load_config
-    from tensionfield.meshfree import KernelApproximant, resolve_backend
-    from tensionfield.solver import build_problem, solve
+    from tensionfield.discretisation.meshfree import KernelApproximant, resolve_backend
+    from tensionfield.problem.config import load_config
+    from tensionfield.solution.solver import build_problem, solve
 
     searching = {"seconds": 0.0}
     search = KernelApproximant.neighbours
@@ -70,7 +70,7 @@ def one(case: str, nodes: int, problem_kind: str = "plate") -> dict:
     if approximant["type"] != "fem" and resolve_backend(backend or "auto", name) == "numba":
         import tensionfield_erkm.compiled  # noqa: F401
 
-        import tensionfield.kernels.compiled  # noqa: F401
+        import tensionfield.discretisation.kernels.compiled  # noqa: F401
     jit_s = time.perf_counter() - start
     if problem_kind == "torsion":
         # annulus area π (300² - 50²): a grid spacing that gives about ``nodes`` nodes
@@ -105,7 +105,7 @@ def one(case: str, nodes: int, problem_kind: str = "plate") -> dict:
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     t = solution.timings
     K_nnz = problem.assembler.tangent(solution.steps[-1].response.tangent).nnz
-    from tensionfield.solver import constraint_reactions, stencil_sizes
+    from tensionfield.solution.solver import constraint_reactions, stencil_sizes
 
     _, moment = constraint_reactions(solution, solution.steps[-1])
     return {

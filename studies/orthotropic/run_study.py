@@ -22,8 +22,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 import tensionfield as tf
-from tensionfield.export import state_flags
-from tensionfield.plotting import draw_result
+from tensionfield.output.export import state_flags
+from tensionfield.output.plotting import draw_result
 
 HERE = Path(__file__).resolve().parent
 FILM, FABRIC = HERE / "film.toml", HERE / "fabric.toml"
@@ -111,7 +111,7 @@ def figure(results, output: Path) -> Path:
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    from tensionfield.plotting import STATE_COLOURS
+    from tensionfield.output.plotting import STATE_COLOURS
     handles = [Patch(facecolor=c, edgecolor="k", linewidth=0.5, label=m)
                for m, c in STATE_COLOURS.items()]
     handles += [Line2D([], [], color="k", lw=1.2, label="wrinkled: tension ray"),

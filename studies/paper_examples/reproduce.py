@@ -27,8 +27,8 @@ import xarray as xr
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from tensionfield.plotting import plot_panels, plot_result
-from tensionfield.references import hub_torsion, ray_tangency_error, richardson
+from tensionfield.output.plotting import plot_panels, plot_result
+from tensionfield.physics.references import hub_torsion, ray_tangency_error, richardson
 from tensionfield.sweeps import case_folder, load_sweep, run_sweep
 
 HERE = Path(__file__).resolve().parent

@@ -25,9 +25,9 @@ from pathlib import Path
 import numpy as np
 
 import tensionfield as tf
-from tensionfield.config import apply_overrides, load_config, read_toml
-from tensionfield.newton import IncrementFailed
-from tensionfield.references import hub_torsion
+from tensionfield.physics.references import hub_torsion
+from tensionfield.problem.config import apply_overrides, load_config, read_toml
+from tensionfield.solution.newton import IncrementFailed
 
 #: centres of the patches where the load or the prescribed motion concentrates (per config stem)
 SINGULAR = {

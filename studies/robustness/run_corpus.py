@@ -71,12 +71,12 @@ def run_case(path: Path, basis: str, wrinkling: str, quick: bool,
              boundary: str | None = None) -> dict:
     import numpy as np
 
-    from tensionfield.config import load_config
+    from tensionfield.problem.config import load_config
     from tensionfield.errors import SolverError
-    from tensionfield.newton import IncrementFailed
-    from tensionfield.progress import state_fractions
-    from tensionfield.solver import (Solution, build_problem, constraint_reactions,
-                                     equilibrium_balance, solve)
+    from tensionfield.solution.newton import IncrementFailed
+    from tensionfield.solution.progress import state_fractions
+    from tensionfield.solution.solver import (Solution, build_problem, constraint_reactions,
+                                              equilibrium_balance, solve)
 
     record = {"problem": path.stem, "basis": basis, "wrinkling": wrinkling}
     start = time.perf_counter()

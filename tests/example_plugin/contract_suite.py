@@ -1,7 +1,7 @@
 """The example plugin's contract suite, as its author runs it: ``pytest contract_suite.py``
 with the plugin installed."""
 
-from tensionfield.registry import get_registry
+from tensionfield.plugin_framework.registry import get_registry
 from tensionfield.testing.membranes import MaterialContract, WrinkleModelContract
 
 

@@ -21,10 +21,10 @@ from typing import ClassVar
 import attrs
 import numpy as np
 
-from tensionfield.constitutive import MembraneStress
+from tensionfield.physics.constitutive import MembraneStress
 from tensionfield.errors import ConfigError
-from tensionfield.registry import MaterialSpec, WrinkleModelSpec, hookimpl
-from tensionfield.schema import Param, Schema
+from tensionfield.plugin_framework.registry import MaterialSpec, WrinkleModelSpec, hookimpl
+from tensionfield.problem.schema import Param, Schema
 from tensionfield_wrinkle_models import NumericalSlackExtended
 
 

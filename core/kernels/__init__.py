@@ -1,1 +1,0 @@
-"""Pure, vectorised numerical kernels shared by the approximant plugins."""

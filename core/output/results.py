@@ -1,0 +1,208 @@
+"""The result dataset (CF-conventional xarray) and its atomic netCDF writer.
+
+Variable names are a contract read by studies, sweeps and users' scripts:
+``reference_position``, ``displacement`` (the approximated field at the nodes, not the nodal
+coefficients), ``point_position``, ``point_weight``, ``stress``, ``strain``, ``reaction``,
+``reaction_moment``, ``probe_displacement`` and the solver statistics.
+"""
+
+from __future__ import annotations
+
+import json
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from .. import __version__
+from ..physics.assembly import displacement_gradient
+from ..problem.config import plain_data
+from ..solution.solver import Solution, constraint_reactions
+
+TENSOR_COMPONENTS = ["xx", "yy", "xy"]
+
+
+def _units(quantity: str, units: dict) -> str:
+    length, force = units["length"], units["force"]
+    return {"length": length, "area": f"{length}2", "force": force,
+            "moment": f"{force} {length}", "stress": f"{force} {length}-2",
+            "membrane_force": f"{force} {length}-1", "strain": "1", "dimensionless": "1",
+            "angle": "rad", "flag": "1", "energy": f"{force} {length}", "time": "s"}[quantity]
+
+
+def _strain_energy(problem, step) -> float:
+    """Stored energy ``∫ W(F) dA`` of a step (NaN for a model that offers no energy density)."""
+    rule = problem.rule
+    F = np.eye(2) + displacement_gradient(rule.shape, step.coefficients)
+    try:
+        return float(np.sum(rule.weights * problem.model.energy_density(
+            F, cells=rule.cells, weights=rule.weights)))
+    except NotImplementedError:
+        return float("nan")
+
+
+def _symmetric(tensors: np.ndarray) -> np.ndarray:
+    return np.stack([tensors[..., 0, 0], tensors[..., 1, 1], tensors[..., 0, 1]], axis=-1)
+
+
+def to_dataset(solution: Solution) -> xr.Dataset:
+    """Assemble the CF dataset of a solution."""
+    problem = solution.problem
+    cfg = problem.config
+    units = cfg["units"]
+    u = lambda q: _units(q, units)  # noqa: E731
+    disc, rule = problem.discretisation, problem.rule
+    steps = solution.steps
+    names = problem.constraint_names
+
+    disp = np.stack([problem.node_shape.interpolate(s.coefficients) for s in steps])
+    probe = np.stack([problem.probe_shape.interpolate(s.coefficients) for s in steps])
+    reactions = [constraint_reactions(solution, s) for s in steps]
+    force = np.stack([r[0] for r in reactions]).reshape(len(steps), len(names), 2)
+    moment = np.stack([r[1] for r in reactions]).reshape(len(steps), len(names))
+    energy = np.array([_strain_energy(problem, s) for s in steps])
+
+    data = {
+        "reference_position": (("node", "component"), disc.nodes,
+                               {"units": u("length"), "long_name": "node position in the "
+                                                                   "reference configuration"}),
+        "displacement": (("step", "node", "component"), disp,
+                         {"units": u("length"),
+                          "long_name": "displacement field evaluated at the nodes"}),
+        "displacement_coefficient": (("step", "dof", "component"),
+                                     np.stack([s.coefficients for s in steps]),
+                                     {"units": u("length"),
+                                      "long_name": "coefficients of the approximant's shape "
+                                                   "functions (not nodal displacements unless "
+                                                   "the basis interpolates)"}),
+        "dof_position": (("dof", "component"), problem.approximant.dof_positions,
+                         {"units": u("length"), "long_name": "position of each degree of freedom"}),
+        "cell_node": (("cell", "vertex"), disc.triangles.astype(np.int32),
+                      {"units": "1", "long_name": "node indices of the background triangles"}),
+        "point_position": (("point", "component"), rule.points,
+                           {"units": u("length"), "long_name": "integration point position"}),
+        "point_weight": (("point",), rule.weights,
+                         {"units": u("area"), "long_name": "integration weight"}),
+        "point_cell": (("point",), rule.point_cells.astype(np.int32),
+                       {"units": "1", "long_name": "background cell of the integration point"}),
+        "reaction": (("step", "constraint", "component"), force,
+                     {"units": u("force"), "long_name": "reaction force of the constraint on "
+                                                        "the body"}),
+        "reaction_moment": (("step", "constraint"), moment,
+                            {"units": u("moment"), "long_name": "moment of the reaction forces "
+                             "about the origin, deformed configuration"}),
+        "probe_displacement": (("step", "probe", "component"), probe,
+                               {"units": u("length"), "long_name": "displacement at the probes"}),
+        "probe_position": (("probe", "component"), problem.probe_positions,
+                           {"units": u("length"), "long_name": "probe position"}),
+        "load_factor": (("step",), np.array([s.load_factor for s in steps]),
+                        {"units": "1", "long_name": "load factor"}),
+        "iterations": (("step",), np.array([s.iterations for s in steps], dtype=np.int32),
+                       {"units": "1", "long_name": "Newton iterations (linear solves)"}),
+        "residual_norm": (("step",), np.array([s.residual_history[-1] for s in steps]),
+                          {"units": "1", "long_name": "final relative residual"}),
+        "strain_energy": (("step",), energy,
+                          {"units": u("energy"), "long_name": "stored strain energy"}),
+    }
+    data["cutbacks"] = (("step",), np.array([s.cutbacks for s in steps], dtype=np.int32),
+                        {"units": "1", "long_name": "increment cut-backs"})
+    width = max(max((len(s.increments) for s in steps), default=1), 1)
+    reached = np.full((len(steps), width), np.nan)
+    for k, s in enumerate(steps):
+        reached[k, :len(s.increments)] = s.increments
+    data["increment_load_factor"] = (
+        ("step", "increment"), reached,
+        {"units": "1", "long_name": "load factor of each converged increment of the step "
+                                    "(adaptive stepping; NaN past the step's last)"})
+    data["energy_norm"] = (("step",), np.array([s.energy_history[-1] if s.energy_history
+                                                else 0.0 for s in steps]),
+                           {"units": "1", "long_name": "energy norm |Δd·R| of the last Newton "
+                                                       "increment relative to the first"})
+    for key, field in steps[0].response.fields.items():
+        values = np.stack([s.response.fields[key].values for s in steps])
+        attrs = {"units": u(field.quantity), "long_name": field.long_name,
+                 **{k: v for k, v in field.attributes.items() if k != "dims"}}
+        dims: tuple[str, ...] = ("step", "point")
+        if "dims" in field.attributes:
+            dims += tuple(field.attributes["dims"])
+        elif values.ndim == 4 and values.shape[-2:] == (2, 2):
+            values = _symmetric(values)
+            dims += ("tensor_component",)
+        elif values.ndim == 3 and values.shape[-1] == 2:
+            dims += ("component",)
+        if field.quantity == "flag":
+            attrs.pop("units")
+            values = values.astype(np.int8)
+        data[key] = (dims, values, attrs)
+    if "state" in steps[0].response.fields:
+        data.update(_wrinkling_summaries(problem, steps, data))
+    coords = {
+        "component": ("component", ["x", "y"], {"long_name": "vector component",
+                                                "units": "1"}),
+        "tensor_component": ("tensor_component", TENSOR_COMPONENTS,
+                             {"long_name": "symmetric tensor component", "units": "1"}),
+        "constraint": ("constraint", names, {"long_name": "essential boundary condition",
+                                             "units": "1"}),
+        "probe": ("probe", list(problem.probe_names), {"long_name": "probe", "units": "1"}),
+        "principal": ("principal", ["minor", "major"], {"long_name": "principal value",
+                                                       "units": "1"}),
+        "membrane_state": ("membrane_state", ["taut", "wrinkled", "slack"],
+                           {"long_name": "membrane state", "units": "1"}),
+    }
+    ds = xr.Dataset({k: xr.Variable(*v) for k, v in data.items()}, coords=coords)
+    stamp = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    ds.attrs = {
+        "Conventions": "CF-1.10",
+        "title": "tensionfield membrane analysis",
+        "source": f"tensionfield {__version__}",
+        "history": f"{stamp} tensionfield {__version__} run of {cfg.source}",
+        "software_version": __version__,
+        "tensionfield_config": json.dumps(plain_data(cfg.tables), sort_keys=True),
+        "approximant": json.dumps(problem.approximant.describe(), sort_keys=True),
+        "timings": json.dumps({k: round(v, 6) for k, v in solution.timings.items()}),
+    }
+    return ds
+
+
+def _wrinkling_summaries(problem, steps, data) -> dict:
+    """Area fractions per state and the nodal β fields (L2 projection with the approximant's
+    own shape functions, evaluated at the nodes)."""
+    rule = problem.rule
+    w = rule.weights
+    state = data["state"][1]
+    fractions = np.stack([[np.sum(w * (st == k)) / np.sum(w) for k in range(3)]
+                          for st in state])
+    out = {"area_fraction": (("step", "membrane_state"), fractions,
+                             {"units": "1", "long_name": "area fraction of each membrane state"})}
+    project = l2_projector(rule)
+    for name in ("beta1", "beta2"):
+        nodal = np.stack([problem.node_shape.interpolate(project(values))
+                          for values in data[name][1]])
+        out[f"nodal_{name}"] = (("step", "node"), nodal,
+                                {"units": "1", "long_name": f"{name} projected onto the "
+                                 "approximant (least squares), at the nodes"})
+    return out
+
+
+def l2_projector(rule):
+    """``f -> c`` with ``Σ_J (∫ Ψ_I Ψ_J) c_J = ∫ Ψ_I f``: the least-squares projection of values
+    at the quadrature points onto the approximant (mass matrix factorised once)."""
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
+    N = rule.shape.matrix("values")
+    mass = (N.T @ (N.multiply(rule.weights[:, None]))).tocsc()
+    mass = mass + 1e-12 * float(np.mean(mass.diagonal())) * sp.identity(mass.shape[0])
+    lu = spla.splu(mass.tocsc())
+    return lambda values: lu.solve(N.T @ (rule.weights * values))
+
+
+def write_dataset(ds: xr.Dataset, path: str | Path) -> Path:
+    """Write whole or not at all (:func:`tensionfield.output.safe_output.atomic_path`: a temporary
+    file beside the target, then renamed; symlinks written through; the umask honoured)."""
+    from .safe_output import atomic_path
+
+    with atomic_path(path) as tmp:
+        ds.to_netcdf(tmp, engine="netcdf4")
+    return Path(path)

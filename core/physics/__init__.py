@@ -1,0 +1,12 @@
+"""The physics: constitutive models, the weak form, loads and boundary conditions.
+
+constitutive  the ``ConstitutiveModel`` interface and the linear-elastic plane-stress membrane
+assembly      vectorised assembly of the weak form over a quadrature rule
+loads         point forces, edge tractions and body forces as consistent nodal vectors
+boundary      essential boundary conditions as constraint rows (multipliers or penalty)
+nitsche       Nitsche's method for essential conditions on boundary edges
+references    closed-form tension-field solutions that results are checked against
+
+The modules are imported by their full names (``tensionfield.physics.constitutive``); the
+package re-exports nothing, so that importing one module does not import the others.
+"""

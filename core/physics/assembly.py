@@ -1,0 +1,139 @@
+"""Vectorised assembly of the weak form ``∫ P : ∇η dA`` over a quadrature rule.
+
+Degrees of freedom are interleaved: dof ``I`` carries coefficients ``2I`` (x) and ``2I + 1`` (y).
+The :class:`Assembler` is built once per quadrature rule (shape functions do not change between
+Newton iterations).  With ``B`` the sparse gradient operator (rows: point ``q`` and gradient
+component ``iJ``; ``(B c)_(q,iJ) = ∂u_i/∂X_J(x_q)``) the tangent is ``K = Bᵀ (W A B)``:
+``W A B`` has the fixed pattern of ``B`` widened to both displacement components and is filled
+by one einsum; the product and the summation of duplicates run in scipy's compiled sparse
+matmul.  (Scattering per-point dense blocks through COO was an order of magnitude slower for
+mesh-free supports of 20–60 nodes.)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..discretisation.approximant import ShapeFunctions
+from .constitutive import CellTangent
+
+
+def displacement_gradient(shape: ShapeFunctions, coefficients: np.ndarray) -> np.ndarray:
+    """``H_iJ = ∂u_i/∂X_J`` at the points, ``(n, 2, 2)``, from coefficients ``(n_dofs, 2)``."""
+    return np.einsum("qaJ,qai->qiJ", shape.gradients, coefficients[shape.indices])
+
+
+def gradient_operator(indices: np.ndarray, gradients: np.ndarray, n_dofs: int) -> sp.csr_array:
+    """``B`` ``(4n, 2 n_dofs)``: row ``4q + 2i + J`` gives ``∂u_i/∂X_J`` at point ``q`` from
+    interleaved coefficients (padded shape-function gradients ``(n, k, 2)``)."""
+    n, k = indices.shape
+    comp = np.arange(2)
+    rows = np.broadcast_to(4 * np.arange(n)[:, None, None, None] + 2 * comp[None, None, :, None]
+                           + comp[None, None, None, :], (n, k, 2, 2))
+    cols = np.broadcast_to(2 * indices[:, :, None, None] + comp[None, None, :, None],
+                           (n, k, 2, 2))
+    vals = np.broadcast_to(gradients[:, :, None, :], (n, k, 2, 2))
+    return sp.csr_array((vals.ravel(), (rows.ravel(), cols.ravel())), shape=(4 * n, 2 * n_dofs))
+
+
+def load_vector(shape: ShapeFunctions, forces: np.ndarray) -> np.ndarray:
+    """Consistent vector ``f_(I,i) = Σ_q Ψ_I(x_q) F_i(q)`` of point forces ``(n, 2)`` (already
+    multiplied by their quadrature weights), flat, length ``2 n_dofs``."""
+    local = shape.values[..., None] * forces[:, None, :]
+    rows = (2 * shape.indices[..., None] + np.arange(2)).ravel()
+    return np.bincount(rows, weights=local.ravel(), minlength=2 * shape.n_dofs)
+
+
+class Assembler:
+    """Internal force and tangent over one quadrature rule, with the sparse structure cached."""
+
+    def __init__(self, shape: ShapeFunctions, weights: np.ndarray):
+        if shape.gradients is None:
+            raise ValueError("assembly needs shape-function gradients")
+        self.shape = shape
+        self.weights = np.asarray(weights, dtype=float)
+        n, k = shape.indices.shape
+        self.size = 2 * shape.n_dofs
+        comp = np.arange(2)
+        operator = gradient_operator(shape.indices, shape.gradients, shape.n_dofs)
+        self.gradient_operator_t = operator.T.tocsr()   # Bᵀ
+        del operator
+        # |Bᵀ| shares the index arrays of Bᵀ (only the values are new)
+        g = self.gradient_operator_t
+        self._abs_gradient_operator_t = sp.csr_array((np.abs(g.data), g.indices, g.indptr),
+                                                     shape=g.shape)
+        # pattern of W A B: row 4q + m (m = iJ), columns 2 I_a + k for every a, k
+        index = np.int32 if max(4 * n * 2 * k, self.size) < 2**31 - 1 else np.int64
+        self._wab_indices = np.broadcast_to(
+            (2 * shape.indices[:, None, :, None] + comp[None, None, None, :]),
+            (n, 4, k, 2)).reshape(-1).astype(index)
+        self._wab_indptr = np.arange(0, 4 * n * 2 * k + 1, 2 * k, dtype=index)
+        self._n = n
+
+    def internal_force(self, membrane_force: np.ndarray) -> np.ndarray:
+        """``f_(I,i) = Σ_q w_q P_iJ(q) ∂_J Ψ_I(x_q)``, flat, length ``2 n_dofs``."""
+        weighted = (membrane_force * self.weights[:, None, None]).reshape(-1)
+        return self.gradient_operator_t @ weighted
+
+    def internal_force_magnitude(self, membrane_force: np.ndarray) -> float:
+        """``‖ |Bᵀ| |w P| ‖``: the size of the terms summed into the internal force, which sets
+        its round-off level (interior contributions cancel, the sum can be far smaller)."""
+        weighted = np.abs(membrane_force * self.weights[:, None, None]).reshape(-1)
+        return float(np.linalg.norm(self._abs_gradient_operator_t @ weighted))
+
+    def tangent(self, tangent: np.ndarray, cell_tangent: CellTangent | None = None
+                ) -> sp.csr_array:
+        """``K_(I,i)(K,k) = Σ_q w_q ∂_J Ψ_I A_iJkL ∂_L Ψ_K``, CSR ``(2 n_dofs)²``, plus the
+        coupling of the points of each cell if the model returns one (:class:`CellTangent`)."""
+        out = self._pointwise_tangent(tangent)
+        if cell_tangent is not None:
+            out = (out + self._cell_tangent(cell_tangent)).tocsr()
+            out.sum_duplicates()
+        return out
+
+    def _cell_tangent(self, cell: CellTangent) -> sp.csr_array:
+        """``Σ_c W_c Ḡ_cᵀ ΔC_c Ḡ_c`` (see :meth:`cell_strain_operator`): sparse products only."""
+        strain, area = self.cell_strain_operator(cell)
+        m = len(cell.moduli)
+        four = np.arange(4)
+        block = (area[:, None, None] * np.asarray(cell.moduli).reshape(m, 4, 4))
+        block_rows = np.broadcast_to(4 * np.arange(m)[:, None, None] + four[None, :, None],
+                                     (m, 4, 4))
+        block_cols = np.broadcast_to(4 * np.arange(m)[:, None, None] + four[None, None, :],
+                                     (m, 4, 4))
+        moduli = sp.csr_array((block.ravel(), (block_rows.ravel(), block_cols.ravel())),
+                              shape=(4 * m, 4 * m))
+        return strain.T @ (moduli @ strain)
+
+    def cell_strain_operator(self, cell: CellTangent) -> tuple[sp.csr_array, np.ndarray]:
+        """``Ḡ`` ``(4m, 2 n_dofs)``, rows ``4c + 2I + J``: the variation of the cell-mean Green
+        strain ``Ḡ_c = Σ_(q∈c) (w_q/W_c) L_q B_q``, ``(L_q δH)_IJ = sym(F_qᵀ δH_q)_IJ``, and
+        the cell areas ``W_c``."""
+        n, m = self._n, len(cell.moduli)
+        local = np.asarray(cell.cells)
+        area = np.bincount(local, weights=self.weights, minlength=m)
+        F = np.asarray(cell.deformation_gradient)
+        eye = np.eye(2)
+        strain_map = 0.5 * (np.einsum("qkI,JL->qIJkL", F, eye)
+                            + np.einsum("qkJ,IL->qIJkL", F, eye))
+        count = np.bincount(local, minlength=m)
+        empty = area[local] <= 0            # zero-weight cells: the plain mean of their points
+        share = np.where(empty, 1.0 / np.maximum(count[local], 1),
+                         self.weights / np.where(empty, 1.0, area[local]))
+        values = share[:, None, None] * strain_map.reshape(n, 4, 4)
+        four = np.arange(4)
+        rows = np.broadcast_to(4 * local[:, None, None] + four[None, :, None], (n, 4, 4))
+        cols = np.broadcast_to(4 * np.arange(n)[:, None, None] + four[None, None, :], (n, 4, 4))
+        mean = sp.csr_array((values.ravel(), (rows.ravel(), cols.ravel())), shape=(4 * m, 4 * n))
+        return (mean @ self.gradient_operator_t.T).tocsr(), area   # B: a transposed view
+
+    def _pointwise_tangent(self, tangent: np.ndarray) -> sp.csr_array:
+        n = self._n
+        wa = (np.asarray(tangent) * self.weights[:, None, None, None, None]).reshape(n, 4, 2, 2)
+        data = np.einsum("qmkL,qaL->qmak", wa, self.shape.gradients)
+        wab = sp.csr_array((data.reshape(-1), self._wab_indices, self._wab_indptr),
+                           shape=(4 * n, self.size))
+        out = self.gradient_operator_t @ wab
+        out.sum_duplicates()
+        return out

@@ -1,0 +1,12 @@
+"""The problem definition: the config, and the membrane's domain, nodes, mesh and regions.
+
+config        the TOML config: parsing, ``--set`` overrides and validation of every section
+schema        declarative config schemas: one ``Param`` per key, messages that name the key
+geometry      the ``[geometry]`` and ``[nodes]`` tables: the domain, its nodes and background mesh
+domains       plane domains (polygons, rectangles, annuli): point-in-domain tests, distances
+meshes        triangle meshes read with meshio, with their physical groups
+regions       boundary regions: the nodes and boundary edges an ``on = {...}`` table selects
+
+The modules are imported by their full names (``tensionfield.problem.config``); the package
+re-exports nothing, so that importing one module does not import the others.
+"""

@@ -1,0 +1,562 @@
+"""The TOML config: parsing, ``--set`` overrides, and validation of every section.
+
+A config is data: it is read with :mod:`tomllib` and never executed.  The Python API may put
+callables where the file holds numbers (prescribed displacements, tractions, body forces).
+Validation resolves every component table against its registered schema and fills defaults, so
+the resolved config written to each result states everything the run used.
+"""
+
+from __future__ import annotations
+
+import copy
+import datetime
+import tomllib
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import attrs
+
+from ..errors import ConfigError, PluginError
+from ..physics.constitutive import build_constitutive_model
+from ..plugin_framework.registry import get_registry
+from .schema import Param, Schema, unknown_key_message
+
+SECTIONS = ("geometry", "nodes", "approximant", "material", "wrinkling", "integration",
+            "boundary", "load", "output", "units", "analysis", "solver")
+REQUIRED_SECTIONS = ("geometry", "approximant", "material")
+COMPONENTS = ("x", "y")
+
+
+def _components_check(value) -> str | None:
+    if not value or any(c not in COMPONENTS for c in value) or len(set(value)) != len(value):
+        return 'must be a non-empty list of distinct "x", "y"'
+    return None
+
+
+def _vector_check(length: int):
+    def check(value):
+        if callable(value):
+            return None
+        if len(value) != length or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                                           for v in value):
+            return f"must be a list of {length} numbers"
+        return None
+    return check
+
+
+def _matrix_check(value):
+    if len(value) != 2 or any(not isinstance(r, list) or len(r) != 2 for r in value):
+        return "must be a 2x2 array [[a, b], [c, d]]"
+    return None
+
+
+_REGION = Param("on", dict, doc="the region: {edge=...}, {boundary=...}, {point=[x,y]}, "
+                                "{box=[[x0,y0],[x1,y1]]} or {group=...}")
+_NAME = Param("name", (str, type(None)), None, "a name for this constraint or load")
+
+FIXED_SCHEMA = Schema((_REGION, Param("components", list, ["x", "y"], "constrained components",
+                                      check=_components_check), _NAME))
+DISPLACEMENT_SCHEMA = Schema((
+    _REGION,
+    Param("value", list, [0.0, 0.0], "prescribed displacement [ux, uy] (or a callable X -> u)",
+          check=_vector_check(2), allow_callable=True),
+    Param("gradient", (list, type(None)), None,
+          "optional [[a, b], [c, d]]: u = value + gradient·X", check=_matrix_check),
+    Param("components", list, ["x", "y"], "constrained components", check=_components_check),
+    _NAME))
+ROTATION_SCHEMA = Schema((
+    _REGION,
+    Param("angle_deg", float, doc="rigid rotation of the region (degrees, anticlockwise)"),
+    Param("center", list, [0.0, 0.0], "centre of the rotation [x, y]", check=_vector_check(2)),
+    _NAME))
+BOUNDARY_METHODS = ("auto", "nitsche", "lagrange", "weak-lagrange", "penalty")
+BOUNDARY_SCHEMA = Schema((
+    Param("method", str, "auto", "essential-condition enforcement: nitsche (weak, consistent; "
+          "points are collocated), lagrange (multipliers at the nodes), weak-lagrange "
+          "(multiplier field on the edges), penalty; auto: the approximant's default (nitsche "
+          "for mesh-free bases, lagrange for finite elements)",
+          choices=BOUNDARY_METHODS),
+    Param("nitsche_parameter", float, 20.0, "γ of the Nitsche stabilisation β = γ c0 / h (c0 "
+          "the largest modulus of the membrane, h the boundary edge length)", minimum=0.0,
+          exclusive_minimum=True),
+    Param("penalty", float, 1e8, "penalty factor relative to the mean stiffness diagonal",
+          minimum=0.0, exclusive_minimum=True),
+    Param("fixed", list, [], "fixed regions"),
+    Param("displacement", list, [], "prescribed displacements"),
+    Param("rotation", list, [], "prescribed rigid rotations (exact for large angles)"),
+))
+POINT_LOAD_SCHEMA = Schema((
+    Param("at", list, doc="position [x, y]", check=_vector_check(2)),
+    Param("force", list, doc="force [fx, fy]", check=_vector_check(2)), _NAME))
+TRACTION_SCHEMA = Schema((
+    _REGION,
+    Param("vector", (list, type(None)), None, "traction [tx, ty] per unit length (or callable)",
+          check=_vector_check(2), allow_callable=True),
+    Param("normal", (float, type(None)), None,
+          "normal traction p per unit length; p > 0 pulls along the outward normal",
+          allow_callable=True),
+    Param("quadrature", (int, type(None)), None, "Gauss points per boundary edge (Gauss "
+          "integration; default 4); nodal integration integrates on the points that close its "
+          "cells", minimum=1, maximum=10),
+    _NAME))
+LOAD_SCHEMA = Schema((
+    Param("point", list, [], "point loads"),
+    Param("traction", list, [], "edge tractions"),
+    Param("body", (list, type(None)), None, "body force [bx, by] per unit area (or callable)",
+          check=_vector_check(2), allow_callable=True),
+))
+PROBE_SCHEMA = Schema((Param("name", str, doc="probe name"),
+                       Param("at", list, doc="position [x, y]", check=_vector_check(2))))
+OUTPUT_SCHEMA = Schema((
+    Param("file", str, "result.nc", "result file (netCDF), relative to the config"),
+    Param("probes", list, [], "points where the displacement is reported"),
+))
+UNITS_SCHEMA = Schema((
+    Param("length", str, "m", "length unit of coordinates and displacements (UDUNITS)"),
+    Param("force", str, "N", "force unit (UDUNITS)"),
+))
+ANALYSIS_SCHEMA = Schema((
+    Param("kinematics", str, "finite", "finite (total Lagrangian, Green strain) or small "
+          "(linear)", choices=("small", "finite")),
+))
+WRINKLING_SCHEMA = Schema((
+    Param("type", (str, type(None)), None, "wrinkle model: a registered name (built in: none, "
+          "the plain law with the states classified; roddeman; beta-continuous; "
+          "slack-extended; see tensionfield plugins); absent: the plain law"),
+    Param("residual_stiffness", float, 0.0, "fraction eps of the taut energy kept in every "
+          "state, W = (1 - eps) W_relaxed + eps W_taut, in stress and tangent alike: slack "
+          "and wrinkled zones then carry eps times the unrelaxed stress (compression), which "
+          "changes the answer by O(eps); 0 is the exact tension-field model",
+          minimum=0.0, maximum=0.5),
+    Param("smoothing", float, 0.0, "width (a strain) over which the relaxed energy's kinks "
+          "at the taut/wrinkled/slack transitions are smoothed (C2); changes the answer by "
+          "O(width); 0 is exact (the solver's continuation smooths only on the way)",
+          minimum=0.0),
+))
+
+
+#: most load steps a run may take (each is a full nonlinear solve; their results are stored)
+MAX_STEPS = 10_000
+#: smallest load increment relative to the last (target) load factor that the step loop can
+#: resolve: below it an increment is lost in the round-off of the load factor
+MIN_RELATIVE_INCREMENT = 1e-9
+
+
+def _load_factors_check(value):
+    if value is None:
+        return None
+    if not value or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                            for v in value):
+        return "must be a non-empty list of numbers"
+    if len(value) > MAX_STEPS:
+        return f"must list at most {MAX_STEPS} load factors, {len(value)} given"
+    increments = [b - a for a, b in zip([0.0] + list(value), value)]
+    if any(d <= 0 for d in increments):
+        return "must increase from above 0 (each step's load factor, the last usually 1.0)"
+    target = float(value[-1])
+    k = min(range(len(increments)), key=increments.__getitem__)
+    if increments[k] < MIN_RELATIVE_INCREMENT * target:
+        where = (f"the first is only {increments[k]:.3g}" if k == 0 else
+                 f"factors {k - 1} and {k} differ by only {increments[k]:.3g}")
+        return (f"must increase in steps of at least {MIN_RELATIVE_INCREMENT:g} of the last "
+                f"({target:g}), but {where}: drop the repeated or tiny step")
+    return None
+
+
+SOLVER_SCHEMA = Schema((
+    Param("type", str, "newton", "newton: Newton-Raphson with adaptive increments; "
+          "dynamic-relaxation: explicit fictitious dynamics with kinetic damping (Barnes), no "
+          "tangent solve (slower, but needs no invertible tangent)",
+          choices=("newton", "dynamic-relaxation")),
+    Param("relaxation_tolerance", float, 1e-8, "dynamic relaxation: relative residual at "
+          "which a load step has converged (it converges linearly)", minimum=0.0,
+          exclusive_minimum=True),
+    Param("relaxation_iterations", int, 200_000, "dynamic relaxation: time steps per load "
+          "step before giving up", minimum=1, maximum=100_000_000),
+    Param("steps", int, 1, "number of equal load steps", minimum=1, maximum=MAX_STEPS),
+    Param("load_factors", (list, type(None)), None, "explicit increasing load factors "
+          "(instead of steps)", check=_load_factors_check),
+    Param("tolerance", float, 1e-10, "relative residual tolerance (‖R‖ over the largest of "
+          "the external, internal and reaction force norms; constraint violation alike)",
+          minimum=0.0, exclusive_minimum=True),
+    Param("energy_tolerance", float, 1e-10, "energy-norm tolerance: an increment has converged "
+          "when the relative residual <= tolerance AND the energy |Δd·R| of the last Newton "
+          "correction, relative to the first of the increment, <= energy_tolerance (so at least "
+          "two corrections; the energy falls like the square of the residual, and the default "
+          "binds only where a small residual still moves the membrane far: near-free wrinkled "
+          "or slack directions)", minimum=0.0, exclusive_minimum=True),
+    Param("max_iterations", int, 50, "Newton iterations (linear solves) per increment and "
+          "continuation level", minimum=1, maximum=10_000),
+    Param("line_search", bool, True, "globalisation by the total potential energy: a "
+          "Newton correction must decrease it (energy line search, Armijo), and the ratio of "
+          "the actual to the predicted decrease adapts the Levenberg-Marquardt shift (a trust "
+          "region); false: full Newton steps"),
+    Param("damping", float, 0.1, "initial Levenberg-Marquardt gain theta: the system is "
+          "K + mu K0, mu = theta * min(r, 1) (r the relative residual, K0 the undeformed "
+          "tangent), theta adapted by the energy ratio and carried between increments; "
+          "mu vanishes with r, so the final convergence stays quadratic", minimum=0.0),
+    Param("fallback", str, "dynamic-relaxation", "when Newton and its continuation fail "
+          "an increment: dynamic-relaxation relaxes it by kinetic damping (no tangent solve) "
+          "and Newton finishes from there; none: cut back at once (penalty conditions "
+          "always)", choices=("dynamic-relaxation", "none")),
+    Param("fallback_iterations", int, 20_000, "time steps the dynamic-relaxation fallback "
+          "may take per increment", minimum=1, maximum=100_000_000),
+    Param("continuation", bool, True, "when an increment fails with the exact relaxed "
+          "energy, solve it again through smoothed energies whose band (a strain) is driven "
+          "to zero, the last solve exact (wrinkle models only); then cut back"),
+    Param("linear_solver", str, "auto", "auto: sparse Cholesky (CHOLMOD, the optional extra "
+          "tensionfield[cholmod]) for symmetric positive definite Newton systems (small strain "
+          "with Nitsche conditions), else LU; lu: SuperLU; cholesky: CHOLMOD; amg: pyamg "
+          "preconditioned CG (symmetric positive definite only)",
+          choices=("auto", "lu", "cholesky", "amg")),
+    Param("max_cutbacks", int, 8, "halvings of a failing increment before giving up",
+          minimum=0, maximum=40),
+    Param("regularization", float, 0.0, "fraction of the taut tangent added where a wrinkled "
+          "or slack state carries no stiffness (tangent only, stresses unchanged: an "
+          "inconsistent tangent, Newton then converges linearly; the shift of the "
+          "Levenberg-Marquardt globalisation already keeps the systems regular)",
+          minimum=0.0, maximum=1.0),
+))
+
+
+@attrs.frozen
+class Config:
+    """A validated config: every section resolved, defaults filled in.
+
+    ``tables`` maps section name to its resolved table; ``base_dir`` resolves relative paths.
+    """
+
+    tables: Mapping[str, Any]
+    base_dir: Path = Path(".")
+    source: str = "<dict>"
+
+    def __getitem__(self, section: str) -> Any:
+        return self.tables[section]
+
+    def output_path(self) -> Path:
+        return self.base_dir / self.tables["output"]["file"]
+
+
+#: deepest nesting of arrays and tables a config may hold (the deepest valid one is 4: a box
+#: region of a traction in an array of tables)
+MAX_DEPTH = 32
+#: largest config or sweep file read (a 2000-vertex polygon is about 100 kB)
+MAX_FILE_BYTES = 16 * 2**20
+_BOM = b"\xef\xbb\xbf"
+
+
+def nesting_depth(value: Any) -> int:
+    """Depth of nested arrays and tables (a scalar is 0, ``[1, [2]]`` is 2); iterative, so a
+    hostile document cannot exhaust the interpreter's stack.
+
+    >>> nesting_depth(3.0), nesting_depth([1.0, [2.0]]), nesting_depth({"a": {"b": []}})
+    (0, 2, 3)
+    """
+    depth, level = 0, [value]
+    while True:
+        containers = [v for v in level if isinstance(v, (list, tuple, Mapping))]
+        if not containers:
+            return depth
+        depth += 1
+        level = [v for item in containers
+                 for v in (item.values() if isinstance(item, Mapping) else item)]
+
+
+def parse_toml(text: str, where: str) -> dict:
+    """Parse TOML text; every fault is a :class:`ConfigError` naming ``where``."""
+    try:
+        document = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{where}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(f"{where}: arrays or tables nested too deeply to parse; a config "
+                          f"nests at most {MAX_DEPTH} levels") from None
+    if nesting_depth(document) > MAX_DEPTH:
+        raise ConfigError(f"{where}: arrays or tables nested more than {MAX_DEPTH} levels deep; "
+                          f"no config key takes that: flatten the value")
+    return document
+
+
+def read_toml(path: str | Path) -> dict:
+    """Read a TOML file (UTF-8, a leading byte-order mark allowed)."""
+    path = Path(path)
+    if not path.exists():
+        raise ConfigError(f"config file {str(path)!r} does not exist")
+    if not path.is_file():
+        raise ConfigError(f"{str(path)!r} is not a regular file; give the path of a TOML file")
+    size = path.stat().st_size
+    if size > MAX_FILE_BYTES:
+        raise ConfigError(f"{path}: {size / 2**20:.0f} MiB is too large for a config (at most "
+                          f"{MAX_FILE_BYTES // 2**20} MiB); put large data in a mesh file "
+                          f"(geometry.kind = \"mesh\")")
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot be read ({exc.strerror or exc})") from None
+    if data.startswith(_BOM):
+        data = data[len(_BOM):]
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data[:exc.start].count(b"\n") + 1
+        raise ConfigError(f"{path}: not UTF-8 text (byte 0x{data[exc.start]:02x} on line "
+                          f"{line}); save the file as UTF-8") from None
+    return parse_toml(text, str(path))
+
+
+#: keys that are alternatives to each other: an override of one replaces the other
+ALTERNATIVES = {("solver", "load_factors"): ("solver", "steps"),
+                ("solver", "steps"): ("solver", "load_factors"),
+                ("nodes", "spacing"): ("nodes", "count"), ("nodes", "count"): ("nodes", "spacing")}
+
+
+def apply_overrides(raw: dict, overrides: list[str] | tuple[str, ...]) -> dict:
+    """Apply ``section.key=value`` overrides (value in TOML syntax, bare words as strings).
+
+    An override of one of two alternative keys (:data:`ALTERNATIVES`: ``solver.steps`` or
+    ``solver.load_factors``, ``nodes.spacing`` or ``nodes.count``) replaces the other one of
+    the file; both given in one place is an error of validation.
+
+    >>> apply_overrides({"solver": {"steps": 5}}, ["solver.load_factors=[0.5, 1.0]"])
+    {'solver': {'load_factors': [0.5, 1.0]}}
+    """
+    out = copy.deepcopy(raw)
+    overridden = {tuple(part.strip() for part in item.split("=", 1)[0].split("."))
+                  for item in overrides if isinstance(item, str)}
+    for key in overridden:
+        other = ALTERNATIVES.get(key)
+        if other is not None and other not in overridden and isinstance(out.get(other[0]), dict):
+            out[other[0]].pop(other[1], None)
+    for item in overrides:
+        if not isinstance(item, str) or "=" not in item:
+            raise ConfigError(f"--set {item!r}: use section.key=value")
+        key, text = item.split("=", 1)
+        path = [part.strip() for part in key.split(".")]
+        if len(path) < 2 or not all(path):
+            raise ConfigError(f"--set {item!r}: the key must be section.key, e.g. approximant.type")
+        try:
+            value = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = text.strip()
+        except RecursionError:
+            raise ConfigError(f"--set {item!r}: the value nests arrays or tables too deeply "
+                              f"(at most {MAX_DEPTH} levels)") from None
+        if nesting_depth(value) > MAX_DEPTH:
+            raise ConfigError(f"--set {item!r}: the value nests arrays or tables more than "
+                              f"{MAX_DEPTH} levels deep")
+        table = out
+        for part in path[:-1]:
+            table = table.setdefault(part, {})
+            if not isinstance(table, dict):
+                raise ConfigError(f"--set {item!r}: {part!r} is not a table")
+        table[path[-1]] = value
+    return out
+
+
+def load_config(source: str | Path | Mapping, overrides: list[str] | tuple[str, ...] = (),
+                base_dir: str | Path | None = None) -> Config:
+    """Read (if a path), override and validate a config."""
+    if isinstance(source, Mapping):
+        raw, where = dict(source), "<dict>"
+        root = Path(base_dir) if base_dir is not None else Path(".")
+    else:
+        raw, where = read_toml(source), str(source)
+        root = Path(base_dir) if base_dir is not None else Path(source).resolve().parent
+    raw = apply_overrides(raw, overrides)
+    return Config(validate(raw), root, where)
+
+
+def _component_table(raw: Mapping, section: str, kind: str, default_type: str | None = None
+                     ) -> dict:
+    table = _table(raw, section)
+    name = table.pop("type", default_type)
+    if name is None:
+        raise ConfigError(f"[{section}] needs a type (registered: "
+                          f"{', '.join(get_registry().names(kind))})")
+    if not isinstance(name, str):
+        raise ConfigError(f"{section}.type must be a name (a string), got {name!r}; registered: "
+                          f"{', '.join(get_registry().names(kind))}")
+    try:
+        spec = get_registry().get(kind, name)
+    except PluginError as exc:
+        raise ConfigError(f"[{section}] type: {exc}") from None
+    resolved = spec.schema.validate(table, section)
+    return {"type": name, **resolved}
+
+
+def _material_table(raw: Mapping) -> dict:
+    """``[material]``: a registered material (``tensionfield_materials``) or, for the older
+    hook, a registered constitutive model, its keys validated by its schema."""
+    registry = get_registry()
+    table = _table(raw, "material")
+    name = table.get("type")
+    if isinstance(name, str) and name not in registry.names("material") \
+            and name in registry.names("constitutive"):
+        return _component_table(raw, "material", "constitutive")
+    if isinstance(name, str) and name not in registry.names("material"):
+        try:
+            registry.get("material", name)
+        except PluginError as exc:
+            raise ConfigError(f"[material] type: {exc}; constitutive models without wrinkling: "
+                              f"{', '.join(registry.names('constitutive'))}") from None
+    return _component_table(raw, "material", "material")
+
+
+def _wrinkling_table(raw: Mapping) -> dict:
+    """``[wrinkling]``: the common keys, then the wrinkle model's own (its schema)."""
+    table = _table(raw, "wrinkling")
+    name = table.get("type")
+    if name is None or not isinstance(name, str):
+        return WRINKLING_SCHEMA.validate(table, "wrinkling")
+    try:
+        spec = get_registry().get("wrinkle_model", name)
+    except PluginError as exc:
+        raise ConfigError(f"[wrinkling] type: {exc}") from None
+    own = tuple(spec.schema.names())
+    common = WRINKLING_SCHEMA.validate(table, "wrinkling", ignore=own)
+    return {**common, **spec.schema.validate({k: v for k, v in table.items() if k in own},
+                                             "wrinkling")}
+
+
+def _table(raw: Mapping, section: str) -> dict:
+    """A copy of section ``section`` of the raw config (``{}`` when absent)."""
+    table = raw.get(section, {})
+    if not isinstance(table, Mapping):
+        raise ConfigError(f"[{section}] must be a table (section.key = value lines under "
+                          f"[{section}]), got {table!r}")
+    return dict(table)
+
+
+def validate(raw: Mapping) -> dict:
+    """Validate a raw config mapping; return the resolved tables."""
+    from .geometry import check_positions, validate_geometry_tables
+
+    if not isinstance(raw, Mapping):
+        raise ConfigError("a config must be a table of sections")
+    for section in raw:
+        if section not in SECTIONS:
+            raise ConfigError(unknown_key_message(section, list(SECTIONS), ""))
+    for section, table in raw.items():
+        if not isinstance(table, Mapping):
+            raise ConfigError(f"[{section}] must be a table (key = value lines under a "
+                              f"[{section}] header), got {section} = {table!r}")
+    for section in REQUIRED_SECTIONS:
+        if section not in raw:
+            raise ConfigError(f"the config has no [{section}] section; add one")
+    tables: dict[str, Any] = {}
+    tables["geometry"], tables["nodes"] = validate_geometry_tables(
+        raw["geometry"], raw.get("nodes", {}))
+    tables["approximant"] = _component_table(raw, "approximant", "approximant")
+    tables["material"] = _material_table(raw)
+    companions = approximant_companions(tables["approximant"])
+    for key, value in companions.get("approximant", {}).items():
+        if tables["approximant"].get(key, value) is None:
+            tables["approximant"][key] = value
+    tables["integration"] = _integration_table(raw, companions)
+    boundary = BOUNDARY_SCHEMA.validate(raw.get("boundary", {}), "boundary")
+    if boundary["method"] == "auto":
+        boundary["method"] = companions["boundary"]["method"]
+    boundary["fixed"] = _validate_list(boundary["fixed"], FIXED_SCHEMA, "boundary.fixed")
+    boundary["displacement"] = _validate_list(boundary["displacement"], DISPLACEMENT_SCHEMA,
+                                              "boundary.displacement")
+    boundary["rotation"] = _validate_list(boundary["rotation"], ROTATION_SCHEMA,
+                                          "boundary.rotation")
+    tables["boundary"] = boundary
+    load = LOAD_SCHEMA.validate(raw.get("load", {}), "load")
+    load["point"] = _validate_list(load["point"], POINT_LOAD_SCHEMA, "load.point")
+    load["traction"] = _validate_list(load["traction"], TRACTION_SCHEMA, "load.traction")
+    for k, t in enumerate(load["traction"]):
+        if (t["vector"] is None) == (t["normal"] is None):
+            raise ConfigError(f"load.traction[{k}] needs exactly one of vector = [tx, ty] or "
+                              f"normal = p")
+    if tables["integration"]["type"] != "gauss":
+        for k, t in enumerate(load["traction"]):
+            if t["quadrature"] is not None:
+                raise ConfigError(
+                    f"load.traction[{k}].quadrature applies to [integration] type = \"gauss\"; "
+                    f"{tables['integration']['type']} integration integrates tractions on the "
+                    f"points that close its cells (remove the key)")
+    tables["load"] = load
+    output = OUTPUT_SCHEMA.validate(raw.get("output", {}), "output")
+    output["probes"] = _validate_list(output["probes"], PROBE_SCHEMA, "output.probes")
+    names = [p["name"] for p in output["probes"]]
+    if len(set(names)) != len(names):
+        raise ConfigError(f"output.probes: probe names must be distinct, got {names}")
+    tables["output"] = output
+    check_positions(tables["geometry"], point_positions(tables))
+    tables["units"] = UNITS_SCHEMA.validate(raw.get("units", {}), "units")
+    tables["analysis"] = ANALYSIS_SCHEMA.validate(raw.get("analysis", {}), "analysis")
+    tables["solver"] = SOLVER_SCHEMA.validate(raw.get("solver", {}), "solver")
+    if tables["solver"]["load_factors"] is not None and "steps" in raw.get("solver", {}):
+        raise ConfigError(f"give one of solver.steps (equal steps) and solver.load_factors "
+                          f"(explicit factors), not both: steps = {raw['solver']['steps']!r} "
+                          f"would be ignored; remove one")
+    tables["wrinkling"] = _wrinkling_table(raw)
+    for key in ("residual_stiffness", "smoothing"):
+        if tables["wrinkling"]["type"] is None and tables["wrinkling"][key] != 0.0:
+            raise ConfigError(f"[wrinkling] {key} applies to a wrinkle model, and [wrinkling] "
+                              f"type is not set: set type = \"slack-extended\" (or "
+                              f"\"roddeman\", \"beta-continuous\") or remove {key}")
+    # the material and wrinkle model built once, cheaply: the material's own validation (an
+    # orthotropic stiffness that is not positive definite, ...) and what a wrinkle model cannot
+    # honour for it are refused here, before any work
+    build_constitutive_model(tables["material"], tables["wrinkling"],
+                             tables["analysis"]["kinematics"], tables["solver"]["regularization"])
+    if not boundary["fixed"] and not boundary["displacement"] and not boundary["rotation"]:
+        raise ConfigError("[boundary] constrains nothing: add a [[boundary.fixed]] or "
+                          "[[boundary.displacement]] region, or the problem has rigid-body modes")
+    return tables
+
+
+def point_positions(tables: Mapping) -> dict[str, Any]:
+    """``{config key: [x, y]}`` of every point load and probe of resolved tables (for
+    :func:`tensionfield.problem.geometry.check_positions`)."""
+    positions = {f"load.point[{k}].at": p["at"] for k, p in enumerate(tables["load"]["point"])}
+    positions.update({f"output.probes[{k}].at": p["at"]
+                      for k, p in enumerate(tables["output"]["probes"])})
+    return positions
+
+
+def approximant_companions(approximant: Mapping) -> dict:
+    """The integrator and boundary method an approximant declares for its resolved table (its
+    spec's ``companions``): ``{"integration": {...}, "boundary": {"method": ...}}``."""
+    spec = get_registry().get("approximant", approximant["type"])
+    if spec.companions is None:
+        return {"integration": {"type": "gauss"}, "boundary": {"method": "lagrange"}}
+    return spec.companions(approximant)
+
+
+def _integration_table(raw: Mapping, companions: Mapping) -> dict:
+    """``[integration]``: as given, or the approximant's companion integrator where the type is
+    absent or ``"auto"`` (the companion's keys are defaults, the user's win)."""
+    table = _table(raw, "integration")
+    if table.get("type", "auto") != "auto":
+        return _component_table({"integration": table}, "integration", "integrator")
+    table.pop("type", None)
+    merged = {**companions["integration"], **table}
+    try:
+        return _component_table({"integration": merged}, "integration", "integrator")
+    except ConfigError as exc:
+        raise ConfigError(f"{exc} (the integrator defaults to {merged['type']!r} for this "
+                          f"approximant; set [integration] type = \"gauss\" to use Gauss "
+                          f"cells)") from None
+
+
+def _validate_list(items, schema: Schema, where: str) -> list[dict]:
+    if not isinstance(items, list):
+        raise ConfigError(f"{where} must be an array of tables ([[{where}]])")
+    return [schema.validate(item, f"{where}[{k}]") for k, item in enumerate(items)]
+
+
+def plain_data(value: Any) -> Any:
+    """The resolved config as JSON-able data (callables by their qualified name)."""
+    if isinstance(value, Mapping):
+        return {str(k): plain_data(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [plain_data(v) for v in value]
+    if callable(value):
+        return f"<callable {getattr(value, '__qualname__', repr(value))}>"
+    if isinstance(value, (datetime.date, datetime.time)):   # TOML dates and times
+        return value.isoformat()
+    return value

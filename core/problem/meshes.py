@@ -1,0 +1,122 @@
+"""Triangle meshes read with meshio (any format it reads), with their physical groups."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+from pathlib import Path
+
+import attrs
+import meshio
+import numpy as np
+
+from ..discretisation.nodes import Discretisation, signed_triangle_areas
+from ..errors import ApproximationError, ConfigError
+
+_TRIANGLES = ("triangle", "triangle6", "triangle7")
+_LINES = ("line", "line3")
+_DIMENSION = {"vertex": 0, "line": 1, "line3": 1, "triangle": 2, "triangle6": 2, "triangle7": 2,
+              "quad": 2, "quad8": 2, "quad9": 2}
+
+
+def read_mesh(path: Path | str) -> Discretisation:
+    """A discretisation from a triangle mesh file (any meshio format).
+
+    Nodes are the corner points of the ``triangle`` (and ``triangle6``) cells, renumbered in file
+    order; other points are dropped.  Physical groups (gmsh ``field_data`` with
+    ``gmsh:physical`` cell data, or ``cell_sets``) give ``node_groups[name]`` (the nodes of the
+    group's cells) and, for groups with line cells, ``edge_groups[name]`` (the boundary edges that
+    are lines of the group).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"geometry.file: mesh file {str(path)!r} not found; check the path "
+                          f"(relative paths are resolved against the config file's folder)")
+    log = io.StringIO()
+    try:   # meshio prints and raises many types (even SystemExit) for unreadable files
+        with contextlib.redirect_stdout(log), contextlib.redirect_stderr(log):
+            mesh = meshio.read(path)
+    except (Exception, SystemExit) as exc:
+        reason = " ".join(log.getvalue().split()) if isinstance(exc, SystemExit) else str(exc)
+        raise ConfigError(f"geometry.file: cannot read mesh {str(path)!r}: {reason or exc!r}; "
+                          f"give a mesh in a format meshio reads (gmsh .msh, .vtu, ...)") from exc
+    points = np.asarray(mesh.points, float)
+    if points.ndim != 2 or points.shape[1] < 2:
+        raise ConfigError(f"geometry.file: mesh {path.name!r} has no 2-D points (point array of "
+                          f"shape {points.shape}); export a plane mesh")
+    if (bad := np.flatnonzero(~np.isfinite(points).all(axis=1))).size:
+        raise ConfigError(f"geometry.file: mesh {path.name!r} has {bad.size} point(s) with a "
+                          f"non-finite coordinate (first: point {int(bad[0])}, "
+                          f"{points[bad[0]].tolist()}); repair the mesh")
+    scale = float(np.ptp(points[:, :2], axis=0).max()) if len(points) else 1.0
+    if points.shape[1] > 2 and np.ptp(points[:, 2]) > 1e-9 * max(scale, 1e-300):
+        raise ConfigError(f"geometry.file: mesh {path.name!r} is not plane (its z coordinates "
+                          f"vary); export a mesh in the x-y plane")
+    blocks = [np.asarray(b.data)[:, :3] for b in mesh.cells if b.type in _TRIANGLES]
+    if not blocks or not sum(map(len, blocks)):
+        found = ", ".join(sorted({b.type for b in mesh.cells})) or "none"
+        raise ConfigError(f"geometry.file: mesh {path.name!r} has no triangle cells (cell types "
+                          f"found: {found}); export a triangle mesh")
+    corners = np.concatenate(blocks).astype(np.int64)
+    if (bad := np.flatnonzero(((corners < 0) | (corners >= len(points))).any(axis=1))).size:
+        raise ConfigError(f"geometry.file: mesh {path.name!r}: triangle {int(bad[0])} refers to "
+                          f"points {corners[bad[0]].tolist()} but the mesh has {len(points)} "
+                          f"points (indices 0 to {len(points) - 1}); repair the mesh")
+    from .geometry import memory_estimate, node_limit
+
+    limit = node_limit()
+    if len(points) > limit:
+        raise ConfigError(f"geometry.file: mesh {path.name!r} has {len(points)} points, needing "
+                          f"at least {memory_estimate(len(points))} of memory; this machine has "
+                          f"room for {limit} nodes: use a coarser mesh")
+    used, inverse = np.unique(corners, return_inverse=True)
+    nodes, triangles = points[used, :2], inverse.reshape(corners.shape)
+    renumber = np.full(len(points), -1, np.int64)
+    renumber[used] = np.arange(len(used))
+    twice_area = 2.0 * np.abs(signed_triangle_areas(nodes[triangles]))
+    if (flat := np.flatnonzero(twice_area <= 1e-12 * scale**2)).size:
+        raise ConfigError(f"geometry.file: mesh {path.name!r} has {flat.size} triangle(s) of zero "
+                          f"area (first: cell {int(flat[0])}); repair the mesh")
+    groups = _physical_groups(mesh)
+    try:
+        disc = Discretisation.from_nodes(nodes, triangles, kind="mesh", description={
+            "kind": "mesh", "file": str(path), "groups": sorted(groups)})
+    except ApproximationError as exc:
+        raise ConfigError(f"geometry.file: mesh {path.name!r}: {exc}") from exc
+    node_groups, edge_groups = {}, {}
+    boundary = np.sort(disc.boundary_edges, axis=1)
+    boundary_key = boundary[:, 0] * len(nodes) + boundary[:, 1]
+    for name, cells in groups.items():
+        ids = renumber[np.concatenate([c.ravel() for _, c in cells])]
+        node_groups[name] = np.unique(ids[ids >= 0])
+        lines = [renumber[c[:, :2]] for kind, c in cells if kind in _LINES]
+        if lines:
+            lines = np.sort(np.concatenate(lines), axis=1)
+            lines = lines[(lines >= 0).all(axis=1)]
+            key = lines[:, 0] * len(nodes) + lines[:, 1]
+            edge_groups[name] = np.flatnonzero(np.isin(boundary_key, key))
+    return attrs.evolve(disc, node_groups=node_groups, edge_groups=edge_groups)
+
+
+def _physical_groups(mesh) -> dict[str, list[tuple[str, np.ndarray]]]:
+    """``name -> [(cell type, connectivity), ...]`` from gmsh physical tags and ``cell_sets``."""
+    groups: dict[str, list] = {}
+    physical = mesh.cell_data.get("gmsh:physical")
+    if physical is not None:
+        for name, value in (mesh.field_data or {}).items():
+            value = np.atleast_1d(value)
+            if len(value) < 2:
+                continue
+            tag, dim = int(value[0]), int(value[1])
+            for block, tags in zip(mesh.cells, physical):
+                if _DIMENSION.get(block.type) == dim:
+                    cells = np.asarray(block.data)[np.asarray(tags) == tag]
+                    if len(cells):
+                        groups.setdefault(name, []).append((block.type, cells))
+    for name, per_block in (mesh.cell_sets or {}).items():
+        if name.startswith("gmsh:"):
+            continue
+        for block, index in zip(mesh.cells, per_block):
+            if index is not None and len(index):
+                groups.setdefault(name, []).append((block.type, np.asarray(block.data)[index]))
+    return groups

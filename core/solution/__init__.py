@@ -1,0 +1,11 @@
+"""The solution: from a validated config to equilibrium, in load steps.
+
+solver              builds the problem once from the config, then solves it in load steps
+newton              Newton-Raphson with load steps, globalisation, continuation and cut-back
+dynamic_relaxation  dynamic relaxation with kinetic damping (explicit, factorisation-free)
+linear_solvers      sparse linear solvers for the Newton systems, behind one interface
+progress            progress on the terminal: one line per converged load step
+
+The modules are imported by their full names (``tensionfield.solution.solver``); the package
+re-exports nothing, so that importing one module does not import the others.
+"""

@@ -1,0 +1,407 @@
+"""Sparse linear solvers for the Newton systems, behind one interface.
+
+:func:`factorise` prepares a solver for a square sparse matrix and returns a
+:class:`LinearSolve`: ``solve(rhs)`` gives the solution to the accuracy of its kind, ``apply(rhs)``
+one application of the factor or preconditioner (for a Krylov method that wraps it), ``fill``
+the non-zeros the solver stores and ``setup_time`` the seconds the set-up took.  Kinds:
+
+``"lu"``
+    SuperLU with partial pivoting (:class:`Factorisation`) in the ordering of
+    :func:`fill_reducing_ordering` (reverse Cuthill–McKee for wide stencils, COLAMD for sparse
+    ones), with one step of iterative refinement in ``solve``; any non-singular matrix.
+``"cholesky"``
+    CHOLMOD's sparse Cholesky (:class:`CholeskyFactorisation`, scikit-sparse, the optional extra
+    ``tensionfield[cholmod]``, which builds against the SuiteSparse headers of the system:
+    ``apt-get install libsuitesparse-dev``); symmetric positive definite matrices.
+``"amg"``
+    Conjugate gradients preconditioned by a pyamg smoothed-aggregation V-cycle
+    (:class:`AMGSolve`) to the relative residual ``tolerance``; symmetric positive definite
+    matrices.  Pass the rigid-body modes (:func:`rigid_body_modes`) as ``near_nullspace``:
+    with the translations alone it needs about twice the iterations on elasticity.
+``"auto"``
+    A symmetric matrix (``max|A - Aᵀ| <= 1e-12 max|A|``) is factorised by Cholesky when
+    scikit-sparse is installed, and by LU when CHOLMOD reports it not positive definite (an
+    indefinite or singular tangent of a wrinkled or slack membrane); any other matrix, or a
+    symmetric one without scikit-sparse, by LU.  AMG is never chosen automatically.
+
+The rule is measured (``studies/benchmarks/linear_solvers.py``, ``OMP_NUM_THREADS=1`` on a
+shared 2-core machine, so ±30 %: the small-strain penalty stiffness ``K + α GᵀG`` of a 4:1
+cantilever; set-up + solve seconds and the peak memory of the solve in MB; AMG with the
+rigid-body modes, to a relative residual of 1e-10)::
+
+    system   unknowns   nnz(A)   LU                  Cholesky            AMG
+    FEM P1     20 000    0.24M   0.16+0.02    43     0.14+0.007   26     0.21+0.17  28
+    FEM P1    100 000    1.2M    1.8+0.11    289     1.8+0.05    145     0.51+1.0   96
+    FEM P1    200 000    2.4M    8.3+0.21    681     3.6+0.21    303     1.8+2.2   185
+    FEM P2     20 000    0.45M   0.18+0.02    57     0.17+0.006   33     0.14+1.3  112
+    FEM P2    100 000    2.2M    2.7+0.12    467     0.90+0.03   171     0.65+1.8  125
+    FEM P2    200 000    4.5M    11.5+0.32  1094     2.3+0.09    315     1.3+3.8   240
+    MLS 1      20 000    2.8M    2.5+0.08    259     1.2+0.02    133     fails (CG stalls)
+    MLS 1     100 000    14M     82+0.75    2482     31+0.18    1026     not run
+
+Cholesky beats LU at every size: 1–5 times in factorisation, 1–4 times in solve, about half
+the memory (a factor of 1.6–3.5); it is also the one that leaves a factor to reuse for many
+right-hand sides.  AMG's single solve is on par with Cholesky's set-up + solve only for the
+largest FEM systems (4.0 s against 3.8 s at 200 000 P1 unknowns, in 60 % of the memory), its
+every further solve costs 10–200 times a Cholesky solve, and on the penalty-stiffened mesh-free
+stiffness (κ ~ α κ(K), wide stencils) CG does not converge at all; so ``auto`` never picks it.
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+from ..errors import ConfigError, SolverError
+
+#: the kinds :func:`factorise` accepts
+KINDS = ("auto", "lu", "cholesky", "amg")
+
+#: a matrix is symmetric when ``max|A - Aᵀ| <= SYMMETRY_TOLERANCE · max|A|``
+SYMMETRY_TOLERANCE = 1e-12
+
+#: a banded (reverse Cuthill–McKee) ordering is taken when its envelope predicts a factor of at
+#: most this many times nnz(A); on the saddle-point systems measured COLAMD's factors held
+#: 12–17 nnz(A) (P1, P2 and ERKM), RCM's 4–9 nnz(A) for the wide mesh-free stencils (ERKM
+#: degree 3: 3.7x faster at 11 000 unknowns) but 33–36 nnz(A) for the sparse FEM ones
+BANDED_FILL_RATIO = 10.0
+
+#: relative residual to which :class:`AMGSolve` iterates by default (that of Newton's inexact
+#: solves, far below any Newton tolerance)
+AMG_TOLERANCE = 1e-10
+
+CHOLMOD_MISSING = ("install scikit-sparse (pip install 'tensionfield[cholmod]') or use "
+                   "linear_solver = 'lu'")
+
+
+class NotPositiveDefinite(SolverError):
+    """A solver for positive definite matrices met one that is not."""
+
+
+class SolverUnavailable(SolverError, ImportError):
+    """The library of a requested solver is not installed."""
+
+
+@functools.cache
+def cholmod_available() -> bool:
+    """Whether scikit-sparse's CHOLMOD imports (its extension finds the SuiteSparse library)."""
+    try:
+        from sksparse import cholmod  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def is_symmetric(matrix: sp.sparray, tolerance: float = SYMMETRY_TOLERANCE) -> bool:
+    """``max|A - Aᵀ| <= tolerance · max|A|`` (sparse operations only).
+
+    >>> import scipy.sparse as sp
+    >>> is_symmetric(sp.csr_array([[2.0, 1.0], [1.0, 3.0]])), \
+is_symmetric(sp.csr_array([[2.0, 1.0], [0.0, 3.0]]))
+    (True, False)
+    """
+    A = sp.csr_array(matrix)
+    if A.shape[0] != A.shape[1]:
+        return False
+    scale = abs(A).max() if A.nnz else 0.0
+    asymmetry = abs(A - A.T)
+    return bool((asymmetry.max() if asymmetry.nnz else 0.0) <= tolerance * scale)
+
+
+def rigid_body_modes(positions: np.ndarray) -> np.ndarray:
+    """The three plane rigid-body motions at ``positions`` (n, 2), as the (2 n, 3) columns
+    ``(1, 0)``, ``(0, 1)``, ``(-y, x)`` in the interleaved ``(x₀, y₀, x₁, …)`` dof order, the
+    near-null space of an elastic stiffness for :class:`AMGSolve`."""
+    X = np.asarray(positions, dtype=float)
+    centred = X - X.mean(axis=0)
+    modes = np.zeros((len(X), 2, 3))
+    modes[:, 0, 0] = modes[:, 1, 1] = 1.0
+    modes[:, 0, 2], modes[:, 1, 2] = -centred[:, 1], centred[:, 0]
+    return modes.reshape(2 * len(X), 3)
+
+
+class LinearSolve:
+    """A prepared solver of ``A x = b``: ``name``, ``fill``, ``setup_time``, ``solve``,
+    ``apply``."""
+
+    name = ""
+    matrix: sp.sparray
+    setup_time: float = 0.0
+
+    @property
+    def fill(self) -> int:
+        """Non-zeros the solver stores (factor entries, or the AMG hierarchy's matrices)."""
+        raise NotImplementedError
+
+    def apply(self, rhs: np.ndarray) -> np.ndarray:
+        """One application of the factor (or preconditioner): ``≈ A⁻¹ rhs``."""
+        raise NotImplementedError
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        """``A⁻¹ rhs`` to the accuracy of the kind."""
+        return self.apply(rhs)
+
+
+def fill_reducing_ordering(matrix: sp.sparray) -> np.ndarray | None:
+    """A symmetric permutation for the LU of ``matrix``, or ``None`` for SuperLU's COLAMD.
+
+    Wide stencils (mesh-free supports couple each unknown with a few hundred others) make the
+    graph thick: minimum-degree orderings then fill far more than a band of the width of the
+    reverse Cuthill–McKee ordering, whose factor (without pivoting) lies inside the envelope
+    ``Σ_i (i - min_j{a_ij ≠ 0})``; sparse finite-element graphs are the other way round.
+    """
+    pattern = sp.csr_array(matrix)
+    order = reverse_cuthill_mckee(pattern, symmetric_mode=True)
+    permuted = pattern[order][:, order].tocsr()
+    rows = np.arange(permuted.shape[0])
+    first = rows.copy()                             # leftmost column of each row
+    filled = permuted.indptr[:-1] < permuted.indptr[1:]
+    first[filled] = np.minimum.reduceat(permuted.indices, permuted.indptr[:-1][filled])
+    envelope = int(np.sum(rows - np.minimum(first, rows)))
+    predicted = 2 * envelope + permuted.shape[0]
+    return order if predicted <= BANDED_FILL_RATIO * max(matrix.nnz, 1) else None
+
+
+#: ``order`` argument of :class:`Factorisation`: choose with :func:`fill_reducing_ordering`
+CHOOSE = "choose"
+
+
+class Factorisation(LinearSolve):
+    """Sparse LU (SuperLU, partial pivoting) of ``matrix`` in a symmetric ``order`` (``None``:
+    COLAMD column order; :data:`CHOOSE`: :func:`fill_reducing_ordering`'s choice).
+
+    ``apply`` is one forward and back substitution, ``solve`` adds one step of iterative
+    refinement, which recovers the accuracy lost to threshold pivoting.
+    """
+
+    name = "lu"
+
+    def __init__(self, matrix: sp.sparray, order: np.ndarray | None | str = CHOOSE):
+        start = time.perf_counter()
+        if isinstance(order, str):
+            order = fill_reducing_ordering(matrix)
+        self.matrix = matrix
+        self.order = order
+        try:
+            if order is None:
+                self.lu = spla.splu(sp.csc_array(matrix), permc_spec="COLAMD")
+            else:
+                self.inverse = np.empty_like(order)
+                self.inverse[order] = np.arange(len(order))
+                self.lu = spla.splu(sp.csc_array(matrix[order][:, order]),
+                                    permc_spec="NATURAL")
+        except RuntimeError as exc:
+            raise SolverError(
+                f"the linear system is singular ({exc}): the boundary conditions leave a "
+                f"rigid-body motion free, or some degree of freedom carries no stiffness (a slack "
+                f"region without regularization); constrain more or set [solver] regularization "
+                f"> 0") from None
+        self.setup_time = time.perf_counter() - start
+
+    @property
+    def fill(self) -> int:
+        """nnz(L + U)."""
+        return self.lu.L.nnz + self.lu.U.nnz
+
+    def apply(self, rhs: np.ndarray) -> np.ndarray:
+        if self.order is None:
+            return self.lu.solve(rhs)
+        return self.lu.solve(rhs[self.order])[self.inverse]
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        x = self.apply(rhs)
+        return x + self.apply(rhs - self.matrix @ x)
+
+
+class CholeskyFactorisation(LinearSolve):
+    """CHOLMOD's sparse Cholesky ``P A Pᵀ = L Lᵀ`` (or ``L D Lᵀ``) of a symmetric positive
+    definite ``matrix`` (its lower triangle is read).
+
+    ``order`` as for :class:`Factorisation`: a symmetric permutation that CHOLMOD keeps
+    (``natural``), ``None`` for CHOLMOD's own (AMD, METIS when AMD fills much), or
+    :data:`CHOOSE`.  The banded order matters for the mesh-free stencils: MLS at 20 000
+    unknowns factorised in 1.1 s with it and 4.9 s in CHOLMOD's order (whose analysis tries
+    METIS), at the same fill.  Raises :class:`NotPositiveDefinite` when a pivot is not positive,
+    and :class:`SolverUnavailable` (an ``ImportError``) saying what to install when
+    scikit-sparse is missing.
+    """
+
+    name = "cholesky"
+
+    def __init__(self, matrix: sp.sparray, order: np.ndarray | None | str = CHOOSE):
+        if not cholmod_available():
+            raise SolverUnavailable(f"the Cholesky solver needs CHOLMOD: {CHOLMOD_MISSING}")
+        from sksparse import cholmod
+
+        start = time.perf_counter()
+        if isinstance(order, str):
+            order = fill_reducing_ordering(matrix)
+        self.matrix, self.order = matrix, order
+        A = sp.csc_matrix(matrix if order is None else sp.csr_array(matrix)[order][:, order])
+        method = "default" if order is None else "natural"
+        if order is not None:
+            self.inverse = np.empty_like(order)
+            self.inverse[order] = np.arange(len(order))
+        try:
+            if hasattr(cholmod, "cho_factor"):          # scikit-sparse >= 0.5
+                self._factor = cholmod.cho_factor(A, lower=True, order=method)
+                self._solve = self._factor.solve
+                self._nnz = lambda: int(self._factor.nnz)
+            else:
+                self._factor = cholmod.cholesky(A, ordering_method=method)
+                # a simplicial L D Lᵀ passes a negative pivot: read D (a view, no conversion)
+                pivots = self._factor.D()
+                if not np.all(pivots > 0.0):
+                    raise cholmod.CholmodNotPositiveDefiniteError(
+                        f"pivot {int(np.argmin(pivots))} is {pivots.min():.3e}")
+                self._solve = self._factor.solve_A
+                self._nnz = lambda: int(self._factor.L().nnz)
+        except cholmod.CholmodNotPositiveDefiniteError as exc:
+            raise NotPositiveDefinite(
+                f"the matrix is not positive definite ({exc}): use linear_solver = 'lu'") \
+                from None
+        self.setup_time = time.perf_counter() - start
+
+    @property
+    def fill(self) -> int:
+        """nnz(L)."""
+        return self._nnz()
+
+    def apply(self, rhs: np.ndarray) -> np.ndarray:
+        rhs = np.asarray(rhs, dtype=float)
+        if self.order is None:
+            return self._solve(rhs)
+        return self._solve(rhs[self.order])[self.inverse]
+
+
+class AMGSolve(LinearSolve):
+    """Conjugate gradients on a symmetric positive definite ``matrix``, preconditioned by one
+    V-cycle of a pyamg smoothed-aggregation hierarchy, to ``‖A x - b‖ <= tolerance ‖b‖``.
+
+    ``near_nullspace`` (n, k) are the modes the coarse spaces must represent (for elasticity
+    :func:`rigid_body_modes`; ``None``: the two translations of interleaved ``(x, y)`` dofs).
+    ``solve`` raises :class:`NotPositiveDefinite` when CG does not reach the tolerance within
+    ``max_iterations``; ``iterations`` holds the count of the last solve.
+    """
+
+    name = "amg"
+
+    def __init__(self, matrix: sp.sparray, tolerance: float = AMG_TOLERANCE,
+                 near_nullspace: np.ndarray | None = None, max_iterations: int = 1000):
+        import pyamg
+
+        start = time.perf_counter()
+        self.matrix = sp.csr_matrix(matrix)
+        self.tolerance, self.max_iterations = tolerance, max_iterations
+        n = self.matrix.shape[0]
+        if near_nullspace is None and n % 2 == 0:
+            near_nullspace = np.kron(np.ones((n // 2, 1)), np.eye(2))
+        self.hierarchy = pyamg.smoothed_aggregation_solver(
+            self.matrix, B=near_nullspace, symmetry="symmetric",
+            max_coarse=500)
+        self.preconditioner = self.hierarchy.aspreconditioner(cycle="V")
+        self.iterations = 0
+        self.setup_time = time.perf_counter() - start
+
+    @property
+    def fill(self) -> int:
+        """nnz of the matrices and interpolations of every level."""
+        return int(sum(level.A.nnz + (level.P.nnz if hasattr(level, "P") else 0)
+                       for level in self.hierarchy.levels))
+
+    def apply(self, rhs: np.ndarray) -> np.ndarray:
+        return self.preconditioner @ np.asarray(rhs, dtype=float)
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        count = [0]
+
+        def step(_):
+            count[0] += 1
+
+        x, info = spla.cg(self.matrix, rhs, rtol=self.tolerance, atol=0.0,
+                          maxiter=self.max_iterations, M=self.preconditioner, callback=step)
+        self.iterations = count[0]
+        if info != 0 or not np.all(np.isfinite(x)):
+            residual = np.linalg.norm(self.matrix @ x - rhs) / max(np.linalg.norm(rhs), 1e-300)
+            raise NotPositiveDefinite(
+                f"AMG-preconditioned CG did not reach the relative residual {self.tolerance:g} "
+                f"within {self.max_iterations} iterations ({residual:.2e}): the matrix may not "
+                f"be positive definite; use linear_solver = 'lu'")
+        return x
+
+
+def factorise(matrix: sp.sparray, kind: str = "auto", symmetric: bool | None = None,
+              **options) -> LinearSolve:
+    """Prepare a solver of ``matrix x = b`` of the given ``kind`` (see the module docstring).
+
+    Parameters
+    ----------
+    matrix
+        Square sparse matrix.
+    kind
+        ``"auto"``, ``"lu"``, ``"cholesky"`` or ``"amg"``.
+    symmetric
+        Whether ``matrix`` is symmetric, if the caller knows; ``None``: checked
+        (:func:`is_symmetric`).  Only ``auto``, ``cholesky`` and ``amg`` ask.
+    **options
+        Passed to the solver's class: ``order`` for ``lu``, ``cholesky`` and ``auto`` (default:
+        :func:`fill_reducing_ordering`'s choice, made once), ``tolerance``, ``near_nullspace``
+        and ``max_iterations`` for ``amg``.
+
+    Returns
+    -------
+    LinearSolve
+        ``.solve(rhs)``, ``.apply(rhs)``, ``.name``, ``.fill``, ``.setup_time``.
+
+    Raises
+    ------
+    ConfigError
+        An unknown kind, or a non-symmetric matrix for ``cholesky`` or ``amg`` (a
+        ``ValueError``).
+    SolverUnavailable
+        ``cholesky`` without scikit-sparse (an ``ImportError``).
+    NotPositiveDefinite
+        ``cholesky`` on a matrix that is not positive definite.
+    SolverError
+        A singular matrix for LU.
+
+    Examples
+    --------
+    >>> import numpy as np, scipy.sparse as sp
+    >>> A = sp.csr_array([[4.0, 1.0], [1.0, 3.0]])
+    >>> solver = factorise(A, "lu")
+    >>> solver.name, np.allclose(A @ solver.solve(np.ones(2)), 1.0)
+    ('lu', True)
+    """
+    if kind not in KINDS:
+        raise ConfigError(f"linear_solver must be one of {', '.join(KINDS)}, got {kind!r}")
+    if kind == "lu":
+        return Factorisation(matrix, options.get("order", CHOOSE))
+    start = time.perf_counter()
+    if symmetric is None:
+        symmetric = is_symmetric(matrix)
+    if kind in ("cholesky", "amg") and not symmetric:
+        raise ConfigError(f"linear_solver = {kind!r} needs a symmetric matrix; use 'lu'")
+    if kind == "amg":
+        solver = AMGSolve(matrix, **options)
+    elif kind == "cholesky":
+        solver = CholeskyFactorisation(matrix, options.get("order", CHOOSE))
+    else:
+        order = options.get("order", CHOOSE)
+        if isinstance(order, str):
+            order = fill_reducing_ordering(matrix)
+        solver = None
+        if symmetric and cholmod_available():
+            try:
+                solver = CholeskyFactorisation(matrix, order)
+            except NotPositiveDefinite:
+                pass
+        if solver is None:
+            solver = Factorisation(matrix, order)
+    solver.setup_time = time.perf_counter() - start
+    return solver

@@ -1,0 +1,726 @@
+"""Newton–Raphson with load steps, energy-based globalisation, continuation and cut-back.
+
+The unknowns are the dof coefficients ``d`` and, with multipliers, ``λ``.  At load factor ``s``
+the equations are ``R = f_int(d) - s f_ext + Gᵀλ = 0`` and ``G d = g(s)`` (penalty:
+``R = f_int - s f_ext + α Gᵀ(G d - g)``).  Prescribed displacements, rotations and loads all
+scale with ``s`` (load or displacement control alike).
+
+An increment has converged when the relative residual ``‖R‖ / max(‖s f_ext‖, ‖r‖)`` (``r``
+the reactions: the force actually carried; at least :data:`UNRELAXED_SHARE` of the force of
+the unrelaxed law, which is the scale of a membrane that carries nothing) and the relative
+constraint violation are within ``tolerance`` (or the residual is at the round-off of the forces
+summed) *and* the energy norm ``|Δd·R|`` of the last Newton correction, relative to the first of
+the increment, is within ``energy_tolerance`` (both recorded per iteration).
+
+Globalisation by the total potential ``Π`` (:meth:`Equilibrium.evaluate` returns it with the
+residual, whose gradient it is): each correction solves ``(K + μ K0) δ = −R`` (Levenberg–
+Marquardt in the metric of the undeformed tangent ``K0``, ``μ = θ min(r, 1)``, see
+:func:`_shift`), must be a descent direction of ``Π``, and is scaled by the energy line search
+(:func:`_line_search`); the ratio of the actual to the predicted energy decrease of the full
+step adapts ``θ`` (a trust region).  The shift vanishing with the residual keeps the final
+convergence quadratic where the relaxed energy is twice differentiable at the solution; where
+points sit on a state transition there (free corners at the wrinkled/slack border) it is linear.
+An increment the exact energy fails is solved again through smoothed energies driven to the
+exact one (continuation), and then by dynamic relaxation finished by Newton (the fallback), see
+:func:`_solve_increment`.  ``line_search = false`` keeps the earlier fixed rule (full steps, no
+shift for an increment's first correction, ``damping · min(r, 0.1)`` after it).
+
+The Newton system is factorised by :func:`tensionfield.solution.linear_solvers.factorise`
+(``[solver] linear_solver``: by default sparse Cholesky where the system is symmetric and
+scikit-sparse is installed, else SuperLU, in reverse Cuthill–McKee order for the wide mesh-free
+stencils, COLAMD for sparse ones); later tangents are first solved by GMRES preconditioned with the
+last LU, to ``LINEAR_TOLERANCE``, and factorised afresh only when that takes more than about half a
+factorisation's worth of LU solves.  An increment whose iterations fail (no convergence within
+``max_iterations``, non-finite values, a residual ``1e8`` times its start), after the
+continuation and the fallback, is cut in half and retried from the last converged state, up to
+``max_cutbacks`` times; then :class:`IncrementFailed` reports the load factor, with the steps
+already converged.
+"""
+
+from __future__ import annotations
+
+import time
+
+import attrs
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from ..errors import SolverError
+from ..physics.assembly import displacement_gradient
+from ..physics.constitutive import IDENTITY, MaterialResponse
+from .linear_solvers import factorise, fill_reducing_ordering
+
+EPS = np.finfo(float).eps
+#: the smallest force scale of the relative residual, as a share of the force magnitude of the
+#: unrelaxed law at the same deformation (binds only where the membrane carries almost nothing)
+UNRELAXED_SHARE = 1e-3
+#: the "state" output's flag of a taut point (taut 0, wrinkled 1, slack 2)
+TAUT_FLAG = 0
+#: relative residual to which a Newton system is solved when GMRES (preconditioned by an earlier
+#: LU) replaces a factorisation: far below any Newton tolerance, so the iterates are those of
+#: the exact method
+LINEAR_TOLERANCE = 1e-10
+
+
+class IterationsFailed(ArithmeticError):
+    """An increment's Newton iterations failed; ``state`` is the last iterate ``(d, λ)``."""
+
+    def __init__(self, message: str, state=None):
+        super().__init__(message)
+        self.state = state
+
+
+class IncrementFailed(SolverError):
+    """Newton failed after every cut-back; ``steps`` holds the converged load steps."""
+
+    def __init__(self, message: str, steps: tuple):
+        super().__init__(message)
+        self.steps = steps
+
+
+@attrs.frozen(eq=False)
+class StepResult:
+    load_factor: float
+    coefficients: np.ndarray          # (n_dofs, 2)
+    response: MaterialResponse
+    multipliers: np.ndarray           # (n_rows,) constraint-row reaction intensities
+    iterations: int                   # linear solves in this step (every attempt and
+    cutbacks: int                     # sub-increment, failed ones included)
+    residual_history: tuple[float, ...]
+    energy_history: tuple[float, ...]
+    factorisations: int = 0           # of those solves, the ones that factorised the tangent
+    increments: tuple[float, ...] = ()   # load factors of the converged sub-increments
+
+
+def _relative(value: float, scale: float) -> float:
+    """``value / scale``, infinite for a non-zero value on a vanishing scale."""
+    if value == 0.0:
+        return 0.0
+    return float(value / scale) if scale > 1e-280 else float("inf")
+
+
+@attrs.frozen(eq=False)
+class Evaluation:
+    response: MaterialResponse
+    residual: np.ndarray        # equilibrium part, length 2 n_dofs
+    violation: np.ndarray       # constraint part
+    relative_residual: float
+    relative_violation: float
+    floor: float                # round-off floor of the relative residual
+    potential: float = 0.0      # total potential (Lagrangian with multipliers): the merit
+    energy_noise: float = 0.0   # its round-off: differences below it are not measurable
+    multipliers: np.ndarray | None = None   # the λ evaluated (fitted ones, if asked for)
+    inverted: int = 0           # points of positive weight with det F <= 0 (finite strain)
+    #: the residual minus the potential's gradient (Nitsche under finite strain), or None
+    non_gradient: np.ndarray | None = None
+
+    @property
+    def merit(self) -> float:
+        """Dimensionless size of the residual: force and displacement parts each relative."""
+        return max(self.relative_residual, self.relative_violation)
+
+
+class Equilibrium:
+    """Residual and tangent of a problem at given unknowns; caches what does not change."""
+
+    def __init__(self, problem, timings: dict):
+        self.problem = problem
+        self.timings = timings
+        cfg = problem.config
+        self.method = cfg["boundary"]["method"]
+        self.G = problem.constraints.matrix
+        self.abs_G = abs(self.G)
+        self.row_mass = float(np.mean(self.abs_G.sum(axis=1))) if self.G.shape[0] else 0.0
+        self.n = 2 * problem.approximant.n_dofs
+        self.penalty = None
+        self._lu = None
+        self._system = None
+        self._order = False          # chosen at the first factorisation (the pattern is fixed)
+        self._initial_tangent = None
+        self.hessian = None          # the unshifted Jacobian of the last direction
+        self._gram = None
+        self.projection = None       # the constraint projection of the relaxation fallback
+        #: Levenberg–Marquardt gain θ (the shift is θ r K0, r the relative residual), adapted
+        #: by the ratio of actual to predicted energy decrease and carried between increments
+        self.gain = float(problem.config["solver"]["damping"])
+        self.factorisations = self.reuses = 0
+        self.factor_time = self.solve_time = 0.0
+
+    def _time(self, key, start):
+        now = time.perf_counter()
+        self.timings[key] = self.timings.get(key, 0.0) + now - start
+        return now
+
+    def evaluate(self, d, lam, s, fit_multipliers: bool = False) -> Evaluation:
+        """Residual, merit and response at ``(d, λ)`` and load factor ``s``.
+
+        ``fit_multipliers``: replace ``λ`` by the least-squares multipliers of ``d``,
+        ``argmin ‖∇Π(d) + Gᵀλ‖`` (the force the constraints must carry for the residual to be
+        smallest), returned in :attr:`Evaluation.multipliers`.  On the constraints the
+        potential does not depend on ``λ``, so a line search on it cannot set them.
+        """
+        p = self.problem
+        t = time.perf_counter()
+        F = IDENTITY + displacement_gradient(p.rule.shape, d.reshape(-1, 2))
+        response = p.model.evaluate(F, cells=p.rule.cells, weights=p.rule.weights)
+        t = self._time("constitutive", t)
+        f_int = p.assembler.internal_force(response.membrane_force)
+        weak = non_gradient = None
+        if p.nitsche is not None:
+            weak = p.nitsche.force(d, s, response, assembler=p.assembler)
+            if not p.model.is_linear:
+                non_gradient = p.nitsche.non_gradient(d, s, response, assembler=p.assembler)
+        if self.method == "penalty" and self.penalty is None:
+            K = p.assembler.tangent(response.tangent, response.cell_tangent)
+            self.penalty = (p.config["boundary"]["penalty"]
+                            * float(np.mean(np.abs(K.diagonal()))))
+        self._time("assembly", t)
+        g = p.constraints.values(s)
+        f_ext = s * p.external_force
+        violation = self.G @ d - g
+        if self.method == "penalty":
+            reaction = self.penalty * (self.G.T @ violation)
+        else:
+            if fit_multipliers and self.G.shape[0]:
+                lam = self._fitted_multipliers(f_int - f_ext + (0.0 if weak is None else weak))
+            reaction = self.G.T @ lam
+        if weak is not None:
+            reaction = reaction + weak
+        residual = f_int - f_ext + reaction
+        potential, noise = self._potential(d, lam, s, F, response, f_ext, violation)
+        inverted = 0
+        if p.model.kinematics == "finite":
+            # a membrane that carries stress cannot turn inside out: where det F <= 0 the state
+            # is inadmissible (St. Venant-Kirchhoff has equilibria there, under compression
+            # beyond its limit load), and the energy line search treats it as infinitely high;
+            # only taut points count: a relaxed membrane contracts across its wrinkles, and a
+            # slack zone crumples, at no cost (their in-plane map may fold)
+            det = F[:, 0, 0] * F[:, 1, 1] - F[:, 0, 1] * F[:, 1, 0]
+            bad = (det <= 0.0) & (p.rule.weights > 0.0)
+            state = response.fields.get("state")
+            if state is not None and bad.any():
+                bad &= np.asarray(state.values) == TAUT_FLAG
+            inverted = int(np.count_nonzero(bad))
+            if inverted:
+                potential = np.inf
+        # the force actually carried: the loads and the reactions (not the unrelaxed force a
+        # wrinkled membrane does not carry, which made the test up to 270x looser than it read)
+        scale = max(np.linalg.norm(f_ext), np.linalg.norm(reaction))
+        reference = response.membrane_force
+        if response.reference_force is not None:
+            # a relaxed (slack) membrane may carry no force at all: the round-off floor is set
+            # by the force the unrelaxed law would carry at the same deformation
+            reference = response.reference_force
+        unrelaxed = p.assembler.internal_force_magnitude(reference)
+        if response.reference_force is not None:
+            # a membrane that carries (next to) nothing, slack all over, has no force scale of
+            # its own: then the residual is measured against UNRELAXED_SHARE of the force the
+            # unrelaxed law would carry (wrinkled membranes carry far more than that share)
+            scale = max(scale, UNRELAXED_SHARE * unrelaxed)
+        floor = _relative(1e3 * EPS * unrelaxed, scale)
+        if self.method == "penalty":
+            # α Gᵀ(G d - g) carries round-off ~ α·eps relative to the reactions; the violation
+            # is O(1/α) by design and is no convergence criterion
+            floor = max(floor, 100 * EPS * p.config["boundary"]["penalty"])
+            rel_c = 0.0
+        else:
+            # relative to the prescribed values or to the size of the displacements (a clamp
+            # prescribes zeros: its violation is measured against how far the body moved)
+            u_scale = max(np.linalg.norm(g), np.linalg.norm(self.abs_G @ np.abs(d)),
+                          np.sqrt(len(g)) * self.row_mass * np.abs(d).max(initial=0.0))
+            rel_c = _relative(np.linalg.norm(violation), u_scale) if len(g) else 0.0
+        return Evaluation(response, residual,
+                          violation if self.method != "penalty" else np.zeros(0),
+                          _relative(np.linalg.norm(residual), scale), rel_c, floor,
+                          potential, noise, lam, inverted, non_gradient)
+
+    def _fitted_multipliers(self, gradient: np.ndarray) -> np.ndarray:
+        """``λ = −(G Gᵀ)⁻¹ G ∇Π``, the Gram matrix factorised once."""
+        if self._gram is None:
+            gram = (self.G @ self.G.T).tocsc()
+            self._gram = spla.splu(gram + 1e-14 * float(abs(gram.diagonal()).max())
+                                   * sp.identity(gram.shape[0], format="csc"))
+        return -self._gram.solve(self.G @ gradient)
+
+    def _potential(self, d, lam, s, F, response, f_ext, violation) -> tuple[float, float]:
+        """The total potential ``Π = Σ w W − s f_ext·d`` plus the boundary method's part
+        (penalty ``½ α |G d − g|²``, multipliers ``λ·(G d − g)``, Nitsche's terms), and the
+        round-off of its evaluation."""
+        p = self.problem
+        density = response.energy
+        if density is None:
+            density = p.model.energy_density(F, cells=p.rule.cells, weights=p.rule.weights)
+        stored = float(p.rule.weights @ density)
+        work = float(f_ext @ d)
+        if self.method == "penalty":
+            boundary = 0.5 * self.penalty * float(violation @ violation)
+        else:
+            boundary = float(lam @ violation) if len(lam) else 0.0
+        if p.nitsche is not None:
+            boundary += p.nitsche.potential(d, s, response)
+        noise = 1e3 * EPS * (abs(stored) + abs(work) + abs(boundary)
+                             + float(p.rule.weights @ np.abs(density)))
+        return stored - work + boundary, noise
+
+    def initial_tangent(self) -> sp.csr_array:
+        """Tangent of the undeformed state ``K0`` (the damping metric), assembled once."""
+        if self._initial_tangent is None:
+            p = self.problem
+            t = time.perf_counter()
+            F = np.broadcast_to(IDENTITY, (len(p.rule.weights), 2, 2))
+            response = p.model.evaluate(F, cells=p.rule.cells, weights=p.rule.weights)
+            t = self._time("constitutive", t)
+            self._initial_tangent = self._with_weak_terms(
+                p.assembler.tangent(response.tangent, response.cell_tangent), None)
+            self._time("assembly", t)
+        return self._initial_tangent
+
+    def direction(self, ev: Evaluation, damping: float = 0.0,
+                  forcing: float = 0.0) -> np.ndarray:
+        """Newton correction ``(Δd, Δλ)`` from the consistent tangent, plus ``damping`` times
+        the undeformed tangent (Levenberg–Marquardt; zero gives the plain Newton step).
+
+        With ``forcing > 0`` the system may be solved iteratively, to ``‖A δ + r‖ <= forcing
+        ‖r‖``, by GMRES preconditioned with the LU of an earlier tangent (inexact Newton); the
+        tangent is factorised afresh when that does not converge within a few LU solves.
+        """
+        p = self.problem
+        t = time.perf_counter()
+        rhs = -np.concatenate([ev.residual, ev.violation])
+        if self._lu is None or not p.model.is_linear:
+            if damping > 0.0:
+                K0 = self.initial_tangent()
+                t = time.perf_counter()
+            K = self.tangent(ev)
+            self.hessian = K
+            if damping > 0.0:
+                K = K + damping * K0
+            t = self._time("assembly", t)
+            if self.method == "penalty":
+                self.hessian = K = self.hessian + self.penalty * (self.G.T @ self.G)
+                if damping > 0.0:
+                    K = K + damping * K0
+                system = K.tocsc()
+            elif self.G.shape[0] == 0:
+                system = K.tocsc()
+            else:
+                system = sp.block_array([[K, self.G.T], [self.G, None]], format="csc")
+            delta = None
+            if self._lu is not None and forcing > 0.0:
+                delta = self._reuse(system, rhs, forcing)
+            if delta is None:
+                if self._order is False:
+                    self._order = fill_reducing_ordering(system)
+                start = time.perf_counter()
+                self._lu = factorise(system, p.config["solver"]["linear_solver"],
+                                     order=self._order)
+                self.factor_time = time.perf_counter() - start
+                self.factorisations += 1
+            self._system = system
+        else:
+            delta = None
+        if delta is None:
+            start = time.perf_counter()
+            # (with one step of iterative refinement, which recovers the accuracy lost to
+            # threshold pivoting)
+            delta = self._lu.solve(rhs)
+            self.solve_time = time.perf_counter() - start
+        self._time("solve", t)
+        if not np.all(np.isfinite(delta)):
+            raise FloatingPointError("the linear solve gave non-finite values")
+        return delta
+
+    def tangent(self, ev: Evaluation) -> sp.csr_array:
+        """The Jacobian of :attr:`Evaluation.residual` by the coefficients: the assembled
+        tangent plus the Nitsche terms (not the constraint rows)."""
+        p = self.problem
+        return self._with_weak_terms(
+            p.assembler.tangent(ev.response.tangent, ev.response.cell_tangent), ev.response)
+
+    def _with_weak_terms(self, K: sp.csr_array, response) -> sp.csr_array:
+        """``K`` plus the Nitsche Jacobian (``response`` None: at rest)."""
+        p = self.problem
+        if p.nitsche is not None:
+            K = K + p.nitsche.stiffness(response, linear=p.model.is_linear,
+                                        assembler=p.assembler)
+        return sp.csr_array(K)
+
+    def _reuse(self, system, rhs, forcing) -> np.ndarray | None:
+        """GMRES on ``system`` preconditioned by the last LU; ``None`` if it did not converge
+        within the LU solves that cost about half a factorisation."""
+        budget = int(np.clip(0.5 * self.factor_time / max(self.solve_time, 1e-9), 4, 40))
+        n = system.shape[0]
+        preconditioner = spla.LinearOperator((n, n), matvec=self._lu.apply, dtype=float)
+        target = forcing * np.linalg.norm(rhs)
+        delta, _ = spla.gmres(system, rhs, M=preconditioner, rtol=forcing, atol=0.0,
+                              restart=budget, maxiter=1)
+        if np.all(np.isfinite(delta)) and np.linalg.norm(system @ delta - rhs) <= target:
+            self.reuses += 1
+            return delta
+        return None
+
+    def multipliers(self, d, lam, s) -> np.ndarray:
+        if self.method == "penalty":
+            return self.penalty * (self.G @ d - self.problem.constraints.values(s))
+        return lam.copy()
+
+
+def _converged(ev: Evaluation, energy: float, solver) -> bool:
+    """Relative residual and constraint violation within ``tolerance`` and the relative energy
+    of the last correction within ``energy_tolerance``."""
+    tolerance = solver["tolerance"]
+    return (ev.relative_residual <= max(tolerance, ev.floor)
+            and ev.relative_violation <= tolerance
+            and energy <= solver["energy_tolerance"])
+
+
+#: Levenberg–Marquardt gain bounds and its adaptation by the energy ratio ρ (actual over
+#: predicted decrease): θ ← θ·GAIN_DOWN when ρ > RATIO_GOOD, θ ← θ·GAIN_UP when ρ < RATIO_POOR
+GAIN_MIN, GAIN_MAX = 1e-8, 1e8
+GAIN_DOWN, GAIN_UP = 0.25, 4.0
+RATIO_GOOD, RATIO_POOR = 0.75, 0.25
+#: the smallest shift (relative to K0): keeps the system regular where a slack zone carries no
+#: stiffness (its points then follow their neighbours as the undeformed membrane would)
+SHIFT_FLOOR = 1e-10
+#: Armijo constant of the energy line search, and the most trial points it evaluates
+ARMIJO, LINE_SEARCH_TRIALS = 1e-4, 10
+
+
+def _shift(eq: Equilibrium, ev: Evaluation, solver, first: bool) -> float:
+    """The LM shift ``μ = θ min(r, 1)`` (Fan & Yuan: proportional to the residual, so the final
+    convergence stays quadratic), at least :data:`SHIFT_FLOOR`.
+
+    Without the globalisation (``line_search = false``) the earlier fixed rule: no shift for
+    an increment's first correction, ``damping · min(r, 0.1)`` after it (the published studies'
+    configs use it, and reproduce their recorded numbers)."""
+    if eq.problem.model.is_linear:
+        return 0.0
+    if not solver["line_search"]:
+        return 0.0 if first else solver["damping"] * min(ev.merit, 0.1)
+    return max(eq.gain * min(ev.merit, 1.0), SHIFT_FLOOR)
+
+
+def _merit_change(ev: Evaluation, trial: Evaluation, step) -> float:
+    """The change of the merit from ``ev`` to ``trial`` (a ``step`` apart): the potential's,
+    plus the path integral of the residual's non-gradient part along the step (trapezoidal),
+    so that the merit's slope is the residual's (Nitsche under finite strain,
+    :meth:`tensionfield.physics.nitsche.NitscheTerms.non_gradient`)."""
+    change = trial.potential - ev.potential
+    if ev.non_gradient is not None and trial.non_gradient is not None:
+        change += 0.5 * float((ev.non_gradient + trial.non_gradient) @ step)
+    return change
+
+
+def _line_search(eq: Equilibrium, d, lam, delta, ev: Evaluation, s, slope: float,
+                 curvature: float):
+    """Energy line search along ``delta`` (a descent direction, ``slope = R·Δd < 0``).
+
+    A trial point is accepted when the potential decreased by the Armijo fraction of its
+    first-order prediction (up to the potential's round-off), or, at the full step, when the
+    residual fell tenfold (the Newton step near convergence, where the energy differences are at
+    round-off); otherwise the step shrinks to the minimiser of the quadratic through ``Π(0)``,
+    ``Π'(0)`` and the trial value, within ``[0.1, 0.5]`` of it.  Returns ``(d, λ, evaluation,
+    α, energy ratio)``; ``α = 0`` when no trial point decreased the energy."""
+    n = eq.n
+    alpha = 1.0
+    full_ratio = None           # actual over predicted decrease of the full step
+    for _ in range(LINE_SEARCH_TRIALS):
+        d_try = d + alpha * delta[:n]
+        if eq.method == "penalty":
+            trial = eq.evaluate(d_try, lam, s)
+        elif alpha == 1.0:
+            trial = eq.evaluate(d_try, lam + delta[n:], s)
+        else:
+            trial = eq.evaluate(d_try, lam, s, fit_multipliers=True)
+        lam_try = trial.multipliers
+        change = _merit_change(ev, trial, alpha * delta[:n])
+        noise = max(ev.energy_noise, trial.energy_noise)
+        predicted = -(alpha * slope + 0.5 * alpha**2 * curvature)
+        if full_ratio is None:
+            finite = np.isfinite(change) and np.isfinite(trial.merit)
+            full_ratio = (-change / predicted if predicted > noise else 1.0) if finite \
+                else -np.inf
+        if np.isfinite(trial.merit) and np.isfinite(change):
+            if change <= ARMIJO * alpha * slope + noise or (
+                    alpha == 1.0 and trial.merit <= 0.1 * ev.merit):
+                return d_try, lam_try, trial, alpha, full_ratio
+            denominator = 2.0 * (change - slope * alpha)
+            guess = -slope * alpha**2 / denominator if denominator > 0 else 0.5 * alpha
+            alpha = float(np.clip(guess, 0.1 * alpha, 0.5 * alpha))
+        else:
+            alpha *= 0.1
+    return d, lam, ev, 0.0, full_ratio
+
+
+def _admissible(d, lam, ev: Evaluation, solves: int):
+    """The converged increment, unless the membrane turned inside out somewhere."""
+    if ev.inverted:
+        raise IterationsFailed(f"the equilibrium found turns the membrane inside out (det F <= 0 "
+                               f"at {ev.inverted} integration points): no admissible "
+                               f"equilibrium was reached")
+    return d, lam, ev, solves
+
+
+def _increment(eq: Equilibrium, d, lam, s, solver, history, energies):
+    """Newton iterations at load factor ``s`` from ``(d, λ)``; returns the converged state or
+    raises ``ArithmeticError`` when the iterations fail.
+
+    Each correction solves ``(K + μ K0) δ = −R`` (with the constraint rows), ``μ`` from
+    :func:`_shift`.  With multipliers the first correction imposes the increment's prescribed
+    motion and is taken in full; every later one stays on the constraints and is globalised by
+    the total potential: it must be a descent direction (else ``θ`` grows and the system is
+    solved again), the energy line search picks the step, and the ratio of the actual to the
+    predicted energy decrease adapts ``θ`` (a trust region in the metric ``K0``).
+    """
+    n = eq.n
+    linear = eq.problem.model.is_linear
+    ev = eq.evaluate(d, lam, s)
+    start_potential = ev.potential
+    first_energy = None
+    energy = 1.0                # relative energy of the last correction (none yet)
+    solves = 0
+    # with multipliers (lagrange, weak-lagrange) the first correction imposes the increment's
+    # prescribed motion; the energy globalises only the corrections on the constraints
+    feasible = eq.method == "penalty" or not len(ev.violation) or \
+        ev.relative_violation <= solver["tolerance"]
+    if ev.relative_residual <= ev.floor and ev.relative_violation <= solver["tolerance"] \
+            and np.isfinite(ev.potential):
+        # already in equilibrium to round-off (a continuation level whose band no longer
+        # changes the answer): corrections would be round-off, their energies meaningless
+        history.append(ev.merit)
+        return _admissible(d, lam, ev, 0)
+    for _ in range(solver["max_iterations"]):
+        history.append(ev.merit)
+        if solves > 0 and _converged(ev, energy, solver):
+            return _admissible(d, lam, ev, solves)
+        while True:
+            delta = eq.direction(ev, _shift(eq, ev, solver, solves == 0),
+                                 0.0 if linear else LINEAR_TOLERANCE)
+            solves += 1
+            slope = float(delta[:n] @ ev.residual)
+            if linear or not feasible or slope < 0.0 or eq.gain >= GAIN_MAX:
+                break
+            # not a descent direction: the tangent is indefinite here; shift more
+            eq.gain = min(eq.gain * GAIN_UP * 4, GAIN_MAX)
+            if solves >= solver["max_iterations"]:
+                break
+        work = abs(float(delta @ np.concatenate([ev.residual, ev.violation])))
+        first_energy = work if first_energy is None else first_energy
+        energy = _relative(work, first_energy) if first_energy else 0.0
+        energies.append(energy)
+        if linear or not feasible or not solver["line_search"]:
+            d = d + delta[:n]
+            lam = lam + delta[n:] if eq.method != "penalty" else lam
+            ev = eq.evaluate(d, lam, s)
+            feasible = True
+        else:
+            curvature = float(delta[:n] @ (eq.hessian @ delta[:n]))
+            d, lam, ev, alpha, ratio = _line_search(eq, d, lam, delta, ev, s, slope,
+                                                    curvature)
+            # the trust region: the full step's energy ratio adapts the shift
+            if ratio > RATIO_GOOD:
+                eq.gain = max(eq.gain * GAIN_DOWN, GAIN_MIN)
+            elif ratio < RATIO_POOR:
+                eq.gain = min(eq.gain * (GAIN_UP if ratio > 0.0 else GAIN_UP**2), GAIN_MAX)
+        if not np.isfinite(ev.merit) or ev.merit > 1e8:
+            raise IterationsFailed(f"the relative residual grew to {ev.merit:.3e}")
+        if solves >= solver["max_iterations"]:
+            break
+    history.append(ev.merit)
+    if _converged(ev, energy, solver):
+        return _admissible(d, lam, ev, solves)
+    raise IterationsFailed(f"no convergence within {solver['max_iterations']} iterations "
+                           f"(relative residual {history[-1]:.3e}, energy {energy:.3e})"
+                           + _mechanism(eq, d, start_potential, ev), (d, lam))
+
+
+#: a failed increment whose displacements exceed this multiple of the body's size while its
+#: potential fell is reported as a mechanism
+MECHANISM_SPAN = 10.0
+
+
+def _mechanism(eq: Equilibrium, d, start_potential: float, ev: Evaluation) -> str:
+    """A note for the failure message when the iterations look like a mechanism: the
+    potential fell while the membrane moved by many times its own size."""
+    nodes = eq.problem.discretisation.nodes
+    size = float(np.ptp(nodes, axis=0).max())
+    moved = float(np.abs(d).max(initial=0.0))
+    if size > 0 and moved > MECHANISM_SPAN * size and ev.potential < start_potential:
+        return (f"; the potential kept falling while the membrane moved {moved / size:.3g} "
+                f"times its size: no equilibrium, a mechanism (a load on a part that is free "
+                f"to move, or held only by a slack zone); support it")
+    return ""
+
+
+#: continuation: the first smoothing band is this fraction of the RMS principal strain of the
+#: failed attempt's last iterate; each next band is CONTINUATION_RATIO of the last, down to
+#: CONTINUATION_LEVELS bands, then the exact energy
+CONTINUATION_START, CONTINUATION_RATIO, CONTINUATION_LEVELS = 0.5, 0.1, 4
+
+
+def _strain_scale(eq: Equilibrium, d) -> float:
+    """Weighted RMS of the strain's principal values at ``d`` (0 if not finite), in the
+    model's own strain measure (a wrinkle model's ``strain``)."""
+    p = eq.problem
+    F = IDENTITY + displacement_gradient(p.rule.shape, d.reshape(-1, 2))
+    E = p.model.strain(F)
+    w = p.rule.weights
+    value = float(np.sqrt((w @ np.einsum("nij,nij->n", E, E)) / max(w.sum(), 1e-300)))
+    return value if np.isfinite(value) else 0.0
+
+
+def _solve_increment(eq: Equilibrium, d, lam, s, solver, history, energies,
+                     rescue: bool = True):
+    """:func:`_increment` with the exact relaxed energy; if it fails, the continuation (when
+    the model has a smoothed energy): the increment is solved again from its start with
+    smoothing bands ``w0, w0 r, w0 r², ...`` (each solve starting from the last) and finally
+    exactly; if that fails too, the fallback (:func:`_fall_back`).  ``rescue=False``: Newton
+    only.  Raises :class:`IterationsFailed` when everything failed."""
+    model = eq.problem.model
+    try:
+        return _increment(eq, d, lam, s, solver, history, energies)
+    except IterationsFailed as exc:
+        failure = exc
+    if not rescue:
+        raise failure
+    scale = 0.0
+    if solver["continuation"] and hasattr(model, "configured_smoothing"):
+        scale = max(_strain_scale(eq, failure.state[0]) if failure.state else 0.0,
+                    _strain_scale(eq, d))
+    if scale > 0.0:
+        final = model.configured_smoothing
+        widths = [w for w in (CONTINUATION_START * scale * CONTINUATION_RATIO**k
+                              for k in range(CONTINUATION_LEVELS)) if w > final] + [final]
+        total = 0
+        d_c, lam_c = d, lam
+        try:
+            for width in widths:
+                model.smoothing = width
+                d_c, lam_c, ev, solves = _increment(eq, d_c, lam_c, s, solver, history,
+                                                    energies)
+                total += solves
+            return d_c, lam_c, ev, total
+        except IterationsFailed as exc:
+            failure = IterationsFailed(f"{failure}; with continuation, at smoothing "
+                                       f"{width:.2e}: {exc}", failure.state)
+        finally:
+            model.smoothing = final
+    return _fall_back(eq, d, lam, s, solver, history, energies, failure)
+
+
+#: the fallback relaxes to this relative residual before Newton polishes the state
+FALLBACK_TOLERANCE = 1e-6
+
+
+def _fall_back(eq: Equilibrium, d, lam, s, solver, history, energies, failure):
+    """``[solver] fallback = "dynamic-relaxation"``: relax the increment from its start by
+    kinetic damping (:mod:`tensionfield.solution.dynamic_relaxation`, no tangent solve) to
+    :data:`FALLBACK_TOLERANCE`, within ``fallback_iterations`` time steps, then finish with
+    Newton from there (its tolerance, quadratic convergence near the solution).  Not for penalty
+    conditions.  Re-raises ``failure`` (amended) when it does not converge."""
+    if solver["fallback"] != "dynamic-relaxation" or eq.method == "penalty":
+        raise failure
+    from .dynamic_relaxation import ConstraintProjection, relax_increment
+
+    if eq.projection is None:
+        eq.projection = ConstraintProjection(eq.G)
+    try:
+        d_r, lam_r, ev, _, stats = relax_increment(
+            eq, eq.projection, d, lam, s, FALLBACK_TOLERANCE, solver["fallback_iterations"],
+            "reset", None, eq.timings)
+        history.extend(stats["residual_history"])
+        d_n, lam_n, ev, solves = _increment(eq, d_r, lam_r, s, solver, history, energies)
+    except (ArithmeticError, FloatingPointError) as exc:
+        raise IterationsFailed(f"{failure}; then dynamic relaxation: {exc}",
+                               failure.state) from None
+    return d_n, lam_n, ev, solves
+
+
+#: an increment converged in at most this many linear solves lets the next grow by GROWTH; one
+#: needing at least HARD_SOLVES makes it shrink by SHRINK (a failed one is cut in half).  Hard
+#: is 25, not less: the state pattern of a tension field makes even a tiny first increment cost
+#: 15-30 solves (the relaxed energy is homogeneous of degree 2 in small strain: a smaller load
+#: is the same problem scaled), and shrinking on those only multiplied the increments (01 of the
+#: robustness corpus: 51 increments per step at 12)
+EASY_SOLVES, HARD_SOLVES = 4, 25
+#: the attempts of a step (counted by the cut-backs before them) that may use the continuation
+#: and the fallback, besides the last
+RESCUE_AT = (1,)
+GROWTH, SHRINK = 1.5, 0.5
+
+
+def solve_steps(problem, timings: dict, progress=None) -> tuple:
+    """Run the configured load steps; return the converged :class:`StepResult` tuple.
+
+    Each step (a configured load factor) is reached by one or more increments whose size
+    adapts: the first is the whole first step; the size grows by :data:`GROWTH` after an easy
+    increment, shrinks to :data:`SHRINK` of a hard one, is halved after a failed one (up to
+    ``max_cutbacks`` failures per step), and carries over to the next step; an increment never
+    passes the step's load factor, where the results are reported.
+    ``progress(index, n_steps, result)``, if given, is called after every converged step.
+    """
+    solver = problem.config["solver"]
+    factors = solver["load_factors"] or list(
+        np.linspace(0.0, 1.0, solver["steps"] + 1)[1:])
+    eq = Equilibrium(problem, timings)
+    d = np.zeros(eq.n)
+    lam = np.zeros(eq.G.shape[0])
+    s_done = 0.0
+    steps = []
+    carried = None                  # the adapted increment size, carried from step to step
+    ev = None
+    for index, target in enumerate(factors):
+        history, energies = [], []
+        cutbacks = 0
+        factorised = eq.factorisations
+        span = target - s_done
+        ds = span if carried is None else carried
+        # growth and shrinking never take the size below the smallest the cut-backs allow
+        smallest = span * 0.5 ** solver["max_cutbacks"]
+        increments = []
+        while s_done < target - 1e-14 * max(1.0, abs(target)):
+            s_try = s_done + ds
+            if target - s_try < 0.5 * ds:      # no sliver before the step's end: take it
+                s_try = target
+            attempted = s_try - s_done
+            try:
+                # the continuation and the fallback are tried after the first cut-back and at
+                # the last (a tension field that fails at one size usually fails at every
+                # size; a large increment may only need cutting, which is cheaper)
+                rescue = cutbacks in RESCUE_AT or cutbacks == solver["max_cutbacks"]
+                d_new, lam_new, ev, solves = _solve_increment(eq, d, lam, s_try, solver,
+                                                              history, energies, rescue)
+            except (ArithmeticError, FloatingPointError, SolverError) as exc:
+                cutbacks += 1
+                if cutbacks > solver["max_cutbacks"]:
+                    raise IncrementFailed(
+                        f"Newton diverged at load factor {s_try:.6g} (from {s_done:.6g}, after "
+                        f"{cutbacks - 1} cut-backs): {exc}; use more load steps or a larger "
+                        f"max_iterations (where zones carry no stiffness, [wrinkling] "
+                        f"residual_stiffness > 0 helps, at the price of a changed answer)",
+                        tuple(steps)) from None
+                ds = 0.5 * attempted
+                continue
+            d, lam, s_done = d_new, lam_new, s_try
+            increments.append(float(s_try))
+            # the size adapts from the one tried (clipping at a step's end does not shrink it)
+            if solves <= EASY_SOLVES:
+                ds *= GROWTH
+            elif solves >= HARD_SOLVES:
+                ds = max(SHRINK * attempted, smallest)
+        if ev is None or not increments:
+            # a step that coincides with the last (to 1e-14): its state, evaluated there
+            ev = eq.evaluate(d, lam, target)
+            history.append(ev.merit)
+        s_done = max(s_done, target)
+        if increments:
+            carried = ds
+        # one energy per linear solve, failed attempts included
+        steps.append(StepResult(float(target), d.reshape(-1, 2).copy(), ev.response,
+                                eq.multipliers(d, lam, target), len(energies), cutbacks,
+                                tuple(history), tuple(energies),
+                                eq.factorisations - factorised, tuple(increments)))
+        if progress is not None:
+            progress(index, len(factors), steps[-1])
+    return tuple(steps)

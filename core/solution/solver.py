@@ -1,0 +1,302 @@
+"""From a validated config to a solution: build the problem once, then solve in load steps.
+
+:func:`build_problem` resolves every component through the registry and evaluates everything
+that does not change between iterations (discretisation, shape functions at quadrature,
+constraint and probe points, load vectors, sparse assembly structure).  :func:`solve` runs
+Newton iterations on ``R(d) = f_int(d) - s f_ext`` with the constraints ``G d = s g``; for the
+linear small-strain problem the first iteration is exact and the second only confirms it.
+"""
+
+from __future__ import annotations
+
+import time
+
+import attrs
+import numpy as np
+
+from ..discretisation.approximant import Approximant, ShapeFunctions
+from ..physics.assembly import Assembler
+from ..physics.boundary import (COMPONENT_INDEX, Constraint, ConstraintSystem, affine_displacement,
+                                build_constraint_system, collocation_operator, collocation_points,
+                                free_rigid_body_modes, multiplier_field_operator, rigid_rotation)
+from ..problem.config import Config
+from ..physics.constitutive import ConstitutiveModel, build_constitutive_model
+from ..discretisation.nodes import Discretisation
+from ..errors import ConfigError
+from ..discretisation.integration import QuadratureRule
+from ..physics.loads import body_force_vector, point_load_vector, traction_vector
+from .newton import IncrementFailed, StepResult, solve_steps
+from ..physics.nitsche import NitscheCondition, NitscheTerms
+from ..plugin_framework.registry import get_registry
+
+
+@attrs.frozen(eq=False)
+class Problem:
+    """Everything a solve needs, built once."""
+
+    config: Config
+    discretisation: Discretisation
+    approximant: Approximant
+    rule: QuadratureRule
+    model: ConstitutiveModel
+    assembler: Assembler
+    constraints: ConstraintSystem
+    external_force: np.ndarray
+    node_shape: ShapeFunctions
+    probe_shape: ShapeFunctions
+    probe_names: tuple[str, ...]
+    probe_positions: np.ndarray
+    timings: dict
+    nitsche: NitscheTerms | None = None
+
+    @property
+    def constraint_names(self) -> list[str]:
+        """Names of every essential condition: the constraint rows' first, then Nitsche's."""
+        names = [c.name for c in self.constraints.constraints]
+        if self.nitsche is not None:
+            names += [c.name for c in self.nitsche.conditions]
+        return names
+
+
+@attrs.frozen(eq=False)
+class Solution:
+    problem: Problem
+    steps: tuple[StepResult, ...]
+    timings: dict
+
+
+def _timed(timings: dict, key: str, start: float) -> float:
+    now = time.perf_counter()
+    timings[key] = timings.get(key, 0.0) + now - start
+    return now
+
+
+@attrs.frozen(eq=False)
+class Components:
+    """The resolved parts of a problem, before anything is evaluated at quadrature points."""
+
+    discretisation: Discretisation
+    regions: dict
+    traction_regions: list
+    approximant: Approximant
+    integrator: object
+    model: ConstitutiveModel
+
+
+def build_components(config: Config, timings: dict | None = None) -> Components:
+    """Discretise, select every region and build approximant, integrator and material.
+
+    Cheap relative to a solve, and it raises every input error that needs the geometry (empty
+    regions, a support below a_min, an integrator too weak for the approximant): ``tensionfield
+    check`` stops here.
+    """
+    from ..problem.config import point_positions
+    from ..problem.geometry import build_discretisation, check_positions
+    from ..problem.regions import select_region
+
+    registry = get_registry()
+    timings = {} if timings is None else timings
+    t = time.perf_counter()
+    disc = build_discretisation(config["geometry"], config["nodes"], base_dir=config.base_dir)
+    # point loads and probes against the domain (validation tested them for the exact
+    # geometries; a mesh's triangles are known only now)
+    check_positions(config["geometry"], point_positions(config.tables), disc)
+    t = _timed(timings, "discretisation", t)
+    bc = config["boundary"]
+    regions = {}
+    for group in ("fixed", "displacement", "rotation"):
+        for k, item in enumerate(bc[group]):
+            regions[(group, k)] = select_region(disc, item["on"], f"boundary.{group}[{k}].on")
+    traction_regions = []
+    for k, item in enumerate(config["load"]["traction"]):
+        region = select_region(disc, item["on"], f"load.traction[{k}].on")
+        if len(region.edges) == 0:
+            raise ConfigError(f"load.traction[{k}].on = {item['on']} selects no boundary edge; "
+                              f"a traction needs an edge or boundary region")
+        traction_regions.append(region)
+    model = build_constitutive_model(config["material"], config["wrinkling"],
+                                     config["analysis"]["kinematics"],
+                                     config["solver"]["regularization"])
+    table = dict(config["integration"])
+    integrator = registry.get("integrator", table.pop("type")).factory(**table)
+    t = _timed(timings, "regions", t)
+    table = dict(config["approximant"])
+    approximant = registry.get("approximant", table.pop("type")).factory(disc, **table)
+    t = _timed(timings, "approximant", t)
+    if integrator.exact_degree < approximant.required_quadrature_degree:
+        raise ConfigError(
+            f"[integration] integrates polynomials of degree {integrator.exact_degree} exactly, "
+            f"but {approximant.name} {approximant.describe().get('order', '')} needs degree "
+            f"{approximant.required_quadrature_degree} (else the stiffness is singular); use "
+            f"[integration] type = \"gauss\" with enough points per cell (points = 3 "
+            f"integrates degree 2)")
+    return Components(disc, regions, traction_regions, approximant, integrator, model)
+
+
+def build_problem(config: Config) -> Problem:
+    """Resolve components and precompute everything that is fixed per discretisation."""
+    timings: dict[str, float] = {}
+    parts = build_components(config, timings)
+    disc, approximant, model = parts.discretisation, parts.approximant, parts.model
+    regions, traction_regions = parts.regions, parts.traction_regions
+    bc, loads = config["boundary"], config["load"]
+    t = time.perf_counter()
+    rule = parts.integrator.prepare(disc, approximant)
+    t = _timed(timings, "shape_functions", t)
+
+    F_rest = np.broadcast_to(np.eye(2), (rule.n_points, 2, 2))
+    rest_tangent = model.evaluate(F_rest, cells=rule.cells, weights=rule.weights).tangent
+    method = bc["method"]
+    constraints, nitsche_conditions = [], []
+    names = set()
+    for (group, k), region in regions.items():
+        item = bc[group][k]
+        name = item["name"] or f"{group}[{k}]"
+        if name in names:
+            raise ConfigError(f"boundary.{group}[{k}]: constraint name {name!r} is used twice; "
+                              f"give each condition its own name")
+        names.add(name)
+        if group == "fixed":
+            prescribed = affine_displacement([0.0, 0.0], None)
+        elif group == "rotation":
+            prescribed = rigid_rotation(item["angle_deg"], item["center"])
+        else:
+            prescribed = affine_displacement(item["value"], item["gradient"])
+        components = tuple(COMPONENT_INDEX[c] for c in item.get("components", ["x", "y"]))
+        if method == "nitsche" and len(region.edges):
+            brule = parts.integrator.boundary_rule(disc, approximant, rule, region.edges)
+            pairs = disc.boundary_edges[region.edges]
+            length = np.linalg.norm(disc.nodes[pairs[:, 1]] - disc.nodes[pairs[:, 0]], axis=1)
+            nitsche_conditions.append(NitscheCondition(name, brule, components, prescribed,
+                                                       length[brule.edge]))
+            continue
+        # an interpolating basis is enforced exactly (and consistently) by collocation; its
+        # trace has no room for the corner-split multiplier field (the saddle point would be
+        # singular), so weak-lagrange applies to non-interpolating bases only
+        if (method == "weak-lagrange" and len(region.edges)
+                and not approximant.interpolating):
+            samples, weights = multiplier_field_operator(disc, region.edges)
+        else:
+            samples, weights = collocation_operator(
+                collocation_points(disc, approximant, region.nodes, region.edges))
+        constraints.append(Constraint(name, samples, weights, components, prescribed))
+    system = build_constraint_system(approximant, constraints)
+    nitsche = (NitscheTerms(nitsche_conditions, approximant, rule, rest_tangent,
+                            bc["nitsche_parameter"]) if nitsche_conditions else None)
+    free = free_rigid_body_modes(system, approximant.dof_positions,
+                                 None if nitsche is None else nitsche.seen_rows())
+    if free:
+        raise ConfigError(f"the boundary conditions leave rigid-body motion free "
+                          f"({', '.join(free)}); constrain more components in [boundary]")
+
+    external = np.zeros(2 * approximant.n_dofs)
+    if loads["point"]:
+        external += point_load_vector(approximant, [p["at"] for p in loads["point"]],
+                                      [p["force"] for p in loads["point"]])
+    for item, region in zip(loads["traction"], traction_regions):
+        brule = parts.integrator.boundary_rule(disc, approximant, rule, region.edges,
+                                               item["quadrature"])
+        external += traction_vector(approximant, brule, item["vector"], item["normal"])
+    if loads["body"] is not None:
+        external += body_force_vector(rule, loads["body"])
+
+    node_shape = approximant.evaluate(disc.nodes, derivatives=0)
+    probes = config["output"]["probes"]
+    probe_positions = np.array([p["at"] for p in probes], dtype=float).reshape(-1, 2)
+    probe_shape = approximant.evaluate(probe_positions, derivatives=0)
+    t = _timed(timings, "shape_functions", t)
+    assembler = Assembler(rule.shape, rule.weights)
+    _timed(timings, "assembly", t)
+    return Problem(config, disc, approximant, rule, model, assembler, system, external,
+                   node_shape, probe_shape, tuple(p["name"] for p in probes), probe_positions,
+                   timings, nitsche)
+
+
+def solve(problem: Problem, progress=None) -> Solution:
+    """Newton–Raphson in load steps (:mod:`tensionfield.solution.newton`), or dynamic relaxation
+    (:mod:`tensionfield.solution.dynamic_relaxation`) with ``[solver] type = "dynamic-relaxation"``.
+
+    ``progress(index, n_steps, step)`` is called after each converged load step.  Raises
+    :class:`~tensionfield.solution.newton.IncrementFailed` (a :class:`SolverError`) when an
+    increment fails after every cut-back; its ``solution`` holds the converged steps.
+    """
+    timings = dict(problem.timings)
+    solver = problem.config["solver"]
+    try:
+        if solver["type"] == "dynamic-relaxation":
+            from .dynamic_relaxation import relax_steps
+
+            steps = relax_steps(problem, timings, tolerance=solver["relaxation_tolerance"],
+                                max_iterations=solver["relaxation_iterations"])
+            if progress is not None:
+                for index, step in enumerate(steps):
+                    progress(index, len(steps), step)
+        else:
+            steps = solve_steps(problem, timings, progress)
+    except IncrementFailed as exc:
+        exc.solution = Solution(problem, exc.steps, timings) if exc.steps else None
+        raise
+    return Solution(problem, steps, timings)
+
+
+def stencil_sizes(problem: Problem) -> tuple[float, int]:
+    """Mean and largest number of dofs coupled at an integration point (the non-zero shape
+    functions or gradients per point): the cost figure of a basis."""
+    shape = problem.rule.shape
+    live = shape.values != 0
+    if shape.gradients is not None:
+        live |= np.any(shape.gradients != 0, axis=-1)
+    counts = live.sum(axis=1)
+    return float(counts.mean()), int(counts.max(initial=0))
+
+
+def method_summary(problem: Problem) -> str:
+    """One line: approximant, recipe, integrator, boundary method, support and stencil."""
+    cfg = problem.config
+    info = problem.approximant.describe()
+    approx = cfg["approximant"]
+    parts = [f"{info['name']}"
+             + (f" degree {approx['degree']}" if "degree" in approx else "")
+             + (f" order {approx['order']}" if "order" in approx else "")
+             + (f" (recipe {approx['recipe']})" if "recipe" in approx else ""),
+             f"{cfg['integration']['type']} integration", f"{cfg['boundary']['method']} "
+             f"conditions"]
+    if info.get("support_sizing"):
+        parts.append(f"{info['support_sizing']} supports {info['support_factor']:g} x a_min "
+                     f"(window radius mean {info['window_radius_mean']:.4g}, max "
+                     f"{info['window_radius_max']:.4g})")
+    mean, largest = stencil_sizes(problem)
+    parts.append(f"stencil mean {mean:.1f}, max {largest} nodes per point")
+    return "; ".join(parts)
+
+
+def equilibrium_balance(solution: Solution, step: StepResult) -> tuple[float, float]:
+    """``(|Σ reactions + Σ loads|, scale)`` of a converged step: the global imbalance and the
+    size of the forces that cancel (reactions, loads, and the terms summed into the internal
+    force, of the unrelaxed law where a membrane is slack); a consistent method balances to the
+    solver's tolerance times the scale."""
+    problem = solution.problem
+    force, _ = constraint_reactions(solution, step)
+    # Σ_I Ψ_I = 1: the resultant of the consistent load vector is the sum of its entries
+    load = step.load_factor * problem.external_force.reshape(-1, 2).sum(axis=0)
+    internal = problem.assembler.internal_force_magnitude(step.response.membrane_force)
+    if step.response.reference_force is not None:
+        internal = max(internal, problem.assembler.internal_force_magnitude(
+            step.response.reference_force))
+    scale = max(float(np.abs(force).sum()), float(np.abs(load).sum()), internal, 1e-300)
+    return float(np.abs(force.sum(axis=0) + load).max()), scale
+
+
+def constraint_reactions(solution: Solution, step: StepResult):
+    """Per-constraint reaction force ``(n, 2)`` and moment about the origin, deformed positions."""
+    problem = solution.problem
+    deformed = []
+    for constraint in problem.constraints.constraints:
+        shape = problem.approximant.evaluate(constraint.samples, derivatives=0)
+        deformed.append(constraint.samples + shape.interpolate(step.coefficients))
+    force, moment = problem.constraints.reactions(step.multipliers, deformed)
+    if problem.nitsche is not None:
+        f, m = problem.nitsche.reactions(step.coefficients.reshape(-1), step.load_factor,
+                                         step.response)
+        force, moment = np.concatenate([force, f]), np.concatenate([moment, m])
+    return force, moment
