@@ -320,7 +320,7 @@ def test_padding_entries_are_zero():
     approximant = erkm("scattered", "closed", 2)
     data = approximant.kernel_data(random_points(domain("scattered"), 50, seed=6))
     assert not data.mask.all()
-    values, gradients, hessians = approximant._shape_chunk(data, 2)
+    values, gradients, hessians = approximant.shape_chunk(data, 2)
     pad = ~data.mask
     assert np.all(values[pad] == 0) and np.all(gradients[pad] == 0) and np.all(hessians[pad] == 0)
 

@@ -36,8 +36,8 @@ def assert_reproduces(shapes, nodes, points, degree, size):
 class DiffuseMls(MlsApproximant):
     """The diffuse derivative (``d A^{-1}`` dropped): what the FD check must reject."""
 
-    def _shape_chunk(self, data, derivatives):
-        values, _, _ = super()._shape_chunk(data, 0)
+    def shape_chunk(self, data, derivatives):
+        values, _, _ = super().shape_chunk(data, 0)
         inverse = np.linalg.inv(data.moment)
         slope = -inverse[:, :, 1:3] / self.support_radius                  # A^{-1} dp
         fitted = values / np.where(data.window > 0, data.window, 1.0)

@@ -5,7 +5,9 @@ One place resolves the supports, finds neighbours
 ``H((x - x_i)/s)``, windows ``phi(|x - x_i| / a_i)`` and the moment matrix
 ``M(x) = sum_i H H^T phi`` (Eq. 45), Cholesky-factors it, and evaluates in chunks of points
 written into preallocated arrays.
-Plugins implement :meth:`KernelApproximant._shape_chunk` with their own formula.
+Plugins implement :meth:`KernelApproximant.shape_chunk` with their own formula; the public
+hooks of :class:`KernelApproximant` and the fields of :class:`KernelData` are the extension
+points (``docs/plugins.md``, "Writing an approximant").
 
 Supports.  With ``support_sizing = "per-node"`` (the default) node ``I`` has its own window radius
 ``a_I = support * a_min_I``, ``a_min_I`` the smallest radius of its window that keeps every moment
@@ -106,13 +108,57 @@ def resolve_backend(name: str, owner: str) -> str:
 class KernelData:
     """Per-chunk local data: neighbours, monomials, window, moment matrix and its factor.
 
-    ``monomial_table[q, a, j] = H_a(z_qj)`` with ``z = (x - x_i) / s`` (``s`` the
-    ``monomial_scale``, one length for all nodes), one contiguous ``(m, k)`` block per point;
-    :attr:`basis` is the same as ``(n, k, m)``.  ``window[q, j] = phi(|x_q - x_i| / a_i)``
-    (``a_i`` the node's window radius; zero on padding; the monomials there are finite but
-    meaningless); ``window_gradient`` is ``grad_x phi`` when requested; ``cholesky`` is the
-    lower factor of ``moment`` ``M(x_q)``.  ``neighbours`` lists the first ``leading[q]``
-    columns as the nodes whose second-part box contains the point (ERKM's B-splines).
+    What :meth:`KernelApproximant.shape_chunk` receives for a chunk of ``n`` points with ``k``
+    neighbour columns (``k`` the widest row of the chunk) and ``m = (p + 1)(p + 2) / 2``
+    monomials of the degree ``p``.  Node ``i = indices[q, j]`` is the ``j``-th neighbour of
+    point ``q``; columns past a point's count are padding (``mask`` False, index 0, window 0),
+    so sums over ``j`` need no mask.  The framework guarantees, for every point of the chunk:
+
+    * the window covers it (``window[q].any()``) and its moment matrix is invertible, with a
+      reciprocal condition estimate above ``SINGULAR_RCOND``; otherwise
+      :meth:`KernelApproximant.kernel_data` has raised :class:`ApproximationError` first;
+    * ``cholesky`` holds the factors (None only where numpy's Cholesky failed on matrices
+      the eigenvalues show invertible; :meth:`solve` then uses LU, so a numpy formula calls
+      :meth:`solve` rather than reading the factor);
+    * ``window_gradient`` is set when the approximant declares ``needs_window_gradient`` and
+      derivatives are asked for, else None;
+    * the arrays are valid for this chunk only (the compiled backend reuses its buffers): copy
+      what must outlive the call.
+
+    Attributes
+    ----------
+    points : (n, 2) array
+        the chunk's points ``x_q``
+    neighbours : Neighbours
+        ``indices (n, k)``, ``mask (n, k)``, ``counts (n,)`` and ``leading (n,)``: the first
+        ``leading[q]`` columns are the nodes whose :meth:`~KernelApproximant.neighbour_boxes`
+        box contains the point (ERKM's B-splines), the rest are window neighbours
+    nodes : (N, 2) array
+        all node coordinates
+    monomial_scale : float
+        ``s``, the one length of the monomials for all nodes and points
+    degree : int
+        the complete degree ``p`` of the monomials
+    table : (n, m, k) array or None
+        as computed; None when the chunk skipped the monomials
+        (:meth:`~KernelApproximant.needs_monomial_table` said no); read
+        :attr:`monomial_table`, which forms them on access
+    window : (n, k) array
+        ``phi(|x_q - x_i| / a_i)``, ``a_i`` node ``i``'s window radius; zero on padding (the
+        monomials there are finite but meaningless)
+    window_gradient : (n, k, 2) array or None
+        ``grad_x phi`` of the same (zero on padding)
+    moment : (n, m, m) array
+        ``M(x_q) = sum_j H(z_qj) H(z_qj)^T window[q, j]`` (Eq. 45)
+    cholesky : (n, m, m) array or None
+        the lower Cholesky factor of ``moment`` (see above for None)
+
+    ``monomial_table[q, a, j] = H_a(z_qj)`` with ``z = (x - x_i) / s``, one contiguous
+    ``(m, k)`` block per point (monomials in the order of
+    :func:`~tensionfield.discretisation.kernels.monomials.monomial_exponents`: ``1, x, y, x^2,
+    xy, y^2, ...``); :attr:`basis` is the same as ``(n, k, m)``; :attr:`offsets` and :attr:`z`
+    are ``x_q - x_i`` and ``(x_q - x_i) / s``, ``(n, k, 2)``; :meth:`solve` applies
+    ``M^{-1}`` with the Cholesky factor.
     """
 
     points: np.ndarray
@@ -128,10 +174,12 @@ class KernelData:
 
     @property
     def indices(self) -> np.ndarray:
+        """``(n, k)`` node of each neighbour column (0 on padding)."""
         return self.neighbours.indices
 
     @property
     def mask(self) -> np.ndarray:
+        """``(n, k)`` True on the real neighbours, False on padding."""
         return self.neighbours.mask
 
     @functools.cached_property
@@ -177,7 +225,24 @@ class KernelData:
 
 
 class KernelApproximant(Approximant):
-    """Base of the kernel approximants; subclasses set ``name`` and implement ``_shape_chunk``.
+    """Base of the kernel approximants; subclasses set ``name`` and implement ``shape_chunk``.
+
+    The framework resolves the window radii (``support``, ``support_radius``,
+    ``support_sizing``), finds the neighbours, forms the kernel data of each chunk of points and
+    writes the shape functions of every chunk into the arrays of one :class:`ShapeFunctions`; a
+    subclass supplies the formula, through these hooks (public, and kept stable for plugins):
+
+    * :meth:`shape_chunk` (required): the shape functions of one chunk from its
+      :class:`KernelData`;
+    * :meth:`shape_chunk_into`: the same written into the output directly (a compiled formula);
+    * :meth:`needs_monomial_table`: whether the formula reads the monomials;
+    * :meth:`neighbour_radius`, :meth:`neighbour_boxes`: a part of the shape functions wider
+      than the window (ERKM's B-splines);
+    * the class attributes ``needs_window_gradient`` (``KernelData.window_gradient`` is wanted
+      for derivatives), ``max_derivative_order`` and ``interpolating``;
+    * helpers a formula may call: :meth:`kernel_data`, :meth:`node_coordinates`, the
+      attributes below, ``reproduces_degree`` (the degree), ``n_basis`` (``m``) and
+      ``compiled`` (the numba backend is in use).
 
     Attributes
     ----------
@@ -282,31 +347,78 @@ class KernelApproximant(Approximant):
 
     # -- hooks for subclasses -------------------------------------------------------------
     def neighbour_radius(self) -> float:
-        """Radius of the neighbour search (ERKM widens it to cover its B-spline part)."""
+        """Radius of the neighbour search: every node farther than this from a point is no
+        neighbour of it.
+
+        Default: ``support_radius`` (the largest window radius).  Override with
+        :meth:`neighbour_boxes` when the shape functions have a part wider than the window
+        (ERKM widens it to cover its B-spline part); a node inside the radius but outside its
+        own window and box is dropped, so the rows hold only nodes that may be non-zero.
+        """
         return self.support_radius
 
     def neighbour_boxes(self) -> tuple[np.ndarray, np.ndarray] | None:
         """Per-node boxes ``(lower, upper)`` ``(N, 2)`` of a second part of the shape functions.
 
-        A node is a neighbour of the points in its window disc and in its box; box members come
-        first in each row.  None (the default): the window alone.
+        A node is a neighbour of the points in its window disc and in its box (which must lie
+        within :meth:`neighbour_radius` of the node); box members come first in each row, and
+        ``KernelData.neighbours.leading[q]`` counts them.  None (the default): the window
+        alone.  Called once, when the cell list of the nodes is built.
         """
         return None
 
-    def _shape_chunk(self, data: KernelData, derivatives: int) -> tuple:
-        """Return ``(values, gradients or None, hessians or None)`` each ``(n, k[, c])``."""
-        raise NotImplementedError
+    def shape_chunk(self, data: KernelData, derivatives: int) -> tuple:
+        """The shape functions of one chunk of points: the formula of the basis.
 
-    def _needs_monomial_table(self, derivatives: int) -> bool:
-        """Whether the formula reads ``data.monomial_table`` (a compiled formula that forms the
-        monomials itself says no, and the compiled kernel data skip them)."""
+        Parameters
+        ----------
+        data : KernelData
+            the chunk's neighbours, monomials, window (and its gradient if
+            ``needs_window_gradient``), moment matrix and its Cholesky factor; every point is
+            covered and every moment matrix factorised (see :class:`KernelData`)
+        derivatives : int
+            0 (values), 1 (and gradients) or 2 (and second derivatives); never more than
+            ``max_derivative_order``
+
+        Returns
+        -------
+        values : (n, k) array
+            ``Psi_i(x_q)`` for node ``i = data.indices[q, j]``
+        gradients : (n, k, 2) array or None
+            ``d/dx``, ``d/dy`` of the same; None when ``derivatives == 0``
+        hessians : (n, k, 3) array or None
+            ``xx``, ``xy``, ``yy`` second derivatives; None when ``derivatives < 2``
+
+        Values and derivatives must be zero on padding columns (a zero window there gives that
+        for any formula that multiplies by it, or by its gradient).  The arrays may be new or
+        views of ``data`` (they are copied out before the next chunk).  Raise
+        :class:`~tensionfield.errors.ApproximationError`, naming the value to change, where the
+        formula cannot be evaluated.
+        """
+        raise NotImplementedError(f"{type(self).__name__} implements no shape_chunk")
+
+    def needs_monomial_table(self, derivatives: int) -> bool:
+        """Whether the formula reads ``data.monomial_table`` (or ``data.basis``) for this
+        derivative order.
+
+        Default True.  A compiled formula that forms the monomials itself says False, and the
+        compiled kernel data then skip them (``KernelData.table`` is None; reading
+        ``monomial_table`` still works, forming them on access).
+        """
         return True
 
-    def _shape_chunk_into(self, data: KernelData, derivatives: int, values: np.ndarray,
-                          gradients: np.ndarray | None, hessians: np.ndarray | None) -> None:
-        """Write one chunk's shape functions into views of the output (default: copy
-        :meth:`_shape_chunk`'s); a subclass may write them directly."""
-        v, g, h = self._shape_chunk(data, derivatives)
+    def shape_chunk_into(self, data: KernelData, derivatives: int, values: np.ndarray,
+                         gradients: np.ndarray | None, hessians: np.ndarray | None) -> None:
+        """Write one chunk's shape functions into views of the output.
+
+        ``values`` ``(n, w)``, ``gradients`` ``(n, w, 2)`` and ``hessians`` ``(n, w, 3)`` are
+        views of the zeroed output arrays for the chunk's rows and its ``w`` neighbour columns
+        (``w`` the width of ``data.indices``); ``gradients`` is None when ``derivatives == 0``,
+        ``hessians`` when ``derivatives < 2``.  The override writes every entry of the arrays it
+        is given and returns nothing.  Default: copies what :meth:`shape_chunk` returns; a
+        subclass with a compiled formula writes straight into the views instead (ERKM).
+        """
+        v, g, h = self.shape_chunk(data, derivatives)
         values[...] = v
         if gradients is not None:
             gradients[...] = g
@@ -340,12 +452,16 @@ class KernelApproximant(Approximant):
     def kernel_data(self, points: np.ndarray, window_gradient: bool = False,
                     neighbours: Neighbours | None = None, workspace: dict | None = None,
                     with_monomials: bool = True) -> KernelData:
-        """The kernel data at ``points`` (one chunk).
+        """The kernel data at ``points`` ``(n, 2)`` (one chunk), as :meth:`evaluate` hands them
+        to :meth:`shape_chunk`; public so that a formula or a test can form them itself.
 
-        ``neighbours`` defaults to a search; ``workspace`` (compiled backend) holds buffers
-        reused from chunk to chunk, so the arrays of the result are only valid until the next
-        call with the same workspace; ``with_monomials = False`` lets the compiled backend skip
-        the monomials (formed on access if needed after all).
+        ``window_gradient`` asks for ``KernelData.window_gradient``; ``neighbours`` defaults to
+        a search (:meth:`neighbours`); ``workspace`` (compiled backend) holds buffers reused
+        from chunk to chunk, so the arrays of the result are only valid until the next call
+        with the same workspace; ``with_monomials = False`` lets the compiled backend skip the
+        monomials (formed on access if needed after all).  Raises
+        :class:`~tensionfield.errors.ApproximationError` for a non-finite point, a point outside
+        every window or a singular moment matrix, naming the support that would do.
         """
         points = self._checked(points)
         if neighbours is None:
@@ -400,7 +516,7 @@ class KernelApproximant(Approximant):
         factored = view("factored", n)
         nodes = self.discretisation.nodes
         jit.kernel_data(np.ascontiguousarray(points[:, 0]), np.ascontiguousarray(points[:, 1]),
-                        *self._node_coordinates(), neighbours.indices, neighbours.counts,
+                        *self.node_coordinates(), neighbours.indices, neighbours.counts,
                         self._inverse_window_radii, 1.0 / self.monomial_scale,
                         self.reproduces_degree,
                         WINDOW_CODES[self.window_name], window_gradient, with_monomials,
@@ -414,8 +530,9 @@ class KernelApproximant(Approximant):
         return KernelData(points, neighbours, nodes, self.monomial_scale, self.reproduces_degree,
                           table if with_monomials else None, window, gradient, moment, cholesky)
 
-    def _node_coordinates(self) -> tuple[np.ndarray, np.ndarray]:
-        """The node coordinates as two contiguous arrays (the compiled loops' layout)."""
+    def node_coordinates(self) -> tuple[np.ndarray, np.ndarray]:
+        """The node coordinates as two contiguous ``(N,)`` arrays ``(x, y)``, the layout of the
+        compiled loops, formed once and cached (read-only by convention: do not write)."""
         if self._node_xy is None:
             nodes = self.discretisation.nodes
             self._node_xy = (np.ascontiguousarray(nodes[:, 0]), np.ascontiguousarray(nodes[:, 1]))
@@ -490,7 +607,7 @@ class KernelApproximant(Approximant):
         """The chunk loop of :meth:`evaluate`, writing into zeroed ``(n, k[, c])`` arrays."""
         n, k = neighbours.indices.shape
         gradient = self.needs_window_gradient and derivatives >= 1
-        monomials = self._needs_monomial_table(derivatives)
+        monomials = self.needs_monomial_table(derivatives)
         chunk = max(min(self.chunk_size, n), 1)
         workspace = self._workspace(chunk, k, gradient, monomials) if self.compiled else None
         for start in range(0, n, chunk):
@@ -499,6 +616,6 @@ class KernelApproximant(Approximant):
             width = rows.indices.shape[1]
             data = self.kernel_data(points[sl], window_gradient=gradient, neighbours=rows,
                                     workspace=workspace, with_monomials=monomials)
-            self._shape_chunk_into(data, derivatives, values[sl, :width],
-                                   None if gradients is None else gradients[sl, :width],
-                                   None if hessians is None else hessians[sl, :width])
+            self.shape_chunk_into(data, derivatives, values[sl, :width],
+                                  None if gradients is None else gradients[sl, :width],
+                                  None if hessians is None else hessians[sl, :width])

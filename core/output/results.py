@@ -23,7 +23,17 @@ from ..solution.solver import Solution, constraint_reactions
 TENSOR_COMPONENTS = ["xx", "yy", "xy"]
 
 
-def _units(quantity: str, units: dict) -> str:
+def variable_units(quantity: str, units: dict) -> str:
+    """The ``units`` attribute (UDUNITS) of a variable of the given kind of ``quantity``, in
+    the config's ``[units]`` (``{"length": ..., "force": ...}``); "1" for dimensionless ones.
+
+    The one table of result units: results and sweeps (their axes) both use it.
+
+    >>> variable_units("stress", {"length": "mm", "force": "N"})
+    'N mm-2'
+    >>> variable_units("strain", {"length": "m", "force": "kN"})
+    '1'
+    """
     length, force = units["length"], units["force"]
     return {"length": length, "area": f"{length}2", "force": force,
             "moment": f"{force} {length}", "stress": f"{force} {length}-2",
@@ -51,7 +61,7 @@ def to_dataset(solution: Solution) -> xr.Dataset:
     problem = solution.problem
     cfg = problem.config
     units = cfg["units"]
-    u = lambda q: _units(q, units)  # noqa: E731
+    u = lambda q: variable_units(q, units)  # noqa: E731
     disc, rule = problem.discretisation, problem.rule
     steps = solution.steps
     names = problem.constraint_names

@@ -70,7 +70,10 @@ class ApproximantSpec(ComponentSpec):
     ``companions(table) -> {"integration": {"type": ..., ...}, "boundary": {"method": ...}}``
     names the integrator and boundary method the approximant is consistent with, for its
     resolved config table; they are the defaults of ``[integration]`` and ``[boundary] method``
-    (None: Gauss cells and collocated multipliers, right for interpolating bases).
+    (None: Gauss cells and collocated multipliers, right for interpolating bases).  An optional
+    ``"approximant": {key: value}`` entry fills the approximant's keys the config left None
+    (a recipe's support sizing, say).  Kernel approximants use
+    :func:`tensionfield.discretisation.recipes.meshfree_companions`.
     """
 
     companions: Callable[[dict], dict] | None = attrs.field(default=None, repr=False)

@@ -16,7 +16,7 @@ import numpy as np
 import xarray as xr
 
 from .. import __version__
-from ..output.results import _units, write_dataset
+from ..output.results import variable_units, write_dataset
 from ..problem.config import plain_data
 from .spec import AXIS_QUANTITIES, Case, Sweep, source_fingerprint
 
@@ -157,7 +157,7 @@ def combine(sweep: Sweep, folder: Path) -> xr.Dataset:
     for axis in sweep.axes:
         attrs = {"config_key": axis.key, "long_name": f"sweep axis: {axis.key}"}
         if axis.key in AXIS_QUANTITIES:
-            attrs["units"] = _units(AXIS_QUANTITIES[axis.key], units)
+            attrs["units"] = variable_units(AXIS_QUANTITIES[axis.key], units)
         elif not axis.scalar or isinstance(axis.values[0], str):
             attrs["units"] = "1"
         coords[axis.dim] = xr.Variable((axis.dim,), np.asarray(axis.labels()), attrs)

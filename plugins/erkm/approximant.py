@@ -204,7 +204,7 @@ class ErkmApproximant(KernelApproximant):
             f"{COVERAGE_MARGIN * need:.6g} (anything above {need:.6g} covers this point), or "
             f"leave knot_spacing unset for the default")
 
-    def _shape_chunk(self, data: KernelData, derivatives: int) -> tuple:
+    def shape_chunk(self, data: KernelData, derivatives: int) -> tuple:
         """Eq. 46 for the values and Eq. 49 for the derivatives, with one batched solve."""
         rational = self.rational_part(data, derivatives)                     # (n, c, kb)
         c, kb = rational.shape[1:]
@@ -227,17 +227,17 @@ class ErkmApproximant(KernelApproximant):
         return self.compiled and (derivatives == 0
                                   or (derivatives == 1 and self.gradients == "eq49"))
 
-    def _needs_monomial_table(self, derivatives: int) -> bool:
+    def needs_monomial_table(self, derivatives: int) -> bool:
         """The closed-knot compiled loops form the monomials themselves."""
         return not (self._compiled_formula(derivatives)
                     and isinstance(self.bsplines, ClosedKnotKernels))
 
-    def _shape_chunk_into(self, data: KernelData, derivatives: int, values: np.ndarray,
-                          gradients: np.ndarray | None, hessians: np.ndarray | None) -> None:
+    def shape_chunk_into(self, data: KernelData, derivatives: int, values: np.ndarray,
+                         gradients: np.ndarray | None, hessians: np.ndarray | None) -> None:
         """The compiled loops where they apply, written straight into the output; else the
         numpy formula."""
         if not self._compiled_formula(derivatives):
-            return super()._shape_chunk_into(data, derivatives, values, gradients, hessians)
+            return super().shape_chunk_into(data, derivatives, values, gradients, hessians)
         from . import compiled as jit
 
         c = 1 + 2 * derivatives
@@ -249,7 +249,7 @@ class ErkmApproximant(KernelApproximant):
             return
         total = np.empty(len(data.points))
         jit.closed_knot_shape(np.ascontiguousarray(data.points[:, 0]),
-                              np.ascontiguousarray(data.points[:, 1]), *self._node_coordinates(),
+                              np.ascontiguousarray(data.points[:, 1]), *self.node_coordinates(),
                               data.indices, data.neighbours.counts, data.neighbours.leading,
                               1.0 / self.monomial_scale, self.reproduces_degree,
                               1.0 / self.bsplines.knot_spacing, self.bspline_degree,

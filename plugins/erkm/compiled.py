@@ -1,7 +1,7 @@
 """Compiled (numba) loops of ERKM: the closed-knot B-spline part and the corrected combination.
 
 They compute, point by point and without chunk-sized temporaries, what
-:meth:`ErkmApproximant.rational_part` and :meth:`ErkmApproximant._shape_chunk` (the numpy
+:meth:`ErkmApproximant.rational_part` and :meth:`ErkmApproximant.shape_chunk` (the numpy
 reference) compute with whole arrays, for values and first derivatives with the paper's Eq. 49
 derivatives: the B-spline part ``R`` on the leading (box-member) columns, then
 ``Psi^(beta) = R^(beta) + [c_beta - sum_j R_j^(beta) H_j]^T M^-1 H phi`` with the window and the

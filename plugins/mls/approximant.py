@@ -50,7 +50,7 @@ class MlsApproximant(KernelApproximant):
                          support_radius=support_radius, window=window, chunk_size=chunk_size,
                          backend=backend, support_sizing=support_sizing, recipe=recipe)
 
-    def _shape_chunk(self, data: KernelData, derivatives: int) -> tuple:
+    def shape_chunk(self, data: KernelData, derivatives: int) -> tuple:
         values, gradients = mls_shape_functions(data, self.reproduces_degree,
                                                 data.monomial_scale, derivatives)
         return values, gradients, None

@@ -71,7 +71,7 @@ class RkpmApproximant(KernelApproximant):
         # implicit gradients never differentiate the window: skip computing its gradient
         self.needs_window_gradient = gradients == "direct"
 
-    def _shape_chunk(self, data: KernelData, derivatives: int) -> tuple:
+    def shape_chunk(self, data: KernelData, derivatives: int) -> tuple:
         degree, radius = self.reproduces_degree, data.monomial_scale
         if self.gradient_mode == "implicit":
             values, gradients = implicit_shape_functions(data, degree, radius, derivatives)
