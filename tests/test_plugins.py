@@ -153,7 +153,7 @@ def example_environment(tmp_path):
     write_dist_info(site, "tensionfield_example", "tensionfield-example", "example")
     work = tmp_path / "work"
     work.mkdir()
-    for name in ("example.toml", "contract_suite.py"):
+    for name in ("example.toml", "approximant.toml", "contract_suite.py"):
         shutil.copy(EXAMPLE_PLUGIN / name, work / name)
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(
         [str(site)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
@@ -207,6 +207,40 @@ def test_example_plugin_runs_end_to_end_and_passes_the_contract(example_environm
     assert suite.returncode == 0, suite.stdout[-3000:] + suite.stderr[-2000:]
     assert " passed" in suite.stdout and "failed" not in suite.stdout and \
         "skipped" not in suite.stdout
+
+
+def test_example_approximant_solves_as_the_builtin_mls(example_environment, tmp_path):
+    """The example plugin's degree-1 moving least squares, written on the public hooks of
+    KernelApproximant only, is listed, selected from a config and solved through the CLI with
+    the companions it declares (nodal integration, Nitsche); the answer is that of the built-in
+    ``mls`` at degree 1 with the same keys, to rounding.  (The plugin's contract suite, run in
+    the test above, holds its ApproximantContract.)"""
+    import json
+
+    import xarray as xr
+
+    from tensionfield.cli import main
+
+    run, work = example_environment
+    listing = run("-m", "tensionfield.cli", "plugins")
+    assert listing.returncode == 0, listing.stderr
+    line = next(line for line in listing.stdout.splitlines()
+                if line.split()[:1] == ["example-mls"])
+    assert "tensionfield-example (entry point)" in line
+    solved = run("-m", "tensionfield.cli", "run", "approximant.toml", "-o", "plugin.nc", "-q")
+    assert solved.returncode == 0, solved.stderr
+    plugin = xr.load_dataset(work / "plugin.nc")
+    config = json.loads(plugin.attrs["tensionfield_config"])
+    assert config["integration"]["type"] == "nodal" and config["boundary"]["method"] == "nitsche"
+
+    text = (work / "approximant.toml").read_text()
+    builtin_config = tmp_path / "builtin.toml"
+    builtin_config.write_text(text.replace('type = "example-mls"', 'type = "mls"'))
+    assert main(["run", str(builtin_config), "-o", str(tmp_path / "builtin.nc"), "-q"]) == 0
+    builtin = xr.load_dataset(tmp_path / "builtin.nc")
+    u, u0 = plugin["displacement"].values, builtin["displacement"].values
+    assert np.abs(u - u0).max() <= 1e-10 * np.abs(u0).max()
+    assert np.array_equal(plugin["state"].values, builtin["state"].values)
 
 
 def test_example_plugin_bad_parameters_are_refused(example_environment):

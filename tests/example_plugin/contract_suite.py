@@ -2,6 +2,7 @@
 with the plugin installed."""
 
 from tensionfield.plugin_framework.registry import get_registry
+from tensionfield.testing.contract import ApproximantContract
 from tensionfield.testing.membranes import MaterialContract, WrinkleModelContract
 
 
@@ -23,7 +24,18 @@ class TestSlackExtendedRelaxesTheNewMaterial(WrinkleModelContract):
     name = "slack-extended"
 
 
+class TestLinearMls(ApproximantContract):
+    """The approximant, on both backends and both sizings of the windows."""
+
+    name = "example-mls"
+    params = [{}, {"backend": "numpy", "support_sizing": "uniform", "support": 2.5}]
+
+
 def test_both_are_registered_from_the_entry_point():
     registry = get_registry()
     assert "entry point" in registry.source("material", "lame-svk")
     assert "entry point" in registry.source("wrinkle_model", "pipkin")
+
+
+def test_the_approximant_is_registered_from_the_entry_point():
+    assert "entry point" in get_registry().source("approximant", "example-mls")

@@ -1,4 +1,4 @@
-"""An example third-party plugin: one membrane material and one wrinkle model.
+"""An example third-party plugin: one membrane material, one wrinkle model, one approximant.
 
 Installed as a distribution whose entry point in the group ``tensionfield`` names this module,
 it adds
@@ -8,10 +8,13 @@ it adds
   models relax it numerically: it is not the built-in ``linear-elastic`` record);
 * the wrinkle model ``pipkin``: Pipkin's relaxed energy (taut, wrinkled, slack carrying nothing)
   by the public numerical relaxation, with its own ``[wrinkling]`` key
-  ``relaxation_tolerance``.
+  ``relaxation_tolerance``;
+* the approximant ``example-mls``: moving least squares of degree 1, a ``shape_chunk`` of
+  twenty lines on the core's public kernel-approximant hooks (:mod:`.approximant`).
 
-Selected from a config by ``[material] type = "lame-svk"`` and ``[wrinkling] type = "pipkin"``;
-``contract_suite.py`` beside this package runs the contract suite on both.
+Selected from a config by ``[material] type = "lame-svk"``, ``[wrinkling] type = "pipkin"`` and
+``[approximant] type = "example-mls"``; ``contract_suite.py`` beside this package runs the
+contract suite on all three.
 """
 
 from __future__ import annotations
@@ -21,11 +24,16 @@ from typing import ClassVar
 import attrs
 import numpy as np
 
-from tensionfield.physics.constitutive import MembraneStress
+from tensionfield.discretisation.meshfree import kernel_params
+from tensionfield.discretisation.recipes import meshfree_companions
 from tensionfield.errors import ConfigError
-from tensionfield.plugin_framework.registry import MaterialSpec, WrinkleModelSpec, hookimpl
+from tensionfield.physics.constitutive import MembraneStress
+from tensionfield.plugin_framework.registry import (ApproximantSpec, MaterialSpec,
+                                                     WrinkleModelSpec, hookimpl)
 from tensionfield.problem.schema import Param, Schema
 from tensionfield_wrinkle_models import NumericalSlackExtended
+
+from .approximant import LinearMls
 
 
 @attrs.frozen
@@ -98,3 +106,13 @@ def tensionfield_wrinkle_models():
     return [WrinkleModelSpec(name="pipkin", factory=_pipkin, schema=schema,
                              description="Pipkin's relaxed energy, numerically (example "
                                          "plugin)")]
+
+
+@hookimpl
+def tensionfield_approximants():
+    # the kernel approximants' shared keys, without degree (the basis is linear)
+    params = tuple(p for p in kernel_params("quartic-spline", smooth_window_required=True)
+                   if p.name != "degree")
+    return [ApproximantSpec(name="example-mls", factory=LinearMls, schema=Schema(params),
+                            companions=meshfree_companions,
+                            description="moving least squares of degree 1 (example plugin)")]
