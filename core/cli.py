@@ -236,6 +236,8 @@ def _cmd_run(args) -> int:
         print(f"  probe {name}: u = ({p[0]:.6g}, {p[1]:.6g})")
     print("  time: " + ", ".join(f"{k} {v:.2f}s" for k, v in solution.timings.items())
           + f"; total {time.perf_counter() - start:.2f}s")
+    if "solver_notes" in ds.attrs:
+        print(f"note: {ds.attrs['solver_notes']}", file=sys.stderr)
     return 0
 
 

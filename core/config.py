@@ -124,11 +124,13 @@ WRINKLING_SCHEMA = Schema((
     Param("type", (str, type(None)), None, "wrinkle model: a registered name (built in: none, "
           "the plain law with the states classified; roddeman; beta-continuous; "
           "slack-extended; see tensionfield plugins); absent: the plain law"),
-    Param("residual_stiffness", float, 0.0, "fraction eps of the taut energy kept in every "
-          "state, W = (1 - eps) W_relaxed + eps W_taut, in stress and tangent alike: slack "
-          "and wrinkled zones then carry eps times the unrelaxed stress (compression), which "
-          "changes the answer by O(eps); 0 is the exact tension-field model",
-          minimum=0.0, maximum=0.5),
+    Param("residual_stiffness", (float, type(None)), None, "fraction eps of the taut energy "
+          "kept in every state, W = (1 - eps) W_relaxed + eps W_taut, in stress and tangent "
+          "alike: slack and wrinkled zones then carry eps times the unrelaxed stress "
+          "(compression), which changes the answer by O(eps); 0: the exact tension-field "
+          "energy, always; absent: the exact energy, and where it does not converge (with its "
+          "continuation) the solver goes on with eps = 1e-3 from that load step, says so and "
+          "records eps per step (README, Solver)", minimum=0.0, maximum=0.5),
     Param("smoothing", float, 0.0, "width (a strain) over which the relaxed energy's kinks "
           "at the taut/wrinkled/slack transitions are smoothed (C2); changes the answer by "
           "O(width); 0 is exact (the solver's continuation smooths only on the way)",
@@ -494,7 +496,7 @@ def validate(raw: Mapping) -> dict:
                           f"would be ignored; remove one")
     tables["wrinkling"] = _wrinkling_table(raw)
     for key in ("residual_stiffness", "smoothing"):
-        if tables["wrinkling"]["type"] is None and tables["wrinkling"][key] != 0.0:
+        if tables["wrinkling"]["type"] is None and tables["wrinkling"][key] not in (0.0, None):
             raise ConfigError(f"[wrinkling] {key} applies to a wrinkle model, and [wrinkling] "
                               f"type is not set: set type = \"slack-extended\" (or "
                               f"\"roddeman\", \"beta-continuous\") or remove {key}")

@@ -396,5 +396,8 @@ def build_constitutive_model(material: Mapping, wrinkling: Mapping | None = None
         return (spec.model(record, kinematics) if spec.model is not None
                 else MaterialModel(record, kinematics))
     wrinkle = registry.get("wrinkle_model", wrinkle_name)
+    if options.get("residual_stiffness", 0.0) is None:
+        # absent: the exact energy (the solver may regularise later, see newton.solve_steps)
+        options["residual_stiffness"] = 0.0
     return wrinkle.factory(record, kinematics=kinematics, regularization=regularization,
                            **options)

@@ -91,6 +91,9 @@ class StepResult:
     energy_history: tuple[float, ...]
     factorisations: int = 0           # of those solves, the ones that factorised the tangent
     increments: tuple[float, ...] = ()   # load factors of the converged sub-increments
+    #: the wrinkle model's residual stiffness eps in this step (0: the exact relaxed energy)
+    residual_stiffness: float = 0.0
+    note: str = ""                    # what the solver changed in this step, for the user
 
 
 def _relative(value: float, scale: float) -> float:
@@ -366,15 +369,22 @@ class Equilibrium:
         return lam.copy()
 
 
-def _converged(ev: Evaluation, energy: float, solver) -> bool:
+def _converged(ev: Evaluation, energy: float, solver, floored: int = 0) -> bool:
     """Relative residual and constraint violation within ``tolerance`` and the relative energy
-    of the last correction within ``energy_tolerance``."""
+    of the last correction within ``energy_tolerance``.
+
+    ``floored``: the corrections in a row that left the residual at its round-off floor.  After
+    :data:`FLOORED_CORRECTIONS` of them the energy ratio is waived: relative to a first
+    correction that was small itself (a continuation level next to its answer), it measures
+    round-off, and no iteration lowers it."""
     tolerance = solver["tolerance"]
     return (ev.relative_residual <= max(tolerance, ev.floor)
             and ev.relative_violation <= tolerance
-            and energy <= solver["energy_tolerance"])
+            and (energy <= solver["energy_tolerance"] or floored >= FLOORED_CORRECTIONS))
 
 
+#: corrections in a row at the residual's round-off floor after which the energy ratio is waived
+FLOORED_CORRECTIONS = 3
 #: Levenberg–Marquardt gain bounds and its adaptation by the energy ratio ρ (actual over
 #: predicted decrease): θ ← θ·GAIN_DOWN when ρ > RATIO_GOOD, θ ← θ·GAIN_UP when ρ < RATIO_POOR
 GAIN_MIN, GAIN_MAX = 1e-8, 1e8
@@ -490,9 +500,10 @@ def _increment(eq: Equilibrium, d, lam, s, solver, history, energies):
         # changes the answer): corrections would be round-off, their energies meaningless
         history.append(ev.merit)
         return _admissible(d, lam, ev, 0)
+    floored = 0
     for _ in range(solver["max_iterations"]):
         history.append(ev.merit)
-        if solves > 0 and _converged(ev, energy, solver):
+        if solves > 0 and _converged(ev, energy, solver, floored):
             return _admissible(d, lam, ev, solves)
         while True:
             delta = eq.direction(ev, _shift(eq, ev, solver, solves == 0),
@@ -525,10 +536,11 @@ def _increment(eq: Equilibrium, d, lam, s, solver, history, energies):
                 eq.gain = min(eq.gain * (GAIN_UP if ratio > 0.0 else GAIN_UP**2), GAIN_MAX)
         if not np.isfinite(ev.merit) or ev.merit > 1e8:
             raise IterationsFailed(f"the relative residual grew to {ev.merit:.3e}")
+        floored = floored + 1 if ev.relative_residual <= ev.floor else 0
         if solves >= solver["max_iterations"]:
             break
     history.append(ev.merit)
-    if _converged(ev, energy, solver):
+    if _converged(ev, energy, solver, floored):
         return _admissible(d, lam, ev, solves)
     raise IterationsFailed(f"no convergence within {solver['max_iterations']} iterations "
                            f"(relative residual {history[-1]:.3e}, energy {energy:.3e})"
@@ -571,12 +583,14 @@ def _strain_scale(eq: Equilibrium, d) -> float:
 
 
 def _solve_increment(eq: Equilibrium, d, lam, s, solver, history, energies,
-                     rescue: bool = True):
+                     rescue: bool = True, fallback: bool = True):
     """:func:`_increment` with the exact relaxed energy; if it fails, the continuation (when
     the model has a smoothed energy): the increment is solved again from its start with
     smoothing bands ``w0, w0 r, w0 r², ...`` (each solve starting from the last) and finally
     exactly; if that fails too, the fallback (:func:`_fall_back`).  ``rescue=False``: Newton
-    only.  Raises :class:`IterationsFailed` when everything failed."""
+    only; ``fallback=False``: no fallback (the solver regularises first, see
+    :data:`AUTO_RESIDUAL_STIFFNESS`).  Raises :class:`IterationsFailed` when everything
+    failed."""
     model = eq.problem.model
     try:
         return _increment(eq, d, lam, s, solver, history, energies)
@@ -606,6 +620,8 @@ def _solve_increment(eq: Equilibrium, d, lam, s, solver, history, energies,
                                        f"{width:.2e}: {exc}", failure.state)
         finally:
             model.smoothing = final
+    if not fallback:
+        raise failure
     return _fall_back(eq, d, lam, s, solver, history, energies, failure)
 
 
@@ -648,6 +664,25 @@ EASY_SOLVES, HARD_SOLVES = 4, 25
 #: and the fallback, besides the last
 RESCUE_AT = (1,)
 GROWTH, SHRINK = 1.5, 0.5
+#: ``[wrinkling] residual_stiffness`` absent: the residual stiffness the solver goes on with when
+#: the exact relaxed energy fails an increment after its rescue (continuation, fallback).  The
+#: exact discrete problem can be nearly singular: with FEM P2 under a point load the proximal
+#: iterations on it converge like 1/k (a near-flat valley of the energy, wrinkled points folding
+#: over), and 1e-4 already needs hundreds of solves per step where 1e-3 needs 20-30 (robustness
+#: corpus, studies/robustness/README.md, where its effect on the answers is measured)
+AUTO_RESIDUAL_STIFFNESS = 1e-3
+
+
+def _may_regularise(problem) -> bool:
+    """Whether the solver may switch to :data:`AUTO_RESIDUAL_STIFFNESS`: ``[wrinkling]
+    residual_stiffness`` was left out, and the model has the knob (built-in wrinkle models)."""
+    return (_may_regularise_config(problem)
+            and getattr(problem.model, "residual_stiffness", None) == 0.0)
+
+
+def _may_regularise_config(problem) -> bool:
+    """``[wrinkling] residual_stiffness`` was left out."""
+    return problem.config["wrinkling"].get("residual_stiffness", 0.0) is None
 
 
 def solve_steps(problem, timings: dict, progress=None) -> tuple:
@@ -658,12 +693,29 @@ def solve_steps(problem, timings: dict, progress=None) -> tuple:
     increment, shrinks to :data:`SHRINK` of a hard one, is halved after a failed one (up to
     ``max_cutbacks`` failures per step), and carries over to the next step; an increment never
     passes the step's load factor, where the results are reported.
+
+    With ``[wrinkling] residual_stiffness`` left out, an increment the exact relaxed energy
+    cannot finish (after its attempt with the continuation) is solved again, and the run goes
+    on, with :data:`AUTO_RESIDUAL_STIFFNESS` (before the dynamic-relaxation fallback); the step
+    records the value and a note saying why (:attr:`StepResult.note`), and the model is left
+    exact when the run ends.
     ``progress(index, n_steps, result)``, if given, is called after every converged step.
     """
     solver = problem.config["solver"]
     factors = solver["load_factors"] or list(
         np.linspace(0.0, 1.0, solver["steps"] + 1)[1:])
     eq = Equilibrium(problem, timings)
+    model = problem.model
+    regularise = _may_regularise(problem)
+    try:
+        return _steps(problem, solver, factors, eq, model, regularise, progress)
+    finally:
+        if hasattr(model, "residual_stiffness") and _may_regularise_config(problem):
+            model.residual_stiffness = 0.0      # the problem solves afresh from the exact energy
+
+
+def _steps(problem, solver, factors, eq, model, regularise, progress) -> tuple:
+    """The load-step loop of :func:`solve_steps`."""
     d = np.zeros(eq.n)
     lam = np.zeros(eq.G.shape[0])
     s_done = 0.0
@@ -671,7 +723,7 @@ def solve_steps(problem, timings: dict, progress=None) -> tuple:
     carried = None                  # the adapted increment size, carried from step to step
     ev = None
     for index, target in enumerate(factors):
-        history, energies = [], []
+        history, energies, notes = [], [], []
         cutbacks = 0
         factorised = eq.factorisations
         span = target - s_done
@@ -690,9 +742,25 @@ def solve_steps(problem, timings: dict, progress=None) -> tuple:
                 # size; a large increment may only need cutting, which is cheaper)
                 rescue = cutbacks in RESCUE_AT or cutbacks == solver["max_cutbacks"]
                 d_new, lam_new, ev, solves = _solve_increment(eq, d, lam, s_try, solver,
-                                                              history, energies, rescue)
+                                                              history, energies, rescue,
+                                                              fallback=not regularise)
             except (ArithmeticError, FloatingPointError, SolverError) as exc:
                 cutbacks += 1
+                if regularise and cutbacks > min(RESCUE_AT[-1], solver["max_cutbacks"]):
+                    # the exact relaxed energy failed, rescue included: go on with a residual
+                    # stiffness from here (the step's cut-backs start again), and say so
+                    regularise = False
+                    model.residual_stiffness = AUTO_RESIDUAL_STIFFNESS
+                    eq.gain = float(solver["damping"])
+                    note = (f"the exact relaxed energy did not converge at load factor "
+                            f"{s_try:.6g} (step {index + 1}): {exc}; from there on the wrinkle "
+                            f"model keeps residual_stiffness = {AUTO_RESIDUAL_STIFFNESS:g} of the "
+                            f"taut energy (answers change by O({AUTO_RESIDUAL_STIFFNESS:g}); set "
+                            f"[wrinkling] residual_stiffness = 0 to insist on the exact energy)")
+                    notes.append(note)
+                    cutbacks = 0
+                    ds = attempted
+                    continue
                 if cutbacks > solver["max_cutbacks"]:
                     raise IncrementFailed(
                         f"Newton diverged at load factor {s_try:.6g} (from {s_done:.6g}, after "
@@ -720,7 +788,9 @@ def solve_steps(problem, timings: dict, progress=None) -> tuple:
         steps.append(StepResult(float(target), d.reshape(-1, 2).copy(), ev.response,
                                 eq.multipliers(d, lam, target), len(energies), cutbacks,
                                 tuple(history), tuple(energies),
-                                eq.factorisations - factorised, tuple(increments)))
+                                eq.factorisations - factorised, tuple(increments),
+                                float(getattr(model, "residual_stiffness", 0.0) or 0.0),
+                                "; ".join(notes)))
         if progress is not None:
             progress(index, len(factors), steps[-1])
     return tuple(steps)

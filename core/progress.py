@@ -31,6 +31,8 @@ def step_line(index: int, n_steps: int, step, rule) -> str:
         extra.append(f"{len(step.increments)} increments")
     if step.cutbacks:
         extra.append(f"{step.cutbacks} cut-back{'s' if step.cutbacks > 1 else ''}")
+    if getattr(step, "residual_stiffness", 0.0):
+        extra.append(f"residual stiffness {step.residual_stiffness:g}")
     if extra:
         parts[-1] += f" ({', '.join(extra)})"
     parts.append(f"residual {step.residual_history[-1]:.1e}")

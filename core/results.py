@@ -34,6 +34,10 @@ def _units(quantity: str, units: dict) -> str:
 def _strain_energy(problem, step) -> float:
     """Stored energy ``∫ W(F) dA`` of a step (NaN for a model that offers no energy density)."""
     rule = problem.rule
+    if step.response.energy is not None:
+        # the density the step converged with (the solver may have changed the model since:
+        # a residual stiffness from a later step on)
+        return float(rule.weights @ step.response.energy)
     F = np.eye(2) + displacement_gradient(rule.shape, step.coefficients)
     try:
         return float(np.sum(rule.weights * problem.model.energy_density(
@@ -115,6 +119,10 @@ def to_dataset(solution: Solution) -> xr.Dataset:
         ("step", "increment"), reached,
         {"units": "1", "long_name": "load factor of each converged increment of the step "
                                     "(adaptive stepping; NaN past the step's last)"})
+    data["residual_stiffness"] = (
+        ("step",), np.array([s.residual_stiffness for s in steps]),
+        {"units": "1", "long_name": "fraction of the taut energy the wrinkle model kept in "
+                                    "every state (0: the exact relaxed energy)"})
     data["energy_norm"] = (("step",), np.array([s.energy_history[-1] if s.energy_history
                                                 else 0.0 for s in steps]),
                            {"units": "1", "long_name": "energy norm |Δd·R| of the last Newton "
@@ -162,6 +170,9 @@ def to_dataset(solution: Solution) -> xr.Dataset:
         "approximant": json.dumps(problem.approximant.describe(), sort_keys=True),
         "timings": json.dumps({k: round(v, 6) for k, v in solution.timings.items()}),
     }
+    notes = [f"step {k + 1}: {s.note}" for k, s in enumerate(steps) if s.note]
+    if notes:
+        ds.attrs["solver_notes"] = "\n".join(notes)
     return ds
 
 

@@ -95,8 +95,10 @@ def test_residual_stiffness_is_consistent_and_leaves_taut_points_alone():
     assert np.abs(fd - sym).max() < 1e-5
 
 
-def sheet(approximant, boundary=None, wrinkling="slack-extended", spacing=0.2, **solver):
-    """Unit square clamped at the bottom, its top edge moved (0.05, 0.01): sheared, wrinkled."""
+def sheet(approximant, boundary=None, wrinkling="slack-extended", spacing=0.2,
+          residual_stiffness=None, **solver):
+    """Unit square clamped at the bottom, its top edge moved (0.05, 0.01): sheared, wrinkled.
+    ``residual_stiffness`` None: the key left out (the solver's default)."""
     raw = {
         "geometry": {"kind": "rectangle", "size": [1.0, 1.0]},
         "nodes": {"spacing": spacing},
@@ -108,6 +110,8 @@ def sheet(approximant, boundary=None, wrinkling="slack-extended", spacing=0.2, *
                      "displacement": [{"on": {"edge": "top"}, "value": [0.05, 0.01]}]},
         "solver": {"steps": 1, **solver},
     }
+    if residual_stiffness is not None:
+        raw["wrinkling"]["residual_stiffness"] = residual_stiffness
     if boundary is not None:
         raw["boundary"]["method"] = boundary
     return build_problem(load_config(raw))
@@ -225,7 +229,8 @@ def test_continuation_rescues_an_increment_the_exact_energy_fails(monkeypatch):
 
 
 def test_dynamic_relaxation_fallback_finishes_what_newton_could_not(monkeypatch):
-    """Newton's first attempt fails (forced), continuation off: dynamic relaxation relaxes the
+    """Newton's first attempt fails (forced), continuation off, the exact energy insisted on
+    (residual_stiffness = 0: no regularisation first): dynamic relaxation relaxes the
     increment, Newton polishes it, and the reactions and the potential are the plain solve's."""
     problem = sheet({"type": "fem"}, spacing=0.1)
     plain_force, plain_energy = reaction_and_energy(problem, solve(problem).steps[-1])
@@ -250,13 +255,69 @@ def test_dynamic_relaxation_fallback_finishes_what_newton_could_not(monkeypatch)
 
     monkeypatch.setattr(newton, "_increment", failing_first)
     monkeypatch.setattr(dynamic_relaxation, "relax_increment", recording)
-    problem = sheet({"type": "fem"}, spacing=0.1, max_cutbacks=0, continuation=False)
+    problem = sheet({"type": "fem"}, spacing=0.1, max_cutbacks=0, continuation=False,
+                    residual_stiffness=0.0)
     step = solve(problem).steps[-1]
+    assert step.residual_stiffness == 0.0 and step.note == ""
     assert len(relaxed) == 1 and relaxed[0] > 10        # the relaxation ran, and moved
     assert len(calls) == 2 and calls[1] > 0.0           # Newton restarted from its state
     force, energy = reaction_and_energy(problem, step)
     assert np.abs(force - plain_force).max() <= 1e-8 * np.abs(plain_force).max()
     assert abs(energy - plain_energy) <= 1e-10 * abs(plain_energy)
+
+
+def test_where_the_exact_energy_fails_the_default_goes_on_regularised_and_says_so(monkeypatch):
+    """``residual_stiffness`` left out: an increment the exact energy cannot finish (forced,
+    continuation off, no cut-back) is solved again with eps = AUTO_RESIDUAL_STIFFNESS before
+    any fallback; the step records eps and says why, and its answer is the one the config with
+    that eps gives (W = (1 - eps) W_rel + eps W_taut: not the exact one)."""
+    calls = []
+    original = newton._increment
+
+    def failing_first(eq, d, lam, s, solver, history, energies):
+        calls.append(eq.problem.model.residual_stiffness)
+        if len(calls) == 1:
+            raise newton.IterationsFailed("forced", (d, lam))
+        return original(eq, d, lam, s, solver, history, energies)
+
+    from tensionfield import dynamic_relaxation
+
+    monkeypatch.setattr(dynamic_relaxation, "relax_increment",
+                        lambda *a, **k: pytest.fail("the fallback ran before regularising"))
+    monkeypatch.setattr(newton, "_increment", failing_first)
+    problem = sheet({"type": "fem"}, spacing=0.1, max_cutbacks=0, continuation=False)
+    step = solve(problem).steps[-1]
+    eps = newton.AUTO_RESIDUAL_STIFFNESS
+    assert calls == [0.0, eps]
+    assert step.residual_stiffness == eps
+    assert "did not converge" in step.note and f"residual_stiffness = {eps:g}" in step.note
+    # the problem is left as it was: a second solve starts from the exact energy again
+    assert problem.model.residual_stiffness == 0.0
+    monkeypatch.setattr(newton, "_increment", original)
+    fixed = sheet({"type": "fem"}, spacing=0.1, residual_stiffness=eps)
+    exact = sheet({"type": "fem"}, spacing=0.1, residual_stiffness=0.0)
+    fixed_step, exact_step = solve(fixed).steps[-1], solve(exact).steps[-1]
+    force, _ = reaction_and_energy(problem, step)
+    fixed_force, _ = reaction_and_energy(fixed, fixed_step)
+    exact_force, _ = reaction_and_energy(exact, exact_step)
+    assert np.abs(force - fixed_force).max() <= 1e-8 * np.abs(fixed_force).max()
+    stored = problem.rule.weights @ step.response.energy
+    assert abs(stored - fixed.rule.weights @ fixed_step.response.energy) <= 1e-10 * stored
+    # and it is not the exact answer: eps shows, at about its own size
+    change = np.abs(force - exact_force).max() / np.abs(exact_force).max()
+    print(f"reaction change by eps = {eps:g}: {change:.2e}")
+    assert 0.1 * eps < change < 10 * eps
+
+
+def test_an_explicit_zero_residual_stiffness_is_never_regularised():
+    """``residual_stiffness = 0`` insists on the exact energy: a failure is reported as one."""
+    from tensionfield.newton import IncrementFailed
+
+    problem = sheet({"type": "fem"}, spacing=0.1, max_cutbacks=0, continuation=False,
+                    fallback="none", max_iterations=3, residual_stiffness=0.0)
+    with pytest.raises(IncrementFailed, match="no convergence within 3 iterations"):
+        solve(problem)
+    assert problem.model.residual_stiffness == 0.0
 
 
 def test_no_fallback_and_no_continuation_means_the_plain_failure():
@@ -265,7 +326,7 @@ def test_no_fallback_and_no_continuation_means_the_plain_failure():
     from tensionfield.newton import IncrementFailed
 
     problem = sheet({"type": "fem"}, spacing=0.1, max_cutbacks=0, continuation=False,
-                    fallback="none", max_iterations=3)
+                    fallback="none", max_iterations=3, residual_stiffness=0.0)
     with pytest.raises(IncrementFailed, match="no convergence within 3 iterations") as info:
         solve(problem)
     assert "dynamic relaxation" not in str(info.value)

@@ -50,10 +50,21 @@ def problem_files() -> list[Path]:
     return sorted(PROBLEMS_DIR.glob("*.toml"))
 
 
+def apply_overrides(raw: dict, overrides: list[str]) -> None:
+    """``section.key=value`` (the value in TOML syntax) into the raw config, in place."""
+    for item in overrides:
+        key, _, value = item.partition("=")
+        *sections, name = key.strip().split(".")
+        table = raw
+        for section in sections:
+            table = table.setdefault(section, {})
+        table[name] = tomllib.loads(f"v = {value.strip()}")["v"]
+
+
 def case_config(path: Path, basis: str, wrinkling: str, quick: bool,
-                boundary: str | None = None) -> dict:
+                boundary: str | None = None, overrides: list[str] = ()) -> dict:
     """The problem's config with the approximant and the wrinkle model of the case (and, if
-    given, a boundary method instead of the basis' default)."""
+    given, a boundary method instead of the basis' default, and ``--set`` overrides)."""
     raw = tomllib.loads(path.read_text())
     raw["approximant"] = dict(APPROXIMANTS[basis])
     raw["wrinkling"] = {"type": wrinkling}
@@ -62,13 +73,14 @@ def case_config(path: Path, basis: str, wrinkling: str, quick: bool,
     raw.pop("output", None)
     if quick:
         raw["nodes"]["spacing"] *= QUICK_COARSENING
+    apply_overrides(raw, list(overrides))
     return raw
 
 
 # -- one case, in its own process ---------------------------------------------------------------
 
 def run_case(path: Path, basis: str, wrinkling: str, quick: bool,
-             boundary: str | None = None) -> dict:
+             boundary: str | None = None, overrides: list[str] = ()) -> dict:
     import numpy as np
 
     from tensionfield.config import load_config
@@ -80,8 +92,8 @@ def run_case(path: Path, basis: str, wrinkling: str, quick: bool,
 
     record = {"problem": path.stem, "basis": basis, "wrinkling": wrinkling}
     start = time.perf_counter()
-    problem = build_problem(load_config(case_config(path, basis, wrinkling, quick, boundary),
-                                        base_dir=path.parent))
+    problem = build_problem(load_config(case_config(path, basis, wrinkling, quick, boundary,
+                                                    overrides), base_dir=path.parent))
     record["nodes"] = int(problem.discretisation.nodes.shape[0])
     record["dofs"] = int(2 * problem.approximant.n_dofs)
     try:
@@ -107,13 +119,16 @@ def run_case(path: Path, basis: str, wrinkling: str, quick: bool,
         record["area_fraction"] = list(state_fractions(problem.rule, step))
         record["max_displacement"] = float(np.abs(
             problem.node_shape.interpolate(step.coefficients)).max())
+        record["residual_stiffness"] = [float(s.residual_stiffness) for s in steps]
+        record["notes"] = [s.note for s in steps if s.note]
     return record
 
 
 def worker_main(args) -> None:
     path = PROBLEMS_DIR / f"{args.case[0]}.toml"
     try:
-        record = run_case(path, args.case[1], args.case[2], args.quick, args.boundary)
+        record = run_case(path, args.case[1], args.case[2], args.quick, args.boundary,
+                          args.set)
     except Exception as exc:          # an error building the case: record it, never hide it
         record = {"problem": path.stem, "basis": args.case[1], "wrinkling": args.case[2],
                   "status": "error", "message": f"{type(exc).__name__}: {exc}", "steps": 0,
@@ -135,7 +150,7 @@ def source_path(source: Path | None) -> str | None:
 
 
 def launch(case, out: Path, quick: bool, timeout: float, pythonpath: str | None,
-           boundary: str | None = None) -> dict:
+           boundary: str | None = None, overrides: list[str] = ()) -> dict:
     problem, basis, wrinkling = case
     env = dict(os.environ)
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
@@ -145,7 +160,8 @@ def launch(case, out: Path, quick: bool, timeout: float, pythonpath: str | None,
         env["PYTHONPATH"] = pythonpath + os.pathsep + env.get("PYTHONPATH", "")
     command = [sys.executable, str(Path(__file__).resolve()), "--case", problem, basis,
                wrinkling, "--json", str(out)] + (["--quick"] if quick else []) \
-        + (["--boundary", boundary] if boundary else [])
+        + (["--boundary", boundary] if boundary else []) \
+        + [arg for item in overrides for arg in ("--set", item)]
     start = time.perf_counter()
     try:
         proc = subprocess.run(command, env=env, capture_output=True, text=True,
@@ -265,6 +281,11 @@ def main(argv=None) -> None:
     parser.add_argument("--boundary", help="boundary method for every case instead of each "
                         "basis' default (records go to results/<mode>-<method>/, the README "
                         "table is left alone)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="config override for every case, e.g. "
+                        "wrinkling.residual_stiffness=1e-3 (needs --tag)")
+    parser.add_argument("--tag", help="name of the records folder results/<mode>-<tag>/ for "
+                        "a run with --set (the README table is left alone)")
     parser.add_argument("--case", nargs=3, help=argparse.SUPPRESS)
     parser.add_argument("--json", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -279,7 +300,11 @@ def main(argv=None) -> None:
         [w for w in wrinkling if w not in WRINKLING]
     if unknown:
         raise SystemExit(f"unknown basis or wrinkle model: {', '.join(unknown)}")
-    mode = ("quick" if args.quick else "full") + (f"-{args.boundary}" if args.boundary else "")
+    if args.set and not args.tag:
+        raise SystemExit("--set needs --tag (the records of a modified grid go to a folder of "
+                         "their own)")
+    mode = ("quick" if args.quick else "full") + (f"-{args.boundary}" if args.boundary else "") \
+        + (f"-{args.tag}" if args.tag else "")
     out_dir = HERE / "results" / mode
     out_dir.mkdir(parents=True, exist_ok=True)
     cases = [(p, b, w) for p in problems for b in bases for w in wrinkling]
@@ -294,7 +319,8 @@ def main(argv=None) -> None:
         else:
             out.unlink(missing_ok=True)
             launched[0] += 1
-            record = launch(case, out, args.quick, args.timeout, pythonpath, args.boundary)
+            record = launch(case, out, args.quick, args.timeout, pythonpath, args.boundary,
+                            args.set)
         done[0] += 1
         print(f"[{done[0]}/{len(cases)}] {' '.join(case)}: {record['status']} "
               f"(λ {fmt(reached(record), '.3g')}, {fmt(record.get('wall'), '.1f')} s)"
@@ -319,7 +345,7 @@ def main(argv=None) -> None:
     (out_dir / "corpus.md").write_text(text + "\n")
     print("\n" + text)
     if not args.quick and not args.no_readme and not args.problems and not args.bases \
-            and not args.boundary \
+            and not args.boundary and not args.tag \
             and not args.wrinkling:
         write_readme(text)
 
