@@ -293,6 +293,13 @@ def test_where_the_exact_energy_fails_the_default_goes_on_regularised_and_says_s
     assert "did not converge" in step.note and f"residual_stiffness = {eps:g}" in step.note
     # the problem is left as it was: a second solve starts from the exact energy again
     assert problem.model.residual_stiffness == 0.0
+    # the result says so: eps per step, and the note in the attributes
+    from tensionfield.results import to_dataset
+    from tensionfield.solver import Solution
+
+    ds = to_dataset(Solution(problem, (step,), {}))
+    assert ds.residual_stiffness.values.tolist() == [eps]
+    assert ds.attrs["solver_notes"].startswith("step 1: the exact relaxed energy did not")
     monkeypatch.setattr(newton, "_increment", original)
     fixed = sheet({"type": "fem"}, spacing=0.1, residual_stiffness=eps)
     exact = sheet({"type": "fem"}, spacing=0.1, residual_stiffness=0.0)

@@ -105,6 +105,10 @@ def case_record(path: Path) -> xr.Dataset:
         if "area_fraction" in ds:
             record["area_fraction"] = (last.area_fraction.dims, last.area_fraction.values,
                                        last.area_fraction.attrs)
+        if "residual_stiffness" in ds:
+            # a case the solver had to regularise is marked (0: the exact relaxed energy)
+            record["residual_stiffness"] = ((), float(last.residual_stiffness),
+                                            last.residual_stiffness.attrs)
     coords = {d: ds[d] for v in record.values() for d in v[0] if d in ds.coords}
     return xr.Dataset({k: xr.Variable(*v) for k, v in record.items()}, coords=coords)
 
