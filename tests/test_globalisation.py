@@ -280,7 +280,7 @@ def test_where_the_exact_energy_fails_the_default_goes_on_regularised_and_says_s
             raise newton.IterationsFailed("forced", (d, lam))
         return original(eq, d, lam, s, solver, history, energies)
 
-    from tensionfield import dynamic_relaxation
+    from tensionfield.solution import dynamic_relaxation
 
     monkeypatch.setattr(dynamic_relaxation, "relax_increment",
                         lambda *a, **k: pytest.fail("the fallback ran before regularising"))
@@ -294,8 +294,8 @@ def test_where_the_exact_energy_fails_the_default_goes_on_regularised_and_says_s
     # the problem is left as it was: a second solve starts from the exact energy again
     assert problem.model.residual_stiffness == 0.0
     # the result says so: eps per step, and the note in the attributes
-    from tensionfield.results import to_dataset
-    from tensionfield.solver import Solution
+    from tensionfield.output.results import to_dataset
+    from tensionfield.solution.solver import Solution
 
     ds = to_dataset(Solution(problem, (step,), {}))
     assert ds.residual_stiffness.values.tolist() == [eps]
@@ -318,7 +318,7 @@ def test_where_the_exact_energy_fails_the_default_goes_on_regularised_and_says_s
 
 def test_an_explicit_zero_residual_stiffness_is_never_regularised():
     """``residual_stiffness = 0`` insists on the exact energy: a failure is reported as one."""
-    from tensionfield.newton import IncrementFailed
+    from tensionfield.solution.newton import IncrementFailed
 
     problem = sheet({"type": "fem"}, spacing=0.1, max_cutbacks=0, continuation=False,
                     fallback="none", max_iterations=3, residual_stiffness=0.0)
