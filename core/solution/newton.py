@@ -694,28 +694,42 @@ def solve_steps(problem, timings: dict, progress=None) -> tuple:
     ``max_cutbacks`` failures per step), and carries over to the next step; an increment never
     passes the step's load factor, where the results are reported.
 
-    With ``[wrinkling] residual_stiffness`` left out, an increment the exact relaxed energy
-    cannot finish (after its attempt with the continuation) is solved again, and the run goes
-    on, with :data:`AUTO_RESIDUAL_STIFFNESS` (before the dynamic-relaxation fallback); the step
-    records the value and a note saying why (:attr:`StepResult.note`), and the model is left
-    exact when the run ends.
+    With ``[wrinkling] residual_stiffness`` left out, when the exact relaxed energy cannot
+    finish an increment (after its attempt with the continuation; before the dynamic-relaxation
+    fallback) the whole run is solved again from the start with
+    :data:`AUTO_RESIDUAL_STIFFNESS`, one energy for every step; each step records the value, the
+    first a note saying why (:attr:`StepResult.note`), and the model is left exact when the
+    run ends.
     ``progress(index, n_steps, result)``, if given, is called after every converged step.
     """
     solver = problem.config["solver"]
     factors = solver["load_factors"] or list(
         np.linspace(0.0, 1.0, solver["steps"] + 1)[1:])
-    eq = Equilibrium(problem, timings)
     model = problem.model
-    regularise = _may_regularise(problem)
     try:
-        return _steps(problem, solver, factors, eq, model, regularise, progress)
+        try:
+            return _steps(problem, solver, factors, Equilibrium(problem, timings), model,
+                          _may_regularise(problem), progress)
+        except _Regularise as switch:
+            # the whole run again, with one energy for every step
+            model.residual_stiffness = AUTO_RESIDUAL_STIFFNESS
+            return _steps(problem, solver, factors, Equilibrium(problem, timings), model, False,
+                          progress, switch.note)
     finally:
         if hasattr(model, "residual_stiffness") and _may_regularise_config(problem):
             model.residual_stiffness = 0.0      # the problem solves afresh from the exact energy
 
 
-def _steps(problem, solver, factors, eq, model, regularise, progress) -> tuple:
-    """The load-step loop of :func:`solve_steps`."""
+class _Regularise(Exception):
+    """The exact relaxed energy failed an increment: solve the run again, regularised."""
+
+    def __init__(self, note: str):
+        super().__init__(note)
+        self.note = note
+
+
+def _steps(problem, solver, factors, eq, model, regularise, progress, note="") -> tuple:
+    """The load-step loop of :func:`solve_steps` (``note``: for the first step's record)."""
     d = np.zeros(eq.n)
     lam = np.zeros(eq.G.shape[0])
     s_done = 0.0
@@ -723,7 +737,8 @@ def _steps(problem, solver, factors, eq, model, regularise, progress) -> tuple:
     carried = None                  # the adapted increment size, carried from step to step
     ev = None
     for index, target in enumerate(factors):
-        history, energies, notes = [], [], []
+        history, energies = [], []
+        notes = [note] if note and index == 0 else []
         cutbacks = 0
         factorised = eq.factorisations
         span = target - s_done
@@ -747,20 +762,17 @@ def _steps(problem, solver, factors, eq, model, regularise, progress) -> tuple:
             except (ArithmeticError, FloatingPointError, SolverError) as exc:
                 cutbacks += 1
                 if regularise and cutbacks > min(RESCUE_AT[-1], solver["max_cutbacks"]):
-                    # the exact relaxed energy failed, rescue included: go on with a residual
-                    # stiffness from here (the step's cut-backs start again), and say so
-                    regularise = False
-                    model.residual_stiffness = AUTO_RESIDUAL_STIFFNESS
-                    eq.gain = float(solver["damping"])
-                    note = (f"the exact relaxed energy did not converge at load factor "
-                            f"{s_try:.6g} (step {index + 1}): {exc}; from there on the wrinkle "
-                            f"model keeps residual_stiffness = {AUTO_RESIDUAL_STIFFNESS:g} of the "
-                            f"taut energy (answers change by O({AUTO_RESIDUAL_STIFFNESS:g}); set "
-                            f"[wrinkling] residual_stiffness = 0 to insist on the exact energy)")
-                    notes.append(note)
-                    cutbacks = 0
-                    ds = attempted
-                    continue
+                    # the exact relaxed energy failed, rescue included: the run is solved
+                    # again from the start with a residual stiffness, and says so
+                    spent = sum(len(r.energy_history) for r in steps) + len(energies)
+                    raise _Regularise(
+                        f"the exact relaxed energy did not converge at load factor {s_try:.6g} "
+                        f"(step {index + 1}, {spent} linear solves spent on it): {exc}; the run "
+                        f"was solved again from the start "
+                        f"with residual_stiffness = {AUTO_RESIDUAL_STIFFNESS:g} of the taut energy "
+                        f"kept in every state (answers change by O({AUTO_RESIDUAL_STIFFNESS:g}); "
+                        f"set [wrinkling] residual_stiffness = 0 to insist on the exact "
+                        f"energy)") from None
                 if cutbacks > solver["max_cutbacks"]:
                     raise IncrementFailed(
                         f"Newton diverged at load factor {s_try:.6g} (from {s_done:.6g}, after "
