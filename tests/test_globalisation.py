@@ -4,8 +4,12 @@ continuation, and the consistent residual stiffness."""
 
 from __future__ import annotations
 
+import io
+
 import numpy as np
 import pytest
+
+from tensionfield.errors import ConfigError
 
 from tensionfield.solution import newton
 from tensionfield.problem.config import load_config
@@ -281,14 +285,18 @@ def test_where_the_exact_energy_fails_the_default_goes_on_regularised_and_says_s
         return original(eq, d, lam, s, solver, history, energies)
 
     from tensionfield.solution import dynamic_relaxation
+    from tensionfield.solution.progress import StepProgress
 
     monkeypatch.setattr(dynamic_relaxation, "relax_increment",
                         lambda *a, **k: pytest.fail("the fallback ran before regularising"))
     monkeypatch.setattr(newton, "_increment", failing_first)
     problem = sheet({"type": "fem"}, spacing=0.1, max_cutbacks=0, continuation=False)
-    step = solve(problem).steps[-1]
+    stream = io.StringIO()
+    with StepProgress(problem.rule, enabled=True, stream=stream) as progress:
+        step = solve(problem, progress).steps[-1]
     eps = newton.AUTO_RESIDUAL_STIFFNESS
     assert calls == [0.0, eps]
+    assert "note: the exact relaxed energy" in stream.getvalue()    # said at once, on the terminal
     assert step.residual_stiffness == eps
     assert "did not converge" in step.note and f"residual_stiffness = {eps:g}" in step.note
     # the problem is left as it was: a second solve starts from the exact energy again
@@ -299,7 +307,8 @@ def test_where_the_exact_energy_fails_the_default_goes_on_regularised_and_says_s
 
     ds = to_dataset(Solution(problem, (step,), {}))
     assert ds.residual_stiffness.values.tolist() == [eps]
-    assert ds.attrs["solver_notes"].startswith("step 1: the exact relaxed energy did not")
+    assert ds.attrs["solver_notes"].startswith("step 1: the exact relaxed energy (with its "
+                                               "continuation) did not converge")
     monkeypatch.setattr(newton, "_increment", original)
     fixed = sheet({"type": "fem"}, spacing=0.1, residual_stiffness=eps)
     exact = sheet({"type": "fem"}, spacing=0.1, residual_stiffness=0.0)
@@ -314,6 +323,39 @@ def test_where_the_exact_energy_fails_the_default_goes_on_regularised_and_says_s
     change = np.abs(force - exact_force).max() / np.abs(exact_force).max()
     print(f"reaction change by eps = {eps:g}: {change:.2e}")
     assert 0.1 * eps < change < 10 * eps
+
+
+def test_only_a_model_that_honours_it_is_regularised():
+    """The regularised model is built once with the problem, and only where the key is left out
+    and the wrinkle model relaxes: not for ``none`` (nothing relaxed), not for an explicit
+    value, and not for a model that refuses the option (its ConfigError means: cannot)."""
+    from tensionfield.physics import constitutive
+
+    eps = newton.AUTO_RESIDUAL_STIFFNESS
+    assert sheet({"type": "fem"}).regularised_model.residual_stiffness == eps
+    assert sheet({"type": "fem"}, wrinkling="roddeman").regularised_model is not None
+    assert sheet({"type": "fem"}, wrinkling="none").regularised_model is None
+    assert sheet({"type": "fem"}, residual_stiffness=0.0).regularised_model is None
+    assert sheet({"type": "fem"}, residual_stiffness=0.01).regularised_model is None
+    original = constitutive.build_constitutive_model
+
+    def refusing(material, wrinkling=None, *args, **kwargs):
+        if (wrinkling or {}).get("residual_stiffness"):
+            raise ConfigError("this model is the exact relaxed energy: remove residual_stiffness")
+        return original(material, wrinkling, *args, **kwargs)
+
+    import tensionfield.solution.solver as solver_module
+
+    solver_module.build_constitutive_model = refusing
+    try:
+        assert sheet({"type": "fem"}).regularised_model is None
+    finally:
+        solver_module.build_constitutive_model = original
+
+
+def test_a_residual_stiffness_on_the_plain_law_is_refused():
+    with pytest.raises(ConfigError, match="is \"none\" \\(the plain law"):
+        sheet({"type": "fem"}, wrinkling="none", residual_stiffness=0.01)
 
 
 def test_an_explicit_zero_residual_stiffness_is_never_regularised():

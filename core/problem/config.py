@@ -127,10 +127,12 @@ WRINKLING_SCHEMA = Schema((
     Param("residual_stiffness", (float, type(None)), None, "fraction eps of the taut energy "
           "kept in every state, W = (1 - eps) W_relaxed + eps W_taut, in stress and tangent "
           "alike: slack and wrinkled zones then carry eps times the unrelaxed stress "
-          "(compression), which changes the answer by O(eps); 0: the exact tension-field "
-          "energy, always; absent: the exact energy, and where it does not converge (with its "
-          "continuation) the solver goes on with eps = 1e-3 from that load step, says so and "
-          "records eps per step (README, Solver)", minimum=0.0, maximum=0.5),
+          "(compression): the answer changes by about eps times the unrelaxed over the "
+          "carried stress; 0: the exact tension-field energy, always; absent: the exact "
+          "energy, and where an increment fails twice in a load step (the second time at half "
+          "size, with the continuation) the run is solved again from the start with eps = "
+          "1e-3, which every step records, the first with a note (README, Solver)",
+          minimum=0.0, maximum=0.5),
     Param("smoothing", float, 0.0, "width (a strain) over which the relaxed energy's kinks "
           "at the taut/wrinkled/slack transitions are smoothed (C2); changes the answer by "
           "O(width); 0 is exact (the solver's continuation smooths only on the way)",
@@ -496,9 +498,12 @@ def validate(raw: Mapping) -> dict:
                           f"would be ignored; remove one")
     tables["wrinkling"] = _wrinkling_table(raw)
     for key in ("residual_stiffness", "smoothing"):
-        if tables["wrinkling"]["type"] is None and tables["wrinkling"][key] not in (0.0, None):
+        if tables["wrinkling"]["type"] in (None, "none") \
+                and tables["wrinkling"][key] not in (0.0, None):
+            what = ("is not set" if tables["wrinkling"]["type"] is None
+                    else "is \"none\" (the plain law: nothing is relaxed)")
             raise ConfigError(f"[wrinkling] {key} applies to a wrinkle model, and [wrinkling] "
-                              f"type is not set: set type = \"slack-extended\" (or "
+                              f"type {what}: set type = \"slack-extended\" (or "
                               f"\"roddeman\", \"beta-continuous\") or remove {key}")
     # the material and wrinkle model built once, cheaply: the material's own validation (an
     # orthotropic stiffness that is not positive definite, ...) and what a wrinkle model cannot

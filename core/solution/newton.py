@@ -373,7 +373,8 @@ def _converged(ev: Evaluation, energy: float, solver, floored: int = 0) -> bool:
     """Relative residual and constraint violation within ``tolerance`` and the relative energy
     of the last correction within ``energy_tolerance``.
 
-    ``floored``: the corrections in a row that left the residual at its round-off floor.  After
+    ``floored``: the corrections in a row that left the residual at its round-off floor (a
+    floor below ``tolerance``: a meaningful one).  After
     :data:`FLOORED_CORRECTIONS` of them the energy ratio is waived: relative to a first
     correction that was small itself (a continuation level next to its answer), it measures
     round-off, and no iteration lowers it."""
@@ -536,7 +537,7 @@ def _increment(eq: Equilibrium, d, lam, s, solver, history, energies):
                 eq.gain = min(eq.gain * (GAIN_UP if ratio > 0.0 else GAIN_UP**2), GAIN_MAX)
         if not np.isfinite(ev.merit) or ev.merit > 1e8:
             raise IterationsFailed(f"the relative residual grew to {ev.merit:.3e}")
-        floored = floored + 1 if ev.relative_residual <= ev.floor else 0
+        floored = floored + 1 if ev.relative_residual <= ev.floor <= solver["tolerance"] else 0
         if solves >= solver["max_iterations"]:
             break
     history.append(ev.merit)
@@ -673,18 +674,6 @@ GROWTH, SHRINK = 1.5, 0.5
 AUTO_RESIDUAL_STIFFNESS = 1e-3
 
 
-def _may_regularise(problem) -> bool:
-    """Whether the solver may switch to :data:`AUTO_RESIDUAL_STIFFNESS`: ``[wrinkling]
-    residual_stiffness`` was left out, and the model has the knob (built-in wrinkle models)."""
-    return (_may_regularise_config(problem)
-            and getattr(problem.model, "residual_stiffness", None) == 0.0)
-
-
-def _may_regularise_config(problem) -> bool:
-    """``[wrinkling] residual_stiffness`` was left out."""
-    return problem.config["wrinkling"].get("residual_stiffness", 0.0) is None
-
-
 def solve_steps(problem, timings: dict, progress=None) -> tuple:
     """Run the configured load steps; return the converged :class:`StepResult` tuple.
 
@@ -705,31 +694,48 @@ def solve_steps(problem, timings: dict, progress=None) -> tuple:
     solver = problem.config["solver"]
     factors = solver["load_factors"] or list(
         np.linspace(0.0, 1.0, solver["steps"] + 1)[1:])
-    model = problem.model
+    exact = configured_residual_stiffness(problem)
     try:
+        return _steps(problem, solver, factors, Equilibrium(problem, timings),
+                      problem.regularised_model is not None, progress, exact)
+    except _Regularise as switch:
+        # the whole run again, with one energy for every step
+        if progress is not None and hasattr(progress, "restart"):
+            progress.restart(switch.note)
+        regularised = attrs.evolve(problem, model=problem.regularised_model)
         try:
-            return _steps(problem, solver, factors, Equilibrium(problem, timings), model,
-                          _may_regularise(problem), progress)
-        except _Regularise as switch:
-            # the whole run again, with one energy for every step
-            model.residual_stiffness = AUTO_RESIDUAL_STIFFNESS
-            return _steps(problem, solver, factors, Equilibrium(problem, timings), model, False,
-                          progress, switch.note)
-    finally:
-        if hasattr(model, "residual_stiffness") and _may_regularise_config(problem):
-            model.residual_stiffness = 0.0      # the problem solves afresh from the exact energy
+            return _steps(regularised, solver, factors, Equilibrium(regularised, timings), False,
+                          progress, AUTO_RESIDUAL_STIFFNESS, switch.note)
+        except IncrementFailed as exc:
+            # the exact steps that converged, if the regularised run got no further
+            steps = exc.steps if len(exc.steps) >= len(switch.steps) else switch.steps
+            raise IncrementFailed(f"{switch.note}; the regularised run failed too: {exc}",
+                                  steps) from None
+
+
+def configured_residual_stiffness(problem) -> float:
+    """The residual stiffness the configured model uses (0 for the plain law and models
+    without a ``[wrinkling] type``)."""
+    wrinkling = problem.config["wrinkling"]
+    if wrinkling["type"] in (None, "none"):
+        return 0.0
+    return float(wrinkling.get("residual_stiffness") or 0.0)
 
 
 class _Regularise(Exception):
     """The exact relaxed energy failed an increment: solve the run again, regularised."""
 
-    def __init__(self, note: str):
+    def __init__(self, note: str, steps: tuple):
         super().__init__(note)
         self.note = note
+        self.steps = steps
 
 
-def _steps(problem, solver, factors, eq, model, regularise, progress, note="") -> tuple:
-    """The load-step loop of :func:`solve_steps` (``note``: for the first step's record)."""
+def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffness,
+           note="") -> tuple:
+    """The load-step loop of :func:`solve_steps`: ``regularise``, raise :class:`_Regularise`
+    where the exact energy fails; ``residual_stiffness``, the model's, recorded per step;
+    ``note``, for the first step's record."""
     d = np.zeros(eq.n)
     lam = np.zeros(eq.G.shape[0])
     s_done = 0.0
@@ -766,19 +772,23 @@ def _steps(problem, solver, factors, eq, model, regularise, progress, note="") -
                     # again from the start with a residual stiffness, and says so
                     spent = sum(len(r.energy_history) for r in steps) + len(energies)
                     raise _Regularise(
-                        f"the exact relaxed energy did not converge at load factor {s_try:.6g} "
-                        f"(step {index + 1}, {spent} linear solves spent on it): {exc}; the run "
-                        f"was solved again from the start "
-                        f"with residual_stiffness = {AUTO_RESIDUAL_STIFFNESS:g} of the taut energy "
-                        f"kept in every state (answers change by O({AUTO_RESIDUAL_STIFFNESS:g}); "
-                        f"set [wrinkling] residual_stiffness = 0 to insist on the exact "
-                        f"energy)") from None
+                        f"the exact relaxed energy (with its continuation) did not converge at "
+                        f"load factor {s_try:.6g} (step {index + 1}, {spent} Newton corrections "
+                        f"spent on it): {exc}; the run was solved again from the start with "
+                        f"residual_stiffness = {AUTO_RESIDUAL_STIFFNESS:g} of the taut energy "
+                        f"kept in every state (slack and wrinkled zones then carry "
+                        f"{AUTO_RESIDUAL_STIFFNESS:g} of the unrelaxed stress: the answers "
+                        f"change by about that times the unrelaxed over the carried stress; set "
+                        f"[wrinkling] residual_stiffness = 0 to insist on the exact energy)",
+                        tuple(steps)) from None
                 if cutbacks > solver["max_cutbacks"]:
                     raise IncrementFailed(
                         f"Newton diverged at load factor {s_try:.6g} (from {s_done:.6g}, after "
                         f"{cutbacks - 1} cut-backs): {exc}; use more load steps or a larger "
-                        f"max_iterations (where zones carry no stiffness, [wrinkling] "
-                        f"residual_stiffness > 0 helps, at the price of a changed answer)",
+                        f"max_iterations" + ("" if residual_stiffness else
+                                             " (where zones carry no stiffness, [wrinkling] "
+                                             "residual_stiffness > 0 helps, at the price of a "
+                                             "changed answer)"),
                         tuple(steps)) from None
                 ds = 0.5 * attempted
                 continue
@@ -801,8 +811,7 @@ def _steps(problem, solver, factors, eq, model, regularise, progress, note="") -
                                 eq.multipliers(d, lam, target), len(energies), cutbacks,
                                 tuple(history), tuple(energies),
                                 eq.factorisations - factorised, tuple(increments),
-                                float(getattr(model, "residual_stiffness", 0.0) or 0.0),
-                                "; ".join(notes)))
+                                float(residual_stiffness), "; ".join(notes)))
         if progress is not None:
             progress(index, len(factors), steps[-1])
     return tuple(steps)

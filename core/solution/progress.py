@@ -76,6 +76,14 @@ class StepProgress:
                                      highlight=False)
         self._progress.update(self._task, completed=index + 1)
 
+    def restart(self, note: str) -> None:
+        """The solver starts the run again (regularised): say why, and the bar from zero."""
+        if not self.enabled:
+            return
+        self._progress.console.print(f"note: {note}", highlight=False)
+        if self._task is not None:
+            self._progress.update(self._task, completed=0)
+
     def __exit__(self, *exc):
         if self._progress is not None:
             self._progress.__exit__(*exc)

@@ -25,7 +25,7 @@ from ..discretisation.nodes import Discretisation
 from ..errors import ConfigError
 from ..discretisation.integration import QuadratureRule
 from ..physics.loads import body_force_vector, point_load_vector, traction_vector
-from .newton import IncrementFailed, StepResult, solve_steps
+from .newton import AUTO_RESIDUAL_STIFFNESS, IncrementFailed, StepResult, solve_steps
 from ..physics.nitsche import NitscheCondition, NitscheTerms
 from ..plugin_framework.registry import get_registry
 
@@ -48,6 +48,9 @@ class Problem:
     probe_positions: np.ndarray
     timings: dict
     nitsche: NitscheTerms | None = None
+    #: the wrinkle model with AUTO_RESIDUAL_STIFFNESS, for a run the exact energy cannot finish
+    #: (``[wrinkling] residual_stiffness`` left out and the model honours it); else None
+    regularised_model: ConstitutiveModel | None = None
 
     @property
     def constraint_names(self) -> list[str]:
@@ -81,6 +84,7 @@ class Components:
     approximant: Approximant
     integrator: object
     model: ConstitutiveModel
+    regularised_model: ConstitutiveModel | None = None
 
 
 def build_components(config: Config, timings: dict | None = None) -> Components:
@@ -117,6 +121,7 @@ def build_components(config: Config, timings: dict | None = None) -> Components:
     model = build_constitutive_model(config["material"], config["wrinkling"],
                                      config["analysis"]["kinematics"],
                                      config["solver"]["regularization"])
+    regularised = regularised_model(config)
     table = dict(config["integration"])
     integrator = registry.get("integrator", table.pop("type")).factory(**table)
     t = _timed(timings, "regions", t)
@@ -130,7 +135,23 @@ def build_components(config: Config, timings: dict | None = None) -> Components:
             f"{approximant.required_quadrature_degree} (else the stiffness is singular); use "
             f"[integration] type = \"gauss\" with enough points per cell (points = 3 "
             f"integrates degree 2)")
-    return Components(disc, regions, traction_regions, approximant, integrator, model)
+    return Components(disc, regions, traction_regions, approximant, integrator, model,
+                      regularised)
+
+
+def regularised_model(config: Config) -> ConstitutiveModel | None:
+    """The wrinkle model of ``config`` with :data:`~tensionfield.solution.newton.AUTO_RESIDUAL_STIFFNESS`
+    kept of the taut energy, when ``[wrinkling] residual_stiffness`` is left out and the model
+    relaxes (not ``none``) and honours the option (a model that refuses it: None)."""
+    wrinkling = config["wrinkling"]
+    if wrinkling.get("residual_stiffness", 0.0) is not None or wrinkling["type"] in (None, "none"):
+        return None
+    try:
+        return build_constitutive_model(
+            config["material"], {**wrinkling, "residual_stiffness": AUTO_RESIDUAL_STIFFNESS},
+            config["analysis"]["kinematics"], config["solver"]["regularization"])
+    except ConfigError:
+        return None
 
 
 def build_problem(config: Config) -> Problem:
@@ -209,7 +230,7 @@ def build_problem(config: Config) -> Problem:
     _timed(timings, "assembly", t)
     return Problem(config, disc, approximant, rule, model, assembler, system, external,
                    node_shape, probe_shape, tuple(p["name"] for p in probes), probe_positions,
-                   timings, nitsche)
+                   timings, nitsche, parts.regularised_model)
 
 
 def solve(problem: Problem, progress=None) -> Solution:

@@ -1,0 +1,65 @@
+"""Compare two folders of corpus records case by case: what a config change does to the answers.
+
+    python studies/robustness/compare_records.py results/quick results/quick-eps1e-3
+
+For every case converged in both: the relative change of the largest displacement and of the sum
+of the reaction magnitudes, and the solves per step of each.  Prints a Markdown table and the
+largest changes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+
+
+def records(folder: Path) -> dict:
+    out = {}
+    for path in sorted(folder.glob("*__*__*.json")):
+        record = json.loads(path.read_text())
+        out[(record["problem"], record["basis"], record["wrinkling"])] = record
+    return out
+
+
+def relative(a: float, b: float) -> float:
+    scale = max(abs(a), abs(b))
+    return abs(a - b) / scale if scale > 0 else 0.0
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("first", type=Path)
+    parser.add_argument("second", type=Path)
+    args = parser.parse_args(argv)
+    first, second = (records(p if p.is_absolute() else HERE / p)
+                     for p in (args.first, args.second))
+    rows, disp, react = [], [], []
+    for key in sorted(set(first) & set(second)):
+        a, b = first[key], second[key]
+        if a["status"] != "converged" or b["status"] != "converged":
+            continue
+        du = relative(a["max_displacement"], b["max_displacement"])
+        dr = relative(a["reaction_sum_abs"], b["reaction_sum_abs"])
+        disp.append(du)
+        react.append(dr)
+        eps = lambda r: max(r.get("residual_stiffness") or [0.0])  # noqa: E731
+        rows.append(f"| {key[0]} | {key[1]} | {key[2]} | {eps(a):g} / {eps(b):g} | {du:.1e} "
+                    f"| {dr:.1e} | {np.median(a['iterations']):g} / "
+                    f"{np.median(b['iterations']):g} |")
+    print(f"{len(rows)} cases converged in both {args.first} and {args.second}\n")
+    print("| problem | basis | wrinkling | eps | Δ max displacement | Δ reactions "
+          "| solves/step median |")
+    print("|---|---|---|---|---|---|---|")
+    print("\n".join(rows))
+    if rows:
+        print(f"\nlargest relative change: displacement {max(disp):.2e} (median "
+              f"{np.median(disp):.1e}), reactions {max(react):.2e} (median {np.median(react):.1e})")
+
+
+if __name__ == "__main__":
+    main()
