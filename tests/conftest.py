@@ -35,15 +35,24 @@ def check_equilibrium(problem, steps) -> None:
 
 
 @pytest.fixture(autouse=True)
-def every_solve_balances(monkeypatch):
-    """Wrap the load-step loop so that each converged solution is checked."""
+def every_solve_balances(monkeypatch, request):
+    """Wrap the load-step loop so that each converged solution is checked: its reactions
+    balance the loads, and it was solved with the energy configured: no test's answer is
+    regularised behind its back (the solver's default where the exact energy fails, README,
+    Solver), unless the test is marked ``regularises``."""
     import tensionfield.solution.solver as solver
+    from tensionfield.solution.newton import configured_residual_stiffness
 
     original = solver.solve_steps
+    allowed = request.node.get_closest_marker("regularises") is not None
 
     def checked(problem, timings, progress=None):
         steps = original(problem, timings, progress)
         check_equilibrium(problem, steps)
+        if not allowed:
+            configured = configured_residual_stiffness(problem)
+            assert all(s.residual_stiffness == configured for s in steps), (
+                f"the solver regularised this run: {steps[0].note}")
         return steps
 
     monkeypatch.setattr(solver, "solve_steps", checked)

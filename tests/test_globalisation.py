@@ -270,11 +270,13 @@ def test_dynamic_relaxation_fallback_finishes_what_newton_could_not(monkeypatch)
     assert abs(energy - plain_energy) <= 1e-10 * abs(plain_energy)
 
 
+@pytest.mark.regularises
 def test_where_the_exact_energy_fails_the_default_goes_on_regularised_and_says_so(monkeypatch):
     """``residual_stiffness`` left out: an increment the exact energy cannot finish (forced,
     continuation off, no cut-back) is solved again with eps = AUTO_RESIDUAL_STIFFNESS before
-    any fallback; the step records eps and says why, and its answer is the one the config with
-    that eps gives (W = (1 - eps) W_rel + eps W_taut: not the exact one)."""
+    the full fallback (a short one is tried); the step records eps and says why, and its
+    answer is the one the config with that eps gives (W = (1 - eps) W_rel + eps W_taut: not the
+    exact one)."""
     calls = []
     original = newton._increment
 
@@ -287,14 +289,21 @@ def test_where_the_exact_energy_fails_the_default_goes_on_regularised_and_says_s
     from tensionfield.solution import dynamic_relaxation
     from tensionfield.solution.progress import StepProgress
 
-    monkeypatch.setattr(dynamic_relaxation, "relax_increment",
-                        lambda *a, **k: pytest.fail("the fallback ran before regularising"))
+    budgets = []
+
+    def short_and_failing(eq, projection, d, lam, s, tolerance, iterations, *args, **kwargs):
+        budgets.append(iterations)
+        raise ArithmeticError("forced: the relaxation did not converge")
+
+    monkeypatch.setattr(dynamic_relaxation, "relax_increment", short_and_failing)
     monkeypatch.setattr(newton, "_increment", failing_first)
     problem = sheet({"type": "fem"}, spacing=0.1, max_cutbacks=0, continuation=False)
     stream = io.StringIO()
     with StepProgress(problem.rule, enabled=True, stream=stream) as progress:
         step = solve(problem, progress).steps[-1]
     eps = newton.AUTO_RESIDUAL_STIFFNESS
+    # the exact attempt tried the short fallback only; the regularised run needed none
+    assert budgets == [newton.EXACT_FALLBACK_ITERATIONS]
     assert calls == [0.0, eps]
     assert "note: the exact relaxed energy" in stream.getvalue()    # said at once, on the terminal
     assert step.residual_stiffness == eps

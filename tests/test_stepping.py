@@ -15,12 +15,14 @@ from tensionfield.solution.solver import build_problem, solve
 
 
 def plate(steps=1, **solver):
+    """A sheared plate; the exact energy insisted on (residual_stiffness = 0): the synthetic
+    failures of these tests must be cut back, never regularised."""
     return {
         "geometry": {"kind": "rectangle", "size": [2.0, 1.0]},
         "nodes": {"spacing": 0.25},
         "approximant": {"type": "fem", "order": 1},
         "material": {"type": "linear-elastic", "youngs_modulus": 100.0, "poisson_ratio": 0.3},
-        "wrinkling": {"type": "slack-extended"},
+        "wrinkling": {"type": "slack-extended", "residual_stiffness": 0.0},
         "boundary": {"fixed": [{"on": {"edge": "left"}}],
                      "displacement": [{"on": {"edge": "right"}, "value": [0.1, 0.02]}]},
         "solver": {**({} if "load_factors" in solver else {"steps": steps}), **solver},

@@ -45,8 +45,8 @@ def _strain_energy(problem, step) -> float:
     """Stored energy ``∫ W(F) dA`` of a step (NaN for a model that offers no energy density)."""
     rule = problem.rule
     if step.response.energy is not None:
-        # the density the step converged with (the solver may have changed the model since:
-        # a residual stiffness from a later step on)
+        # the density the step converged with (a regularised run's steps were solved with a
+        # model of their own, not the problem's)
         return float(rule.weights @ step.response.energy)
     F = np.eye(2) + displacement_gradient(rule.shape, step.coefficients)
     try:

@@ -130,7 +130,7 @@ WRINKLING_SCHEMA = Schema((
           "(compression): the answer changes by about eps times the unrelaxed over the "
           "carried stress; 0: the exact tension-field energy, always; absent: the exact "
           "energy, and where an increment fails twice in a load step (the second time at half "
-          "size, with the continuation) the run is solved again from the start with eps = "
+          "size, with the continuation and a short fallback) the run is solved again with eps = "
           "1e-3, which every step records, the first with a note (README, Solver)",
           minimum=0.0, maximum=0.5),
     Param("smoothing", float, 0.0, "width (a strain) over which the relaxed energy's kinks "

@@ -584,13 +584,14 @@ def _strain_scale(eq: Equilibrium, d) -> float:
 
 
 def _solve_increment(eq: Equilibrium, d, lam, s, solver, history, energies,
-                     rescue: bool = True, fallback: bool = True):
+                     rescue: bool = True, fallback_iterations: int | None = None):
     """:func:`_increment` with the exact relaxed energy; if it fails, the continuation (when
     the model has a smoothed energy): the increment is solved again from its start with
     smoothing bands ``w0, w0 r, w0 r², ...`` (each solve starting from the last) and finally
     exactly; if that fails too, the fallback (:func:`_fall_back`).  ``rescue=False``: Newton
-    only; ``fallback=False``: no fallback (the solver regularises first, see
-    :data:`AUTO_RESIDUAL_STIFFNESS`).  Raises :class:`IterationsFailed` when everything
+    only; ``fallback_iterations``: the fallback's budget, if not ``[solver]
+    fallback_iterations`` (a run that may still be regularised tries a short one, see
+    :data:`EXACT_FALLBACK_ITERATIONS`).  Raises :class:`IterationsFailed` when everything
     failed."""
     model = eq.problem.model
     try:
@@ -621,19 +622,20 @@ def _solve_increment(eq: Equilibrium, d, lam, s, solver, history, energies,
                                        f"{width:.2e}: {exc}", failure.state)
         finally:
             model.smoothing = final
-    if not fallback:
-        raise failure
-    return _fall_back(eq, d, lam, s, solver, history, energies, failure)
+    return _fall_back(eq, d, lam, s, solver, history, energies, failure,
+                      solver["fallback_iterations"] if fallback_iterations is None
+                      else fallback_iterations)
 
 
 #: the fallback relaxes to this relative residual before Newton polishes the state
 FALLBACK_TOLERANCE = 1e-6
 
 
-def _fall_back(eq: Equilibrium, d, lam, s, solver, history, energies, failure):
+def _fall_back(eq: Equilibrium, d, lam, s, solver, history, energies, failure,
+               iterations: int):
     """``[solver] fallback = "dynamic-relaxation"``: relax the increment from its start by
     kinetic damping (:mod:`tensionfield.solution.dynamic_relaxation`, no tangent solve) to
-    :data:`FALLBACK_TOLERANCE`, within ``fallback_iterations`` time steps, then finish with
+    :data:`FALLBACK_TOLERANCE`, within ``iterations`` time steps, then finish with
     Newton from there (its tolerance, quadratic convergence near the solution).  Not for penalty
     conditions.  Re-raises ``failure`` (amended) when it does not converge."""
     if solver["fallback"] != "dynamic-relaxation" or eq.method == "penalty":
@@ -644,8 +646,8 @@ def _fall_back(eq: Equilibrium, d, lam, s, solver, history, energies, failure):
         eq.projection = ConstraintProjection(eq.G)
     try:
         d_r, lam_r, ev, _, stats = relax_increment(
-            eq, eq.projection, d, lam, s, FALLBACK_TOLERANCE, solver["fallback_iterations"],
-            "reset", None, eq.timings)
+            eq, eq.projection, d, lam, s, FALLBACK_TOLERANCE, iterations, "reset", None,
+            eq.timings)
         history.extend(stats["residual_history"])
         d_n, lam_n, ev, solves = _increment(eq, d_r, lam_r, s, solver, history, energies)
     except (ArithmeticError, FloatingPointError) as exc:
@@ -665,13 +667,17 @@ EASY_SOLVES, HARD_SOLVES = 4, 25
 #: and the fallback, besides the last
 RESCUE_AT = (1,)
 GROWTH, SHRINK = 1.5, 0.5
-#: ``[wrinkling] residual_stiffness`` absent: the residual stiffness the solver goes on with when
-#: the exact relaxed energy fails an increment after its rescue (continuation, fallback).  The
+#: ``[wrinkling] residual_stiffness`` absent: the residual stiffness the run is solved again with
+#: when the exact relaxed energy fails an increment twice in a step (with the continuation).  The
 #: exact discrete problem can be nearly singular: with FEM P2 under a point load the proximal
 #: iterations on it converge like 1/k (a near-flat valley of the energy, wrinkled points folding
 #: over), and 1e-4 already needs hundreds of solves per step where 1e-3 needs 20-30 (robustness
 #: corpus, studies/robustness/README.md, where its effect on the answers is measured)
 AUTO_RESIDUAL_STIFFNESS = 1e-3
+#: the dynamic-relaxation fallback's budget while a run may still be regularised: enough for
+#: the pure-slack corpus problem (12, FEM P1: 2 000 time steps and Newton converge exactly),
+#: short of the ~100 s the full 20 000 cost on the FEM P2 point loads the exact energy fails
+EXACT_FALLBACK_ITERATIONS = 2_000
 
 
 def solve_steps(problem, timings: dict, progress=None) -> tuple:
@@ -684,8 +690,9 @@ def solve_steps(problem, timings: dict, progress=None) -> tuple:
     passes the step's load factor, where the results are reported.
 
     With ``[wrinkling] residual_stiffness`` left out, when the exact relaxed energy cannot
-    finish an increment (after its attempt with the continuation; before the dynamic-relaxation
-    fallback) the whole run is solved again from the start with
+    finish an increment (twice in a step: the second time with the continuation and a short
+    dynamic-relaxation fallback, :data:`EXACT_FALLBACK_ITERATIONS`) the whole run is solved
+    again from the start with
     :data:`AUTO_RESIDUAL_STIFFNESS`, one energy for every step; each step records the value, the
     first a note saying why (:attr:`StepResult.note`), and the model is left exact when the
     run ends.
@@ -764,7 +771,9 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
                 rescue = cutbacks in RESCUE_AT or cutbacks == solver["max_cutbacks"]
                 d_new, lam_new, ev, solves = _solve_increment(eq, d, lam, s_try, solver,
                                                               history, energies, rescue,
-                                                              fallback=not regularise)
+                                                              fallback_iterations=(
+                    min(EXACT_FALLBACK_ITERATIONS, solver["fallback_iterations"]) if regularise
+                    else None))
             except (ArithmeticError, FloatingPointError, SolverError) as exc:
                 cutbacks += 1
                 if regularise and cutbacks > min(RESCUE_AT[-1], solver["max_cutbacks"]):
