@@ -62,13 +62,21 @@ SUBSET = [
 ]
 
 
+@pytest.mark.regularises
 @pytest.mark.parametrize("prefix, basis, wrinkling", SUBSET,
                          ids=["-".join(case) for case in SUBSET])
 def test_corpus_case_converges_at_the_defaults(prefix, basis, wrinkling):
+    """At the defaults (the solver may regularise a run the exact energy cannot finish: then
+    every step says so, with one eps)."""
+    from tensionfield.solution.newton import AUTO_RESIDUAL_STIFFNESS
+
     record = RUNNER_MODULE.run_case(problem_path(prefix), basis, wrinkling, quick=True)
     assert record["status"] == "converged", record["message"]
     assert record["load_factor"] == 1.0
     assert record["balance"] <= 1e-8
+    eps = set(record["residual_stiffness"])
+    assert eps in ({0.0}, {AUTO_RESIDUAL_STIFFNESS})
+    assert bool(record["notes"]) == (eps == {AUTO_RESIDUAL_STIFFNESS})
 
 
 #: three corpus problems, P1 at the quick spacing, for the two solver families

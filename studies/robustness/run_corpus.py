@@ -183,14 +183,19 @@ def launch(case, out: Path, quick: bool, timeout: float, pythonpath: str | None,
 
 
 def abbreviate(message: str) -> str:
-    """The gist of a failure message, short enough for a table cell."""
+    """The gist of a failure message, short enough for a table cell (of a regularised run:
+    its own failure, marked)."""
+    regularised = "; the regularised run failed too: "
+    prefix = ""
+    if regularised in message:
+        message, prefix = message.split(regularised, 1)[1], "regularised, "
     m = message.split("; use more load steps")[0]
     m = re.sub(r"Newton diverged at load factor ([\d.e+-]+) \(from ([\d.e+-]+), after (\d+) "
                r"cut-backs\): ", r"λ \1 (from \2, \3 cut-backs): ", m)
     m = re.sub(r"no convergence within (\d+) iterations", r"no convergence in \1 it.", m)
     m = re.sub(r"relative residual", "res.", m)
     m = re.sub(r"(\d\.\d)\d+e", r"\1e", m)
-    return m.replace("|", "/")[:110]
+    return (prefix + m).replace("|", "/")[:110]
 
 
 def fmt(x, spec=".2g"):
@@ -212,8 +217,10 @@ def table(records: list[dict]) -> str:
     for r in records:
         it = r.get("iterations") or []
         iters = f"{statistics.median(it):g} / {max(it)}" if it else "–"
-        result = "converged" if r["status"] == "converged" else \
-            f"**{r['status']}**: {abbreviate(r.get('message', ''))}"
+        eps = max(r.get("residual_stiffness") or [0.0])
+        result = ("converged" + (f", eps {eps:g}" if eps else "")
+                  if r["status"] == "converged" else
+                  f"**{r['status']}**: {abbreviate(r.get('message', ''))}")
         af = r.get("area_fraction")
         areas = " / ".join(f"{a:.2f}" for a in af) if af else "–"
         lines.append(f"| {r['problem']} | {r['basis']} | {r['wrinkling']} | "
@@ -239,6 +246,18 @@ def summary(records: list[dict], wall: float | None) -> str:
             if sel:
                 parts.append(f"{name} {sum(r['status'] == 'converged' for r in sel)}/{len(sel)}")
         text += f"  By {key}: " + ", ".join(parts) + "."
+    regularised = [r for r in ok if max(r.get("residual_stiffness") or [0.0]) > 0.0]
+    if regularised:
+        text += (f"  Of the converged, {len(ok) - len(regularised)} with the exact energy and "
+                 f"{len(regularised)} regularised (eps > 0, the solver's default where the exact "
+                 f"energy fails).")
+    steps = [k for r in ok for k in r.get("iterations") or []]
+    if steps:
+        text += (f"  Solves per converged load step: median {statistics.median(steps):g}, "
+                 f"{sum(k <= 8 for k in steps) / len(steps):.0%} at most 8, "
+                 f"{sum(k <= 25 for k in steps) / len(steps):.0%} at most 25, largest "
+                 f"{max(steps)} (a regularised case's steps only: the solves of its abandoned "
+                 f"exact attempt are in its note).")
     total = sum(r["wall"] for r in records if r.get("wall") == r.get("wall"))
     text += f"  Sum of the case wall times: {total / 60:.1f} min"
     text += "." if wall is None else f"; elapsed, {WORKERS_NOTE}: {wall / 60:.1f} min."
