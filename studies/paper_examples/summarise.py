@@ -59,6 +59,10 @@ def summarise(ds, stem: str, wall: float) -> dict:
            "cutbacks": [int(k) for k in ds.cutbacks.values],
            "residual": float(last.residual_norm)}
     cfg = json.loads(ds.attrs["tensionfield_config"])
+    if "residual_stiffness" in ds:
+        # 0: the exact relaxed energy; else the solver regularised the run (its note says why)
+        out["residual_stiffness"] = float(ds.residual_stiffness.max())
+        out["solver_notes"] = ds.attrs.get("solver_notes", "")
     out["spacing"] = cfg["nodes"].get("spacing")
     out["approximant"] = {k: cfg["approximant"][k] for k in ("type", "degree", "order", "support")
                           if k in cfg["approximant"]}

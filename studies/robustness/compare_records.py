@@ -16,6 +16,8 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
+#: a sum of reaction magnitudes below this (N) is round-off in every corpus problem
+ROUND_OFF_FORCE = 1e-8
 
 
 def records(folder: Path) -> dict:
@@ -44,12 +46,16 @@ def main(argv=None) -> None:
         if a["status"] != "converged" or b["status"] != "converged":
             continue
         du = relative(a["max_displacement"], b["max_displacement"])
-        dr = relative(a["reaction_sum_abs"], b["reaction_sum_abs"])
+        # reactions at round-off in both (Nitsche conditions carry theirs outside the constraint
+        # rows the records sum): no change to measure
+        quiet = max(a["reaction_sum_abs"], b["reaction_sum_abs"]) < ROUND_OFF_FORCE
+        dr = float("nan") if quiet else relative(a["reaction_sum_abs"], b["reaction_sum_abs"])
         disp.append(du)
-        react.append(dr)
+        if dr == dr:
+            react.append(dr)
         eps = lambda r: max(r.get("residual_stiffness") or [0.0])  # noqa: E731
         rows.append(f"| {key[0]} | {key[1]} | {key[2]} | {eps(a):g} / {eps(b):g} | {du:.1e} "
-                    f"| {dr:.1e} | {np.median(a['iterations']):g} / "
+                    f"| {'–' if dr != dr else f'{dr:.1e}'} | {np.median(a['iterations']):g} / "
                     f"{np.median(b['iterations']):g} |")
     print(f"{len(rows)} cases converged in both {args.first} and {args.second}\n")
     print("| problem | basis | wrinkling | eps | Δ max displacement | Δ reactions "
@@ -58,7 +64,9 @@ def main(argv=None) -> None:
     print("\n".join(rows))
     if rows:
         print(f"\nlargest relative change: displacement {max(disp):.2e} (median "
-              f"{np.median(disp):.1e}), reactions {max(react):.2e} (median {np.median(react):.1e})")
+              f"{np.median(disp):.1e}), reactions {max(react, default=0):.2e} (median "
+              f"{np.median(react) if react else 0:.1e}, over the {len(react)} cases with "
+              f"reactions above round-off)")
 
 
 if __name__ == "__main__":
