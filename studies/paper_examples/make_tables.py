@@ -161,7 +161,9 @@ def defaults_table():
         probe = KEY_PROBE[d["config"]]
         u = d["probes"][probe]
         reac = reactions_text(d)
-        print(f"| {tag} | {d.get('defaults')} | {d['nodes']} | {d['wall_s']:.0f} | converged | "
+        eps = d.get("residual_stiffness", 0.0)
+        result = "converged" + (f", regularised (eps {eps:g})" if eps else "")
+        print(f"| {tag} | {d.get('defaults')} | {d['nodes']} | {d['wall_s']:.0f} | {result} | "
               f"{', '.join(map(str, d['iterations']))} | "
               f"{f['taut']:.2f} / {f['wrinkled']:.2f} / {f['slack']:.3f} | "
               f"{probe} ({u[0]:.4g}, {u[1]:.4g}) | {reac} |")
