@@ -34,7 +34,9 @@ factorisation's worth of LU solves.  An increment whose iterations fail (no conv
 ``max_iterations``, non-finite values, a residual ``1e8`` times its start), after the
 continuation and the fallback, is cut in half and retried from the last converged state, up to
 ``max_cutbacks`` times; then :class:`IncrementFailed` reports the load factor, with the steps
-already converged.
+already converged.  With ``[wrinkling] residual_stiffness`` left out, a run whose increment the
+exact energy fails twice in a step is solved again from the start with a residual stiffness
+(:data:`AUTO_RESIDUAL_STIFFNESS`), and says so (:func:`solve_steps`).
 """
 
 from __future__ import annotations
@@ -693,9 +695,9 @@ def solve_steps(problem, timings: dict, progress=None) -> tuple:
     finish an increment (twice in a step: the second time with the continuation and a short
     dynamic-relaxation fallback, :data:`EXACT_FALLBACK_ITERATIONS`) the whole run is solved
     again from the start with
-    :data:`AUTO_RESIDUAL_STIFFNESS`, one energy for every step; each step records the value, the
-    first a note saying why (:attr:`StepResult.note`), and the model is left exact when the
-    run ends.
+    :data:`AUTO_RESIDUAL_STIFFNESS` (``problem.regularised_model``; the problem's own model is
+    never changed), one energy for every step; each step records the value, the first a note
+    saying why (:attr:`StepResult.note`).
     ``progress(index, n_steps, result)``, if given, is called after every converged step.
     """
     solver = problem.config["solver"]
