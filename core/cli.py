@@ -7,6 +7,7 @@ is left behind.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -272,6 +273,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("tensionfield: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # the reader went away (``tensionfield plugins | head``): stop quietly, as the
+        # standard tools do; point stdout at devnull so the interpreter's final flush is silent
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
 
 
 if __name__ == "__main__":

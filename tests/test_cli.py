@@ -126,3 +126,4 @@ def test_divergence_keeps_the_converged_steps(tmp_path, capsys):
         assert ds.sizes["step"] == 1
         assert float(ds.load_factor[0]) == pytest.approx(0.01)
         assert ds.attrs["status"] == "failed"
+
