@@ -4,7 +4,9 @@
 
 For every case converged in both: the relative change of the largest displacement and of the sum
 of the reaction magnitudes, and the solves per step of each.  Prints a Markdown table and the
-largest changes.
+statistics of the changes.  ``--exact-first``: only the cases the first folder solved with the
+exact energy (eps 0: where the exact answer is known); ``--exclude PREFIX``: leave problems out
+(the statistics are printed with and without them).
 """
 
 from __future__ import annotations
@@ -37,36 +39,46 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("first", type=Path)
     parser.add_argument("second", type=Path)
+    parser.add_argument("--exact-first", action="store_true",
+                        help="only the cases the first folder solved with the exact energy")
+    parser.add_argument("--exclude", action="append", default=[], metavar="PREFIX",
+                        help="problems also summarised without (e.g. 12, the pure-slack one)")
     args = parser.parse_args(argv)
     first, second = (records(p if p.is_absolute() else HERE / p)
                      for p in (args.first, args.second))
     rows, disp, react = [], [], []
+    eps = lambda r: max(r.get("residual_stiffness") or [0.0])  # noqa: E731
     for key in sorted(set(first) & set(second)):
         a, b = first[key], second[key]
         if a["status"] != "converged" or b["status"] != "converged":
+            continue
+        if args.exact_first and eps(a) != 0.0:
             continue
         du = relative(a["max_displacement"], b["max_displacement"])
         # reactions at round-off in both (Nitsche conditions carry theirs outside the constraint
         # rows the records sum): no change to measure
         quiet = max(a["reaction_sum_abs"], b["reaction_sum_abs"]) < ROUND_OFF_FORCE
         dr = float("nan") if quiet else relative(a["reaction_sum_abs"], b["reaction_sum_abs"])
-        disp.append(du)
-        if dr == dr:
-            react.append(dr)
-        eps = lambda r: max(r.get("residual_stiffness") or [0.0])  # noqa: E731
+        disp.append((key[0], du))
+        react.append((key[0], dr))
         rows.append(f"| {key[0]} | {key[1]} | {key[2]} | {eps(a):g} / {eps(b):g} | {du:.1e} "
                     f"| {'–' if dr != dr else f'{dr:.1e}'} | {np.median(a['iterations']):g} / "
                     f"{np.median(b['iterations']):g} |")
-    print(f"{len(rows)} cases converged in both {args.first} and {args.second}\n")
+    print(f"{len(rows)} cases converged in both {args.first} and {args.second}"
+          + (" (exact in the first)" if args.exact_first else "") + "\n")
     print("| problem | basis | wrinkling | eps | Δ max displacement | Δ reactions "
           "| solves/step median |")
     print("|---|---|---|---|---|---|---|")
     print("\n".join(rows))
-    if rows:
-        print(f"\nlargest relative change: displacement {max(disp):.2e} (median "
-              f"{np.median(disp):.1e}), reactions {max(react, default=0):.2e} (median "
-              f"{np.median(react) if react else 0:.1e}, over the {len(react)} cases with "
-              f"reactions above round-off)")
+    print()
+    for label, keep in [("all", lambda name: True)] + [
+            (f"without {p}", lambda name, p=p: not name.startswith(p)) for p in args.exclude]:
+        for what, pairs in (("displacement", disp), ("reactions", react)):
+            values = np.array([v for name, v in pairs if keep(name) and v == v])
+            if values.size:
+                print(f"{label}: {what} change over {values.size} cases: median "
+                      f"{np.median(values):.1e}, 90 % below {np.quantile(values, 0.9):.1e}, "
+                      f"largest {values.max():.2e}")
 
 
 if __name__ == "__main__":
