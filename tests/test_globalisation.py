@@ -16,7 +16,7 @@ from tensionfield.problem.config import load_config
 from tensionfield.solution.newton import Equilibrium
 from tensionfield.solution.solver import build_problem, solve
 from tensionfield_wrinkle_models.relaxed import (SLACK, TAUT, WRINKLED, relaxed_response,
-                                                 smoothed_relaxed)
+                                                 residual_energy, smoothed_relaxed)
 
 Y, NU, D0 = 100.0, 0.3, 1.0
 
@@ -76,28 +76,78 @@ def test_smoothed_energy_is_smooth_at_equal_principal_strains():
     assert np.abs(Sa[:, 0, 0] - Sb[:, 0, 0]).max() < 1e3 * split * Y
 
 
-def test_residual_stiffness_is_consistent_and_leaves_taut_points_alone():
-    """W = (1 − ε) W_rel + ε W_taut: stress and tangent are its derivatives, taut points are
-    unchanged, and a slack point carries ε times the unrelaxed stress."""
+def test_residual_stiffness_is_consistent_and_keeps_its_energy_in_every_state():
+    """W = (1 − ε) W_rel + ε W_res: stress and tangent are its derivatives, a slack point
+    carries exactly ε times the residual energy's stress, and a taut point is changed only by
+    ε (W_res − W_taut); under small kinematics W_res is the taut law and taut points are
+    unchanged."""
     E = random_strains(n=2000, seed=2)
     eps = 1e-3
     r = relaxed_response(E, Y, NU, D0, residual_stiffness=eps)
     exact = relaxed_response(E, Y, NU, D0)
-    taut = exact.state == TAUT
-    assert np.allclose(r.second_piola[taut], exact.second_piola[taut], rtol=0, atol=1e-14)
-    slack = exact.state == SLACK
-    assert np.allclose(r.second_piola[slack], eps * exact.unrelaxed_second_piola[slack],
+    lam, mu = Y * NU / (1 - NU**2), Y / (2 * (1 + NU))
+    _, S_res, _ = residual_energy(E, lam, mu, D0)
+    taut, slack = exact.state == TAUT, exact.state == SLACK
+    assert np.allclose(r.second_piola[taut],
+                       (1 - eps) * exact.second_piola[taut] + eps * S_res[taut],
+                       rtol=0, atol=1e-14)
+    assert np.allclose(r.second_piola[slack], eps * S_res[slack], rtol=0, atol=1e-14)
+    small = relaxed_response(E, Y, NU, D0, residual_stiffness=eps, kinematics="small")
+    assert np.allclose(small.second_piola[taut], exact.second_piola[taut], rtol=0, atol=1e-14)
+    assert np.allclose(small.second_piola[slack], eps * exact.unrelaxed_second_piola[slack],
                        rtol=0, atol=1e-14)
     h = 1e-7
-    dE = np.zeros((2, 2))
-    dE[0, 1] = dE[1, 0] = h / 2
-    plus = relaxed_response(E + dE, Y, NU, D0, residual_stiffness=eps)
-    minus = relaxed_response(E - dE, Y, NU, D0, residual_stiffness=eps)
-    assert np.abs((plus.energy - minus.energy) / (2 * h) - r.second_piola[:, 0, 1]).max() < 1e-7
-    sym = 0.5 * (r.material_tangent[:, :, :, 0, 1] + r.material_tangent[:, :, :, 1, 0])
-    fd = (plus.second_piola - minus.second_piola) / (2 * h)
-    assert np.abs(fd - sym).max() < 1e-5
+    for i, j in [(0, 0), (0, 1), (1, 1)]:
+        dE = np.zeros((2, 2))
+        dE[i, j] = dE[j, i] = h / 2 if i != j else h
+        plus = relaxed_response(E + dE, Y, NU, D0, residual_stiffness=eps)
+        minus = relaxed_response(E - dE, Y, NU, D0, residual_stiffness=eps)
+        slope = np.einsum("nij,ij->n", r.second_piola, dE) / h
+        assert np.abs((plus.energy - minus.energy) / (2 * h) - slope).max() < 1e-7
+        fd = (plus.second_piola - minus.second_piola) / (2 * h)
+        assert np.abs(fd - np.einsum("nijkl,kl->nij", r.material_tangent, dE) / h).max() < 1e-5
 
+
+def test_the_residual_energy_is_svk_to_second_order_and_stiffens_under_compression():
+    """The neo-Hookean residual energy has St. Venant–Kirchhoff's energy, stress and tangent at
+    rest, its stress differs by O(|E|²) (halving the strain quarters the difference), and under
+    uniaxial compression towards zero stretch its stiffness grows and its energy diverges,
+    where SVK's stiffness changes sign (the non-convexity that let regularised P2 iterates
+    fold)."""
+    lam, mu = Y * NU / (1 - NU**2), Y / (2 * (1 + NU))
+    E = random_strains(n=500, scale=1.0, seed=5)
+    E /= np.linalg.norm(E, axis=(1, 2))[:, None, None]
+    gaps = []
+    for t in (1e-2, 5e-3):
+        _, S_res, C_res = residual_energy(t * E, lam, mu, D0)
+        svk = relaxed_response(t * E, Y, NU, D0, relax=False)
+        gaps.append(np.abs(S_res - svk.second_piola).max() / (Y * t**2))
+    assert 0.2 < gaps[0] < 10.0 and abs(gaps[1] / gaps[0] - 1.0) < 0.02
+    W0, S0, C0 = residual_energy(np.zeros((1, 2, 2)), lam, mu, D0)
+    rest = relaxed_response(np.zeros((1, 2, 2)), Y, NU, D0, relax=False)
+    assert W0[0] == 0.0 and np.abs(S0).max() < 1e-14
+    assert np.allclose(C0, rest.material_tangent, rtol=1e-14, atol=1e-12)
+    stretch = np.array([0.5, 0.2, 0.05, 1e-3])
+    Eu = np.zeros((len(stretch), 2, 2))
+    Eu[:, 0, 0] = 0.5 * (stretch**2 - 1.0)
+    W, S, C = residual_energy(Eu, lam, mu, D0)
+    # d²W/dλ² along the stretch: S11 + λ² C1111 (λ the stretch)
+    curvature = S[:, 0, 0] + stretch**2 * C[:, 0, 0, 0, 0]
+    assert (curvature > 0).all() and (np.diff(curvature) > 0).all()
+    assert np.all(np.diff(W) > 0) and W[-1] > 10 * W[0]
+    svk = relaxed_response(Eu, Y, NU, D0, relax=False)
+    assert (svk.second_piola[:, 0, 0] + stretch**2 * svk.material_tangent[:, 0, 0, 0, 0])[-1] < 0
+
+
+def test_a_residual_stiffness_excludes_folds_only_under_finite_kinematics():
+    """The ln J barrier is infinite where the membrane folds, so the solver must treat det F <= 0
+    as inadmissible at every point; the exact relaxed energy lets relaxed points fold."""
+    from tensionfield_wrinkle_models.models import SlackExtended
+
+    assert SlackExtended(Y, NU, D0).relaxed_points_may_fold
+    assert not SlackExtended(Y, NU, D0, residual_stiffness=1e-3).relaxed_points_may_fold
+    assert SlackExtended(Y, NU, D0, kinematics="small",
+                         residual_stiffness=1e-3).relaxed_points_may_fold
 
 def sheet(approximant, boundary=None, wrinkling="slack-extended", spacing=0.2,
           residual_stiffness=None, **solver):

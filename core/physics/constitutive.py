@@ -188,6 +188,11 @@ class ConstitutiveModel(abc.ABC):
 
     name: ClassVar[str] = ""
     kinematics: str = "small"
+    #: under finite kinematics a point whose state is not taut (wrinkled, slack) may fold over
+    #: (det F <= 0) at no cost: its relaxed energy depends on C = FᵀF only.  A model whose
+    #: energy stays finite only where det F > 0 (a residual stiffness with a ln J barrier) sets
+    #: this False, and the solver then treats det F <= 0 as inadmissible at every point
+    relaxed_points_may_fold: bool = True
 
     @property
     def is_linear(self) -> bool:

@@ -199,12 +199,13 @@ class Equilibrium:
             # a membrane that carries stress cannot turn inside out: where det F <= 0 the state
             # is inadmissible (St. Venant-Kirchhoff has equilibria there, under compression
             # beyond its limit load), and the energy line search treats it as infinitely high;
-            # only taut points count: a relaxed membrane contracts across its wrinkles, and a
-            # slack zone crumples, at no cost (their in-plane map may fold)
+            # with the exact relaxed energy only taut points count: a relaxed membrane contracts
+            # across its wrinkles, and a slack zone crumples, at no cost (their in-plane map may
+            # fold); a residual stiffness with a ln J barrier excludes folds everywhere
             det = F[:, 0, 0] * F[:, 1, 1] - F[:, 0, 1] * F[:, 1, 0]
             bad = (det <= 0.0) & (p.rule.weights > 0.0)
             state = response.fields.get("state")
-            if state is not None and bad.any():
+            if state is not None and bad.any() and p.model.relaxed_points_may_fold:
                 bad &= np.asarray(state.values) == TAUT_FLAG
             inverted = int(np.count_nonzero(bad))
             if inverted:

@@ -51,8 +51,12 @@ class RelaxedMembrane(ConstitutiveModel):
         self.thickness = float(thickness)
         self.kinematics = kinematics
         self.regularization = float(regularization)
-        #: fraction of the taut energy kept in every state (0: the exact relaxed energy)
+        #: fraction of an elastic energy kept in every state (0: the exact relaxed energy;
+        #: :func:`~tensionfield_wrinkle_models.relaxed.residual_energy`)
         self.residual_stiffness = float(residual_stiffness)
+        # that energy's ln J barrier excludes folds (det F <= 0) at every point
+        self.relaxed_points_may_fold = not (self.residual_stiffness > 0.0
+                                            and kinematics == "finite")
         #: width (a strain) of the smoothed relaxed energy; 0 is the exact one (the solver's
         #: continuation lowers it to this configured value, see tensionfield.solution.newton)
         self.smoothing = self.configured_smoothing = float(smoothing)
@@ -75,7 +79,8 @@ class RelaxedMembrane(ConstitutiveModel):
                                 self.thickness, slack=self.slack_extended, relax=self.relax,
                                 regularization=self.regularization if regularization is None
                                 else regularization, smoothing=self.smoothing,
-                                residual_stiffness=self.residual_stiffness)
+                                residual_stiffness=self.residual_stiffness,
+                                kinematics=self.kinematics)
 
     def plain_strain(self, E: np.ndarray):
         """The unrelaxed response at strains ``E`` with the states classified."""

@@ -123,10 +123,45 @@ def smoothed_relaxed(E: np.ndarray, youngs_modulus: float, poisson_ratio: float,
     return W, S, C
 
 
+def residual_energy(E: np.ndarray, lam: float, mu: float, thickness: float):
+    """The energy a residual stiffness keeps, with stress and tangent, at Green strains ``E``:
+    the compressible neo-Hookean membrane with the taut law's small-strain moduli,
+
+        W = D0 [μ/2 (tr C − 2 − 2 ln J) + λ/2 (ln J)²],   C = I + 2E,  J = √det C,
+        S = D0 [μ (I − C⁻¹) + λ ln J C⁻¹],
+        dS/dE = D0 [λ C⁻¹ ⊗ C⁻¹ + (μ − λ ln J)(C⁻¹_ik C⁻¹_jl + C⁻¹_il C⁻¹_jk)].
+
+    It equals St. Venant–Kirchhoff to second order in E (same energy, stress and tangent at
+    rest), but where SVK softens under strong compression (its energy is bounded as a stretch
+    goes to zero, its tangent indefinite) this one stiffens and is infinite at J = 0.  Why not
+    the taut SVK energy itself, measured on the robustness corpus: with ε = 1e-3 of SVK kept,
+    FEM P2 on the point-loaded sheets (problems 02, 03 and 11, slack-extended) met an indefinite
+    tangent and folded wrinkled points (det F ≈ −0.4) and did not converge; with this energy
+    they converge in 8–36 solves per step.  ``J`` where det C ≤ 0 (only round-off can make it
+    so) is clipped to the smallest positive float: the energy is then huge, and the solver
+    excludes det F ≤ 0 anyway (``relaxed_points_may_fold``).
+    """
+    I = np.eye(2)
+    C = I + 2.0 * E
+    det = np.maximum(C[:, 0, 0] * C[:, 1, 1] - C[:, 0, 1] * C[:, 1, 0], np.finfo(float).tiny)
+    log_j = 0.5 * np.log(det)
+    inverse = np.stack([np.stack([C[:, 1, 1], -C[:, 0, 1]], -1),
+                        np.stack([-C[:, 1, 0], C[:, 0, 0]], -1)], -2) / det[:, None, None]
+    D0 = float(thickness)
+    W = D0 * (0.5 * mu * (C[:, 0, 0] + C[:, 1, 1] - 2.0 - 2.0 * log_j) + 0.5 * lam * log_j**2)
+    S = D0 * (mu * (I - inverse) + (lam * log_j)[:, None, None] * inverse)
+    T = D0 * (lam * np.einsum("nij,nkl->nijkl", inverse, inverse)
+              + (mu - lam * log_j)[:, None, None, None, None]
+              * (np.einsum("nik,njl->nijkl", inverse, inverse)
+                 + np.einsum("nil,njk->nijkl", inverse, inverse)))
+    return W, S, T
+
+
 def relaxed_response(E: np.ndarray, youngs_modulus: float, poisson_ratio: float,
                      thickness: float, slack: bool = True, relax: bool = True,
                      regularization: float = 0.0, smoothing: float = 0.0,
-                     residual_stiffness: float = 0.0) -> RelaxedResponse:
+                     residual_stiffness: float = 0.0,
+                     kinematics: str = "finite") -> RelaxedResponse:
     """Relaxed response at Green strains ``E (n, 2, 2)``.
 
     ``slack=False`` keeps the wrinkled (uniaxial, ``β2 = 0``) response where the membrane is
@@ -134,6 +169,9 @@ def relaxed_response(E: np.ndarray, youngs_modulus: float, poisson_ratio: float,
     may then be compressive.  ``relax=False`` returns the plain law with the states only
     classified.  ``regularization`` adds ``ε`` times the taut tangent where the state carries no
     stiffness (slack, and across the wrinkles), leaving the stress unchanged.
+    ``residual_stiffness`` ε keeps that fraction of an elastic energy in every state,
+    ``W = (1 − ε) W_rel + ε W_res``: under ``finite`` kinematics :func:`residual_energy`, under
+    ``small`` ones (``E`` the linear strain) the taut law itself (convex there).
     """
     Y, nu, D0 = float(youngs_modulus), float(poisson_ratio), float(thickness)
     lam = Y * nu / (1.0 - nu**2)
@@ -177,12 +215,17 @@ def relaxed_response(E: np.ndarray, youngs_modulus: float, poisson_ratio: float,
         soft = (use_uniaxial | use_zero)[:, None, None, None, None]
         C = C + regularization * np.where(soft, C_taut, 0.0)
     if relax and residual_stiffness > 0.0:
-        # a fraction ε of the taut energy kept everywhere, in energy, stress and tangent alike:
-        # W = (1 − ε) W_rel + ε W_taut (the taut state is unchanged)
+        # a fraction ε of an elastic energy kept everywhere, in energy, stress and tangent
+        # alike: W = (1 − ε) W_rel + ε W_res (taut points change by ε (W_res − W_taut), which is
+        # O(ε |E|³) under finite kinematics and zero under small ones)
         eps = float(residual_stiffness)
-        W = (1.0 - eps) * W + eps * W_taut
-        S = (1.0 - eps) * S + eps * S_taut
-        C = (1.0 - eps) * C + eps * C_taut
+        if kinematics == "finite":
+            W_res, S_res, C_res = residual_energy(E, lam, mu, D0)
+        else:
+            W_res, S_res, C_res = W_taut, S_taut, C_taut
+        W = (1.0 - eps) * W + eps * W_res
+        S = (1.0 - eps) * S + eps * S_res
+        C = (1.0 - eps) * C + eps * C_res
 
     beta1 = np.zeros(n)
     beta2 = np.zeros(n)
