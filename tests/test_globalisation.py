@@ -325,7 +325,7 @@ def test_where_the_exact_energy_fails_the_default_goes_on_regularised_and_says_s
     """``residual_stiffness`` left out: an increment the exact energy cannot finish (forced,
     continuation off, no cut-back) is solved again with eps = AUTO_RESIDUAL_STIFFNESS before
     the full fallback (a short one is tried); the step records eps and says why, and its
-    answer is the one the config with that eps gives (W = (1 - eps) W_rel + eps W_taut: not the
+    answer is the one the config with that eps gives (W = (1 - eps) W_rel + eps W_res: not the
     exact one)."""
     calls = []
     original = newton._increment

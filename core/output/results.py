@@ -131,8 +131,8 @@ def to_dataset(solution: Solution) -> xr.Dataset:
                                     "(adaptive stepping; NaN past the step's last)"})
     data["residual_stiffness"] = (
         ("step",), np.array([s.residual_stiffness for s in steps]),
-        {"units": "1", "long_name": "fraction of the taut energy the wrinkle model kept in "
-                                    "every state (0: the exact relaxed energy)"})
+        {"units": "1", "long_name": "fraction of an elastic energy the wrinkle model kept "
+                                    "in every state (0: the exact relaxed energy)"})
     data["energy_norm"] = (("step",), np.array([s.energy_history[-1] if s.energy_history
                                                 else 0.0 for s in steps]),
                            {"units": "1", "long_name": "energy norm |Δd·R| of the last Newton "

@@ -741,6 +741,33 @@ class _Regularise(Exception):
         self.steps = steps
 
 
+def _predicted(eq: Equilibrium, before, d, lam, s, s_try):
+    """The secant predictor of an increment: the last two converged states extrapolated
+    linearly in the load factor to ``s_try``, ``d + (s_try − s)/(s − s₀) (d − d₀)`` (and so
+    the multipliers), or None where there is no earlier state, the predicted one is
+    inadmissible (a fold, a non-finite energy) or, where the last state meets the increment's
+    constraints too (loads only), its potential is not lower; a linear model needs none.  Prescribed motions are linear in the load
+    factor, so the predicted state meets the increment's constraints.  Newton starts there;
+    if it fails from there, the increment is solved from the last state as without it."""
+    if before is None or eq.problem.model.is_linear:
+        return None
+    s0, d0, lam0 = before
+    if s - s0 <= 0.0:
+        return None
+    ratio = (s_try - s) / (s - s0)
+    d_p, lam_p = d + ratio * (d - d0), lam + ratio * (lam - lam0)
+    predicted = eq.evaluate(d_p, lam_p, s_try).potential
+    if not np.isfinite(predicted):
+        return None
+    plain = eq.evaluate(d, lam, s_try)
+    if (eq.method == "penalty" or not len(plain.violation)
+            or plain.relative_violation <= eq.problem.config["solver"]["tolerance"]) \
+            and not predicted < plain.potential:
+        # both starts meet the constraints: the predictor must lower the potential
+        return None
+    return d_p, lam_p
+
+
 def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffness,
            note="") -> tuple:
     """The load-step loop of :func:`solve_steps`: ``regularise``, raise :class:`_Regularise`
@@ -752,6 +779,7 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
     steps = []
     carried = None                  # the adapted increment size, carried from step to step
     ev = None
+    before = None                   # (s, d, λ) of the converged increment before the last
     for index, target in enumerate(factors):
         history, energies = [], []
         notes = [note] if note and index == 0 else []
@@ -772,11 +800,20 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
                 # the last (a tension field that fails at one size usually fails at every
                 # size; a large increment may only need cutting, which is cheaper)
                 rescue = cutbacks in RESCUE_AT or cutbacks == solver["max_cutbacks"]
-                d_new, lam_new, ev, solves = _solve_increment(eq, d, lam, s_try, solver,
-                                                              history, energies, rescue,
-                                                              fallback_iterations=(
-                    min(EXACT_FALLBACK_ITERATIONS, solver["fallback_iterations"]) if regularise
-                    else None))
+                budget = (min(EXACT_FALLBACK_ITERATIONS, solver["fallback_iterations"])
+                          if regularise else None)
+                start = (_predicted(eq, before, d, lam, s_done, s_try)
+                         if cutbacks == 0 and solver["predictor"] else None)
+                if start is not None:
+                    try:
+                        d_new, lam_new, ev, solves = _increment(eq, *start, s_try, solver,
+                                                                history, energies)
+                    except IterationsFailed:
+                        start = None        # from the last state instead, as without it
+                if start is None:
+                    d_new, lam_new, ev, solves = _solve_increment(
+                        eq, d, lam, s_try, solver, history, energies, rescue,
+                        fallback_iterations=budget)
             except (ArithmeticError, FloatingPointError, SolverError) as exc:
                 cutbacks += 1
                 if regularise and cutbacks > min(RESCUE_AT[-1], solver["max_cutbacks"]):
@@ -787,7 +824,7 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
                         f"the exact relaxed energy (with its continuation) did not converge at "
                         f"load factor {s_try:.6g} (step {index + 1}, {spent} Newton corrections "
                         f"spent on it): {exc}; the run was solved again from the start with "
-                        f"residual_stiffness = {AUTO_RESIDUAL_STIFFNESS:g} of the taut energy "
+                        f"residual_stiffness = {AUTO_RESIDUAL_STIFFNESS:g} of an elastic energy "
                         f"kept in every state (slack and wrinkled zones then carry "
                         f"{AUTO_RESIDUAL_STIFFNESS:g} of the unrelaxed stress: the answers "
                         f"change by about that times the unrelaxed over the carried stress; set "
@@ -804,6 +841,7 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
                         tuple(steps)) from None
                 ds = 0.5 * attempted
                 continue
+            before = (s_done, d, lam)
             d, lam, s_done = d_new, lam_new, s_try
             increments.append(float(s_try))
             # the size adapts from the one tried (clipping at a step's end does not shrink it)

@@ -42,6 +42,8 @@ class RelaxedMembrane(ConstitutiveModel):
     name: ClassVar[str] = ""
     slack_extended: ClassVar[bool] = True
     relax: ClassVar[bool] = True
+    #: the relaxed energy is a function of each point's own strain (Roddeman: of its cell's mean)
+    pointwise_relaxation: ClassVar[bool] = True
 
     def __init__(self, youngs_modulus: float, poisson_ratio: float, thickness: float = 1.0,
                  kinematics: str = "finite", regularization: float = 0.0,
@@ -54,9 +56,11 @@ class RelaxedMembrane(ConstitutiveModel):
         #: fraction of an elastic energy kept in every state (0: the exact relaxed energy;
         #: :func:`~tensionfield_wrinkle_models.relaxed.residual_energy`)
         self.residual_stiffness = float(residual_stiffness)
-        # that energy's ln J barrier excludes folds (det F <= 0) at every point
+        # that energy's ln J barrier excludes folds (det F <= 0) at every point where it is
+        # kept pointwise (Roddeman keeps it on the cell's mean strain only)
         self.relaxed_points_may_fold = not (self.residual_stiffness > 0.0
-                                            and kinematics == "finite")
+                                            and kinematics == "finite"
+                                            and self.pointwise_relaxation)
         #: width (a strain) of the smoothed relaxed energy; 0 is the exact one (the solver's
         #: continuation lowers it to this configured value, see tensionfield.solution.newton)
         self.smoothing = self.configured_smoothing = float(smoothing)
@@ -154,6 +158,7 @@ class Roddeman(RelaxedMembrane):
     """
 
     name = "roddeman"
+    pointwise_relaxation = False
 
     def _cell_strains(self, F, cells, weights):
         local = np.unique(cells, return_inverse=True)[1].ravel()
