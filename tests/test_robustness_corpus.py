@@ -46,8 +46,10 @@ def problem_path(prefix: str) -> Path:
 #: prescribed edge motion, loads on chamfers, hub rotation, radial traction, in-plane bending,
 #: a point force on a free edge, pure slack); 01, 10, 11 and 12 failed for every basis before
 #: the energy globalisation; 01 and 12 with MLS (Nitsche) failed until the line search measured
-#: the Nitsche residual's non-gradient part, and 07 with MLS with the exact-gradient variant
+#: the Nitsche residual's non-gradient part, and 07 with MLS with the exact-gradient variant;
+#: 02 with P2 (slack-extended) failed regularised too until the residual energy was neo-Hookean
 SUBSET = [
+    ("02", "P2", "slack-extended"),
     ("01", "P1", "slack-extended"),
     ("01", "MLS", "slack-extended"),
     ("07", "MLS", "slack-extended"),

@@ -116,3 +116,50 @@ def test_progress_is_silent_when_disabled_or_not_a_terminal():
         with StepProgress(problem.rule, enabled=enabled, stream=stream) as progress:
             solve(problem, progress)
         assert stream.getvalue() == ""
+
+
+def hub_sheet(**solver):
+    """A square sheet clamped on the left, its right edge pulled and sheared in 6 steps:
+    wrinkled, smooth in the load factor (the predictor's case); exact energy."""
+    raw = plate(steps=6, **solver)
+    raw["boundary"]["displacement"][0]["value"] = [0.2, 0.15]
+    return raw
+
+
+def test_the_secant_predictor_saves_solves_and_leaves_the_answer():
+    """Starting each increment from the last two states extrapolated in the load factor costs
+    fewer linear solves over a smooth load path than starting from the last state, and the
+    converged answer is the same to the tolerance."""
+    with_it = solve(build_problem(load_config(hub_sheet())))
+    without = solve(build_problem(load_config(hub_sheet(predictor=False))))
+    ours, theirs = with_it.steps[-1], without.steps[-1]
+    scale = np.abs(theirs.coefficients).max()
+    assert np.abs(ours.coefficients - theirs.coefficients).max() <= 1e-8 * scale
+    solves = [sum(s.iterations for s in run.steps[1:]) for run in (with_it, without)]
+    assert solves[0] < solves[1], solves
+
+
+def test_a_predicted_start_newton_cannot_finish_is_dropped_for_the_last_state(monkeypatch):
+    """Where Newton fails from the predicted state, the increment is solved from the last
+    converged state instead, without a cut-back."""
+    original = newton._increment
+    starts = []
+
+    def fails_when_predicted(eq, d, lam, s, solver, history, energies):
+        predicted = bool(starts) and starts[-1][1] == s    # a second call at the same s
+        starts.append((d.copy(), s))
+        if len(starts) >= 2 and not predicted and s > 0.2:
+            # the first call at a new load factor is the predicted start: fail it
+            raise newton.IterationsFailed("synthetic: predicted start", (d, lam))
+        return original(eq, d, lam, s, solver, history, energies)
+
+    monkeypatch.setattr(newton, "_increment", fails_when_predicted)
+    solution = solve(build_problem(load_config(hub_sheet())))
+    assert [s.cutbacks for s in solution.steps] == [0] * 6
+    # every later step called Newton twice at its load factor: predicted, then from the last
+    factors = [s for _, s in starts]
+    assert all(factors.count(f) == 2 for f in factors if f > 0.2)
+    monkeypatch.setattr(newton, "_increment", original)
+    reference = solve(build_problem(load_config(hub_sheet(predictor=False)))).steps[-1]
+    scale = np.abs(reference.coefficients).max()
+    assert np.abs(solution.steps[-1].coefficients - reference.coefficients).max() <= 1e-8 * scale

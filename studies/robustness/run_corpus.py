@@ -11,7 +11,9 @@ table of all records replaces the one between the markers in ``README.md``::
 
 Finished cases are kept: running the same command again runs only the missing ones
 (``--rerun`` runs them all again).  ``--source DIR`` runs another source tree (a checkout or a
-``git archive`` export holding ``core/`` and ``plugins/``) instead of the installed one.
+``git archive`` export holding ``core/`` and ``plugins/``) instead of the installed one.  A grid
+run in parts (``--bases P1,P2``, then ``--bases MLS``) keeps each part's time in ``run.json``;
+``--table-only`` writes the tables from the records there are.
 """
 
 from __future__ import annotations
@@ -260,8 +262,25 @@ def summary(records: list[dict], wall: float | None) -> str:
                  f"exact attempt are in its note).")
     total = sum(r["wall"] for r in records if r.get("wall") == r.get("wall"))
     text += f"  Sum of the case wall times: {total / 60:.1f} min"
-    text += "." if wall is None else f"; elapsed, {WORKERS_NOTE}: {wall / 60:.1f} min."
+    text += "." if wall is None else f"; elapsed ({WORKERS_NOTE}): {wall / 60:.1f} min in all."
     return text
+
+
+def run_log(out_dir: Path, selection: str, elapsed: float, workers: int, timeout: float,
+            launched: int, rerun_all: bool) -> dict:
+    """``run.json``: one entry per invocation that computed cases, keyed by its selection (a
+    grid run in parts, e.g. ``--bases P1,P2`` then ``--bases MLS``, keeps both times); a rerun
+    of the whole grid starts the log afresh."""
+    path = out_dir / "run.json"
+    log = {} if rerun_all or not path.exists() else json.loads(path.read_text())
+    if "runs" not in log:               # the earlier format: one run, the whole grid
+        log = {"runs": {"all": log}} if log else {"runs": {}}
+    if launched:
+        log["runs"][selection] = {"elapsed": elapsed, "workers": workers, "timeout": timeout,
+                                  "launched": launched,
+                                  "finished": time.strftime("%Y-%m-%d %H:%M")}
+        path.write_text(json.dumps(log, indent=1))
+    return log
 
 
 def write_readme(text: str) -> None:
@@ -297,6 +316,8 @@ def main(argv=None) -> None:
     parser.add_argument("--source", type=Path, help="source tree to run instead of the "
                         "installed package (holds core/ and plugins/)")
     parser.add_argument("--no-readme", action="store_true", help="leave README.md alone")
+    parser.add_argument("--table-only", action="store_true", help="write the tables from the "
+                        "records there are, computing none (a grid run in parts)")
     parser.add_argument("--boundary", help="boundary method for every case instead of each "
                         "basis' default (records go to results/<mode>-<method>/, the README "
                         "table is left alone)")
@@ -333,6 +354,8 @@ def main(argv=None) -> None:
 
     def one(case):
         out = out_dir / ("__".join(case) + ".json")
+        if args.table_only:
+            return json.loads(out.read_text()) if out.exists() else None
         if out.exists() and not args.rerun:
             record = json.loads(out.read_text())
         else:
@@ -351,21 +374,25 @@ def main(argv=None) -> None:
     with ThreadPoolExecutor(max_workers=args.workers) as pool:
         records = list(pool.map(one, cases))
     wall = time.perf_counter() - start
-    run_file = out_dir / "run.json"
-    if launched[0] or not run_file.exists():
-        run_file.write_text(json.dumps({"elapsed": wall, "workers": args.workers,
-                                        "timeout": args.timeout, "launched": launched[0]}))
-    run = json.loads(run_file.read_text())
+    selection = " ".join(f"--{name} {value}" for name, value in
+                         (("problems", args.problems), ("bases", args.bases),
+                          ("wrinkling", args.wrinkling)) if value) or "all"
+    runs = run_log(out_dir, selection, wall, args.workers, args.timeout, launched[0],
+                   args.rerun and selection == "all")["runs"]
+    if args.table_only:
+        records = [r for r in records if r is not None]
     global WORKERS_NOTE
-    WORKERS_NOTE = (f"{run['workers']} cases side by side, {run['timeout']:.0f} s limit per case, "
-                    f"last run that computed cases ({run['launched']})")
-    wall = run["elapsed"]
+    WORKERS_NOTE = "; ".join(
+        f"{name}: {run['workers']} cases side by side, {run['timeout']:.0f} s limit per case, "
+        f"{run['launched']} cases computed, {run['elapsed'] / 60:.1f} min"
+        for name, run in runs.items())
+    wall = sum(run["elapsed"] for run in runs.values()) if runs else None
     text = summary(records, wall) + "\n\n" + table(records)
     (out_dir / "corpus.md").write_text(text + "\n")
     print("\n" + text)
     if not args.quick and not args.no_readme and not args.problems and not args.bases \
             and not args.boundary and not args.tag \
-            and not args.wrinkling:
+            and not args.wrinkling and len(records) == len(cases):
         write_readme(text)
 
 
