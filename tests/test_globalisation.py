@@ -140,14 +140,61 @@ def test_the_residual_energy_is_svk_to_second_order_and_stiffens_under_compressi
 
 
 def test_a_residual_stiffness_excludes_folds_only_under_finite_kinematics():
-    """The ln J barrier is infinite where the membrane folds, so the solver must treat det F <= 0
+    """The ln J barrier is infinite at det F = 0 (a fold has the finite energy of its mirror
+    image: J = |det F|), so the solver must not let the iterates cross it: det F <= 0
     as inadmissible at every point; the exact relaxed energy lets relaxed points fold."""
     from tensionfield_wrinkle_models.models import SlackExtended
+
+    from tensionfield_wrinkle_models.models import Roddeman
 
     assert SlackExtended(Y, NU, D0).relaxed_points_may_fold
     assert not SlackExtended(Y, NU, D0, residual_stiffness=1e-3).relaxed_points_may_fold
     assert SlackExtended(Y, NU, D0, kinematics="small",
                          residual_stiffness=1e-3).relaxed_points_may_fold
+    # Roddeman keeps the share on the cell's mean strain: its points may fold as before
+    assert Roddeman(Y, NU, D0, residual_stiffness=1e-3).relaxed_points_may_fold
+
+
+def test_a_folded_slack_membrane_is_admissible_only_with_the_exact_energy():
+    """u = (−1.5 x, 0) folds the sheet over (F = diag(−0.5, 1), det F = −0.5) and leaves it
+    slack everywhere (E11 = −0.375, E22 = 0): the exact relaxed energy is zero there, a finite
+    potential; with a residual stiffness (and for the regularised model the default builds)
+    every point is inadmissible and the potential infinite."""
+    for eps, admissible in ((0.0, True), (1e-3, False)):
+        problem = sheet({"type": "fem"}, residual_stiffness=eps)
+        eq = Equilibrium(problem, {})
+        X = problem.approximant.dof_positions
+        d = np.column_stack([-1.5 * X[:, 0], 0.0 * X[:, 0]]).ravel()
+        ev = eq.evaluate(d, np.zeros(eq.G.shape[0]), 1.0)
+        assert np.all(ev.response.fields["state"].values == SLACK)
+        assert np.isfinite(ev.potential) == admissible
+        assert (ev.inverted == 0) == admissible
+    regularised = sheet({"type": "fem"}).regularised_model
+    assert regularised.residual_stiffness > 0 and not regularised.relaxed_points_may_fold
+
+
+def test_the_residual_energy_derivatives_at_finite_strain():
+    """Central differences of W and S of the neo-Hookean share at strains of order 0.3 (stretches
+    0.4–1.6) equal S and dS/dE (second order in h)."""
+    lam, mu = Y * NU / (1 - NU**2), Y / (2 * (1 + NU))
+    rng = np.random.default_rng(9)
+    F = np.eye(2) + 0.3 * rng.standard_normal((400, 2, 2))
+    F = F[np.linalg.det(F) > 0.2]
+    E = 0.5 * (np.einsum("nki,nkj->nij", F, F) - np.eye(2))
+    W, S, T = residual_energy(E, lam, mu, D0)
+    h = 1e-6
+    for i, j in [(0, 0), (0, 1), (1, 1)]:
+        dE = np.zeros((2, 2))
+        dE[i, j] = dE[j, i] = h
+        Wp, Sp, _ = residual_energy(E + dE, lam, mu, D0)
+        Wm, Sm, _ = residual_energy(E - dE, lam, mu, D0)
+        slope = np.einsum("nij,ij->n", S, dE) / h
+        assert np.abs((Wp - Wm) / (2 * h) - slope).max() < 1e-6 * Y
+        directional = np.einsum("nijkl,kl->nij", T, dE) / h
+        assert np.abs((Sp - Sm) / (2 * h) - directional).max() < 1e-5 * Y
+    # the tangent has the major and minor symmetries
+    assert np.allclose(T, np.swapaxes(np.swapaxes(T, 1, 3), 2, 4))
+    assert np.allclose(T, np.swapaxes(T, 1, 2))
 
 def sheet(approximant, boundary=None, wrinkling="slack-extended", spacing=0.2,
           residual_stiffness=None, **solver):

@@ -194,12 +194,15 @@ def test_gmres_reuse_solves_the_current_tangent():
 def test_convergence_needs_the_energy_norm_too():
     """An increment converges only when the residual AND the energy of the last correction are
     within their tolerances: a tighter energy tolerance costs iterations, and every step ends
-    with both criteria met."""
+    with both criteria met.  Without the predictor: the energy norm is relative to the
+    increment's first correction, which a predicted start makes small, and then 1e-24 is
+    below the corrections' round-off (the floor rule ends such an increment instead)."""
     from tensionfield.solution.solver import solve
 
     def run(energy_tolerance):
         raw = annulus_torsion({"type": "fem"}, steps=2, spacing=40.0)
-        raw["solver"].update(tolerance=1e-10, energy_tolerance=energy_tolerance)
+        raw["solver"].update(tolerance=1e-10, energy_tolerance=energy_tolerance,
+                             predictor=False)
         return solve(build_problem(load_config(raw))).steps
 
     default, strict = run(1e-10), run(1e-24)

@@ -163,3 +163,38 @@ def test_a_predicted_start_newton_cannot_finish_is_dropped_for_the_last_state(mo
     reference = solve(build_problem(load_config(hub_sheet(predictor=False)))).steps[-1]
     scale = np.abs(reference.coefficients).max()
     assert np.abs(solution.steps[-1].coefficients - reference.coefficients).max() <= 1e-8 * scale
+
+
+def pulled_plate(**solver):
+    """The plate under loads only: a traction (3, 1) N/mm on its right edge, no prescribed
+    motion, so the last state meets the constraints and the predictor must lower the
+    potential to be used."""
+    raw = plate(steps=6, **solver)
+    raw["boundary"] = {"fixed": [{"on": {"edge": "left"}}]}
+    raw["load"] = {"traction": [{"on": {"edge": "right"}, "vector": [3.0, 1.0]}]}
+    return raw
+
+
+def test_under_loads_the_predictor_is_used_where_it_lowers_the_potential(monkeypatch):
+    """Under loads the predicted start is taken only where its potential is below the last
+    state's at the new load factor; there it saves solves, and the answer is the one without
+    it."""
+    used = []
+    original = newton._predicted
+
+    def recording(eq, before, d, lam, s, s_try):
+        start = original(eq, before, d, lam, s, s_try)
+        if start is not None:
+            last = eq.evaluate(d, lam, s_try).potential
+            used.append(eq.evaluate(*start, s_try).potential < last)
+        return start
+
+    monkeypatch.setattr(newton, "_predicted", recording)
+    with_it = solve(build_problem(load_config(pulled_plate())))
+    without = solve(build_problem(load_config(pulled_plate(predictor=False))))
+    assert used and all(used)
+    ours, theirs = with_it.steps[-1], without.steps[-1]
+    scale = np.abs(theirs.coefficients).max()
+    assert np.abs(ours.coefficients - theirs.coefficients).max() <= 1e-8 * scale
+    solves = [sum(s.iterations for s in run.steps[1:]) for run in (with_it, without)]
+    assert solves[0] < solves[1], solves

@@ -190,8 +190,10 @@ class ConstitutiveModel(abc.ABC):
     kinematics: str = "small"
     #: under finite kinematics a point whose state is not taut (wrinkled, slack) may fold over
     #: (det F <= 0) at no cost: its relaxed energy depends on C = FᵀF only.  A model whose
-    #: energy stays finite only where det F > 0 (a residual stiffness with a ln J barrier) sets
-    #: this False, and the solver then treats det F <= 0 as inadmissible at every point
+    #: energy is infinite at det F = 0 at every point (a residual stiffness with a ln J
+    #: barrier; J = |det F|, so a fold has the finite energy of its mirror image, and a
+    #: discrete step could jump the barrier) sets this False, and the solver then treats
+    #: det F <= 0 as inadmissible at every point: the iterates cannot cross det F = 0
     relaxed_points_may_fold: bool = True
 
     @property

@@ -127,11 +127,13 @@ WRINKLING_SCHEMA = Schema((
     Param("residual_stiffness", (float, type(None)), None, "fraction eps of an elastic energy "
           "kept in every state, W = (1 - eps) W_relaxed + eps W_res, in stress and tangent "
           "alike (W_res: under finite kinematics a neo-Hookean energy with the taut law's "
-          "small-strain moduli, which excludes folds; under small ones the taut law; other "
-          "materials than linear-elastic keep their own law): slack and wrinkled zones then "
-          "carry about eps times the unrelaxed stress (compression): the answer changes by "
-          "about eps times the unrelaxed over the carried stress; 0: the exact tension-field energy, always; absent: the exact "
-          "energy, and where an increment fails twice in a load step (the second time at half "
+          "small-strain moduli, infinite at det F = 0, so the solver then forbids folds; under "
+          "small ones the taut law; other materials than linear-elastic keep their own law): "
+          "slack and wrinkled zones then carry about eps times the unrelaxed stress "
+          "(compression; more under strong compression, where the neo-Hookean share "
+          "stiffens): the answer changes by about eps times the unrelaxed over the carried "
+          "stress; 0: the exact tension-field energy, always; absent: the exact energy, and "
+          "where an increment fails twice in a load step (the second time at half "
           "size, with the continuation and a short fallback) the run is solved again with eps = "
           "1e-3, which every step records, the first with a note (README, Solver)",
           minimum=0.0, maximum=0.5),
@@ -208,10 +210,11 @@ SOLVER_SCHEMA = Schema((
           "always)", choices=("dynamic-relaxation", "none")),
     Param("fallback_iterations", int, 20_000, "time steps the dynamic-relaxation fallback "
           "may take per increment", minimum=1, maximum=100_000_000),
-    Param("predictor", bool, True, "start each increment after the first from the last "
-          "two converged states extrapolated in the load factor (a secant predictor), where "
-          "that state is admissible and, under loads only, lowers the potential; if Newton "
-          "fails from there the increment is solved from the last state"),
+    Param("predictor", bool, True, "newton: from the second converged increment on, start "
+          "an increment from the last two converged states extrapolated in the load factor "
+          "(a secant predictor, at most twice the last increment), where that state is "
+          "admissible and, under loads only, lowers the potential; if Newton fails from "
+          "there, or after a cut-back, the increment starts from the last state"),
     Param("continuation", bool, True, "when an increment fails with the exact relaxed "
           "energy, solve it again through smoothed energies whose band (a strain) is driven "
           "to zero, the last solve exact (wrinkle models only); then cut back"),

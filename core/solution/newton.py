@@ -22,7 +22,10 @@ convergence quadratic where the relaxed energy is twice differentiable at the so
 points sit on a state transition there (free corners at the wrinkled/slack border) it is linear.
 An increment the exact energy fails is solved again through smoothed energies driven to the
 exact one (continuation), and then by dynamic relaxation finished by Newton (the fallback), see
-:func:`_solve_increment`.  ``line_search = false`` keeps the earlier fixed rule (full steps, no
+:func:`_solve_increment`.  From the second converged increment on, an increment starts from
+the secant predictor (:func:`_predicted`) where it is admissible, and from the last converged
+state where it is not or Newton fails from it (``[solver] predictor``).  ``line_search =
+false`` keeps the earlier fixed rule (full steps, no
 shift for an increment's first correction, ``damping · min(r, 0.1)`` after it).
 
 The Newton system is factorised by :func:`tensionfield.solution.linear_solvers.factorise`
@@ -201,7 +204,8 @@ class Equilibrium:
             # beyond its limit load), and the energy line search treats it as infinitely high;
             # with the exact relaxed energy only taut points count: a relaxed membrane contracts
             # across its wrinkles, and a slack zone crumples, at no cost (their in-plane map may
-            # fold); a residual stiffness with a ln J barrier excludes folds everywhere
+            # fold); with a residual stiffness whose energy is infinite at det F = 0 everywhere
+            # (``relaxed_points_may_fold`` False) no point may cross it
             det = F[:, 0, 0] * F[:, 1, 1] - F[:, 0, 1] * F[:, 1, 0]
             bad = (det <= 0.0) & (p.rule.weights > 0.0)
             state = response.fields.get("state")
@@ -455,6 +459,11 @@ def _line_search(eq: Equilibrium, d, lam, delta, ev: Evaluation, s, slope: float
             finite = np.isfinite(change) and np.isfinite(trial.merit)
             full_ratio = (-change / predicted if predicted > noise else 1.0) if finite \
                 else -np.inf
+        if not np.isfinite(ev.potential) and np.isfinite(trial.potential) \
+                and np.isfinite(trial.merit):
+            # from an inadmissible state (a correction that was not globalised folded a
+            # point): any admissible trial is a decrease
+            return d_try, lam_try, trial, alpha, full_ratio
         if np.isfinite(trial.merit) and np.isfinite(change):
             if change <= ARMIJO * alpha * slope + noise or (
                     alpha == 1.0 and trial.merit <= 0.1 * ev.merit):
@@ -741,30 +750,37 @@ class _Regularise(Exception):
         self.steps = steps
 
 
+#: the secant predictor extrapolates at most this multiple of the last increment (after a
+#: short increment clipped at a step's end, or between uneven load factors, a longer secant
+#: would magnify the last increment's convergence error)
+PREDICTOR_MAX_RATIO = 2.0
+
+
 def _predicted(eq: Equilibrium, before, d, lam, s, s_try):
     """The secant predictor of an increment: the last two converged states extrapolated
-    linearly in the load factor to ``s_try``, ``d + (s_try − s)/(s − s₀) (d − d₀)`` (and so
-    the multipliers), or None where there is no earlier state, the predicted one is
-    inadmissible (a fold, a non-finite energy) or, where the last state meets the increment's
-    constraints too (loads only), its potential is not lower; a linear model needs none.  Prescribed motions are linear in the load
-    factor, so the predicted state meets the increment's constraints.  Newton starts there;
-    if it fails from there, the increment is solved from the last state as without it."""
+    linearly in the load factor towards ``s_try``, ``d + r (d − d₀)`` with
+    ``r = min((s_try − s)/(s − s₀), PREDICTOR_MAX_RATIO)`` (and so the multipliers), or None
+    where there is no earlier state, the predicted one is inadmissible (a fold, a non-finite
+    energy) or, where the prescribed values do not change over the increment (loads only: the
+    last state meets the constraints as well), its potential is not lower than the last
+    state's; a linear model needs none.  Prescribed translations are linear in the load factor,
+    so there the predicted state meets the increment's constraints; a prescribed rotation is
+    not, and the first correction imposes it, as it does from the last state."""
     if before is None or eq.problem.model.is_linear:
         return None
     s0, d0, lam0 = before
     if s - s0 <= 0.0:
         return None
-    ratio = (s_try - s) / (s - s0)
+    ratio = min((s_try - s) / (s - s0), PREDICTOR_MAX_RATIO)
     d_p, lam_p = d + ratio * (d - d0), lam + ratio * (lam - lam0)
     predicted = eq.evaluate(d_p, lam_p, s_try).potential
     if not np.isfinite(predicted):
         return None
-    plain = eq.evaluate(d, lam, s_try)
-    if (eq.method == "penalty" or not len(plain.violation)
-            or plain.relative_violation <= eq.problem.config["solver"]["tolerance"]) \
-            and not predicted < plain.potential:
+    constraints = eq.problem.constraints
+    if np.array_equal(constraints.values(s), constraints.values(s_try)):
         # both starts meet the constraints: the predictor must lower the potential
-        return None
+        if not predicted < eq.evaluate(d, lam, s_try).potential:
+            return None
     return d_p, lam_p
 
 
@@ -802,18 +818,25 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
                 rescue = cutbacks in RESCUE_AT or cutbacks == solver["max_cutbacks"]
                 budget = (min(EXACT_FALLBACK_ITERATIONS, solver["fallback_iterations"])
                           if regularise else None)
+                # the predictor only for an increment's first try (after a cut-back the
+                # increment starts from the last state)
                 start = (_predicted(eq, before, d, lam, s_done, s_try)
                          if cutbacks == 0 and solver["predictor"] else None)
+                wasted = 0
                 if start is not None:
+                    gain, spent = eq.gain, len(energies)
                     try:
                         d_new, lam_new, ev, solves = _increment(eq, *start, s_try, solver,
                                                                 history, energies)
-                    except IterationsFailed:
-                        start = None        # from the last state instead, as without it
+                    except (ArithmeticError, FloatingPointError, SolverError):
+                        # from the last state instead, as without the predictor: the trust
+                        # region's gain as it was, the wasted solves counted for the size
+                        start, eq.gain, wasted = None, gain, len(energies) - spent
                 if start is None:
                     d_new, lam_new, ev, solves = _solve_increment(
                         eq, d, lam, s_try, solver, history, energies, rescue,
                         fallback_iterations=budget)
+                    solves += wasted
             except (ArithmeticError, FloatingPointError, SolverError) as exc:
                 cutbacks += 1
                 if regularise and cutbacks > min(RESCUE_AT[-1], solver["max_cutbacks"]):

@@ -141,8 +141,9 @@ def build_components(config: Config, timings: dict | None = None) -> Components:
 
 def regularised_model(config: Config) -> ConstitutiveModel | None:
     """The wrinkle model of ``config`` keeping
-    :data:`~tensionfield.solution.newton.AUTO_RESIDUAL_STIFFNESS` of an elastic energy, when ``[wrinkling] residual_stiffness`` is left out and the model
-    relaxes (not ``none``) and honours the option (a model that refuses it: None)."""
+    :data:`~tensionfield.solution.newton.AUTO_RESIDUAL_STIFFNESS` of an elastic energy, when
+    ``[wrinkling] residual_stiffness`` is left out and the model relaxes (not ``none``) and
+    honours the option (a model that refuses it: None)."""
     wrinkling = config["wrinkling"]
     if wrinkling.get("residual_stiffness", 0.0) is not None or wrinkling["type"] in (None, "none"):
         return None

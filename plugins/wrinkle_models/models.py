@@ -56,8 +56,9 @@ class RelaxedMembrane(ConstitutiveModel):
         #: fraction of an elastic energy kept in every state (0: the exact relaxed energy;
         #: :func:`~tensionfield_wrinkle_models.relaxed.residual_energy`)
         self.residual_stiffness = float(residual_stiffness)
-        # that energy's ln J barrier excludes folds (det F <= 0) at every point where it is
-        # kept pointwise (Roddeman keeps it on the cell's mean strain only)
+        # that energy is infinite at det F = 0 at every point where it is kept pointwise, so
+        # the solver forbids crossing it, i.e. folds (Roddeman keeps it on each cell's mean
+        # strain only, and its points may fold as with the exact energy)
         self.relaxed_points_may_fold = not (self.residual_stiffness > 0.0
                                             and kinematics == "finite"
                                             and self.pointwise_relaxation)

@@ -135,7 +135,7 @@ def worker_main(args) -> None:
         record = {"problem": path.stem, "basis": args.case[1], "wrinkling": args.case[2],
                   "status": "error", "message": f"{type(exc).__name__}: {exc}", "steps": 0,
                   "load_factor": 0.0, "iterations": [], "wall": float("nan")}
-    Path(args.json).write_text(json.dumps(record, indent=1))
+    write_whole(Path(args.json), json.dumps(record, indent=1))
 
 
 # -- the grid ---------------------------------------------------------------------------------
@@ -172,14 +172,14 @@ def launch(case, out: Path, quick: bool, timeout: float, pythonpath: str | None,
         record = {"problem": problem, "basis": basis, "wrinkling": wrinkling,
                   "status": "timeout", "message": f"over {timeout:.0f} s", "steps": 0,
                   "load_factor": float("nan"), "iterations": [], "wall": timeout}
-        out.write_text(json.dumps(record, indent=1))
+        write_whole(out, json.dumps(record, indent=1))
         return record
     if proc.returncode != 0 or not out.exists():
         tail = (proc.stderr.strip().splitlines() or ["(no output)"])[-1]
         record = {"problem": problem, "basis": basis, "wrinkling": wrinkling,
                   "status": "error", "message": f"exit {proc.returncode}: {tail}", "steps": 0,
                   "load_factor": 0.0, "iterations": [], "wall": time.perf_counter() - start}
-        out.write_text(json.dumps(record, indent=1))
+        write_whole(out, json.dumps(record, indent=1))
         return record
     return json.loads(out.read_text())
 
@@ -262,24 +262,38 @@ def summary(records: list[dict], wall: float | None) -> str:
                  f"exact attempt are in its note).")
     total = sum(r["wall"] for r in records if r.get("wall") == r.get("wall"))
     text += f"  Sum of the case wall times: {total / 60:.1f} min"
-    text += "." if wall is None else f"; elapsed ({WORKERS_NOTE}): {wall / 60:.1f} min in all."
+    text += "." if wall is None else f"; elapsed ({WORKERS_NOTE}): {wall / 60:.1f} min summed over the logged runs."
     return text
 
 
+def write_whole(path: Path, text: str) -> None:
+    """``text`` into ``path`` whole or not at all (a table written while a part of the grid
+    runs never reads half a record)."""
+    partial = path.with_name(path.name + ".partial")
+    partial.write_text(text)
+    os.replace(partial, path)
+
+
 def run_log(out_dir: Path, selection: str, elapsed: float, workers: int, timeout: float,
-            launched: int, rerun_all: bool) -> dict:
+            launched: int, rerun: bool) -> dict:
     """``run.json``: one entry per invocation that computed cases, keyed by its selection (a
-    grid run in parts, e.g. ``--bases P1,P2`` then ``--bases MLS``, keeps both times); a rerun
-    of the whole grid starts the log afresh."""
+    grid run in parts, e.g. ``--bases P1,P2`` then ``--bases MLS``, one after the other, keeps
+    both times); a part run again without ``--rerun`` (its missing cases) adds to its entry; a
+    ``--rerun`` of the whole grid starts the log afresh."""
     path = out_dir / "run.json"
-    log = {} if rerun_all or not path.exists() else json.loads(path.read_text())
+    log = {} if (rerun and selection == "all") or not path.exists() \
+        else json.loads(path.read_text())
     if "runs" not in log:               # the earlier format: one run, the whole grid
         log = {"runs": {"all": log}} if log else {"runs": {}}
     if launched:
+        earlier = log["runs"].get(selection) if not rerun else None
+        if earlier:
+            elapsed += earlier["elapsed"]
+            launched += earlier["launched"]
         log["runs"][selection] = {"elapsed": elapsed, "workers": workers, "timeout": timeout,
                                   "launched": launched,
                                   "finished": time.strftime("%Y-%m-%d %H:%M")}
-        path.write_text(json.dumps(log, indent=1))
+        write_whole(path, json.dumps(log, indent=1))
     return log
 
 
@@ -374,11 +388,11 @@ def main(argv=None) -> None:
     with ThreadPoolExecutor(max_workers=args.workers) as pool:
         records = list(pool.map(one, cases))
     wall = time.perf_counter() - start
-    selection = " ".join(f"--{name} {value}" for name, value in
+    selection = " ".join(f"--{name} {','.join(sorted(value.split(',')))}" for name, value in
                          (("problems", args.problems), ("bases", args.bases),
                           ("wrinkling", args.wrinkling)) if value) or "all"
     runs = run_log(out_dir, selection, wall, args.workers, args.timeout, launched[0],
-                   args.rerun and selection == "all")["runs"]
+                   args.rerun and not args.table_only)["runs"]
     if args.table_only:
         records = [r for r in records if r is not None]
     global WORKERS_NOTE
