@@ -15,8 +15,8 @@ from tensionfield.solution import newton
 from tensionfield.problem.config import load_config
 from tensionfield.solution.newton import Equilibrium
 from tensionfield.solution.solver import build_problem, solve
-from tensionfield_wrinkle_models.relaxed import (SLACK, TAUT, WRINKLED, relaxed_response,
-                                                 residual_energy, smoothed_relaxed)
+from tensionfield_wrinkle_models.relaxed import (SLACK, TAUT, WRINKLED, neo_hookean_energy,
+                                                 relaxed_response, smoothed_relaxed)
 
 Y, NU, D0 = 100.0, 0.3, 1.0
 
@@ -77,35 +77,44 @@ def test_smoothed_energy_is_smooth_at_equal_principal_strains():
 
 
 def test_residual_stiffness_is_consistent_and_keeps_its_energy_in_every_state():
-    """W = (1 − ε) W_rel + ε W_res: stress and tangent are its derivatives, a slack point
-    carries exactly ε times the residual energy's stress, and a taut point is changed only by
-    ε (W_res − W_taut); under small kinematics W_res is the taut law and taut points are
-    unchanged."""
+    """W = (1 − ε) W_rel + ε W_res: stress and tangent are its derivatives for both residual
+    energies; with the taut share (the default) taut points are unchanged and a slack point
+    carries ε times the unrelaxed stress; with the neo-Hookean one a slack point carries ε
+    times its stress and a taut point changes by ε (W_res − W_taut); under small kinematics
+    the share is the taut law either way."""
     E = random_strains(n=2000, seed=2)
     eps = 1e-3
-    r = relaxed_response(E, Y, NU, D0, residual_stiffness=eps)
     exact = relaxed_response(E, Y, NU, D0)
-    lam, mu = Y * NU / (1 - NU**2), Y / (2 * (1 + NU))
-    _, S_res, _ = residual_energy(E, lam, mu, D0)
     taut, slack = exact.state == TAUT, exact.state == SLACK
-    assert np.allclose(r.second_piola[taut],
+    r = relaxed_response(E, Y, NU, D0, residual_stiffness=eps)
+    assert np.allclose(r.second_piola[taut], exact.second_piola[taut], rtol=0, atol=1e-14)
+    assert np.allclose(r.second_piola[slack], eps * exact.unrelaxed_second_piola[slack],
+                       rtol=0, atol=1e-14)
+    nh = relaxed_response(E, Y, NU, D0, residual_stiffness=eps, residual_energy="neo-hookean")
+    lam, mu = Y * NU / (1 - NU**2), Y / (2 * (1 + NU))
+    _, S_res, _ = neo_hookean_energy(E, lam, mu, D0)
+    assert np.allclose(nh.second_piola[taut],
                        (1 - eps) * exact.second_piola[taut] + eps * S_res[taut],
                        rtol=0, atol=1e-14)
-    assert np.allclose(r.second_piola[slack], eps * S_res[slack], rtol=0, atol=1e-14)
-    small = relaxed_response(E, Y, NU, D0, residual_stiffness=eps, kinematics="small")
-    assert np.allclose(small.second_piola[taut], exact.second_piola[taut], rtol=0, atol=1e-14)
-    assert np.allclose(small.second_piola[slack], eps * exact.unrelaxed_second_piola[slack],
-                       rtol=0, atol=1e-14)
+    assert np.allclose(nh.second_piola[slack], eps * S_res[slack], rtol=0, atol=1e-14)
+    small = relaxed_response(E, Y, NU, D0, residual_stiffness=eps, kinematics="small",
+                             residual_energy="neo-hookean")
+    assert np.allclose(small.second_piola, r.second_piola, rtol=0, atol=1e-14)
     h = 1e-7
-    for i, j in [(0, 0), (0, 1), (1, 1)]:
-        dE = np.zeros((2, 2))
-        dE[i, j] = dE[j, i] = h / 2 if i != j else h
-        plus = relaxed_response(E + dE, Y, NU, D0, residual_stiffness=eps)
-        minus = relaxed_response(E - dE, Y, NU, D0, residual_stiffness=eps)
-        slope = np.einsum("nij,ij->n", r.second_piola, dE) / h
-        assert np.abs((plus.energy - minus.energy) / (2 * h) - slope).max() < 1e-7
-        fd = (plus.second_piola - minus.second_piola) / (2 * h)
-        assert np.abs(fd - np.einsum("nijkl,kl->nij", r.material_tangent, dE) / h).max() < 1e-5
+    for energy in ("taut", "neo-hookean"):
+        r = relaxed_response(E, Y, NU, D0, residual_stiffness=eps, residual_energy=energy)
+        for i, j in [(0, 0), (0, 1), (1, 1)]:
+            dE = np.zeros((2, 2))
+            dE[i, j] = dE[j, i] = h / 2 if i != j else h
+            plus = relaxed_response(E + dE, Y, NU, D0, residual_stiffness=eps,
+                                    residual_energy=energy)
+            minus = relaxed_response(E - dE, Y, NU, D0, residual_stiffness=eps,
+                                     residual_energy=energy)
+            slope = np.einsum("nij,ij->n", r.second_piola, dE) / h
+            assert np.abs((plus.energy - minus.energy) / (2 * h) - slope).max() < 1e-7
+            fd = (plus.second_piola - minus.second_piola) / (2 * h)
+            directional = np.einsum("nijkl,kl->nij", r.material_tangent, dE) / h
+            assert np.abs(fd - directional).max() < 1e-5
 
 
 def test_the_residual_energy_is_svk_to_second_order_and_stiffens_under_compression():
@@ -119,18 +128,18 @@ def test_the_residual_energy_is_svk_to_second_order_and_stiffens_under_compressi
     E /= np.linalg.norm(E, axis=(1, 2))[:, None, None]
     gaps = []
     for t in (1e-2, 5e-3):
-        _, S_res, C_res = residual_energy(t * E, lam, mu, D0)
+        _, S_res, C_res = neo_hookean_energy(t * E, lam, mu, D0)
         svk = relaxed_response(t * E, Y, NU, D0, relax=False)
         gaps.append(np.abs(S_res - svk.second_piola).max() / (Y * t**2))
     assert 0.2 < gaps[0] < 10.0 and abs(gaps[1] / gaps[0] - 1.0) < 0.02
-    W0, S0, C0 = residual_energy(np.zeros((1, 2, 2)), lam, mu, D0)
+    W0, S0, C0 = neo_hookean_energy(np.zeros((1, 2, 2)), lam, mu, D0)
     rest = relaxed_response(np.zeros((1, 2, 2)), Y, NU, D0, relax=False)
     assert W0[0] == 0.0 and np.abs(S0).max() < 1e-14
     assert np.allclose(C0, rest.material_tangent, rtol=1e-14, atol=1e-12)
     stretch = np.array([0.5, 0.2, 0.05, 1e-3])
     Eu = np.zeros((len(stretch), 2, 2))
     Eu[:, 0, 0] = 0.5 * (stretch**2 - 1.0)
-    W, S, C = residual_energy(Eu, lam, mu, D0)
+    W, S, C = neo_hookean_energy(Eu, lam, mu, D0)
     # d²W/dλ² along the stretch: S11 + λ² C1111 (λ the stretch)
     curvature = S[:, 0, 0] + stretch**2 * C[:, 0, 0, 0, 0]
     assert (curvature > 0).all() and (np.diff(curvature) > 0).all()
@@ -140,28 +149,31 @@ def test_the_residual_energy_is_svk_to_second_order_and_stiffens_under_compressi
 
 
 def test_a_residual_stiffness_excludes_folds_only_under_finite_kinematics():
-    """The ln J barrier is infinite at det F = 0 (a fold has the finite energy of its mirror
-    image: J = |det F|), so the solver must not let the iterates cross it: det F <= 0
-    as inadmissible at every point; the exact relaxed energy lets relaxed points fold."""
+    """The neo-Hookean share's ln J barrier is infinite at det F = 0 (a fold has the finite
+    energy of its mirror image: J = |det F|), so the solver must not let the iterates cross
+    it: det F <= 0 is inadmissible at every point; the exact relaxed energy and the taut share
+    let relaxed points fold."""
     from tensionfield_wrinkle_models.models import SlackExtended
 
     from tensionfield_wrinkle_models.models import Roddeman
 
+    nh = {"residual_stiffness": 1e-3, "residual_energy": "neo-hookean"}
     assert SlackExtended(Y, NU, D0).relaxed_points_may_fold
-    assert not SlackExtended(Y, NU, D0, residual_stiffness=1e-3).relaxed_points_may_fold
-    assert SlackExtended(Y, NU, D0, kinematics="small",
-                         residual_stiffness=1e-3).relaxed_points_may_fold
+    assert SlackExtended(Y, NU, D0, residual_stiffness=1e-3).relaxed_points_may_fold   # taut
+    assert not SlackExtended(Y, NU, D0, **nh).relaxed_points_may_fold
+    assert SlackExtended(Y, NU, D0, kinematics="small", **nh).relaxed_points_may_fold
     # Roddeman keeps the share on the cell's mean strain: its points may fold as before
-    assert Roddeman(Y, NU, D0, residual_stiffness=1e-3).relaxed_points_may_fold
+    assert Roddeman(Y, NU, D0, **nh).relaxed_points_may_fold
 
 
 def test_a_folded_slack_membrane_is_admissible_only_with_the_exact_energy():
     """u = (−1.5 x, 0) folds the sheet over (F = diag(−0.5, 1), det F = −0.5) and leaves it
-    slack everywhere (E11 = −0.375, E22 = 0): the exact relaxed energy is zero there, a finite
-    potential; with a residual stiffness (and for the regularised model the default builds)
-    every point is inadmissible and the potential infinite."""
-    for eps, admissible in ((0.0, True), (1e-3, False)):
-        problem = sheet({"type": "fem"}, residual_stiffness=eps)
+    slack everywhere (E11 = −0.375, E22 = 0): the exact relaxed energy is zero there, and the
+    taut share finite, a finite potential; with the neo-Hookean share (the default's last
+    resort) every point is inadmissible and the potential infinite."""
+    for eps, energy, admissible in ((0.0, "taut", True), (1e-3, "taut", True),
+                                    (1e-3, "neo-hookean", False)):
+        problem = sheet({"type": "fem"}, residual_stiffness=eps, residual_energy=energy)
         eq = Equilibrium(problem, {})
         X = problem.approximant.dof_positions
         d = np.column_stack([-1.5 * X[:, 0], 0.0 * X[:, 0]]).ravel()
@@ -169,8 +181,11 @@ def test_a_folded_slack_membrane_is_admissible_only_with_the_exact_energy():
         assert np.all(ev.response.fields["state"].values == SLACK)
         assert np.isfinite(ev.potential) == admissible
         assert (ev.inverted == 0) == admissible
-    regularised = sheet({"type": "fem"}).regularised_model
-    assert regularised.residual_stiffness > 0 and not regularised.relaxed_points_may_fold
+    problem = sheet({"type": "fem"})
+    assert problem.regularised_model.residual_energy == "taut"
+    assert problem.regularised_model.relaxed_points_may_fold
+    assert problem.fold_free_model.residual_energy == "neo-hookean"
+    assert not problem.fold_free_model.relaxed_points_may_fold
 
 
 def test_the_residual_energy_derivatives_at_finite_strain():
@@ -181,13 +196,13 @@ def test_the_residual_energy_derivatives_at_finite_strain():
     F = np.eye(2) + 0.3 * rng.standard_normal((400, 2, 2))
     F = F[np.linalg.det(F) > 0.2]
     E = 0.5 * (np.einsum("nki,nkj->nij", F, F) - np.eye(2))
-    W, S, T = residual_energy(E, lam, mu, D0)
+    W, S, T = neo_hookean_energy(E, lam, mu, D0)
     h = 1e-6
     for i, j in [(0, 0), (0, 1), (1, 1)]:
         dE = np.zeros((2, 2))
         dE[i, j] = dE[j, i] = h
-        Wp, Sp, _ = residual_energy(E + dE, lam, mu, D0)
-        Wm, Sm, _ = residual_energy(E - dE, lam, mu, D0)
+        Wp, Sp, _ = neo_hookean_energy(E + dE, lam, mu, D0)
+        Wm, Sm, _ = neo_hookean_energy(E - dE, lam, mu, D0)
         slope = np.einsum("nij,ij->n", S, dE) / h
         assert np.abs((Wp - Wm) / (2 * h) - slope).max() < 1e-6 * Y
         directional = np.einsum("nijkl,kl->nij", T, dE) / h
@@ -197,7 +212,7 @@ def test_the_residual_energy_derivatives_at_finite_strain():
     assert np.allclose(T, np.swapaxes(T, 1, 2))
 
 def sheet(approximant, boundary=None, wrinkling="slack-extended", spacing=0.2,
-          residual_stiffness=None, **solver):
+          residual_stiffness=None, residual_energy=None, **solver):
     """Unit square clamped at the bottom, its top edge moved (0.05, 0.01): sheared, wrinkled.
     ``residual_stiffness`` None: the key left out (the solver's default)."""
     raw = {
@@ -213,6 +228,8 @@ def sheet(approximant, boundary=None, wrinkling="slack-extended", spacing=0.2,
     }
     if residual_stiffness is not None:
         raw["wrinkling"]["residual_stiffness"] = residual_stiffness
+    if residual_energy is not None:
+        raw["wrinkling"]["residual_energy"] = residual_energy
     if boundary is not None:
         raw["boundary"]["method"] = boundary
     return build_problem(load_config(raw))
@@ -462,6 +479,50 @@ def test_only_a_model_that_honours_it_is_regularised():
 def test_a_residual_stiffness_on_the_plain_law_is_refused():
     with pytest.raises(ConfigError, match="is \"none\" \\(the plain law"):
         sheet({"type": "fem"}, wrinkling="none", residual_stiffness=0.01)
+
+
+def test_a_neo_hookean_residual_energy_is_refused_where_it_does_not_apply():
+    """On the plain law (nothing relaxed) and on a material other than linear-elastic (which
+    keeps a share of its own law), with a message naming the key."""
+    with pytest.raises(ConfigError, match="residual_energy"):
+        sheet({"type": "fem"}, wrinkling="none", residual_energy="neo-hookean")
+    from tensionfield.physics.constitutive import build_constitutive_model
+
+    with pytest.raises(ConfigError, match="residual_energy.*linear-elastic"):
+        build_constitutive_model({"type": "neo-hookean", "shear_modulus": 1.0},
+                                 {"type": "slack-extended", "residual_stiffness": 1e-3,
+                                  "residual_energy": "neo-hookean", "smoothing": 0.0},
+                                 "finite", 0.0)
+
+
+@pytest.mark.regularises
+def test_where_the_taut_share_fails_too_the_neo_hookean_one_is_tried_and_said(monkeypatch):
+    """The exact energy fails, the run regularised with the taut share fails too (both
+    forced): the run is solved a third time with the neo-Hookean share, whose answer it
+    returns (the config with that share and eps gives the same), and the note says both."""
+    original = newton._increment
+    models = []
+
+    def only_neo_hookean(eq, d, lam, s, solver, history, energies):
+        model = eq.problem.model
+        models.append((model.residual_stiffness, model.residual_energy))
+        if model.residual_energy != "neo-hookean":
+            raise newton.IterationsFailed("forced", (d, lam))
+        return original(eq, d, lam, s, solver, history, energies)
+
+    monkeypatch.setattr(newton, "_increment", only_neo_hookean)
+    options = dict(spacing=0.1, max_cutbacks=0, continuation=False, fallback="none")
+    step = solve(sheet({"type": "fem"}, **options)).steps[-1]
+    eps = newton.AUTO_RESIDUAL_STIFFNESS
+    assert models[0] == (0.0, "taut") and (eps, "taut") in models
+    assert models[-1] == (eps, "neo-hookean")
+    assert step.residual_stiffness == eps
+    assert "neo-Hookean residual energy" in step.note and "failed too" in step.note
+    monkeypatch.setattr(newton, "_increment", original)
+    fixed = solve(sheet({"type": "fem"}, residual_stiffness=eps, residual_energy="neo-hookean",
+                        **options)).steps[-1]
+    assert np.abs(step.coefficients - fixed.coefficients).max() \
+        <= 1e-10 * np.abs(fixed.coefficients).max()
 
 
 def test_an_explicit_zero_residual_stiffness_is_never_regularised():

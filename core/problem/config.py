@@ -137,6 +137,14 @@ WRINKLING_SCHEMA = Schema((
           "size, with the continuation and a short fallback) the run is solved again with eps = "
           "1e-3, which every step records, the first with a note (README, Solver)",
           minimum=0.0, maximum=0.5),
+    Param("residual_energy", str, "taut", "the energy a residual stiffness keeps: taut, "
+          "eps of the taut law (St. Venant-Kirchhoff; a small change of the answer); "
+          "neo-hookean, eps of a neo-Hookean energy with the same small-strain moduli, infinite "
+          "at det F = 0 (the solver then forbids folds: robust where point loads fold the "
+          "taut share's iterates, but it changes the answer by far more than eps where the exact "
+          "solution crushes a zone); with residual_stiffness left out, taut is tried first and "
+          "neo-hookean where that fails (README, Solver); linear-elastic material only",
+          choices=("taut", "neo-hookean")),
     Param("smoothing", float, 0.0, "width (a strain) over which the relaxed energy's kinks "
           "at the taut/wrinkled/slack transitions are smoothed (C2); changes the answer by "
           "O(width); 0 is exact (the solver's continuation smooths only on the way)",
@@ -506,9 +514,9 @@ def validate(raw: Mapping) -> dict:
                           f"(explicit factors), not both: steps = {raw['solver']['steps']!r} "
                           f"would be ignored; remove one")
     tables["wrinkling"] = _wrinkling_table(raw)
-    for key in ("residual_stiffness", "smoothing"):
+    for key in ("residual_stiffness", "smoothing", "residual_energy"):
         if tables["wrinkling"]["type"] in (None, "none") \
-                and tables["wrinkling"][key] not in (0.0, None):
+                and tables["wrinkling"][key] not in (0.0, None, "taut"):
             what = ("is not set" if tables["wrinkling"]["type"] is None
                     else "is \"none\" (the plain law: nothing is relaxed)")
             raise ConfigError(f"[wrinkling] {key} applies to a wrinkle model, and [wrinkling] "

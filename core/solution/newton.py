@@ -707,7 +707,8 @@ def solve_steps(problem, timings: dict, progress=None) -> tuple:
     again from the start with
     :data:`AUTO_RESIDUAL_STIFFNESS` (``problem.regularised_model``; the problem's own model is
     never changed), one energy for every step; each step records the value, the first a note
-    saying why (:attr:`StepResult.note`).
+    saying why (:attr:`StepResult.note`).  If that run fails as well, it is solved once more
+    with the neo-Hookean residual energy (``problem.fold_free_model``), and the note says so.
     ``progress(index, n_steps, result)``, if given, is called after every converged step.
     """
     solver = problem.config["solver"]
@@ -728,7 +729,26 @@ def solve_steps(problem, timings: dict, progress=None) -> tuple:
         except IncrementFailed as exc:
             # the exact steps that converged, if the regularised run got no further
             steps = exc.steps if len(exc.steps) >= len(switch.steps) else switch.steps
-            raise IncrementFailed(f"{switch.note}; the regularised run failed too: {exc}",
+            failure = IncrementFailed(f"{switch.note}; the regularised run failed too: {exc}",
+                                      steps)
+            where = str(exc).split(":", 1)[0]
+        if problem.fold_free_model is None:
+            raise failure
+        # the taut share failed as well (its iterates fold where point loads meet slack
+        # zones): once more with the neo-Hookean share, whose barrier keeps them from folding
+        note = (f"{switch.note}; that run failed too ({where}), so "
+                f"it was solved again with the neo-Hookean residual energy (residual_energy = "
+                f"\"neo-hookean\": a fold barrier, which changes the answer by more than "
+                f"{AUTO_RESIDUAL_STIFFNESS:g} where a zone is strongly crushed)")
+        if progress is not None and hasattr(progress, "restart"):
+            progress.restart(note)
+        fold_free = attrs.evolve(problem, model=problem.fold_free_model)
+        try:
+            return _steps(fold_free, solver, factors, Equilibrium(fold_free, timings), False,
+                          progress, AUTO_RESIDUAL_STIFFNESS, note)
+        except IncrementFailed as exc:
+            steps = max((exc.steps, failure.steps), key=len)
+            raise IncrementFailed(f"{failure}; with the neo-Hookean residual energy too: {exc}",
                                   steps) from None
 
 

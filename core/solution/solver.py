@@ -51,6 +51,9 @@ class Problem:
     #: the wrinkle model with AUTO_RESIDUAL_STIFFNESS, for a run the exact energy cannot finish
     #: (``[wrinkling] residual_stiffness`` left out and the model honours it); else None
     regularised_model: ConstitutiveModel | None = None
+    #: the same with the neo-Hookean residual energy, for a run the first cannot finish either
+    #: (None where the first is already neo-Hookean or the model does not offer it)
+    fold_free_model: ConstitutiveModel | None = None
 
     @property
     def constraint_names(self) -> list[str]:
@@ -85,6 +88,7 @@ class Components:
     integrator: object
     model: ConstitutiveModel
     regularised_model: ConstitutiveModel | None = None
+    fold_free_model: ConstitutiveModel | None = None
 
 
 def build_components(config: Config, timings: dict | None = None) -> Components:
@@ -121,7 +125,7 @@ def build_components(config: Config, timings: dict | None = None) -> Components:
     model = build_constitutive_model(config["material"], config["wrinkling"],
                                      config["analysis"]["kinematics"],
                                      config["solver"]["regularization"])
-    regularised = regularised_model(config)
+    regularised, fold_free = regularised_models(config)
     table = dict(config["integration"])
     integrator = registry.get("integrator", table.pop("type")).factory(**table)
     t = _timed(timings, "regions", t)
@@ -136,23 +140,35 @@ def build_components(config: Config, timings: dict | None = None) -> Components:
             f"[integration] type = \"gauss\" with enough points per cell (points = 3 "
             f"integrates degree 2)")
     return Components(disc, regions, traction_regions, approximant, integrator, model,
-                      regularised)
+                      regularised, fold_free)
 
 
-def regularised_model(config: Config) -> ConstitutiveModel | None:
-    """The wrinkle model of ``config`` keeping
+def regularised_models(config: Config) -> tuple:
+    """The wrinkle models of ``config`` keeping
     :data:`~tensionfield.solution.newton.AUTO_RESIDUAL_STIFFNESS` of an elastic energy, when
     ``[wrinkling] residual_stiffness`` is left out and the model relaxes (not ``none``) and
-    honours the option (a model that refuses it: None)."""
+    honours the option: ``(regularised, fold_free)``, the first with the configured
+    ``residual_energy`` (by default the taut law), the second with the neo-Hookean one where
+    the first is not (tried where the first run fails too); None for each that is not built (a
+    model that refuses an option: None)."""
     wrinkling = config["wrinkling"]
     if wrinkling.get("residual_stiffness", 0.0) is not None or wrinkling["type"] in (None, "none"):
-        return None
-    try:
-        return build_constitutive_model(
-            config["material"], {**wrinkling, "residual_stiffness": AUTO_RESIDUAL_STIFFNESS},
-            config["analysis"]["kinematics"], config["solver"]["regularization"])
-    except ConfigError:
-        return None
+        return None, None
+
+    def build(energy):
+        try:
+            return build_constitutive_model(
+                config["material"], {**wrinkling, "residual_stiffness": AUTO_RESIDUAL_STIFFNESS,
+                                     "residual_energy": energy},
+                config["analysis"]["kinematics"], config["solver"]["regularization"])
+        except ConfigError:
+            return None
+
+    first = wrinkling.get("residual_energy", "taut")
+    regularised = build(first)
+    fold_free = build("neo-hookean") if regularised is not None and first == "taut" \
+        and config["analysis"]["kinematics"] == "finite" else None
+    return regularised, fold_free
 
 
 def build_problem(config: Config) -> Problem:
@@ -231,7 +247,7 @@ def build_problem(config: Config) -> Problem:
     _timed(timings, "assembly", t)
     return Problem(config, disc, approximant, rule, model, assembler, system, external,
                    node_shape, probe_shape, tuple(p["name"] for p in probes), probe_positions,
-                   timings, nitsche, parts.regularised_model)
+                   timings, nitsche, parts.regularised_model, parts.fold_free_model)
 
 
 def solve(problem: Problem, progress=None) -> Solution:

@@ -39,12 +39,19 @@ def relaxation_factory(closed_form, numerical):
     counterpart) for any other material."""
 
     def build(material, *, kinematics: str = "finite", regularization: float = 0.0,
-              residual_stiffness: float = 0.0, smoothing: float = 0.0):
+              residual_stiffness: float = 0.0, smoothing: float = 0.0,
+              residual_energy: str = "taut"):
         if type(material) is IsotropicSVK:
             return closed_form(material.youngs_modulus, material.poisson_ratio,
                                material.thickness, kinematics=kinematics,
                                regularization=regularization,
-                               residual_stiffness=residual_stiffness, smoothing=smoothing)
+                               residual_stiffness=residual_stiffness, smoothing=smoothing,
+                               residual_energy=residual_energy)
+        if residual_energy != "taut":
+            raise ConfigError(
+                f"[wrinkling] residual_energy = {residual_energy!r} exists for [material] type "
+                f"= \"linear-elastic\" only; {material.name!r} keeps a share of its own law: "
+                f"remove residual_energy")
         if smoothing > 0.0 and numerical.relax:
             raise ConfigError(
                 f"[wrinkling] smoothing = {smoothing!r}: the smoothed relaxed energy exists in "

@@ -21,6 +21,9 @@ from tensionfield.physics.constitutive import (IDENTITY, CellTangent, Constituti
 
 from .relaxed import STATE_MEANINGS, relaxed_response
 
+#: the energies a residual stiffness may keep (``[wrinkling] residual_energy``)
+RESIDUAL_ENERGIES = ("taut", "neo-hookean")
+
 
 def cell_shares(local: np.ndarray, weights: np.ndarray, area: np.ndarray) -> np.ndarray:
     """Each point's share ``w_q / W_c`` of its cell's mean, ``1 / n_c`` in a cell of zero area."""
@@ -47,19 +50,26 @@ class RelaxedMembrane(ConstitutiveModel):
 
     def __init__(self, youngs_modulus: float, poisson_ratio: float, thickness: float = 1.0,
                  kinematics: str = "finite", regularization: float = 0.0,
-                 residual_stiffness: float = 0.0, smoothing: float = 0.0):
+                 residual_stiffness: float = 0.0, smoothing: float = 0.0,
+                 residual_energy: str = "taut"):
+        if residual_energy not in RESIDUAL_ENERGIES:
+            raise ValueError(f"residual_energy = {residual_energy!r}: one of "
+                             f"{', '.join(RESIDUAL_ENERGIES)}")
         self.youngs_modulus = float(youngs_modulus)
         self.poisson_ratio = float(poisson_ratio)
         self.thickness = float(thickness)
         self.kinematics = kinematics
         self.regularization = float(regularization)
-        #: fraction of an elastic energy kept in every state (0: the exact relaxed energy;
-        #: :func:`~tensionfield_wrinkle_models.relaxed.residual_energy`)
+        #: fraction of an elastic energy kept in every state (0: the exact relaxed energy)
         self.residual_stiffness = float(residual_stiffness)
-        # that energy is infinite at det F = 0 at every point where it is kept pointwise, so
-        # the solver forbids crossing it, i.e. folds (Roddeman keeps it on each cell's mean
-        # strain only, and its points may fold as with the exact energy)
+        #: which: "taut" (the SVK law) or "neo-hookean"
+        #: (:func:`~tensionfield_wrinkle_models.relaxed.neo_hookean_energy`)
+        self.residual_energy = residual_energy
+        # the neo-Hookean share is infinite at det F = 0 at every point where it is kept
+        # pointwise, so the solver forbids crossing it, i.e. folds (Roddeman keeps it on each
+        # cell's mean strain only, and its points may fold as with the exact energy)
         self.relaxed_points_may_fold = not (self.residual_stiffness > 0.0
+                                            and residual_energy == "neo-hookean"
                                             and kinematics == "finite"
                                             and self.pointwise_relaxation)
         #: width (a strain) of the smoothed relaxed energy; 0 is the exact one (the solver's
@@ -85,7 +95,8 @@ class RelaxedMembrane(ConstitutiveModel):
                                 regularization=self.regularization if regularization is None
                                 else regularization, smoothing=self.smoothing,
                                 residual_stiffness=self.residual_stiffness,
-                                kinematics=self.kinematics)
+                                kinematics=self.kinematics,
+                                residual_energy=self.residual_energy)
 
     def plain_strain(self, E: np.ndarray):
         """The unrelaxed response at strains ``E`` with the states classified."""

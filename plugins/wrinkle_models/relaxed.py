@@ -123,9 +123,10 @@ def smoothed_relaxed(E: np.ndarray, youngs_modulus: float, poisson_ratio: float,
     return W, S, C
 
 
-def residual_energy(E: np.ndarray, lam: float, mu: float, thickness: float):
-    """The energy a residual stiffness keeps, with stress and tangent, at Green strains ``E``:
-    the compressible neo-Hookean membrane with the taut law's small-strain moduli,
+def neo_hookean_energy(E: np.ndarray, lam: float, mu: float, thickness: float):
+    """The neo-Hookean residual energy (``[wrinkling] residual_energy = "neo-hookean"``), with
+    stress and tangent, at Green strains ``E``: the compressible neo-Hookean membrane with the
+    taut law's small-strain moduli,
 
         W = D0 [μ/2 (tr C − 2 − 2 ln J) + λ/2 (ln J)²],   C = I + 2E,  J = √det C,
         S = D0 [μ (I − C⁻¹) + λ ln J C⁻¹],
@@ -133,13 +134,15 @@ def residual_energy(E: np.ndarray, lam: float, mu: float, thickness: float):
 
     It equals St. Venant–Kirchhoff to second order in E (same energy, stress and tangent at
     rest), but where SVK softens under strong compression (its energy is bounded as a stretch
-    goes to zero, its tangent indefinite) this one stiffens and is infinite at J = 0.  Why not
-    the taut SVK energy itself, measured on the robustness corpus: with ε = 1e-3 of SVK kept,
-    FEM P2 on the point-loaded sheets (problems 02, 03 and 11, slack-extended) met an indefinite
-    tangent and folded wrinkled points (det F ≈ −0.4) and did not converge; with this energy
-    they converge in 8–36 solves per step.  ``J`` where det C ≤ 0 (only round-off can make it
-    so) is clipped to the smallest positive float: the energy is then huge, and the solver
-    excludes det F ≤ 0 anyway (``relaxed_points_may_fold``).
+    goes to zero, its tangent indefinite) this one stiffens and is infinite at J = 0, so the
+    solver keeps the iterates from folding (``relaxed_points_may_fold``).  Measured on the
+    robustness corpus: with ε = 1e-3 of the SVK energy FEM P2 on the point-loaded sheets 02, 03
+    and 11 (slack-extended) and ERKM on 11 did not converge (an indefinite tangent, wrinkled
+    points folded to det F ≈ −0.4); with this energy they do.  Its price: where the exact
+    solution crushes a zone (J → 0: hub torsion to 60°) the barrier changes the answer by far
+    more than ε (there the reactions grew 13-fold), so the solver tries it only after the taut
+    share failed.  ``J`` where det C ≤ 0 (round-off only) is clipped to the smallest positive
+    float.
     """
     I = np.eye(2)
     C = I + 2.0 * E
@@ -160,8 +163,8 @@ def residual_energy(E: np.ndarray, lam: float, mu: float, thickness: float):
 def relaxed_response(E: np.ndarray, youngs_modulus: float, poisson_ratio: float,
                      thickness: float, slack: bool = True, relax: bool = True,
                      regularization: float = 0.0, smoothing: float = 0.0,
-                     residual_stiffness: float = 0.0,
-                     kinematics: str = "finite") -> RelaxedResponse:
+                     residual_stiffness: float = 0.0, kinematics: str = "finite",
+                     residual_energy: str = "taut") -> RelaxedResponse:
     """Relaxed response at Green strains ``E (n, 2, 2)``.
 
     ``slack=False`` keeps the wrinkled (uniaxial, ``β2 = 0``) response where the membrane is
@@ -170,8 +173,9 @@ def relaxed_response(E: np.ndarray, youngs_modulus: float, poisson_ratio: float,
     classified.  ``regularization`` adds ``ε`` times the taut tangent where the state carries no
     stiffness (slack, and across the wrinkles), leaving the stress unchanged.
     ``residual_stiffness`` ε keeps that fraction of an elastic energy in every state,
-    ``W = (1 − ε) W_rel + ε W_res``: under ``finite`` kinematics :func:`residual_energy`, under
-    ``small`` ones (``E`` the linear strain) the taut law itself (convex there).
+    ``W = (1 − ε) W_rel + ε W_res``: ``residual_energy = "taut"`` the taut law itself, and
+    ``"neo-hookean"`` under ``finite`` kinematics :func:`neo_hookean_energy` (under ``small`` ones,
+    ``E`` the linear strain, the taut law, convex there).
     """
     Y, nu, D0 = float(youngs_modulus), float(poisson_ratio), float(thickness)
     lam = Y * nu / (1.0 - nu**2)
@@ -216,11 +220,11 @@ def relaxed_response(E: np.ndarray, youngs_modulus: float, poisson_ratio: float,
         C = C + regularization * np.where(soft, C_taut, 0.0)
     if relax and residual_stiffness > 0.0:
         # a fraction ε of an elastic energy kept everywhere, in energy, stress and tangent
-        # alike: W = (1 − ε) W_rel + ε W_res (taut points change by ε (W_res − W_taut), which is
-        # O(ε |E|³) under finite kinematics and zero under small ones)
+        # alike: W = (1 − ε) W_rel + ε W_res (taut points change by ε (W_res − W_taut): zero
+        # for the taut share, O(ε |E|³) for the neo-Hookean one)
         eps = float(residual_stiffness)
-        if kinematics == "finite":
-            W_res, S_res, C_res = residual_energy(E, lam, mu, D0)
+        if kinematics == "finite" and residual_energy == "neo-hookean":
+            W_res, S_res, C_res = neo_hookean_energy(E, lam, mu, D0)
         else:
             W_res, S_res, C_res = W_taut, S_taut, C_taut
         W = (1.0 - eps) * W + eps * W_res
