@@ -126,16 +126,14 @@ WRINKLING_SCHEMA = Schema((
           "slack-extended; see tensionfield plugins); absent: the plain law"),
     Param("residual_stiffness", (float, type(None)), None, "fraction eps of an elastic energy "
           "kept in every state, W = (1 - eps) W_relaxed + eps W_res, in stress and tangent "
-          "alike (W_res: under finite kinematics a neo-Hookean energy with the taut law's "
-          "small-strain moduli, infinite at det F = 0, so the solver then forbids folds; under "
-          "small ones the taut law; other materials than linear-elastic keep their own law): "
-          "slack and wrinkled zones then carry about eps times the unrelaxed stress "
-          "(compression; more under strong compression, where the neo-Hookean share "
-          "stiffens): the answer changes by about eps times the unrelaxed over the carried "
-          "stress; 0: the exact tension-field energy, always; absent: the exact energy, and "
-          "where an increment fails twice in a load step (the second time at half "
-          "size, with the continuation and a short fallback) the run is solved again with eps = "
-          "1e-3, which every step records, the first with a note (README, Solver)",
+          "alike (W_res: see residual_energy; other materials than linear-elastic keep their "
+          "own law): with the taut share slack and wrinkled zones then carry eps times the "
+          "unrelaxed stress (compression): the answer changes by about eps times the unrelaxed "
+          "over the carried stress; 0: the exact tension-field energy, always; absent: the "
+          "exact energy, and where an increment fails twice in a load step (the second time at "
+          "half size, with the continuation and a short fallback) the run is solved again "
+          "with eps = 1e-3 of the taut law, and where that fails too of the neo-Hookean "
+          "energy, which every step records, the first with a note (README, Solver)",
           minimum=0.0, maximum=0.5),
     Param("residual_energy", str, "taut", "the energy a residual stiffness keeps: taut, "
           "eps of the taut law (St. Venant-Kirchhoff; a small change of the answer); "

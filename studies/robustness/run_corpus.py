@@ -212,6 +212,12 @@ def reached(record: dict) -> float:
     return max(value, float(m.group(1))) if m and value == value else value
 
 
+def neo_hookean(record: dict) -> bool:
+    """Whether the regularised run that converged kept the neo-Hookean share (the default's
+    last resort, after the taut share failed: its note says so)."""
+    return "neo-Hookean residual energy" in " ".join(record.get("notes") or [])
+
+
 def table(records: list[dict]) -> str:
     lines = ["| problem | basis | wrinkling | nodes | result | λ reached | it./step med / max "
              "| wall s | balance | taut / wrinkled / slack |",
@@ -221,6 +227,7 @@ def table(records: list[dict]) -> str:
         iters = f"{statistics.median(it):g} / {max(it)}" if it else "–"
         eps = max(r.get("residual_stiffness") or [0.0])
         result = ("converged" + (f", eps {eps:g}" if eps else "")
+                  + (" (neo-Hookean)" if neo_hookean(r) else "")
                   if r["status"] == "converged" else
                   f"**{r['status']}**: {abbreviate(r.get('message', ''))}")
         af = r.get("area_fraction")
@@ -252,7 +259,8 @@ def summary(records: list[dict], wall: float | None) -> str:
     if regularised:
         text += (f"  Of the converged, {len(ok) - len(regularised)} with the exact energy and "
                  f"{len(regularised)} regularised (eps > 0, the solver's default where the exact "
-                 f"energy fails).")
+                 f"energy fails), {sum(map(neo_hookean, regularised))} of them with the "
+                 f"neo-Hookean share (where the taut share failed too).")
     steps = [k for r in ok for k in r.get("iterations") or []]
     if steps:
         text += (f"  Solves per converged load step: median {statistics.median(steps):g}, "
