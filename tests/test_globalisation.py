@@ -573,3 +573,30 @@ def test_wrinkle_options_without_a_wrinkle_model_are_refused(key):
            "wrinkling": {key: 1e-3}, "boundary": {"fixed": [{"on": {"edge": "left"}}]}}
     with pytest.raises(ConfigError, match=rf"\[wrinkling\] {key} applies to a wrinkle model"):
         load_config(raw)
+
+
+@pytest.mark.regularises
+def test_an_exact_step_past_its_solve_budget_is_regularised_and_says_so(monkeypatch):
+    """A load step that has spent more than EXACT_STEP_SOLVES linear solves on the exact energy
+    and is not finished is taken to be nearly singular: the run is regularised, and the note
+    names the budget.  (Budget forced to 0; the first increment forced to fail once, so the
+    step is reached in two.)"""
+    original = newton._increment
+    failed = []
+
+    def fail_once(eq, d, lam, s, solver, history, energies):
+        if eq.problem.model.residual_stiffness == 0.0 and not failed:
+            failed.append(s)
+            raise newton.IterationsFailed("forced", (d, lam))
+        return original(eq, d, lam, s, solver, history, energies)
+
+    monkeypatch.setattr(newton, "_increment", fail_once)
+    monkeypatch.setattr(newton, "EXACT_STEP_SOLVES", 0)
+    step = solve(sheet({"type": "fem"}, spacing=0.2, continuation=False)).steps[-1]
+    assert step.residual_stiffness == newton.AUTO_RESIDUAL_STIFFNESS
+    assert "needed more than 0 Newton corrections in step 1" in step.note
+    # with the budget as configured the exact energy finishes the same run
+    monkeypatch.setattr(newton, "EXACT_STEP_SOLVES", 10_000)
+    failed.clear()
+    assert solve(sheet({"type": "fem"}, spacing=0.2, continuation=False)).steps[-1] \
+        .residual_stiffness == 0.0

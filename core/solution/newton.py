@@ -690,6 +690,11 @@ AUTO_RESIDUAL_STIFFNESS = 1e-3
 #: the pure-slack corpus problem (12, FEM P1: 2 000 time steps and Newton converge exactly),
 #: short of the ~100 s the full 20 000 cost on the FEM P2 point loads the exact energy fails
 EXACT_FALLBACK_ITERATIONS = 2_000
+#: linear solves a load step may spend on the exact energy while a run may still be
+#: regularised: past them the exact problem is taken to be nearly singular and the run is
+#: regularised (the pure-slack corpus problem 12 with FEM P1 spent 1 100 to 10 300 in one step,
+#: depending on the path; every other exact case of the quick corpus at most 437)
+EXACT_STEP_SOLVES = 1_000
 
 
 def solve_steps(problem, timings: dict, progress=None) -> tuple:
@@ -887,6 +892,20 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
             before = (s_done, d, lam)
             d, lam, s_done = d_new, lam_new, s_try
             increments.append(float(s_try))
+            if regularise and len(energies) > EXACT_STEP_SOLVES \
+                    and s_done < target - 1e-14 * max(1.0, abs(target)):
+                spent = sum(len(r.energy_history) for r in steps) + len(energies)
+                raise _Regularise(
+                    f"the exact relaxed energy needed more than {EXACT_STEP_SOLVES} Newton "
+                    f"corrections in step {index + 1} and had reached load factor {s_done:.6g} "
+                    f"of {target:.6g} ({spent} spent on it): the exact problem is nearly "
+                    f"singular here, and the run was solved again from the start with "
+                    f"residual_stiffness = {AUTO_RESIDUAL_STIFFNESS:g} of an elastic energy "
+                    f"kept in every state (slack and wrinkled zones then carry "
+                    f"{AUTO_RESIDUAL_STIFFNESS:g} of the unrelaxed stress: the answers change "
+                    f"by about that times the unrelaxed over the carried stress; set "
+                    f"[wrinkling] residual_stiffness = 0 to insist on the exact energy)",
+                    tuple(steps))
             # the size adapts from the one tried (clipping at a step's end does not shrink it)
             if solves <= EASY_SOLVES:
                 ds *= GROWTH
