@@ -47,9 +47,9 @@ def problem_path(prefix: str) -> Path:
 #: a point force on a free edge, pure slack); 01, 10, 11 and 12 failed for every basis before
 #: the energy globalisation; 01 and 12 with MLS (Nitsche) failed until the line search measured
 #: the Nitsche residual's non-gradient part, and 07 with MLS with the exact-gradient variant;
-#: 02 with P2 (slack-extended) failed regularised too until the residual energy was neo-Hookean
+#: 11 with P2 (slack-extended) failed regularised too until the neo-Hookean last resort
 SUBSET = [
-    ("02", "P2", "slack-extended"),
+    ("11", "P2", "slack-extended"),
     ("01", "P1", "slack-extended"),
     ("01", "MLS", "slack-extended"),
     ("07", "MLS", "slack-extended"),
