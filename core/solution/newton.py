@@ -798,14 +798,17 @@ def _predicted(eq: Equilibrium, before, d, lam, s, s_try):
         return None
     ratio = min((s_try - s) / (s - s0), PREDICTOR_MAX_RATIO)
     d_p, lam_p = d + ratio * (d - d0), lam + ratio * (lam - lam0)
-    predicted = eq.evaluate(d_p, lam_p, s_try).potential
-    if not np.isfinite(predicted):
-        return None
-    constraints = eq.problem.constraints
-    if np.array_equal(constraints.values(s), constraints.values(s_try)):
-        # both starts meet the constraints: the predictor must lower the potential
-        if not predicted < eq.evaluate(d, lam, s_try).potential:
+    try:
+        predicted = eq.evaluate(d_p, lam_p, s_try).potential
+        if not np.isfinite(predicted):
             return None
+        constraints = eq.problem.constraints
+        if np.array_equal(constraints.values(s), constraints.values(s_try)):
+            # both starts meet the constraints: the predictor must lower the potential
+            if not predicted < eq.evaluate(d, lam, s_try).potential:
+                return None
+    except (ArithmeticError, FloatingPointError):
+        return None             # a state the model cannot evaluate: no prediction
     return d_p, lam_p
 
 
