@@ -774,6 +774,17 @@ class _Regularise(Exception):
         self.note = note
         self.steps = steps
 
+    @classmethod
+    def because(cls, reason: str, steps) -> "_Regularise":
+        """The switch, its note the ``reason`` the exact energy was given up and what that
+        means for the answer."""
+        return cls(f"{reason}; the run was solved again from the start with residual_stiffness "
+                   f"= {AUTO_RESIDUAL_STIFFNESS:g} of an elastic energy kept in every state "
+                   f"(slack and wrinkled zones then carry {AUTO_RESIDUAL_STIFFNESS:g} of the "
+                   f"unrelaxed stress: the answers change by about that times the unrelaxed "
+                   f"over the carried stress; set [wrinkling] residual_stiffness = 0 to insist "
+                   f"on the exact energy)", tuple(steps))
+
 
 #: the secant predictor extrapolates at most this multiple of the last increment (after a
 #: short increment clipped at a step's end, or between uneven load factors, a longer secant
@@ -871,16 +882,10 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
                     # the exact relaxed energy failed, rescue included: the run is solved
                     # again from the start with a residual stiffness, and says so
                     spent = sum(len(r.energy_history) for r in steps) + len(energies)
-                    raise _Regularise(
+                    raise _Regularise.because(
                         f"the exact relaxed energy (with its continuation) did not converge at "
                         f"load factor {s_try:.6g} (step {index + 1}, {spent} Newton corrections "
-                        f"spent on it): {exc}; the run was solved again from the start with "
-                        f"residual_stiffness = {AUTO_RESIDUAL_STIFFNESS:g} of an elastic energy "
-                        f"kept in every state (slack and wrinkled zones then carry "
-                        f"{AUTO_RESIDUAL_STIFFNESS:g} of the unrelaxed stress: the answers "
-                        f"change by about that times the unrelaxed over the carried stress; set "
-                        f"[wrinkling] residual_stiffness = 0 to insist on the exact energy)",
-                        tuple(steps)) from None
+                        f"spent on it): {exc}", steps) from None
                 if cutbacks > solver["max_cutbacks"]:
                     raise IncrementFailed(
                         f"Newton diverged at load factor {s_try:.6g} (from {s_done:.6g}, after "
@@ -898,17 +903,11 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
             if regularise and len(energies) > EXACT_STEP_SOLVES \
                     and s_done < target - 1e-14 * max(1.0, abs(target)):
                 spent = sum(len(r.energy_history) for r in steps) + len(energies)
-                raise _Regularise(
+                raise _Regularise.because(
                     f"the exact relaxed energy needed more than {EXACT_STEP_SOLVES} Newton "
                     f"corrections in step {index + 1} and had reached load factor {s_done:.6g} "
                     f"of {target:.6g} ({spent} spent on it): the exact problem is nearly "
-                    f"singular here, and the run was solved again from the start with "
-                    f"residual_stiffness = {AUTO_RESIDUAL_STIFFNESS:g} of an elastic energy "
-                    f"kept in every state (slack and wrinkled zones then carry "
-                    f"{AUTO_RESIDUAL_STIFFNESS:g} of the unrelaxed stress: the answers change "
-                    f"by about that times the unrelaxed over the carried stress; set "
-                    f"[wrinkling] residual_stiffness = 0 to insist on the exact energy)",
-                    tuple(steps))
+                    f"singular here", steps)
             # the size adapts from the one tried (clipping at a step's end does not shrink it)
             if solves <= EASY_SOLVES:
                 ds *= GROWTH
