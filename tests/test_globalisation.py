@@ -420,7 +420,7 @@ def test_where_the_exact_energy_fails_the_default_goes_on_regularised_and_says_s
     assert budgets == [newton.EXACT_FALLBACK_ITERATIONS]
     assert calls == [0.0, eps]
     assert "note: the exact relaxed energy" in stream.getvalue()    # said at once, on the terminal
-    assert step.residual_stiffness == eps
+    assert step.residual_stiffness == eps and step.residual_energy == "taut"
     assert "did not converge" in step.note and f"residual_stiffness = {eps:g}" in step.note
     # the problem is left as it was: a second solve starts from the exact energy again
     assert problem.model.residual_stiffness == 0.0
@@ -430,6 +430,8 @@ def test_where_the_exact_energy_fails_the_default_goes_on_regularised_and_says_s
 
     ds = to_dataset(Solution(problem, (step,), {}))
     assert ds.residual_stiffness.values.tolist() == [eps]
+    meanings = ds.residual_energy.attrs["flag_meanings"].split()
+    assert [meanings[f] for f in ds.residual_energy.values] == ["taut"]
     assert ds.attrs["solver_notes"].startswith("step 1: the exact relaxed energy (with its "
                                                "continuation) did not converge")
     monkeypatch.setattr(newton, "_increment", original)
@@ -516,7 +518,7 @@ def test_where_the_taut_share_fails_too_the_neo_hookean_one_is_tried_and_said(mo
     eps = newton.AUTO_RESIDUAL_STIFFNESS
     assert models[0] == (0.0, "taut") and (eps, "taut") in models
     assert models[-1] == (eps, "neo-hookean")
-    assert step.residual_stiffness == eps
+    assert step.residual_stiffness == eps and step.residual_energy == "neo-hookean"
     assert "neo-Hookean residual energy" in step.note and "failed too" in step.note
     monkeypatch.setattr(newton, "_increment", original)
     fixed = solve(sheet({"type": "fem"}, residual_stiffness=eps, residual_energy="neo-hookean",

@@ -125,6 +125,9 @@ def test_interrupted_sweep_resumes_every_case_exactly_once(tmp_path):
     bad_material = ds.error.sel(material_poisson_ratio=0.7).values.ravel()
     assert all("poisson_ratio" in str(e) for e in bad_material)
     assert np.isnan(ds.probe_displacement.where(ds.status == 1)).all()
+    # the energy a residual stiffness kept, by name: none (the exact energy), "" without result
+    assert set(ds.residual_energy.values[~impossible.values].ravel()) == {"none"}
+    assert set(ds.residual_energy.values[impossible.values].ravel()) == {""}
     assert "tensionfield_base_config" in ds.attrs and "tensionfield_sweep" in ds.attrs
     assert set(ds.probe.values) == {"centre"}
 

@@ -60,7 +60,8 @@ import scipy.sparse as sp
 
 from ..errors import ConfigError
 from .linear_solvers import factorise
-from .newton import Equilibrium, IncrementFailed, StepResult, configured_residual_stiffness
+from .newton import (Equilibrium, IncrementFailed, StepResult, configured_residual_stiffness,
+                     residual_energy_of)
 
 #: masses are floored at this fraction of their median (slack dofs have no stiffness)
 MASS_FLOOR = 1e-6
@@ -327,6 +328,8 @@ def relax_steps(problem, timings: dict, tolerance: float = 1e-8,
             cutbacks=0, residual_history=stats["residual_history"],
             energy_history=stats["energy_history"], factorisations=0,
             residual_stiffness=configured_residual_stiffness(problem),
+            residual_energy=residual_energy_of(problem.model,
+                                               configured_residual_stiffness(problem)),
             resets=stats["resets"], mass_updates=stats["mass_updates"],
             mass_doublings=stats["mass_doublings"]))
     return tuple(steps)

@@ -99,6 +99,9 @@ class StepResult:
     #: the wrinkle model's residual stiffness eps in this step (0: the exact relaxed energy)
     residual_stiffness: float = 0.0
     note: str = ""                    # what the solver changed in this step, for the user
+    #: the energy that share is of (``[wrinkling] residual_energy``: "taut", "neo-hookean");
+    #: "" where there is none (the exact relaxed energy)
+    residual_energy: str = ""
 
 
 def _relative(value: float, scale: float) -> float:
@@ -757,6 +760,12 @@ def solve_steps(problem, timings: dict, progress=None) -> tuple:
                                   steps) from None
 
 
+def residual_energy_of(model, residual_stiffness: float) -> str:
+    """The residual energy a model with ``residual_stiffness`` keeps ("taut" unless it says
+    otherwise), "" where it keeps none."""
+    return str(getattr(model, "residual_energy", "taut")) if residual_stiffness else ""
+
+
 def configured_residual_stiffness(problem) -> float:
     """The residual stiffness the configured model uses (0 for the plain law and models
     without a ``[wrinkling] type``)."""
@@ -925,7 +934,8 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
                                 eq.multipliers(d, lam, target), len(energies), cutbacks,
                                 tuple(history), tuple(energies),
                                 eq.factorisations - factorised, tuple(increments),
-                                float(residual_stiffness), "; ".join(notes)))
+                                float(residual_stiffness), "; ".join(notes),
+                                residual_energy_of(problem.model, residual_stiffness)))
         if progress is not None:
             progress(index, len(factors), steps[-1])
     return tuple(steps)

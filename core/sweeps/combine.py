@@ -109,6 +109,12 @@ def case_record(path: Path) -> xr.Dataset:
             # a case the solver had to regularise is marked (0: the exact relaxed energy)
             record["residual_stiffness"] = ((), float(last.residual_stiffness),
                                             last.residual_stiffness.attrs)
+        if "residual_energy" in ds:
+            # by name, as the error and the case file are ("" where a case has no result)
+            meanings = str(last.residual_energy.attrs["flag_meanings"]).split()
+            record["residual_energy"] = ((), meanings[int(last.residual_energy)],
+                                         {"long_name": "energy the residual stiffness kept ("
+                                                       + ", ".join(meanings) + ")"})
     coords = {d: ds[d] for v in record.values() for d in v[0] if d in ds.coords}
     return xr.Dataset({k: xr.Variable(*v) for k, v in record.items()}, coords=coords)
 
@@ -122,7 +128,8 @@ def _blank(template: xr.Dataset | None) -> xr.Dataset:
     if template is not None:
         for name, var in template.data_vars.items():
             if name not in blank:
-                blank[name] = xr.full_like(var, np.nan, dtype=float)
+                blank[name] = (xr.full_like(var, "", dtype=var.dtype) if var.dtype.kind in "USO"
+                               else xr.full_like(var, np.nan, dtype=float))
     return blank
 
 

@@ -122,6 +122,7 @@ def run_case(path: Path, basis: str, wrinkling: str, quick: bool,
         record["max_displacement"] = float(np.abs(
             problem.node_shape.interpolate(step.coefficients)).max())
         record["residual_stiffness"] = [float(s.residual_stiffness) for s in steps]
+        record["residual_energy"] = [s.residual_energy for s in steps]
         record["notes"] = [s.note for s in steps if s.note]
     return record
 
@@ -214,7 +215,10 @@ def reached(record: dict) -> float:
 
 def neo_hookean(record: dict) -> bool:
     """Whether the regularised run that converged kept the neo-Hookean share (the default's
-    last resort, after the taut share failed: its note says so)."""
+    last resort, after the taut share failed), from the steps' ``residual_energy`` (in a record
+    written before it was kept: from the first step's note)."""
+    if "residual_energy" in record:
+        return "neo-hookean" in record["residual_energy"]
     return "neo-Hookean residual energy" in " ".join(record.get("notes") or [])
 
 
