@@ -334,12 +334,20 @@ def test_continuation_rescues_an_increment_the_exact_energy_fails(monkeypatch):
             raise newton.IterationsFailed("forced", (d + 0.01 * np.sin(np.arange(len(d))), lam))
         return original(eq, d, lam, s, solver, history, energies)
 
+    from tensionfield.solution import dynamic_relaxation
+
+    def no_fallback(*args, **kwargs):
+        raise AssertionError("the fallback ran at an increment's first attempt")
+
     monkeypatch.setattr(newton, "_increment", failing_first)
-    # no cut-back allowed: the continuation is tried at once (else after the first cut-back)
-    problem = sheet({"type": "fem"}, spacing=0.1, max_cutbacks=0)
+    monkeypatch.setattr(dynamic_relaxation, "relax_increment", no_fallback)
+    # cut-backs allowed: the continuation is tried at once, before any (the fallback is not)
+    problem = sheet({"type": "fem"}, spacing=0.1, steps=1, residual_stiffness=0.0)
     step = solve(problem).steps[-1]
     print("smoothing of the successive solves:", calls)
-    assert calls[0] == 0.0 and calls[1] > 0.0
+    assert calls[0] == 0.0 and calls[1] > 0.0 and calls[-1] == 0.0
+    assert all(a > b for a, b in zip(calls[1:-1], calls[2:-1]))     # bands driven down
+    assert step.cutbacks == 0 and step.increments == (1.0,)
     assert problem.model.smoothing == 0.0
     force, energy = reaction_and_energy(problem, step)
     assert np.abs(force - plain_force).max() <= 1e-8 * np.abs(plain_force).max()

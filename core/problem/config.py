@@ -130,8 +130,8 @@ WRINKLING_SCHEMA = Schema((
           "own law): with the taut share slack and wrinkled zones then carry eps times the "
           "unrelaxed stress (compression): the answer changes by about eps times the unrelaxed "
           "over the carried stress; 0: the exact tension-field energy, always; absent: the "
-          "exact energy, and where an increment fails twice in a load step (the second time at "
-          "half size, with the continuation and a short fallback) the run is solved again "
+          "exact energy, and where an increment fails twice in a load step (both times with the "
+          "continuation, the second at half size and with a short fallback) the run is solved again "
           "with eps = 1e-3 of the taut law, and where that fails too of the neo-Hookean "
           "energy, which every step records, the first with a note (README, Solver)",
           minimum=0.0, maximum=0.5),

@@ -35,7 +35,8 @@ stencils, COLAMD for sparse ones); later tangents are first solved by GMRES prec
 last LU, to ``LINEAR_TOLERANCE``, and factorised afresh only when that takes more than about half a
 factorisation's worth of LU solves.  An increment whose iterations fail (no convergence within
 ``max_iterations``, non-finite values, a residual ``1e8`` times its start), after the
-continuation and the fallback, is cut in half and retried from the last converged state, up to
+continuation (and, from the first cut-back on, the fallback), is cut in half and retried from
+the last converged state, up to
 ``max_cutbacks`` times; then :class:`IncrementFailed` reports the load factor, with the steps
 already converged.  With ``[wrinkling] residual_stiffness`` left out, a run whose increment the
 exact energy fails twice in a step is solved again from the start with a residual stiffness
@@ -599,15 +600,16 @@ def _strain_scale(eq: Equilibrium, d) -> float:
 
 
 def _solve_increment(eq: Equilibrium, d, lam, s, solver, history, energies,
-                     rescue: bool = True, fallback_iterations: int | None = None):
+                     rescue: bool = True, fallback_iterations: int | None = None,
+                     fallback: bool = True):
     """:func:`_increment` with the exact relaxed energy; if it fails, the continuation (when
     the model has a smoothed energy): the increment is solved again from its start with
     smoothing bands ``w0, w0 r, w0 r², ...`` (each solve starting from the last) and finally
     exactly; if that fails too, the fallback (:func:`_fall_back`).  ``rescue=False``: Newton
-    only; ``fallback_iterations``: the fallback's budget, if not ``[solver]
-    fallback_iterations`` (a run that may still be regularised tries a short one, see
-    :data:`EXACT_FALLBACK_ITERATIONS`).  Raises :class:`IterationsFailed` when everything
-    failed."""
+    only; ``fallback=False``: no fallback; ``fallback_iterations``: the fallback's budget, if
+    not ``[solver] fallback_iterations`` (a run that may still be regularised tries a short
+    one, see :data:`EXACT_FALLBACK_ITERATIONS`).  Raises :class:`IterationsFailed` when
+    everything failed."""
     model = eq.problem.model
     try:
         return _increment(eq, d, lam, s, solver, history, energies)
@@ -637,6 +639,8 @@ def _solve_increment(eq: Equilibrium, d, lam, s, solver, history, energies,
                                        f"{width:.2e}: {exc}", failure.state)
         finally:
             model.smoothing = final
+    if not fallback:
+        raise failure
     return _fall_back(eq, d, lam, s, solver, history, energies, failure,
                       solver["fallback_iterations"] if fallback_iterations is None
                       else fallback_iterations)
@@ -678,9 +682,16 @@ def _fall_back(eq: Equilibrium, d, lam, s, solver, history, energies, failure,
 #: is the same problem scaled), and shrinking on those only multiplied the increments (01 of the
 #: robustness corpus: 51 increments per step at 12)
 EASY_SOLVES, HARD_SOLVES = 4, 25
-#: the attempts of a step (counted by the cut-backs before them) that may use the continuation
-#: and the fallback, besides the last
-RESCUE_AT = (1,)
+#: the attempts of a step (counted by the cut-backs before them) that may use the continuation,
+#: and those that may use the fallback, besides the last.  The continuation from the first: an
+#: increment the exact energy fails at one size it usually fails at half that size too (the
+#: first increment from the stress-free state above all, where the state pattern emerges from
+#: nothing), and the plain attempt at half size cost 50 solves for nothing (robustness corpus,
+#: quick spacing: the largest step 437 -> 204 solves on the 12 hardest cases, 24 % fewer in all,
+#: 02 with FEM P1 solved exactly where it was regularised).  The fallback (dynamic relaxation,
+#: up to [solver] fallback_iterations time steps) only from the second: a large increment may
+#: only need cutting, which is cheaper
+CONTINUATION_AT, FALLBACK_AT = (0, 1), (1,)
 GROWTH, SHRINK = 1.5, 0.5
 #: ``[wrinkling] residual_stiffness`` absent: the residual stiffness the run is solved again with
 #: when the exact relaxed energy fails an increment twice in a step (with the continuation).  The
@@ -860,10 +871,11 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
                 s_try = target
             attempted = s_try - s_done
             try:
-                # the continuation and the fallback are tried after the first cut-back and at
-                # the last (a tension field that fails at one size usually fails at every
-                # size; a large increment may only need cutting, which is cheaper)
-                rescue = cutbacks in RESCUE_AT or cutbacks == solver["max_cutbacks"]
+                # the continuation at the first attempts and the last, the fallback after the
+                # first cut-back and at the last (CONTINUATION_AT, FALLBACK_AT)
+                last = cutbacks == solver["max_cutbacks"]
+                rescue = cutbacks in CONTINUATION_AT or last
+                fallback = cutbacks in FALLBACK_AT or last
                 budget = (min(EXACT_FALLBACK_ITERATIONS, solver["fallback_iterations"])
                           if regularise else None)
                 # the predictor only for an increment's first try (after a cut-back the
@@ -883,11 +895,11 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
                 if start is None:
                     d_new, lam_new, ev, solves = _solve_increment(
                         eq, d, lam, s_try, solver, history, energies, rescue,
-                        fallback_iterations=budget)
+                        fallback_iterations=budget, fallback=fallback)
                     solves += wasted
             except (ArithmeticError, FloatingPointError, SolverError) as exc:
                 cutbacks += 1
-                if regularise and cutbacks > min(RESCUE_AT[-1], solver["max_cutbacks"]):
+                if regularise and cutbacks > min(FALLBACK_AT[-1], solver["max_cutbacks"]):
                     # the exact relaxed energy failed, rescue included: the run is solved
                     # again from the start with a residual stiffness, and says so
                     spent = sum(len(r.energy_history) for r in steps) + len(energies)
