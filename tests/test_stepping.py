@@ -198,3 +198,33 @@ def test_under_loads_the_predictor_is_used_where_it_lowers_the_potential(monkeyp
     assert np.abs(ours.coefficients - theirs.coefficients).max() <= 1e-8 * scale
     solves = [sum(s.iterations for s in run.steps[1:]) for run in (with_it, without)]
     assert solves[0] < solves[1], solves
+
+
+def test_the_predicted_start_is_evaluated_once(monkeypatch):
+    """The predictor evaluates its state to check it; the increment that starts there takes
+    that evaluation instead of computing it again, and only that one: an evaluation of other
+    arrays or another load factor drops it and is computed."""
+    problem = build_problem(load_config(hub_sheet()))
+    eq = newton.Equilibrium(problem, {})
+    d, lam = np.full(eq.n, 1e-3), np.zeros(eq.G.shape[0])
+    ev = eq.evaluate(d, lam, 0.5)
+    eq.prepared = (d, lam, 0.5, ev)
+    assert eq.evaluate(d, lam, 0.5) is ev
+    assert eq.evaluate(d, lam, 0.5) is not ev                 # taken once
+    eq.prepared = (d, lam, 0.5, ev)
+    fresh = eq.evaluate(d.copy(), lam, 0.5)
+    assert fresh is not ev and eq.prepared is None
+    np.testing.assert_array_equal(fresh.residual, ev.residual)
+    eq.prepared = (d, lam, 0.5, ev)
+    assert eq.evaluate(d, lam, 0.6) is not ev and eq.prepared is None
+    # in a run: every increment from a predicted state starts on the prepared evaluation
+    original, predicted = newton._increment, []
+
+    def checking(eq, d, lam, s, solver, history, energies):
+        if eq.prepared is not None and eq.prepared[0] is d:
+            predicted.append(eq.prepared[2] == s)
+        return original(eq, d, lam, s, solver, history, energies)
+
+    monkeypatch.setattr(newton, "_increment", checking)
+    solve(problem)
+    assert predicted and all(predicted)

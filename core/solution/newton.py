@@ -153,6 +153,10 @@ class Equilibrium:
         self.hessian = None          # the unshifted Jacobian of the last direction
         self._gram = None
         self.projection = None       # the constraint projection of the relaxation fallback
+        #: ``(d, λ, s, Evaluation)`` of a state evaluated ahead (the predictor's), returned by
+        #: the next :meth:`evaluate` if that is of the same arrays and load factor, and dropped
+        #: by any other
+        self.prepared = None
         #: Levenberg–Marquardt gain θ (the shift is θ r K0, r the relative residual), adapted
         #: by the ratio of actual to predicted energy decrease and carried between increments
         self.gain = float(problem.config["solver"]["damping"])
@@ -172,6 +176,10 @@ class Equilibrium:
         smallest), returned in :attr:`Evaluation.multipliers`.  On the constraints the
         potential does not depend on ``λ``, so a line search on it cannot set them.
         """
+        prepared, self.prepared = self.prepared, None
+        if prepared is not None and not fit_multipliers and prepared[0] is d \
+                and prepared[1] is lam and prepared[2] == s:
+            return prepared[3]
         p = self.problem
         t = time.perf_counter()
         F = IDENTITY + displacement_gradient(p.rule.shape, d.reshape(-1, 2))
@@ -830,16 +838,17 @@ def _predicted(eq: Equilibrium, before, d, lam, s, s_try):
     ratio = min((s_try - s) / (s - s0), PREDICTOR_MAX_RATIO)
     d_p, lam_p = d + ratio * (d - d0), lam + ratio * (lam - lam0)
     try:
-        predicted = eq.evaluate(d_p, lam_p, s_try).potential
-        if not np.isfinite(predicted):
+        start = eq.evaluate(d_p, lam_p, s_try)
+        if not np.isfinite(start.potential):
             return None
         constraints = eq.problem.constraints
         if np.array_equal(constraints.values(s), constraints.values(s_try)):
             # both starts meet the constraints: the predictor must lower the potential
-            if not predicted < eq.evaluate(d, lam, s_try).potential:
+            if not start.potential < eq.evaluate(d, lam, s_try).potential:
                 return None
     except (ArithmeticError, FloatingPointError):
         return None             # a state the model cannot evaluate: no prediction
+    eq.prepared = (d_p, lam_p, s_try, start)     # the increment starts there: evaluated once
     return d_p, lam_p
 
 
