@@ -222,6 +222,14 @@ def neo_hookean(record: dict) -> bool:
     return "neo-Hookean residual energy" in " ".join(record.get("notes") or [])
 
 
+def abandoned(record: dict) -> int | None:
+    """The linear solves a regularised case spent on its abandoned exact attempt, from the
+    first step's note ("... N Newton corrections spent on it" or "(N spent on it)"), or None."""
+    found = re.search(r"(\d+) (?:Newton corrections )?spent on it",
+                      " ".join(record.get("notes") or []))
+    return int(found.group(1)) if found else None
+
+
 def table(records: list[dict]) -> str:
     lines = ["| problem | basis | wrinkling | nodes | result | λ reached | it./step med / max "
              "| wall s | balance | taut / wrinkled / slack |",
@@ -272,6 +280,11 @@ def summary(records: list[dict], wall: float | None) -> str:
                  f"{sum(k <= 25 for k in steps) / len(steps):.0%} at most 25, largest "
                  f"{max(steps)} (a regularised case's steps only: the solves of its abandoned "
                  f"exact attempt are in its note).")
+        spent = [k for k in map(abandoned, regularised) if k is not None]
+        if spent:
+            text += (f"  The abandoned exact attempts of the regularised cases took a median "
+                     f"{statistics.median(spent):g} and at most {max(spent)} solves each, "
+                     f"before their regularised runs began.")
     total = sum(r["wall"] for r in records if r.get("wall") == r.get("wall"))
     text += f"  Sum of the case wall times: {total / 60:.1f} min"
     text += "." if wall is None else f"; elapsed ({WORKERS_NOTE}): {wall / 60:.1f} min summed over the logged runs."
