@@ -610,3 +610,47 @@ def test_an_exact_step_past_its_solve_budget_is_regularised_and_says_so(monkeypa
     failed.clear()
     assert solve(sheet({"type": "fem"}, spacing=0.2, continuation=False)).steps[-1] \
         .residual_stiffness == 0.0
+
+
+def test_the_fallback_comes_after_the_first_cut_back_and_at_the_last_attempt(monkeypatch):
+    """An increment nothing solves (forced), the exact energy insisted on: the first attempt
+    tries the continuation and is cut back without the fallback, the second (after the first
+    cut-back) tries both, the ones between plain Newton only, the last both again; then the
+    failure is reported."""
+    from tensionfield.solution import dynamic_relaxation
+    from tensionfield.solution.newton import IncrementFailed
+
+    smoothed, relaxed = [], []
+
+    def failing(eq, d, lam, s, solver, history, energies):
+        if eq.problem.model.smoothing > 0.0:
+            smoothed.append(s)
+        # a strained last iterate: its strain sets the first smoothing band
+        raise newton.IterationsFailed("forced", (d + 0.01 * np.sin(np.arange(len(d))), lam))
+
+    def recording(eq, projection, d, lam, s, *args, **kwargs):
+        relaxed.append(s)
+        raise ArithmeticError("forced: the relaxation did not converge")
+
+    monkeypatch.setattr(newton, "_increment", failing)
+    monkeypatch.setattr(dynamic_relaxation, "relax_increment", recording)
+    problem = sheet({"type": "fem"}, spacing=0.2, max_cutbacks=3, residual_stiffness=0.0)
+    with pytest.raises(IncrementFailed, match="after 3 cut-backs"):
+        solve(problem)
+    assert sorted(set(smoothed), reverse=True) == [1.0, 0.5, 0.125]
+    assert relaxed == [0.5, 0.125]
+
+
+def test_the_residual_energy_recorded_is_the_one_used():
+    """Under small kinematics the share is the linear taut law whatever was asked: the label
+    says so; under finite kinematics the neo-Hookean one is recorded as such."""
+    from tensionfield.physics.constitutive import build_constitutive_model
+
+    material = {"type": "linear-elastic", "youngs_modulus": 100.0, "poisson_ratio": 0.3}
+    options = {"type": "slack-extended", "residual_stiffness": 1e-3,
+               "residual_energy": "neo-hookean", "smoothing": 0.0}
+    small = build_constitutive_model(material, options, "small", 0.0)
+    finite = build_constitutive_model(material, options, "finite", 0.0)
+    assert newton.residual_energy_of(small, 1e-3) == "taut"
+    assert newton.residual_energy_of(finite, 1e-3) == "neo-hookean"
+    assert newton.residual_energy_of(finite, 0.0) == ""

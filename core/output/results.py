@@ -23,7 +23,7 @@ from ..solution.solver import Solution, constraint_reactions
 TENSOR_COMPONENTS = ["xx", "yy", "xy"]
 #: ``residual_energy`` per step, a CF flag variable: the energy a residual stiffness kept
 #: (``StepResult.residual_energy``; "" for none, the exact relaxed energy)
-RESIDUAL_ENERGY_MEANINGS = ("none", "taut", "neo_hookean")
+RESIDUAL_ENERGY_MEANINGS = ("none", "taut", "neo-hookean")
 RESIDUAL_ENERGY_FLAGS = {"": 0, "taut": 1, "neo-hookean": 2}
 
 

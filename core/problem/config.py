@@ -211,9 +211,10 @@ SOLVER_SCHEMA = Schema((
           "tangent), theta adapted by the energy ratio and carried between increments; "
           "mu vanishes with r, so the final convergence stays quadratic", minimum=0.0),
     Param("fallback", str, "dynamic-relaxation", "when Newton and its continuation fail "
-          "an increment: dynamic-relaxation relaxes it by kinetic damping (no tangent solve) "
-          "and Newton finishes from there; none: cut back at once (penalty conditions "
-          "always)", choices=("dynamic-relaxation", "none")),
+          "an increment after its first cut-back or at its last attempt: dynamic-relaxation "
+          "relaxes it by kinetic damping (no tangent solve) and Newton finishes from there; "
+          "none: cut back at once (penalty conditions always)",
+          choices=("dynamic-relaxation", "none")),
     Param("fallback_iterations", int, 20_000, "time steps the dynamic-relaxation fallback "
           "may take per increment", minimum=1, maximum=100_000_000),
     Param("predictor", bool, True, "newton: from the second converged increment on, start "

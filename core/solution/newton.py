@@ -35,7 +35,7 @@ stencils, COLAMD for sparse ones); later tangents are first solved by GMRES prec
 last LU, to ``LINEAR_TOLERANCE``, and factorised afresh only when that takes more than about half a
 factorisation's worth of LU solves.  An increment whose iterations fail (no convergence within
 ``max_iterations``, non-finite values, a residual ``1e8`` times its start), after the
-continuation (and, from the first cut-back on, the fallback), is cut in half and retried from
+continuation (and, after the first cut-back and at the last attempt, the fallback), is cut in half and retried from
 the last converged state, up to
 ``max_cutbacks`` times; then :class:`IncrementFailed` reports the load factor, with the steps
 already converged.  With ``[wrinkling] residual_stiffness`` left out, a run whose increment the
@@ -715,7 +715,8 @@ EXACT_FALLBACK_ITERATIONS = 2_000
 #: linear solves a load step may spend on the exact energy while a run may still be
 #: regularised: past them the exact problem is taken to be nearly singular and the run is
 #: regularised (the pure-slack corpus problem 12 with FEM P1 spent 1 100 to 10 300 in one step,
-#: depending on the path; every other exact case of the quick corpus at most 437)
+#: depending on the path, before the continuation came at an increment's first attempt; now
+#: every exact case of the quick corpus at most 381, 12 with P1 itself)
 EXACT_STEP_SOLVES = 1_000
 
 
@@ -780,9 +781,16 @@ def solve_steps(problem, timings: dict, progress=None) -> tuple:
 
 
 def residual_energy_of(model, residual_stiffness: float) -> str:
-    """The residual energy a model with ``residual_stiffness`` keeps ("taut" unless it says
-    otherwise), "" where it keeps none."""
-    return str(getattr(model, "residual_energy", "taut")) if residual_stiffness else ""
+    """The residual energy a model with ``residual_stiffness`` keeps, "" where it keeps none:
+    "neo-hookean" where the model says so under finite kinematics (under small kinematics the
+    share is the linear taut law whatever was asked), else "taut" (a share of the model's own
+    taut law)."""
+    if not residual_stiffness:
+        return ""
+    if getattr(model, "residual_energy", "taut") == "neo-hookean" \
+            and getattr(model, "kinematics", "finite") == "finite":
+        return "neo-hookean"
+    return "taut"
 
 
 def configured_residual_stiffness(problem) -> float:
@@ -908,7 +916,8 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
                     solves += wasted
             except (ArithmeticError, FloatingPointError, SolverError) as exc:
                 cutbacks += 1
-                if regularise and cutbacks > min(FALLBACK_AT[-1], solver["max_cutbacks"]):
+                if regularise and cutbacks > min(max(CONTINUATION_AT[-1], FALLBACK_AT[-1]),
+                                                 solver["max_cutbacks"]):
                     # the exact relaxed energy failed, rescue included: the run is solved
                     # again from the start with a residual stiffness, and says so
                     spent = sum(len(r.energy_history) for r in steps) + len(energies)
