@@ -35,11 +35,11 @@ stencils, COLAMD for sparse ones); later tangents are first solved by GMRES prec
 last LU, to ``LINEAR_TOLERANCE``, and factorised afresh only when that takes more than about half a
 factorisation's worth of LU solves.  An increment whose iterations fail (no convergence within
 ``max_iterations``, non-finite values, a residual ``1e8`` times its start), after the
-continuation (and, after the first cut-back and at the last attempt, the fallback), is cut in half and retried from
-the last converged state, up to
-``max_cutbacks`` times; then :class:`IncrementFailed` reports the load factor, with the steps
-already converged.  With ``[wrinkling] residual_stiffness`` left out, a run whose increment the
-exact energy fails twice in a step is solved again from the start with a residual stiffness
+continuation (and, after the first cut-back and at the last attempt, the fallback), is cut in
+half and retried from the last converged state, up to ``max_cutbacks`` times; then
+:class:`IncrementFailed` reports the load factor, with the steps already converged.  With
+``[wrinkling] residual_stiffness`` left out, a run whose increment the exact energy fails twice
+in a step is solved again from the start with a residual stiffness
 (:data:`AUTO_RESIDUAL_STIFFNESS`), and says so (:func:`solve_steps`).
 """
 
@@ -695,8 +695,9 @@ EASY_SOLVES, HARD_SOLVES = 4, 25
 #: increment the exact energy fails at one size it usually fails at half that size too (the
 #: first increment from the stress-free state above all, where the state pattern emerges from
 #: nothing), and the plain attempt at half size cost 50 solves for nothing (robustness corpus,
-#: quick spacing: the largest step 437 -> 204 solves on the 12 hardest cases, 24 % fewer in all,
-#: 02 with FEM P1 solved exactly where it was regularised).  The fallback (dynamic relaxation,
+#: quick spacing: the largest step 437 -> 204 solves on the 12 hardest cases, 24 % fewer in all;
+#: on the whole quick grid the largest 437 -> 381, 95 of 118 exact instead of 86, half the
+#: wall time).  The fallback (dynamic relaxation,
 #: up to [solver] fallback_iterations time steps) only from the second: a large increment may
 #: only need cutting, which is cheaper
 CONTINUATION_AT, FALLBACK_AT = (0, 1), (1,)
