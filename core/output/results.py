@@ -140,7 +140,8 @@ def to_dataset(solution: Solution) -> xr.Dataset:
     data["residual_energy"] = (
         ("step",), np.array([RESIDUAL_ENERGY_FLAGS[s.residual_energy] for s in steps],
                             dtype=np.int8),
-        {"units": "1", "long_name": "energy of that fraction",
+        {"units": "1", "long_name": "energy the residual stiffness kept (none: the exact "
+                                    "relaxed energy)",
          "flag_values": np.arange(len(RESIDUAL_ENERGY_FLAGS), dtype=np.int8),
          "flag_meanings": " ".join(RESIDUAL_ENERGY_MEANINGS)})
     data["energy_norm"] = (("step",), np.array([s.energy_history[-1] if s.energy_history
