@@ -21,10 +21,9 @@ from ..problem.config import plain_data
 from ..solution.solver import Solution, constraint_reactions
 
 TENSOR_COMPONENTS = ["xx", "yy", "xy"]
-#: ``residual_energy`` per step, a CF flag variable: the energy a residual stiffness kept
-#: (``StepResult.residual_energy``; "" for none, the exact relaxed energy)
+#: ``residual_energy`` per step, a CF flag variable (the flag is the index): the energy a
+#: residual stiffness kept (``StepResult.residual_energy``; "" for none, the exact energy)
 RESIDUAL_ENERGY_MEANINGS = ("none", "taut", "neo-hookean")
-RESIDUAL_ENERGY_FLAGS = {"": 0, "taut": 1, "neo-hookean": 2}
 
 
 def variable_units(quantity: str, units: dict) -> str:
@@ -138,11 +137,11 @@ def to_dataset(solution: Solution) -> xr.Dataset:
         {"units": "1", "long_name": "fraction of an elastic energy the wrinkle model kept "
                                     "in every state (0: the exact relaxed energy)"})
     data["residual_energy"] = (
-        ("step",), np.array([RESIDUAL_ENERGY_FLAGS[s.residual_energy] for s in steps],
-                            dtype=np.int8),
+        ("step",), np.array([RESIDUAL_ENERGY_MEANINGS.index(s.residual_energy or "none")
+                             for s in steps], dtype=np.int8),
         {"units": "1", "long_name": "energy the residual stiffness kept (none: the exact "
                                     "relaxed energy)",
-         "flag_values": np.arange(len(RESIDUAL_ENERGY_FLAGS), dtype=np.int8),
+         "flag_values": np.arange(len(RESIDUAL_ENERGY_MEANINGS), dtype=np.int8),
          "flag_meanings": " ".join(RESIDUAL_ENERGY_MEANINGS)})
     data["energy_norm"] = (("step",), np.array([s.energy_history[-1] if s.energy_history
                                                 else 0.0 for s in steps]),

@@ -130,10 +130,11 @@ WRINKLING_SCHEMA = Schema((
           "own law): with the taut share slack and wrinkled zones then carry eps times the "
           "unrelaxed stress (compression): the answer changes by about eps times the unrelaxed "
           "over the carried stress; 0: the exact tension-field energy, always; absent: the "
-          "exact energy, and where an increment fails twice in a load step (both times with the "
-          "continuation, the second at half size and with a short fallback) the run is solved again "
-          "with eps = 1e-3 of the taut law, and where that fails too of the neo-Hookean "
-          "energy, which every step records, the first with a note (README, Solver)",
+          "exact energy, and where an increment fails twice in a load step (both times with "
+          "the continuation, the second at half size and with a short fallback) the run is "
+          "solved again with eps = 1e-3 of the taut law, and where that fails too of the "
+          "neo-Hookean energy, which every step records, the first with a note (README, "
+          "Solver)",
           minimum=0.0, maximum=0.5),
     Param("residual_energy", str, "taut", "the energy a residual stiffness keeps: taut, "
           "eps of the taut law (St. Venant-Kirchhoff; a small change of the answer); "

@@ -293,6 +293,7 @@ def relax_steps(problem, timings: dict, tolerance: float = 1e-8,
         A step did not converge within ``max_iterations`` or its motion stayed unstable; its
         ``steps`` hold the converged ones.
     """
+    eps = configured_residual_stiffness(problem)       # recorded with every step
     if mass_update not in MASS_UPDATES:
         raise ConfigError(f"mass_update must be one of {', '.join(MASS_UPDATES)}, got "
                           f"{mass_update!r}")
@@ -327,9 +328,7 @@ def relax_steps(problem, timings: dict, tolerance: float = 1e-8,
             response=ev.response, multipliers=lam.copy(), iterations=stats["iterations"],
             cutbacks=0, residual_history=stats["residual_history"],
             energy_history=stats["energy_history"], factorisations=0,
-            residual_stiffness=configured_residual_stiffness(problem),
-            residual_energy=residual_energy_of(problem.model,
-                                               configured_residual_stiffness(problem)),
+            residual_stiffness=eps, residual_energy=residual_energy_of(problem.model, eps),
             resets=stats["resets"], mass_updates=stats["mass_updates"],
             mass_doublings=stats["mass_doublings"]))
     return tuple(steps)
