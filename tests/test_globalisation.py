@@ -349,6 +349,11 @@ def test_continuation_rescues_an_increment_the_exact_energy_fails(monkeypatch):
     assert all(a > b for a, b in zip(calls[1:-1], calls[2:-1]))     # bands driven down
     assert step.cutbacks == 0 and step.increments == (1.0,)
     assert problem.model.smoothing == 0.0
+    # the step records the failed exact attempt and each level, the widths those solved with
+    assert [(a.stage, a.converged) for a in step.attempts] == \
+        [("exact", False)] + [("continuation", True)] * (len(calls) - 1)
+    assert [a.smoothing for a in step.attempts] == calls
+    assert step.solves_by_stage()["continuation"] == step.iterations
     force, energy = reaction_and_energy(problem, step)
     assert np.abs(force - plain_force).max() <= 1e-8 * np.abs(plain_force).max()
     assert abs(energy - plain_energy) <= 1e-10 * abs(plain_energy)

@@ -79,6 +79,8 @@ def test_corpus_case_converges_at_the_defaults(prefix, basis, wrinkling):
     eps = set(record["residual_stiffness"])
     assert eps in ({0.0}, {AUTO_RESIDUAL_STIFFNESS})
     assert bool(record["notes"]) == (eps == {AUTO_RESIDUAL_STIFFNESS})
+    # where each step's solves went accounts for all of them
+    assert [sum(step.values()) for step in record["solves_by_stage"]] == record["iterations"]
 
 
 #: three corpus problems, P1 at the quick spacing, for the two solver families

@@ -11,7 +11,7 @@ import tensionfield.solution.newton as newton
 from tensionfield.errors import ConfigError
 from tensionfield.problem.config import load_config
 from tensionfield.solution.progress import StepProgress, step_line
-from tensionfield.solution.solver import build_problem, solve
+from tensionfield.solution.solver import build_problem, constraint_reactions, solve
 
 
 def plate(steps=1, **solver):
@@ -52,6 +52,23 @@ def test_increments_shrink_on_failure_and_grow_after_easy_ones(monkeypatch):
     assert np.all(sizes <= 0.3 + 1e-12)
     assert np.any(sizes[1:] > sizes[:-1] * (newton.GROWTH - 1e-9))   # grew after an easy one
     assert len(step.increments) >= 4
+
+
+def test_a_hard_first_increment_leaves_the_next_a_later_hard_one_shrinks_it(monkeypatch):
+    """The run's first increment (from the stress-free state) costing HARD_SOLVES keeps the
+    next at full size; a later one that hard halves the next (no growth: every other increment
+    neither easy nor hard)."""
+    original = newton._increment
+    hard_at = {0.25, 0.5}
+
+    def reporting(eq, d, lam, s, solver, history, energies):
+        d, lam, ev, _ = original(eq, d, lam, s, solver, history, energies)
+        hard = round(s, 9) in hard_at
+        return d, lam, ev, newton.HARD_SOLVES if hard else newton.EASY_SOLVES + 1
+
+    monkeypatch.setattr(newton, "_increment", reporting)
+    steps = solve(build_problem(load_config(plate(steps=4)))).steps
+    assert [s.increments for s in steps] == [(0.25,), (0.5,), (0.625, 0.75), (0.875, 1.0)]
 
 
 def test_adapted_increment_carries_to_the_next_step(monkeypatch):
@@ -139,6 +156,23 @@ def test_the_secant_predictor_saves_solves_and_leaves_the_answer():
     assert solves[0] < solves[1], solves
 
 
+def test_each_step_records_where_its_solves_went():
+    """A step's attempts account for every linear solve it counts, and their converged exact
+    ones are its increments: one per increment, at its load factor, in order; after the first
+    increment they start from the predicted state."""
+    solution = solve(build_problem(load_config(hub_sheet())))
+    for step in solution.steps:
+        assert sum(a.solves for a in step.attempts) == step.iterations
+        assert sum(step.solves_by_stage().values()) == step.iterations
+        assert {a.stage for a in step.attempts} <= set(newton.SOLVER_STAGES)
+        finished = [a.load_factor for a in step.attempts if a.converged and a.smoothing == 0.0]
+        assert tuple(finished) == step.increments
+        assert step.failed_solves == sum(a.solves for a in step.attempts if not a.converged)
+    later = [a.stage for step in solution.steps[1:] for a in step.attempts]
+    assert later and set(later) == {"predicted"}
+    assert solution.steps[0].attempts[0].stage == "exact"
+
+
 def test_a_predicted_start_newton_cannot_finish_is_dropped_for_the_last_state(monkeypatch):
     """Where Newton fails from the predicted state, the increment is solved from the last
     converged state instead, without a cut-back."""
@@ -159,6 +193,10 @@ def test_a_predicted_start_newton_cannot_finish_is_dropped_for_the_last_state(mo
     # every later step called Newton twice at its load factor: predicted, then from the last
     factors = [s for _, s in starts]
     assert all(factors.count(f) == 2 for f in factors if f > 0.2)
+    # and the steps say so: a failed predicted attempt, then the exact one from the last state
+    for step in solution.steps[1:]:
+        stages = [(a.stage, a.converged) for a in step.attempts]
+        assert stages[:2] == [("predicted", False), ("exact", True)], stages
     monkeypatch.setattr(newton, "_increment", original)
     reference = solve(build_problem(load_config(hub_sheet(predictor=False)))).steps[-1]
     scale = np.abs(reference.coefficients).max()
@@ -177,8 +215,10 @@ def pulled_plate(**solver):
 
 def test_under_loads_the_predictor_is_used_where_it_lowers_the_potential(monkeypatch):
     """Under loads the predicted start is taken only where its potential is below the last
-    state's at the new load factor; there it saves solves, and the answer is the one without
-    it."""
+    state's at the new load factor, and the answer is the one without it.  (Whether it saves
+    solves depends on the path: on this plate 85 against 95 in steps 2-6 while a hard
+    increment halved the next, 66 against 64 since the run's first no longer does; the saving
+    is asserted on the hub sheet above.)"""
     used = []
     original = newton._predicted
 
@@ -194,10 +234,13 @@ def test_under_loads_the_predictor_is_used_where_it_lowers_the_potential(monkeyp
     without = solve(build_problem(load_config(pulled_plate(predictor=False))))
     assert used and all(used)
     ours, theirs = with_it.steps[-1], without.steps[-1]
+    # the same equilibrium: the forces to 1e-8; the displacements to 1e-6 (the plate is
+    # wrinkled almost everywhere, and along the wrinkles its stiffness is so small that a
+    # residual within the tolerance leaves them uncertain to ~1e-7: 1.2e-7 measured)
+    force = [constraint_reactions(run, run.steps[-1])[0] for run in (with_it, without)]
+    assert np.abs(force[0] - force[1]).max() <= 1e-8 * np.abs(force[1]).max()
     scale = np.abs(theirs.coefficients).max()
-    assert np.abs(ours.coefficients - theirs.coefficients).max() <= 1e-8 * scale
-    solves = [sum(s.iterations for s in run.steps[1:]) for run in (with_it, without)]
-    assert solves[0] < solves[1], solves
+    assert np.abs(ours.coefficients - theirs.coefficients).max() <= 1e-6 * scale
 
 
 def test_the_predicted_start_is_evaluated_once(monkeypatch):

@@ -18,6 +18,7 @@ import xarray as xr
 from .. import __version__
 from ..physics.assembly import displacement_gradient
 from ..problem.config import plain_data
+from ..solution.newton import SOLVER_STAGES
 from ..solution.solver import Solution, constraint_reactions
 
 TENSOR_COMPONENTS = ["xx", "yy", "xy"]
@@ -143,6 +144,19 @@ def to_dataset(solution: Solution) -> xr.Dataset:
                                     "relaxed energy)",
          "flag_values": np.arange(len(RESIDUAL_ENERGY_MEANINGS), dtype=np.int8),
          "flag_meanings": " ".join(RESIDUAL_ENERGY_MEANINGS)})
+    data["solves_by_stage"] = (
+        ("step", "solver_stage"),
+        np.array([[s.solves_by_stage()[k] for k in SOLVER_STAGES] for s in steps],
+                 dtype=np.int32),
+        {"units": "1", "long_name": "Newton linear solves of the step by stage: from the "
+                                    "predicted start, with the exact energy from the last "
+                                    "state, through the continuation, after the relaxation "
+                                    "fallback (they add up to iterations; dynamic "
+                                    "relaxation alone: none)"})
+    data["failed_solves"] = (
+        ("step",), np.array([s.failed_solves for s in steps], dtype=np.int32),
+        {"units": "1", "long_name": "linear solves of the step in attempts that failed and "
+                                    "were solved otherwise (part of iterations)"})
     data["energy_norm"] = (("step",), np.array([s.energy_history[-1] if s.energy_history
                                                 else 0.0 for s in steps]),
                            {"units": "1", "long_name": "energy norm |Δd·R| of the last Newton "
@@ -177,6 +191,9 @@ def to_dataset(solution: Solution) -> xr.Dataset:
                                                        "units": "1"}),
         "membrane_state": ("membrane_state", ["taut", "wrinkled", "slack"],
                            {"long_name": "membrane state", "units": "1"}),
+        "solver_stage": ("solver_stage", list(SOLVER_STAGES),
+                         {"long_name": "stage of the Newton solves of an increment",
+                          "units": "1"}),
     }
     ds = xr.Dataset({k: xr.Variable(*v) for k, v in data.items()}, coords=coords)
     stamp = datetime.now(timezone.utc).isoformat(timespec="seconds")

@@ -85,6 +85,23 @@ class IncrementFailed(SolverError):
         self.steps = steps
 
 
+#: the stages of an increment's Newton solves (:class:`Attempt`): from the predicted start,
+#: with the exact relaxed energy from the last converged state, through the smoothed energies
+#: of the continuation (its levels and the exact one that ends it), after the relaxation fallback
+SOLVER_STAGES = ("predicted", "exact", "continuation", "fallback")
+
+
+@attrs.frozen
+class Attempt:
+    """One Newton solve of an increment, as a step records it: where its linear solves went."""
+
+    load_factor: float
+    stage: str                  # one of SOLVER_STAGES
+    smoothing: float            # the continuation level's smoothing width (0: exact energy)
+    solves: int                 # linear solves (Newton corrections) it spent
+    converged: bool
+
+
 @attrs.frozen(eq=False)
 class StepResult:
     load_factor: float
@@ -103,6 +120,21 @@ class StepResult:
     #: the energy that share is of (``[wrinkling] residual_energy``: "taut", "neo-hookean");
     #: "" where there is none (the exact relaxed energy)
     residual_energy: str = ""
+    #: every Newton solve of the step's increments in order, failed ones included (their
+    #: ``solves`` add up to ``iterations``): where the step's solves went
+    attempts: tuple[Attempt, ...] = ()
+
+    def solves_by_stage(self) -> dict[str, int]:
+        """The step's linear solves by :data:`SOLVER_STAGES`."""
+        totals = dict.fromkeys(SOLVER_STAGES, 0)
+        for attempt in self.attempts:
+            totals[attempt.stage] += attempt.solves
+        return totals
+
+    @property
+    def failed_solves(self) -> int:
+        """The step's linear solves in attempts that failed (and were solved otherwise)."""
+        return sum(a.solves for a in self.attempts if not a.converged)
 
 
 def _relative(value: float, scale: float) -> float:
@@ -607,20 +639,38 @@ def _strain_scale(eq: Equilibrium, d) -> float:
     return value if np.isfinite(value) else 0.0
 
 
+def _tracked(attempts, stage: str, s: float, smoothing: float, energies, solve):
+    """``solve()`` (a Newton solve of the increment at ``s``), recorded in ``attempts`` as an
+    :class:`Attempt` whether it converged or failed (``attempts`` None: not recorded).  Its
+    solves are the corrections it appended to ``energies``, as a step counts them."""
+    spent = len(energies)
+    try:
+        result = solve()
+    except (ArithmeticError, FloatingPointError, SolverError):
+        if attempts is not None:
+            attempts.append(Attempt(float(s), stage, float(smoothing), len(energies) - spent,
+                                    False))
+        raise
+    if attempts is not None:
+        attempts.append(Attempt(float(s), stage, float(smoothing), len(energies) - spent, True))
+    return result
+
+
 def _solve_increment(eq: Equilibrium, d, lam, s, solver, history, energies,
                      rescue: bool = True, fallback_iterations: int | None = None,
-                     fallback: bool = True):
+                     fallback: bool = True, attempts: list | None = None):
     """:func:`_increment` with the exact relaxed energy; if it fails, the continuation (when
     the model has a smoothed energy): the increment is solved again from its start with
     smoothing bands ``w0, w0 r, w0 r², ...`` (each solve starting from the last) and finally
     exactly; if that fails too, the fallback (:func:`_fall_back`).  ``rescue=False``: Newton
     only; ``fallback=False``: no fallback; ``fallback_iterations``: the fallback's budget, if
     not ``[solver] fallback_iterations`` (a run that may still be regularised tries a short
-    one, see :data:`EXACT_FALLBACK_ITERATIONS`).  Raises :class:`IterationsFailed` when
-    everything failed."""
+    one, see :data:`EXACT_FALLBACK_ITERATIONS`).  Each Newton solve is recorded in
+    ``attempts`` (if given).  Raises :class:`IterationsFailed` when everything failed."""
     model = eq.problem.model
     try:
-        return _increment(eq, d, lam, s, solver, history, energies)
+        return _tracked(attempts, "exact", s, 0.0, energies,
+                        lambda: _increment(eq, d, lam, s, solver, history, energies))
     except IterationsFailed as exc:
         failure = exc
     if not rescue:
@@ -638,8 +688,9 @@ def _solve_increment(eq: Equilibrium, d, lam, s, solver, history, energies,
         try:
             for width in widths:
                 model.smoothing = width
-                d_c, lam_c, ev, solves = _increment(eq, d_c, lam_c, s, solver, history,
-                                                    energies)
+                d_c, lam_c, ev, solves = _tracked(
+                    attempts, "continuation", s, width, energies,
+                    lambda: _increment(eq, d_c, lam_c, s, solver, history, energies))
                 total += solves
             return d_c, lam_c, ev, total
         except IterationsFailed as exc:
@@ -651,7 +702,7 @@ def _solve_increment(eq: Equilibrium, d, lam, s, solver, history, energies,
         raise failure
     return _fall_back(eq, d, lam, s, solver, history, energies, failure,
                       solver["fallback_iterations"] if fallback_iterations is None
-                      else fallback_iterations)
+                      else fallback_iterations, attempts)
 
 
 #: the fallback relaxes to this relative residual before Newton polishes the state
@@ -659,7 +710,7 @@ FALLBACK_TOLERANCE = 1e-6
 
 
 def _fall_back(eq: Equilibrium, d, lam, s, solver, history, energies, failure,
-               iterations: int):
+               iterations: int, attempts: list | None = None):
     """``[solver] fallback = "dynamic-relaxation"``: relax the increment from its start by
     kinetic damping (:mod:`tensionfield.solution.dynamic_relaxation`, no tangent solve) to
     :data:`FALLBACK_TOLERANCE`, within ``iterations`` time steps, then finish with
@@ -676,7 +727,9 @@ def _fall_back(eq: Equilibrium, d, lam, s, solver, history, energies, failure,
             eq, eq.projection, d, lam, s, FALLBACK_TOLERANCE, iterations, "reset", None,
             eq.timings)
         history.extend(stats["residual_history"])
-        d_n, lam_n, ev, solves = _increment(eq, d_r, lam_r, s, solver, history, energies)
+        d_n, lam_n, ev, solves = _tracked(
+            attempts, "fallback", s, 0.0, energies,
+            lambda: _increment(eq, d_r, lam_r, s, solver, history, energies))
     except (ArithmeticError, FloatingPointError) as exc:
         raise IterationsFailed(f"{failure}; then dynamic relaxation: {exc}",
                                failure.state) from None
@@ -688,7 +741,12 @@ def _fall_back(eq: Equilibrium, d, lam, s, solver, history, energies, failure,
 #: is 25, not less: the state pattern of a tension field makes even a tiny first increment cost
 #: 15-30 solves (the relaxed energy is homogeneous of degree 2 in small strain: a smaller load
 #: is the same problem scaled), and shrinking on those only multiplied the increments (01 of the
-#: robustness corpus: 51 increments per step at 12)
+#: robustness corpus: 51 increments per step at 12).  The run's first increment (from the
+#: stress-free state, where the state pattern emerges from nothing, and the continuation often
+#: runs) never shrinks the next: its cost says nothing of the load path's, and halving after it
+#: made every later step two or three increments of 15-25 solves each (quick corpus, the 28
+#: slack-extended cases of problems 01-03, 06, 10-12 with P1, P2, MLS, ERKM: 3 907 -> 3 231
+#: solves, steps above 25 solves 36 -> 26, the same 17 cases exact; 02 with P1 396 -> 238)
 EASY_SOLVES, HARD_SOLVES = 4, 25
 #: the attempts of a step (counted by the cut-backs before them) that may use the continuation,
 #: and those that may use the fallback, besides the last.  The continuation from the first: an
@@ -874,7 +932,7 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
     ev = None
     before = None                   # (s, d, λ) of the converged increment before the last
     for index, target in enumerate(factors):
-        history, energies = [], []
+        history, energies, attempts = [], [], []
         notes = [note] if note and index == 0 else []
         cutbacks = 0
         factorised = eq.factorisations
@@ -904,8 +962,9 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
                 if start is not None:
                     gain, spent = eq.gain, len(energies)
                     try:
-                        d_new, lam_new, ev, solves = _increment(eq, *start, s_try, solver,
-                                                                history, energies)
+                        d_new, lam_new, ev, solves = _tracked(
+                            attempts, "predicted", s_try, 0.0, energies,
+                            lambda: _increment(eq, *start, s_try, solver, history, energies))
                     except (ArithmeticError, FloatingPointError, SolverError):
                         # from the last state instead, as without the predictor: the trust
                         # region's gain as it was, the wasted solves counted for the size
@@ -913,7 +972,7 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
                 if start is None:
                     d_new, lam_new, ev, solves = _solve_increment(
                         eq, d, lam, s_try, solver, history, energies, rescue,
-                        fallback_iterations=budget, fallback=fallback)
+                        fallback_iterations=budget, fallback=fallback, attempts=attempts)
                     solves += wasted
             except (ArithmeticError, FloatingPointError, SolverError) as exc:
                 cutbacks += 1
@@ -949,9 +1008,10 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
                     f"of {target:.6g} ({spent} spent on it): the exact problem is nearly "
                     f"singular here", steps)
             # the size adapts from the one tried (clipping at a step's end does not shrink it)
+            # (the run's first increment never shrinks the next, see HARD_SOLVES)
             if solves <= EASY_SOLVES:
                 ds *= GROWTH
-            elif solves >= HARD_SOLVES:
+            elif solves >= HARD_SOLVES and (steps or len(increments) > 1):
                 ds = max(SHRINK * attempted, smallest)
         if ev is None or not increments:
             # a step that coincides with the last (to 1e-14): its state, evaluated there
@@ -966,7 +1026,8 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
                                 tuple(history), tuple(energies),
                                 eq.factorisations - factorised, tuple(increments),
                                 float(residual_stiffness), "; ".join(notes),
-                                residual_energy_of(problem.model, residual_stiffness)))
+                                residual_energy_of(problem.model, residual_stiffness),
+                                tuple(attempts)))
         if progress is not None:
             progress(index, len(factors), steps[-1])
     return tuple(steps)

@@ -123,6 +123,9 @@ def run_case(path: Path, basis: str, wrinkling: str, quick: bool,
             problem.node_shape.interpolate(step.coefficients)).max())
         record["residual_stiffness"] = [float(s.residual_stiffness) for s in steps]
         record["residual_energy"] = [s.residual_energy for s in steps]
+        # where each step's solves went (newton.SOLVER_STAGES), and those of failed attempts
+        record["solves_by_stage"] = [s.solves_by_stage() for s in steps]
+        record["failed_solves"] = [int(s.failed_solves) for s in steps]
         record["notes"] = [s.note for s in steps if s.note]
     return record
 
@@ -251,6 +254,34 @@ def table(records: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def stages(records: list[dict]) -> str:
+    """Where the converged cases' solves went (their records' ``solves_by_stage`` and
+    ``failed_solves``; records written before they were kept are left out), and the share of
+    the steps above 25 solves that needed the continuation."""
+    kept = [r for r in records if "solves_by_stage" in r]
+    if not kept:
+        return ""
+    totals: dict[str, int] = {}
+    for r in kept:
+        for step in r["solves_by_stage"]:
+            for stage, n in step.items():
+                totals[stage] = totals.get(stage, 0) + n
+    failed = sum(sum(r["failed_solves"]) for r in kept)
+    all_solves = sum(totals.values())
+    if not all_solves:
+        return ""
+    hard = [(step, n) for r in kept for step, n in zip(r["solves_by_stage"], r["iterations"])
+            if n > 25]
+    shares = ", ".join(f"{stage} {n / all_solves:.0%}" for stage, n in totals.items())
+    text = (f"  Where the solves of the {len(kept)} converged cases went: {shares} (by the "
+            f"stage of the Newton solve); {failed / all_solves:.0%} in attempts that failed.")
+    if hard:
+        rescued = sum(1 for step, _ in hard if step.get("continuation") or step.get("fallback"))
+        text += (f"  Of the {len(hard)} steps above 25 solves, {rescued} needed the "
+                 f"continuation or the fallback.")
+    return text
+
+
 def summary(records: list[dict], wall: float | None) -> str:
     n = len(records)
     ok = [r for r in records if r["status"] == "converged"]
@@ -285,6 +316,7 @@ def summary(records: list[dict], wall: float | None) -> str:
             text += (f"  The abandoned exact attempts of the regularised cases took a median "
                      f"{statistics.median(spent):g} and at most {max(spent)} solves each, "
                      f"before their regularised runs began.")
+    text += stages(ok)
     total = sum(r["wall"] for r in records if r.get("wall") == r.get("wall"))
     text += f"  Sum of the case wall times: {total / 60:.1f} min"
     text += "." if wall is None else f"; elapsed ({WORKERS_NOTE}): {wall / 60:.1f} min summed over the logged runs."
