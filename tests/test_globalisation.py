@@ -392,6 +392,10 @@ def test_dynamic_relaxation_fallback_finishes_what_newton_could_not(monkeypatch)
     assert step.residual_stiffness == 0.0 and step.note == ""
     assert len(relaxed) == 1 and relaxed[0] > 10        # the relaxation ran, and moved
     assert len(calls) == 2 and calls[1] > 0.0           # Newton restarted from its state
+    # recorded: the failed exact attempt, the relaxation (no solve), Newton's polish
+    assert [(a.stage, a.converged) for a in step.attempts] == \
+        [("exact", False), ("fallback", True), ("fallback", True)]
+    assert step.attempts[1].solves == 0 and step.attempts[2].solves == step.iterations
     force, energy = reaction_and_energy(problem, step)
     assert np.abs(force - plain_force).max() <= 1e-8 * np.abs(plain_force).max()
     assert abs(energy - plain_energy) <= 1e-10 * abs(plain_energy)
@@ -615,6 +619,40 @@ def test_an_exact_step_past_its_solve_budget_is_regularised_and_says_so(monkeypa
     failed.clear()
     assert solve(sheet({"type": "fem"}, spacing=0.2, continuation=False)).steps[-1] \
         .residual_stiffness == 0.0
+
+
+def test_a_continuation_that_fails_further_down_keeps_none_of_its_levels(monkeypatch):
+    """The continuation's last level fails (forced): its levels before it are recorded as not
+    kept, their solves among the step's failed ones; the cut-back then converges."""
+    original = newton._increment
+    at_full = []
+
+    def failing(eq, d, lam, s, solver, history, energies):
+        if s == 1.0:
+            at_full.append(eq.problem.model.smoothing)
+            if len(at_full) in (1, 3):
+                # the exact attempt, then the second level (after the first converged)
+                raise newton.IterationsFailed(
+                    "forced", (d + 0.01 * np.sin(np.arange(len(d))), lam))
+        return original(eq, d, lam, s, solver, history, energies)
+
+    from tensionfield.solution import dynamic_relaxation
+
+    def no_relaxation(*args, **kwargs):
+        raise ArithmeticError("forced: no relaxation")
+
+    monkeypatch.setattr(newton, "_increment", failing)
+    monkeypatch.setattr(dynamic_relaxation, "relax_increment", no_relaxation)
+    problem = sheet({"type": "fem"}, spacing=0.2, steps=1, residual_stiffness=0.0)
+    step = solve(problem).steps[-1]
+    levels = [a for a in step.attempts if a.stage == "continuation"][:2]
+    assert [(a.load_factor, a.converged) for a in levels] == [(1.0, False), (1.0, False)]
+    assert levels[0].solves > 0 and levels[0].smoothing == at_full[1] > 0.0
+    first_try = step.attempts[:3]              # the exact attempt and the two levels
+    assert [a.stage for a in first_try] == ["exact", "continuation", "continuation"]
+    assert all(a.converged for a in step.attempts[3:])
+    assert step.failed_solves == sum(a.solves for a in first_try)
+    assert step.cutbacks == 1 and step.increments[-1] == 1.0
 
 
 def test_the_fallback_comes_after_the_first_cut_back_and_at_the_last_attempt(monkeypatch):

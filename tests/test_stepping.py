@@ -54,21 +54,52 @@ def test_increments_shrink_on_failure_and_grow_after_easy_ones(monkeypatch):
     assert len(step.increments) >= 4
 
 
+def costing(hard_at, too_long=None):
+    """``_increment`` whose converged solves at the load factors ``hard_at`` cost HARD_SOLVES
+    corrections in all and elsewhere one more than EASY_SOLVES (neither easy nor hard); with
+    ``too_long``, an increment longer than that from the last converged state fails."""
+    original = newton._increment
+    reached = [0.0]
+
+    def run(eq, d, lam, s, solver, history, energies):
+        if too_long is not None and s - reached[0] > too_long + 1e-12:
+            raise newton.IterationsFailed("synthetic: increment too long", (d, lam))
+        spent = len(energies)
+        out = original(eq, d, lam, s, solver, history, energies)
+        target = newton.HARD_SOLVES if round(s, 9) in hard_at else newton.EASY_SOLVES + 1
+        # the step counts corrections by their energies: pad (or cut) them to the cost
+        del energies[spent + target:]
+        energies.extend([0.0] * (spent + target - len(energies)))
+        reached[0] = s
+        return out
+
+    return run
+
+
 def test_a_hard_first_increment_leaves_the_next_a_later_hard_one_shrinks_it(monkeypatch):
     """The run's first increment (from the stress-free state) costing HARD_SOLVES keeps the
     next at full size; a later one that hard halves the next (no growth: every other increment
     neither easy nor hard)."""
-    original = newton._increment
-    hard_at = {0.25, 0.5}
-
-    def reporting(eq, d, lam, s, solver, history, energies):
-        d, lam, ev, _ = original(eq, d, lam, s, solver, history, energies)
-        hard = round(s, 9) in hard_at
-        return d, lam, ev, newton.HARD_SOLVES if hard else newton.EASY_SOLVES + 1
-
-    monkeypatch.setattr(newton, "_increment", reporting)
+    monkeypatch.setattr(newton, "_increment", costing({0.25, 0.5}))
     steps = solve(build_problem(load_config(plate(steps=4)))).steps
     assert [s.increments for s in steps] == [(0.25,), (0.5,), (0.625, 0.75), (0.875, 1.0)]
+    assert [s.iterations for s in steps] == [newton.HARD_SOLVES] * 2 + \
+        [2 * (newton.EASY_SOLVES + 1)] * 2
+
+
+def test_within_the_first_step_only_the_first_increment_is_spared(monkeypatch):
+    """One step reached through cut-backs (increments over 0.3 fail until one converges): the
+    first converged increment costing HARD_SOLVES keeps the size, the second halves it."""
+    from tensionfield.solution import dynamic_relaxation
+
+    def no_relaxation(*args, **kwargs):
+        raise ArithmeticError("synthetic: no relaxation")
+
+    monkeypatch.setattr(newton, "_increment", costing({0.25, 0.5}, too_long=0.3))
+    monkeypatch.setattr(dynamic_relaxation, "relax_increment", no_relaxation)
+    step = solve(build_problem(load_config(plate(steps=1, max_cutbacks=4)))).steps[-1]
+    assert step.increments == (0.25, 0.5, 0.625, 0.75, 0.875, 1.0)
+    assert step.cutbacks == 2
 
 
 def test_adapted_increment_carries_to_the_next_step(monkeypatch):

@@ -96,10 +96,17 @@ class Attempt:
     """One Newton solve of an increment, as a step records it: where its linear solves went."""
 
     load_factor: float
-    stage: str                  # one of SOLVER_STAGES
-    smoothing: float            # the continuation level's smoothing width (0: exact energy)
-    solves: int                 # linear solves (Newton corrections) it spent
-    converged: bool
+    stage: str = attrs.field(validator=attrs.validators.in_(SOLVER_STAGES))
+    #: the smoothing width of the energy it solved (a continuation level's; else the configured
+    #: one, 0 by default: the exact relaxed energy)
+    smoothing: float = 0.0
+    #: Newton corrections it spent, one linear solve each (a direction that was not a descent
+    #: one is solved again with a larger shift: those re-solves are not counted; the fallback's
+    #: relaxation, time steps and no solve, is an attempt of 0)
+    solves: int = 0
+    #: whether its state was kept: False for a failed solve and for the levels of a
+    #: continuation that failed further down
+    converged: bool = True
 
 
 @attrs.frozen(eq=False)
@@ -121,7 +128,8 @@ class StepResult:
     #: "" where there is none (the exact relaxed energy)
     residual_energy: str = ""
     #: every Newton solve of the step's increments in order, failed ones included (their
-    #: ``solves`` add up to ``iterations``): where the step's solves went
+    #: ``solves`` add up to ``iterations``; none for dynamic relaxation alone, whose iterations
+    #: are time steps): where the step's solves went
     attempts: tuple[Attempt, ...] = ()
 
     def solves_by_stage(self) -> dict[str, int]:
@@ -133,7 +141,8 @@ class StepResult:
 
     @property
     def failed_solves(self) -> int:
-        """The step's linear solves in attempts that failed (and were solved otherwise)."""
+        """The step's linear solves in attempts whose state was not kept (failed ones, and the
+        levels of a continuation that failed further down)."""
         return sum(a.solves for a in self.attempts if not a.converged)
 
 
@@ -639,20 +648,25 @@ def _strain_scale(eq: Equilibrium, d) -> float:
     return value if np.isfinite(value) else 0.0
 
 
-def _tracked(attempts, stage: str, s: float, smoothing: float, energies, solve):
+#: what a failed solve raises (an increment's attempt, then the step's retry, catch these)
+SOLVE_FAILURES = (ArithmeticError, SolverError)
+
+
+def _tracked(attempts, stage: str, s: float, eq: Equilibrium, energies, solve):
     """``solve()`` (a Newton solve of the increment at ``s``), recorded in ``attempts`` as an
-    :class:`Attempt` whether it converged or failed (``attempts`` None: not recorded).  Its
-    solves are the corrections it appended to ``energies``, as a step counts them."""
+    :class:`Attempt` whether it converged or failed (``attempts`` None: not recorded), with the
+    model's smoothing width at the time.  Its solves are the corrections it appended to
+    ``energies``, as a step counts them."""
     spent = len(energies)
+    smoothing = float(getattr(eq.problem.model, "smoothing", 0.0))
     try:
         result = solve()
-    except (ArithmeticError, FloatingPointError, SolverError):
+    except SOLVE_FAILURES:
         if attempts is not None:
-            attempts.append(Attempt(float(s), stage, float(smoothing), len(energies) - spent,
-                                    False))
+            attempts.append(Attempt(float(s), stage, smoothing, len(energies) - spent, False))
         raise
     if attempts is not None:
-        attempts.append(Attempt(float(s), stage, float(smoothing), len(energies) - spent, True))
+        attempts.append(Attempt(float(s), stage, smoothing, len(energies) - spent, True))
     return result
 
 
@@ -669,7 +683,7 @@ def _solve_increment(eq: Equilibrium, d, lam, s, solver, history, energies,
     ``attempts`` (if given).  Raises :class:`IterationsFailed` when everything failed."""
     model = eq.problem.model
     try:
-        return _tracked(attempts, "exact", s, 0.0, energies,
+        return _tracked(attempts, "exact", s, eq, energies,
                         lambda: _increment(eq, d, lam, s, solver, history, energies))
     except IterationsFailed as exc:
         failure = exc
@@ -685,15 +699,19 @@ def _solve_increment(eq: Equilibrium, d, lam, s, solver, history, energies,
                               for k in range(CONTINUATION_LEVELS)) if w > final] + [final]
         total = 0
         d_c, lam_c = d, lam
+        chain = len(attempts) if attempts is not None else 0
         try:
             for width in widths:
                 model.smoothing = width
                 d_c, lam_c, ev, solves = _tracked(
-                    attempts, "continuation", s, width, energies,
+                    attempts, "continuation", s, eq, energies,
                     lambda: _increment(eq, d_c, lam_c, s, solver, history, energies))
                 total += solves
             return d_c, lam_c, ev, total
         except IterationsFailed as exc:
+            if attempts is not None:
+                # the levels before the one that failed were thrown away with it
+                attempts[chain:] = [attrs.evolve(a, converged=False) for a in attempts[chain:]]
             failure = IterationsFailed(f"{failure}; with continuation, at smoothing "
                                        f"{width:.2e}: {exc}", failure.state)
         finally:
@@ -722,15 +740,24 @@ def _fall_back(eq: Equilibrium, d, lam, s, solver, history, energies, failure,
 
     if eq.projection is None:
         eq.projection = ConstraintProjection(eq.G)
+    relaxed = False
     try:
         d_r, lam_r, ev, _, stats = relax_increment(
             eq, eq.projection, d, lam, s, FALLBACK_TOLERANCE, iterations, "reset", None,
             eq.timings)
+        relaxed = True
+        if attempts is not None:       # the relaxation: time steps, no linear solve
+            attempts.append(Attempt(float(s), "fallback",
+                                    float(getattr(eq.problem.model, "smoothing", 0.0))))
         history.extend(stats["residual_history"])
         d_n, lam_n, ev, solves = _tracked(
-            attempts, "fallback", s, 0.0, energies,
+            attempts, "fallback", s, eq, energies,
             lambda: _increment(eq, d_r, lam_r, s, solver, history, energies))
-    except (ArithmeticError, FloatingPointError) as exc:
+    except ArithmeticError as exc:
+        if not relaxed and attempts is not None:
+            attempts.append(Attempt(float(s), "fallback",
+                                    float(getattr(eq.problem.model, "smoothing", 0.0)),
+                                    0, False))
         raise IterationsFailed(f"{failure}; then dynamic relaxation: {exc}",
                                failure.state) from None
     return d_n, lam_n, ev, solves
@@ -745,8 +772,9 @@ def _fall_back(eq: Equilibrium, d, lam, s, solver, history, energies, failure,
 #: stress-free state, where the state pattern emerges from nothing, and the continuation often
 #: runs) never shrinks the next: its cost says nothing of the load path's, and halving after it
 #: made every later step two or three increments of 15-25 solves each (quick corpus, the 28
-#: slack-extended cases of problems 01-03, 06, 10-12 with P1, P2, MLS, ERKM: 3 907 -> 3 231
-#: solves, steps above 25 solves 36 -> 26, the same 17 cases exact; 02 with P1 396 -> 238)
+#: slack-extended cases of problems 01-03, 06, 10-12 with P1, P2, MLS, ERKM, run with the
+#: exemption and without it: 3 907 -> 3 231 solves, steps above 25 solves 36 -> 26, the same
+#: 17 cases exact; 02 with P1 396 -> 238; the whole grid: studies/robustness/README.md)
 EASY_SOLVES, HARD_SOLVES = 4, 25
 #: the attempts of a step (counted by the cut-backs before them) that may use the continuation,
 #: and those that may use the fallback, besides the last.  The continuation from the first: an
@@ -784,9 +812,12 @@ def solve_steps(problem, timings: dict, progress=None) -> tuple:
 
     Each step (a configured load factor) is reached by one or more increments whose size
     adapts: the first is the whole first step; the size grows by :data:`GROWTH` after an easy
-    increment, shrinks to :data:`SHRINK` of a hard one, is halved after a failed one (up to
-    ``max_cutbacks`` failures per step), and carries over to the next step; an increment never
-    passes the step's load factor, where the results are reported.
+    increment, shrinks to :data:`SHRINK` of a hard one (but not after the run's first, see
+    :data:`HARD_SOLVES`; an increment's cost counts every attempt of its try: a failed
+    predicted start, a failed exact attempt before the continuation or the fallback), is
+    halved after a failed one (up to ``max_cutbacks`` failures per step), and carries over to
+    the next step; an increment never passes the step's load factor, where the results are
+    reported.  Each step records its Newton solves (:attr:`StepResult.attempts`).
 
     With ``[wrinkling] residual_stiffness`` left out, when the exact relaxed energy cannot
     finish an increment (twice in a step: the second time with the continuation and a short
@@ -958,23 +989,26 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
                 # increment starts from the last state)
                 start = (_predicted(eq, before, d, lam, s_done, s_try)
                          if cutbacks == 0 and solver["predictor"] else None)
-                wasted = 0
+                # the increment's cost, every attempt of this try included (a failed
+                # predicted start, a failed exact attempt before the continuation or the
+                # fallback): what sizes the next
+                spent = len(energies)
                 if start is not None:
-                    gain, spent = eq.gain, len(energies)
+                    gain = eq.gain
                     try:
-                        d_new, lam_new, ev, solves = _tracked(
-                            attempts, "predicted", s_try, 0.0, energies,
+                        d_new, lam_new, ev, _ = _tracked(
+                            attempts, "predicted", s_try, eq, energies,
                             lambda: _increment(eq, *start, s_try, solver, history, energies))
-                    except (ArithmeticError, FloatingPointError, SolverError):
+                    except SOLVE_FAILURES:
                         # from the last state instead, as without the predictor: the trust
-                        # region's gain as it was, the wasted solves counted for the size
-                        start, eq.gain, wasted = None, gain, len(energies) - spent
+                        # region's gain as it was
+                        start, eq.gain = None, gain
                 if start is None:
-                    d_new, lam_new, ev, solves = _solve_increment(
+                    d_new, lam_new, ev, _ = _solve_increment(
                         eq, d, lam, s_try, solver, history, energies, rescue,
                         fallback_iterations=budget, fallback=fallback, attempts=attempts)
-                    solves += wasted
-            except (ArithmeticError, FloatingPointError, SolverError) as exc:
+                cost = len(energies) - spent
+            except SOLVE_FAILURES as exc:
                 cutbacks += 1
                 if regularise and cutbacks > min(max(CONTINUATION_AT[-1], FALLBACK_AT[-1]),
                                                  solver["max_cutbacks"]):
@@ -1009,9 +1043,9 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
                     f"singular here", steps)
             # the size adapts from the one tried (clipping at a step's end does not shrink it)
             # (the run's first increment never shrinks the next, see HARD_SOLVES)
-            if solves <= EASY_SOLVES:
+            if cost <= EASY_SOLVES:
                 ds *= GROWTH
-            elif solves >= HARD_SOLVES and (steps or len(increments) > 1):
+            elif cost >= HARD_SOLVES and (steps or len(increments) > 1):
                 ds = max(SHRINK * attempted, smallest)
         if ev is None or not increments:
             # a step that coincides with the last (to 1e-14): its state, evaluated there

@@ -126,6 +126,8 @@ def run_case(path: Path, basis: str, wrinkling: str, quick: bool,
         # where each step's solves went (newton.SOLVER_STAGES), and those of failed attempts
         record["solves_by_stage"] = [s.solves_by_stage() for s in steps]
         record["failed_solves"] = [int(s.failed_solves) for s in steps]
+        record["rescued"] = [any(a.stage in ("continuation", "fallback") for a in s.attempts)
+                             for s in steps]
         record["notes"] = [s.note for s in steps if s.note]
     return record
 
@@ -256,8 +258,8 @@ def table(records: list[dict]) -> str:
 
 def stages(records: list[dict]) -> str:
     """Where the converged cases' solves went (their records' ``solves_by_stage`` and
-    ``failed_solves``; records written before they were kept are left out), and the share of
-    the steps above 25 solves that needed the continuation."""
+    ``failed_solves``; records written before they were kept are left out), and how many of
+    the steps above 25 solves needed the continuation or the fallback (``rescued``)."""
     kept = [r for r in records if "solves_by_stage" in r]
     if not kept:
         return ""
@@ -270,14 +272,14 @@ def stages(records: list[dict]) -> str:
     all_solves = sum(totals.values())
     if not all_solves:
         return ""
-    hard = [(step, n) for r in kept for step, n in zip(r["solves_by_stage"], r["iterations"])
-            if n > 25]
+    hard = [rescued for r in kept
+            for rescued, n in zip(r.get("rescued") or [False] * len(r["iterations"]),
+                                  r["iterations"]) if n > 25]
     shares = ", ".join(f"{stage} {n / all_solves:.0%}" for stage, n in totals.items())
     text = (f"  Where the solves of the {len(kept)} converged cases went: {shares} (by the "
             f"stage of the Newton solve); {failed / all_solves:.0%} in attempts that failed.")
     if hard:
-        rescued = sum(1 for step, _ in hard if step.get("continuation") or step.get("fallback"))
-        text += (f"  Of the {len(hard)} steps above 25 solves, {rescued} needed the "
+        text += (f"  Of the {len(hard)} steps above 25 solves, {sum(hard)} needed the "
                  f"continuation or the fallback.")
     return text
 
