@@ -109,3 +109,34 @@ def test_dynamic_relaxation_and_newton_agree_on_corpus_problems(prefix):
     assert np.abs(force - reference).max() <= 1e-5 * loads
     agree = np.mean(ours.response.fields["state"].values == state)
     assert agree >= 0.99
+
+
+@pytest.mark.regularises
+def test_a_run_repeats_exactly_whatever_the_clock(monkeypatch):
+    """Whether a Newton system is solved by GMRES on an earlier LU or factorised afresh does
+    not depend on timings: under two clocks that disagree wildly the pure-slack problem (12,
+    P1, Roddeman: nearly singular, where a 1e-10 difference in a solve changes the path) takes
+    the same solves and factorisations and reaches the same answer, bit for bit.  (With the
+    budget timed, two runs in one process went different ways, one exact, one regularised.)"""
+    import time as clock
+
+    rng = np.random.default_rng(7)
+    path = problem_path("12")
+    raw = RUNNER_MODULE.case_config(path, "P1", "roddeman", True)
+    runs = []
+    for jumps in (lambda: 1e-6, lambda: float(rng.uniform(0.0, 1e3))):
+        now = [0.0]
+
+        def fake(jumps=jumps, now=now):
+            now[0] += jumps()
+            return now[0]
+
+        monkeypatch.setattr(clock, "perf_counter", fake)
+        runs.append(solve(build_problem(load_config(raw, base_dir=path.parent))).steps)
+        monkeypatch.undo()
+    first, second = runs
+    assert any(s.factorisations < s.iterations for s in first)      # GMRES reuse ran
+    assert [(s.iterations, s.factorisations, s.residual_stiffness) for s in first] == \
+        [(s.iterations, s.factorisations, s.residual_stiffness) for s in second]
+    for a, b in zip(first, second):
+        np.testing.assert_array_equal(a.coefficients, b.coefficients)

@@ -302,3 +302,4 @@ def test_the_predicted_start_is_evaluated_once(monkeypatch):
     monkeypatch.setattr(newton, "_increment", checking)
     solve(problem)
     assert predicted and all(predicted)
+

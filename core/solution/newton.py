@@ -69,6 +69,16 @@ TAUT_FLAG = 0
 LINEAR_TOLERANCE = 1e-10
 
 
+#: the GMRES reuse of an earlier LU gets ``fill / (REUSE_FILL_RATIO n)`` LU solves (4 to 40)
+#: before the tangent is factorised afresh: about half a factorisation's worth, estimated from
+#: the factor's fill per unknown (a factorisation costs ~fill²/n, a solve ~fill) and not timed,
+#: so a run repeats exactly whatever the machine's load.  Timed (half the measured factorisation
+#: over solve time), two runs of corpus problem 12 with FEM P1 and Roddeman in one process went
+#: different ways: one exact, one regularised.  16 matches the timed budgets of the corpus
+#: (4-12 at the quick spacing: fill/n 36-127 there)
+REUSE_FILL_RATIO = 16.0
+
+
 class IterationsFailed(ArithmeticError):
     """An increment's Newton iterations failed; ``state`` is the last iterate ``(d, λ)``."""
 
@@ -411,9 +421,10 @@ class Equilibrium:
 
     def _reuse(self, system, rhs, forcing) -> np.ndarray | None:
         """GMRES on ``system`` preconditioned by the last LU; ``None`` if it did not converge
-        within the LU solves that cost about half a factorisation."""
-        budget = int(np.clip(0.5 * self.factor_time / max(self.solve_time, 1e-9), 4, 40))
+        within the LU solves that cost about half a factorisation (:data:`REUSE_FILL_RATIO`).
+        """
         n = system.shape[0]
+        budget = int(np.clip(self._lu.fill / (REUSE_FILL_RATIO * max(n, 1)), 4, 40))
         preconditioner = spla.LinearOperator((n, n), matvec=self._lu.apply, dtype=float)
         target = forcing * np.linalg.norm(rhs)
         delta, _ = spla.gmres(system, rhs, M=preconditioner, rtol=forcing, atol=0.0,
