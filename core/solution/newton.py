@@ -813,8 +813,9 @@ EXACT_FALLBACK_ITERATIONS = 2_000
 #: linear solves a load step may spend on the exact energy while a run may still be
 #: regularised: past them the exact problem is taken to be nearly singular and the run is
 #: regularised (the pure-slack corpus problem 12 with FEM P1 spent 1 100 to 10 300 in one step,
-#: depending on the path, before the continuation came at an increment's first attempt; now
-#: every exact case of the quick corpus at most 381, 12 with P1 itself)
+#: depending on the path, before the continuation came at an increment's first attempt; on
+#: b823cee every exact case of the quick corpus at most 195, and 12 with P1 is regularised
+#: after 1 448 and 1 720)
 EXACT_STEP_SOLVES = 1_000
 
 
