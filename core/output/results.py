@@ -148,15 +148,17 @@ def to_dataset(solution: Solution) -> xr.Dataset:
         ("step", "solver_stage"),
         np.array([[s.solves_by_stage()[k] for k in SOLVER_STAGES] for s in steps],
                  dtype=np.int32),
-        {"units": "1", "long_name": "Newton linear solves of the step by stage: from the "
-                                    "predicted start, with the exact energy from the last "
-                                    "state, through the continuation, after the relaxation "
-                                    "fallback (they add up to iterations; dynamic "
-                                    "relaxation alone: none)"})
+        {"units": "1", "long_name": "Newton corrections (linear solves) of the step by "
+                                    "stage: from the predicted start, with the exact energy "
+                                    "from the last state, through the continuation, after "
+                                    "the relaxation fallback (they add up to iterations; "
+                                    "dynamic relaxation alone: none)"})
     data["failed_solves"] = (
         ("step",), np.array([s.failed_solves for s in steps], dtype=np.int32),
-        {"units": "1", "long_name": "linear solves of the step in attempts that failed and "
-                                    "were solved otherwise (part of iterations)"})
+        {"units": "1", "long_name": "Newton corrections of the step in attempts whose state "
+                                    "was not kept: failed ones, and the levels of a "
+                                    "continuation that failed further down (part of "
+                                    "iterations)"})
     data["energy_norm"] = (("step",), np.array([s.energy_history[-1] if s.energy_history
                                                 else 0.0 for s in steps]),
                            {"units": "1", "long_name": "energy norm |Δd·R| of the last Newton "

@@ -751,24 +751,28 @@ def _fall_back(eq: Equilibrium, d, lam, s, solver, history, energies, failure,
 
     if eq.projection is None:
         eq.projection = ConstraintProjection(eq.G)
-    relaxed = False
+    relaxed = None              # the relaxation's attempt, once it converged
     try:
         d_r, lam_r, ev, _, stats = relax_increment(
             eq, eq.projection, d, lam, s, FALLBACK_TOLERANCE, iterations, "reset", None,
             eq.timings)
-        relaxed = True
-        if attempts is not None:       # the relaxation: time steps, no linear solve
-            attempts.append(Attempt(float(s), "fallback",
-                                    float(getattr(eq.problem.model, "smoothing", 0.0))))
+        relaxed = Attempt(float(s), "fallback",       # time steps, no linear solve
+                          float(getattr(eq.problem.model, "smoothing", 0.0)))
+        if attempts is not None:
+            attempts.append(relaxed)
         history.extend(stats["residual_history"])
         d_n, lam_n, ev, solves = _tracked(
             attempts, "fallback", s, eq, energies,
             lambda: _increment(eq, d_r, lam_r, s, solver, history, energies))
     except ArithmeticError as exc:
-        if not relaxed and attempts is not None:
-            attempts.append(Attempt(float(s), "fallback",
-                                    float(getattr(eq.problem.model, "smoothing", 0.0)),
-                                    0, False))
+        if attempts is not None:
+            if relaxed is None:
+                attempts.append(Attempt(float(s), "fallback",
+                                        float(getattr(eq.problem.model, "smoothing", 0.0)),
+                                        0, False))
+            else:               # relaxed, but the polish failed: its state was not kept
+                where = max(k for k, a in enumerate(attempts) if a is relaxed)
+                attempts[where] = attrs.evolve(relaxed, converged=False)
         raise IterationsFailed(f"{failure}; then dynamic relaxation: {exc}",
                                failure.state) from None
     return d_n, lam_n, ev, solves
