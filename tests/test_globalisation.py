@@ -318,6 +318,12 @@ def reaction_and_energy(problem, step):
     return force, eq.evaluate(d, step.multipliers, step.load_factor).potential
 
 
+def strained_failure(d, lam) -> newton.IterationsFailed:
+    """A forced Newton failure whose last iterate is strained: its strain sets the first
+    smoothing band of the continuation."""
+    return newton.IterationsFailed("forced", (d + 0.01 * np.sin(np.arange(len(d))), lam))
+
+
 def test_continuation_rescues_an_increment_the_exact_energy_fails(monkeypatch):
     """When the exact energy's iterations fail, the increment is solved through smoothed
     energies and ends exact: the reactions and the potential equal the plain solve's (the
@@ -331,7 +337,7 @@ def test_continuation_rescues_an_increment_the_exact_energy_fails(monkeypatch):
         calls.append(eq.problem.model.smoothing)
         if len(calls) == 1:
             # a strained last iterate: its strain sets the first smoothing band
-            raise newton.IterationsFailed("forced", (d + 0.01 * np.sin(np.arange(len(d))), lam))
+            raise strained_failure(d, lam)
         return original(eq, d, lam, s, solver, history, energies)
 
     from tensionfield.solution import dynamic_relaxation
@@ -632,8 +638,7 @@ def test_a_continuation_that_fails_further_down_keeps_none_of_its_levels(monkeyp
             at_full.append(eq.problem.model.smoothing)
             if len(at_full) in (1, 3):
                 # the exact attempt, then the second level (after the first converged)
-                raise newton.IterationsFailed(
-                    "forced", (d + 0.01 * np.sin(np.arange(len(d))), lam))
+                raise strained_failure(d, lam)
         return original(eq, d, lam, s, solver, history, energies)
 
     from tensionfield.solution import dynamic_relaxation
@@ -669,7 +674,7 @@ def test_the_fallback_comes_after_the_first_cut_back_and_at_the_last_attempt(mon
         if eq.problem.model.smoothing > 0.0:
             smoothed.append(s)
         # a strained last iterate: its strain sets the first smoothing band
-        raise newton.IterationsFailed("forced", (d + 0.01 * np.sin(np.arange(len(d))), lam))
+        raise strained_failure(d, lam)
 
     def recording(eq, projection, d, lam, s, *args, **kwargs):
         relaxed.append(s)

@@ -663,13 +663,18 @@ def _strain_scale(eq: Equilibrium, d) -> float:
 SOLVE_FAILURES = (ArithmeticError, SolverError)
 
 
+def _smoothing(eq: Equilibrium) -> float:
+    """The smoothing width the model solves with now (0 for a model without one)."""
+    return float(getattr(eq.problem.model, "smoothing", 0.0))
+
+
 def _tracked(attempts, stage: str, s: float, eq: Equilibrium, energies, solve):
     """``solve()`` (a Newton solve of the increment at ``s``), recorded in ``attempts`` as an
     :class:`Attempt` whether it converged or failed (``attempts`` None: not recorded), with the
     model's smoothing width at the time.  Its solves are the corrections it appended to
     ``energies``, as a step counts them."""
     spent = len(energies)
-    smoothing = float(getattr(eq.problem.model, "smoothing", 0.0))
+    smoothing = _smoothing(eq)
     try:
         result = solve()
     except SOLVE_FAILURES:
@@ -756,8 +761,7 @@ def _fall_back(eq: Equilibrium, d, lam, s, solver, history, energies, failure,
         d_r, lam_r, ev, _, stats = relax_increment(
             eq, eq.projection, d, lam, s, FALLBACK_TOLERANCE, iterations, "reset", None,
             eq.timings)
-        relaxed = Attempt(float(s), "fallback",       # time steps, no linear solve
-                          float(getattr(eq.problem.model, "smoothing", 0.0)))
+        relaxed = Attempt(float(s), "fallback", _smoothing(eq))    # time steps, no solve
         if attempts is not None:
             attempts.append(relaxed)
         history.extend(stats["residual_history"])
@@ -767,9 +771,7 @@ def _fall_back(eq: Equilibrium, d, lam, s, solver, history, energies, failure,
     except ArithmeticError as exc:
         if attempts is not None:
             if relaxed is None:
-                attempts.append(Attempt(float(s), "fallback",
-                                        float(getattr(eq.problem.model, "smoothing", 0.0)),
-                                        0, False))
+                attempts.append(Attempt(float(s), "fallback", _smoothing(eq), 0, False))
             else:               # relaxed, but the polish failed: its state was not kept
                 where = max(k for k, a in enumerate(attempts) if a is relaxed)
                 attempts[where] = attrs.evolve(relaxed, converged=False)
