@@ -7,10 +7,15 @@ component ``iJ``; ``(B c)_(q,iJ) = ∂u_i/∂X_J(x_q)``) the tangent is ``K = B�
 ``W A B`` has the fixed pattern of ``B`` widened to both displacement components and is filled
 by one einsum; the product and the summation of duplicates run in scipy's compiled sparse
 matmul.  (Scattering per-point dense blocks through COO was an order of magnitude slower for
-mesh-free supports of 20–60 nodes.)
+mesh-free supports of 20–60 nodes.)  With numba installed (the default ``backend = "auto"``) the
+tangent is instead filled by a compiled loop into the node-pair pattern built once
+(:mod:`tensionfield.physics.compiled`; 4-5x faster at 140 nodes per point, ERKM's cubic
+reproduction); the sparse product stays as the reference (``backend = "numpy"``).
 """
 
 from __future__ import annotations
+
+import importlib.util
 
 import numpy as np
 import scipy.sparse as sp
@@ -45,12 +50,41 @@ def load_vector(shape: ShapeFunctions, forces: np.ndarray) -> np.ndarray:
     return np.bincount(rows, weights=local.ravel(), minlength=2 * shape.n_dofs)
 
 
+def node_pattern(indices: np.ndarray, gradients: np.ndarray, weights: np.ndarray,
+                 n_nodes: int) -> sp.csr_array:
+    """The node pairs that share a point's support: ``Sᵀ S`` of the point-node incidence ``S``
+    (ones where a shape function's gradient is non-zero at a point of non-zero weight: padding,
+    a gradient that vanishes there and a point of no weight couple nothing), CSR with sorted
+    columns."""
+    n, k = indices.shape
+    live = (gradients != 0.0).any(axis=-1) & (weights != 0.0)[:, None]
+    incidence = sp.csr_array((live.reshape(-1).astype(float),
+                              indices.reshape(-1).astype(np.int64),
+                              np.arange(0, n * k + 1, k)), shape=(n, n_nodes))
+    incidence.eliminate_zeros()
+    pattern = (incidence.T @ incidence).tocsr()
+    pattern.sum_duplicates()
+    pattern.sort_indices()
+    return pattern
+
+
+#: tangent assembly: ``numba`` (the compiled loop), ``numpy`` (the sparse product, the
+#: reference), ``auto`` (numba if installed)
+ASSEMBLY_BACKENDS = ("auto", "numba", "numpy")
+
+
 class Assembler:
     """Internal force and tangent over one quadrature rule, with the sparse structure cached."""
 
-    def __init__(self, shape: ShapeFunctions, weights: np.ndarray):
+    def __init__(self, shape: ShapeFunctions, weights: np.ndarray, backend: str = "auto"):
         if shape.gradients is None:
             raise ValueError("assembly needs shape-function gradients")
+        if backend not in ASSEMBLY_BACKENDS:
+            raise ValueError(f"assembly backend must be one of {', '.join(ASSEMBLY_BACKENDS)}, "
+                             f"got {backend!r}")
+        if backend == "auto":
+            backend = "numba" if importlib.util.find_spec("numba") is not None else "numpy"
+        self.backend = backend
         self.shape = shape
         self.weights = np.asarray(weights, dtype=float)
         n, k = shape.indices.shape
@@ -70,6 +104,13 @@ class Assembler:
             (n, 4, k, 2)).reshape(-1).astype(index)
         self._wab_indptr = np.arange(0, 4 * n * 2 * k + 1, 2 * k, dtype=index)
         self._n = n
+        if backend == "numba":
+            pattern = node_pattern(shape.indices, shape.gradients, self.weights, shape.n_dofs)
+            self._block_indptr = pattern.indptr.astype(np.int64)
+            self._block_columns = pattern.indices.astype(np.int64)
+            self._support_order = np.argsort(shape.indices, axis=1, kind="stable")
+            self._indices = np.ascontiguousarray(shape.indices, dtype=np.int64)
+            self._gradients = np.ascontiguousarray(shape.gradients, dtype=float)
 
     def internal_force(self, membrane_force: np.ndarray) -> np.ndarray:
         """``f_(I,i) = Σ_q w_q P_iJ(q) ∂_J Ψ_I(x_q)``, flat, length ``2 n_dofs``."""
@@ -130,6 +171,16 @@ class Assembler:
 
     def _pointwise_tangent(self, tangent: np.ndarray) -> sp.csr_array:
         n = self._n
+        if self.backend == "numba":
+            from .compiled import tangent_blocks
+            weighted = np.ascontiguousarray(
+                (np.asarray(tangent) * self.weights[:, None, None, None, None]).reshape(
+                    n, 2, 2, 2, 2))
+            blocks = np.zeros((len(self._block_columns), 2, 2))
+            tangent_blocks(self._indices, self._support_order, self._gradients, self.weights, weighted,
+                           self._block_indptr, self._block_columns, blocks)
+            return sp.bsr_array((blocks, self._block_columns, self._block_indptr),
+                                shape=(self.size, self.size)).tocsr()
         wa = (np.asarray(tangent) * self.weights[:, None, None, None, None]).reshape(n, 4, 2, 2)
         data = np.einsum("qmkL,qaL->qmak", wa, self.shape.gradients)
         wab = sp.csr_array((data.reshape(-1), self._wab_indices, self._wab_indptr),

@@ -1,0 +1,68 @@
+"""Compiled (numba) assembly of the pointwise tangent into a fixed block pattern.
+
+:meth:`tensionfield.physics.assembly.Assembler.tangent` forms ``K = Bᵀ (W A B)`` with scipy's
+sparse product (the reference).  That product runs two passes (size, then values) through a
+sparse accumulator for every row, and it is what a Newton iteration with wide mesh-free
+supports spends its time on: ERKM's cubic reproduction on the corpus' sheared rectangle keeps
+140 nodes per point, and the product took 87 % of the solve (0.88 s per tangent for 936 dofs).
+No sparse library offers "add dense element blocks into a known pattern" for arbitrary per-point
+supports, so the loop is written here: the node-pair pattern is built once
+(:func:`tensionfield.physics.assembly.node_pattern`), and each point adds its ``2 x 2`` blocks
+``Σ_JL ∂_J Ψ_a A_iJkL ∂_L Ψ_b`` at positions found by one merge walk per row (each point's
+support visited in ascending node order).  ``studies/benchmarks/assembly.py`` measures it
+against the reference; ``tests/test_assembly.py`` checks they agree.
+
+Functions here call no compiled function of another module (numba's on-disk cache is keyed on
+the source file of the function it holds).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+jit = numba.njit(cache=True, error_model="numpy", boundscheck=False)
+
+
+@jit
+def tangent_blocks(indices, order, gradients, weights, weighted, indptr, columns, out):
+    """``out[p, i, k] += Σ_q Σ_JL G[q,a,J] W_q A[q,i,J,k,L] G[q,b,L]`` for every point ``q``
+    and support pair ``(a, b)``, ``p`` the block of nodes ``(indices[q,a], indices[q,b])`` in
+    the CSR node pattern ``(indptr, columns)`` (sorted columns; it must hold every pair).
+
+    ``order[q]`` sorts ``indices[q]`` ascending; ``weighted`` is ``W_q A_q`` ``(n, 2,2,2,2)``;
+    ``out`` ``(nnz blocks, 2, 2)``, zeroed by the caller.  Points of zero weight, and entries
+    whose gradient is zero (padding; a gradient that vanishes at the point) as rows and as
+    columns, are skipped: they add nothing, and the pattern holds no pair for them.
+    """
+    n, k = indices.shape
+    ga = np.empty((k, 2, 2, 2))            # ga[a, i, kk, L] = Σ_J G[q,a,J] W A[q,i,J,kk,L]
+    for q in range(n):
+        if weights[q] == 0.0:
+            continue
+        for a in range(k):
+            g0 = gradients[q, a, 0]
+            g1 = gradients[q, a, 1]
+            for i in range(2):
+                for kk in range(2):
+                    for L in range(2):
+                        ga[a, i, kk, L] = (g0 * weighted[q, i, 0, kk, L]
+                                           + g1 * weighted[q, i, 1, kk, L])
+        for a in range(k):
+            if gradients[q, a, 0] == 0.0 and gradients[q, a, 1] == 0.0:
+                continue                      # padding, or a node whose gradient vanishes here
+            row = indices[q, a]
+            p = indptr[row]
+            for t in range(k):
+                b = order[q, t]
+                h0 = gradients[q, b, 0]
+                h1 = gradients[q, b, 1]
+                if h0 == 0.0 and h1 == 0.0:
+                    continue
+                col = indices[q, b]
+                while columns[p] < col:
+                    p += 1
+                out[p, 0, 0] += ga[a, 0, 0, 0] * h0 + ga[a, 0, 0, 1] * h1
+                out[p, 0, 1] += ga[a, 0, 1, 0] * h0 + ga[a, 0, 1, 1] * h1
+                out[p, 1, 0] += ga[a, 1, 0, 0] * h0 + ga[a, 1, 0, 1] * h1
+                out[p, 1, 1] += ga[a, 1, 1, 0] * h0 + ga[a, 1, 1, 1] * h1

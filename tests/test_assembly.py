@@ -1,0 +1,84 @@
+"""The tangent assembly: the compiled loop into the node-pair pattern is the sparse product
+``K = Bᵀ (W A B)`` (the reference), value for value and entry for entry, for every basis, and
+it is the derivative of the assembled internal force."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tensionfield.physics.assembly import Assembler, displacement_gradient
+from tensionfield.problem.config import load_config
+from tensionfield.solution.solver import build_problem
+
+pytest.importorskip("numba")
+
+APPROXIMANTS = {
+    "fem-1": {"type": "fem", "order": 1},
+    "fem-2": {"type": "fem", "order": 2},
+    "mls": {"type": "mls"},
+    "rkpm": {"type": "rkpm"},
+    "erkm": {"type": "erkm"},
+}
+
+
+def problem_with(approximant: dict):
+    return build_problem(load_config({
+        "geometry": {"kind": "polygon", "vertices": [[0, 0], [2, 0], [2, 1], [1, 0.6], [0, 1]]},
+        "nodes": {"spacing": 0.2, "layout": "scattered", "seed": 5},
+        "approximant": approximant,
+        "material": {"type": "linear-elastic", "youngs_modulus": 100.0, "poisson_ratio": 0.3},
+        "wrinkling": {"type": "slack-extended"},
+        "analysis": {"kinematics": "finite"},
+        "boundary": {"fixed": [{"on": {"edge": 0}}]},
+    }))
+
+
+@pytest.mark.parametrize("name", list(APPROXIMANTS))
+def test_compiled_tangent_is_the_sparse_product(name):
+    """A random, unsymmetric pointwise tangent (and some points of zero weight): the same
+    entries, the same pattern, values to round-off."""
+    problem = problem_with(APPROXIMANTS[name])
+    shape, weights = problem.rule.shape, problem.rule.weights.copy()
+    weights[::7] = 0.0
+    tangent = np.random.default_rng(1).standard_normal((len(weights), 2, 2, 2, 2))
+    reference = Assembler(shape, weights, backend="numpy").tangent(tangent)
+    compiled = Assembler(shape, weights, backend="numba").tangent(tangent)
+    assert compiled.has_sorted_indices
+    reference.sort_indices()
+    assert np.array_equal(compiled.indptr, reference.indptr)
+    assert np.array_equal(compiled.indices, reference.indices)
+    scale = np.abs(reference.data).max()
+    assert np.abs(compiled.data - reference.data).max() <= 1e-13 * scale
+
+
+@pytest.mark.parametrize("name", ["fem-2", "erkm"])
+def test_compiled_tangent_is_the_derivative_of_the_internal_force(name):
+    """``K v = d/dt f_int(d + t v)`` at a random strained, partly wrinkled state (central
+    differences; the relaxed law is smooth away from its state boundaries)."""
+    problem = problem_with(APPROXIMANTS[name])
+    assert problem.assembler.backend == "numba"
+    rng = np.random.default_rng(2)
+    # random coefficients: strains of either sign, taut and wrinkled points
+    coefficients = 0.02 * rng.standard_normal(2 * problem.approximant.n_dofs)
+    v = rng.standard_normal(coefficients.shape)
+
+    def force(c):
+        F = np.eye(2) + displacement_gradient(problem.rule.shape, c.reshape(-1, 2))
+        response = problem.model.evaluate(F, cells=problem.rule.cells,
+                                          weights=problem.rule.weights)
+        return problem.assembler.internal_force(response.membrane_force), response
+
+    _, response = force(coefficients)
+    states = np.bincount(np.asarray(response.fields["state"].values).ravel(), minlength=3)
+    assert states[0] > 0 and states[1] > 0, states
+    K = problem.assembler.tangent(response.tangent, response.cell_tangent)
+    h = 1e-6
+    difference = (force(coefficients + h * v)[0] - force(coefficients - h * v)[0]) / (2 * h)
+    assert np.linalg.norm(K @ v - difference) <= 1e-6 * np.linalg.norm(difference)
+
+
+def test_an_unknown_backend_is_refused():
+    problem = problem_with(APPROXIMANTS["fem-1"])
+    with pytest.raises(ValueError, match="backend must be one of"):
+        Assembler(problem.rule.shape, problem.rule.weights, backend="cuda")
