@@ -6,8 +6,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from tensionfield.physics.assembly import Assembler, displacement_gradient
+from tensionfield.physics.constitutive import CellTangent
 from tensionfield.problem.config import load_config
 from tensionfield.solution.solver import build_problem
 
@@ -22,13 +24,13 @@ APPROXIMANTS = {
 }
 
 
-def problem_with(approximant: dict):
+def problem_with(approximant: dict, wrinkling: str = "slack-extended"):
     return build_problem(load_config({
         "geometry": {"kind": "polygon", "vertices": [[0, 0], [2, 0], [2, 1], [1, 0.6], [0, 1]]},
         "nodes": {"spacing": 0.2, "layout": "scattered", "seed": 5},
         "approximant": approximant,
         "material": {"type": "linear-elastic", "youngs_modulus": 100.0, "poisson_ratio": 0.3},
-        "wrinkling": {"type": "slack-extended"},
+        "wrinkling": {"type": wrinkling},
         "analysis": {"kinematics": "finite"},
         "boundary": {"fixed": [{"on": {"edge": 0}}]},
     }))
@@ -52,11 +54,39 @@ def test_compiled_tangent_is_the_sparse_product(name):
     assert np.abs(compiled.data - reference.data).max() <= 1e-13 * scale
 
 
+@pytest.mark.parametrize("name", list(APPROXIMANTS))
+def test_compiled_cell_tangent_is_the_sparse_product(name):
+    """Roddeman's cell coupling ``Σ_c W_c Ḡ_cᵀ ΔC_c Ḡ_c`` with random moduli (a third of the
+    cells taut: none), deformation gradients and zero-weight points, plus a pointwise part:
+    the reference's entries to round-off, in a pattern that holds them all."""
+    problem = problem_with(APPROXIMANTS[name], "roddeman")
+    shape, weights = problem.rule.shape, problem.rule.weights.copy()
+    weights[::7] = 0.0
+    rng = np.random.default_rng(3)
+    n = len(weights)
+    cells = np.asarray(problem.rule.cells)
+    m = int(cells.max()) + 1
+    moduli = rng.standard_normal((m, 2, 2, 2, 2))
+    moduli[::3] = 0.0
+    cell = CellTangent(cells, moduli, np.eye(2) + 0.2 * rng.standard_normal((n, 2, 2)))
+    tangent = rng.standard_normal((n, 2, 2, 2, 2))
+    reference = Assembler(shape, weights, backend="numpy").tangent(tangent, cell)
+    compiled = Assembler(shape, weights, backend="numba").tangent(tangent, cell)
+    assert compiled.has_sorted_indices
+    scale = np.abs(reference.data).max()
+    assert abs(compiled - reference).max() <= 1e-13 * scale
+    # every entry of the reference is in the compiled pattern
+    structural = sp.csr_array((np.ones(compiled.nnz), compiled.indices, compiled.indptr),
+                              shape=compiled.shape)
+    assert (abs(reference) > 0).multiply(structural).nnz == (abs(reference) > 0).nnz
+
+
 @pytest.mark.parametrize("name", ["fem-2", "erkm"])
-def test_compiled_tangent_is_the_derivative_of_the_internal_force(name):
+@pytest.mark.parametrize("wrinkling", ["slack-extended", "roddeman"])
+def test_compiled_tangent_is_the_derivative_of_the_internal_force(name, wrinkling):
     """``K v = d/dt f_int(d + t v)`` at a random strained, partly wrinkled state (central
     differences; the relaxed law is smooth away from its state boundaries)."""
-    problem = problem_with(APPROXIMANTS[name])
+    problem = problem_with(APPROXIMANTS[name], wrinkling)
     assert problem.assembler.backend == "numba"
     rng = np.random.default_rng(2)
     # random coefficients: strains of either sign, taut and wrinkled points

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import importlib.util
 
+import attrs
 import numpy as np
 import scipy.sparse as sp
 
@@ -66,6 +67,49 @@ def node_pattern(indices: np.ndarray, gradients: np.ndarray, weights: np.ndarray
     pattern.sum_duplicates()
     pattern.sort_indices()
     return pattern
+
+
+@attrs.frozen(eq=False)
+class CellLayout:
+    """What the compiled cell tangent needs of a fixed assignment of points to cells: the
+    points of each cell (``cell_points[cell_ptr[c]:cell_ptr[c+1]]``), the nodes whose gradient
+    is non-zero at one of them (``union_nodes[union_ptr[c]:union_ptr[c+1]]``, ascending), the
+    place of each support entry among its cell's nodes (``slots``, -1 where the gradient is
+    zero or the point takes no part) and the node-pair pattern of the cells (``indptr``,
+    ``columns``), which holds the pointwise pattern."""
+
+    cells: np.ndarray
+    cell_ptr: np.ndarray
+    cell_points: np.ndarray
+    union_ptr: np.ndarray
+    union_nodes: np.ndarray
+    slots: np.ndarray
+    indptr: np.ndarray
+    columns: np.ndarray
+
+    @classmethod
+    def build(cls, cells, indices, gradients, coupled, n_nodes: int) -> "CellLayout":
+        """``coupled``: the points that take part (of non-zero weight, or with a share of the
+        mean of a cell of non-zero area); the others add nothing, pointwise or by their cell."""
+        cells = np.asarray(cells, dtype=np.int64).copy()
+        m = int(cells.max(initial=-1)) + 1
+        n, k = indices.shape
+        cell_points = np.argsort(cells, kind="stable")
+        cell_ptr = np.concatenate([[0], np.cumsum(np.bincount(cells, minlength=m))])
+        live = (gradients != 0.0).any(axis=-1) & np.asarray(coupled, dtype=bool)[:, None]
+        keys = (cells[:, None] * n_nodes + indices)[live]
+        pairs, inverse = np.unique(keys, return_inverse=True)
+        pair_cell, union_nodes = np.divmod(pairs, n_nodes)
+        union_ptr = np.concatenate([[0], np.cumsum(np.bincount(pair_cell, minlength=m))])
+        slots = np.full((n, k), -1, dtype=np.int64)
+        slots[live] = inverse.reshape(-1) - union_ptr[cells[:, None].repeat(k, 1)[live]]
+        incidence = sp.csr_array((np.ones(len(pairs)), union_nodes, union_ptr),
+                                 shape=(m, n_nodes))
+        pattern = (incidence.T @ incidence).tocsr()
+        pattern.sort_indices()
+        return cls(cells, cell_ptr.astype(np.int64), cell_points.astype(np.int64),
+                   union_ptr.astype(np.int64), union_nodes.astype(np.int64), slots,
+                   pattern.indptr.astype(np.int64), pattern.indices.astype(np.int64))
 
 
 #: tangent assembly: ``numba`` (the compiled loop), ``numpy`` (the sparse product, the
@@ -127,11 +171,72 @@ class Assembler:
                 ) -> sp.csr_array:
         """``K_(I,i)(K,k) = Σ_q w_q ∂_J Ψ_I A_iJkL ∂_L Ψ_K``, CSR ``(2 n_dofs)²``, plus the
         coupling of the points of each cell if the model returns one (:class:`CellTangent`)."""
+        if cell_tangent is not None and self.backend == "numba":
+            return self._compiled_tangent(tangent, cell_tangent)
         out = self._pointwise_tangent(tangent)
         if cell_tangent is not None:
             out = (out + self._cell_tangent(cell_tangent)).tocsr()
             out.sum_duplicates()
         return out
+
+    def _compiled_tangent(self, tangent, cell: CellTangent) -> sp.csr_array:
+        """Pointwise and cell parts filled into the cell pattern (which holds the pointwise
+        one: every point lies in a cell) by the compiled loops."""
+        from .compiled import cell_tangent_blocks, tangent_blocks
+        m = len(cell.moduli)
+        area, share = self._cell_shares(np.asarray(cell.cells), m)
+        layout = self._cell_layout(np.asarray(cell.cells), (self.weights != 0.0)
+                                   | ((share != 0.0) & (area[np.asarray(cell.cells)] != 0.0)))
+        cells = np.asarray(cell.cells)
+        moduli = np.asarray(cell.moduli, dtype=float).reshape(m, 2, 2, 2, 2)
+        F = np.asarray(cell.deformation_gradient, dtype=float)
+        # a cell of one point (mesh-free rules: every point its own cell) has Ḡ_c = L_q B_q and
+        # W_c = w_q: its term is pointwise, w_q Bᵀ (Lᵀ ΔC L) B, and joins the pointwise tangent
+        single = np.bincount(cells, minlength=m)[cells] == 1
+        tangent = np.asarray(tangent, dtype=float)
+        if single.any():
+            eye = np.eye(2)
+            strain_map = 0.5 * (np.einsum("qkI,JL->qIJkL", F[single], eye)
+                                + np.einsum("qkJ,IL->qIJkL", F[single], eye))
+            tangent = tangent.copy()
+            tangent[single] += np.einsum("qIJkL,qIJMN,qMNpR->qkLpR", strain_map,
+                                         moduli[cells[single]], strain_map, optimize=True)
+            moduli = moduli.copy()
+            moduli[cells[single]] = 0.0
+        blocks = np.zeros((len(layout.columns), 2, 2))
+        tangent_blocks(self._indices, self._support_order, self._gradients, self.weights,
+                       self._weighted(tangent), layout.indptr, layout.columns, blocks)
+        moduli = np.ascontiguousarray(area[:, None, None] * moduli.reshape(m, 4, 4))
+        cell_tangent_blocks(layout.cell_ptr, layout.cell_points, layout.union_ptr,
+                            layout.union_nodes, layout.slots, self._gradients, share,
+                            np.ascontiguousarray(F), moduli, layout.indptr, layout.columns, blocks)
+        return sp.bsr_array((blocks, layout.columns, layout.indptr),
+                            shape=(self.size, self.size)).tocsr()
+
+    def _weighted(self, tangent) -> np.ndarray:
+        return np.ascontiguousarray((np.asarray(tangent, dtype=float)
+                                     * self.weights[:, None, None, None, None]).reshape(
+                                         self._n, 2, 2, 2, 2))
+
+    def _cell_layout(self, cells: np.ndarray, coupled: np.ndarray) -> CellLayout:
+        """The points of each cell, the nodes each cell couples and the node-pair pattern
+        they make, built at the first cell tangent and kept while the cells are the same."""
+        layout = getattr(self, "_layout", None)
+        if layout is not None and np.array_equal(layout.cells, cells):
+            return layout
+        self._layout = layout = CellLayout.build(cells, self._indices, self._gradients, coupled,
+                                                 self.shape.n_dofs)
+        return layout
+
+    def _cell_shares(self, local: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray]:
+        """The cell areas ``W_c`` and each point's share ``w_q / W_c`` of its cell's mean (the
+        plain mean in a cell of no area)."""
+        area = np.bincount(local, weights=self.weights, minlength=m)
+        count = np.bincount(local, minlength=m)
+        empty = area[local] <= 0            # zero-weight cells: the plain mean of their points
+        share = np.where(empty, 1.0 / np.maximum(count[local], 1),
+                         self.weights / np.where(empty, 1.0, area[local]))
+        return area, share
 
     def _cell_tangent(self, cell: CellTangent) -> sp.csr_array:
         """``Σ_c W_c Ḡ_cᵀ ΔC_c Ḡ_c`` (see :meth:`cell_strain_operator`): sparse products only."""
@@ -153,15 +258,11 @@ class Assembler:
         the cell areas ``W_c``."""
         n, m = self._n, len(cell.moduli)
         local = np.asarray(cell.cells)
-        area = np.bincount(local, weights=self.weights, minlength=m)
+        area, share = self._cell_shares(local, m)
         F = np.asarray(cell.deformation_gradient)
         eye = np.eye(2)
         strain_map = 0.5 * (np.einsum("qkI,JL->qIJkL", F, eye)
                             + np.einsum("qkJ,IL->qIJkL", F, eye))
-        count = np.bincount(local, minlength=m)
-        empty = area[local] <= 0            # zero-weight cells: the plain mean of their points
-        share = np.where(empty, 1.0 / np.maximum(count[local], 1),
-                         self.weights / np.where(empty, 1.0, area[local]))
         values = share[:, None, None] * strain_map.reshape(n, 4, 4)
         four = np.arange(4)
         rows = np.broadcast_to(4 * local[:, None, None] + four[None, :, None], (n, 4, 4))
@@ -173,12 +274,9 @@ class Assembler:
         n = self._n
         if self.backend == "numba":
             from .compiled import tangent_blocks
-            weighted = np.ascontiguousarray(
-                (np.asarray(tangent) * self.weights[:, None, None, None, None]).reshape(
-                    n, 2, 2, 2, 2))
             blocks = np.zeros((len(self._block_columns), 2, 2))
-            tangent_blocks(self._indices, self._support_order, self._gradients, self.weights, weighted,
-                           self._block_indptr, self._block_columns, blocks)
+            tangent_blocks(self._indices, self._support_order, self._gradients, self.weights,
+                           self._weighted(tangent), self._block_indptr, self._block_columns, blocks)
             return sp.bsr_array((blocks, self._block_columns, self._block_indptr),
                                 shape=(self.size, self.size)).tocsr()
         wa = (np.asarray(tangent) * self.weights[:, None, None, None, None]).reshape(n, 4, 2, 2)

@@ -66,3 +66,73 @@ def tangent_blocks(indices, order, gradients, weights, weighted, indptr, columns
                 out[p, 0, 1] += ga[a, 0, 1, 0] * h0 + ga[a, 0, 1, 1] * h1
                 out[p, 1, 0] += ga[a, 1, 0, 0] * h0 + ga[a, 1, 0, 1] * h1
                 out[p, 1, 1] += ga[a, 1, 1, 0] * h0 + ga[a, 1, 1, 1] * h1
+
+
+@jit
+def cell_tangent_blocks(cell_ptr, cell_points, union_ptr, union_nodes, slots, gradients,
+                        share, deformation_gradient, weighted_moduli, indptr, columns, out):
+    """``out[p] += Σ_c Ḡ_cᵀ (W_c ΔC_c) Ḡ_c`` in ``2 x 2`` node blocks: the cell coupling of
+    :meth:`tensionfield.physics.assembly.Assembler.cell_strain_operator`, cell by cell.
+
+    Cell ``c`` holds the points ``cell_points[cell_ptr[c]:cell_ptr[c+1]]`` and couples the nodes
+    ``union_nodes[union_ptr[c]:union_ptr[c+1]]`` (ascending); ``slots[q, a]`` is the place of
+    point ``q``'s support entry ``a`` in its cell's nodes (-1: skipped, zero gradient).
+    ``Ḡ_c[IJ, u, i] = Σ_q share_q ½ (F_q[i,I] ∂_J Ψ_u + F_q[i,J] ∂_I Ψ_u)``;
+    ``weighted_moduli[c]`` is ``W_c ΔC_c`` ``(4, 4)``.  The pattern must hold every pair of a
+    cell's nodes.
+    """
+    m = cell_ptr.shape[0] - 1
+    k = slots.shape[1]
+    for c in range(m):
+        start = union_ptr[c]
+        size = union_ptr[c + 1] - start
+        if size == 0:
+            continue
+        moduli = weighted_moduli[c]
+        nonzero = False
+        for r in range(4):
+            for t in range(4):
+                if moduli[r, t] != 0.0:
+                    nonzero = True
+        if not nonzero:
+            continue                         # a taut cell: no relaxation term
+        gbar = np.zeros((4, size, 2))
+        for j in range(cell_ptr[c], cell_ptr[c + 1]):
+            q = cell_points[j]
+            s = share[q]
+            if s == 0.0:
+                continue
+            for a in range(k):
+                u = slots[q, a]
+                if u < 0:
+                    continue
+                g0 = gradients[q, a, 0]
+                g1 = gradients[q, a, 1]
+                for i in range(2):
+                    f0 = deformation_gradient[q, i, 0]
+                    f1 = deformation_gradient[q, i, 1]
+                    gbar[0, u, i] += s * f0 * g0                       # IJ = 00
+                    gbar[1, u, i] += s * 0.5 * (f0 * g1 + f1 * g0)     # IJ = 01
+                    gbar[2, u, i] += s * 0.5 * (f1 * g0 + f0 * g1)     # IJ = 10
+                    gbar[3, u, i] += s * f1 * g1                       # IJ = 11
+        gm = np.zeros((4, size, 2))           # gm[IJ, u, k] = Σ_MN (W ΔC)[IJ, MN] Ḡ[MN, u, k]
+        for r in range(4):
+            for t in range(4):
+                w = moduli[r, t]
+                if w != 0.0:
+                    for u in range(size):
+                        gm[r, u, 0] += w * gbar[t, u, 0]
+                        gm[r, u, 1] += w * gbar[t, u, 1]
+        for ua in range(size):
+            row = union_nodes[start + ua]
+            p = indptr[row]
+            for ub in range(size):
+                col = union_nodes[start + ub]
+                while columns[p] < col:
+                    p += 1
+                for i in range(2):
+                    for kk in range(2):
+                        out[p, i, kk] += (gbar[0, ua, i] * gm[0, ub, kk]
+                                          + gbar[1, ua, i] * gm[1, ub, kk]
+                                          + gbar[2, ua, i] * gm[2, ub, kk]
+                                          + gbar[3, ua, i] * gm[3, ub, kk])
