@@ -2,6 +2,7 @@
 
 constitutive  the ``ConstitutiveModel`` interface and the linear-elastic plane-stress membrane
 assembly      vectorised assembly of the weak form over a quadrature rule
+compiled      the compiled (numba) loops that fill the tangent into its node-pair pattern
 loads         point forces, edge tractions and body forces as consistent nodal vectors
 boundary      essential boundary conditions as constraint rows (multipliers or penalty)
 nitsche       Nitsche's method for essential conditions on boundary edges
