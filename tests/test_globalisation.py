@@ -627,6 +627,37 @@ def test_an_exact_step_past_its_solve_budget_is_regularised_and_says_so(monkeypa
         .residual_stiffness == 0.0
 
 
+def test_an_attempt_after_a_stalled_one_starts_from_the_configured_gain(monkeypatch):
+    """A failed attempt that stalled with its gain at GAIN_MAX (its steps shrunk to nothing)
+    leaves the next attempt (the continuation's first level) the configured damping, not
+    GAIN_MAX, which it would need 13 good corrections to come down from."""
+    calls, first_gains = [], []
+    original = newton._increment
+    original_shift = newton._shift
+
+    def stalling_first(eq, d, lam, s, solver, history, energies):
+        calls.append(s)
+        if len(calls) == 1:
+            eq.gain = newton.GAIN_MAX
+            raise strained_failure(d, lam)
+        first_gains.append(None)
+        return original(eq, d, lam, s, solver, history, energies)
+
+    def shift(eq, ev, solver, first):
+        if first_gains and first_gains[-1] is None:
+            first_gains[-1] = eq.gain
+        return original_shift(eq, ev, solver, first)
+
+    monkeypatch.setattr(newton, "_increment", stalling_first)
+    monkeypatch.setattr(newton, "_shift", shift)
+    problem = sheet({"type": "fem"}, spacing=0.1, steps=1, residual_stiffness=0.0)
+    step = solve(problem).steps[-1]
+    assert step.load_factor == 1.0
+    assert [a.stage for a in step.attempts][:2] == ["exact", "continuation"]
+    damping = problem.config["solver"]["damping"]
+    assert first_gains and all(g <= damping for g in first_gains), first_gains
+
+
 def test_a_continuation_that_fails_further_down_keeps_none_of_its_levels(monkeypatch):
     """The continuation's last level fails (forced): its levels before it are recorded as not
     kept, their solves among the step's failed ones; the cut-back then converges."""

@@ -209,7 +209,8 @@ class Equilibrium:
         #: by any other
         self.prepared = None
         #: Levenberg–Marquardt gain θ (the shift is θ r K0, r the relative residual), adapted
-        #: by the ratio of actual to predicted energy decrease and carried between increments
+        #: by the ratio of actual to predicted energy decrease and carried between increments,
+        #: at most ``[solver] damping`` at an increment's start (:func:`_increment`)
         self.gain = float(problem.config["solver"]["damping"])
         self.factorisations = self.reuses = 0
         self.factor_time = self.solve_time = 0.0
@@ -562,6 +563,13 @@ def _increment(eq: Equilibrium, d, lam, s, solver, history, energies):
     """
     n = eq.n
     linear = eq.problem.model.is_linear
+    # an attempt starts with a gain no larger than the configured one: a gain grown by the
+    # attempt before (one that failed, stalled at GAIN_MAX) says nothing about this one, which
+    # starts from another state or with another energy, and coming down from GAIN_MAX by
+    # GAIN_DOWN per good correction took 13 solves of tiny steps (corpus 01 with ERKM at full
+    # spacing, the continuation after the failed exact attempt; 15 % fewer solves over corpus
+    # 01, 02, 03, 11 and 12 with P1 at full spacing)
+    eq.gain = min(eq.gain, float(solver["damping"]))
     ev = eq.evaluate(d, lam, s)
     start_potential = ev.potential
     first_energy = None
