@@ -140,3 +140,41 @@ def test_a_run_repeats_exactly_whatever_the_clock(monkeypatch):
         [(s.iterations, s.factorisations, s.residual_stiffness) for s in second]
     for a, b in zip(first, second):
         np.testing.assert_array_equal(a.coefficients, b.coefficients)
+
+
+def load_variants_script():
+    path = ROOT / "studies" / "robustness" / "compare_variants.py"
+    spec = importlib.util.spec_from_file_location("compare_variants", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_solver_variants_run_side_by_side_and_leave_the_defaults(capsys):
+    """Two variants of one coarse case in one process: a config override (fewer steps) and
+    a Newton constant; the counts differ where the setting matters, and the module's constant
+    is back to its value afterwards."""
+    import tensionfield.solution.newton as newton
+
+    script = load_variants_script()
+    before = newton.GAIN_DOWN
+    script.main(["--quick", "--problems", "04", "--bases", "P1", "--wrinkling",
+                 "slack-extended", "--variant", "default:",
+                 "--variant", "two:solver.steps=2,newton.GAIN_DOWN=0.5"])
+    out = capsys.readouterr().out
+    assert newton.GAIN_DOWN == before
+    line = next(row for row in out.splitlines() if row.startswith("04_"))
+    default, two = line.split(" | ")[1:]
+    assert default.startswith("default: exact") and two.startswith("two: exact")
+    assert "default: 1/1 converged, 1 exact" in out and "two: 1/1 converged, 1 exact" in out
+    # five steps against two: different solve counts
+    assert default.split()[2] != two.split()[2]
+
+
+def test_a_variant_that_names_no_constant_is_refused():
+    script = load_variants_script()
+    with pytest.raises(SystemExit, match="not a numeric constant"):
+        script.main(["--quick", "--problems", "04", "--bases", "P1", "--wrinkling",
+                     "slack-extended", "--variant", "bad:newton.NO_SUCH=1"])
+    with pytest.raises(SystemExit, match="is not KEY=VALUE"):
+        script.parse_variant("bad:solver.steps")
