@@ -466,6 +466,8 @@ RATIO_GOOD, RATIO_POOR = 0.75, 0.25
 #: the smallest shift (relative to K0): keeps the system regular where a slack zone carries no
 #: stiffness (its points then follow their neighbours as the undeformed membrane would)
 SHIFT_FLOOR = 1e-10
+#: an increment's attempt starts with a gain of at most this multiple of ``[solver] damping``
+START_GAIN_RATIO = 1.0
 #: Armijo constant of the energy line search, and the most trial points it evaluates
 ARMIJO, LINE_SEARCH_TRIALS = 1e-4, 10
 
@@ -567,9 +569,12 @@ def _increment(eq: Equilibrium, d, lam, s, solver, history, energies):
     # attempt before (one that failed, stalled at GAIN_MAX) says nothing about this one, which
     # starts from another state or with another energy, and coming down from GAIN_MAX by
     # GAIN_DOWN per good correction took 13 solves of tiny steps (corpus 01 with ERKM at full
-    # spacing, the continuation after the failed exact attempt; 15 % fewer solves over corpus
-    # 01, 02, 03, 11 and 12 with P1 at full spacing)
-    eq.gain = min(eq.gain, float(solver["damping"]))
+    # spacing, the continuation after the failed exact attempt).  Measured against the carried
+    # gain (studies/robustness/compare_variants.py, START_GAIN_RATIO 1 against 1e20, one
+    # process): corpus 01, 02, 03, 11, 12 with P1 at full spacing 3 459 against 4 055 solves;
+    # the 60 slack-extended quick cases 194 against 240 s, 47 exact either way (03 with P2 and
+    # 12 with P1 become exact, 12 with MLS and RKPM regularised: that answer is not unique)
+    eq.gain = min(eq.gain, START_GAIN_RATIO * float(solver["damping"]))
     ev = eq.evaluate(d, lam, s)
     start_potential = ev.potential
     first_energy = None

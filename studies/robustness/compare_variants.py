@@ -57,7 +57,7 @@ def run(path: Path, basis: str, wrinkling: str, quick: bool, overrides, constant
     import numpy as np
 
     import tensionfield.solution.newton as newton
-    from tensionfield.errors import SolverError
+    from tensionfield.errors import SolverError, TensionfieldError
     from tensionfield.problem.config import load_config
     from tensionfield.solution.newton import IncrementFailed
     from tensionfield.solution.solver import build_problem, solve
@@ -71,15 +71,20 @@ def run(path: Path, basis: str, wrinkling: str, quick: bool, overrides, constant
         setattr(newton, name, type(current)(value))
     start = time.perf_counter()
     try:
-        problem = build_problem(load_config(
-            run_corpus.case_config(path, basis, wrinkling, quick, overrides=overrides),
-            base_dir=path.parent))
         try:
-            steps, status = solve(problem).steps, "converged"
-        except IncrementFailed as exc:
-            steps, status = exc.steps, "failed"
-        except (SolverError, ArithmeticError, np.linalg.LinAlgError):
-            steps, status = (), "failed"
+            problem = build_problem(load_config(
+                run_corpus.case_config(path, basis, wrinkling, quick, overrides=overrides),
+                base_dir=path.parent))
+        except TensionfieldError:
+            # the case cannot be set up (e.g. ERKM's degree on the strip's coarse nodes)
+            steps, status = (), "error"
+        else:
+            try:
+                steps, status = solve(problem).steps, "converged"
+            except IncrementFailed as exc:
+                steps, status = exc.steps, "failed"
+            except (SolverError, ArithmeticError, np.linalg.LinAlgError):
+                steps, status = (), "failed"
     finally:
         for name, value in saved.items():
             setattr(newton, name, value)
