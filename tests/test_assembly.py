@@ -112,3 +112,17 @@ def test_an_unknown_backend_is_refused():
     problem = problem_with(APPROXIMANTS["fem-1"])
     with pytest.raises(ValueError, match="backend must be one of"):
         Assembler(problem.rule.shape, problem.rule.weights, backend="cuda")
+
+
+def test_a_pattern_that_misses_a_pair_is_an_error_not_a_wrong_tangent():
+    """The compiled loop looks each node pair up in its pattern; a pattern without one (a
+    defect) raises instead of adding the block elsewhere."""
+    problem = problem_with(APPROXIMANTS["mls"])
+    assembler = Assembler(problem.rule.shape, problem.rule.weights, backend="numba")
+    tangent = np.random.default_rng(4).standard_normal((len(problem.rule.weights), 2, 2, 2, 2))
+    indptr, columns = assembler._block_indptr, assembler._block_columns
+    # drop the last pair of the first row
+    assembler._block_columns = np.delete(columns, indptr[1] - 1)
+    assembler._block_indptr = np.concatenate([indptr[:1], indptr[1:] - 1])
+    with pytest.raises(RuntimeError, match="missing from the pattern"):
+        assembler.tangent(tangent)

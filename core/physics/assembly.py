@@ -9,8 +9,8 @@ by one einsum; the product and the summation of duplicates run in scipy's compil
 matmul.  (Scattering per-point dense blocks through COO was an order of magnitude slower for
 mesh-free supports of 20–60 nodes.)  With numba installed (the default ``backend = "auto"``) the
 tangent is instead filled by a compiled loop into the node-pair pattern built once
-(:mod:`tensionfield.physics.compiled`; 4-5x faster at 140 nodes per point, ERKM's cubic
-reproduction); the sparse product stays as the reference (``backend = "numpy"``).
+(:mod:`tensionfield.physics.compiled`; 6-12x faster per tangent, ``studies/benchmarks/
+assembly.py``); the sparse product stays as the reference (``backend = "numpy"``).
 """
 
 from __future__ import annotations
@@ -112,6 +112,14 @@ class CellLayout:
                    pattern.indptr.astype(np.int64), pattern.indices.astype(np.int64))
 
 
+def _check_pattern(missing: int) -> None:
+    """The compiled loops found every node pair they add to in the pattern built for them."""
+    if missing:
+        raise RuntimeError(f"tangent assembly: {missing} node pairs are missing from the "
+                           f"pattern built for them (a defect of tensionfield, please report "
+                           f"it); backend = 'numpy' assembles without one")
+
+
 #: tangent assembly: ``numba`` (the compiled loop), ``numpy`` (the sparse product, the
 #: reference), ``auto`` (numba if installed)
 ASSEMBLY_BACKENDS = ("auto", "numba", "numpy")
@@ -183,11 +191,11 @@ class Assembler:
         """Pointwise and cell parts filled into the cell pattern (which holds the pointwise
         one: every point lies in a cell) by the compiled loops."""
         from .compiled import cell_tangent_blocks, tangent_blocks
-        m = len(cell.moduli)
-        area, share = self._cell_shares(np.asarray(cell.cells), m)
-        layout = self._cell_layout(np.asarray(cell.cells), (self.weights != 0.0)
-                                   | ((share != 0.0) & (area[np.asarray(cell.cells)] != 0.0)))
         cells = np.asarray(cell.cells)
+        m = len(cell.moduli)
+        area, share = self._cell_shares(cells, m)
+        layout = self._cell_layout(cells, (self.weights != 0.0)
+                                   | ((share != 0.0) & (area[cells] != 0.0)))
         moduli = np.asarray(cell.moduli, dtype=float).reshape(m, 2, 2, 2, 2)
         F = np.asarray(cell.deformation_gradient, dtype=float)
         # a cell of one point (mesh-free rules: every point its own cell) has Ḡ_c = L_q B_q and
@@ -204,12 +212,15 @@ class Assembler:
             moduli = moduli.copy()
             moduli[cells[single]] = 0.0
         blocks = np.zeros((len(layout.columns), 2, 2))
-        tangent_blocks(self._indices, self._support_order, self._gradients, self.weights,
-                       self._weighted(tangent), layout.indptr, layout.columns, blocks)
+        missing = tangent_blocks(self._indices, self._support_order, self._gradients,
+                                 self.weights, self._weighted(tangent), layout.indptr,
+                                 layout.columns, blocks)
         moduli = np.ascontiguousarray(area[:, None, None] * moduli.reshape(m, 4, 4))
-        cell_tangent_blocks(layout.cell_ptr, layout.cell_points, layout.union_ptr,
-                            layout.union_nodes, layout.slots, self._gradients, share,
-                            np.ascontiguousarray(F), moduli, layout.indptr, layout.columns, blocks)
+        missing += cell_tangent_blocks(layout.cell_ptr, layout.cell_points, layout.union_ptr,
+                                       layout.union_nodes, layout.slots, self._gradients, share,
+                                       np.ascontiguousarray(F), moduli, layout.indptr,
+                                       layout.columns, blocks)
+        _check_pattern(missing)
         return sp.bsr_array((blocks, layout.columns, layout.indptr),
                             shape=(self.size, self.size)).tocsr()
 
@@ -275,8 +286,9 @@ class Assembler:
         if self.backend == "numba":
             from .compiled import tangent_blocks
             blocks = np.zeros((len(self._block_columns), 2, 2))
-            tangent_blocks(self._indices, self._support_order, self._gradients, self.weights,
-                           self._weighted(tangent), self._block_indptr, self._block_columns, blocks)
+            _check_pattern(tangent_blocks(self._indices, self._support_order, self._gradients,
+                                          self.weights, self._weighted(tangent),
+                                          self._block_indptr, self._block_columns, blocks))
             return sp.bsr_array((blocks, self._block_columns, self._block_indptr),
                                 shape=(self.size, self.size)).tocsr()
         wa = (np.asarray(tangent) * self.weights[:, None, None, None, None]).reshape(n, 4, 2, 2)

@@ -33,9 +33,12 @@ def tangent_blocks(indices, order, gradients, weights, weighted, indptr, columns
     ``order[q]`` sorts ``indices[q]`` ascending; ``weighted`` is ``W_q A_q`` ``(n, 2,2,2,2)``;
     ``out`` ``(nnz blocks, 2, 2)``, zeroed by the caller.  Points of zero weight, and entries
     whose gradient is zero (padding; a gradient that vanishes at the point) as rows and as
-    columns, are skipped: they add nothing, and the pattern holds no pair for them.
+    columns, are skipped: they add nothing, and the pattern holds no pair for them.  Returns
+    the number of pairs not found in the pattern (zero unless the pattern is wrong; those add
+    nothing).
     """
     n, k = indices.shape
+    missing = 0
     ga = np.empty((k, 2, 2, 2))            # ga[a, i, kk, L] = Σ_J G[q,a,J] W A[q,i,J,kk,L]
     for q in range(n):
         if weights[q] == 0.0:
@@ -53,6 +56,7 @@ def tangent_blocks(indices, order, gradients, weights, weighted, indptr, columns
                 continue                      # padding, or a node whose gradient vanishes here
             row = indices[q, a]
             p = indptr[row]
+            end = indptr[row + 1]
             for t in range(k):
                 b = order[q, t]
                 h0 = gradients[q, b, 0]
@@ -60,12 +64,16 @@ def tangent_blocks(indices, order, gradients, weights, weighted, indptr, columns
                 if h0 == 0.0 and h1 == 0.0:
                     continue
                 col = indices[q, b]
-                while columns[p] < col:
+                while p < end and columns[p] < col:
                     p += 1
+                if p == end or columns[p] != col:
+                    missing += 1            # not in the pattern: the caller raises
+                    continue
                 out[p, 0, 0] += ga[a, 0, 0, 0] * h0 + ga[a, 0, 0, 1] * h1
                 out[p, 0, 1] += ga[a, 0, 1, 0] * h0 + ga[a, 0, 1, 1] * h1
                 out[p, 1, 0] += ga[a, 1, 0, 0] * h0 + ga[a, 1, 0, 1] * h1
                 out[p, 1, 1] += ga[a, 1, 1, 0] * h0 + ga[a, 1, 1, 1] * h1
+    return missing
 
 
 @jit
@@ -79,10 +87,11 @@ def cell_tangent_blocks(cell_ptr, cell_points, union_ptr, union_nodes, slots, gr
     point ``q``'s support entry ``a`` in its cell's nodes (-1: skipped, zero gradient).
     ``Ḡ_c[IJ, u, i] = Σ_q share_q ½ (F_q[i,I] ∂_J Ψ_u + F_q[i,J] ∂_I Ψ_u)``;
     ``weighted_moduli[c]`` is ``W_c ΔC_c`` ``(4, 4)``.  The pattern must hold every pair of a
-    cell's nodes.
+    cell's nodes; returns the number of pairs it does not hold (those add nothing).
     """
     m = cell_ptr.shape[0] - 1
     k = slots.shape[1]
+    missing = 0
     for c in range(m):
         start = union_ptr[c]
         size = union_ptr[c + 1] - start
@@ -126,13 +135,18 @@ def cell_tangent_blocks(cell_ptr, cell_points, union_ptr, union_nodes, slots, gr
         for ua in range(size):
             row = union_nodes[start + ua]
             p = indptr[row]
+            end = indptr[row + 1]
             for ub in range(size):
                 col = union_nodes[start + ub]
-                while columns[p] < col:
+                while p < end and columns[p] < col:
                     p += 1
+                if p == end or columns[p] != col:
+                    missing += 1
+                    continue
                 for i in range(2):
                     for kk in range(2):
                         out[p, i, kk] += (gbar[0, ua, i] * gm[0, ub, kk]
                                           + gbar[1, ua, i] * gm[1, ub, kk]
                                           + gbar[2, ua, i] * gm[2, ub, kk]
                                           + gbar[3, ua, i] * gm[3, ub, kk])
+    return missing
