@@ -720,6 +720,34 @@ def test_the_fallback_comes_after_the_first_cut_back_and_at_the_last_attempt(mon
     assert relaxed == [0.5, 0.125]
 
 
+def test_a_relaxation_whose_polish_fails_is_recorded_as_not_kept(monkeypatch):
+    """The fallback relaxes the increment (for real), then Newton's polish from there fails
+    (forced): the relaxation's attempt and the polish are both recorded as not kept, and the
+    step goes on by cutting back (its later increments converge)."""
+    calls = []
+    original = newton._increment
+
+    def failing_thrice(eq, d, lam, s, solver, history, energies):
+        calls.append(s)
+        if len(calls) <= 3:
+            raise strained_failure(d, lam)
+        return original(eq, d, lam, s, solver, history, energies)
+
+    monkeypatch.setattr(newton, "_increment", failing_thrice)
+    problem = sheet({"type": "fem"}, spacing=0.2, max_cutbacks=2, continuation=False,
+                    residual_stiffness=0.0)
+    step = solve(problem).steps[-1]
+    assert step.load_factor == 1.0
+    # exact at 1 (no fallback at the first attempt), exact at 1/2, its relaxation and the
+    # failed polish, then the increments that converged
+    assert calls[:3] == [1.0, 0.5, 0.5]
+    first = [(a.stage, a.load_factor, a.converged) for a in step.attempts[:4]]
+    assert first == [("exact", 1.0, False), ("exact", 0.5, False), ("fallback", 0.5, False),
+                     ("fallback", 0.5, False)]
+    assert step.attempts[4:] and all(a.converged for a in step.attempts[4:])
+    assert step.iterations == sum(a.solves for a in step.attempts)
+
+
 def test_the_residual_energy_recorded_is_the_one_used():
     """Under small kinematics the share is the linear taut law whatever was asked: the label
     says so; under finite kinematics the neo-Hookean one is recorded as such."""
