@@ -112,6 +112,13 @@ class CellLayout:
                    pattern.indptr.astype(np.int64), pattern.indices.astype(np.int64))
 
 
+def strain_map(F: np.ndarray) -> np.ndarray:
+    """``L_q`` ``(n, 2, 2, 2, 2)``: ``(L_q δH)_IJ = sym(F_qᵀ δH)_IJ``, the variation of the Green
+    strain, ``L[q, I, J, k, L] = ½ (F[q, k, I] δ_JL + F[q, k, J] δ_IL)``."""
+    eye = np.eye(2)
+    return 0.5 * (np.einsum("qkI,JL->qIJkL", F, eye) + np.einsum("qkJ,IL->qIJkL", F, eye))
+
+
 def _check_pattern(missing: int) -> None:
     """The compiled loops found every node pair they add to in the pattern built for them."""
     if missing:
@@ -149,14 +156,15 @@ class Assembler:
         g = self.gradient_operator_t
         self._abs_gradient_operator_t = sp.csr_array((np.abs(g.data), g.indices, g.indptr),
                                                      shape=g.shape)
-        # pattern of W A B: row 4q + m (m = iJ), columns 2 I_a + k for every a, k
-        index = np.int32 if max(4 * n * 2 * k, self.size) < 2**31 - 1 else np.int64
-        self._wab_indices = np.broadcast_to(
-            (2 * shape.indices[:, None, :, None] + comp[None, None, None, :]),
-            (n, 4, k, 2)).reshape(-1).astype(index)
-        self._wab_indptr = np.arange(0, 4 * n * 2 * k + 1, 2 * k, dtype=index)
         self._n = n
-        if backend == "numba":
+        if backend == "numpy":
+            # pattern of W A B: row 4q + m (m = iJ), columns 2 I_a + k for every a, k
+            index = np.int32 if max(4 * n * 2 * k, self.size) < 2**31 - 1 else np.int64
+            self._wab_indices = np.broadcast_to(
+                (2 * shape.indices[:, None, :, None] + comp[None, None, None, :]),
+                (n, 4, k, 2)).reshape(-1).astype(index)
+            self._wab_indptr = np.arange(0, 4 * n * 2 * k + 1, 2 * k, dtype=index)
+        else:
             pattern = node_pattern(shape.indices, shape.gradients, self.weights, shape.n_dofs)
             self._block_indptr = pattern.indptr.astype(np.int64)
             self._block_columns = pattern.indices.astype(np.int64)
@@ -203,12 +211,10 @@ class Assembler:
         single = np.bincount(cells, minlength=m)[cells] == 1
         tangent = np.asarray(tangent, dtype=float)
         if single.any():
-            eye = np.eye(2)
-            strain_map = 0.5 * (np.einsum("qkI,JL->qIJkL", F[single], eye)
-                                + np.einsum("qkJ,IL->qIJkL", F[single], eye))
+            L = strain_map(F[single])
             tangent = tangent.copy()
-            tangent[single] += np.einsum("qIJkL,qIJMN,qMNpR->qkLpR", strain_map,
-                                         moduli[cells[single]], strain_map, optimize=True)
+            tangent[single] += np.einsum("qIJkL,qIJMN,qMNpR->qkLpR", L, moduli[cells[single]],
+                                         L, optimize=True)
             moduli = moduli.copy()
             moduli[cells[single]] = 0.0
         blocks = np.zeros((len(layout.columns), 2, 2))
@@ -271,10 +277,7 @@ class Assembler:
         local = np.asarray(cell.cells)
         area, share = self._cell_shares(local, m)
         F = np.asarray(cell.deformation_gradient)
-        eye = np.eye(2)
-        strain_map = 0.5 * (np.einsum("qkI,JL->qIJkL", F, eye)
-                            + np.einsum("qkJ,IL->qIJkL", F, eye))
-        values = share[:, None, None] * strain_map.reshape(n, 4, 4)
+        values = share[:, None, None] * strain_map(F).reshape(n, 4, 4)
         four = np.arange(4)
         rows = np.broadcast_to(4 * local[:, None, None] + four[None, :, None], (n, 4, 4))
         cols = np.broadcast_to(4 * np.arange(n)[:, None, None] + four[None, None, :], (n, 4, 4))
