@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from tensionfield.physics.assembly import Assembler, displacement_gradient
+from tensionfield.physics.assembly import Assembler, BlockPattern, displacement_gradient
 from tensionfield.physics.constitutive import CellTangent
 from tensionfield.problem.config import load_config
 from tensionfield.solution.solver import build_problem
@@ -114,15 +114,125 @@ def test_an_unknown_backend_is_refused():
         Assembler(problem.rule.shape, problem.rule.weights, backend="cuda")
 
 
-def test_a_pattern_that_misses_a_pair_is_an_error_not_a_wrong_tangent():
+@pytest.mark.parametrize("symmetric", [False, True])
+def test_a_pattern_that_misses_a_pair_is_an_error_not_a_wrong_tangent(symmetric):
     """The compiled loop looks each node pair up in its pattern; a pattern without one (a
-    defect) raises instead of adding the block elsewhere."""
+    defect) raises instead of adding the block elsewhere: for the full fill (an unsymmetric
+    tangent, the pattern missing one pair) and for the upper one (a symmetric tangent, the
+    pattern missing a pair and its mirror, so that it stays symmetric)."""
     problem = problem_with(APPROXIMANTS["mls"])
     assembler = Assembler(problem.rule.shape, problem.rule.weights, backend="numba")
     tangent = np.random.default_rng(4).standard_normal((len(problem.rule.weights), 2, 2, 2, 2))
-    indptr, columns = assembler._block_indptr, assembler._block_columns
-    # drop the last pair of the first row
-    assembler._block_columns = np.delete(columns, indptr[1] - 1)
-    assembler._block_indptr = np.concatenate([indptr[:1], indptr[1:] - 1])
+    if symmetric:
+        tangent = tangent + tangent.transpose(0, 3, 4, 1, 2)
+    pattern = assembler._pattern
+    n = len(pattern.indptr) - 1
+    rows = np.repeat(np.arange(n), np.diff(pattern.indptr))
+    # the last pair of the first row, (0, c) with c > 0, and with the symmetric tangent (c, 0)
+    last = pattern.indptr[1] - 1
+    assert pattern.columns[last] > 0
+    drop = [last]
+    if symmetric:
+        drop.append(int(np.flatnonzero((rows == pattern.columns[last])
+                                       & (pattern.columns == 0))[0]))
+    keep = np.ones(len(pattern.columns), dtype=bool)
+    keep[drop] = False
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(rows[keep], minlength=n))])
+    assembler._pattern = BlockPattern.of(indptr, pattern.columns[keep])
+    assert (assembler._pattern.source is not None) == symmetric
     with pytest.raises(RuntimeError, match="missing from the pattern"):
         assembler.tangent(tangent)
+
+
+def symmetric_part(tangent):
+    return 0.5 * (tangent + tangent.transpose(0, 3, 4, 1, 2))
+
+
+@pytest.mark.parametrize("name", list(APPROXIMANTS))
+def test_a_symmetric_tangent_is_filled_from_its_upper_blocks(name):
+    """A tangent with the major symmetry up to round-off (1e-15 of its size, as a potential's
+    second derivative computed in floating point): the compiled tangent fills the blocks on and
+    above the diagonal and mirrors them, so it is exactly symmetric, and it is the reference's
+    to round-off; with Roddeman's cell coupling (symmetric moduli) too."""
+    rng = np.random.default_rng(7)
+    for wrinkling in ("slack-extended", "roddeman"):
+        problem = problem_with(APPROXIMANTS[name], wrinkling)
+        shape, weights = problem.rule.shape, problem.rule.weights.copy()
+        weights[::7] = 0.0
+        n = len(weights)
+        tangent = symmetric_part(rng.standard_normal((n, 2, 2, 2, 2)))
+        tangent += 1e-15 * rng.standard_normal(tangent.shape)
+        cell = None
+        if wrinkling == "roddeman":
+            cells = np.asarray(problem.rule.cells)
+            moduli = symmetric_part(rng.standard_normal((int(cells.max()) + 1, 2, 2, 2, 2)))
+            moduli[::3] = 0.0
+            cell = CellTangent(cells, moduli, np.eye(2) + 0.2 * rng.standard_normal((n, 2, 2)))
+        reference = Assembler(shape, weights, backend="numpy").tangent(tangent, cell)
+        compiled = Assembler(shape, weights, backend="numba").tangent(tangent, cell)
+        assert (compiled != compiled.T).nnz == 0, "not filled from the upper blocks"
+        scale = np.abs(reference.data).max()
+        assert abs(compiled - reference).max() <= 1e-13 * scale
+
+
+def test_a_tangent_that_is_not_symmetric_is_not_symmetrised():
+    """A major asymmetry of 1e-9 of the tangent's size (above round-off) is assembled as it is:
+    the compiled tangent keeps it, as the reference does."""
+    problem = problem_with(APPROXIMANTS["mls"])
+    shape, weights = problem.rule.shape, problem.rule.weights
+    rng = np.random.default_rng(8)
+    tangent = symmetric_part(rng.standard_normal((len(weights), 2, 2, 2, 2)))
+    tangent += 1e-9 * rng.standard_normal(tangent.shape)
+    reference = Assembler(shape, weights, backend="numpy").tangent(tangent)
+    compiled = Assembler(shape, weights, backend="numba").tangent(tangent)
+    scale = np.abs(reference.data).max()
+    assert abs(compiled - reference).max() <= 1e-13 * scale
+    assert abs(compiled - compiled.T).max() > 1e-11 * scale
+
+
+def test_a_block_pattern_knows_whether_it_is_symmetric():
+    """The mirror map of a symmetric pattern sends each entry below the diagonal to its
+    transpose's place; a pattern without its mirror pairs has none."""
+    dense = np.array([[1, 1, 0, 1], [1, 1, 1, 0], [0, 1, 0, 0], [1, 0, 0, 1]])
+    csr = sp.csr_array(dense)
+    pattern = BlockPattern.of(csr.indptr, csr.indices)
+    rows = np.repeat(np.arange(4), np.diff(csr.indptr))
+    assert pattern.source is not None
+    assert np.array_equal(rows[pattern.source], csr.indices[pattern.lower])
+    assert np.array_equal(csr.indices[pattern.source], rows[pattern.lower])
+    assert np.array_equal(csr.indices[pattern.upper_start[[0, 1, 3]]], [0, 1, 3])
+    dense[2, 1] = 0
+    csr = sp.csr_array(dense)
+    assert BlockPattern.of(csr.indptr, csr.indices).source is None
+
+
+@pytest.mark.parametrize("name", ["fem-2", "mls"])
+def test_the_strain_operator_of_some_cells_is_their_rows_of_the_whole(name):
+    """``cell_strain_operator(cell, only=c)``, built from the points of the cells ``c`` alone
+    (Nitsche's boundary hosts), is the rows of those cells in the whole operator."""
+    problem = problem_with(APPROXIMANTS[name], "roddeman")
+    rng = np.random.default_rng(9)
+    n = len(problem.rule.weights)
+    cells = np.asarray(problem.rule.cells)
+    m = int(cells.max()) + 1
+    cell = CellTangent(cells, rng.standard_normal((m, 2, 2, 2, 2)),
+                       np.eye(2) + 0.2 * rng.standard_normal((n, 2, 2)))
+    assembler = problem.assembler
+    whole, area = assembler.cell_strain_operator(cell)
+    only = np.array([m - 1, 0, m // 2])
+    part, part_area = assembler.cell_strain_operator(cell, only=only)
+    rows = (4 * only[:, None] + np.arange(4)).ravel()
+    assert part.shape == (4 * len(only), whole.shape[1])
+    assert abs(part - whole[rows]).max() <= 1e-14 * abs(whole).max()
+    assert np.array_equal(area, part_area)
+
+
+@pytest.mark.parametrize("name", list(APPROXIMANTS))
+def test_the_assembler_s_displacement_gradient_is_the_supports_sum(name):
+    """``B c`` (the assembler's operator) is ``Σ_a c_(I_a) ⊗ ∇Ψ_a`` over each point's support."""
+    problem = problem_with(APPROXIMANTS[name])
+    c = np.random.default_rng(10).standard_normal((problem.rule.shape.n_dofs, 2))
+    expected = displacement_gradient(problem.rule.shape, c)
+    got = problem.assembler.displacement_gradient(c.ravel())
+    assert got.shape == expected.shape
+    assert np.abs(got - expected).max() <= 1e-13 * np.abs(expected).max()

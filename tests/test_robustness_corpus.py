@@ -154,15 +154,17 @@ def test_solver_variants_run_side_by_side_and_leave_the_defaults(capsys):
     """Two variants of one coarse case in one process: a config override (fewer steps) and
     a Newton constant; the counts differ where the setting matters, and the module's constant
     is back to its value afterwards."""
+    import tensionfield.physics.assembly as assembly
     import tensionfield.solution.newton as newton
 
     script = load_variants_script()
-    before = newton.GAIN_DOWN
+    before = newton.GAIN_DOWN, assembly.SYMMETRY_TOLERANCE
     script.main(["--quick", "--problems", "04", "--bases", "P1", "--wrinkling",
                  "slack-extended", "--variant", "default:",
-                 "--variant", "two:solver.steps=2,newton.GAIN_DOWN=0.5"])
+                 "--variant", "two:solver.steps=2,newton.GAIN_DOWN=0.5,"
+                              "assembly.SYMMETRY_TOLERANCE=-1"])
     out = capsys.readouterr().out
-    assert newton.GAIN_DOWN == before
+    assert (newton.GAIN_DOWN, assembly.SYMMETRY_TOLERANCE) == before
     line = next(row for row in out.splitlines() if row.startswith("04_"))
     default, two = line.split(" | ")[1:]
     assert default.startswith("default: exact") and two.startswith("two: exact")
@@ -176,5 +178,8 @@ def test_a_variant_that_names_no_constant_is_refused():
     with pytest.raises(SystemExit, match="not a numeric constant"):
         script.main(["--quick", "--problems", "04", "--bases", "P1", "--wrinkling",
                      "slack-extended", "--variant", "bad:newton.NO_SUCH=1"])
+    with pytest.raises(SystemExit, match="assembly.NO_SUCH is not a numeric constant"):
+        script.main(["--quick", "--problems", "04", "--bases", "P1", "--wrinkling",
+                     "slack-extended", "--variant", "bad:assembly.NO_SUCH=1"])
     with pytest.raises(SystemExit, match="is not KEY=VALUE"):
         script.parse_variant("bad:solver.steps")

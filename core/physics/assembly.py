@@ -70,13 +70,72 @@ def node_pattern(indices: np.ndarray, gradients: np.ndarray, weights: np.ndarray
 
 
 @attrs.frozen(eq=False)
+class BlockPattern:
+    """A node-pair pattern (CSR, sorted columns) and what a fill of its upper blocks only
+    needs: each row's first entry on or right of the diagonal (``upper_start``), and, where the
+    pattern is structurally symmetric, the entries below the diagonal (``lower``) and the
+    place of each one's mirror above it (``source``; None for a pattern that is not
+    symmetric, which is then always filled whole), and the diagonal entries (``diagonal``)."""
+
+    indptr: np.ndarray
+    columns: np.ndarray
+    upper_start: np.ndarray
+    lower: np.ndarray
+    source: np.ndarray | None
+    diagonal: np.ndarray
+
+    @classmethod
+    def of(cls, indptr, columns) -> "BlockPattern":
+        indptr = np.asarray(indptr, dtype=np.int64)
+        columns = np.asarray(columns, dtype=np.int64)
+        n = len(indptr) - 1
+        rows = np.repeat(np.arange(n, dtype=np.int64), np.diff(indptr))
+        below = columns < rows
+        upper_start = indptr[:-1] + np.bincount(rows[below], minlength=n)
+        lower = np.flatnonzero(below)
+        keys = rows * n + columns                   # ascending: rows, then sorted columns
+        mirrored = columns[lower] * n + rows[lower]
+        source = np.searchsorted(keys, mirrored)
+        symmetric = (np.count_nonzero(~below) - np.count_nonzero(columns == rows) == len(lower)
+                     and bool(np.all(source < len(keys)))
+                     and bool(np.array_equal(keys[np.minimum(source, len(keys) - 1)],
+                                             mirrored)))
+        return cls(indptr, columns, upper_start, lower, source if symmetric else None,
+                   np.flatnonzero(columns == rows))
+
+    def mirror(self, blocks: np.ndarray) -> np.ndarray:
+        """The blocks below the diagonal from those above it, ``K_ba = K_abᵀ``, and the
+        diagonal blocks made symmetric (their two off-diagonal entries are sums of the same
+        terms in another order: equal to round-off), so that the tangent is exactly
+        symmetric."""
+        blocks[self.lower] = blocks[self.source].transpose(0, 2, 1)
+        diagonal = blocks[self.diagonal]
+        blocks[self.diagonal] = 0.5 * (diagonal + diagonal.transpose(0, 2, 1))
+        return blocks
+
+
+#: a pointwise tangent (or cell moduli) whose major asymmetry ``|A_iJkL − A_kLiJ|`` is at most
+#: this fraction of its largest entry is symmetric (round-off of a potential's second
+#: derivative): only the upper blocks are computed and mirrored, which halves the work
+SYMMETRY_TOLERANCE = 1e-12
+
+
+def major_symmetric(moduli: np.ndarray) -> bool:
+    """``A_iJkL = A_kLiJ`` to :data:`SYMMETRY_TOLERANCE` of ``max |A|`` (``(n, 2, 2, 2, 2)``)."""
+    moduli = np.asarray(moduli)
+    scale = float(np.abs(moduli).max(initial=0.0))
+    asymmetry = float(np.abs(moduli - moduli.transpose(0, 3, 4, 1, 2)).max(initial=0.0))
+    return asymmetry <= SYMMETRY_TOLERANCE * scale
+
+
+@attrs.frozen(eq=False)
 class CellLayout:
     """What the compiled cell tangent needs of a fixed assignment of points to cells: the
     points of each cell (``cell_points[cell_ptr[c]:cell_ptr[c+1]]``), the nodes whose gradient
     is non-zero at one of them (``union_nodes[union_ptr[c]:union_ptr[c+1]]``, ascending), the
     place of each support entry among its cell's nodes (``slots``, -1 where the gradient is
-    zero or the point takes no part) and the node-pair pattern of the cells (``indptr``,
-    ``columns``), which holds the pointwise pattern."""
+    zero or the point takes no part) and the node-pair pattern of the cells (``pattern``),
+    which holds the pointwise pattern."""
 
     cells: np.ndarray
     cell_ptr: np.ndarray
@@ -84,8 +143,7 @@ class CellLayout:
     union_ptr: np.ndarray
     union_nodes: np.ndarray
     slots: np.ndarray
-    indptr: np.ndarray
-    columns: np.ndarray
+    pattern: BlockPattern
 
     @classmethod
     def build(cls, cells, indices, gradients, coupled, n_nodes: int) -> "CellLayout":
@@ -109,7 +167,7 @@ class CellLayout:
         pattern.sort_indices()
         return cls(cells, cell_ptr.astype(np.int64), cell_points.astype(np.int64),
                    union_ptr.astype(np.int64), union_nodes.astype(np.int64), slots,
-                   pattern.indptr.astype(np.int64), pattern.indices.astype(np.int64))
+                   BlockPattern.of(pattern.indptr, pattern.indices))
 
 
 def strain_map(F: np.ndarray) -> np.ndarray:
@@ -166,11 +224,17 @@ class Assembler:
             self._wab_indptr = np.arange(0, 4 * n * 2 * k + 1, 2 * k, dtype=index)
         else:
             pattern = node_pattern(shape.indices, shape.gradients, self.weights, shape.n_dofs)
-            self._block_indptr = pattern.indptr.astype(np.int64)
-            self._block_columns = pattern.indices.astype(np.int64)
+            self._pattern = BlockPattern.of(pattern.indptr, pattern.indices)
             self._support_order = np.argsort(shape.indices, axis=1, kind="stable")
             self._indices = np.ascontiguousarray(shape.indices, dtype=np.int64)
             self._gradients = np.ascontiguousarray(shape.gradients, dtype=float)
+
+    def displacement_gradient(self, coefficients: np.ndarray) -> np.ndarray:
+        """:func:`displacement_gradient` as ``B c`` (``(n, 2, 2)`` from flat interleaved
+        coefficients): one sparse product with the operator kept for the internal force, 20x
+        faster than the gather of the supports' coefficients for ERKM's 140-node supports."""
+        flat = np.asarray(coefficients, dtype=float).reshape(-1)
+        return (self.gradient_operator_t.T @ flat).reshape(self._n, 2, 2)
 
     def internal_force(self, membrane_force: np.ndarray) -> np.ndarray:
         """``f_(I,i) = Σ_q w_q P_iJ(q) ∂_J Ψ_I(x_q)``, flat, length ``2 n_dofs``."""
@@ -217,17 +281,23 @@ class Assembler:
                                          L, optimize=True)
             moduli = moduli.copy()
             moduli[cells[single]] = 0.0
-        blocks = np.zeros((len(layout.columns), 2, 2))
+        pattern = layout.pattern
+        upper = pattern.source is not None and major_symmetric(tangent) \
+            and major_symmetric(moduli)
+        blocks = np.zeros((len(pattern.columns), 2, 2))
         missing = tangent_blocks(self._indices, self._support_order, self._gradients,
-                                 self.weights, self._weighted(tangent), layout.indptr,
-                                 layout.columns, blocks)
+                                 self.weights, self._weighted(tangent), pattern.indptr,
+                                 pattern.columns, pattern.upper_start, upper, blocks)
         moduli = np.ascontiguousarray(area[:, None, None] * moduli.reshape(m, 4, 4))
         missing += cell_tangent_blocks(layout.cell_ptr, layout.cell_points, layout.union_ptr,
                                        layout.union_nodes, layout.slots, self._gradients, share,
-                                       np.ascontiguousarray(F), moduli, layout.indptr,
-                                       layout.columns, blocks)
+                                       np.ascontiguousarray(F), moduli, pattern.indptr,
+                                       pattern.columns, pattern.upper_start, upper, blocks)
         _check_pattern(missing)
-        return sp.bsr_array((blocks, layout.columns, layout.indptr),
+        return self._from_blocks(pattern, pattern.mirror(blocks) if upper else blocks)
+
+    def _from_blocks(self, pattern: BlockPattern, blocks: np.ndarray) -> sp.csr_array:
+        return sp.bsr_array((blocks, pattern.columns, pattern.indptr),
                             shape=(self.size, self.size)).tocsr()
 
     def _weighted(self, tangent) -> np.ndarray:
@@ -269,31 +339,48 @@ class Assembler:
                               shape=(4 * m, 4 * m))
         return strain.T @ (moduli @ strain)
 
-    def cell_strain_operator(self, cell: CellTangent) -> tuple[sp.csr_array, np.ndarray]:
+    def cell_strain_operator(self, cell: CellTangent, only: np.ndarray | None = None
+                             ) -> tuple[sp.csr_array, np.ndarray]:
         """``Ḡ`` ``(4m, 2 n_dofs)``, rows ``4c + 2I + J``: the variation of the cell-mean Green
         strain ``Ḡ_c = Σ_(q∈c) (w_q/W_c) L_q B_q``, ``(L_q δH)_IJ = sym(F_qᵀ δH_q)_IJ``, and
-        the cell areas ``W_c``."""
+        the cell areas ``W_c``.  ``only`` (distinct cell numbers): the rows of those cells
+        alone, ``4j + 2I + J`` for ``only[j]``, from their points' gradients alone (Nitsche's
+        boundary hosts need a few cells of many)."""
         n, m = self._n, len(cell.moduli)
         local = np.asarray(cell.cells)
         area, share = self._cell_shares(local, m)
         F = np.asarray(cell.deformation_gradient)
-        values = share[:, None, None] * strain_map(F).reshape(n, 4, 4)
+        if only is None:
+            points, blocks, rows_of = np.arange(n), m, local
+            gradient = self.gradient_operator_t.T                   # B: a transposed view
+        else:
+            position = np.full(m, -1)
+            position[np.asarray(only)] = np.arange(len(only))
+            points = np.flatnonzero(position[local] >= 0)
+            blocks, rows_of = len(only), position[local[points]]
+            gradient = gradient_operator(self.shape.indices[points],
+                                         self.shape.gradients[points], self.shape.n_dofs)
+        values = share[points, None, None] * strain_map(F[points]).reshape(-1, 4, 4)
         four = np.arange(4)
-        rows = np.broadcast_to(4 * local[:, None, None] + four[None, :, None], (n, 4, 4))
-        cols = np.broadcast_to(4 * np.arange(n)[:, None, None] + four[None, None, :], (n, 4, 4))
-        mean = sp.csr_array((values.ravel(), (rows.ravel(), cols.ravel())), shape=(4 * m, 4 * n))
-        return (mean @ self.gradient_operator_t.T).tocsr(), area   # B: a transposed view
+        k = len(points)
+        rows = np.broadcast_to(4 * rows_of[:, None, None] + four[None, :, None], (k, 4, 4))
+        cols = np.broadcast_to(4 * np.arange(k)[:, None, None] + four[None, None, :], (k, 4, 4))
+        mean = sp.csr_array((values.ravel(), (rows.ravel(), cols.ravel())),
+                            shape=(4 * blocks, 4 * k))
+        return (mean @ gradient).tocsr(), area
 
     def _pointwise_tangent(self, tangent: np.ndarray) -> sp.csr_array:
         n = self._n
         if self.backend == "numba":
             from .compiled import tangent_blocks
-            blocks = np.zeros((len(self._block_columns), 2, 2))
+            pattern = self._pattern
+            upper = pattern.source is not None and major_symmetric(tangent)
+            blocks = np.zeros((len(pattern.columns), 2, 2))
             _check_pattern(tangent_blocks(self._indices, self._support_order, self._gradients,
                                           self.weights, self._weighted(tangent),
-                                          self._block_indptr, self._block_columns, blocks))
-            return sp.bsr_array((blocks, self._block_columns, self._block_indptr),
-                                shape=(self.size, self.size)).tocsr()
+                                          pattern.indptr, pattern.columns, pattern.upper_start,
+                                          upper, blocks))
+            return self._from_blocks(pattern, pattern.mirror(blocks) if upper else blocks)
         wa = (np.asarray(tangent) * self.weights[:, None, None, None, None]).reshape(n, 4, 2, 2)
         data = np.einsum("qmkL,qaL->qmak", wa, self.shape.gradients)
         wab = sp.csr_array((data.reshape(-1), self._wab_indices, self._wab_indptr),

@@ -25,13 +25,17 @@ jit = numba.njit(cache=True, error_model="numpy", boundscheck=False)
 
 
 @jit
-def tangent_blocks(indices, order, gradients, weights, weighted, indptr, columns, out):
+def tangent_blocks(indices, order, gradients, weights, weighted, indptr, columns, upper_start,
+                   upper, out):
     """``out[p, i, k] += Σ_q Σ_JL G[q,a,J] W_q A[q,i,J,k,L] G[q,b,L]`` for every point ``q``
     and support pair ``(a, b)``, ``p`` the block of nodes ``(indices[q,a], indices[q,b])`` in
     the CSR node pattern ``(indptr, columns)`` (sorted columns; it must hold every pair).
 
     ``order[q]`` sorts ``indices[q]`` ascending; ``weighted`` is ``W_q A_q`` ``(n, 2,2,2,2)``;
-    ``out`` ``(nnz blocks, 2, 2)``, zeroed by the caller.  Points of zero weight, and entries
+    ``out`` ``(nnz blocks, 2, 2)``, zeroed by the caller.  ``upper``: only the blocks on and
+    above the diagonal (``col >= row``; the caller mirrors them, for a tangent with the major
+    symmetry ``A_iJkL = A_kLiJ``), each row's walk starting at ``upper_start[row]``, its first
+    pattern entry with ``col >= row``.  Points of zero weight, and entries
     whose gradient is zero (padding; a gradient that vanishes at the point) as rows and as
     columns, are skipped: they add nothing, and the pattern holds no pair for them.  Returns
     the number of pairs not found in the pattern (zero unless the pattern is wrong; those add
@@ -56,8 +60,13 @@ def tangent_blocks(indices, order, gradients, weights, weighted, indptr, columns
                 continue                      # padding, or a node whose gradient vanishes here
             row = indices[q, a]
             p = indptr[row]
+            first = 0
+            if upper:                        # the support's nodes from ``row`` on
+                p = upper_start[row]
+                while first < k and indices[q, order[q, first]] < row:
+                    first += 1
             end = indptr[row + 1]
-            for t in range(k):
+            for t in range(first, k):
                 b = order[q, t]
                 h0 = gradients[q, b, 0]
                 h1 = gradients[q, b, 1]
@@ -78,7 +87,8 @@ def tangent_blocks(indices, order, gradients, weights, weighted, indptr, columns
 
 @jit
 def cell_tangent_blocks(cell_ptr, cell_points, union_ptr, union_nodes, slots, gradients,
-                        share, deformation_gradient, weighted_moduli, indptr, columns, out):
+                        share, deformation_gradient, weighted_moduli, indptr, columns,
+                        upper_start, upper, out):
     """``out[p] += Σ_c Ḡ_cᵀ (W_c ΔC_c) Ḡ_c`` in ``2 x 2`` node blocks: the cell coupling of
     :meth:`tensionfield.physics.assembly.Assembler.cell_strain_operator`, cell by cell.
 
@@ -88,6 +98,8 @@ def cell_tangent_blocks(cell_ptr, cell_points, union_ptr, union_nodes, slots, gr
     ``Ḡ_c[IJ, u, i] = Σ_q share_q ½ (F_q[i,I] ∂_J Ψ_u + F_q[i,J] ∂_I Ψ_u)``;
     ``weighted_moduli[c]`` is ``W_c ΔC_c`` ``(4, 4)``.  The pattern must hold every pair of a
     cell's nodes; returns the number of pairs it does not hold (those add nothing).
+    ``upper``: only the blocks with ``col >= row`` (for symmetric ``ΔC_c``), as in
+    :func:`tangent_blocks`.
     """
     m = cell_ptr.shape[0] - 1
     k = slots.shape[1]
@@ -134,9 +146,10 @@ def cell_tangent_blocks(cell_ptr, cell_points, union_ptr, union_nodes, slots, gr
                         gm[r, u, 1] += w * gbar[t, u, 1]
         for ua in range(size):
             row = union_nodes[start + ua]
-            p = indptr[row]
+            p = upper_start[row] if upper else indptr[row]
             end = indptr[row + 1]
-            for ub in range(size):
+            # the cell's nodes ascend: from the diagonal on for the upper blocks
+            for ub in range(ua if upper else 0, size):
                 col = union_nodes[start + ub]
                 while p < end and columns[p] < col:
                     p += 1

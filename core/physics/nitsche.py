@@ -162,17 +162,16 @@ class NitscheTerms:
     def _cell_operator(self, cell, assembler) -> sp.csr_array:
         """``P_c T_cell Ḡ``: the traction's dependence on the hosts' cell-mean strain,
         ``dP_iJ = F_iK ΔC_KJML δĒ_ML``."""
-        strain, _ = assembler.cell_strain_operator(cell)            # (4m, 2 n_dofs)
         cells = np.asarray(cell.cells)[self.host]
+        # the strain operator of the hosts' cells only, one row block per host
+        hosts, which = np.unique(cells, return_inverse=True)
+        strain, _ = assembler.cell_strain_operator(cell, only=hosts)     # (4 hosts, 2 n_dofs)
+        strain = strain[(4 * which.reshape(-1)[:, None] + np.arange(4)).ravel()]
         F = np.asarray(cell.deformation_gradient)[self.host]
         moduli = np.asarray(cell.moduli)[cells]
         traction = np.einsum("biK,bKJML,bJ->biML", F, moduli, self.normals).reshape(-1, 2, 4)
         block = block_diagonal(traction * self.mask[:, :, None])      # (2n, 4n)
-        n = len(self.host)
-        rows = (4 * np.arange(n)[:, None] + np.arange(4)).ravel()
-        cols = (4 * cells[:, None] + np.arange(4)).ravel()
-        select = sp.csr_array((np.ones(4 * n), (rows, cols)), shape=(4 * n, strain.shape[0]))
-        return (block @ (select @ strain)).tocsr()
+        return (block @ strain).tocsr()
 
     def prescribed(self, load_factor: float) -> np.ndarray:
         out = np.zeros((len(self.weights), 2))

@@ -53,7 +53,6 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from ..errors import SolverError
-from ..physics.assembly import displacement_gradient
 from ..physics.constitutive import IDENTITY, MaterialResponse
 from .linear_solvers import factorise, fill_reducing_ordering
 
@@ -234,7 +233,7 @@ class Equilibrium:
             return prepared[3]
         p = self.problem
         t = time.perf_counter()
-        F = IDENTITY + displacement_gradient(p.rule.shape, d.reshape(-1, 2))
+        F = IDENTITY + p.assembler.displacement_gradient(d)
         response = p.model.evaluate(F, cells=p.rule.cells, weights=p.rule.weights)
         t = self._time("constitutive", t)
         f_int = p.assembler.internal_force(response.membrane_force)
@@ -665,7 +664,7 @@ def _strain_scale(eq: Equilibrium, d) -> float:
     """Weighted RMS of the strain's principal values at ``d`` (0 if not finite), in the
     model's own strain measure (a wrinkle model's ``strain``)."""
     p = eq.problem
-    F = IDENTITY + displacement_gradient(p.rule.shape, d.reshape(-1, 2))
+    F = IDENTITY + p.assembler.displacement_gradient(d)
     E = p.model.strain(F)
     w = p.rule.weights
     value = float(np.sqrt((w @ np.einsum("nij,nij->n", E, E)) / max(w.sum(), 1e-300)))

@@ -5,9 +5,12 @@ every basis at its defaults, builds the problem once and times
 :meth:`tensionfield.physics.assembly.Assembler.tangent` with ``backend = "numpy"`` (the
 reference, ``K = Bᵀ (W A B)`` by scipy's sparse product) and ``backend = "numba"``, for a
 pointwise tangent (slack-extended) and with Roddeman's cell coupling, on random tangents of the
-right shapes; prints the stencil (nodes per point), the milliseconds per tangent (smallest CPU
+right shapes with the major symmetry ``A_iJkL = A_kLiJ`` that every built-in model's tangent
+has (the second derivative of an energy: the compiled loop then fills the upper blocks and
+mirrors them); prints the stencil (nodes per point), the milliseconds per tangent (smallest CPU
 time of the repeats, the backends interleaved so that a change of machine load hits both), the
-speed-up and the largest difference relative to the largest entry.
+speed-up, the largest difference relative to the largest entry, and the compiled time for an
+unsymmetric tangent of the same shape (filled whole).
 
 Run: ``python studies/benchmarks/assembly.py [repeats]`` (default 5).  The first compiled call
 (numba compilation, cached on disk afterwards) is not timed.
@@ -44,10 +47,16 @@ def cpu_seconds(function):
     return time.process_time() - start, result
 
 
+def symmetric(moduli: np.ndarray) -> np.ndarray:
+    """The part of ``(n, 2, 2, 2, 2)`` moduli with the major symmetry."""
+    return 0.5 * (moduli + moduli.transpose(0, 3, 4, 1, 2))
+
+
 def main(repeats: int = 5) -> None:
     rng = np.random.default_rng(0)
     print(f"{'problem':<32} {'basis':<7} {'model':<15} {'dofs':>5} {'stencil':>7} "
-          f"{'sparse ms':>9} {'compiled ms':>11} {'speed-up':>8} {'difference':>10}")
+          f"{'sparse ms':>9} {'compiled ms':>11} {'speed-up':>8} {'difference':>10} "
+          f"{'unsym. ms':>12}")
     for case in CASES:
         path = PROBLEMS / f"{case}.toml"
         for basis, approximant in BASES.items():
@@ -59,27 +68,33 @@ def main(repeats: int = 5) -> None:
                 problem = build_problem(load_config(raw, base_dir=path.parent))
                 shape, weights = problem.rule.shape, problem.rule.weights
                 n = len(weights)
-                tangent = rng.standard_normal((n, 2, 2, 2, 2))
-                cell = None
+                unsymmetric = rng.standard_normal((n, 2, 2, 2, 2))
+                tangent = symmetric(unsymmetric)
+                cell = unsymmetric_cell = None
                 if model == "roddeman":
                     cells = np.asarray(problem.rule.cells)
                     m = int(cells.max()) + 1
-                    cell = CellTangent(cells, rng.standard_normal((m, 2, 2, 2, 2)),
-                                       np.eye(2) + 0.1 * rng.standard_normal((n, 2, 2)))
+                    F = np.eye(2) + 0.1 * rng.standard_normal((n, 2, 2))
+                    moduli = rng.standard_normal((m, 2, 2, 2, 2))
+                    cell = CellTangent(cells, symmetric(moduli), F)
+                    unsymmetric_cell = CellTangent(cells, moduli, F)
                 assemblers = {b: Assembler(shape, weights, backend=b)
                               for b in ("numpy", "numba")}
-                results = {b: a.tangent(tangent, cell) for b, a in assemblers.items()}
-                best = {b: np.inf for b in assemblers}
+                runs = {"numpy": (assemblers["numpy"], tangent, cell),
+                        "numba": (assemblers["numba"], tangent, cell),
+                        "whole": (assemblers["numba"], unsymmetric, unsymmetric_cell)}
+                results = {b: a.tangent(t, c) for b, (a, t, c) in runs.items()}
+                best = {b: np.inf for b in runs}
                 for _ in range(repeats):
-                    for b, a in assemblers.items():
-                        seconds, results[b] = cpu_seconds(lambda: a.tangent(tangent, cell))
+                    for b, (a, t, c) in runs.items():
+                        seconds, results[b] = cpu_seconds(lambda: a.tangent(t, c))
                         best[b] = min(best[b], seconds)
                 reference = results["numpy"]
                 difference = abs(results["numba"] - reference).max() / abs(reference).max()
                 print(f"{case:<32} {basis:<7} {model:<15} {2 * shape.n_dofs:>5} "
                       f"{shape.indices.shape[1]:>7} {1e3 * best['numpy']:>9.1f} "
                       f"{1e3 * best['numba']:>11.1f} {best['numpy'] / best['numba']:>7.1f}x "
-                      f"{difference:>10.1e}", flush=True)
+                      f"{difference:>10.1e} {1e3 * best['whole']:>12.1f}", flush=True)
 
 
 if __name__ == "__main__":

@@ -8,7 +8,9 @@ Each variant is ``NAME:SETTING=VALUE,...`` (an empty list: the defaults).  A set
 a config key (``solver.steps``, ``solver.damping``, any ``section.key``; the value in TOML
 syntax, as ``run_corpus.py --set``) or a numeric constant of the Newton module
 (``newton.NAME``, e.g. ``GAIN_DOWN``, ``HARD_SOLVES``, ``EXACT_STEP_SOLVES``: the step rule's
-and the globalisation's constants), set for that variant's runs and restored after.  Values are
+and the globalisation's constants) or of the assembly (``assembly.NAME``, e.g.
+``assembly.SYMMETRY_TOLERANCE=-1``: every tangent filled whole), set for that variant's runs
+and restored after.  Values are
 parsed, never executed.  Every case is run with each variant in turn, so that a change of
 machine load hits them alike; the runs share the process (and its numba caches), so the wall
 times compare.
@@ -34,10 +36,14 @@ import run_corpus  # noqa: E402
 
 #: the per-step solve count the robustness issue aims at
 STEP_TARGET = 25
+#: the modules whose numeric constants a variant may set, by the prefix it names them with
+MODULES = {"newton": "tensionfield.solution.newton",
+           "assembly": "tensionfield.physics.assembly"}
 
 
 def parse_variant(text: str) -> tuple[str, list[str], dict[str, float]]:
-    """``NAME:a.b=1,newton.C=2`` -> (name, config overrides, Newton constants)."""
+    """``NAME:a.b=1,newton.C=2`` -> (name, config overrides, module constants by
+    ``"module.NAME"``)."""
     name, _, settings = text.partition(":")
     if not name:
         raise SystemExit(f"compare_variants: a variant needs a name before ':', got {text!r}")
@@ -46,29 +52,32 @@ def parse_variant(text: str) -> tuple[str, list[str], dict[str, float]]:
         key, sep, value = item.partition("=")
         if not sep:
             raise SystemExit(f"compare_variants: {item!r} in variant {name!r} is not KEY=VALUE")
-        if key.startswith("newton."):
-            constants[key.removeprefix("newton.")] = tomllib.loads(f"v = {value}")["v"]
+        if key.partition(".")[0] in MODULES:
+            constants[key] = tomllib.loads(f"v = {value}")["v"]
         else:
             overrides.append(item)
     return name, overrides, constants
 
 
 def run(path: Path, basis: str, wrinkling: str, quick: bool, overrides, constants) -> dict:
+    import importlib
+
     import numpy as np
 
-    import tensionfield.solution.newton as newton
     from tensionfield.errors import SolverError, TensionfieldError
     from tensionfield.problem.config import load_config
     from tensionfield.solution.newton import IncrementFailed
     from tensionfield.solution.solver import build_problem, solve
 
     saved = {}
-    for name, value in constants.items():
-        current = getattr(newton, name, None)
+    for key, value in constants.items():
+        prefix, _, name = key.partition(".")
+        module = importlib.import_module(MODULES[prefix])
+        current = getattr(module, name, None)
         if not isinstance(current, (int, float)) or isinstance(current, bool):
-            raise SystemExit(f"compare_variants: newton.{name} is not a numeric constant")
-        saved[name] = current
-        setattr(newton, name, type(current)(value))
+            raise SystemExit(f"compare_variants: {key} is not a numeric constant")
+        saved[module, name] = current
+        setattr(module, name, type(current)(value))
     start = time.perf_counter()
     try:
         try:
@@ -86,8 +95,8 @@ def run(path: Path, basis: str, wrinkling: str, quick: bool, overrides, constant
             except (SolverError, ArithmeticError, np.linalg.LinAlgError):
                 steps, status = (), "failed"
     finally:
-        for name, value in saved.items():
-            setattr(newton, name, value)
+        for (module, name), value in saved.items():
+            setattr(module, name, value)
     iterations = [int(s.iterations) for s in steps]
     return {"status": status, "wall": time.perf_counter() - start, "iterations": iterations,
             "exact": status == "converged" and all(s.residual_stiffness == 0 for s in steps),
