@@ -9,8 +9,10 @@ by one einsum; the product and the summation of duplicates run in scipy's compil
 matmul.  (Scattering per-point dense blocks through COO was an order of magnitude slower for
 mesh-free supports of 20–60 nodes.)  With numba installed (the default ``backend = "auto"``) the
 tangent is instead filled by a compiled loop into the node-pair pattern built once
-(:mod:`tensionfield.physics.compiled`; 6-12x faster per tangent, ``studies/benchmarks/
-assembly.py``); the sparse product stays as the reference (``backend = "numpy"``).
+(:mod:`tensionfield.physics.compiled`; 6-19x faster per tangent, ``studies/benchmarks/
+assembly.py``), from its upper node blocks where the tangent has the major symmetry (every
+built-in model's does: an energy's second derivative); the sparse product stays as the
+reference (``backend = "numpy"``).
 """
 
 from __future__ import annotations

@@ -9,7 +9,9 @@ No sparse library offers "add dense element blocks into a known pattern" for arb
 supports, so the loop is written here: the node-pair pattern is built once
 (:func:`tensionfield.physics.assembly.node_pattern`), and each point adds its ``2 x 2`` blocks
 ``Σ_JL ∂_J Ψ_a A_iJkL ∂_L Ψ_b`` at positions found by one merge walk per row (each point's
-support visited in ascending node order).  ``studies/benchmarks/assembly.py`` measures it
+support visited in ascending node order); for a tangent with the major symmetry only the
+blocks on and above the diagonal (the caller mirrors them: 1.7x less work for mesh-free
+supports).  ``studies/benchmarks/assembly.py`` measures it
 against the reference; ``tests/test_assembly.py`` checks they agree.
 
 Functions here call no compiled function of another module (numba's on-disk cache is keyed on
