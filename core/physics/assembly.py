@@ -94,15 +94,15 @@ class BlockPattern:
         rows = np.repeat(np.arange(n, dtype=np.int64), np.diff(indptr))
         below = columns < rows
         upper_start = indptr[:-1] + np.bincount(rows[below], minlength=n)
+        # the transpose of the entries' places: at (r, c) it holds the place of (c, r)
+        places = sp.csr_array((np.arange(len(columns)), columns, indptr), shape=(n, n))
+        transposed = places.T.tocsr()
+        transposed.sort_indices()
+        symmetric = (np.array_equal(transposed.indptr, indptr)
+                     and np.array_equal(transposed.indices, columns))
         lower = np.flatnonzero(below)
-        keys = rows * n + columns                   # ascending: rows, then sorted columns
-        mirrored = columns[lower] * n + rows[lower]
-        source = np.searchsorted(keys, mirrored)
-        symmetric = (np.count_nonzero(~below) - np.count_nonzero(columns == rows) == len(lower)
-                     and bool(np.all(source < len(keys)))
-                     and bool(np.array_equal(keys[np.minimum(source, len(keys) - 1)],
-                                             mirrored)))
-        return cls(indptr, columns, upper_start, lower, source if symmetric else None,
+        return cls(indptr, columns, upper_start, lower,
+                   transposed.data[lower].astype(np.int64) if symmetric else None,
                    np.flatnonzero(columns == rows))
 
     def mirror(self, blocks: np.ndarray) -> np.ndarray:
@@ -264,7 +264,7 @@ class Assembler:
     def _compiled_tangent(self, tangent, cell: CellTangent) -> sp.csr_array:
         """Pointwise and cell parts filled into the cell pattern (which holds the pointwise
         one: every point lies in a cell) by the compiled loops."""
-        from .compiled import cell_tangent_blocks, tangent_blocks
+        from .compiled import cell_tangent_blocks
         cells = np.asarray(cell.cells)
         m = len(cell.moduli)
         area, share = self._cell_shares(cells, m)
@@ -284,21 +284,34 @@ class Assembler:
             moduli = moduli.copy()
             moduli[cells[single]] = 0.0
         pattern = layout.pattern
-        upper = pattern.source is not None and major_symmetric(tangent) \
-            and major_symmetric(moduli)
-        blocks = np.zeros((len(pattern.columns), 2, 2))
-        missing = tangent_blocks(self._indices, self._support_order, self._gradients,
-                                 self.weights, self._weighted(tangent), pattern.indptr,
-                                 pattern.columns, pattern.upper_start, upper, blocks)
+        blocks, upper, missing = self._fill(pattern, tangent, major_symmetric(moduli))
         moduli = np.ascontiguousarray(area[:, None, None] * moduli.reshape(m, 4, 4))
         missing += cell_tangent_blocks(layout.cell_ptr, layout.cell_points, layout.union_ptr,
                                        layout.union_nodes, layout.slots, self._gradients, share,
                                        np.ascontiguousarray(F), moduli, pattern.indptr,
                                        pattern.columns, pattern.upper_start, upper, blocks)
         _check_pattern(missing)
-        return self._from_blocks(pattern, pattern.mirror(blocks) if upper else blocks)
+        return self._from_blocks(pattern, blocks, upper)
 
-    def _from_blocks(self, pattern: BlockPattern, blocks: np.ndarray) -> sp.csr_array:
+    def _fill(self, pattern: BlockPattern, tangent, symmetric_rest: bool = True
+              ) -> tuple[np.ndarray, bool, int]:
+        """The pointwise tangent's blocks in ``pattern`` by the compiled loop: ``(blocks,
+        upper, missing)``, ``upper`` whether only those on and above the diagonal were filled
+        (a symmetric tangent in a symmetric pattern, and ``symmetric_rest``: what the caller
+        adds to the blocks is symmetric too), ``missing`` the pairs not found."""
+        from .compiled import tangent_blocks
+        upper = symmetric_rest and pattern.source is not None and major_symmetric(tangent)
+        blocks = np.zeros((len(pattern.columns), 2, 2))
+        missing = tangent_blocks(self._indices, self._support_order, self._gradients,
+                                 self.weights, self._weighted(tangent), pattern.indptr,
+                                 pattern.columns, pattern.upper_start, upper, blocks)
+        return blocks, upper, missing
+
+    def _from_blocks(self, pattern: BlockPattern, blocks: np.ndarray,
+                     upper: bool) -> sp.csr_array:
+        """CSR from the node blocks, those below the diagonal mirrored if only the upper ones
+        were filled."""
+        blocks = pattern.mirror(blocks) if upper else blocks
         return sp.bsr_array((blocks, pattern.columns, pattern.indptr),
                             shape=(self.size, self.size)).tocsr()
 
@@ -374,15 +387,9 @@ class Assembler:
     def _pointwise_tangent(self, tangent: np.ndarray) -> sp.csr_array:
         n = self._n
         if self.backend == "numba":
-            from .compiled import tangent_blocks
-            pattern = self._pattern
-            upper = pattern.source is not None and major_symmetric(tangent)
-            blocks = np.zeros((len(pattern.columns), 2, 2))
-            _check_pattern(tangent_blocks(self._indices, self._support_order, self._gradients,
-                                          self.weights, self._weighted(tangent),
-                                          pattern.indptr, pattern.columns, pattern.upper_start,
-                                          upper, blocks))
-            return self._from_blocks(pattern, pattern.mirror(blocks) if upper else blocks)
+            blocks, upper, missing = self._fill(self._pattern, tangent)
+            _check_pattern(missing)
+            return self._from_blocks(self._pattern, blocks, upper)
         wa = (np.asarray(tangent) * self.weights[:, None, None, None, None]).reshape(n, 4, 2, 2)
         data = np.einsum("qmkL,qaL->qmak", wa, self.shape.gradients)
         wab = sp.csr_array((data.reshape(-1), self._wab_indices, self._wab_indptr),
