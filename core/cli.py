@@ -227,6 +227,14 @@ def _cmd_run(args) -> int:
         print(f"  area fractions: taut {f[0]:.3f}, wrinkled {f[1]:.3f}, slack {f[2]:.3f}; "
               f"beta1 max {float(ds.beta1.isel(step=-1).max()):.4g}, beta2 max "
               f"{float(ds.beta2.isel(step=-1).max()):.4g}")
+    if "displacement_determined" in ds:
+        free = int((ds.displacement_determined.isel(step=-1) == 0).sum())
+        if free:
+            print(f"  displacement not determined at {free} of {ds.sizes['node']} nodes: the "
+                  f"relaxed energy is flat there (a slack zone, or wrinkles following one), so "
+                  f"another equilibrium with the same stresses, reactions and energy moves "
+                  f"them; `displacement_determined` marks them ([wrinkling] "
+                  f"residual_stiffness > 0 selects one answer, at the price of a changed one)")
     for name in ds.constraint.values:
         r = ds.reaction.isel(step=-1).sel(constraint=name).values
         m = float(ds.reaction_moment.isel(step=-1).sel(constraint=name))

@@ -127,3 +127,56 @@ def test_divergence_keeps_the_converged_steps(tmp_path, capsys):
         assert float(ds.load_factor[0]) == pytest.approx(0.01)
         assert ds.attrs["status"] == "failed"
 
+
+
+SLACK_SHEET = '''
+[geometry]
+kind = "rectangle"
+size = [1.0, 1.0]
+
+[nodes]
+spacing = 0.2
+
+[approximant]
+type = "fem"
+
+[material]
+type = "linear-elastic"
+youngs_modulus = 100.0
+poisson_ratio = 0.3
+
+[wrinkling]
+type = "slack-extended"
+residual_stiffness = 0.0
+
+[analysis]
+kinematics = "finite"
+
+[boundary]
+fixed = [{on = {edge = "bottom"}}]
+displacement = [{on = {edge = "top"}, value = [0.05, -0.05]}]
+
+[solver]
+steps = 1
+'''
+
+
+@pytest.mark.parametrize("residual_stiffness, said", [("0.0", True), ("1e-3", False)])
+def test_run_says_where_the_displacement_is_not_determined(tmp_path, capsys,
+                                                           residual_stiffness, said):
+    """A sheet pushed down and sideways goes partly slack: with the exact energy the summary
+    says how many nodes' displacements the answer does not determine (the result marks them);
+    regularised, every node is determined and nothing is said."""
+    config = tmp_path / "slack.toml"
+    config.write_text(SLACK_SHEET.replace("residual_stiffness = 0.0",
+                                          f"residual_stiffness = {residual_stiffness}"))
+    out = tmp_path / "slack.nc"
+    assert main(["run", str(config), "-o", str(out), "--quiet"]) == 0
+    text = capsys.readouterr().out
+    with xr.open_dataset(out) as ds:
+        free = int((ds.displacement_determined.isel(step=-1) == 0).sum())
+        nodes = ds.sizes["node"]
+    assert (free > 0) == said
+    assert ("displacement not determined at" in text) == said
+    if said:
+        assert f"displacement not determined at {free} of {nodes} nodes" in text

@@ -18,6 +18,7 @@ import xarray as xr
 from .. import __version__
 from ..physics.assembly import displacement_gradient
 from ..problem.config import plain_data
+from ..solution.determinacy import determinacy
 from ..solution.newton import SOLVER_STAGES
 from ..solution.solver import Solution, constraint_reactions
 
@@ -181,6 +182,15 @@ def to_dataset(solution: Solution) -> xr.Dataset:
         data[key] = (dims, values, attrs)
     if "state" in steps[0].response.fields:
         data.update(_wrinkling_summaries(problem, steps, data))
+        data["displacement_determined"] = (
+            ("step", "node"),
+            np.stack([determinacy(problem, s).determined for s in steps]).astype(np.int8),
+            {"long_name": "whether the equilibrium determines the node's displacement (0: it "
+                          "does not; a flat direction of the relaxed energy moves it, slack or "
+                          "following a slack zone, with the stresses, reactions and energy "
+                          "unchanged)",
+             "flag_values": np.array([0, 1], dtype=np.int8),
+             "flag_meanings": "undetermined determined"})
     coords = {
         "component": ("component", ["x", "y"], {"long_name": "vector component",
                                                 "units": "1"}),

@@ -5,6 +5,7 @@ newton              Newton-Raphson with load steps, globalisation, continuation 
 dynamic_relaxation  dynamic relaxation with kinetic damping (explicit, factorisation-free)
 linear_solvers      sparse linear solvers for the Newton systems, behind one interface
 progress            progress on the terminal: one line per converged load step
+determinacy         where an equilibrium does not determine the displacements (flat directions)
 
 The modules are imported by their full names (``tensionfield.solution.solver``); the package
 re-exports nothing, so that importing one module does not import the others.

@@ -362,23 +362,8 @@ class Equilibrium:
         t = time.perf_counter()
         rhs = -np.concatenate([ev.residual, ev.violation])
         if self._lu is None or not p.model.is_linear:
-            if damping > 0.0:
-                K0 = self.initial_tangent()
-                t = time.perf_counter()
-            K = self.tangent(ev)
-            self.hessian = K
-            if damping > 0.0:
-                K = K + damping * K0
+            system = self.system(ev, damping)
             t = self._time("assembly", t)
-            if self.method == "penalty":
-                self.hessian = K = self.hessian + self.penalty * (self.G.T @ self.G)
-                if damping > 0.0:
-                    K = K + damping * K0
-                system = K.tocsc()
-            elif self.G.shape[0] == 0:
-                system = K.tocsc()
-            else:
-                system = sp.block_array([[K, self.G.T], [self.G, None]], format="csc")
             delta = None
             if self._lu is not None and forcing > 0.0:
                 delta = self._reuse(system, rhs, forcing)
@@ -403,6 +388,21 @@ class Equilibrium:
         if not np.all(np.isfinite(delta)):
             raise FloatingPointError("the linear solve gave non-finite values")
         return delta
+
+    def system(self, ev: Evaluation, damping: float = 0.0) -> sp.csc_array:
+        """The matrix of a correction at ``ev``: the tangent (with the penalty's stiffness
+        ``α GᵀG``) plus ``damping`` times the undeformed tangent ``K0``, bordered by the
+        constraint rows where multipliers impose them; the unshifted part is kept in
+        :attr:`hessian`."""
+        K = self.tangent(ev)
+        if self.method == "penalty":
+            K = K + self.penalty * (self.G.T @ self.G)
+        self.hessian = K
+        if damping > 0.0:
+            K = K + damping * self.initial_tangent()
+        if self.method == "penalty" or self.G.shape[0] == 0:
+            return sp.csc_array(K)
+        return sp.block_array([[K, self.G.T], [self.G, None]], format="csc")
 
     def tangent(self, ev: Evaluation) -> sp.csr_array:
         """The Jacobian of :attr:`Evaluation.residual` by the coefficients: the assembled
@@ -533,6 +533,11 @@ def _line_search(eq: Equilibrium, d, lam, delta, ev: Evaluation, s, slope: float
         if np.isfinite(trial.merit) and np.isfinite(change):
             if change <= ARMIJO * alpha * slope + noise or (
                     alpha == 1.0 and trial.merit <= 0.1 * ev.merit):
+                if alpha == 1.0 and EXTRAPOLATION > 1.0 \
+                        and trial.merit > EXTRAPOLATE_ABOVE * ev.merit \
+                        and _same_states(ev, trial):
+                    return _extrapolated(eq, d, lam, delta, ev, s, slope, d_try, lam_try,
+                                         trial, full_ratio)
                 return d_try, lam_try, trial, alpha, full_ratio
             denominator = 2.0 * (change - slope * alpha)
             guess = -slope * alpha**2 / denominator if denominator > 0 else 0.5 * alpha
@@ -540,6 +545,49 @@ def _line_search(eq: Equilibrium, d, lam, delta, ev: Evaluation, s, slope: float
         else:
             alpha *= 0.1
     return d, lam, ev, 0.0, full_ratio
+
+
+#: a full step that reduced the residual by less than EXTRAPOLATE_ABOVE (a linear rate) is
+#: extended along its direction to 2, 3, ... up to EXTRAPOLATION times, while the residual falls
+EXTRAPOLATION, EXTRAPOLATE_ABOVE = 0.0, 0.2
+
+
+def _same_states(a: Evaluation, b: Evaluation) -> bool:
+    """Whether every point is in the same membrane state at ``a`` and ``b`` (a model without a
+    state field: False)."""
+    sa, sb = a.response.fields.get("state"), b.response.fields.get("state")
+    return sa is not None and sb is not None and np.array_equal(np.asarray(sa.values),
+                                                                 np.asarray(sb.values))
+
+
+def _extrapolated(eq: Equilibrium, d, lam, delta, ev: Evaluation, s, slope, d_one, lam_one,
+                  one: Evaluation, full_ratio):
+    """The accepted full step ``(d_one, λ_one, one)`` extended along ``delta``.
+
+    Where the minimum is degenerate (a clamped edge's stress-free corner: the relaxed energy
+    grows like the fourth power of the shear there, its Hessian vanishes), Newton's full step
+    covers a fixed share of the distance (2/3 for a quartic energy), and the residual falls
+    at a linear rate, 0.3-0.5 per correction.  Longer steps along the same direction, kept while
+    the residual falls and the potential does not rise beyond the Armijo bound, recover the
+    rest without a solve."""
+    n = eq.n
+    best = (d_one, lam_one, one, 1.0, full_ratio)
+    alpha = 2.0
+    while alpha <= EXTRAPOLATION:
+        d_try = d + alpha * delta[:n]
+        if eq.method == "penalty":
+            trial = eq.evaluate(d_try, lam, s)
+        else:
+            trial = eq.evaluate(d_try, lam, s, fit_multipliers=True)
+        change = _merit_change(ev, trial, alpha * delta[:n])
+        noise = max(ev.energy_noise, trial.energy_noise)
+        if not (np.isfinite(trial.merit) and np.isfinite(change)
+                and change <= ARMIJO * alpha * slope + noise
+                and trial.merit < best[2].merit):
+            break
+        best = (d_try, trial.multipliers, trial, alpha, full_ratio)
+        alpha += 1.0
+    return best
 
 
 def _admissible(d, lam, ev: Evaluation, solves: int):
