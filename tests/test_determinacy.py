@@ -141,6 +141,24 @@ def test_states_without_a_flat_direction_determine_every_node(top, residual_stif
     assert kappas.min() > 1e-9
 
 
+@pytest.mark.regularises
+def test_a_run_the_solver_regularised_is_judged_by_the_energy_it_was_solved_with():
+    """Corpus problem 12 (pure slack) with MLS at quick spacing: the exact energy fails and the
+    solver regularises the run (residual_stiffness left out).  Its steps are judged with the
+    regularised tangent, which determines every node; the exact model's tangent at the same
+    state leaves many undetermined (41 of 49 measured)."""
+    import attrs
+
+    path = next(RUNNER_MODULE.PROBLEMS_DIR.glob("12_*.toml"))
+    problem = build_problem(load_config(RUNNER_MODULE.case_config(
+        path, "MLS", "slack-extended", True), base_dir=path.parent))
+    step = solve(problem).steps[-1]
+    assert step.residual_stiffness > 0.0
+    assert determinacy(problem, step).undetermined == 0
+    exact = attrs.evolve(problem, regularised_model=None, fold_free_model=None)
+    assert determinacy(exact, step).undetermined > problem.discretisation.n_nodes // 2
+
+
 @pytest.mark.parametrize("wrinkling", ["none", "slack-extended"])
 def test_a_membrane_taut_everywhere_determines_every_node_without_a_solve(wrinkling):
     problem = sheet((0.0, 0.05), wrinkling=wrinkling)

@@ -81,6 +81,11 @@ def test_corpus_case_converges_at_the_defaults(prefix, basis, wrinkling):
     assert bool(record["notes"]) == (eps == {AUTO_RESIDUAL_STIFFNESS})
     # where each step's solves went accounts for all of them
     assert [sum(step.values()) for step in record["solves_by_stage"]] == record["iterations"]
+    # a regularised energy keeps a stiffness everywhere: it determines every node
+    assert 0 <= record["undetermined_nodes"] < record["nodes"]
+    if eps == {AUTO_RESIDUAL_STIFFNESS}:
+        assert record["undetermined_nodes"] == 0
+    assert 0.0 < record["max_determined_displacement"] <= record["max_displacement"]
 
 
 #: three corpus problems, P1 at the quick spacing, for the two solver families

@@ -31,6 +31,7 @@ import numpy as np
 
 from .linear_solvers import factorise
 from .newton import TAUT_FLAG, Equilibrium, StepResult
+from .solver import step_problem
 
 #: the filter's shift μ, relative to the undeformed tangent K0: the softness below which a mode
 #: counts as free.  The exact slack and zero-tension modes are 0 to round-off; a mode of 1e-8
@@ -69,13 +70,16 @@ class Determinacy:
 def determinacy(problem, step: StepResult, seed: int = 0) -> Determinacy:
     """Which nodes' displacements the equilibrium of ``step`` determines (module docstring).
 
-    A membrane taut everywhere (or a model without membrane states) has no flat direction
+    ``problem`` is the configured one; where the solver regularised the run, the step's
+    tangent is that of the model it was solved with.  A membrane taut everywhere (or a model without membrane states) has no flat direction
     where the problem is well posed: every node is determined, and nothing is computed.  ``seed`` fixes the random probes, so that the answer is
     reproducible."""
     n_nodes = problem.discretisation.n_nodes
     state = step.response.fields.get("state")
     if state is None or not np.any(np.asarray(state.values) != TAUT_FLAG):
         return Determinacy(np.zeros(n_nodes), np.ones(n_nodes, dtype=bool))
+    # the tangent of the energy the step was solved with (a regularised run's, if it was)
+    problem = step_problem(problem, step)
     eq = Equilibrium(problem, {})
     d = np.asarray(step.coefficients, dtype=float).ravel()
     lam = np.asarray(step.multipliers, dtype=float)

@@ -171,6 +171,18 @@ def regularised_models(config: Config) -> tuple:
     return regularised, fold_free
 
 
+def step_problem(problem: Problem, step) -> Problem:
+    """The problem ``step`` was solved with: ``problem``, or the variant with the regularised
+    (or the neo-Hookean) wrinkle model where the solver switched to one (the step's residual
+    stiffness and energy say so; :func:`tensionfield.solution.newton.solve_steps`)."""
+    if problem.regularised_model is None or not step.residual_stiffness:
+        return problem
+    model = problem.regularised_model
+    if step.residual_energy == "neo-hookean" and problem.fold_free_model is not None:
+        model = problem.fold_free_model
+    return attrs.evolve(problem, model=model)
+
+
 def build_problem(config: Config) -> Problem:
     """Resolve components and precompute everything that is fixed per discretisation."""
     timings: dict[str, float] = {}

@@ -12,7 +12,9 @@ more than 1e-8 of it and how many of those support taut points (the others suppo
 wrinkled and slack points, where the relaxed energy has no stiffness across the wrinkles or
 none at all), and the total potential of both equilibria.  Equal potentials with different
 displacements are two minimisers of the same energy: the displacements there are not
-determined by the problem.
+determined by the problem.  For each answer it then prints how many nodes the determinacy filter
+(``tensionfield.solution.determinacy``, the result's ``displacement_determined``) flags, and
+whether the nodes where the answers differ are among them.
 """
 
 from __future__ import annotations
@@ -49,6 +51,7 @@ def solve_twice(path: Path, basis: str):
 
 
 def main(argv=None) -> None:
+    from tensionfield.solution.determinacy import determinacy
     from tensionfield.solution.newton import Equilibrium
 
     cases = (argv if argv is not None else sys.argv[1:]) or DEFAULT_CASES
@@ -62,7 +65,7 @@ def main(argv=None) -> None:
         scale = float(np.abs(a.coefficients).max())
         shape = problem.rule.shape
         state = np.asarray(a.response.fields["state"].values).ravel()
-        live = np.abs(shape.gradients).sum(axis=-1) > 0
+        live = (np.abs(shape.gradients).sum(axis=-1) > 0) & (problem.rule.weights[:, None] > 0)
         taut = np.zeros(shape.n_dofs, dtype=bool)
         np.logical_or.at(taut, shape.indices[live & (state[:, None] == 0)], True)
         moved = difference > 1e-8 * scale
@@ -71,10 +74,21 @@ def main(argv=None) -> None:
                       for s in (a, b)]
         print(f"{problems[number].stem} {basis}: residual stiffness {a.residual_stiffness:g} / "
               f"{b.residual_stiffness:g}; largest displacement difference "
-              f"{difference.max() / scale:.2e} of the largest displacement; {moved.sum()} nodes "
-              f"moved, {(moved & taut).sum()} of them support taut points; potentials "
-              f"{potentials[0]:.16g} / {potentials[1]:.16g} (relative difference "
+              f"{difference.max() / scale:.2e} of the largest displacement; {moved.sum()} "
+              f"coefficients moved, {(moved & taut).sum()} of them support taut points of "
+              f"positive weight; potentials {potentials[0]:.16g} / {potentials[1]:.16g} "
+              f"(relative difference "
               f"{abs(potentials[0] - potentials[1]) / abs(potentials[0]):.1e})", flush=True)
+        # at the nodes: which the answers leave undetermined (tensionfield.solution.determinacy)
+        ua, ub = (problem.node_shape.interpolate(s.coefficients) for s in (a, b))
+        nodal = np.linalg.norm(ua - ub, axis=1) / float(np.abs(ua).max())
+        for name, step in (("first", a), ("second", b)):
+            det = determinacy(problem, step)
+            differ = nodal > 1e-8
+            print(f"    {name} answer: {det.undetermined} of {len(nodal)} nodes undetermined; "
+                  f"{differ.sum()} nodes differ by more than 1e-8, {(differ & det.determined).sum()}"
+                  f" of them flagged determined; the largest difference at determined nodes "
+                  f"{nodal[det.determined].max(initial=0.0):.1e}", flush=True)
 
 
 if __name__ == "__main__":

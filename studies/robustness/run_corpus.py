@@ -87,6 +87,7 @@ def run_case(path: Path, basis: str, wrinkling: str, quick: bool,
 
     from tensionfield.problem.config import load_config
     from tensionfield.errors import SolverError
+    from tensionfield.solution.determinacy import determinacy
     from tensionfield.solution.newton import IncrementFailed
     from tensionfield.solution.progress import state_fractions
     from tensionfield.solution.solver import (Solution, build_problem, constraint_reactions,
@@ -119,8 +120,14 @@ def run_case(path: Path, basis: str, wrinkling: str, quick: bool,
         record["balance"] = imbalance / scale
         record["reaction_sum_abs"] = float(np.abs(force).sum())
         record["area_fraction"] = list(state_fractions(problem.rule, step))
-        record["max_displacement"] = float(np.abs(
-            problem.node_shape.interpolate(step.coefficients)).max())
+        nodal = np.abs(problem.node_shape.interpolate(step.coefficients))
+        record["max_displacement"] = float(nodal.max())
+        # the nodes whose displacement the answer does not determine (flat directions of the
+        # exact relaxed energy), and the largest displacement of the others: what two runs of
+        # one case must agree on
+        determined = determinacy(problem, step).determined
+        record["undetermined_nodes"] = int(np.count_nonzero(~determined))
+        record["max_determined_displacement"] = float(nodal[determined].max(initial=0.0))
         record["residual_stiffness"] = [float(s.residual_stiffness) for s in steps]
         record["residual_energy"] = [s.residual_energy for s in steps]
         # where each step's solves went (newton.SOLVER_STAGES), and those of failed attempts
@@ -306,6 +313,17 @@ def summary(records: list[dict], wall: float | None) -> str:
                  f"{len(regularised)} regularised (eps > 0, the solver's default where the exact "
                  f"energy fails), {sum(map(neo_hookean, regularised))} of them with the "
                  f"neo-Hookean share (where the taut share failed too).")
+    told = [r for r in ok if "undetermined_nodes" in r]
+    free = [r for r in told if r["undetermined_nodes"]]
+    if told:
+        text += (f"  Of the {len(told)} converged cases whose records say it, {len(free)} end "
+                 f"with nodes whose displacement the answer does not determine (a flat "
+                 f"direction of the exact energy moves them, "
+                 f"`tensionfield.solution.determinacy`)"
+                 + (f": a median {statistics.median(r['undetermined_nodes'] for r in free):g} "
+                    f"and at most {max(r['undetermined_nodes'] for r in free)} nodes, in "
+                    f"{sum(max(r.get('residual_stiffness') or [0.0]) == 0.0 for r in free)} "
+                    f"exact cases" if free else "") + ".")
     steps = [k for r in ok for k in r.get("iterations") or []]
     if steps:
         text += (f"  Solves per converged load step: median {statistics.median(steps):g}, "
