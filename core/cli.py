@@ -228,8 +228,12 @@ def _cmd_run(args) -> int:
               f"beta1 max {float(ds.beta1.isel(step=-1).max()):.4g}, beta2 max "
               f"{float(ds.beta2.isel(step=-1).max()):.4g}")
     if "displacement_determined" in ds:
-        free = int((ds.displacement_determined.isel(step=-1) == 0).sum())
-        if free:
+        flag = ds.displacement_determined.isel(step=-1)
+        free = int((flag == 0).sum())
+        if int((flag == -1).sum()):
+            print("  whether the answer determines the displacements could not be judged (the "
+                  "tangent's null-space filter failed): `displacement_determined` is -1")
+        elif free:
             print(f"  displacement not determined at {free} of {ds.sizes['node']} nodes: the "
                   f"relaxed energy is flat there (a slack zone, or wrinkles following one), so "
                   f"another equilibrium with the same stresses, reactions and energy moves "

@@ -175,8 +175,27 @@ def test_the_result_marks_the_undetermined_nodes():
     ds = to_dataset(Solution(problem, solution.steps, {}))
     flag = ds["displacement_determined"]
     assert flag.dims == ("step", "node")
-    assert list(flag.attrs["flag_values"]) == [0, 1]
-    assert flag.attrs["flag_meanings"] == "undetermined determined"
+    assert list(flag.attrs["flag_values"]) == [-1, 0, 1]
+    assert flag.attrs["flag_meanings"] == "unknown undetermined determined"
     expected = determinacy(problem, solution.steps[-1]).determined
     np.testing.assert_array_equal(flag.isel(step=-1).values.astype(bool), expected)
     assert 0 < int((flag.isel(step=-1) == 0).sum()) < ds.sizes["node"]
+
+
+def test_a_filter_that_cannot_be_computed_says_unknown_not_determined(monkeypatch):
+    """A system the filter cannot factorise: no node is called determined, the result's flag is
+    -1 and the run still writes its answer."""
+    import tensionfield.solution.determinacy as module
+    from tensionfield.errors import SolverError
+
+    problem = sheet((0.05, -0.05), residual_stiffness=0.0)
+    solution = solve(problem)
+
+    def singular(*args, **kwargs):
+        raise SolverError("singular")
+
+    monkeypatch.setattr(module, "factorise", singular)
+    det = determinacy(problem, solution.steps[-1])
+    assert not det.known and not det.determined.any() and det.undetermined == 0
+    ds = to_dataset(Solution(problem, solution.steps, {}))
+    assert (ds["displacement_determined"].values == -1).all()

@@ -182,15 +182,17 @@ def to_dataset(solution: Solution) -> xr.Dataset:
         data[key] = (dims, values, attrs)
     if "state" in steps[0].response.fields:
         data.update(_wrinkling_summaries(problem, steps, data))
+        judged = [determinacy(problem, s) for s in steps]
         data["displacement_determined"] = (
             ("step", "node"),
-            np.stack([determinacy(problem, s).determined for s in steps]).astype(np.int8),
+            np.stack([j.determined.astype(np.int8) if j.known
+                      else np.full(len(j.determined), -1, dtype=np.int8) for j in judged]),
             {"long_name": "whether the equilibrium determines the node's displacement (0: it "
                           "does not; a flat direction of the relaxed energy moves it, slack or "
                           "following a slack zone, with the stresses, reactions and energy "
-                          "unchanged)",
-             "flag_values": np.array([0, 1], dtype=np.int8),
-             "flag_meanings": "undetermined determined"})
+                          "unchanged; -1: it could not be judged)",
+             "flag_values": np.array([-1, 0, 1], dtype=np.int8),
+             "flag_meanings": "unknown undetermined determined"})
     coords = {
         "component": ("component", ["x", "y"], {"long_name": "vector component",
                                                 "units": "1"}),

@@ -29,6 +29,7 @@ from __future__ import annotations
 import attrs
 import numpy as np
 
+from ..errors import SolverError
 from .linear_solvers import factorise
 from .newton import TAUT_FLAG, Equilibrium, StepResult
 from .solver import step_problem
@@ -60,26 +61,48 @@ class Determinacy:
     #: the filtered probes, ``(2 n_dofs, PROBES)`` coefficient vectors: directions along which
     #: the energy is flat to second order (None where nothing was computed)
     directions: np.ndarray | None = None
+    #: False where the filter could not be computed: then no node is said to be determined
+    known: bool = True
 
     @property
     def undetermined(self) -> int:
-        """How many nodes' displacements are not determined."""
-        return int(np.count_nonzero(~self.determined))
+        """How many nodes' displacements are not determined (0 where that is unknown)."""
+        return int(np.count_nonzero(~self.determined)) if self.known else 0
 
 
 def determinacy(problem, step: StepResult, seed: int = 0) -> Determinacy:
     """Which nodes' displacements the equilibrium of ``step`` determines (module docstring).
 
     ``problem`` is the configured one; where the solver regularised the run, the step's
-    tangent is that of the model it was solved with.  A membrane taut everywhere (or a model without membrane states) has no flat direction
-    where the problem is well posed: every node is determined, and nothing is computed.  ``seed`` fixes the random probes, so that the answer is
-    reproducible."""
+    tangent is that of the model it was solved with.  A membrane taut everywhere (or a model
+    without membrane states) has no flat direction where the problem is well posed: every node
+    is determined, and nothing is computed.  Where the filter cannot be computed (a system
+    that cannot be factorised, non-finite values) the answer is unknown
+    (:attr:`Determinacy.known` False), never a guess.  ``seed`` fixes the random probes, so
+    that the answer is reproducible."""
     n_nodes = problem.discretisation.n_nodes
     state = step.response.fields.get("state")
     if state is None or not np.any(np.asarray(state.values) != TAUT_FLAG):
         return Determinacy(np.zeros(n_nodes), np.ones(n_nodes, dtype=bool))
     # the tangent of the energy the step was solved with (a regularised run's, if it was)
     problem = step_problem(problem, step)
+    try:
+        x = _filtered(problem, step, np.random.default_rng(seed))
+        nodal = np.stack([problem.node_shape.interpolate(x[:, k].reshape(-1, 2))
+                          for k in range(PROBES)])
+    except (SolverError, ArithmeticError, np.linalg.LinAlgError):
+        nodal = np.full((PROBES, n_nodes, 2), np.nan)
+        x = None
+    amplitude = np.linalg.norm(nodal, axis=-1).max(axis=0)
+    if not np.all(np.isfinite(amplitude)):
+        return Determinacy(np.full(n_nodes, np.nan), np.zeros(n_nodes, dtype=bool), None,
+                           known=False)
+    return Determinacy(amplitude, amplitude <= AMPLITUDE_TOLERANCE, x)
+
+
+def _filtered(problem, step: StepResult, rng) -> np.ndarray:
+    """:data:`PROBES` random vectors after :data:`PASSES` passes of the filter
+    ``x ← μ (K + μ K0)⁻¹ K0 x`` on the admissible variations, ``(2 n_dofs, PROBES)``."""
     eq = Equilibrium(problem, {})
     d = np.asarray(step.coefficients, dtype=float).ravel()
     lam = np.asarray(step.multipliers, dtype=float)
@@ -90,14 +113,10 @@ def determinacy(problem, step: StepResult, seed: int = 0) -> Determinacy:
     solver = factorise(system, "lu")
     K0 = eq.initial_tangent()
     n = eq.n
-    rng = np.random.default_rng(seed)
     x = rng.standard_normal((n, PROBES))
     rhs = np.zeros((system.shape[0], PROBES))
-    for _ in range(PASSES):
-        rhs[:n] = SHIFT * (K0 @ x)
-        x = solver.solve(rhs)[:n]
-    nodal = np.stack([problem.node_shape.interpolate(x[:, k].reshape(-1, 2))
-                      for k in range(PROBES)])
-    amplitude = np.linalg.norm(nodal, axis=-1).max(axis=0)
-    amplitude = np.where(np.isfinite(amplitude), amplitude, np.inf)
-    return Determinacy(amplitude, amplitude <= AMPLITUDE_TOLERANCE, x)
+    with np.errstate(over="raise", invalid="raise"):
+        for _ in range(PASSES):
+            rhs[:n] = SHIFT * (K0 @ x)
+            x = solver.solve(rhs)[:n]
+    return x
