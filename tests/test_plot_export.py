@@ -423,3 +423,36 @@ def test_roddeman_beta_is_drawn_per_cell(tmp_path):
     out = plot_result(ds, "beta1", tmp_path / "b.png", **SMALL)
     image(out)
     assert not cell_wise(annulus({"type": "fem", "order": 1}))
+
+
+def test_the_displacement_map_marks_the_nodes_the_answer_does_not_determine():
+    """A sheet pushed down and sideways (exact energy) has slack nodes whose displacement the
+    answer does not determine: the displacement map marks exactly those, one cross each, and
+    the hub-torsion annulus (every node determined) gets none."""
+    from matplotlib.figure import Figure
+
+    from tensionfield.output.plotting import draw_result
+
+    raw = {"geometry": {"kind": "rectangle", "size": [1.0, 1.0]}, "nodes": {"spacing": 0.2},
+           "approximant": {"type": "fem"},
+           "material": {"type": "linear-elastic", "youngs_modulus": 100.0, "poisson_ratio": 0.3},
+           "wrinkling": {"type": "slack-extended", "residual_stiffness": 0.0},
+           "analysis": {"kinematics": "finite"},
+           "boundary": {"fixed": [{"on": {"edge": "bottom"}}],
+                        "displacement": [{"on": {"edge": "top"}, "value": [0.05, -0.05]}]},
+           "solver": {"steps": 1}}
+    for ds, expected in ((tf.run(raw), True), (annulus(), False)):
+        free = np.asarray(ds["displacement_determined"].isel(step=-1)) == 0
+        assert free.any() == expected
+        fig = Figure()
+        ax = fig.add_subplot()
+        draw_result(fig, ax, ds, "displacement")
+        marks = [c for c in ax.collections
+                 if str(c.get_label()).startswith("displacement not determined")]
+        assert len(marks) == int(expected)
+        if expected:
+            reference = np.asarray(ds["reference_position"])
+            displacement = np.asarray(ds["displacement"].isel(step=-1))
+            scale = magnification(reference, displacement)
+            np.testing.assert_allclose(marks[0].get_offsets(),
+                                       (reference + scale * displacement)[free])

@@ -400,6 +400,15 @@ def _draw_displacement(fig, ax, ds, i, tri, component, **_) -> str:
     what = f"displacement {component if component == 'magnitude' else component + ' component'}"
     label = f"{what} {units_label(var.attrs.get('units'))}"
     _contours(fig, ax, tri, values, label)
+    if "displacement_determined" in ds:
+        # the nodes whose displacement the answer does not determine (a flat direction of the
+        # exact relaxed energy moves them): their colour is one of many equilibria's
+        free = np.asarray(ds["displacement_determined"][i]) == 0
+        if free.any():
+            ax.scatter(np.asarray(tri.x)[free], np.asarray(tri.y)[free], marker="x", s=14,
+                       c="k", linewidths=0.8, zorder=3,
+                       label=f"displacement not determined ({int(free.sum())} nodes)")
+            ax.legend(loc="upper right", fontsize="small", framealpha=0.8)
     return label
 
 
