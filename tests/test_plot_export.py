@@ -201,7 +201,10 @@ def test_vtu_reads_back_with_the_dataset_values(by_approximant, tmp_path):
     assert len(mesh.points) == ds.sizes["node"]
     assert mesh.cells_dict["triangle"].shape == (ds.sizes["cell"], 3)
     np.testing.assert_array_equal(mesh.cells_dict["triangle"], ds.cell_node.values)
-    assert {"displacement", "nodal_beta1", "nodal_beta2"} <= set(mesh.point_data)
+    assert {"displacement", "nodal_beta1", "nodal_beta2",
+            "displacement_determined"} <= set(mesh.point_data)
+    np.testing.assert_array_equal(mesh.point_data["displacement_determined"],
+                                  ds.displacement_determined.values[0])
     assert {"state", "beta1", "beta2", "stress_xx", "stress_yy", "stress_xy",
             "principal_stress_major", "principal_stress_minor", "thickness",
             "tension_ray"} <= set(mesh.cell_data)
