@@ -110,7 +110,8 @@ def _filtered(problem, step: StepResult, rng) -> np.ndarray:
         lam = np.zeros(eq.G.shape[0])
     ev = eq.evaluate(d, lam, step.load_factor)
     system = eq.system(ev, SHIFT)
-    solver = factorise(system, "lu")
+    # Cholesky where the shifted system is positive definite and CHOLMOD is there, else LU
+    solver = factorise(system, "auto")
     K0 = eq.initial_tangent()
     n = eq.n
     x = rng.standard_normal((n, PROBES))

@@ -20,6 +20,7 @@ whether the nodes where the answers differ are among them.
 from __future__ import annotations
 
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +30,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import run_corpus  # noqa: E402
 
 DEFAULT_CASES = ("02:P1", "03:P1", "03:P2")
+#: wall time of each solve of solve_twice, in order
+SOLVE_TIMES: list[float] = []
 
 
 def solve_twice(path: Path, basis: str):
@@ -44,7 +47,9 @@ def solve_twice(path: Path, basis: str):
             problem = build_problem(load_config(
                 run_corpus.case_config(path, basis, "slack-extended", True),
                 base_dir=path.parent))
+            start = time.perf_counter()
             runs.append((problem, solve(problem).steps[-1]))
+            SOLVE_TIMES.append(time.perf_counter() - start)
     finally:
         assembly.SYMMETRY_TOLERANCE = saved
     return runs
@@ -60,7 +65,9 @@ def main(argv=None) -> None:
         number, _, basis = case.partition(":")
         if number not in problems or basis not in run_corpus.APPROXIMANTS:
             raise SystemExit(f"non_unique: {case!r} is not PROBLEM:BASIS (e.g. 03:P2)")
+        SOLVE_TIMES.clear()
         (problem, a), (_, b) = solve_twice(problems[number], basis)
+        solve_times = dict(zip(("first", "second"), SOLVE_TIMES))
         difference = np.linalg.norm(a.coefficients - b.coefficients, axis=1)
         scale = float(np.abs(a.coefficients).max())
         shape = problem.rule.shape
@@ -83,12 +90,15 @@ def main(argv=None) -> None:
         ua, ub = (problem.node_shape.interpolate(s.coefficients) for s in (a, b))
         nodal = np.linalg.norm(ua - ub, axis=1) / float(np.abs(ua).max())
         for name, step in (("first", a), ("second", b)):
+            start = time.perf_counter()
             det = determinacy(problem, step)
+            spent = time.perf_counter() - start
             differ = nodal > 1e-8
             print(f"    {name} answer: {det.undetermined} of {len(nodal)} nodes undetermined; "
                   f"{differ.sum()} nodes differ by more than 1e-8, {(differ & det.determined).sum()}"
                   f" of them flagged determined; the largest difference at determined nodes "
-                  f"{nodal[det.determined].max(initial=0.0):.1e}", flush=True)
+                  f"{nodal[det.determined].max(initial=0.0):.1e}; the filter took {spent:.3f} s "
+                  f"(the solve {solve_times[name]:.2f} s)", flush=True)
 
 
 if __name__ == "__main__":
