@@ -533,11 +533,6 @@ def _line_search(eq: Equilibrium, d, lam, delta, ev: Evaluation, s, slope: float
         if np.isfinite(trial.merit) and np.isfinite(change):
             if change <= ARMIJO * alpha * slope + noise or (
                     alpha == 1.0 and trial.merit <= 0.1 * ev.merit):
-                if alpha == 1.0 and EXTRAPOLATION > 1.0 \
-                        and trial.merit > EXTRAPOLATE_ABOVE * ev.merit \
-                        and _same_states(ev, trial):
-                    return _extrapolated(eq, d, lam, delta, ev, s, slope, d_try, lam_try,
-                                         trial, full_ratio)
                 return d_try, lam_try, trial, alpha, full_ratio
             denominator = 2.0 * (change - slope * alpha)
             guess = -slope * alpha**2 / denominator if denominator > 0 else 0.5 * alpha
@@ -545,49 +540,6 @@ def _line_search(eq: Equilibrium, d, lam, delta, ev: Evaluation, s, slope: float
         else:
             alpha *= 0.1
     return d, lam, ev, 0.0, full_ratio
-
-
-#: a full step that reduced the residual by less than EXTRAPOLATE_ABOVE (a linear rate) is
-#: extended along its direction to 2, 3, ... up to EXTRAPOLATION times, while the residual falls
-EXTRAPOLATION, EXTRAPOLATE_ABOVE = 0.0, 0.2
-
-
-def _same_states(a: Evaluation, b: Evaluation) -> bool:
-    """Whether every point is in the same membrane state at ``a`` and ``b`` (a model without a
-    state field: False)."""
-    sa, sb = a.response.fields.get("state"), b.response.fields.get("state")
-    return sa is not None and sb is not None and np.array_equal(np.asarray(sa.values),
-                                                                 np.asarray(sb.values))
-
-
-def _extrapolated(eq: Equilibrium, d, lam, delta, ev: Evaluation, s, slope, d_one, lam_one,
-                  one: Evaluation, full_ratio):
-    """The accepted full step ``(d_one, λ_one, one)`` extended along ``delta``.
-
-    Where the minimum is degenerate (a clamped edge's stress-free corner: the relaxed energy
-    grows like the fourth power of the shear there, its Hessian vanishes), Newton's full step
-    covers a fixed share of the distance (2/3 for a quartic energy), and the residual falls
-    at a linear rate, 0.3-0.5 per correction.  Longer steps along the same direction, kept while
-    the residual falls and the potential does not rise beyond the Armijo bound, recover the
-    rest without a solve."""
-    n = eq.n
-    best = (d_one, lam_one, one, 1.0, full_ratio)
-    alpha = 2.0
-    while alpha <= EXTRAPOLATION:
-        d_try = d + alpha * delta[:n]
-        if eq.method == "penalty":
-            trial = eq.evaluate(d_try, lam, s)
-        else:
-            trial = eq.evaluate(d_try, lam, s, fit_multipliers=True)
-        change = _merit_change(ev, trial, alpha * delta[:n])
-        noise = max(ev.energy_noise, trial.energy_noise)
-        if not (np.isfinite(trial.merit) and np.isfinite(change)
-                and change <= ARMIJO * alpha * slope + noise
-                and trial.merit < best[2].merit):
-            break
-        best = (d_try, trial.multipliers, trial, alpha, full_ratio)
-        alpha += 1.0
-    return best
 
 
 def _admissible(d, lam, ev: Evaluation, solves: int):
