@@ -365,6 +365,38 @@ def test_continuation_rescues_an_increment_the_exact_energy_fails(monkeypatch):
     assert abs(energy - plain_energy) <= 1e-10 * abs(plain_energy)
 
 
+def test_looser_intermediate_levels_still_end_at_the_configured_tolerance(monkeypatch):
+    """With ``LEVEL_TOLERANCE`` set, the continuation's levels before the last are solved to
+    it, the last to ``[solver] tolerance``; the answer is the plain solve's all the same."""
+    problem = sheet({"type": "fem"}, spacing=0.1)
+    plain_force, plain_energy = reaction_and_energy(problem, solve(problem).steps[-1])
+    levels = []
+    original = newton._increment
+
+    def failing_first(eq, d, lam, s, solver, history, energies):
+        levels.append((eq.problem.model.smoothing, solver["tolerance"],
+                       solver["energy_tolerance"]))
+        if len(levels) == 1:
+            raise strained_failure(d, lam)
+        return original(eq, d, lam, s, solver, history, energies)
+
+    monkeypatch.setattr(newton, "_increment", failing_first)
+    monkeypatch.setattr(newton, "LEVEL_TOLERANCE", 1e-4)
+    problem = sheet({"type": "fem"}, spacing=0.1, steps=1, residual_stiffness=0.0)
+    configured = problem.config["solver"]["tolerance"]
+    step = solve(problem).steps[-1]
+    assert len(levels) >= 3 and levels[0][0] == 0.0 and levels[-1][0] == 0.0
+    assert all(w > 0.0 and tol == 1e-4 and energy == 1e-4 for w, tol, energy in levels[1:-1])
+    assert levels[0][1] == levels[-1][1] == configured
+    assert step.residual_history[-1] <= configured
+    force, energy = reaction_and_energy(problem, step)
+    assert np.abs(force - plain_force).max() <= 1e-8 * np.abs(plain_force).max()
+    assert abs(energy - plain_energy) <= 1e-10 * abs(plain_energy)
+    # never tighter than configured
+    loose = newton._level_solver({"tolerance": 1e-3, "energy_tolerance": 1e-10})
+    assert loose["tolerance"] == 1e-3 and loose["energy_tolerance"] == 1e-4
+
+
 def test_dynamic_relaxation_fallback_finishes_what_newton_could_not(monkeypatch):
     """Newton's first attempt fails (forced), continuation off, the exact energy insisted on
     (residual_stiffness = 0: no regularisation first): dynamic relaxation relaxes the

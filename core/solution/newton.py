@@ -660,6 +660,23 @@ def _mechanism(eq: Equilibrium, d, start_potential: float, ev: Evaluation) -> st
 CONTINUATION_START, CONTINUATION_RATIO, CONTINUATION_LEVELS = 0.5, 0.1, 4
 
 
+#: the tolerance (relative residual and energy) of a continuation level before the last: such
+#: a level only starts the next one, and only the last (the configured energy) is the answer.
+#: 0 keeps ``[solver] tolerance`` for every level.  Measured on the 120 quick corpus cases
+#: (studies/robustness/README.md, "Looser intermediate continuation levels"): 1e-4 gives 98
+#: exact answers against 92 and 11 670 solves against 12 195, but 105 steps above 25 solves
+#: against 77, and rescues none of the full-spacing failures; not the default
+LEVEL_TOLERANCE = 0.0
+
+
+def _level_solver(solver):
+    """The solver settings of an intermediate continuation level: ``solver`` with its
+    tolerances loosened to :data:`LEVEL_TOLERANCE` (never tightened)."""
+    return {**solver,
+            "tolerance": max(solver["tolerance"], LEVEL_TOLERANCE),
+            "energy_tolerance": max(solver["energy_tolerance"], LEVEL_TOLERANCE)}
+
+
 def _strain_scale(eq: Equilibrium, d) -> float:
     """Weighted RMS of the strain's principal values at ``d`` (0 if not finite), in the
     model's own strain measure (a wrinkle model's ``strain``)."""
@@ -731,9 +748,10 @@ def _solve_increment(eq: Equilibrium, d, lam, s, solver, history, energies,
         try:
             for width in widths:
                 model.smoothing = width
+                level = solver if width == final else _level_solver(solver)
                 d_c, lam_c, ev, solves = _tracked(
                     attempts, "continuation", s, eq, energies,
-                    lambda: _increment(eq, d_c, lam_c, s, solver, history, energies))
+                    lambda: _increment(eq, d_c, lam_c, s, level, history, energies))
                 total += solves
             return d_c, lam_c, ev, total
         except IterationsFailed as exc:
