@@ -665,7 +665,9 @@ CONTINUATION_START, CONTINUATION_RATIO, CONTINUATION_LEVELS = 0.5, 0.1, 4
 #: 0 keeps ``[solver] tolerance`` for every level.  Measured on the 120 quick corpus cases
 #: (studies/robustness/README.md, "Looser intermediate continuation levels"): 1e-4 gives 98
 #: exact answers against 92 and 11 670 solves against 12 195, but 105 steps above 25 solves
-#: against 77, and rescues none of the full-spacing failures; not the default
+#: against 77; on the 120 full-spacing cases the same 114 converge (55 exact), with 11 117
+#: solves against 13 278 and 74 steps above 25 against 93, and none of the failures rescued.
+#: Not the default yet (see there)
 LEVEL_TOLERANCE = 0.0
 
 
