@@ -142,13 +142,24 @@ def test_states_without_a_flat_direction_determine_every_node(top, residual_stif
 
 
 @pytest.mark.regularises
-def test_a_run_the_solver_regularised_is_judged_by_the_energy_it_was_solved_with():
-    """Corpus problem 12 (pure slack) with MLS at quick spacing: the exact energy fails and the
-    solver regularises the run (residual_stiffness left out).  Its steps are judged with the
-    regularised tangent, which determines every node; the exact model's tangent at the same
-    state leaves many undetermined (41 of 49 measured)."""
+def test_a_run_the_solver_regularised_is_judged_by_the_energy_it_was_solved_with(monkeypatch):
+    """Corpus problem 12 (pure slack) with MLS at quick spacing, its exact energy made to fail
+    (every Newton attempt with ``residual_stiffness = 0`` raises, so the continuation and the
+    fallback fail too): the solver regularises the run (residual_stiffness left out).  Its
+    steps are judged with the regularised tangent, which determines every node; the exact
+    model's tangent at the same state leaves many undetermined (41 of 49 measured)."""
     import attrs
 
+    from tensionfield.solution import newton
+
+    original = newton._increment
+
+    def exact_fails(eq, d, lam, s, solver, history, energies):
+        if not eq.problem.model.residual_stiffness:
+            raise newton.IterationsFailed("forced", (d, lam))
+        return original(eq, d, lam, s, solver, history, energies)
+
+    monkeypatch.setattr(newton, "_increment", exact_fails)
     path = next(RUNNER_MODULE.PROBLEMS_DIR.glob("12_*.toml"))
     problem = build_problem(load_config(RUNNER_MODULE.case_config(
         path, "MLS", "slack-extended", True), base_dir=path.parent))

@@ -661,14 +661,17 @@ CONTINUATION_START, CONTINUATION_RATIO, CONTINUATION_LEVELS = 0.5, 0.1, 4
 
 
 #: the tolerance (relative residual and energy) of a continuation level before the last: such
-#: a level only starts the next one, and only the last (the configured energy) is the answer.
-#: 0 keeps ``[solver] tolerance`` for every level.  Measured on the 120 quick corpus cases
-#: (studies/robustness/README.md, "Looser intermediate continuation levels"): 1e-4 gives 98
-#: exact answers against 92 and 11 670 solves against 12 195, but 105 steps above 25 solves
-#: against 77; on the 120 full-spacing cases the same 114 converge (55 exact), with 11 117
-#: solves against 13 278 and 74 steps above 25 against 93, and none of the failures rescued.
-#: Not the default yet (see there)
-LEVEL_TOLERANCE = 0.0
+#: a level only starts the next one, and only the last (the configured energy, solved to
+#: ``[solver] tolerance``) is the answer; 0 would keep ``[solver] tolerance`` for every level.
+#: Measured (studies/robustness/README.md, "Looser intermediate continuation levels"), 1e-4
+#: against 0: on the 120 quick corpus cases in one process 98 exact answers against 92, 11 670
+#: solves against 12 195, 1 892 of them in attempts not kept against 3 777, 333 s against
+#: 373 s, but 105 steps above 25 solves against 77 (cases now solved exactly, whose exact
+#: steps count, where the regularised run's steps counted before); on the 120 full-spacing
+#: cases the same 114 converge (55 exact), with 11 117 solves against 13 278 and 74 steps
+#: above 25 against 93.  A trace of 02 with P2 at full spacing showed why: a first level
+#: stopped at a relative residual of 2.8e-8 by the iteration limit failed the whole chain
+LEVEL_TOLERANCE = 1e-4
 
 
 def _level_solver(solver):
