@@ -826,8 +826,17 @@ def _fall_back(eq: Equilibrium, d, lam, s, solver, history, energies, failure,
 #: made every later step two or three increments of 15-25 solves each (quick corpus, the 28
 #: slack-extended cases of problems 01-03, 06, 10-12 with P1, P2, MLS, ERKM, run with the
 #: exemption and without it: 3 907 -> 3 231 solves, steps above 25 solves 36 -> 26, the same
-#: 17 cases exact; 02 with P1 396 -> 238; the whole grid: studies/robustness/README.md)
-EASY_SOLVES, HARD_SOLVES = 4, 25
+#: 17 cases exact; 02 with P1 396 -> 238; the whole grid: studies/robustness/README.md).
+#: Easy is 8 (the median the robustness issue aims at), not 4: with 4 an increment of 5-8
+#: solves, the usual cost of the exact relaxed energy, neither grew nor shrank the next, so a
+#: size halved once stayed small (01 with P1 at full spacing: its last step in some 80
+#: increments of 5-40 solves, 792 in all).  Measured with compare_variants.py in one process,
+#: 4 against 8: the 24 P1 cases at full spacing 4 143 -> 4 014 solves, largest step 792 -> 493
+#: (01 with P1 and slack-extended 1 412 -> 857 solves in all, 11 with P1 and Roddeman exact
+#: instead of regularised, 535 solves; its exact steps raise the steps above 25, 25 -> 29);
+#: the 120 quick cases 11 670 -> 11 160 solves, steps above 25 105 -> 92, the same 118
+#: converged and 98 exact
+EASY_SOLVES, HARD_SOLVES = 8, 25
 #: the attempts of a step (counted by the cut-backs before them) that may use the continuation,
 #: and those that may use the fallback, besides the last.  The continuation from the first: an
 #: increment the exact energy fails at one size it usually fails at half that size too (the
