@@ -793,3 +793,63 @@ def test_the_residual_energy_recorded_is_the_one_used():
     assert newton.residual_energy_of(small, 1e-3) == "taut"
     assert newton.residual_energy_of(finite, 1e-3) == "neo-hookean"
     assert newton.residual_energy_of(finite, 0.0) == ""
+
+
+def test_whole_load_first_reaches_every_load_factor_by_unloading(monkeypatch):
+    """WHOLE_LOAD_FIRST: the first increment (1/4 of the load) made to fail from the unloaded
+    state, a run that will not be solved again (residual_stiffness = 0 configured) solves the
+    whole load at once and the earlier load factors by unloading from it; each step equals the
+    plain run's (a taut-and-wrinkled shear, unique answers) and says how it was reached."""
+    problem = sheet({"type": "fem"}, steps=4, residual_stiffness=0.0)
+    plain = solve(problem).steps
+    calls = failing_increments(monkeypatch, fail_at_calls={1})
+    steps = solve(problem).steps
+    assert calls[0] == 0.25 and calls[1] == 1.0
+    assert [s.load_factor for s in steps] == [0.25, 0.5, 0.75, 1.0]
+    for mine, theirs in zip(steps, plain):
+        np.testing.assert_allclose(mine.coefficients, theirs.coefficients, atol=1e-8)
+        assert "unloading from the whole load" in mine.note
+    assert steps[0].increments == (0.25,) and steps[-1].increments == (1.0,)
+
+
+def test_whole_load_first_is_not_tried_where_the_run_may_still_be_regularised(monkeypatch):
+    """The exact attempt of a run that is regularised on failure (residual_stiffness left out)
+    cuts back instead (1/8 of the load after 1/4 failed): there the whole load cost time in
+    the corpus and rescued nothing."""
+    calls = failing_increments(monkeypatch, fail_at_calls={1})
+    steps = solve(sheet({"type": "fem"}, steps=4)).steps
+    assert calls[:2] == [0.25, 0.125]
+    assert not any("whole load" in s.note for s in steps)
+
+
+def test_where_the_whole_load_fails_too_the_run_cuts_back_and_counts_every_solve(monkeypatch):
+    """The whole load failing as well, the run goes on as without the rule (1/8 of the load
+    next) to the plain answer, and the failed whole-load attempt's solves are in the first
+    step's count."""
+    problem = sheet({"type": "fem"}, steps=4, residual_stiffness=0.0)
+    plain = solve(problem).steps
+    calls = failing_increments(monkeypatch, fail_at_calls={1, 2})
+    steps = solve(problem).steps
+    assert calls[:3] == [0.25, 1.0, 0.125]
+    for mine, theirs in zip(steps, plain):
+        np.testing.assert_allclose(mine.coefficients, theirs.coefficients, atol=1e-8)
+    whole = [a for a in steps[0].attempts if a.load_factor == 1.0]
+    assert whole and not any(a.converged for a in whole)
+    assert sum(s.iterations for s in steps) == sum(a.solves for s in steps for a in s.attempts)
+
+
+def failing_increments(monkeypatch, fail_at_calls):
+    """Make the Newton increments numbered ``fail_at_calls`` (from 1) fail; the load factors
+    tried, in order, are recorded in the list returned."""
+    original = newton._increment
+    calls = []
+
+    def failing(eq, d, lam, s, solver, history, energies):
+        calls.append(round(s, 9))
+        if len(calls) in fail_at_calls:
+            raise newton.IterationsFailed("forced", (d, lam))
+        return original(eq, d, lam, s, solver, history, energies)
+
+    monkeypatch.setattr(newton, "_increment", failing)
+    monkeypatch.setattr(newton, "WHOLE_LOAD_FIRST", 1)
+    return calls

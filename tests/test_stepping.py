@@ -127,7 +127,9 @@ def test_adapted_increment_carries_to_the_next_step(monkeypatch):
     assert solution.steps[0].cutbacks == 1
     # the second step starts from the carried size (0.5625 > its span): one increment
     assert second.increments == (1.0,) and second.cutbacks == 0
-    assert tried[:3] == [0.5, 0.25, 0.25]
+    # after the first increment failed the whole load is tried (WHOLE_LOAD_FIRST: 1.0 from
+    # the unloaded state, failing too), then the cut-back
+    assert tried[:4] == [0.5, 1.0, 0.25, 0.25]
 
 
 def test_nearly_equal_load_factors_do_not_crash():

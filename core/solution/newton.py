@@ -1023,6 +1023,7 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
     steps = []
     carried = None                  # the adapted increment size, carried from step to step
     ev = None
+    whole_tried = False             # the whole load tried at once (WHOLE_LOAD_FIRST)
     before = None                   # (s, d, λ) of the converged increment before the last
     for index, target in enumerate(factors):
         history, energies, attempts = [], [], []
@@ -1072,6 +1073,14 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
                 cost = len(energies) - spent
             except SOLVE_FAILURES as exc:
                 cutbacks += 1
+                if WHOLE_LOAD_FIRST and not regularise and cutbacks == 1 and not steps \
+                        and s_done == 0.0 and len(factors) > 1 and not whole_tried:
+                    whole_tried = True
+                    whole = _whole_load_first(problem, solver, factors, eq, progress,
+                                              residual_stiffness, note, budget, history,
+                                              energies, attempts, d, lam, exc)
+                    if whole is not None:
+                        return whole
                 if regularise and cutbacks > min(max(CONTINUATION_AT[-1], FALLBACK_AT[-1]),
                                                  solver["max_cutbacks"]):
                     # the exact relaxed energy failed, rescue included: the run is solved
@@ -1127,3 +1136,87 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
         if progress is not None:
             progress(index, len(factors), steps[-1])
     return tuple(steps)
+
+
+#: when a run's first increment fails from the unloaded state, try the whole load at once and
+#: reach the earlier load factors by unloading from it (:func:`_whole_load_first`).  For a load
+#: that must first swing the membrane round (corpus 02, 03) a cut-back makes the increment no
+#: easier.  Only in a run that will not be solved again (regularised, or with the residual
+#: stiffness configured): in the exact attempt of a run that may still be regularised it rescued
+#: no full-spacing corpus case and made 06 with ERKM 119 -> 160 s and 01 with ERKM 429 -> 473 s;
+#: in the regularised runs it converged 02 with P2 and slack-extended (which failed) and gave
+#: 03 with MLS the taut share in 50-65 s instead of the neo-Hookean one in 251-395 s
+#: (studies/robustness/README.md, "Why 02 is not helped by smaller steps")
+WHOLE_LOAD_FIRST = 1
+
+
+def _whole_load_first(problem, solver, factors, eq, progress, residual_stiffness, note,
+                      budget, history, energies, attempts, d0, lam0, first_failure):
+    """The run's steps reached through the whole load: one increment from the unloaded state
+    to ``factors[-1]`` (the continuation, no fallback), then each earlier load factor in turn
+    from the one above it, halving an unloading increment that fails (``max_cutbacks``).
+    Returns the steps in the order of ``factors``, or None where the whole load or an
+    unloading increment fails (the caller then cuts back from the unloaded state as before;
+    the solves spent here are added to its ``history``, ``energies`` and ``attempts``, so the
+    run's count stays whole)."""
+    spent_on_first = (history, energies, attempts)
+    final = factors[-1]
+    factorised = eq.factorisations
+    try:
+        d, lam, ev, _ = _solve_increment(eq, d0, lam0, final, solver, history, energies, True,
+                                         fallback_iterations=budget, fallback=False,
+                                         attempts=attempts)
+    except SOLVE_FAILURES:
+        return None
+    why = (f"reached by unloading from the whole load (load factor {final:.6g}, solved first): "
+           f"the first increment found no equilibrium from the unloaded state "
+           f"({str(first_failure).split(':', 1)[0]})")
+    notes = [n for n in (note, why) if n]
+    results = {final: StepResult(float(final), d.reshape(-1, 2).copy(), ev.response,
+                                 eq.multipliers(d, lam, final), len(energies), 1,
+                                 tuple(history), tuple(energies),
+                                 eq.factorisations - factorised, (float(final),),
+                                 float(residual_stiffness), "; ".join(notes),
+                                 residual_energy_of(problem.model, residual_stiffness),
+                                 tuple(attempts))}
+    s_done = final
+    for target in reversed(factors[:-1]):
+        history, energies, attempts, increments = [], [], [], []
+        factorised = eq.factorisations
+        cutbacks = 0
+        ds = target - s_done
+        while s_done > target + 1e-14 * max(1.0, abs(target)):
+            s_try = max(s_done + ds, target)
+            try:
+                d_new, lam_new, ev, _ = _solve_increment(
+                    eq, d, lam, s_try, solver, history, energies, True,
+                    fallback_iterations=budget, fallback=cutbacks in FALLBACK_AT,
+                    attempts=attempts)
+            except SOLVE_FAILURES as exc:
+                cutbacks += 1
+                if cutbacks > solver["max_cutbacks"]:
+                    # no way down from the whole load: every solve spent here counts
+                    # towards the first step the caller goes on with
+                    # (the whole load's own solves are in them already)
+                    unloaded = [(r.residual_history, r.energy_history, r.attempts)
+                                for f, r in results.items() if f != final]
+                    for lists in unloaded + [(history, energies, attempts)]:
+                        for first, spent in zip(spent_on_first, lists):
+                            first.extend(spent)
+                    return None
+                ds *= 0.5
+                continue
+            d, lam, s_done = d_new, lam_new, s_try
+            increments.append(float(s_try))
+        results[target] = StepResult(float(target), d.reshape(-1, 2).copy(), ev.response,
+                                     eq.multipliers(d, lam, target), len(energies), cutbacks,
+                                     tuple(history), tuple(energies),
+                                     eq.factorisations - factorised, tuple(increments),
+                                     float(residual_stiffness), why,
+                                     residual_energy_of(problem.model, residual_stiffness),
+                                     tuple(attempts))
+    steps = tuple(results[f] for f in factors)
+    if progress is not None:
+        for index, step in enumerate(steps):
+            progress(index, len(factors), step)
+    return steps
