@@ -812,6 +812,17 @@ def test_whole_load_first_reaches_every_load_factor_by_unloading(monkeypatch):
     assert steps[0].increments == (0.25,) and steps[-1].increments == (1.0,)
 
 
+def test_a_run_reached_through_the_whole_load_keeps_its_note_on_the_first_step(monkeypatch):
+    """The note a run carries (why it was regularised) stays on its first step's record, as
+    in a run without the rule, ahead of how the step was reached."""
+    problem = sheet({"type": "fem"}, steps=4, residual_stiffness=0.0)
+    failing_increments(monkeypatch, fail_at_calls={1})
+    steps = newton._steps(problem, problem.config["solver"], [0.25, 0.5, 0.75, 1.0],
+                          newton.Equilibrium(problem, {}), False, None, 0.0, "the run's note")
+    assert steps[0].note.startswith("the run's note; reached by unloading")
+    assert all("the run's note" not in s.note for s in steps[1:])
+
+
 def test_whole_load_first_is_not_tried_where_the_run_may_still_be_regularised(monkeypatch):
     """The exact attempt of a run that is regularised on failure (residual_stiffness left out)
     cuts back instead (1/8 of the load after 1/4 failed): there the whole load cost time in

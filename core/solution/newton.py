@@ -1171,12 +1171,11 @@ def _whole_load_first(problem, solver, factors, eq, progress, residual_stiffness
     why = (f"reached by unloading from the whole load (load factor {final:.6g}, solved first): "
            f"the first increment found no equilibrium from the unloaded state "
            f"({str(first_failure).split(':', 1)[0]})")
-    notes = [n for n in (note, why) if n]
     results = {final: StepResult(float(final), d.reshape(-1, 2).copy(), ev.response,
                                  eq.multipliers(d, lam, final), len(energies), 1,
                                  tuple(history), tuple(energies),
                                  eq.factorisations - factorised, (float(final),),
-                                 float(residual_stiffness), "; ".join(notes),
+                                 float(residual_stiffness), why,
                                  residual_energy_of(problem.model, residual_stiffness),
                                  tuple(attempts))}
     s_done = final
@@ -1212,7 +1211,11 @@ def _whole_load_first(problem, solver, factors, eq, progress, residual_stiffness
                                      eq.multipliers(d, lam, target), len(energies), cutbacks,
                                      tuple(history), tuple(energies),
                                      eq.factorisations - factorised, tuple(increments),
-                                     float(residual_stiffness), why,
+                                     float(residual_stiffness),
+                                     # the run's note (why it is regularised) on its first
+                                     # step, as in a run without the rule
+                                     "; ".join(n for n in (note if target == factors[0]
+                                                           else "", why) if n),
                                      residual_energy_of(problem.model, residual_stiffness),
                                      tuple(attempts))
     steps = tuple(results[f] for f in factors)
