@@ -1191,7 +1191,7 @@ def _whole_load_first(problem, solver, factors, eq, progress, residual_stiffness
                     eq, d, lam, s_try, solver, history, energies, True,
                     fallback_iterations=budget, fallback=cutbacks in FALLBACK_AT,
                     attempts=attempts)
-            except SOLVE_FAILURES as exc:
+            except SOLVE_FAILURES:
                 cutbacks += 1
                 if cutbacks > solver["max_cutbacks"]:
                     # no way down from the whole load: every solve spent here counts
