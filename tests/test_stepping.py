@@ -305,3 +305,68 @@ def test_the_predicted_start_is_evaluated_once(monkeypatch):
     solve(problem)
     assert predicted and all(predicted)
 
+
+
+def limit_point(monkeypatch, step_end_fails=False):
+    """``_increment`` that fails every increment ending between 0.3 and 1 (and the whole load
+    from the unloaded state), however small, as past a limit point the load path cannot
+    follow; ending at 1 from above 0 it converges, unless ``step_end_fails``.  No relaxation
+    (it would be polished by the same failing Newton)."""
+    from tensionfield.solution import dynamic_relaxation
+
+    original = newton._increment
+    reached = [0.0]
+
+    def run(eq, d, lam, s, solver, history, energies):
+        at_end = abs(s - 1.0) < 1e-12
+        if (0.3 < s and not at_end) or (at_end and (reached[0] == 0.0 or step_end_fails)):
+            raise newton.IterationsFailed("synthetic: past the limit point", (d, lam))
+        out = original(eq, d, lam, s, solver, history, energies)
+        reached[0] = s
+        return out
+
+    def no_relaxation(*args, **kwargs):
+        raise ArithmeticError("synthetic: no relaxation")
+
+    monkeypatch.setattr(newton, "_increment", run)
+    monkeypatch.setattr(dynamic_relaxation, "relax_increment", no_relaxation)
+
+
+def test_where_the_cut_backs_are_exhausted_one_increment_to_the_step_end_is_tried(monkeypatch):
+    """Past 0.25 every increment fails however small, the one to the step's end converges:
+    the step is reached by that jump (JUMP_TO_STEP_END), its note says so, and the answer is
+    the plain run's (the sheared plate has one equilibrium)."""
+    config = load_config(plate(steps=1, max_cutbacks=3))
+    plain = solve(build_problem(config)).steps[-1]
+    limit_point(monkeypatch)
+    step = solve(build_problem(config)).steps[-1]
+    assert step.increments == (0.25, 1.0)
+    assert step.cutbacks == 4
+    assert "reached in one increment from load factor 0.25" in step.note
+    np.testing.assert_allclose(step.coefficients, plain.coefficients, atol=1e-8)
+
+
+def test_where_the_jump_fails_too_the_run_fails_and_says_so(monkeypatch):
+    """The increment to the step's end failing as well, the run fails with a message saying
+    where, that the jump was tried, and what to change."""
+    limit_point(monkeypatch, step_end_fails=True)
+    with pytest.raises(newton.IncrementFailed) as failed:
+        solve(build_problem(load_config(plate(steps=1, max_cutbacks=3))))
+    message = str(failed.value)
+    assert "(from 0.25, after 3 cut-backs)" in message
+    assert "one increment to the step's end (1) failed too" in message
+    assert "use more load steps" in message
+
+
+def test_a_run_that_may_still_be_regularised_is_regularised_instead_of_jumping(monkeypatch):
+    """In the exact attempt of a run that is regularised on failure the jump is not tried:
+    the run is solved again with the residual stiffness (whose increments fail alike here,
+    so it fails, after trying the jump in the regularised runs)."""
+    raw = plate(steps=1, max_cutbacks=3)
+    del raw["wrinkling"]["residual_stiffness"]
+    limit_point(monkeypatch, step_end_fails=True)
+    with pytest.raises(newton.IncrementFailed) as failed:
+        solve(build_problem(load_config(raw)))
+    message = str(failed.value)
+    assert message.startswith("the exact relaxed energy")
+    assert "one increment to the step's end (1) failed too" in message

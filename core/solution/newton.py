@@ -1091,13 +1091,31 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
                         f"load factor {s_try:.6g} (step {index + 1}, {spent} Newton corrections "
                         f"spent on it): {exc}", steps) from None
                 if cutbacks > solver["max_cutbacks"]:
+                    jumped = JUMP_TO_STEP_END and not regularise and s_done > 0.0
+                    jump = (_jump_to_step_end(eq, d, lam, s_done, target, solver, history,
+                                              energies, attempts) if jumped else None)
+                    if jump is not None:
+                        d, lam, ev = jump
+                        notes.append(
+                            f"reached in one increment from load factor {s_done:.6g}, where "
+                            f"the increments beyond it failed however small ({cutbacks - 1} "
+                            f"cut-backs: {str(exc).split(':', 1)[0]}), as at a limit point of "
+                            f"the load path, where the tangent is singular and the membrane "
+                            f"may snap to another equilibrium")
+                        # the next step starts from this increment's size, and without the
+                        # secant predictor (the path has jumped)
+                        before, ds, s_done = None, target - s_done, target
+                        increments.append(float(target))
+                        continue
                     raise IncrementFailed(
                         f"Newton diverged at load factor {s_try:.6g} (from {s_done:.6g}, after "
-                        f"{cutbacks - 1} cut-backs): {exc}; use more load steps or a larger "
-                        f"max_iterations" + ("" if residual_stiffness else
-                                             " (where zones carry no stiffness, [wrinkling] "
-                                             "residual_stiffness > 0 helps, at the price of a "
-                                             "changed answer)"),
+                        f"{cutbacks - 1} cut-backs): {exc}"
+                        + (f"; one increment to the step's end ({target:.6g}) failed too"
+                           if jumped else "")
+                        + "; use more load steps or a larger max_iterations"
+                        + ("" if residual_stiffness else
+                           " (where zones carry no stiffness, [wrinkling] residual_stiffness > 0 "
+                           "helps, at the price of a changed answer)"),
                         tuple(steps)) from None
                 ds = 0.5 * attempted
                 continue
@@ -1136,6 +1154,29 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
         if progress is not None:
             progress(index, len(factors), steps[-1])
     return tuple(steps)
+
+
+#: where a step's cut-backs are exhausted part-way (from a load factor above 0) in a run that
+#: will not be solved again, one more increment from the last converged state to the step's
+#: end (:func:`_jump_to_step_end`) before the run is given up: at a limit point of the load
+#: path (the regularised runs of corpus 01 with ERKM and 02 with P2, both Roddeman, stall at
+#: λ 0.54 and 0.41 with increments of 1e-3 and 4e-4, the fallback's relaxation reaching 1e-6
+#: and Newton's polish then stalling on a nearly singular tangent) a smaller increment is no
+#: easier, a longer one may land past it.  Only where the run would fail otherwise, so it
+#: changes no run that converges without it
+JUMP_TO_STEP_END = 1
+
+
+def _jump_to_step_end(eq, d, lam, s, target, solver, history, energies, attempts):
+    """The increment from the converged state ``(d, λ)`` at load factor ``s`` to ``target``
+    in one go, with the continuation and the full fallback (``[solver] fallback_iterations``):
+    ``(d, λ, evaluation)``, or None where it fails too (its solves are in ``energies``)."""
+    try:
+        d_new, lam_new, ev, _ = _solve_increment(eq, d, lam, target, solver, history, energies,
+                                                 True, fallback=True, attempts=attempts)
+    except SOLVE_FAILURES:
+        return None
+    return d_new, lam_new, ev
 
 
 #: when a run's first increment fails from the unloaded state, try the whole load at once and
