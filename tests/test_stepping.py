@@ -358,15 +358,18 @@ def test_where_the_jump_fails_too_the_run_fails_and_says_so(monkeypatch):
     assert "use more load steps" in message
 
 
-def test_a_run_that_may_still_be_regularised_is_regularised_instead_of_jumping(monkeypatch):
-    """In the exact attempt of a run that is regularised on failure the jump is not tried:
-    the run is solved again with the residual stiffness (whose increments fail alike here,
-    so it fails, after trying the jump in the regularised runs)."""
+def test_only_the_last_resort_run_jumps(monkeypatch):
+    """The jump is tried only in the run whose failure is the solve's: not in the exact attempt
+    of a run that is regularised on failure, nor in its taut-share run, which is followed by the
+    neo-Hookean one (whose increments fail alike here, so the solve fails after one jump)."""
     raw = plate(steps=1, max_cutbacks=3)
     del raw["wrinkling"]["residual_stiffness"]
+    problem = build_problem(load_config(raw))
+    assert problem.regularised_model is not None and problem.fold_free_model is not None
     limit_point(monkeypatch, step_end_fails=True)
     with pytest.raises(newton.IncrementFailed) as failed:
-        solve(build_problem(load_config(raw)))
+        solve(problem)
     message = str(failed.value)
     assert message.startswith("the exact relaxed energy")
-    assert "one increment to the step's end (1) failed too" in message
+    assert message.count("one increment to the step's end (1) failed too") == 1
+    assert message.index("one increment to the step") > message.index("with the neo-Hookean")

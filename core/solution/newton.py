@@ -897,7 +897,8 @@ def solve_steps(problem, timings: dict, progress=None) -> tuple:
     exact = configured_residual_stiffness(problem)
     try:
         return _steps(problem, solver, factors, Equilibrium(problem, timings),
-                      problem.regularised_model is not None, progress, exact)
+                      problem.regularised_model is not None, progress, exact,
+                      last_resort=problem.regularised_model is None)
     except _Regularise as switch:
         # the whole run again, with one energy for every step
         if progress is not None and hasattr(progress, "restart"):
@@ -905,7 +906,8 @@ def solve_steps(problem, timings: dict, progress=None) -> tuple:
         regularised = attrs.evolve(problem, model=problem.regularised_model)
         try:
             return _steps(regularised, solver, factors, Equilibrium(regularised, timings), False,
-                          progress, AUTO_RESIDUAL_STIFFNESS, switch.note)
+                          progress, AUTO_RESIDUAL_STIFFNESS, switch.note,
+                          last_resort=problem.fold_free_model is None)
         except IncrementFailed as exc:
             # the exact steps that converged, if the regularised run got no further
             steps = exc.steps if len(exc.steps) >= len(switch.steps) else switch.steps
@@ -925,7 +927,7 @@ def solve_steps(problem, timings: dict, progress=None) -> tuple:
         fold_free = attrs.evolve(problem, model=problem.fold_free_model)
         try:
             return _steps(fold_free, solver, factors, Equilibrium(fold_free, timings), False,
-                          progress, AUTO_RESIDUAL_STIFFNESS, note)
+                          progress, AUTO_RESIDUAL_STIFFNESS, note, last_resort=True)
         except IncrementFailed as exc:
             steps = max((exc.steps, failure.steps), key=len)
             raise IncrementFailed(f"{failure}; with the neo-Hookean residual energy too: {exc}",
@@ -1013,10 +1015,11 @@ def _predicted(eq: Equilibrium, before, d, lam, s, s_try):
 
 
 def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffness,
-           note="") -> tuple:
+           note="", last_resort=False) -> tuple:
     """The load-step loop of :func:`solve_steps`: ``regularise``, raise :class:`_Regularise`
     where the exact energy fails; ``residual_stiffness``, the model's, recorded per step;
-    ``note``, for the first step's record."""
+    ``note``, for the first step's record; ``last_resort``, the run's failure is the solve's
+    (no other energy is tried after it: :data:`JUMP_TO_STEP_END`)."""
     d = np.zeros(eq.n)
     lam = np.zeros(eq.G.shape[0])
     s_done = 0.0
@@ -1091,7 +1094,7 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
                         f"load factor {s_try:.6g} (step {index + 1}, {spent} Newton corrections "
                         f"spent on it): {exc}", steps) from None
                 if cutbacks > solver["max_cutbacks"]:
-                    jumped = JUMP_TO_STEP_END and not regularise and s_done > 0.0
+                    jumped = JUMP_TO_STEP_END and last_resort and s_done > 0.0
                     jump = (_jump_to_step_end(eq, d, lam, s_done, target, solver, history,
                                               energies, attempts) if jumped else None)
                     if jump is not None:
@@ -1156,14 +1159,16 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
     return tuple(steps)
 
 
-#: where a step's cut-backs are exhausted part-way (from a load factor above 0) in a run that
-#: will not be solved again, one more increment from the last converged state to the step's
-#: end (:func:`_jump_to_step_end`) before the run is given up: at a limit point of the load
-#: path (the regularised runs of corpus 01 with ERKM and 02 with P2, both Roddeman, stall at
-#: λ 0.54 and 0.41 with increments of 1e-3 and 4e-4, the fallback's relaxation reaching 1e-6
-#: and Newton's polish then stalling on a nearly singular tangent) a smaller increment is no
-#: easier, a longer one may land past it.  Only where the run would fail otherwise, so it
-#: changes no run that converges without it
+#: where a step's cut-backs are exhausted part-way (from a load factor above 0) in the run whose
+#: failure would be the solve's (the last resort: the neo-Hookean share's run by default, or a
+#: run with the residual stiffness configured), one more increment from the last converged
+#: state to the step's end (:func:`_jump_to_step_end`) before giving up.  At a limit point of
+#: the load path a smaller increment is no easier, a longer one may land past it: corpus 02 with
+#: P2 and Roddeman at full spacing, whose neo-Hookean run stalled at λ 0.4089 (8 cut-backs down
+#: to increments of 4e-4, the fallback's relaxation reaching 1e-6 and Newton's polish then
+#: stalling), converges with it (571 s).  Tried in the taut share's runs as well it rescued none
+#: and its failed attempts took 02 with ERKM, 03 with ERKM and 03 with P2 (slack-extended) past
+#: the corpus's 600 s (studies/robustness/README.md, "One increment past a stall")
 JUMP_TO_STEP_END = 1
 
 
