@@ -1166,9 +1166,10 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
 #: the load path a smaller increment is no easier, a longer one may land past it: corpus 02 with
 #: P2 and Roddeman at full spacing, whose neo-Hookean run stalled at λ 0.4089 (8 cut-backs down
 #: to increments of 4e-4, the fallback's relaxation reaching 1e-6 and Newton's polish then
-#: stalling), converges with it (571 s).  Tried in the taut share's runs as well it rescued none
-#: and its failed attempts took 02 with ERKM, 03 with ERKM and 03 with P2 (slack-extended) past
-#: the corpus's 600 s (studies/robustness/README.md, "One increment past a stall")
+#: stalling), converges with it (571 s; 683 s beside a test run).  Tried in the taut share's
+#: runs as well it rescued none, and its failed attempts took 02 with ERKM, 03 with ERKM and 03
+#: with P2 (slack-extended) past the corpus's 600 s (studies/robustness/README.md, "One
+#: increment past a stall")
 JUMP_TO_STEP_END = 1
 
 
