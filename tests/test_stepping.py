@@ -306,7 +306,6 @@ def test_the_predicted_start_is_evaluated_once(monkeypatch):
     assert predicted and all(predicted)
 
 
-
 def limit_point(monkeypatch, step_end_fails=False):
     """``_increment`` that fails every increment ending between 0.3 and 1 (and the whole load
     from the unloaded state), however small, as past a limit point the load path cannot

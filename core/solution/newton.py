@@ -1026,7 +1026,6 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
     steps = []
     carried = None                  # the adapted increment size, carried from step to step
     ev = None
-    whole_tried = False             # the whole load tried at once (WHOLE_LOAD_FIRST)
     before = None                   # (s, d, λ) of the converged increment before the last
     for index, target in enumerate(factors):
         history, energies, attempts = [], [], []
@@ -1076,12 +1075,12 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
                 cost = len(energies) - spent
             except SOLVE_FAILURES as exc:
                 cutbacks += 1
+                # (the run's first failure: once per run)
                 if WHOLE_LOAD_FIRST and not regularise and cutbacks == 1 and not steps \
-                        and s_done == 0.0 and len(factors) > 1 and not whole_tried:
-                    whole_tried = True
+                        and s_done == 0.0 and len(factors) > 1:
                     whole = _whole_load_first(problem, solver, factors, eq, progress,
-                                              residual_stiffness, note, budget, history,
-                                              energies, attempts, d, lam, exc)
+                                              residual_stiffness, note, history, energies,
+                                              attempts, d, lam, exc)
                     if whole is not None:
                         return whole
                 if regularise and cutbacks > min(max(CONTINUATION_AT[-1], FALLBACK_AT[-1]),
@@ -1102,7 +1101,7 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
                         notes.append(
                             f"reached in one increment from load factor {s_done:.6g}, where "
                             f"the increments beyond it failed however small ({cutbacks - 1} "
-                            f"cut-backs: {str(exc).split(':', 1)[0]}), as at a limit point of "
+                            f"cut-backs: {_headline(exc)}), as at a limit point of "
                             f"the load path, where the tangent is singular and the membrane "
                             f"may snap to another equilibrium")
                         # the next step starts from this increment's size, and without the
@@ -1173,6 +1172,11 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
 JUMP_TO_STEP_END = 1
 
 
+def _headline(failure: Exception) -> str:
+    """A failure's message up to its first colon: what failed, for a step's note."""
+    return str(failure).split(":", 1)[0]
+
+
 def _jump_to_step_end(eq, d, lam, s, target, solver, history, energies, attempts):
     """The increment from the converged state ``(d, λ)`` at load factor ``s`` to ``target``
     in one go, with the continuation and the full fallback (``[solver] fallback_iterations``):
@@ -1198,7 +1202,7 @@ WHOLE_LOAD_FIRST = 1
 
 
 def _whole_load_first(problem, solver, factors, eq, progress, residual_stiffness, note,
-                      budget, history, energies, attempts, d0, lam0, first_failure):
+                      history, energies, attempts, d0, lam0, first_failure):
     """The run's steps reached through the whole load: one increment from the unloaded state
     to ``factors[-1]`` (the continuation, no fallback), then each earlier load factor in turn
     from the one above it, halving an unloading increment that fails (``max_cutbacks``).
@@ -1211,13 +1215,12 @@ def _whole_load_first(problem, solver, factors, eq, progress, residual_stiffness
     factorised = eq.factorisations
     try:
         d, lam, ev, _ = _solve_increment(eq, d0, lam0, final, solver, history, energies, True,
-                                         fallback_iterations=budget, fallback=False,
-                                         attempts=attempts)
+                                         fallback=False, attempts=attempts)
     except SOLVE_FAILURES:
         return None
     why = (f"reached by unloading from the whole load (load factor {final:.6g}, solved first): "
            f"the first increment found no equilibrium from the unloaded state "
-           f"({str(first_failure).split(':', 1)[0]})")
+           f"({_headline(first_failure)})")
     results = {final: StepResult(float(final), d.reshape(-1, 2).copy(), ev.response,
                                  eq.multipliers(d, lam, final), len(energies), 1,
                                  tuple(history), tuple(energies),
@@ -1236,8 +1239,7 @@ def _whole_load_first(problem, solver, factors, eq, progress, residual_stiffness
             try:
                 d_new, lam_new, ev, _ = _solve_increment(
                     eq, d, lam, s_try, solver, history, energies, True,
-                    fallback_iterations=budget, fallback=cutbacks in FALLBACK_AT,
-                    attempts=attempts)
+                    fallback=cutbacks in FALLBACK_AT, attempts=attempts)
             except SOLVE_FAILURES:
                 cutbacks += 1
                 if cutbacks > solver["max_cutbacks"]:
