@@ -809,6 +809,8 @@ def test_whole_load_first_reaches_every_load_factor_by_unloading(monkeypatch):
     for mine, theirs in zip(steps, plain):
         np.testing.assert_allclose(mine.coefficients, theirs.coefficients, atol=1e-8)
         assert "unloading from the whole load" in mine.note
+        assert sum(mine.increment_solves) == mine.iterations
+        assert len(mine.increment_solves) == len(mine.increments)
     assert steps[0].increments == (0.25,) and steps[-1].increments == (1.0,)
 
 

@@ -12,11 +12,13 @@ from tensionfield.physics.constitutive import IDENTITY
 from tensionfield.problem.config import load_config
 from tensionfield.solution.linear_solvers import (
     CHOLMOD_MISSING,
+    DENSE_MAX_UNKNOWNS,
     KINDS,
     NotPositiveDefinite,
     SolverUnavailable,
     cholmod_available,
     factorise,
+    is_dense,
     is_symmetric,
     rigid_body_modes,
 )
@@ -139,14 +141,31 @@ def test_auto_takes_lu_for_non_symmetric():
 
 
 def test_unknown_kind():
-    with pytest.raises(ConfigError, match="one of auto, lu, cholesky, amg, got 'qr'"):
+    with pytest.raises(ConfigError, match="one of auto, lu, dense, cholesky, amg, got 'qr'"):
         factorise(laplacian(3), "qr")
 
 
-def test_lu_singular_matrix_message():
+@pytest.mark.parametrize("kind", ["lu", "dense"])
+def test_lu_singular_matrix_message(kind):
     A = sp.csr_array(np.diag([1.0, 2.0, 0.0]))
     with pytest.raises(SolverError, match="the linear system is singular .*regularization"):
-        factorise(A, "lu")
+        factorise(A, kind)
+
+
+def test_auto_takes_dense_lu_for_a_small_matrix_that_is_mostly_non_zeros():
+    """Half the entries of a 300 x 300 matrix stored (a wide mesh-free stencil on few nodes):
+    LAPACK's LU, exact to round-off; the Laplacian's 1 % stays with SuperLU; beyond
+    DENSE_MAX_UNKNOWNS rows even a full matrix is not copied dense."""
+    rng = np.random.default_rng(5)
+    A = sp.csr_array(sp.random_array((300, 300), density=0.5, rng=rng) + 40.0 * sp.eye_array(300))
+    assert is_dense(A) and not is_symmetric(A)
+    rhs = rng.standard_normal(300)
+    solver = factorise(A)
+    assert solver.name == "dense" and solver.fill == 300**2
+    assert dense_error(A, solver.solve(rhs), rhs) < 1e-13
+    assert factorise(laplacian(12)).name == "lu"
+    wide = sp.csr_array(np.ones((1, DENSE_MAX_UNKNOWNS + 1)))
+    assert not is_dense(sp.block_array([[wide]] * (DENSE_MAX_UNKNOWNS + 1)))
 
 
 def test_cholesky_without_scikit_sparse_says_what_to_install(monkeypatch):
@@ -160,7 +179,7 @@ def test_cholesky_without_scikit_sparse_says_what_to_install(monkeypatch):
     assert CHOLMOD_MISSING == ("install scikit-sparse (pip install 'tensionfield[cholmod]') or "
                                "use linear_solver = 'lu'")
     assert isinstance(info.value, ImportError)
-    assert factorise(laplacian(4)).name == "lu"
+    assert factorise(laplacian(6)).name == "lu"      # (16 x 16 would be dense)
 
 
 def test_cholesky_with_the_library_blocked(monkeypatch):
@@ -176,12 +195,13 @@ def test_cholesky_with_the_library_blocked(monkeypatch):
     try:
         with pytest.raises(SolverUnavailable, match="pip install 'tensionfield\\[cholmod\\]'"):
             factorise(laplacian(4), "cholesky")
-        assert factorise(laplacian(4)).name == "lu"
+        assert factorise(laplacian(6)).name == "lu"      # (16 x 16 would be dense)
     finally:
         ls.cholmod_available.cache_clear()
 
 
-def test_lu_apply_is_one_substitution_and_solve_refines():
+@pytest.mark.parametrize("kind", ["lu", "dense"])
+def test_lu_apply_is_one_substitution_and_solve_refines(kind):
     """``apply`` is the plain LU solve (the GMRES preconditioner of newton.py), ``solve`` adds a
     refinement step: on a badly scaled matrix the refined residual is no larger."""
     rng = np.random.default_rng(4)
@@ -189,7 +209,7 @@ def test_lu_apply_is_one_substitution_and_solve_refines():
     A = sp.csr_array(scale @ laplacian(12) @ scale + sp.random_array((144, 144), density=0.05,
                                                                      rng=rng))
     rhs = rng.standard_normal(144)
-    solver = factorise(A, "lu")
+    solver = factorise(A, kind)
     once, refined = solver.apply(rhs), solver.solve(rhs)
     assert np.linalg.norm(A @ refined - rhs) <= np.linalg.norm(A @ once - rhs) * (1 + 1e-12)
     assert np.allclose(refined, once + solver.apply(rhs - A @ once), rtol=0, atol=0)

@@ -191,6 +191,45 @@ def test_gmres_reuse_solves_the_current_tangent():
     assert eq.factorisations == 2
 
 
+def test_a_reuse_that_will_not_converge_is_abandoned_early():
+    """GMRES on a 2-D Laplacian preconditioned by the LU of its diagonal (Jacobi: each iteration
+    gains little) is abandoned after REUSE_ABORT_AFTER iterations, where its rate says it cannot
+    reach the tolerance in its budget, not after the whole budget; preconditioned by the LU of a
+    nearby matrix it converges, to the tolerance on the matrix given."""
+    from types import SimpleNamespace
+
+    import scipy.sparse as sp
+
+    import tensionfield.solution.newton as newton
+    from tensionfield.solution.linear_solvers import factorise
+
+    n = 20
+    T = sp.diags_array([-1.0, 2.0, -1.0], offsets=[-1, 0, 1], shape=(n, n))
+    A = sp.csc_array(sp.kron(T, sp.eye_array(n)) + sp.kron(sp.eye_array(n), T))
+    rhs = np.random.default_rng(7).standard_normal(n * n)
+
+    class Counted:
+        def __init__(self, solver, fill):
+            self.solver, self.fill, self.calls = solver, fill, 0
+
+        def apply(self, b):
+            self.calls += 1
+            return self.solver.apply(b)
+
+    # the budget as for a factor of 16 entries per row: fill / (16 n) = 20 GMRES iterations
+    jacobi = Counted(factorise(sp.csc_array(sp.diags_array(A.diagonal())), "lu"), 320 * n * n)
+    assert newton.Equilibrium._reuse(SimpleNamespace(_lu=jacobi, reuses=0), A, rhs, 1e-10) \
+        is None
+    # (two at the start: the preconditioned right-hand side and first residual; without the
+    # rule all 20 iterations would run)
+    assert jacobi.calls <= newton.REUSE_ABORT_AFTER + 2
+    nearby = Counted(factorise(sp.csc_array(A * 1.001), "lu"), 320 * n * n)
+    owner = SimpleNamespace(_lu=nearby, reuses=0)
+    delta = newton.Equilibrium._reuse(owner, A, rhs, 1e-10)
+    assert delta is not None and owner.reuses == 1
+    assert np.linalg.norm(A @ delta - rhs) <= 1e-10 * np.linalg.norm(rhs)
+
+
 def test_convergence_needs_the_energy_norm_too():
     """An increment converges only when the residual AND the energy of the last correction are
     within their tolerances: a tighter energy tolerance costs iterations, and every step ends

@@ -341,6 +341,7 @@ def test_where_the_cut_backs_are_exhausted_one_increment_to_the_step_end_is_trie
     step = solve(build_problem(config)).steps[-1]
     assert step.increments == (0.25, 1.0)
     assert step.cutbacks == 4
+    assert len(step.increment_solves) == 2 and sum(step.increment_solves) == step.iterations
     assert "reached in one increment from load factor 0.25" in step.note
     np.testing.assert_allclose(step.coefficients, plain.coefficients, atol=1e-8)
 
@@ -372,3 +373,41 @@ def test_only_the_last_resort_run_jumps(monkeypatch):
     assert message.startswith("the exact relaxed energy")
     assert message.count("one increment to the step's end (1) failed too") == 1
     assert message.index("one increment to the step") > message.index("with the neo-Hookean")
+
+
+def test_each_increment_counts_its_solves_failed_tries_included(monkeypatch):
+    """An increment longer than 0.3 spends 3 corrections and fails.  Each converged increment
+    counts its own solves and those of every try that failed since the increment before (the
+    attempts between, in order); the counts add up to the step's solves."""
+    from tensionfield.solution import dynamic_relaxation
+
+    original = newton._increment
+    reached = [0.0]
+
+    def hard_beyond(eq, d, lam, s, solver, history, energies):
+        if s - reached[0] > 0.3 + 1e-12:
+            energies.extend([1.0, 0.5, 0.25])
+            raise newton.IterationsFailed("synthetic: increment too long", (d, lam))
+        out = original(eq, d, lam, s, solver, history, energies)
+        reached[0] = s
+        return out
+
+    def no_relaxation(*args, **kwargs):
+        raise ArithmeticError("synthetic: no relaxation")
+
+    monkeypatch.setattr(newton, "_increment", hard_beyond)
+    monkeypatch.setattr(dynamic_relaxation, "relax_increment", no_relaxation)
+    solution = solve(build_problem(load_config(plate(steps=2, continuation=False))))
+    failed = 0
+    for step in solution.steps:
+        groups, spent = [], 0
+        for attempt in step.attempts:
+            spent += attempt.solves
+            if attempt.converged:
+                groups.append(spent)
+                spent = 0
+        assert step.increment_solves == tuple(groups)
+        assert len(step.increment_solves) == len(step.increments)
+        assert sum(step.increment_solves) == step.iterations
+        failed += step.failed_solves
+    assert failed >= 3 and failed % 3 == 0          # the synthetic failures were counted

@@ -226,11 +226,13 @@ SOLVER_SCHEMA = Schema((
     Param("continuation", bool, True, "when an increment fails with the exact relaxed "
           "energy, solve it again through smoothed energies whose band (a strain) is driven "
           "to zero, the last solve exact (wrinkle models only); then cut back"),
-    Param("linear_solver", str, "auto", "auto: sparse Cholesky (CHOLMOD, the optional extra "
-          "tensionfield[cholmod]) for symmetric positive definite Newton systems (small strain "
-          "with Nitsche conditions), else LU; lu: SuperLU; cholesky: CHOLMOD; amg: pyamg "
-          "preconditioned CG (symmetric positive definite only)",
-          choices=("auto", "lu", "cholesky", "amg")),
+    Param("linear_solver", str, "auto", "auto: dense LU (LAPACK) for a small system that is "
+          "mostly non-zeros (wide mesh-free supports on a coarse node set), else sparse "
+          "Cholesky (CHOLMOD, the optional extra tensionfield[cholmod]) for symmetric positive "
+          "definite Newton systems (small strain with Nitsche conditions), else LU; lu: "
+          "SuperLU; dense: LAPACK's LU; cholesky: CHOLMOD; amg: pyamg preconditioned CG "
+          "(symmetric positive definite only)",
+          choices=("auto", "lu", "dense", "cholesky", "amg")),
     Param("max_cutbacks", int, 8, "halvings of a failing increment before giving up",
           minimum=0, maximum=40),
     Param("regularization", float, 0.0, "fraction of the taut tangent added where a wrinkled "

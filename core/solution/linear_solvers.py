@@ -18,8 +18,16 @@ the non-zeros the solver stores and ``setup_time`` the seconds the set-up took. 
     (:class:`AMGSolve`) to the relative residual ``tolerance``; symmetric positive definite
     matrices.  Pass the rigid-body modes (:func:`rigid_body_modes`) as ``near_nullspace``:
     with the translations alone it needs about twice the iterations on elasticity.
+``"dense"``
+    LAPACK's LU with partial pivoting (``getrf``, :class:`DenseFactorisation`) of the matrix
+    as a dense array, with one step of iterative refinement in ``solve``; any non-singular
+    matrix.  No sparse library beats it on a small matrix that is mostly non-zeros: ERKM's
+    cubic reproduction at the corpus' spacing couples each of 722 unknowns with two thirds of
+    the others, and SuperLU's factorisation then costs 2.6 times the dense one (1.3–2.6 on the
+    corpus' ERKM systems).
 ``"auto"``
-    A symmetric matrix (``max|A - Aᵀ| <= 1e-12 max|A|``) is factorised by Cholesky when
+    A small matrix that is mostly non-zeros (:func:`is_dense`) by ``dense``; else a symmetric
+    matrix (``max|A - Aᵀ| <= 1e-12 max|A|``) is factorised by Cholesky when
     scikit-sparse is installed, and by LU when CHOLMOD reports it not positive definite (an
     indefinite or singular tangent of a wrinkled or slack membrane); any other matrix, or a
     symmetric one without scikit-sparse, by LU.  AMG is never chosen automatically.
@@ -51,8 +59,10 @@ from __future__ import annotations
 
 import functools
 import time
+import warnings
 
 import numpy as np
+import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.sparse.csgraph import reverse_cuthill_mckee
@@ -60,7 +70,7 @@ from scipy.sparse.csgraph import reverse_cuthill_mckee
 from ..errors import ConfigError, SolverError
 
 #: the kinds :func:`factorise` accepts
-KINDS = ("auto", "lu", "cholesky", "amg")
+KINDS = ("auto", "lu", "dense", "cholesky", "amg")
 
 #: a matrix is symmetric when ``max|A - Aᵀ| <= SYMMETRY_TOLERANCE · max|A|``
 SYMMETRY_TOLERANCE = 1e-12
@@ -70,6 +80,16 @@ SYMMETRY_TOLERANCE = 1e-12
 #: 12–17 nnz(A) (P1, P2 and ERKM), RCM's 4–9 nnz(A) for the wide mesh-free stencils (ERKM
 #: degree 3: 3.7x faster at 11 000 unknowns) but 33–36 nnz(A) for the sparse FEM ones
 BANDED_FILL_RATIO = 10.0
+
+#: ``auto`` factorises a matrix dense when it has at most DENSE_MAX_UNKNOWNS rows (a dense copy
+#: of 32 MB) and at least DENSE_SHARE of its entries stored.  Measured on the corpus' Newton
+#: systems, both kinds side by side in one process, one thread
+#: (``studies/benchmarks/dense_factorisation.py``, whose docstring has the table): ERKM at the
+#: corpus' spacing (722-936 unknowns, shares 0.38-0.67) factorises 1.3-2.6 times faster dense;
+#: MLS there (shares 0.12-0.16) 0.3-1.1 times, so stays sparse; at 1 740-1 800 unknowns dense
+#: won at a share of 0.37 (2.2x), lost at 0.25-0.31 (0.5-0.9x); FEM (shares below 0.04) loses
+#: 3-100 times
+DENSE_MAX_UNKNOWNS, DENSE_SHARE = 2_000, 0.3
 
 #: relative residual to which :class:`AMGSolve` iterates by default (that of Newton's inexact
 #: solves, far below any Newton tolerance)
@@ -111,6 +131,19 @@ is_symmetric(sp.csr_array([[2.0, 1.0], [0.0, 3.0]]))
     scale = abs(A).max() if A.nnz else 0.0
     asymmetry = abs(A - A.T)
     return bool((asymmetry.max() if asymmetry.nnz else 0.0) <= tolerance * scale)
+
+
+def is_dense(matrix: sp.sparray) -> bool:
+    """Whether ``auto`` factorises ``matrix`` as a dense array: at most
+    :data:`DENSE_MAX_UNKNOWNS` rows and at least :data:`DENSE_SHARE` of its entries stored.
+
+    >>> import scipy.sparse as sp
+    >>> is_dense(sp.random_array((100, 100), density=0.5, rng=0)), \
+is_dense(sp.eye_array(100))
+    (True, False)
+    """
+    n = matrix.shape[0]
+    return 0 < n <= DENSE_MAX_UNKNOWNS and matrix.nnz >= DENSE_SHARE * n * n
 
 
 def rigid_body_modes(positions: np.ndarray) -> np.ndarray:
@@ -212,6 +245,56 @@ class Factorisation(LinearSolve):
         if self.order is None:
             return self.lu.solve(rhs)
         return self.lu.solve(rhs[self.order])[self.inverse]
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        x = self.apply(rhs)
+        return x + self.apply(rhs - self.matrix @ x)
+
+
+@functools.cache
+def _blas_threads():
+    """The process' BLAS thread pools (threadpoolctl), found once."""
+    from threadpoolctl import ThreadpoolController
+    return ThreadpoolController()
+
+
+class DenseFactorisation(LinearSolve):
+    """LU with partial pivoting of ``matrix`` as a dense array (LAPACK ``getrf`` through
+    :func:`scipy.linalg.lu_factor`).
+
+    ``apply`` is one forward and back substitution (``getrs``), ``solve`` adds one step of
+    iterative refinement with the sparse ``matrix``, as :class:`Factorisation` does.
+    """
+
+    name = "dense"
+
+    def __init__(self, matrix: sp.sparray):
+        start = time.perf_counter()
+        self.matrix = sp.csr_array(matrix)
+        # on one BLAS thread: a threaded getrf sums in another order with each thread count, and
+        # a run must repeat to the last digit in a sweep's worker (one thread) and at the
+        # terminal (tests/test_sweeps.py); the measured speed-ups are one thread's
+        with warnings.catch_warnings(), _blas_threads().limit(limits=1, user_api="blas"):
+            # an exactly singular matrix: a zero pivot, reported below as SuperLU's is
+            warnings.simplefilter("ignore", sla.LinAlgWarning)
+            self.lu, self.pivots = sla.lu_factor(self.matrix.toarray(), check_finite=False)
+        pivots = np.abs(np.diagonal(self.lu))
+        if not np.all(np.isfinite(pivots)) or pivots.min(initial=np.inf) == 0.0:
+            raise SolverError(
+                "the linear system is singular (a zero pivot in its dense LU): the boundary "
+                "conditions leave a rigid-body motion free, or some degree of freedom carries no "
+                "stiffness (a slack region without regularization); constrain more or set "
+                "[solver] regularization > 0")
+        self.setup_time = time.perf_counter() - start
+
+    @property
+    def fill(self) -> int:
+        """n², the dense factor's entries."""
+        return int(self.lu.size)
+
+    def apply(self, rhs: np.ndarray) -> np.ndarray:
+        with _blas_threads().limit(limits=1, user_api="blas"):
+            return sla.lu_solve((self.lu, self.pivots), rhs, check_finite=False)
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         x = self.apply(rhs)
@@ -344,7 +427,7 @@ def factorise(matrix: sp.sparray, kind: str = "auto", symmetric: bool | None = N
     matrix
         Square sparse matrix.
     kind
-        ``"auto"``, ``"lu"``, ``"cholesky"`` or ``"amg"``.
+        ``"auto"``, ``"lu"``, ``"dense"``, ``"cholesky"`` or ``"amg"``.
     symmetric
         Whether ``matrix`` is symmetric, if the caller knows; ``None``: checked
         (:func:`is_symmetric`).  Only ``auto``, ``cholesky`` and ``amg`` ask.
@@ -382,6 +465,8 @@ def factorise(matrix: sp.sparray, kind: str = "auto", symmetric: bool | None = N
         raise ConfigError(f"linear_solver must be one of {', '.join(KINDS)}, got {kind!r}")
     if kind == "lu":
         return Factorisation(matrix, options.get("order", CHOOSE))
+    if kind == "dense" or (kind == "auto" and is_dense(matrix)):
+        return DenseFactorisation(matrix)
     start = time.perf_counter()
     if symmetric is None:
         symmetric = is_symmetric(matrix)

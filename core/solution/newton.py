@@ -76,6 +76,20 @@ LINEAR_TOLERANCE = 1e-10
 #: different ways: one exact, one regularised.  16 matches the timed budgets of the corpus
 #: (4-12 at the quick spacing: fill/n 36-127 there)
 REUSE_FILL_RATIO = 16.0
+#: a reuse is abandoned after REUSE_ABORT_AFTER inner GMRES iterations (or more) where the last
+#: iteration's rate, kept for the rest of its budget, would end above REUSE_ABORT_MARGIN times
+#: the target.  Logged at the corpus' full spacing with every residual history (03 with P2 and
+#: Roddeman, 02 with MLS and Roddeman; 11 with ERKM at the quick spacing): of 3 120 reuses 737
+#: converged, and the failed ones had spent 31 700 LU solves, about a factorisation's worth
+#: each; the rule saves 24 000 of those (76 %), and abandons 22 reuses that would have converged
+#: (all in 02 with MLS, which needed 8-19 of their 19 solves: near a factorisation's worth
+#: themselves), which are then factorised (studies/robustness/README.md, "Dense LU, and reuses abandoned
+#: early")
+REUSE_ABORT_AFTER, REUSE_ABORT_MARGIN = 2, 1e4
+
+
+class _ReuseFails(Exception):
+    """Raised in GMRES's callback to abandon a reuse that will not converge in its budget."""
 
 
 class IterationsFailed(ArithmeticError):
@@ -140,6 +154,11 @@ class StepResult:
     #: ``solves`` add up to ``iterations``; none for dynamic relaxation alone, whose iterations
     #: are time steps): where the step's solves went
     attempts: tuple[Attempt, ...] = ()
+    #: the linear solves of each converged increment (one per entry of ``increments``), every
+    #: attempt since the increment before it included (its failed tries at larger sizes, its
+    #: continuation and fallback); they add up to ``iterations``.  An increment is the
+    #: adaptive stepping's own step: ``[solver] steps`` only sets where results are kept
+    increment_solves: tuple[int, ...] = ()
 
     def solves_by_stage(self) -> dict[str, int]:
         """The step's linear solves by :data:`SOLVER_STAGES`."""
@@ -427,8 +446,26 @@ class Equilibrium:
         budget = int(np.clip(self._lu.fill / (REUSE_FILL_RATIO * max(n, 1)), 4, 40))
         preconditioner = spla.LinearOperator((n, n), matvec=self._lu.apply, dtype=float)
         target = forcing * np.linalg.norm(rhs)
-        delta, _ = spla.gmres(system, rhs, M=preconditioner, rtol=forcing, atol=0.0,
-                              restart=budget, maxiter=1)
+        residuals = [1.0]
+
+        def watch(relative):
+            # GMRES's (preconditioned) residual relative to the right-hand side's after each
+            # inner iteration: where the last iteration's rate, kept for the rest of the
+            # budget, misses the target by REUSE_ABORT_MARGIN, the factorisation is due anyway
+            rate = relative / residuals[-1] if residuals[-1] > 0.0 else 0.0
+            residuals.append(relative)
+            k = len(residuals) - 1
+            if k >= REUSE_ABORT_AFTER and not (
+                    rate < 1.0
+                    and relative * rate ** (budget - k) <= REUSE_ABORT_MARGIN * forcing):
+                raise _ReuseFails
+
+        try:
+            delta, _ = spla.gmres(system, rhs, M=preconditioner, rtol=forcing, atol=0.0,
+                                  restart=budget, maxiter=1, callback=watch,
+                                  callback_type="pr_norm")
+        except _ReuseFails:
+            return None
         if np.all(np.isfinite(delta)) and np.linalg.norm(system @ delta - rhs) <= target:
             self.reuses += 1
             return delta
@@ -1036,7 +1073,7 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
         ds = span if carried is None else carried
         # growth and shrinking never take the size below the smallest the cut-backs allow
         smallest = span * 0.5 ** solver["max_cutbacks"]
-        increments = []
+        increments, increment_solves = [], []
         while s_done < target - 1e-14 * max(1.0, abs(target)):
             s_try = s_done + ds
             if target - s_try < 0.5 * ds:      # no sliver before the step's end: take it
@@ -1108,6 +1145,7 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
                         # secant predictor (the path has jumped)
                         before, ds, s_done = None, target - s_done, target
                         increments.append(float(target))
+                        increment_solves.append(len(energies) - sum(increment_solves))
                         continue
                     raise IncrementFailed(
                         f"Newton diverged at load factor {s_try:.6g} (from {s_done:.6g}, after "
@@ -1124,6 +1162,7 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
             before = (s_done, d, lam)
             d, lam, s_done = d_new, lam_new, s_try
             increments.append(float(s_try))
+            increment_solves.append(len(energies) - sum(increment_solves))
             if regularise and len(energies) > EXACT_STEP_SOLVES \
                     and s_done < target - 1e-14 * max(1.0, abs(target)):
                 spent = sum(len(r.energy_history) for r in steps) + len(energies)
@@ -1152,7 +1191,7 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
                                 eq.factorisations - factorised, tuple(increments),
                                 float(residual_stiffness), "; ".join(notes),
                                 residual_energy_of(problem.model, residual_stiffness),
-                                tuple(attempts)))
+                                tuple(attempts), tuple(increment_solves)))
         if progress is not None:
             progress(index, len(factors), steps[-1])
     return tuple(steps)
@@ -1227,10 +1266,10 @@ def _whole_load_first(problem, solver, factors, eq, progress, residual_stiffness
                                  eq.factorisations - factorised, (float(final),),
                                  float(residual_stiffness), why,
                                  residual_energy_of(problem.model, residual_stiffness),
-                                 tuple(attempts))}
+                                 tuple(attempts), (len(energies),))}
     s_done = final
     for target in reversed(factors[:-1]):
-        history, energies, attempts, increments = [], [], [], []
+        history, energies, attempts, increments, increment_solves = [], [], [], [], []
         factorised = eq.factorisations
         cutbacks = 0
         ds = target - s_done
@@ -1256,6 +1295,7 @@ def _whole_load_first(problem, solver, factors, eq, progress, residual_stiffness
                 continue
             d, lam, s_done = d_new, lam_new, s_try
             increments.append(float(s_try))
+            increment_solves.append(len(energies) - sum(increment_solves))
         results[target] = StepResult(float(target), d.reshape(-1, 2).copy(), ev.response,
                                      eq.multipliers(d, lam, target), len(energies), cutbacks,
                                      tuple(history), tuple(energies),
@@ -1266,7 +1306,7 @@ def _whole_load_first(problem, solver, factors, eq, progress, residual_stiffness
                                      "; ".join(n for n in (note if target == factors[0]
                                                            else "", why) if n),
                                      residual_energy_of(problem.model, residual_stiffness),
-                                     tuple(attempts))
+                                     tuple(attempts), tuple(increment_solves))
     steps = tuple(results[f] for f in factors)
     if progress is not None:
         for index, step in enumerate(steps):

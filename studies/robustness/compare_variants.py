@@ -8,7 +8,8 @@ Each variant is ``NAME:SETTING=VALUE,...`` (an empty list: the defaults).  A set
 a config key (``solver.steps``, ``solver.damping``, any ``section.key``; the value in TOML
 syntax, as ``run_corpus.py --set``) or a numeric constant of the Newton module
 (``newton.NAME``, e.g. ``GAIN_DOWN``, ``HARD_SOLVES``, ``EXACT_STEP_SOLVES``: the step rule's
-and the globalisation's constants) or of the assembly (``assembly.NAME``, e.g.
+and the globalisation's constants), of the linear solvers (``linear_solvers.NAME``, e.g.
+``linear_solvers.DENSE_MAX_UNKNOWNS=0``: no dense LU) or of the assembly (``assembly.NAME``, e.g.
 ``assembly.SYMMETRY_TOLERANCE=-1``: every tangent filled whole), set for that variant's runs
 and restored after.  Values are
 parsed, never executed.  Every case is run with each variant in turn, so that a change of
@@ -38,7 +39,8 @@ import run_corpus  # noqa: E402
 STEP_TARGET = 25
 #: the modules whose numeric constants a variant may set, by the prefix it names them with
 MODULES = {"newton": "tensionfield.solution.newton",
-           "assembly": "tensionfield.physics.assembly"}
+           "assembly": "tensionfield.physics.assembly",
+           "linear_solvers": "tensionfield.solution.linear_solvers"}
 
 
 def parse_variant(text: str) -> tuple[str, list[str], dict[str, float]]:

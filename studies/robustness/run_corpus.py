@@ -133,6 +133,8 @@ def run_case(path: Path, basis: str, wrinkling: str, quick: bool,
         # where each step's solves went (newton.SOLVER_STAGES), and those of failed attempts
         record["solves_by_stage"] = [s.solves_by_stage() for s in steps]
         record["failed_solves"] = [int(s.failed_solves) for s in steps]
+        # the solves of each converged increment (the adaptive stepping's steps), per step
+        record["increment_solves"] = [[int(k) for k in s.increment_solves] for s in steps]
         record["rescued"] = [any(a.stage in ("continuation", "fallback") for a in s.attempts)
                              for s in steps]
         record["notes"] = [s.note for s in steps if s.note]
@@ -331,6 +333,17 @@ def summary(records: list[dict], wall: float | None) -> str:
                  f"{sum(k <= 25 for k in steps) / len(steps):.0%} at most 25, largest "
                  f"{max(steps)} (a regularised case's steps only: the solves of its abandoned "
                  f"exact attempt are in its note).")
+        per_increment = [k for r in ok for step in r.get("increment_solves") or []
+                         for k in step]
+        if per_increment:
+            text += (f"  Per converged increment (the adaptive stepping's own steps, every "
+                     f"attempt since the increment before included), in the "
+                     f"{sum('increment_solves' in r for r in ok)} converged cases that record "
+                     f"them: {len(per_increment)} increments, median "
+                     f"{statistics.median(per_increment):g}, "
+                     f"{sum(k <= 8 for k in per_increment) / len(per_increment):.0%} at most 8, "
+                     f"{sum(k > 25 for k in per_increment)} above 25, largest "
+                     f"{max(per_increment)}.")
         spent = [k for k in map(abandoned, regularised) if k is not None]
         if spent:
             text += (f"  The abandoned exact attempts of the regularised cases took a median "
