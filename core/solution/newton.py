@@ -83,8 +83,8 @@ REUSE_FILL_RATIO = 16.0
 #: converged, and the failed ones had spent 31 700 LU solves, about a factorisation's worth
 #: each; the rule saves 24 000 of those (76 %), and abandons 22 reuses that would have converged
 #: (all in 02 with MLS, which needed 8-19 of their 19 solves: near a factorisation's worth
-#: themselves), which are then factorised (studies/robustness/README.md, "Dense LU, and reuses abandoned
-#: early")
+#: themselves), which are then factorised (studies/robustness/README.md, "Dense LU, and
+#: reuses abandoned early")
 REUSE_ABORT_AFTER, REUSE_ABORT_MARGIN = 2, 1e4
 
 
@@ -440,7 +440,8 @@ class Equilibrium:
 
     def _reuse(self, system, rhs, forcing) -> np.ndarray | None:
         """GMRES on ``system`` preconditioned by the last LU; ``None`` if it did not converge
-        within the LU solves that cost about half a factorisation (:data:`REUSE_FILL_RATIO`).
+        within the LU solves that cost about half a factorisation (:data:`REUSE_FILL_RATIO`),
+        or was abandoned where its rate said it would not (:data:`REUSE_ABORT_AFTER`).
         """
         n = system.shape[0]
         budget = int(np.clip(self._lu.fill / (REUSE_FILL_RATIO * max(n, 1)), 4, 40))
