@@ -306,20 +306,19 @@ def test_the_predicted_start_is_evaluated_once(monkeypatch):
     assert predicted and all(predicted)
 
 
-def limit_point(monkeypatch, step_end_fails=False):
-    """``_increment`` that fails every increment ending between 0.3 and 1 (and the whole load
-    from the unloaded state), however small, as past a limit point the load path cannot
-    follow; ending at 1 from above 0 it converges, unless ``step_end_fails``.  No relaxation
-    (it would be polished by the same failing Newton)."""
+def synthetic_increments(monkeypatch, fails, message, spent=0):
+    """``_increment`` that spends ``spent`` corrections and raises ``IterationsFailed`` where
+    ``fails(s, reached)`` holds (``reached``: the last load factor it converged at), and
+    otherwise solves; no relaxation (it would be polished by the same failing Newton)."""
     from tensionfield.solution import dynamic_relaxation
 
     original = newton._increment
     reached = [0.0]
 
     def run(eq, d, lam, s, solver, history, energies):
-        at_end = abs(s - 1.0) < 1e-12
-        if (0.3 < s and not at_end) or (at_end and (reached[0] == 0.0 or step_end_fails)):
-            raise newton.IterationsFailed("synthetic: past the limit point", (d, lam))
+        if fails(s, reached[0]):
+            energies.extend([1.0] * spent)
+            raise newton.IterationsFailed(f"synthetic: {message}", (d, lam))
         out = original(eq, d, lam, s, solver, history, energies)
         reached[0] = s
         return out
@@ -329,6 +328,17 @@ def limit_point(monkeypatch, step_end_fails=False):
 
     monkeypatch.setattr(newton, "_increment", run)
     monkeypatch.setattr(dynamic_relaxation, "relax_increment", no_relaxation)
+
+
+def limit_point(monkeypatch, step_end_fails=False):
+    """Every increment ending between 0.3 and 1 fails (and the whole load from the unloaded
+    state), however small, as past a limit point the load path cannot follow; ending at 1 from
+    above 0 it converges, unless ``step_end_fails``."""
+    def fails(s, reached):
+        at_end = abs(s - 1.0) < 1e-12
+        return (0.3 < s and not at_end) or (at_end and (reached == 0.0 or step_end_fails))
+
+    synthetic_increments(monkeypatch, fails, "past the limit point")
 
 
 def test_where_the_cut_backs_are_exhausted_one_increment_to_the_step_end_is_tried(monkeypatch):
@@ -379,24 +389,8 @@ def test_each_increment_counts_its_solves_failed_tries_included(monkeypatch):
     """An increment longer than 0.3 spends 3 corrections and fails.  Each converged increment
     counts its own solves and those of every try that failed since the increment before (the
     attempts between, in order); the counts add up to the step's solves."""
-    from tensionfield.solution import dynamic_relaxation
-
-    original = newton._increment
-    reached = [0.0]
-
-    def hard_beyond(eq, d, lam, s, solver, history, energies):
-        if s - reached[0] > 0.3 + 1e-12:
-            energies.extend([1.0, 0.5, 0.25])
-            raise newton.IterationsFailed("synthetic: increment too long", (d, lam))
-        out = original(eq, d, lam, s, solver, history, energies)
-        reached[0] = s
-        return out
-
-    def no_relaxation(*args, **kwargs):
-        raise ArithmeticError("synthetic: no relaxation")
-
-    monkeypatch.setattr(newton, "_increment", hard_beyond)
-    monkeypatch.setattr(dynamic_relaxation, "relax_increment", no_relaxation)
+    synthetic_increments(monkeypatch, lambda s, reached: s - reached > 0.3 + 1e-12,
+                         "increment too long", spent=3)
     solution = solve(build_problem(load_config(plate(steps=2, continuation=False))))
     failed = 0
     for step in solution.steps:

@@ -204,7 +204,16 @@ def fill_reducing_ordering(matrix: sp.sparray) -> np.ndarray | None:
 CHOOSE = "choose"
 
 
-class Factorisation(LinearSolve):
+class _Refined(LinearSolve):
+    """A factor whose ``solve`` is ``apply`` plus one step of iterative refinement with
+    ``matrix`` (recovers the accuracy lost to threshold pivoting)."""
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        x = self.apply(rhs)
+        return x + self.apply(rhs - self.matrix @ x)
+
+
+class Factorisation(_Refined):
     """Sparse LU (SuperLU, partial pivoting) of ``matrix`` in a symmetric ``order`` (``None``:
     COLAMD column order; :data:`CHOOSE`: :func:`fill_reducing_ordering`'s choice).
 
@@ -246,10 +255,6 @@ class Factorisation(LinearSolve):
             return self.lu.solve(rhs)
         return self.lu.solve(rhs[self.order])[self.inverse]
 
-    def solve(self, rhs: np.ndarray) -> np.ndarray:
-        x = self.apply(rhs)
-        return x + self.apply(rhs - self.matrix @ x)
-
 
 @functools.cache
 def _blas_threads():
@@ -258,7 +263,7 @@ def _blas_threads():
     return ThreadpoolController()
 
 
-class DenseFactorisation(LinearSolve):
+class DenseFactorisation(_Refined):
     """LU with partial pivoting of ``matrix`` as a dense array (LAPACK ``getrf`` through
     :func:`scipy.linalg.lu_factor`).
 
@@ -295,10 +300,6 @@ class DenseFactorisation(LinearSolve):
     def apply(self, rhs: np.ndarray) -> np.ndarray:
         with _blas_threads().limit(limits=1, user_api="blas"):
             return sla.lu_solve((self.lu, self.pivots), rhs, check_finite=False)
-
-    def solve(self, rhs: np.ndarray) -> np.ndarray:
-        x = self.apply(rhs)
-        return x + self.apply(rhs - self.matrix @ x)
 
 
 class CholeskyFactorisation(LinearSolve):

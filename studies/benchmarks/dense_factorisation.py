@@ -46,7 +46,6 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -73,14 +72,14 @@ def system_of(path: Path, basis: str, refine: float):
 
 
 def best(repeat: int, build):
-    """The fastest of ``repeat`` set-ups and solves of ``build()``: (setup s, solve s, solver)."""
-    setups, solves, solver = [], [], None
-    rhs = None
+    """The fastest of ``repeat`` set-ups and solves of ``build()``: (set-up s, solve s, relative
+    residual of the solve)."""
+    setups, solves = [], []
     for _ in range(repeat):
         start = time.perf_counter()
         solver = build()
         setups.append(time.perf_counter() - start)
-        rhs = np.ones(solver.matrix.shape[0]) if rhs is None else rhs
+        rhs = np.ones(solver.matrix.shape[0])
         start = time.perf_counter()
         x = solver.solve(rhs)
         solves.append(time.perf_counter() - start)
@@ -104,7 +103,6 @@ def main() -> None:
           f"  auto")
     for prefix in args.problems.split(","):
         path = next(folder.glob(f"{prefix}*.toml"))
-        tomllib.loads(path.read_text())           # a readable problem, or stop here
         for basis in args.bases.split(","):
             for refine in (float(r) for r in args.refine.split(",")):
                 A = system_of(path, basis, refine)
