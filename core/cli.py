@@ -239,6 +239,12 @@ def _cmd_run(args) -> int:
                   f"another equilibrium with the same stresses, reactions and energy moves "
                   f"them; `displacement_determined` marks them ([wrinkling] "
                   f"residual_stiffness > 0 selects one answer, at the price of a changed one)")
+    if "area_ratio" in ds:
+        folded = int(((ds.area_ratio.isel(step=-1) <= 0) & (ds.point_weight > 0)).sum())
+        if folded:
+            print(f"  folded over at {folded} of {ds.sizes['point']} integration points "
+                  f"(det F <= 0, `area_ratio`): the in-plane map turns the membrane over "
+                  f"there, at no cost in a relaxed state")
     for name in ds.constraint.values:
         r = ds.reaction.isel(step=-1).sel(constraint=name).values
         m = float(ds.reaction_moment.isel(step=-1).sel(constraint=name))

@@ -5,11 +5,13 @@ continuation, and the consistent residual stiffness."""
 from __future__ import annotations
 
 import io
+import types
 
 import numpy as np
 import pytest
 
 from tensionfield.errors import ConfigError
+from tensionfield.output.results import area_ratio, folded_points
 
 from tensionfield.solution import newton
 from tensionfield.problem.config import load_config
@@ -148,22 +150,59 @@ def test_the_residual_energy_is_svk_to_second_order_and_stiffens_under_compressi
     assert (svk.second_piola[:, 0, 0] + stretch**2 * svk.material_tangent[:, 0, 0, 0, 0])[-1] < 0
 
 
-def test_a_residual_stiffness_excludes_folds_only_under_finite_kinematics():
-    """The neo-Hookean share's ln J barrier is infinite at det F = 0 (a fold has the finite
-    energy of its mirror image: J = |det F|), so the solver must not let the iterates cross
-    it: det F <= 0 is inadmissible at every point; the exact relaxed energy and the taut share
-    let relaxed points fold."""
-    from tensionfield_wrinkle_models.models import SlackExtended
-
-    from tensionfield_wrinkle_models.models import Roddeman
+def test_which_points_may_fold_follows_the_energy():
+    """The relaxed St. Venant–Kirchhoff energy is a function of C = FᵀF, finite at
+    det F = 0, in every state: any point may fold (the exact energy and the taut share).  The
+    neo-Hookean share's ln J barrier is infinite at det F = 0 (a fold has the finite energy of
+    its mirror image: J = |det F|, so a discrete step could jump it): no point may, under
+    finite kinematics.  Without the relaxation none may either (compression allowed: SVK's
+    spurious equilibria past its limit load)."""
+    from tensionfield_wrinkle_models.models import Roddeman, SlackExtended, Unrelaxed
+    from tensionfield_wrinkle_models.numerical import NumericalSlackExtended, NumericalUnrelaxed
 
     nh = {"residual_stiffness": 1e-3, "residual_energy": "neo-hookean"}
-    assert SlackExtended(Y, NU, D0).relaxed_points_may_fold
-    assert SlackExtended(Y, NU, D0, residual_stiffness=1e-3).relaxed_points_may_fold   # taut
-    assert not SlackExtended(Y, NU, D0, **nh).relaxed_points_may_fold
-    assert SlackExtended(Y, NU, D0, kinematics="small", **nh).relaxed_points_may_fold
-    # Roddeman keeps the share on the cell's mean strain: its points may fold as before
-    assert Roddeman(Y, NU, D0, **nh).relaxed_points_may_fold
+    assert SlackExtended(Y, NU, D0).fold_rule == "anywhere"
+    assert SlackExtended(Y, NU, D0, residual_stiffness=1e-3).fold_rule == "anywhere"   # taut
+    assert SlackExtended(Y, NU, D0, **nh).fold_rule == "nowhere"
+    assert SlackExtended(Y, NU, D0, kinematics="small", **nh).fold_rule == "anywhere"
+    # Roddeman keeps the share on the cell's mean strain, its points the SVK law
+    assert Roddeman(Y, NU, D0, **nh).fold_rule == "anywhere"
+    assert Unrelaxed(Y, NU, D0).fold_rule == "nowhere"
+    assert NumericalUnrelaxed.fold_rule == "nowhere"
+    assert NumericalSlackExtended.fold_rule == "relaxed"     # a taut barrier, as neo-Hookean
+
+
+def test_a_taut_fold_is_admissible_where_the_energy_is_finite_there():
+    """u = (−2.2 x, 0.1 y) folds the sheet over and stretches it both ways (F = diag(−1.2,
+    1.1), det F = −1.32, E = diag(0.22, 0.105)): taut everywhere, with the energy of its
+    mirror image.  With the relaxed SVK energy (exact, taut share) that is a finite
+    potential; with the neo-Hookean share, without the relaxation, and for a neo-Hookean
+    material (infinite at det F = 0: a taut point may not fold) it is inadmissible."""
+    cases = [(sheet({"type": "fem"}, residual_stiffness=0.0), True),
+             (sheet({"type": "fem"}, residual_stiffness=1e-3), True),
+             (sheet({"type": "fem"}, wrinkling="roddeman", residual_stiffness=0.0), True),
+             (sheet({"type": "fem"}, residual_stiffness=1e-3, residual_energy="neo-hookean"),
+              False),
+             (sheet({"type": "fem"}, wrinkling="none"), False),
+             (sheet({"type": "fem"}, material={"type": "neo-hookean", "shear_modulus": 30.0},
+                    residual_stiffness=0.0), False)]
+    for problem, admissible in cases:
+        eq = Equilibrium(problem, {})
+        X = problem.approximant.dof_positions
+        d = np.column_stack([-2.2 * X[:, 0], 0.1 * X[:, 1]]).ravel()
+        ev = eq.evaluate(d, np.zeros(eq.G.shape[0]), 1.0)
+        assert np.all(ev.response.fields["state"].values == TAUT)
+        assert np.isfinite(ev.potential) == admissible, problem.model
+        assert (ev.inverted == 0) == admissible
+        folded = types.SimpleNamespace(coefficients=d.reshape(-1, 2))
+        assert np.allclose(area_ratio(problem, folded), -1.2 * 1.1, rtol=1e-12)
+        assert folded_points(problem, folded) == np.count_nonzero(problem.rule.weights > 0)
+        if admissible:
+            mirror = eq.evaluate(np.column_stack([0.2 * X[:, 0], 0.1 * X[:, 1]]).ravel(),
+                                 np.zeros(eq.G.shape[0]), 1.0)
+            stored = problem.rule.weights @ ev.response.energy
+            assert stored == pytest.approx(problem.rule.weights @ mirror.response.energy,
+                                           rel=1e-12)
 
 
 def test_a_folded_slack_membrane_is_admissible_only_with_the_exact_energy():
@@ -183,9 +222,9 @@ def test_a_folded_slack_membrane_is_admissible_only_with_the_exact_energy():
         assert (ev.inverted == 0) == admissible
     problem = sheet({"type": "fem"})
     assert problem.regularised_model.residual_energy == "taut"
-    assert problem.regularised_model.relaxed_points_may_fold
+    assert problem.regularised_model.fold_rule == "anywhere"
     assert problem.fold_free_model.residual_energy == "neo-hookean"
-    assert not problem.fold_free_model.relaxed_points_may_fold
+    assert problem.fold_free_model.fold_rule == "nowhere"
 
 
 def test_the_residual_energy_derivatives_at_finite_strain():
@@ -212,14 +251,15 @@ def test_the_residual_energy_derivatives_at_finite_strain():
     assert np.allclose(T, np.swapaxes(T, 1, 2))
 
 def sheet(approximant, boundary=None, wrinkling="slack-extended", spacing=0.2,
-          residual_stiffness=None, residual_energy=None, **solver):
+          residual_stiffness=None, residual_energy=None, material=None, **solver):
     """Unit square clamped at the bottom, its top edge moved (0.05, 0.01): sheared, wrinkled.
     ``residual_stiffness`` None: the key left out (the solver's default)."""
     raw = {
         "geometry": {"kind": "rectangle", "size": [1.0, 1.0]},
         "nodes": {"spacing": spacing},
         "approximant": approximant,
-        "material": {"type": "linear-elastic", "youngs_modulus": 100.0, "poisson_ratio": 0.3},
+        "material": material or {"type": "linear-elastic", "youngs_modulus": 100.0,
+                                 "poisson_ratio": 0.3},
         "wrinkling": {"type": wrinkling},
         "analysis": {"kinematics": "finite"},
         "boundary": {"fixed": [{"on": {"edge": "bottom"}}],

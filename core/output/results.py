@@ -61,6 +61,22 @@ def _strain_energy(problem, step) -> float:
         return float("nan")
 
 
+def area_ratio(problem, step) -> np.ndarray:
+    """``det F`` at the integration points of a converged step (finite kinematics):
+    negative where the in-plane map folds the membrane over."""
+    H = problem.assembler.displacement_gradient(step.coefficients.reshape(-1))
+    return (1.0 + H[:, 0, 0]) * (1.0 + H[:, 1, 1]) - H[:, 0, 1] * H[:, 1, 0]
+
+
+def folded_points(problem, step) -> int:
+    """Integration points of positive weight folded over (``det F <= 0``) in ``step``;
+    0 under small kinematics."""
+    if problem.model.kinematics != "finite":
+        return 0
+    return int(np.count_nonzero((area_ratio(problem, step) <= 0.0)
+                                & (problem.rule.weights > 0.0)))
+
+
 def _symmetric(tensors: np.ndarray) -> np.ndarray:
     return np.stack([tensors[..., 0, 0], tensors[..., 1, 1], tensors[..., 0, 1]], axis=-1)
 
@@ -180,6 +196,15 @@ def to_dataset(solution: Solution) -> xr.Dataset:
             attrs.pop("units")
             values = values.astype(np.int8)
         data[key] = (dims, values, attrs)
+    if problem.model.kinematics == "finite":
+        ratio = np.stack([area_ratio(problem, s) for s in steps])
+        data["area_ratio"] = (
+            ("step", "point"), ratio,
+            {"units": "1", "long_name": "det F: deformed over reference area of the in-plane "
+                                        "map at the integration point (negative where the "
+                                        "membrane is folded over; wrinkled and slack points "
+                                        "fold at no cost, and so may taut ones where the "
+                                        "model's energy allows it: its fold_rule)"})
     if "state" in steps[0].response.fields:
         data.update(_wrinkling_summaries(problem, steps, data))
         judged = [determinacy(problem, s) for s in steps]

@@ -179,6 +179,10 @@ class MaterialResponse:
     energy: np.ndarray | None = None
 
 
+#: the values of :attr:`ConstitutiveModel.fold_rule`
+FOLD_RULES = ("relaxed", "anywhere", "nowhere")
+
+
 class ConstitutiveModel(abc.ABC):
     """Stress from deformation, vectorised over points.
 
@@ -188,13 +192,21 @@ class ConstitutiveModel(abc.ABC):
 
     name: ClassVar[str] = ""
     kinematics: str = "small"
-    #: under finite kinematics a point whose state is not taut (wrinkled, slack) may fold over
-    #: (det F <= 0) at no cost: its relaxed energy depends on C = FᵀF only.  A model whose
-    #: energy is infinite at det F = 0 at every point (a residual stiffness with a ln J
-    #: barrier; J = |det F|, so a fold has the finite energy of its mirror image, and a
-    #: discrete step could jump the barrier) sets this False, and the solver then treats
-    #: det F <= 0 as inadmissible at every point: the iterates cannot cross det F = 0
-    relaxed_points_may_fold: bool = True
+    #: which points may fold over (det F <= 0) under finite kinematics, one of
+    #: :data:`FOLD_RULES`; the solver treats a fold anywhere else as inadmissible (an infinite
+    #: potential), so the iterates cannot cross det F = 0 there:
+    #:
+    #: * ``"relaxed"`` (the default): points whose state is not taut (wrinkled, slack): their
+    #:   relaxed energy depends on C = FᵀF only and is finite at det F = 0, so a relaxed
+    #:   membrane contracts across its wrinkles and a slack zone crumples at no cost; a taut
+    #:   point may not (a law like the neo-Hookean one is infinite at det F = 0, and a
+    #:   discrete step must not jump its barrier);
+    #: * ``"anywhere"``: every point, for an energy of C alone that is finite at det F = 0 in
+    #:   every state (the relaxed St. Venant–Kirchhoff membrane: a taut point that folded while
+    #:   relaxed has the energy of its mirror image, and a wall there pinned the iterations);
+    #: * ``"nowhere"``: no point (an energy with a ln J barrier at every point; or compression
+    #:   allowed, where St. Venant–Kirchhoff has spurious equilibria past its limit load).
+    fold_rule: str = "relaxed"
 
     @property
     def is_linear(self) -> bool:

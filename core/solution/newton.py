@@ -281,17 +281,20 @@ class Equilibrium:
         potential, noise = self._potential(d, lam, s, F, response, f_ext, violation)
         inverted = 0
         if p.model.kinematics == "finite":
-            # a membrane that carries stress cannot turn inside out: where det F <= 0 the state
-            # is inadmissible (St. Venant-Kirchhoff has equilibria there, under compression
-            # beyond its limit load), and the energy line search treats it as infinitely high;
-            # with the exact relaxed energy only taut points count: a relaxed membrane contracts
-            # across its wrinkles, and a slack zone crumples, at no cost (their in-plane map may
-            # fold); with a residual stiffness whose energy is infinite at det F = 0 everywhere
-            # (``relaxed_points_may_fold`` False) no point may cross it
+            # a point may fold over (det F <= 0) only where the model's energy allows it
+            # (ConstitutiveModel.fold_rule): elsewhere the state is inadmissible, and the
+            # energy line search treats it as infinitely high.  By default relaxed points
+            # only: a relaxed membrane contracts across its wrinkles, and a slack zone
+            # crumples, at no cost; a law with a barrier at det F = 0 must not have it jumped
+            # by a discrete step (and St. Venant-Kirchhoff in compression has equilibria past
+            # its limit load)
             det = F[:, 0, 0] * F[:, 1, 1] - F[:, 0, 1] * F[:, 1, 0]
             bad = (det <= 0.0) & (p.rule.weights > 0.0)
+            rule = p.model.fold_rule
             state = response.fields.get("state")
-            if state is not None and bad.any() and p.model.relaxed_points_may_fold:
+            if rule == "anywhere":
+                bad[:] = False
+            elif rule == "relaxed" and state is not None and bad.any():
                 bad &= np.asarray(state.values) == TAUT_FLAG
             inverted = int(np.count_nonzero(bad))
             if inverted:

@@ -65,13 +65,19 @@ class RelaxedMembrane(ConstitutiveModel):
         #: which: "taut" (the SVK law) or "neo-hookean"
         #: (:func:`~tensionfield_wrinkle_models.relaxed.neo_hookean_energy`)
         self.residual_energy = residual_energy
-        # the neo-Hookean share is infinite at det F = 0 at every point where it is kept
-        # pointwise, so the solver forbids crossing it, i.e. folds (Roddeman keeps it on each
-        # cell's mean strain only, and its points may fold as with the exact energy)
-        self.relaxed_points_may_fold = not (self.residual_stiffness > 0.0
-                                            and residual_energy == "neo-hookean"
-                                            and kinematics == "finite"
-                                            and self.pointwise_relaxation)
+        # which points may fold (ConstitutiveModel.fold_rule): the relaxed St. Venant–Kirchhoff
+        # energy is a function of C = FᵀF, finite at det F = 0, in every state, so any point
+        # may; the neo-Hookean share is infinite at det F = 0 at every point where it is kept
+        # pointwise, so none may (Roddeman keeps it on each cell's mean strain only, and its
+        # points keep the St. Venant–Kirchhoff law); without the relaxation (compression
+        # allowed) none may either: St. Venant–Kirchhoff has spurious equilibria past its limit
+        # load in compression.  Measured: a taut point that folded while wrinkled (corpus 01
+        # with ERKM and Roddeman at full spacing, next to the loaded corner) pinned every
+        # correction when only relaxed points could fold; allowed to, 01, 02 and 03 with ERKM
+        # and Roddeman converge (studies/robustness/README.md, "Taut points may fold")
+        barrier = (self.residual_stiffness > 0.0 and residual_energy == "neo-hookean"
+                   and kinematics == "finite" and self.pointwise_relaxation)
+        self.fold_rule = "nowhere" if barrier or not self.relax else "anywhere"
         #: width (a strain) of the smoothed relaxed energy; 0 is the exact one (the solver's
         #: continuation lowers it to this configured value, see tensionfield.solution.newton)
         self.smoothing = self.configured_smoothing = float(smoothing)
@@ -234,3 +240,6 @@ class Unrelaxed(RelaxedMembrane):
 
     name = "unrelaxed"
     relax = False
+    #: compression allowed: St. Venant–Kirchhoff's equilibria past its limit load fold over,
+    #: so no point may (over any material, :class:`.numerical.NumericalUnrelaxed`, as well)
+    fold_rule = "nowhere"

@@ -135,7 +135,7 @@ def neo_hookean_energy(E: np.ndarray, lam: float, mu: float, thickness: float):
     It equals St. Venant–Kirchhoff to second order in E (same energy, stress and tangent at
     rest), but where SVK softens under strong compression (its energy is bounded as a stretch
     goes to zero, its tangent indefinite) this one stiffens and is infinite at J = 0, so the
-    solver keeps the iterates from folding (``relaxed_points_may_fold``).  Measured on the
+    solver keeps the iterates from folding (``fold_rule``).  Measured on the
     robustness corpus: with ε = 1e-3 of the SVK energy FEM P2 on the point-loaded sheets 02, 03
     and 11 (slack-extended) and ERKM on 11 did not converge (an indefinite tangent, wrinkled
     points folded to det F ≈ −0.4); with this energy they do.  Its price: where the exact

@@ -87,6 +87,8 @@ def run_case(path: Path, basis: str, wrinkling: str, quick: bool,
 
     from tensionfield.problem.config import load_config
     from tensionfield.errors import SolverError
+    from tensionfield.output.results import area_ratio, folded_points
+    from tensionfield.physics.constitutive import TAUT
     from tensionfield.solution.determinacy import determinacy
     from tensionfield.solution.newton import IncrementFailed
     from tensionfield.solution.progress import state_fractions
@@ -127,6 +129,13 @@ def run_case(path: Path, basis: str, wrinkling: str, quick: bool,
         # one case must agree on
         determined = determinacy(problem, step).determined
         record["undetermined_nodes"] = int(np.count_nonzero(~determined))
+        # the integration points the answer folds over (det F <= 0), and how many are taut
+        record["folded_points"] = folded_points(problem, step)
+        state = step.response.fields.get("state")
+        if record["folded_points"] and state is not None:
+            folded = (area_ratio(problem, step) <= 0.0) & (problem.rule.weights > 0.0)
+            record["folded_taut_points"] = int(np.count_nonzero(
+                folded & (np.asarray(state.values) == TAUT)))
         record["max_determined_displacement"] = float(nodal[determined].max(initial=0.0))
         record["residual_stiffness"] = [float(s.residual_stiffness) for s in steps]
         record["residual_energy"] = [s.residual_energy for s in steps]
@@ -326,6 +335,15 @@ def summary(records: list[dict], wall: float | None) -> str:
                     f"and at most {max(r['undetermined_nodes'] for r in free)} nodes, in "
                     f"{sum(max(r.get('residual_stiffness') or [0.0]) == 0.0 for r in free)} "
                     f"exact cases" if free else "") + ".")
+    counted = [r for r in ok if "folded_points" in r]
+    folded = [r for r in counted if r["folded_points"]]
+    if counted:
+        text += (f"  Of the {len(counted)} converged cases whose records say it, {len(folded)} "
+                 f"end folded over at some integration points (det F <= 0)"
+                 + (f": a median {statistics.median(r['folded_points'] for r in folded):g} "
+                    f"and at most {max(r['folded_points'] for r in folded)} points, "
+                    f"{sum(r.get('folded_taut_points', 0) for r in folded)} of them taut"
+                    if folded else "") + ".")
     steps = [k for r in ok for k in r.get("iterations") or []]
     if steps:
         text += (f"  Solves per converged load step: median {statistics.median(steps):g}, "
