@@ -107,3 +107,17 @@ def test_taut_and_cell_checks_catch_wrong_models():
             np.arange(len(F)) % 3 == 0))[:, None, None])
     with pytest.raises(AssertionError, match="uniform cells"):
         check_uniform_cells_are_pointwise(Altered(model, first_point_of_each_cell), F[:9])
+
+
+def test_the_response_check_catches_an_unknown_fold_rule():
+    """The solver reads ``fold_rule`` to decide where a fold is admissible; a model that names
+    none of ``FOLD_RULES`` fails the contract (it would be read as "nowhere")."""
+    from tensionfield.testing.contract import check_response_shapes
+    from tensionfield_wrinkle_models.models import SlackExtended
+
+    model = SlackExtended(100.0, 0.3, 1.0, kinematics="finite")
+    F = np.eye(2)[None].repeat(3, axis=0) + 0.01
+    check_response_shapes(model, F)
+    model.fold_rule = "taut-only"
+    with pytest.raises(AssertionError, match="fold_rule 'taut-only' is not one of"):
+        check_response_shapes(model, F)

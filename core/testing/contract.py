@@ -20,6 +20,7 @@ import pytest
 
 from ..discretisation.kernels.monomials import monomials
 from ..errors import ApproximationError
+from ..physics.constitutive import FOLD_RULES
 from ..plugin_framework.registry import get_registry
 from .fixtures import rectangle_grid, rectangle_scattered
 
@@ -277,6 +278,9 @@ def check_response_shapes(model, F):
         assert field.values.shape[0] == n, f"{model.name}: field {name} is not per point"
         assert field.quantity in ("stress", "membrane_force", "strain", "length", "angle",
                                   "dimensionless", "flag"), name
+    # the solver reads which points may fold over (ConstitutiveModel.fold_rule)
+    assert getattr(model, "fold_rule", "relaxed") in FOLD_RULES, \
+        f"{model.name}: fold_rule {model.fold_rule!r} is not one of {', '.join(FOLD_RULES)}"
 
 
 def check_undeformed_state_is_stress_free(model):
