@@ -205,6 +205,21 @@ def test_a_taut_fold_is_admissible_where_the_energy_is_finite_there():
                                            rel=1e-12)
 
 
+def test_a_step_whose_energy_soared_is_a_poor_one_however_large_its_round_off():
+    """The trust region's energy ratio (actual over predicted decrease): a step that raised
+    the potential by far more than the round-off of the potentials compared is poor (ratio
+    < 0, the gain grows) even where that round-off, of the soaring potential, hides the
+    predicted decrease; a prediction below the round-off with no measurable change counts as
+    good; otherwise the plain ratio."""
+    ratio = newton._energy_ratio
+    assert ratio(-0.9, 1.0, 1e-12) == pytest.approx(0.9)
+    assert ratio(0.5, 1.0, 1e-12) == pytest.approx(-0.5)
+    assert ratio(1.6e22, 1.0, 3.6e9) < 0.0                  # the case in point
+    assert ratio(1.6e22, -1.0, 3.6e9) == -np.inf             # no decrease was predicted
+    assert ratio(1e-13, 1e-13, 1e-12) == 1.0                 # nothing measurable either way
+    assert ratio(-1e-11, 1e-13, 1e-12) == 1.0
+
+
 def test_a_folded_slack_membrane_is_admissible_only_with_the_exact_energy():
     """u = (−1.5 x, 0) folds the sheet over (F = diag(−0.5, 1), det F = −0.5) and leaves it
     slack everywhere (E11 = −0.375, E22 = 0): the exact relaxed energy is zero there, and the

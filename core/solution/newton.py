@@ -537,6 +537,32 @@ def _merit_change(ev: Evaluation, trial: Evaluation, step) -> float:
     return change
 
 
+def _energy_ratio(change: float, predicted: float, noise: float) -> float:
+    """The trust region's ratio of the actual to the predicted decrease of the potential for
+    a step that changed it by ``change`` where the quadratic model predicted a decrease
+    ``predicted``, both measured to ``noise`` (the round-off of the potentials compared).
+
+    A prediction below the round-off cannot be judged, and counts as good (1) unless the
+    potential rose beyond its round-off: then the step was a poor one (negative), however large
+    that round-off.  A huge step along a soft direction can raise the potential by orders of
+    magnitude, and the round-off of the potential it reached then exceeds the prediction;
+    read as 1, that lowered the gain to its floor and the iterations stalled at line-search
+    steps of 1e-5 (corpus 03 with MLS, quick spacing).
+
+    >>> _energy_ratio(-0.9, 1.0, 1e-12)
+    0.9
+    >>> _energy_ratio(1e22, 1.0, 3.6e9) < 0.0
+    True
+    >>> _energy_ratio(1e-13, 1e-13, 1e-12)
+    1.0
+    """
+    if predicted > noise:
+        return -change / predicted
+    if change > noise:
+        return -change / predicted if predicted > 0.0 else -np.inf
+    return 1.0
+
+
 def _line_search(eq: Equilibrium, d, lam, delta, ev: Evaluation, s, slope: float,
                  curvature: float):
     """Energy line search along ``delta`` (a descent direction, ``slope = R·Δd < 0``).
@@ -563,9 +589,8 @@ def _line_search(eq: Equilibrium, d, lam, delta, ev: Evaluation, s, slope: float
         noise = max(ev.energy_noise, trial.energy_noise)
         predicted = -(alpha * slope + 0.5 * alpha**2 * curvature)
         if full_ratio is None:
-            finite = np.isfinite(change) and np.isfinite(trial.merit)
-            full_ratio = (-change / predicted if predicted > noise else 1.0) if finite \
-                else -np.inf
+            full_ratio = (_energy_ratio(change, predicted, noise)
+                          if np.isfinite(change) and np.isfinite(trial.merit) else -np.inf)
         if not np.isfinite(ev.potential) and np.isfinite(trial.potential) \
                 and np.isfinite(trial.merit):
             # from an inadmissible state (a correction that was not globalised folded a
