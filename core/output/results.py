@@ -68,13 +68,17 @@ def area_ratio(problem, step) -> np.ndarray:
     return (1.0 + H[:, 0, 0]) * (1.0 + H[:, 1, 1]) - H[:, 0, 1] * H[:, 1, 0]
 
 
-def folded_points(problem, step) -> int:
-    """Integration points of positive weight folded over (``det F <= 0``) in ``step``;
-    0 under small kinematics."""
+def folded(problem, step) -> np.ndarray:
+    """Which integration points of positive weight ``step`` folds over (``det F <= 0``);
+    none under small kinematics."""
     if problem.model.kinematics != "finite":
-        return 0
-    return int(np.count_nonzero((area_ratio(problem, step) <= 0.0)
-                                & (problem.rule.weights > 0.0)))
+        return np.zeros(len(problem.rule.weights), dtype=bool)
+    return (area_ratio(problem, step) <= 0.0) & (problem.rule.weights > 0.0)
+
+
+def folded_points(problem, step) -> int:
+    """How many integration points ``step`` folds over (:func:`folded`)."""
+    return int(np.count_nonzero(folded(problem, step)))
 
 
 def _symmetric(tensors: np.ndarray) -> np.ndarray:

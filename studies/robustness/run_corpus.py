@@ -87,7 +87,7 @@ def run_case(path: Path, basis: str, wrinkling: str, quick: bool,
 
     from tensionfield.problem.config import load_config
     from tensionfield.errors import SolverError
-    from tensionfield.output.results import area_ratio, folded_points
+    from tensionfield.output.results import folded
     from tensionfield.physics.constitutive import TAUT
     from tensionfield.solution.determinacy import determinacy
     from tensionfield.solution.newton import IncrementFailed
@@ -130,12 +130,12 @@ def run_case(path: Path, basis: str, wrinkling: str, quick: bool,
         determined = determinacy(problem, step).determined
         record["undetermined_nodes"] = int(np.count_nonzero(~determined))
         # the integration points the answer folds over (det F <= 0), and how many are taut
-        record["folded_points"] = folded_points(problem, step)
+        turned = folded(problem, step)
+        record["folded_points"] = int(np.count_nonzero(turned))
         state = step.response.fields.get("state")
         if record["folded_points"] and state is not None:
-            folded = (area_ratio(problem, step) <= 0.0) & (problem.rule.weights > 0.0)
             record["folded_taut_points"] = int(np.count_nonzero(
-                folded & (np.asarray(state.values) == TAUT)))
+                turned & (np.asarray(state.values) == TAUT)))
         record["max_determined_displacement"] = float(nodal[determined].max(initial=0.0))
         record["residual_stiffness"] = [float(s.residual_stiffness) for s in steps]
         record["residual_energy"] = [s.residual_energy for s in steps]
