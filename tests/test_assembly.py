@@ -94,8 +94,8 @@ def test_compiled_tangent_is_the_derivative_of_the_internal_force(name, wrinklin
     v = rng.standard_normal(coefficients.shape)
 
     def force(c):
-        F = np.eye(2) + displacement_gradient(problem.rule.shape, c.reshape(-1, 2))
-        response = problem.model.evaluate(F, cells=problem.rule.cells,
+        H = displacement_gradient(problem.rule.shape, c.reshape(-1, 2))
+        response = problem.model.evaluate(H, cells=problem.rule.cells,
                                           weights=problem.rule.weights)
         return problem.assembler.internal_force(response.membrane_force), response
 

@@ -204,7 +204,7 @@ def test_stabilisation_vanishes_for_affine_fields_and_stiffens_soft_modes(approx
         raw["integration"] = {"type": "nodal", "stabilisation": stabilisation}
         problem = build_problem(load_config(raw))
         K = problem.assembler.tangent(problem.model.evaluate(
-            np.broadcast_to(np.eye(2), (problem.rule.n_points, 2, 2))).tangent)
+            np.zeros((problem.rule.n_points, 2, 2))).tangent)
         affine = (problem.discretisation.nodes @ GRADIENT.T).ravel()
         # an affine field has the same smoothed gradient G on every nodal cell and sub-cell
         H = np.einsum("qjd,qji->qid", problem.rule.shape.gradients,

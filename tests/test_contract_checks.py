@@ -36,6 +36,8 @@ def test_interpolation_check_catches_a_false_trait(layout, name, params, interpo
 import attrs  # noqa: E402
 import numpy as np  # noqa: E402
 
+from tensionfield.physics.constitutive import gradient_of  # noqa: E402
+
 from tensionfield.testing.membranes import (check_energy_consistency,  # noqa: E402
                                             check_model_frame_indifference,
                                             check_relaxed_model,
@@ -48,7 +50,7 @@ ORTHO = {"youngs_modulus_1": 120.0, "youngs_modulus_2": 30.0, "shear_modulus_12"
 
 
 class Altered:
-    """A model whose responses are passed through ``change(F, response)``."""
+    """A model whose responses are passed through ``change(H, response)``."""
 
     def __init__(self, model, change):
         self._inner, self._change = model, change
@@ -56,8 +58,8 @@ class Altered:
     def __getattr__(self, name):
         return getattr(self._inner, name)
 
-    def evaluate(self, F, state=None, cells=None, weights=None):
-        return self._change(F, self._inner.evaluate(F, cells=cells, weights=weights))
+    def evaluate(self, H, state=None, cells=None, weights=None):
+        return self._change(H, self._inner.evaluate(H, cells=cells, weights=weights))
 
 
 @pytest.mark.parametrize("material", ["linear-elastic", "orthotropic"])
@@ -69,7 +71,7 @@ def test_relaxation_check_catches_an_unrelaxed_model(material):
     F = membrane_states_sample(30, seed=2)
     relaxed = material_model(material, params, "finite", "slack-extended")
     plain = material_model(material, params, "finite", "none")
-    scale = np.abs(plain.evaluate(F).membrane_force).max()
+    scale = np.abs(plain.evaluate(gradient_of(F)).membrane_force).max()
     check_relaxed_model(relaxed, F, scale)
     with pytest.raises(AssertionError, match="across its wrinkles"):
         check_relaxed_model(plain, F, scale)
@@ -84,8 +86,8 @@ def test_energy_and_frame_checks_catch_wrong_models():
     with pytest.raises(AssertionError, match="force dW/dF"):
         check_energy_consistency(scaled, F)
     # a force that ignores the rotation of the deformed membrane (P = S, not F S)
-    unrotated = Altered(model, lambda F, r: attrs.evolve(
-        r, membrane_force=np.linalg.solve(F, r.membrane_force)))
+    unrotated = Altered(model, lambda H, r: attrs.evolve(
+        r, membrane_force=np.linalg.solve(np.eye(2) + H, r.membrane_force)))
     with pytest.raises(AssertionError, match="does not rotate"):
         check_model_frame_indifference(unrotated, F)
 

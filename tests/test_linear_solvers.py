@@ -8,7 +8,6 @@ import pytest
 import scipy.sparse as sp
 
 from tensionfield.errors import ConfigError, SolverError
-from tensionfield.physics.constitutive import IDENTITY
 from tensionfield.problem.config import load_config
 from tensionfield.solution.linear_solvers import (
     CHOLMOD_MISSING,
@@ -46,8 +45,8 @@ def penalty_stiffness(approximant: dict, spacing: float):
                         "fixed": [{"on": {"edge": "left"}}]},
            "load": {"traction": [{"on": {"edge": "right"}, "vector": [1.0, 0.5]}]}}
     p = build_problem(load_config(raw))
-    F = np.broadcast_to(IDENTITY, (p.rule.n_points, 2, 2))
-    response = p.model.evaluate(F, cells=p.rule.cells, weights=p.rule.weights)
+    H = np.zeros((p.rule.n_points, 2, 2))
+    response = p.model.evaluate(H, cells=p.rule.cells, weights=p.rule.weights)
     K = p.assembler.tangent(response.tangent, response.cell_tangent)
     alpha = p.config["boundary"]["penalty"] * float(np.mean(np.abs(K.diagonal())))
     G = p.constraints.matrix
@@ -230,8 +229,8 @@ def test_rigid_body_modes_are_the_null_space_of_an_unconstrained_stiffness():
            "analysis": {"kinematics": "small"},
            "boundary": {"method": "penalty", "fixed": [{"on": {"edge": "left"}}]}}
     p = build_problem(load_config(raw))
-    F = np.broadcast_to(IDENTITY, (p.rule.n_points, 2, 2))
-    K = p.assembler.tangent(p.model.evaluate(F, cells=p.rule.cells,
+    H = np.zeros((p.rule.n_points, 2, 2))
+    K = p.assembler.tangent(p.model.evaluate(H, cells=p.rule.cells,
                                              weights=p.rule.weights).tangent)
     modes = rigid_body_modes(p.approximant.dof_positions)
     assert modes.shape == (K.shape[0], 3)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from tensionfield.physics.constitutive import LinearElastic
+from tensionfield.physics.constitutive import LinearElastic, gradient_of
 from tensionfield_materials import (IsotropicSVK, NeoHookean, Orthotropic, first_piola,
                                     green_strain, isotropic_svk, neo_hookean, orthotropic_svk,
                                     validate_orthotropic)
@@ -84,7 +84,7 @@ def test_isotropic_kernel_is_the_core_linear_elastic_law():
     """P and A through first_piola equal tensionfield.physics.constitutive.LinearElastic
     (finite)."""
     F = random_deformation_gradients(25)
-    core = LinearElastic(100.0, 0.3, 0.7, kinematics="finite").evaluate(F)
+    core = LinearElastic(100.0, 0.3, 0.7, kinematics="finite").evaluate(gradient_of(F))
     P, A = first_piola(F, isotropic_svk(green_strain(F), 100.0, 0.3, 0.7))
     assert np.abs(P - core.membrane_force).max() <= 100 * EPS * np.abs(P).max()
     assert np.abs(A - core.tangent).max() <= 100 * EPS * np.abs(A).max()

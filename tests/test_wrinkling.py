@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import tensionfield as tf
-from tensionfield.physics.constitutive import LinearElastic
+from tensionfield.physics.constitutive import LinearElastic, gradient_of
 from tensionfield.testing.contract import (ConstitutiveContract,
                                            check_tangent_by_finite_differences, coupled_tangent)
 from tensionfield_wrinkle_models import (SLACK, TAUT, WRINKLED, BetaContinuous, Roddeman,
@@ -26,12 +26,12 @@ def svk_second_piola(F):
 
 @pytest.mark.parametrize("F,state", [(F_TAUT, TAUT), (F_WRINKLED, WRINKLED), (F_SLACK, SLACK)])
 def test_states_follow_table_1(F, state):
-    r = SlackExtended(Y, NU, D0).relaxed(F[None])
+    r = SlackExtended(Y, NU, D0).relaxed(gradient_of(F[None]))
     assert r.state[0] == state
 
 
 def test_undeformed_state_is_taut_with_a_tangent():
-    r = SlackExtended(Y, NU, D0).relaxed(np.eye(2)[None])
+    r = SlackExtended(Y, NU, D0).relaxed(np.zeros((1, 2, 2)))
     assert r.state[0] == TAUT and np.abs(r.material_tangent).max() > 0
 
 
@@ -43,8 +43,8 @@ def test_beta_continuous_is_the_fictive_gradient_construction(seed):
     rng = np.random.default_rng(seed)
     F = np.eye(2) + 0.04 * rng.standard_normal((200, 2, 2))
     model = BetaContinuous(Y, NU, D0, regularization=0.0)
-    r = model.relaxed(F)
-    P = model.evaluate(F).membrane_force
+    r = model.relaxed(gradient_of(F))
+    P = model.evaluate(gradient_of(F)).membrane_force
     w = np.flatnonzero(r.state == WRINKLED)
     assert len(w) > 10
     for q in w:
@@ -63,9 +63,9 @@ def test_pipkin_energy_bounds():
     """Relaxed energy never exceeds the plain one and equals it where taut (VERIFICATION F)."""
     rng = np.random.default_rng(7)
     F = np.eye(2) + 0.05 * rng.standard_normal((500, 2, 2))
-    relaxed = SlackExtended(Y, NU, D0).energy_density(F)
-    plain = LinearElastic(Y, NU, D0, kinematics="finite").energy_density(F)
-    state = SlackExtended(Y, NU, D0).relaxed(F).state
+    relaxed = SlackExtended(Y, NU, D0).energy_density(gradient_of(F))
+    plain = LinearElastic(Y, NU, D0, kinematics="finite").energy_density(gradient_of(F))
+    state = SlackExtended(Y, NU, D0).relaxed(gradient_of(F)).state
     assert np.all(relaxed <= plain + 1e-15)
     np.testing.assert_allclose(relaxed[state == TAUT], plain[state == TAUT], rtol=1e-12)
     assert np.all(relaxed[state == SLACK] == 0)
@@ -76,13 +76,13 @@ def test_relaxed_stress_is_the_energy_derivative():
     rng = np.random.default_rng(3)
     F = np.eye(2) + 0.05 * rng.standard_normal((100, 2, 2))
     model = SlackExtended(Y, NU, D0, regularization=0.0)
-    P = model.evaluate(F).membrane_force
+    P = model.evaluate(gradient_of(F)).membrane_force
     h = 1e-7
     for k in range(2):
         for L in range(2):
             dF = np.zeros((2, 2))
             dF[k, L] = h
-            fd = (model.energy_density(F + dF) - model.energy_density(F - dF)) / (2 * h)
+            fd = (model.energy_density(gradient_of(F + dF)) - model.energy_density(gradient_of(F - dF))) / (2 * h)
             np.testing.assert_allclose(fd, P[:, k, L], atol=1e-7 * Y)
 
 
@@ -93,9 +93,9 @@ def test_objectivity():
     a = 0.7
     R = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
     model = SlackExtended(Y, NU, D0)
-    base, rotated = model.evaluate(F), model.evaluate(R @ F)
+    base, rotated = model.evaluate(gradient_of(F)), model.evaluate(gradient_of(R @ F))
     np.testing.assert_allclose(rotated.membrane_force, R @ base.membrane_force, atol=1e-12)
-    np.testing.assert_allclose(model.energy_density(R @ F), model.energy_density(F), atol=1e-14)
+    np.testing.assert_allclose(model.energy_density(gradient_of(R @ F)), model.energy_density(gradient_of(F)), atol=1e-14)
 
 
 @pytest.mark.parametrize("model_class", [SlackExtended, BetaContinuous, Roddeman, Unrelaxed])
@@ -222,8 +222,8 @@ def test_beta_continuous_equals_pipkin_where_not_slack():
     F = np.eye(2) + 0.05 * rng.standard_normal((400, 2, 2))
     beta = BetaContinuous(Y, NU, D0, regularization=0.0)
     pipkin = SlackExtended(Y, NU, D0, regularization=0.0)
-    state = pipkin.relaxed(F).state
-    P_beta, P_pipkin = beta.evaluate(F).membrane_force, pipkin.evaluate(F).membrane_force
+    state = pipkin.relaxed(gradient_of(F)).state
+    P_beta, P_pipkin = beta.evaluate(gradient_of(F)).membrane_force, pipkin.evaluate(gradient_of(F)).membrane_force
     keep = state != SLACK
     assert keep.sum() > 100 and (~keep).sum() > 20
     np.testing.assert_allclose(P_beta[keep], P_pipkin[keep], atol=1e-13 * Y)
@@ -236,9 +236,9 @@ def test_beta_continuous_equals_pipkin_where_not_slack():
 def test_roddeman_with_a_uniform_cell_is_the_pointwise_relaxed_law(F):
     """Where F is uniform over a cell (P1 elements) the cell's relaxation is the point's."""
     cells, weights = np.zeros(3, dtype=int), np.array([0.2, 0.5, 0.3])
-    rod = Roddeman(Y, NU, D0, regularization=0.0).evaluate(F[None].repeat(3, 0), cells=cells,
+    rod = Roddeman(Y, NU, D0, regularization=0.0).evaluate(gradient_of(F[None].repeat(3, 0)), cells=cells,
                                                            weights=weights)
-    ref = SlackExtended(Y, NU, D0, regularization=0.0).evaluate(F[None].repeat(3, 0))
+    ref = SlackExtended(Y, NU, D0, regularization=0.0).evaluate(gradient_of(F[None].repeat(3, 0)))
     np.testing.assert_allclose(rod.membrane_force, ref.membrane_force, atol=1e-13)
     for name in ("state", "beta1", "beta2", "tension_ray_angle", "thickness"):
         np.testing.assert_allclose(rod.fields[name].values, ref.fields[name].values, atol=1e-13)
@@ -254,14 +254,14 @@ def test_roddeman_stress_is_the_gradient_of_the_cell_relaxed_energy():
     cells = np.repeat(np.arange(4), 3)
     weights = rng.uniform(0.5, 1.5, 12)
     model = Roddeman(Y, NU, D0, regularization=0.0)
-    response = model.evaluate(F, cells=cells, weights=weights)
+    response = model.evaluate(gradient_of(F), cells=cells, weights=weights)
     assert len(set(response.fields["state"].values)) > 1
     for _ in range(3):
         dF = rng.standard_normal(F.shape)
         h = 1e-6
 
         def energy(G):
-            return np.sum(weights * model.energy_density(G, cells=cells, weights=weights))
+            return np.sum(weights * model.energy_density(gradient_of(G), cells=cells, weights=weights))
 
         fd = (energy(F + h * dF) - energy(F - h * dF)) / (2 * h)
         work = np.sum(weights * np.einsum("qiJ,qiJ->q", response.membrane_force, dF))

@@ -53,10 +53,10 @@ def _strain_energy(problem, step) -> float:
         # the density the step converged with (a regularised run's steps were solved with a
         # model of their own, not the problem's)
         return float(rule.weights @ step.response.energy)
-    F = np.eye(2) + displacement_gradient(rule.shape, step.coefficients)
+    H = displacement_gradient(rule.shape, step.coefficients)
     try:
         return float(np.sum(rule.weights * problem.model.energy_density(
-            F, cells=rule.cells, weights=rule.weights)))
+            H, cells=rule.cells, weights=rule.weights)))
     except NotImplementedError:
         return float("nan")
 

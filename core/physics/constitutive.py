@@ -1,10 +1,16 @@
 """The ConstitutiveModel interface and the linear-elastic plane-stress membrane.
 
-A model maps batched deformation gradients ``F`` of shape ``(n, 2, 2)`` to the first Piola
-membrane force ``P`` (force per unit reference length: stress times thickness), the consistent
-tangent ``A = dP/dF`` of shape ``(n, 2, 2, 2, 2)`` and named per-point output fields.  Under
-``small`` kinematics the strain is ``sym(F - I)`` and ``P`` is the Cauchy membrane force; under
-``finite`` kinematics the strain is Green's ``E = (FᵀF - I)/2`` and ``P = F S``.
+A model maps batched displacement gradients ``H = ∇u = F − I`` of shape ``(n, 2, 2)`` to the
+first Piola membrane force ``P`` (force per unit reference length: stress times thickness), the
+consistent tangent ``A = dP/dF = dP/dH`` of shape ``(n, 2, 2, 2, 2)`` and named per-point output
+fields.  Under ``small`` kinematics the strain is ``sym H`` and ``P`` is the Cauchy membrane
+force; under ``finite`` kinematics the strain is Green's ``E = sym H + ½ HᵀH`` and ``P = F S``.
+
+Why ``H`` and not ``F``: in floating point ``F = I + H`` keeps ``H`` only to ``ε/|H|`` relative
+(``ε`` the machine epsilon), so a strain of 1e-9 computed from ``F`` carries a relative error of
+2e-7, and Newton's residual cannot fall below it; from ``H`` the strain is exact to round-off at
+every load size (:func:`strain_of_gradient`).  Stresses and tangents may use ``F = I + H``
+freely: ``P = S + H S`` is accurate relative to ``S``.
 
 A *membrane material* (the ``tensionfield_materials`` hook) is the pure part of such a model: at
 Green strains it returns a :class:`MembraneStress`; :class:`MaterialModel` makes it a
@@ -93,7 +99,8 @@ def constant_moduli_response(moduli: np.ndarray, green_strain: np.ndarray,
 
 
 def green_strain(deformation_gradient: np.ndarray) -> np.ndarray:
-    """``E = (FᵀF − I) / 2`` for ``F`` of shape ``(n, 2, 2)``."""
+    """``E = (FᵀF − I) / 2`` for ``F`` of shape ``(n, 2, 2)`` (for a given ``F``; a model is
+    handed ``H`` and uses :func:`strain_of_gradient`, exact at small strain)."""
     F = np.asarray(deformation_gradient, dtype=float)
     return 0.5 * (np.einsum("nki,nkj->nij", F, F) - IDENTITY)
 
@@ -102,6 +109,33 @@ def small_strain(deformation_gradient: np.ndarray) -> np.ndarray:
     """``ε = sym(F − I)`` for ``F`` of shape ``(n, 2, 2)``."""
     H = np.asarray(deformation_gradient, dtype=float) - IDENTITY
     return 0.5 * (H + np.swapaxes(H, 1, 2))
+
+
+def strain_of_gradient(displacement_gradient: np.ndarray, kinematics: str) -> np.ndarray:
+    """The strain of displacement gradients ``H (n, 2, 2)``: ``sym H`` (``small``) or Green's
+    ``sym H + ½ HᵀH`` (``finite``), both without forming ``I + H`` (exact to round-off relative
+    to the strain, however small).
+
+    >>> H = np.array([[[1e-12, 0.0], [0.0, 0.0]]])
+    >>> float(strain_of_gradient(H, "finite")[0, 0, 0])
+    1e-12
+    """
+    H = np.asarray(displacement_gradient, dtype=float)
+    E = 0.5 * (H + np.swapaxes(H, 1, 2))
+    if kinematics == "finite":
+        E = E + 0.5 * np.einsum("nki,nkj->nij", H, H)
+    return E
+
+
+def gradient_of(deformation_gradient: np.ndarray) -> np.ndarray:
+    """``H = F − I``: what a model is evaluated at, for a given ``F`` (tests, contract checks).
+    The solver forms ``H`` from the displacements directly."""
+    return np.asarray(deformation_gradient, dtype=float) - IDENTITY
+
+
+def deformation_of_gradient(displacement_gradient: np.ndarray) -> np.ndarray:
+    """``F = I + H`` (for stresses and tangents; not for the strain, see the module note)."""
+    return IDENTITY + np.asarray(displacement_gradient, dtype=float)
 
 
 def first_piola(deformation_gradient: np.ndarray, response: MembraneStress):
@@ -215,12 +249,17 @@ class ConstitutiveModel(abc.ABC):
         return False
 
     @abc.abstractmethod
-    def evaluate(self, deformation_gradient: np.ndarray, state: Mapping | None = None,
+    def evaluate(self, displacement_gradient: np.ndarray, state: Mapping | None = None,
                  cells: np.ndarray | None = None, weights: np.ndarray | None = None
                  ) -> MaterialResponse:
-        """Response at deformation gradients ``(n, 2, 2)``."""
+        """Response at displacement gradients ``H = F − I`` of shape ``(n, 2, 2)``."""
 
-    def energy_density(self, deformation_gradient: np.ndarray, cells: np.ndarray | None = None,
+    def strain(self, displacement_gradient: np.ndarray) -> np.ndarray:
+        """The model's strain measure at ``H`` (:func:`strain_of_gradient` of its kinematics):
+        the scale of the deformation the solver's continuation reads."""
+        return strain_of_gradient(displacement_gradient, self.kinematics)
+
+    def energy_density(self, displacement_gradient: np.ndarray, cells: np.ndarray | None = None,
                        weights: np.ndarray | None = None) -> np.ndarray:
         """Stored energy per unit reference area, ``(n,)`` (for energy norms and checks); a
         model whose state lives on cells spreads each cell's share evenly over its points."""
@@ -263,15 +302,10 @@ class LinearElastic(ConstitutiveModel):
     def is_linear(self) -> bool:
         return self.kinematics == "small"
 
-    def strain(self, F: np.ndarray) -> np.ndarray:
-        if self.kinematics == "small":
-            H = F - IDENTITY
-            return 0.5 * (H + np.swapaxes(H, 1, 2))
-        return 0.5 * (np.einsum("nki,nkj->nij", F, F) - IDENTITY)
-
-    def evaluate(self, deformation_gradient, state=None, cells=None, weights=None):
-        F = np.asarray(deformation_gradient, dtype=float)
-        strain = self.strain(F)
+    def evaluate(self, displacement_gradient, state=None, cells=None, weights=None):
+        H = np.asarray(displacement_gradient, dtype=float)
+        strain = self.strain(H)
+        F = deformation_of_gradient(H)
         stress = np.einsum("ijkl,nkl->nij", self.elasticity, strain)
         C = self.membrane_elasticity
         n = len(F)
@@ -294,8 +328,8 @@ class LinearElastic(ConstitutiveModel):
         energy = 0.5 * self.thickness * np.einsum("nij,nij->n", stress, strain)
         return MaterialResponse(force, tangent, fields, energy=energy)
 
-    def energy_density(self, deformation_gradient, cells=None, weights=None):
-        strain = self.strain(np.asarray(deformation_gradient, dtype=float))
+    def energy_density(self, displacement_gradient, cells=None, weights=None):
+        strain = self.strain(np.asarray(displacement_gradient, dtype=float))
         return 0.5 * np.einsum("nij,ijkl,nkl->n", strain, self.membrane_elasticity, strain)
 
 
@@ -354,12 +388,10 @@ class MaterialModel(ConstitutiveModel):
     def is_linear(self) -> bool:
         return self.kinematics == "small"
 
-    def strain(self, F: np.ndarray) -> np.ndarray:
-        return green_strain(F) if self.kinematics == "finite" else small_strain(F)
-
-    def evaluate(self, deformation_gradient, state=None, cells=None, weights=None):
-        F = np.asarray(deformation_gradient, dtype=float)
-        E = self.strain(F)
+    def evaluate(self, displacement_gradient, state=None, cells=None, weights=None):
+        H = np.asarray(displacement_gradient, dtype=float)
+        E = self.strain(H)
+        F = deformation_of_gradient(H)
         r = self.law.response(E)
         if self.kinematics == "finite":
             force, tangent = first_piola(F, r)
@@ -377,8 +409,8 @@ class MaterialModel(ConstitutiveModel):
         }
         return MaterialResponse(force, tangent, fields, energy=r.energy)
 
-    def energy_density(self, deformation_gradient, cells=None, weights=None):
-        return self.law.response(self.strain(np.asarray(deformation_gradient, float))).energy
+    def energy_density(self, displacement_gradient, cells=None, weights=None):
+        return self.law.response(self.strain(np.asarray(displacement_gradient, float))).energy
 
 
 def build_constitutive_model(material: Mapping, wrinkling: Mapping | None = None,

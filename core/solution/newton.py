@@ -53,7 +53,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from ..errors import SolverError
-from ..physics.constitutive import IDENTITY, MaterialResponse
+from ..physics.constitutive import MaterialResponse
 from .linear_solvers import factorise, fill_reducing_ordering
 
 EPS = np.finfo(float).eps
@@ -252,8 +252,8 @@ class Equilibrium:
             return prepared[3]
         p = self.problem
         t = time.perf_counter()
-        F = IDENTITY + p.assembler.displacement_gradient(d)
-        response = p.model.evaluate(F, cells=p.rule.cells, weights=p.rule.weights)
+        H = p.assembler.displacement_gradient(d)
+        response = p.model.evaluate(H, cells=p.rule.cells, weights=p.rule.weights)
         t = self._time("constitutive", t)
         f_int = p.assembler.internal_force(response.membrane_force)
         weak = non_gradient = None
@@ -278,7 +278,7 @@ class Equilibrium:
         if weak is not None:
             reaction = reaction + weak
         residual = f_int - f_ext + reaction
-        potential, noise = self._potential(d, lam, s, F, response, f_ext, violation)
+        potential, noise = self._potential(d, lam, s, H, response, f_ext, violation)
         inverted = 0
         if p.model.kinematics == "finite":
             # a point may fold over (det F <= 0) only where the model's energy allows it
@@ -288,7 +288,7 @@ class Equilibrium:
             # crumples, at no cost; a law with a barrier at det F = 0 must not have it jumped
             # by a discrete step (and St. Venant-Kirchhoff in compression has equilibria past
             # its limit load)
-            det = F[:, 0, 0] * F[:, 1, 1] - F[:, 0, 1] * F[:, 1, 0]
+            det = (1.0 + H[:, 0, 0]) * (1.0 + H[:, 1, 1]) - H[:, 0, 1] * H[:, 1, 0]
             bad = (det <= 0.0) & (p.rule.weights > 0.0)
             rule = p.model.fold_rule
             state = response.fields.get("state")
@@ -338,14 +338,14 @@ class Equilibrium:
                                    * sp.identity(gram.shape[0], format="csc"))
         return -self._gram.solve(self.G @ gradient)
 
-    def _potential(self, d, lam, s, F, response, f_ext, violation) -> tuple[float, float]:
+    def _potential(self, d, lam, s, H, response, f_ext, violation) -> tuple[float, float]:
         """The total potential ``Π = Σ w W − s f_ext·d`` plus the boundary method's part
         (penalty ``½ α |G d − g|²``, multipliers ``λ·(G d − g)``, Nitsche's terms), and the
         round-off of its evaluation."""
         p = self.problem
         density = response.energy
         if density is None:
-            density = p.model.energy_density(F, cells=p.rule.cells, weights=p.rule.weights)
+            density = p.model.energy_density(H, cells=p.rule.cells, weights=p.rule.weights)
         stored = float(p.rule.weights @ density)
         work = float(f_ext @ d)
         if self.method == "penalty":
@@ -363,8 +363,8 @@ class Equilibrium:
         if self._initial_tangent is None:
             p = self.problem
             t = time.perf_counter()
-            F = np.broadcast_to(IDENTITY, (len(p.rule.weights), 2, 2))
-            response = p.model.evaluate(F, cells=p.rule.cells, weights=p.rule.weights)
+            H = np.zeros((len(p.rule.weights), 2, 2))
+            response = p.model.evaluate(H, cells=p.rule.cells, weights=p.rule.weights)
             t = self._time("constitutive", t)
             self._initial_tangent = self._with_weak_terms(
                 p.assembler.tangent(response.tangent, response.cell_tangent), None)
@@ -752,8 +752,7 @@ def _strain_scale(eq: Equilibrium, d) -> float:
     """Weighted RMS of the strain's principal values at ``d`` (0 if not finite), in the
     model's own strain measure (a wrinkle model's ``strain``)."""
     p = eq.problem
-    F = IDENTITY + p.assembler.displacement_gradient(d)
-    E = p.model.strain(F)
+    E = p.model.strain(p.assembler.displacement_gradient(d))
     w = p.rule.weights
     value = float(np.sqrt((w @ np.einsum("nij,nij->n", E, E)) / max(w.sum(), 1e-300)))
     return value if np.isfinite(value) else 0.0

@@ -194,8 +194,8 @@ def build_problem(config: Config) -> Problem:
     rule = parts.integrator.prepare(disc, approximant)
     t = _timed(timings, "shape_functions", t)
 
-    F_rest = np.broadcast_to(np.eye(2), (rule.n_points, 2, 2))
-    rest_tangent = model.evaluate(F_rest, cells=rule.cells, weights=rule.weights).tangent
+    H_rest = np.zeros((rule.n_points, 2, 2))
+    rest_tangent = model.evaluate(H_rest, cells=rule.cells, weights=rule.weights).tangent
     method = bc["method"]
     constraints, nitsche_conditions = [], []
     names = set()

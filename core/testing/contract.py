@@ -20,7 +20,7 @@ import pytest
 
 from ..discretisation.kernels.monomials import monomials
 from ..errors import ApproximationError
-from ..physics.constitutive import FOLD_RULES
+from ..physics.constitutive import FOLD_RULES, gradient_of
 from ..plugin_framework.registry import get_registry
 from .fixtures import rectangle_grid, rectangle_scattered
 
@@ -216,14 +216,14 @@ def random_deformation_gradients(n: int = 20, scale: float = 0.05, seed: int = 0
 
 def check_tangent_by_finite_differences(model, F, step: float = 1e-6, rtol: float = 1e-5):
     """``A = dP/dF`` against central differences of ``P`` in every component."""
-    response = model.evaluate(F)
+    response = model.evaluate(gradient_of(F))
     fd = np.empty_like(response.tangent)
     for k in range(2):
         for L in range(2):
             dF = np.zeros((2, 2))
             dF[k, L] = step
-            plus = model.evaluate(F + dF).membrane_force
-            minus = model.evaluate(F - dF).membrane_force
+            plus = model.evaluate(gradient_of(F + dF)).membrane_force
+            minus = model.evaluate(gradient_of(F - dF)).membrane_force
             fd[:, :, :, k, L] = (plus - minus) / (2 * step)
     err = np.abs(fd - response.tangent).max() / max(np.abs(response.tangent).max(), 1e-300)
     assert err < rtol, f"{model.name}: tangent differs from finite differences by {err:.2e}"
@@ -253,7 +253,7 @@ def check_cell_tangent_by_finite_differences(model, F, cells, weights, step: flo
                                              rtol: float = 1e-5):
     """For a model whose points couple within cells: the full tangent against central
     differences of ``P`` at every point for a perturbation of each point in turn."""
-    response = model.evaluate(F, cells=cells, weights=weights)
+    response = model.evaluate(gradient_of(F), cells=cells, weights=weights)
     full = coupled_tangent(response, weights)
     fd = np.empty_like(full)
     for r in range(len(F)):
@@ -261,8 +261,8 @@ def check_cell_tangent_by_finite_differences(model, F, cells, weights, step: flo
             for L in range(2):
                 dF = np.zeros_like(F)
                 dF[r, k, L] = step
-                plus = model.evaluate(F + dF, cells=cells, weights=weights).membrane_force
-                minus = model.evaluate(F - dF, cells=cells, weights=weights).membrane_force
+                plus = model.evaluate(gradient_of(F + dF), cells=cells, weights=weights).membrane_force
+                minus = model.evaluate(gradient_of(F - dF), cells=cells, weights=weights).membrane_force
                 fd[:, :, :, r, k, L] = (plus - minus) / (2 * step)
     err = np.abs(fd - full).max() / max(np.abs(full).max(), 1e-300)
     assert err < rtol, f"{model.name}: coupled tangent differs from finite differences by " \
@@ -270,7 +270,7 @@ def check_cell_tangent_by_finite_differences(model, F, cells, weights, step: flo
 
 
 def check_response_shapes(model, F):
-    response = model.evaluate(F)
+    response = model.evaluate(gradient_of(F))
     n = len(F)
     assert response.membrane_force.shape == (n, 2, 2)
     assert response.tangent.shape == (n, 2, 2, 2, 2)
@@ -284,7 +284,7 @@ def check_response_shapes(model, F):
 
 
 def check_undeformed_state_is_stress_free(model):
-    response = model.evaluate(np.eye(2)[None].repeat(3, axis=0))
+    response = model.evaluate(gradient_of(np.eye(2)[None].repeat(3, axis=0)))
     assert np.abs(response.membrane_force).max() < 1e-12, f"{model.name}: stress at F = I"
     assert np.abs(response.tangent).max() > 0, f"{model.name}: zero tangent at F = I"
 

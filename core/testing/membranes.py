@@ -26,7 +26,8 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from ..physics.constitutive import TAUT, WRINKLED, build_constitutive_model, green_strain
+from ..physics.constitutive import (TAUT, WRINKLED, build_constitutive_model, gradient_of,
+                                    green_strain)
 from ..plugin_framework.registry import get_registry
 from .contract import (check_cell_tangent_by_finite_differences, check_response_shapes,
                        check_tangent_by_finite_differences,
@@ -156,7 +157,7 @@ def membrane_states_sample(n: int = 24, seed: int = 0, rotated: bool = True) -> 
 def check_energy_consistency(model, F: np.ndarray, h: float = 1e-4) -> None:
     """``P = ∂W/∂F``: the membrane force is the gradient of the model's stored energy (the
     solver's merit), judged by second-order convergence of central differences."""
-    response = model.evaluate(F)
+    response = model.evaluate(gradient_of(F))
     assert response.energy is not None, f"{model.name}: no energy (the Newton merit)"
 
     def differences(step):
@@ -165,12 +166,12 @@ def check_energy_consistency(model, F: np.ndarray, h: float = 1e-4) -> None:
             for L in range(2):
                 dF = np.zeros((2, 2))
                 dF[k, L] = step
-                out[:, k, L] = (model.evaluate(F + dF).energy
-                                - model.evaluate(F - dF).energy) / (2 * step)
+                out[:, k, L] = (model.evaluate(gradient_of(F + dF)).energy
+                                - model.evaluate(gradient_of(F - dF)).energy) / (2 * step)
         return out
 
     check_second_order(response.membrane_force, differences, h, f"{model.name} force dW/dF")
-    density = model.energy_density(F)
+    density = model.energy_density(gradient_of(F))
     assert np.abs(density - response.energy).max() <= 1e-12 * np.abs(response.energy).max() \
         + 1e-300, f"{model.name}: energy_density differs from the response's energy"
 
@@ -178,7 +179,7 @@ def check_energy_consistency(model, F: np.ndarray, h: float = 1e-4) -> None:
 def check_model_frame_indifference(model, F: np.ndarray) -> None:
     """``F → QF`` (finite kinematics): ``P → QP``, the energy and the states unchanged."""
     Q = rotation(np.linspace(0.3, 5.9, len(F)))
-    here, turned = model.evaluate(F), model.evaluate(Q @ F)
+    here, turned = model.evaluate(gradient_of(F)), model.evaluate(gradient_of(Q @ F))
     P = here.membrane_force
     gap = np.abs(Q @ P - turned.membrane_force).max()
     assert gap <= 1e-10 * np.abs(P).max(), (
@@ -197,7 +198,7 @@ def check_relaxed_model(model, F: np.ndarray, scale: float, slack_carries_nothin
     ``M`` the reported reference tension ray); no principal stress is compressive where
     wrinkled, nor where slack if the model says slack carries nothing.  ``scale`` is the force
     scale (of the unrelaxed law) against which ``tolerance`` counts."""
-    response = model.evaluate(F)
+    response = model.evaluate(gradient_of(F))
     state = np.asarray(response.fields["state"].values)
     angle = np.asarray(response.fields["tension_ray_angle"].values)
     Fk = F if model.kinematics == "finite" else np.broadcast_to(np.eye(2), F.shape)
@@ -218,9 +219,9 @@ def check_relaxed_model(model, F: np.ndarray, scale: float, slack_carries_nothin
 
 def check_taut_points_keep_the_material(model, plain, F: np.ndarray) -> None:
     """Where the wrinkle model reports taut, its force is the plain material's."""
-    response = model.evaluate(F)
+    response = model.evaluate(gradient_of(F))
     taut = np.asarray(response.fields["state"].values) == TAUT
-    P, P0 = response.membrane_force[taut], plain.evaluate(F).membrane_force[taut]
+    P, P0 = response.membrane_force[taut], plain.evaluate(gradient_of(F)).membrane_force[taut]
     assert taut.any(), f"{model.name}: no taut point in the sample"
     gap = np.abs(P - P0).max()
     assert gap <= 1e-12 * np.abs(P0).max(), (
@@ -230,11 +231,11 @@ def check_taut_points_keep_the_material(model, plain, F: np.ndarray) -> None:
 def check_uniform_cells_are_pointwise(model, F: np.ndarray) -> None:
     """Cells whose points share one deformation gradient respond as the points do alone (a
     cell-uniform relaxation of a uniform cell is the pointwise one)."""
-    pointwise = model.evaluate(F).membrane_force
+    pointwise = model.evaluate(gradient_of(F)).membrane_force
     repeated = np.repeat(F, 3, axis=0)
     cells = np.repeat(np.arange(len(F)), 3)
     weights = np.tile([0.2, 0.5, 0.3], len(F))
-    grouped = model.evaluate(repeated, cells=cells, weights=weights).membrane_force
+    grouped = model.evaluate(gradient_of(repeated), cells=cells, weights=weights).membrane_force
     gap = np.abs(grouped - np.repeat(pointwise, 3, axis=0)).max()
     assert gap <= 1e-10 * np.abs(pointwise).max(), (
         f"{model.name}: uniform cells differ from the pointwise response by {gap:.2e}")
@@ -368,7 +369,7 @@ class WrinkleModelContract:
     def test_shapes_and_rest(self, model, sample):
         check_response_shapes(model, sample(7))
         check_undeformed_state_is_stress_free(model)
-        assert "state" in model.evaluate(sample(3)).fields
+        assert "state" in model.evaluate(gradient_of(sample(3))).fields
 
     def test_energy(self, model, sample):
         check_energy_consistency(model, sample(12))
@@ -380,10 +381,10 @@ class WrinkleModelContract:
     def test_relaxation(self, model, sample, plain, spec):
         """No compression and nothing across the wrinkles, where the model relaxes."""
         F = sample(30, 2)
-        states = np.asarray(model.evaluate(F).fields["state"].values)
+        states = np.asarray(model.evaluate(gradient_of(F)).fields["state"].values)
         assert (states == WRINKLED).any(), f"{self.name}: no wrinkled point in the sample"
         if spec.relaxes:
-            scale = np.abs(plain.evaluate(F).membrane_force).max()
+            scale = np.abs(plain.evaluate(gradient_of(F)).membrane_force).max()
             check_relaxed_model(model, F, scale, spec.slack_carries_nothing)
 
     def test_taut_points_keep_the_material(self, model, sample, plain):

@@ -17,7 +17,8 @@ from typing import ClassVar
 import numpy as np
 
 from tensionfield.physics.constitutive import (IDENTITY, CellTangent, ConstitutiveModel,
-                                               MaterialResponse, OutputField)
+                                               MaterialResponse, OutputField,
+                                               deformation_of_gradient)
 
 from .relaxed import STATE_MEANINGS, relaxed_response
 
@@ -82,15 +83,9 @@ class RelaxedMembrane(ConstitutiveModel):
         #: continuation lowers it to this configured value, see tensionfield.solution.newton)
         self.smoothing = self.configured_smoothing = float(smoothing)
 
-    def strain(self, F: np.ndarray) -> np.ndarray:
-        if self.kinematics == "small":
-            H = F - IDENTITY
-            return 0.5 * (H + np.swapaxes(H, 1, 2))
-        return 0.5 * (np.einsum("nki,nkj->nij", F, F) - IDENTITY)
-
-    def relaxed(self, F: np.ndarray, regularization: float | None = None):
-        """The relaxed response at deformation gradients ``F`` (the model's strain of them)."""
-        return self.relax_strain(self.strain(F), regularization)
+    def relaxed(self, H: np.ndarray, regularization: float | None = None):
+        """The relaxed response at displacement gradients ``H`` (the model's strain of them)."""
+        return self.relax_strain(self.strain(H), regularization)
 
     def relax_strain(self, E: np.ndarray, regularization: float | None = None):
         """The relaxed response at strains ``E (n, 2, 2)``: a record with the fields of
@@ -109,9 +104,10 @@ class RelaxedMembrane(ConstitutiveModel):
         return relaxed_response(E, self.youngs_modulus, self.poisson_ratio, self.thickness,
                                 relax=False)
 
-    def evaluate(self, deformation_gradient, state=None, cells=None, weights=None):
-        F = np.asarray(deformation_gradient, dtype=float)
-        r = self.relaxed(F)
+    def evaluate(self, displacement_gradient, state=None, cells=None, weights=None):
+        H = np.asarray(displacement_gradient, dtype=float)
+        r = self.relaxed(H)
+        F = deformation_of_gradient(H)
         S, C = r.second_piola, r.material_tangent
         if self.kinematics == "small":
             force, tangent, reference = S, C, r.unrelaxed_second_piola
@@ -120,7 +116,7 @@ class RelaxedMembrane(ConstitutiveModel):
             reference = np.einsum("niK,nKJ->niJ", F, r.unrelaxed_second_piola)
             tangent = (np.einsum("ik,nJL->niJkL", IDENTITY, S)
                        + np.einsum("niI,nIJKL,nkK->niJkL", F, C, F, optimize=True))
-        fields = self.output_fields(self.strain(F), S, r.state, r.beta1, r.beta2,
+        fields = self.output_fields(self.strain(H), S, r.state, r.beta1, r.beta2,
                                     ray_angle(r.major_direction), r.principal_stress,
                                     r.principal_strain, r.thickness)
         return MaterialResponse(force, tangent, fields, reference_force=reference,
@@ -152,8 +148,8 @@ class RelaxedMembrane(ConstitutiveModel):
             "thickness": OutputField(thickness, "length", "membrane thickness"),
         }
 
-    def energy_density(self, deformation_gradient, cells=None, weights=None):
-        return self.relaxed(np.asarray(deformation_gradient, float), 0.0).energy
+    def energy_density(self, displacement_gradient, cells=None, weights=None):
+        return self.relaxed(np.asarray(displacement_gradient, float), 0.0).energy
 
 
 class Roddeman(RelaxedMembrane):
@@ -178,10 +174,10 @@ class Roddeman(RelaxedMembrane):
     name = "roddeman"
     pointwise_relaxation = False
 
-    def _cell_strains(self, F, cells, weights):
+    def _cell_strains(self, H, cells, weights):
         local = np.unique(cells, return_inverse=True)[1].ravel()
         area = np.bincount(local, weights=weights)
-        E = self.strain(F)
+        E = self.strain(H)
         # a cell of zero weight (points that only report, like nodal integration's nodes at
         # the default stabilisation) takes the plain mean of its points
         share = cell_shares(local, weights, area)
@@ -189,11 +185,12 @@ class Roddeman(RelaxedMembrane):
                          for i in range(2) for j in range(2)], axis=-1).reshape(-1, 2, 2)
         return local, area, E, mean
 
-    def evaluate(self, deformation_gradient, state=None, cells=None, weights=None):
+    def evaluate(self, displacement_gradient, state=None, cells=None, weights=None):
         if cells is None or weights is None:
-            return super().evaluate(deformation_gradient)
-        F = np.asarray(deformation_gradient, dtype=float)
-        local, _, E, mean = self._cell_strains(F, np.asarray(cells), np.asarray(weights, float))
+            return super().evaluate(displacement_gradient)
+        H = np.asarray(displacement_gradient, dtype=float)
+        F = deformation_of_gradient(H)
+        local, _, E, mean = self._cell_strains(H, np.asarray(cells), np.asarray(weights, float))
         cell = self.relax_strain(mean)
         cell_plain, plain = self.plain_strain(mean), self.plain_strain(E)
         S = plain.second_piola + (cell.second_piola - cell_plain.second_piola)[local]
@@ -209,7 +206,7 @@ class Roddeman(RelaxedMembrane):
                        + np.einsum("niI,nIJKL,nkK->niJkL", F, C, F, optimize=True))
             strain_map = F
         fields = self.output_fields(
-            self.strain(F), S, cell.state[local], cell.beta1[local], cell.beta2[local],
+            E, S, cell.state[local], cell.beta1[local], cell.beta2[local],
             ray_angle(cell.major_direction)[local], np.linalg.eigvalsh(S / self.thickness),
             plain.principal_strain, cell.thickness[local])
         energy = plain.energy + (cell.energy - cell_plain.energy)[local]
@@ -217,11 +214,11 @@ class Roddeman(RelaxedMembrane):
                                 cell_tangent=CellTangent(local, moduli, strain_map),
                                 energy=energy)
 
-    def energy_density(self, deformation_gradient, cells=None, weights=None):
-        F = np.asarray(deformation_gradient, float)
+    def energy_density(self, displacement_gradient, cells=None, weights=None):
+        H = np.asarray(displacement_gradient, float)
         if cells is None or weights is None:
-            return super().energy_density(F)
-        local, _, E, mean = self._cell_strains(F, np.asarray(cells), np.asarray(weights, float))
+            return super().energy_density(H)
+        local, _, E, mean = self._cell_strains(H, np.asarray(cells), np.asarray(weights, float))
         relaxed = self.relax_strain(mean, 0.0).energy
         return self.plain_strain(E).energy + (relaxed - self.plain_strain(mean).energy)[local]
 

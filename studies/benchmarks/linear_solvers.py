@@ -54,7 +54,7 @@ def build(case: str, nodes: int, boundary: str, path: str) -> dict:
     import numpy as np
     import scipy.sparse as sp
 
-    from tensionfield.physics.constitutive import IDENTITY
+
     from tensionfield.problem.config import load_config
     from tensionfield.solution.linear_solvers import rigid_body_modes
     from tensionfield.solution.solver import build_problem
@@ -78,8 +78,8 @@ def build(case: str, nodes: int, boundary: str, path: str) -> dict:
     }
     problem = build_problem(load_config(raw))
     built = time.perf_counter()
-    F = np.broadcast_to(IDENTITY, (problem.rule.n_points, 2, 2))
-    response = problem.model.evaluate(F, cells=problem.rule.cells, weights=problem.rule.weights)
+    H = np.zeros((problem.rule.n_points, 2, 2))
+    response = problem.model.evaluate(H, cells=problem.rule.cells, weights=problem.rule.weights)
     K = problem.assembler.tangent(response.tangent, response.cell_tangent)
     if problem.stabilisation is not None:
         K = K + problem.stabilisation
