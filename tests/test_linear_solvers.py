@@ -250,3 +250,52 @@ def test_cholesky_in_a_given_order_and_in_its_own():
     for solver in (banded, own):
         assert dense_error(A, solver.solve(rhs), rhs) < 1e-12
     assert banded.fill > own.fill
+
+
+def uniaxial_patch(method: str, kind: str, strain: float = 1e-6) -> dict:
+    """The linear patch (a 2 x 1 rectangle pulled by a uniform traction, ``x`` held on the left
+    edge, ``y`` on the bottom one) with the given boundary method and linear solver: the exact
+    answer is ``u = ε (x, −ν y)``, which P1 reproduces."""
+    youngs = 1e6
+    return {"geometry": {"kind": "rectangle", "size": [2.0, 1.0]}, "nodes": {"spacing": 0.25},
+            "approximant": {"type": "fem", "order": 1},
+            "material": {"type": "linear-elastic", "youngs_modulus": youngs,
+                         "poisson_ratio": 0.3},
+            "analysis": {"kinematics": "small"},
+            "boundary": {"method": method,
+                         "fixed": [{"on": {"edge": "left"}, "components": ["x"]},
+                                   {"on": {"edge": "bottom"}, "components": ["y"]}]},
+            "load": {"traction": [{"on": {"edge": "right"}, "vector": [strain * youngs, 0.0]}]},
+            "solver": {"linear_solver": kind}}
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_every_linear_solver_solves_a_problem_end_to_end(kind):
+    """Each ``[solver] linear_solver`` value runs a whole solve (``amg`` with a symmetric
+    positive definite system: Nitsche's conditions) and reproduces the exact linear field;
+    ``cholesky`` without scikit-sparse is refused before any work with what to install."""
+    from tensionfield.solution.solver import solve
+
+    method = "nitsche" if kind == "amg" else "lagrange"
+    config = load_config(uniaxial_patch(method, kind))
+    if kind == "cholesky" and not cholmod_available():
+        with pytest.raises(ConfigError, match="scikit-sparse"):
+            build_problem(config)
+        return
+    solution = solve(build_problem(config))
+    step = solution.steps[-1]
+    nodes = solution.problem.discretisation.nodes
+    u = solution.problem.node_shape.interpolate(step.coefficients)
+    exact = 1e-6 * np.stack([nodes[:, 0], -0.3 * nodes[:, 1]], axis=1)
+    # AMG-preconditioned CG stops at its relative residual of 1e-10, the factorisations at
+    # round-off
+    tolerance = 1e-9 if kind == "amg" else 1e-12
+    assert np.abs(u - exact).max() <= tolerance * 2e-6
+    assert step.iterations == 1
+
+
+def test_amg_is_refused_for_a_saddle_point_before_any_work():
+    """Multipliers make the Newton system indefinite, which conjugate gradients cannot solve:
+    the config is refused when the problem is built (``tensionfield check`` stops there)."""
+    with pytest.raises(ConfigError, match="saddle point"):
+        build_problem(load_config(uniaxial_patch("lagrange", "amg")))

@@ -474,7 +474,8 @@ def factorise(matrix: sp.sparray, kind: str = "auto", symmetric: bool | None = N
     if kind in ("cholesky", "amg") and not symmetric:
         raise ConfigError(f"linear_solver = {kind!r} needs a symmetric matrix; use 'lu'")
     if kind == "amg":
-        solver = AMGSolve(matrix, **options)
+        # (an ordering is a factorisation's concern: a V-cycle has none)
+        solver = AMGSolve(matrix, **{k: v for k, v in options.items() if k != "order"})
     elif kind == "cholesky":
         solver = CholeskyFactorisation(matrix, options.get("order", CHOOSE))
     else:

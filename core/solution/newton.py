@@ -481,9 +481,16 @@ class Equilibrium:
         return lam.copy()
 
 
-def _converged(ev: Evaluation, energy: float, solver, floored: int = 0) -> bool:
+def _converged(ev: Evaluation, energy: float, solver, floored: int = 0,
+               linear: bool = False) -> bool:
     """Relative residual and constraint violation within ``tolerance`` and the relative energy
     of the last correction within ``energy_tolerance``.
+
+    ``linear``: the problem is linear (its tangent is exact everywhere, so a correction lands
+    on the solution up to the round-off of the solve): the residual alone decides, and one
+    correction, confirmed by the residual after it, is the whole solve.  The energy test guards
+    the nonlinear iteration against a small residual that still moves the membrane far; a
+    linear problem has no such direction.
 
     ``floored``: the corrections in a row that left the residual at its round-off floor (a
     floor below ``tolerance``: a meaningful one).  After
@@ -493,7 +500,8 @@ def _converged(ev: Evaluation, energy: float, solver, floored: int = 0) -> bool:
     tolerance = solver["tolerance"]
     return (ev.relative_residual <= max(tolerance, ev.floor)
             and ev.relative_violation <= tolerance
-            and (energy <= solver["energy_tolerance"] or floored >= FLOORED_CORRECTIONS))
+            and (linear or energy <= solver["energy_tolerance"]
+                 or floored >= FLOORED_CORRECTIONS))
 
 
 #: corrections in a row at the residual's round-off floor after which the energy ratio is waived
@@ -658,7 +666,7 @@ def _increment(eq: Equilibrium, d, lam, s, solver, history, energies):
     floored = 0
     for _ in range(solver["max_iterations"]):
         history.append(ev.merit)
-        if solves > 0 and _converged(ev, energy, solver, floored):
+        if solves > 0 and _converged(ev, energy, solver, floored, linear):
             return _admissible(d, lam, ev, solves)
         while True:
             delta = eq.direction(ev, _shift(eq, ev, solver, solves == 0),

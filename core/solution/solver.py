@@ -25,6 +25,7 @@ from ..discretisation.nodes import Discretisation
 from ..errors import ConfigError
 from ..discretisation.integration import QuadratureRule
 from ..physics.loads import body_force_vector, point_load_vector, traction_vector
+from .linear_solvers import CHOLMOD_MISSING, cholmod_available
 from .newton import AUTO_RESIDUAL_STIFFNESS, IncrementFailed, StepResult, solve_steps
 from ..physics.nitsche import NitscheCondition, NitscheTerms
 from ..plugin_framework.registry import get_registry
@@ -122,6 +123,7 @@ def build_components(config: Config, timings: dict | None = None) -> Components:
             raise ConfigError(f"load.traction[{k}].on = {item['on']} selects no boundary edge; "
                               f"a traction needs an edge or boundary region")
         traction_regions.append(region)
+    check_linear_solver(config)
     model = build_constitutive_model(config["material"], config["wrinkling"],
                                      config["analysis"]["kinematics"],
                                      config["solver"]["regularization"])
@@ -141,6 +143,23 @@ def build_components(config: Config, timings: dict | None = None) -> Components:
             f"integrates degree 2)")
     return Components(disc, regions, traction_regions, approximant, integrator, model,
                       regularised, fold_free)
+
+
+def check_linear_solver(config: Config) -> None:
+    """Refuse, before any work, a ``[solver] linear_solver`` that cannot solve this problem's
+    Newton systems: ``amg`` (conjugate gradients) needs them symmetric positive definite, which
+    multipliers (``lagrange``, ``weak-lagrange``: a saddle point) never are, and ``cholesky``
+    needs scikit-sparse installed."""
+    kind = config["solver"]["linear_solver"]
+    method = config["boundary"]["method"]
+    if kind == "amg" and method in ("lagrange", "weak-lagrange"):
+        raise ConfigError(
+            f"solver.linear_solver = 'amg' (conjugate gradients) needs a symmetric positive "
+            f"definite system, and boundary.method = {method!r} makes a saddle point; use "
+            f"boundary.method = 'penalty' or 'nitsche' with amg, or linear_solver = 'auto'")
+    if kind == "cholesky" and not cholmod_available():
+        raise ConfigError(f"solver.linear_solver = 'cholesky' needs CHOLMOD, which is not "
+                          f"installed: {CHOLMOD_MISSING}")
 
 
 def regularised_models(config: Config) -> tuple:
