@@ -73,22 +73,31 @@ def dense_free_nodes(problem, step, kappa=5.6e-8):
 def test_the_undetermined_nodes_are_those_a_null_mode_of_the_tangent_moves(top, degree,
                                                                             boundary):
     """Exact energy, slack zones: the filter flags exactly the nodes the dense null space
-    (κ < 1e-10 of K0) moves, some but not all, and the spectrum has a gap of many decades
-    between the null modes and the next."""
+    (κ < 1e-10 of K0) moves, some but not all where the sheet is sheared, and the spectrum has
+    a gap of many decades between the null modes and the next.
+
+    The purely compressed sheet has many equilibria of zero energy (the shortening may gather
+    in any band of slack points while the rest moves rigidly, at zero strain, hence taut and
+    stiff): which one Newton reaches depends on round-off along a path of hundreds of
+    corrections, and with it whether any node is left undetermined.  There the filter must
+    agree with the dense null space, whatever it holds."""
     problem = sheet(top, {"type": "fem", "degree": degree}, boundary, residual_stiffness=0.0)
     step = solve(problem).steps[-1]
     det = determinacy(problem, step)
     free, kappas = dense_free_nodes(problem, step)
     soft = kappas < 5.6e-8
     print(f"{det.undetermined} of {len(free)} nodes undetermined; {soft.sum()} modes softer "
-          f"than 5.6e-8 of K0 (the largest {kappas[soft].max():.2e}), the next "
-          f"{kappas[~soft].min():.2e}")
-    assert 0 < det.undetermined < len(free)
+          f"than 5.6e-8 of K0, the next {kappas[~soft].min():.2e}")
     np.testing.assert_array_equal(~det.determined, free)
+    assert det.undetermined < len(free)
+    if top[0] != 0.0:
+        assert det.undetermined > 0
     # no mode near the threshold: the split is clear
-    assert kappas[soft].max() < 1e-8 and kappas[~soft].min() > 1e-6
-    # the flagged amplitudes are O(1), the others at round-off
-    assert det.amplitude[~det.determined].min() > 1e-2
+    assert kappas[~soft].min() > 1e-6
+    if soft.any():
+        assert kappas[soft].max() < 1e-8
+        # the flagged amplitudes are O(1), the others at round-off
+        assert det.amplitude[~det.determined].min() > 1e-2
     assert det.amplitude[det.determined].max() < 1e-7
 
 

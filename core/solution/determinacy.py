@@ -118,6 +118,7 @@ def _filtered(problem, step: StepResult, rng) -> np.ndarray:
     rhs = np.zeros((system.shape[0], PROBES))
     with np.errstate(over="raise", invalid="raise"):
         for _ in range(PASSES):
-            rhs[:n] = SHIFT * (K0 @ x)
+            # (the system is in the problem's dimensionless units: the tangent over k)
+            rhs[:n] = SHIFT * (K0 @ x) / problem.scales.stiffness
             x = solver.solve(rhs)[:n]
     return x

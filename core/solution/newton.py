@@ -382,7 +382,10 @@ class Equilibrium:
         """
         p = self.problem
         t = time.perf_counter()
-        rhs = -np.concatenate([ev.residual, ev.violation])
+        # in the dimensionless unknowns of the problem's scales (tensionfield.solution.scales):
+        # forces over k L, lengths over L; exact, the scales being powers of two
+        length, force = p.scales.length, p.scales.force
+        rhs = -np.concatenate([ev.residual / force, ev.violation / length])
         if self._lu is None or not p.model.is_linear:
             system = self.system(ev, damping)
             t = self._time("assembly", t)
@@ -409,19 +412,21 @@ class Equilibrium:
         self._time("solve", t)
         if not np.all(np.isfinite(delta)):
             raise FloatingPointError("the linear solve gave non-finite values")
-        return delta
+        return np.concatenate([length * delta[:self.n], force * delta[self.n:]])
 
     def system(self, ev: Evaluation, damping: float = 0.0) -> sp.csc_array:
-        """The matrix of a correction at ``ev``: the tangent (with the penalty's stiffness
-        ``α GᵀG``) plus ``damping`` times the undeformed tangent ``K0``, bordered by the
-        constraint rows where multipliers impose them; the unshifted part is kept in
-        :attr:`hessian`."""
+        """The matrix of a correction at ``ev`` in the problem's dimensionless unknowns: the
+        tangent (with the penalty's stiffness ``α GᵀG``) plus ``damping`` times the undeformed
+        tangent ``K0``, over the stiffness scale ``k``, bordered by the (dimensionless)
+        constraint rows where multipliers impose them; the unshifted tangent, in its own
+        units, is kept in :attr:`hessian`."""
         K = self.tangent(ev)
         if self.method == "penalty":
             K = K + self.penalty * (self.G.T @ self.G)
         self.hessian = K
         if damping > 0.0:
             K = K + damping * self.initial_tangent()
+        K = K * (1.0 / self.problem.scales.stiffness)
         if self.method == "penalty" or self.G.shape[0] == 0:
             return sp.csc_array(K)
         return sp.block_array([[K, self.G.T], [self.G, None]], format="csc")

@@ -26,6 +26,7 @@ from ..errors import ConfigError
 from ..discretisation.integration import QuadratureRule
 from ..physics.loads import body_force_vector, point_load_vector, traction_vector
 from .linear_solvers import CHOLMOD_MISSING, cholmod_available
+from .scales import ProblemScales
 from .newton import AUTO_RESIDUAL_STIFFNESS, IncrementFailed, StepResult, solve_steps
 from ..physics.nitsche import NitscheCondition, NitscheTerms
 from ..plugin_framework.registry import get_registry
@@ -55,6 +56,9 @@ class Problem:
     #: the same with the neo-Hookean residual energy, for a run the first cannot finish either
     #: (None where the first is already neo-Hookean or the model does not offer it)
     fold_free_model: ConstitutiveModel | None = None
+    #: the length and stiffness the solver's unknowns are measured in
+    #: (:class:`~tensionfield.solution.scales.ProblemScales`)
+    scales: ProblemScales = ProblemScales(1.0, 1.0)
 
     @property
     def constraint_names(self) -> list[str]:
@@ -278,7 +282,8 @@ def build_problem(config: Config) -> Problem:
     _timed(timings, "assembly", t)
     return Problem(config, disc, approximant, rule, model, assembler, system, external,
                    node_shape, probe_shape, tuple(p["name"] for p in probes), probe_positions,
-                   timings, nitsche, parts.regularised_model, parts.fold_free_model)
+                   timings, nitsche, parts.regularised_model, parts.fold_free_model,
+                   ProblemScales.of(disc.nodes, rest_tangent))
 
 
 def solve(problem: Problem, progress=None) -> Solution:
