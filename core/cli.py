@@ -179,7 +179,7 @@ def _cmd_check(args) -> int:
 
 def _cmd_run(args) -> int:
     from .problem.config import load_config
-    from .solution.newton import IncrementFailed
+    from .solution.records import IncrementFailed
     from .output.results import to_dataset, write_dataset
     from .solution.progress import StepProgress
     from .solution.solver import build_problem, method_summary, solve
@@ -222,6 +222,8 @@ def _cmd_run(args) -> int:
     print(f"  max |displacement component| = {umax:.6g} {ds.displacement.attrs['units']}")
     print("  Newton iterations per step: " + ", ".join(str(int(k)) for k in ds.iterations.values)
           + (f" ({int(ds.cutbacks.sum())} cut-backs)" if int(ds.cutbacks.sum()) else ""))
+    names = ds.strategy.attrs["flag_meanings"].split()
+    print("  strategy per step: " + ", ".join(names[int(k)] for k in ds.strategy.values))
     if "area_fraction" in ds:
         f = ds.area_fraction.isel(step=-1).values
         print(f"  area fractions: taut {f[0]:.3f}, wrinkled {f[1]:.3f}, slack {f[2]:.3f}; "

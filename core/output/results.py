@@ -19,7 +19,7 @@ from .. import __version__
 from ..physics.assembly import displacement_gradient
 from ..problem.config import plain_data
 from ..solution.determinacy import determinacy
-from ..solution.newton import SOLVER_STAGES
+from ..solution.records import SOLVER_STAGES, STEP_STRATEGIES
 from ..solution.solver import Solution, constraint_reactions
 
 TENSOR_COMPONENTS = ["xx", "yy", "xy"]
@@ -174,6 +174,15 @@ def to_dataset(solution: Solution) -> xr.Dataset:
                                     "from the last state, through the continuation, after "
                                     "the relaxation fallback (they add up to iterations; "
                                     "dynamic relaxation alone: none)"})
+    configured = cfg["wrinkling"].get("residual_stiffness")
+    relaxation = cfg["solver"]["type"] == "dynamic-relaxation"
+    data["strategy"] = (
+        ("step",), np.array([STEP_STRATEGIES.index(s.strategy(configured, relaxation))
+                             for s in steps], dtype=np.int8),
+        {"long_name": "the most escalated solver strategy that produced the step (README, "
+                      "Solver)",
+         "flag_values": np.arange(len(STEP_STRATEGIES), dtype=np.int8),
+         "flag_meanings": " ".join(STEP_STRATEGIES)})
     data["failed_solves"] = (
         ("step",), np.array([s.failed_solves for s in steps], dtype=np.int32),
         {"units": "1", "long_name": "Newton corrections of the step in attempts whose state "

@@ -117,8 +117,12 @@ def strain_of_gradient(displacement_gradient: np.ndarray, kinematics: str) -> np
     to the strain, however small).
 
     >>> H = np.array([[[1e-12, 0.0], [0.0, 0.0]]])
-    >>> float(strain_of_gradient(H, "finite")[0, 0, 0])
-    1e-12
+    >>> small, green = strain_of_gradient(H, "small"), strain_of_gradient(H, "finite")
+    >>> float(small[0, 0, 0]), float(green[0, 0, 0])
+    (1e-12, 1.0000000000005e-12)
+    >>> F = np.eye(2) + H                                  # from F, the strain is round-off
+    >>> float(0.5 * (F[0, 0, 0]**2 - 1.0))
+    1.000088900582341e-12
     """
     H = np.asarray(displacement_gradient, dtype=float)
     E = 0.5 * (H + np.swapaxes(H, 1, 2))

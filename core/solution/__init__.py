@@ -1,6 +1,9 @@
 """The solution: from a validated config to equilibrium, in load steps.
 
 solver              builds the problem once from the config, then solves it in load steps
+scales              the length and stiffness the solver's unknowns are measured in
+equilibrium         residual, total potential and tangent at given unknowns; the Newton system
+records             what a solve returns and raises (step and attempt records, failures)
 newton              Newton-Raphson with load steps, globalisation, continuation and cut-back
 dynamic_relaxation  dynamic relaxation with kinetic damping (explicit, factorisation-free)
 linear_solvers      sparse linear solvers for the Newton systems, behind one interface

@@ -31,7 +31,8 @@ import numpy as np
 
 from ..errors import SolverError
 from .linear_solvers import factorise
-from .newton import TAUT_FLAG, Equilibrium, StepResult
+from .equilibrium import TAUT_FLAG, Equilibrium
+from .records import StepResult
 from .solver import step_problem
 
 #: the filter's shift μ, relative to the undeformed tangent K0: the softness below which a mode

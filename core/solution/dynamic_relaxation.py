@@ -60,8 +60,9 @@ import scipy.sparse as sp
 
 from ..errors import ConfigError
 from .linear_solvers import factorise
-from .newton import (Equilibrium, IncrementFailed, StepResult, configured_residual_stiffness,
-                     residual_energy_of)
+from .equilibrium import Equilibrium
+from .records import (IncrementFailed, StepResult, configured_residual_stiffness,
+                      residual_energy_of)
 
 #: masses are floored at this fraction of their median (slack dofs have no stiffness)
 MASS_FLOOR = 1e-6

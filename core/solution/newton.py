@@ -45,445 +45,17 @@ in a step is solved again from the start with a residual stiffness
 
 from __future__ import annotations
 
-import time
-
 import attrs
 import numpy as np
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from ..errors import SolverError
-from ..physics.constitutive import MaterialResponse
-from .linear_solvers import factorise, fill_reducing_ordering
+from .equilibrium import LINEAR_TOLERANCE, TAUT_FLAG, Equilibrium, Evaluation, _relative
+from .records import (SOLVER_STAGES, Attempt, IncrementFailed, IterationsFailed, StepResult,
+                      configured_residual_stiffness, residual_energy_of)
 
-EPS = np.finfo(float).eps
-#: the smallest force scale of the relative residual, as a share of the force magnitude of the
-#: unrelaxed law at the same deformation (binds only where the membrane carries almost nothing)
-UNRELAXED_SHARE = 1e-3
-#: the "state" output's flag of a taut point (taut 0, wrinkled 1, slack 2)
-TAUT_FLAG = 0
-#: relative residual to which a Newton system is solved when GMRES (preconditioned by an earlier
-#: LU) replaces a factorisation: far below any Newton tolerance, so the iterates are those of
-#: the exact method
-LINEAR_TOLERANCE = 1e-10
-
-
-#: the GMRES reuse of an earlier LU gets ``fill / (REUSE_FILL_RATIO n)`` LU solves (4 to 40)
-#: before the tangent is factorised afresh: about half a factorisation's worth, estimated from
-#: the factor's fill per unknown (a factorisation costs ~fill²/n, a solve ~fill) and not timed,
-#: so a run repeats exactly whatever the machine's load.  Timed (half the measured factorisation
-#: over solve time), two runs of corpus problem 12 with FEM P1 and Roddeman in one process went
-#: different ways: one exact, one regularised.  16 matches the timed budgets of the corpus
-#: (4-12 at the quick spacing: fill/n 36-127 there)
-REUSE_FILL_RATIO = 16.0
-#: a reuse is abandoned after REUSE_ABORT_AFTER inner GMRES iterations (or more) where the last
-#: iteration's rate, kept for the rest of its budget, would end above REUSE_ABORT_MARGIN times
-#: the target.  Logged at the corpus' full spacing with every residual history (03 with P2 and
-#: Roddeman, 02 with MLS and Roddeman; 11 with ERKM at the quick spacing): of 3 120 reuses 737
-#: converged, and the failed ones had spent 31 700 LU solves, about a factorisation's worth
-#: each; the rule saves 24 000 of those (76 %), and abandons 22 reuses that would have converged
-#: (all in 02 with MLS, which needed 8-19 of their 19 solves: near a factorisation's worth
-#: themselves), which are then factorised (studies/robustness/README.md, "Dense LU, and
-#: reuses abandoned early")
-REUSE_ABORT_AFTER, REUSE_ABORT_MARGIN = 2, 1e4
-
-
-class _ReuseFails(Exception):
-    """Raised in GMRES's callback to abandon a reuse that will not converge in its budget."""
-
-
-class IterationsFailed(ArithmeticError):
-    """An increment's Newton iterations failed; ``state`` is the last iterate ``(d, λ)``."""
-
-    def __init__(self, message: str, state=None):
-        super().__init__(message)
-        self.state = state
-
-
-class IncrementFailed(SolverError):
-    """Newton failed after every cut-back; ``steps`` holds the converged load steps."""
-
-    def __init__(self, message: str, steps: tuple):
-        super().__init__(message)
-        self.steps = steps
-
-
-#: the stages of an increment's Newton solves (:class:`Attempt`): from the predicted start,
-#: with the exact relaxed energy from the last converged state, through the smoothed energies
-#: of the continuation (its levels and the exact one that ends it), after the relaxation fallback
-SOLVER_STAGES = ("predicted", "exact", "continuation", "fallback")
-
-
-@attrs.frozen
-class Attempt:
-    """One Newton solve of an increment, as a step records it: where its linear solves went."""
-
-    load_factor: float
-    stage: str = attrs.field(validator=attrs.validators.in_(SOLVER_STAGES))
-    #: the smoothing width of the energy it solved (a continuation level's; else the configured
-    #: one, 0 by default: the exact relaxed energy)
-    smoothing: float = 0.0
-    #: Newton corrections it spent, one linear solve each (a direction that was not a descent
-    #: one is solved again with a larger shift: those re-solves are not counted; the fallback's
-    #: relaxation, time steps and no solve, is an attempt of 0)
-    solves: int = 0
-    #: whether its state was kept: False for a failed solve and for the levels of a
-    #: continuation that failed further down
-    converged: bool = True
-
-
-@attrs.frozen(eq=False)
-class StepResult:
-    load_factor: float
-    coefficients: np.ndarray          # (n_dofs, 2)
-    response: MaterialResponse
-    multipliers: np.ndarray           # (n_rows,) constraint-row reaction intensities
-    iterations: int                   # linear solves in this step (every attempt and
-    cutbacks: int                     # sub-increment, failed ones included)
-    residual_history: tuple[float, ...]
-    energy_history: tuple[float, ...]
-    factorisations: int = 0           # of those solves, the ones that factorised the tangent
-    increments: tuple[float, ...] = ()   # load factors of the converged sub-increments
-    #: the wrinkle model's residual stiffness eps in this step (0: the exact relaxed energy)
-    residual_stiffness: float = 0.0
-    note: str = ""                    # what the solver changed in this step, for the user
-    #: the energy that share is of (``[wrinkling] residual_energy``: "taut", "neo-hookean");
-    #: "" where there is none (the exact relaxed energy)
-    residual_energy: str = ""
-    #: every Newton solve of the step's increments in order, failed ones included (their
-    #: ``solves`` add up to ``iterations``; none for dynamic relaxation alone, whose iterations
-    #: are time steps): where the step's solves went
-    attempts: tuple[Attempt, ...] = ()
-    #: the linear solves of each converged increment (one per entry of ``increments``), every
-    #: attempt since the increment before it included (its failed tries at larger sizes, its
-    #: continuation and fallback); they add up to ``iterations``.  An increment is the
-    #: adaptive stepping's own step: ``[solver] steps`` only sets where results are kept
-    increment_solves: tuple[int, ...] = ()
-
-    def solves_by_stage(self) -> dict[str, int]:
-        """The step's linear solves by :data:`SOLVER_STAGES`."""
-        totals = dict.fromkeys(SOLVER_STAGES, 0)
-        for attempt in self.attempts:
-            totals[attempt.stage] += attempt.solves
-        return totals
-
-    @property
-    def failed_solves(self) -> int:
-        """The step's linear solves in attempts whose state was not kept (failed ones, and the
-        levels of a continuation that failed further down)."""
-        return sum(a.solves for a in self.attempts if not a.converged)
-
-
-def _relative(value: float, scale: float) -> float:
-    """``value / scale``, infinite for a non-zero value on a vanishing scale."""
-    if value == 0.0:
-        return 0.0
-    return float(value / scale) if scale > 1e-280 else float("inf")
-
-
-@attrs.frozen(eq=False)
-class Evaluation:
-    response: MaterialResponse
-    residual: np.ndarray        # equilibrium part, length 2 n_dofs
-    violation: np.ndarray       # constraint part
-    relative_residual: float
-    relative_violation: float
-    floor: float                # round-off floor of the relative residual
-    potential: float = 0.0      # total potential (Lagrangian with multipliers): the merit
-    energy_noise: float = 0.0   # its round-off: differences below it are not measurable
-    multipliers: np.ndarray | None = None   # the λ evaluated (fitted ones, if asked for)
-    inverted: int = 0           # points of positive weight with det F <= 0 (finite strain)
-    #: the residual minus the potential's gradient (Nitsche under finite strain), or None
-    non_gradient: np.ndarray | None = None
-
-    @property
-    def merit(self) -> float:
-        """Dimensionless size of the residual: force and displacement parts each relative."""
-        return max(self.relative_residual, self.relative_violation)
-
-
-class Equilibrium:
-    """Residual and tangent of a problem at given unknowns; caches what does not change."""
-
-    def __init__(self, problem, timings: dict):
-        self.problem = problem
-        self.timings = timings
-        cfg = problem.config
-        self.method = cfg["boundary"]["method"]
-        self.G = problem.constraints.matrix
-        self.abs_G = abs(self.G)
-        self.row_mass = float(np.mean(self.abs_G.sum(axis=1))) if self.G.shape[0] else 0.0
-        self.n = 2 * problem.approximant.n_dofs
-        self.penalty = None
-        self._lu = None
-        self._system = None
-        self._order = False          # chosen at the first factorisation (the pattern is fixed)
-        self._initial_tangent = None
-        self.hessian = None          # the unshifted Jacobian of the last direction
-        self._gram = None
-        self.projection = None       # the constraint projection of the relaxation fallback
-        #: ``(d, λ, s, Evaluation)`` of a state evaluated ahead (the predictor's), returned by
-        #: the next :meth:`evaluate` if that is of the same arrays and load factor, and dropped
-        #: by any other
-        self.prepared = None
-        #: Levenberg–Marquardt gain θ (the shift is θ r K0, r the relative residual), adapted
-        #: by the ratio of actual to predicted energy decrease and carried between increments,
-        #: at most ``[solver] damping`` at an increment's start (:func:`_increment`)
-        self.gain = float(problem.config["solver"]["damping"])
-        self.factorisations = self.reuses = 0
-        self.factor_time = self.solve_time = 0.0
-
-    def _time(self, key, start):
-        now = time.perf_counter()
-        self.timings[key] = self.timings.get(key, 0.0) + now - start
-        return now
-
-    def evaluate(self, d, lam, s, fit_multipliers: bool = False) -> Evaluation:
-        """Residual, merit and response at ``(d, λ)`` and load factor ``s``.
-
-        ``fit_multipliers``: replace ``λ`` by the least-squares multipliers of ``d``,
-        ``argmin ‖∇Π(d) + Gᵀλ‖`` (the force the constraints must carry for the residual to be
-        smallest), returned in :attr:`Evaluation.multipliers`.  On the constraints the
-        potential does not depend on ``λ``, so a line search on it cannot set them.
-        """
-        prepared, self.prepared = self.prepared, None
-        if prepared is not None and not fit_multipliers and prepared[0] is d \
-                and prepared[1] is lam and prepared[2] == s:
-            return prepared[3]
-        p = self.problem
-        t = time.perf_counter()
-        H = p.assembler.displacement_gradient(d)
-        response = p.model.evaluate(H, cells=p.rule.cells, weights=p.rule.weights)
-        t = self._time("constitutive", t)
-        f_int = p.assembler.internal_force(response.membrane_force)
-        weak = non_gradient = None
-        if p.nitsche is not None:
-            weak = p.nitsche.force(d, s, response, assembler=p.assembler)
-            if not p.model.is_linear:
-                non_gradient = p.nitsche.non_gradient(d, s, response, assembler=p.assembler)
-        if self.method == "penalty" and self.penalty is None:
-            K = p.assembler.tangent(response.tangent, response.cell_tangent)
-            self.penalty = (p.config["boundary"]["penalty"]
-                            * float(np.mean(np.abs(K.diagonal()))))
-        self._time("assembly", t)
-        g = p.constraints.values(s)
-        f_ext = s * p.external_force
-        violation = self.G @ d - g
-        if self.method == "penalty":
-            reaction = self.penalty * (self.G.T @ violation)
-        else:
-            if fit_multipliers and self.G.shape[0]:
-                lam = self._fitted_multipliers(f_int - f_ext + (0.0 if weak is None else weak))
-            reaction = self.G.T @ lam
-        if weak is not None:
-            reaction = reaction + weak
-        residual = f_int - f_ext + reaction
-        potential, noise = self._potential(d, lam, s, H, response, f_ext, violation)
-        inverted = 0
-        if p.model.kinematics == "finite":
-            # a point may fold over (det F <= 0) only where the model's energy allows it
-            # (ConstitutiveModel.fold_rule): elsewhere the state is inadmissible, and the
-            # energy line search treats it as infinitely high.  By default relaxed points
-            # only: a relaxed membrane contracts across its wrinkles, and a slack zone
-            # crumples, at no cost; a law with a barrier at det F = 0 must not have it jumped
-            # by a discrete step (and St. Venant-Kirchhoff in compression has equilibria past
-            # its limit load)
-            det = (1.0 + H[:, 0, 0]) * (1.0 + H[:, 1, 1]) - H[:, 0, 1] * H[:, 1, 0]
-            bad = (det <= 0.0) & (p.rule.weights > 0.0)
-            rule = p.model.fold_rule
-            state = response.fields.get("state")
-            if rule == "anywhere":
-                bad[:] = False
-            elif rule == "relaxed" and state is not None and bad.any():
-                bad &= np.asarray(state.values) == TAUT_FLAG
-            inverted = int(np.count_nonzero(bad))
-            if inverted:
-                potential = np.inf
-        # the force actually carried: the loads and the reactions (not the unrelaxed force a
-        # wrinkled membrane does not carry, which made the test up to 270x looser than it read)
-        scale = max(np.linalg.norm(f_ext), np.linalg.norm(reaction))
-        reference = response.membrane_force
-        if response.reference_force is not None:
-            # a relaxed (slack) membrane may carry no force at all: the round-off floor is set
-            # by the force the unrelaxed law would carry at the same deformation
-            reference = response.reference_force
-        unrelaxed = p.assembler.internal_force_magnitude(reference)
-        if response.reference_force is not None:
-            # a membrane that carries (next to) nothing, slack all over, has no force scale of
-            # its own: then the residual is measured against UNRELAXED_SHARE of the force the
-            # unrelaxed law would carry (wrinkled membranes carry far more than that share)
-            scale = max(scale, UNRELAXED_SHARE * unrelaxed)
-        floor = _relative(1e3 * EPS * unrelaxed, scale)
-        if self.method == "penalty":
-            # α Gᵀ(G d - g) carries round-off ~ α·eps relative to the reactions; the violation
-            # is O(1/α) by design and is no convergence criterion
-            floor = max(floor, 100 * EPS * p.config["boundary"]["penalty"])
-            rel_c = 0.0
-        else:
-            # relative to the prescribed values or to the size of the displacements (a clamp
-            # prescribes zeros: its violation is measured against how far the body moved)
-            u_scale = max(np.linalg.norm(g), np.linalg.norm(self.abs_G @ np.abs(d)),
-                          np.sqrt(len(g)) * self.row_mass * np.abs(d).max(initial=0.0))
-            rel_c = _relative(np.linalg.norm(violation), u_scale) if len(g) else 0.0
-        return Evaluation(response, residual,
-                          violation if self.method != "penalty" else np.zeros(0),
-                          _relative(np.linalg.norm(residual), scale), rel_c, floor,
-                          potential, noise, lam, inverted, non_gradient)
-
-    def _fitted_multipliers(self, gradient: np.ndarray) -> np.ndarray:
-        """``λ = −(G Gᵀ)⁻¹ G ∇Π``, the Gram matrix factorised once."""
-        if self._gram is None:
-            gram = (self.G @ self.G.T).tocsc()
-            self._gram = spla.splu(gram + 1e-14 * float(abs(gram.diagonal()).max())
-                                   * sp.identity(gram.shape[0], format="csc"))
-        return -self._gram.solve(self.G @ gradient)
-
-    def _potential(self, d, lam, s, H, response, f_ext, violation) -> tuple[float, float]:
-        """The total potential ``Π = Σ w W − s f_ext·d`` plus the boundary method's part
-        (penalty ``½ α |G d − g|²``, multipliers ``λ·(G d − g)``, Nitsche's terms), and the
-        round-off of its evaluation."""
-        p = self.problem
-        density = response.energy
-        if density is None:
-            density = p.model.energy_density(H, cells=p.rule.cells, weights=p.rule.weights)
-        stored = float(p.rule.weights @ density)
-        work = float(f_ext @ d)
-        if self.method == "penalty":
-            boundary = 0.5 * self.penalty * float(violation @ violation)
-        else:
-            boundary = float(lam @ violation) if len(lam) else 0.0
-        if p.nitsche is not None:
-            boundary += p.nitsche.potential(d, s, response)
-        noise = 1e3 * EPS * (abs(stored) + abs(work) + abs(boundary)
-                             + float(p.rule.weights @ np.abs(density)))
-        return stored - work + boundary, noise
-
-    def initial_tangent(self) -> sp.csr_array:
-        """Tangent of the undeformed state ``K0`` (the damping metric), assembled once."""
-        if self._initial_tangent is None:
-            p = self.problem
-            t = time.perf_counter()
-            H = np.zeros((len(p.rule.weights), 2, 2))
-            response = p.model.evaluate(H, cells=p.rule.cells, weights=p.rule.weights)
-            t = self._time("constitutive", t)
-            self._initial_tangent = self._with_weak_terms(
-                p.assembler.tangent(response.tangent, response.cell_tangent), None)
-            self._time("assembly", t)
-        return self._initial_tangent
-
-    def direction(self, ev: Evaluation, damping: float = 0.0,
-                  forcing: float = 0.0) -> np.ndarray:
-        """Newton correction ``(Δd, Δλ)`` from the consistent tangent, plus ``damping`` times
-        the undeformed tangent (Levenberg–Marquardt; zero gives the plain Newton step).
-
-        With ``forcing > 0`` the system may be solved iteratively, to ``‖A δ + r‖ <= forcing
-        ‖r‖``, by GMRES preconditioned with the LU of an earlier tangent (inexact Newton); the
-        tangent is factorised afresh when that does not converge within a few LU solves.
-        """
-        p = self.problem
-        t = time.perf_counter()
-        # in the dimensionless unknowns of the problem's scales (tensionfield.solution.scales):
-        # forces over k L, lengths over L; exact, the scales being powers of two
-        length, force = p.scales.length, p.scales.force
-        rhs = -np.concatenate([ev.residual / force, ev.violation / length])
-        if self._lu is None or not p.model.is_linear:
-            system = self.system(ev, damping)
-            t = self._time("assembly", t)
-            delta = None
-            if self._lu is not None and forcing > 0.0:
-                delta = self._reuse(system, rhs, forcing)
-            if delta is None:
-                if self._order is False:
-                    self._order = fill_reducing_ordering(system)
-                start = time.perf_counter()
-                self._lu = factorise(system, p.config["solver"]["linear_solver"],
-                                     order=self._order)
-                self.factor_time = time.perf_counter() - start
-                self.factorisations += 1
-            self._system = system
-        else:
-            delta = None
-        if delta is None:
-            start = time.perf_counter()
-            # (with one step of iterative refinement, which recovers the accuracy lost to
-            # threshold pivoting)
-            delta = self._lu.solve(rhs)
-            self.solve_time = time.perf_counter() - start
-        self._time("solve", t)
-        if not np.all(np.isfinite(delta)):
-            raise FloatingPointError("the linear solve gave non-finite values")
-        return np.concatenate([length * delta[:self.n], force * delta[self.n:]])
-
-    def system(self, ev: Evaluation, damping: float = 0.0) -> sp.csc_array:
-        """The matrix of a correction at ``ev`` in the problem's dimensionless unknowns: the
-        tangent (with the penalty's stiffness ``α GᵀG``) plus ``damping`` times the undeformed
-        tangent ``K0``, over the stiffness scale ``k``, bordered by the (dimensionless)
-        constraint rows where multipliers impose them; the unshifted tangent, in its own
-        units, is kept in :attr:`hessian`."""
-        K = self.tangent(ev)
-        if self.method == "penalty":
-            K = K + self.penalty * (self.G.T @ self.G)
-        self.hessian = K
-        if damping > 0.0:
-            K = K + damping * self.initial_tangent()
-        K = K * (1.0 / self.problem.scales.stiffness)
-        if self.method == "penalty" or self.G.shape[0] == 0:
-            return sp.csc_array(K)
-        return sp.block_array([[K, self.G.T], [self.G, None]], format="csc")
-
-    def tangent(self, ev: Evaluation) -> sp.csr_array:
-        """The Jacobian of :attr:`Evaluation.residual` by the coefficients: the assembled
-        tangent plus the Nitsche terms (not the constraint rows)."""
-        p = self.problem
-        return self._with_weak_terms(
-            p.assembler.tangent(ev.response.tangent, ev.response.cell_tangent), ev.response)
-
-    def _with_weak_terms(self, K: sp.csr_array, response) -> sp.csr_array:
-        """``K`` plus the Nitsche Jacobian (``response`` None: at rest)."""
-        p = self.problem
-        if p.nitsche is not None:
-            K = K + p.nitsche.stiffness(response, linear=p.model.is_linear,
-                                        assembler=p.assembler)
-        return sp.csr_array(K)
-
-    def _reuse(self, system, rhs, forcing) -> np.ndarray | None:
-        """GMRES on ``system`` preconditioned by the last LU; ``None`` if it did not converge
-        within the LU solves that cost about half a factorisation (:data:`REUSE_FILL_RATIO`),
-        or was abandoned where its rate said it would not (:data:`REUSE_ABORT_AFTER`).
-        """
-        n = system.shape[0]
-        budget = int(np.clip(self._lu.fill / (REUSE_FILL_RATIO * max(n, 1)), 4, 40))
-        preconditioner = spla.LinearOperator((n, n), matvec=self._lu.apply, dtype=float)
-        target = forcing * np.linalg.norm(rhs)
-        residuals = [1.0]
-
-        def watch(relative):
-            # GMRES's (preconditioned) residual relative to the right-hand side's after each
-            # inner iteration: where the last iteration's rate, kept for the rest of the
-            # budget, misses the target by REUSE_ABORT_MARGIN, the factorisation is due anyway
-            rate = relative / residuals[-1] if residuals[-1] > 0.0 else 0.0
-            residuals.append(relative)
-            k = len(residuals) - 1
-            if k >= REUSE_ABORT_AFTER and not (
-                    rate < 1.0
-                    and relative * rate ** (budget - k) <= REUSE_ABORT_MARGIN * forcing):
-                raise _ReuseFails
-
-        try:
-            delta, _ = spla.gmres(system, rhs, M=preconditioner, rtol=forcing, atol=0.0,
-                                  restart=budget, maxiter=1, callback=watch,
-                                  callback_type="pr_norm")
-        except _ReuseFails:
-            return None
-        if np.all(np.isfinite(delta)) and np.linalg.norm(system @ delta - rhs) <= target:
-            self.reuses += 1
-            return delta
-        return None
-
-    def multipliers(self, d, lam, s) -> np.ndarray:
-        if self.method == "penalty":
-            return self.penalty * (self.G @ d - self.problem.constraints.values(s))
-        return lam.copy()
+__all__ = ["AUTO_RESIDUAL_STIFFNESS", "SOLVER_STAGES", "Attempt", "Equilibrium", "Evaluation",
+           "IncrementFailed", "IterationsFailed", "StepResult", "TAUT_FLAG",
+           "configured_residual_stiffness", "residual_energy_of", "solve_steps"]
 
 
 def _converged(ev: Evaluation, energy: float, solver, floored: int = 0,
@@ -1012,28 +584,6 @@ def solve_steps(problem, timings: dict, progress=None) -> tuple:
                                   steps) from None
 
 
-def residual_energy_of(model, residual_stiffness: float) -> str:
-    """The residual energy a model with ``residual_stiffness`` keeps, "" where it keeps none:
-    "neo-hookean" where the model says so under finite kinematics (under small kinematics the
-    share is the linear taut law whatever was asked), else "taut" (a share of the model's own
-    taut law)."""
-    if not residual_stiffness:
-        return ""
-    if getattr(model, "residual_energy", "taut") == "neo-hookean" \
-            and getattr(model, "kinematics", "finite") == "finite":
-        return "neo-hookean"
-    return "taut"
-
-
-def configured_residual_stiffness(problem) -> float:
-    """The residual stiffness the configured model uses (0 for the plain law and models
-    without a ``[wrinkling] type``)."""
-    wrinkling = problem.config["wrinkling"]
-    if wrinkling["type"] in (None, "none"):
-        return 0.0
-    return float(wrinkling.get("residual_stiffness") or 0.0)
-
-
 class _Regularise(Exception):
     """The exact relaxed energy failed an increment: solve the run again, regularised."""
 
@@ -1109,6 +659,7 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
         history, energies, attempts = [], [], []
         notes = [note] if note and index == 0 else []
         cutbacks = 0
+        jumped_to_end = False
         factorised = eq.factorisations
         span = target - s_done
         ds = span if carried is None else carried
@@ -1176,6 +727,7 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
                                               energies, attempts) if jumped else None)
                     if jump is not None:
                         d, lam, ev = jump
+                        jumped_to_end = True
                         notes.append(
                             f"reached in one increment from load factor {s_done:.6g}, where "
                             f"the increments beyond it failed however small ({cutbacks - 1} "
@@ -1232,7 +784,8 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
                                 eq.factorisations - factorised, tuple(increments),
                                 float(residual_stiffness), "; ".join(notes),
                                 residual_energy_of(problem.model, residual_stiffness),
-                                tuple(attempts), tuple(increment_solves)))
+                                tuple(attempts), tuple(increment_solves),
+                                "jump-to-step-end" if jumped_to_end else ""))
         if progress is not None:
             progress(index, len(factors), steps[-1])
     return tuple(steps)
@@ -1307,7 +860,7 @@ def _whole_load_first(problem, solver, factors, eq, progress, residual_stiffness
                                  eq.factorisations - factorised, (float(final),),
                                  float(residual_stiffness), why,
                                  residual_energy_of(problem.model, residual_stiffness),
-                                 tuple(attempts), (len(energies),))}
+                                 tuple(attempts), (len(energies),), "whole-load-first")}
     s_done = final
     for target in reversed(factors[:-1]):
         history, energies, attempts, increments, increment_solves = [], [], [], [], []
@@ -1347,7 +900,8 @@ def _whole_load_first(problem, solver, factors, eq, progress, residual_stiffness
                                      "; ".join(n for n in (note if target == factors[0]
                                                            else "", why) if n),
                                      residual_energy_of(problem.model, residual_stiffness),
-                                     tuple(attempts), tuple(increment_solves))
+                                     tuple(attempts), tuple(increment_solves),
+                                     "whole-load-first")
     steps = tuple(results[f] for f in factors)
     if progress is not None:
         for index, step in enumerate(steps):

@@ -33,7 +33,7 @@ def run_case(case: Case, base_dir: str, path: str) -> str:
     """Solve one case and write its file (runs on a worker); returns its status."""
     from ..output.results import to_dataset
     from ..problem.config import load_config
-    from ..solution.newton import IncrementFailed
+    from ..solution.records import IncrementFailed
     from ..solution.solver import build_problem, solve
 
     start = time.perf_counter()

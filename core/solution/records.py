@@ -1,0 +1,152 @@
+"""What a solve returns and raises: the records of converged load steps and of the Newton
+solves that made them, shared by Newton (:mod:`.newton`) and dynamic relaxation
+(:mod:`.dynamic_relaxation`)."""
+
+from __future__ import annotations
+
+import attrs
+import numpy as np
+
+from ..errors import SolverError
+from ..physics.constitutive import MaterialResponse
+
+
+class IterationsFailed(ArithmeticError):
+    """An increment's Newton iterations failed; ``state`` is the last iterate ``(d, λ)``."""
+
+    def __init__(self, message: str, state=None):
+        super().__init__(message)
+        self.state = state
+
+
+class IncrementFailed(SolverError):
+    """Newton failed after every cut-back; ``steps`` holds the converged load steps."""
+
+    def __init__(self, message: str, steps: tuple):
+        super().__init__(message)
+        self.steps = steps
+
+
+#: the stages of an increment's Newton solves (:class:`Attempt`): from the predicted start,
+#: with the exact relaxed energy from the last converged state, through the smoothed energies
+#: of the continuation (its levels and the exact one that ends it), after the relaxation fallback
+SOLVER_STAGES = ("predicted", "exact", "continuation", "fallback")
+
+
+#: what may produce a step, from the least escalated to the most: Newton alone (from the
+#: last converged state or the secant predictor), the continuation in the smoothing, the
+#: dynamic-relaxation fallback, the whole load first (and unloading from it), one increment past
+#: a stall, the run solved again with a residual stiffness of the taut law, then of the
+#: neo-Hookean energy
+STEP_STRATEGIES = ("newton", "continuation", "dynamic-relaxation", "whole-load-first",
+                   "jump-to-step-end", "regularisation", "regularisation-neo-hookean")
+
+
+@attrs.frozen
+class Attempt:
+    """One Newton solve of an increment, as a step records it: where its linear solves went."""
+
+    load_factor: float
+    stage: str = attrs.field(validator=attrs.validators.in_(SOLVER_STAGES))
+    #: the smoothing width of the energy it solved (a continuation level's; else the configured
+    #: one, 0 by default: the exact relaxed energy)
+    smoothing: float = 0.0
+    #: Newton corrections it spent, one linear solve each (a direction that was not a descent
+    #: one is solved again with a larger shift: those re-solves are not counted; the fallback's
+    #: relaxation, time steps and no solve, is an attempt of 0)
+    solves: int = 0
+    #: whether its state was kept: False for a failed solve and for the levels of a
+    #: continuation that failed further down
+    converged: bool = True
+
+
+@attrs.frozen(eq=False)
+class StepResult:
+    load_factor: float
+    coefficients: np.ndarray          # (n_dofs, 2)
+    response: MaterialResponse
+    multipliers: np.ndarray           # (n_rows,) constraint-row reaction intensities
+    iterations: int                   # linear solves in this step (every attempt and
+    cutbacks: int                     # sub-increment, failed ones included)
+    residual_history: tuple[float, ...]
+    energy_history: tuple[float, ...]
+    factorisations: int = 0           # of those solves, the ones that factorised the tangent
+    increments: tuple[float, ...] = ()   # load factors of the converged sub-increments
+    #: the wrinkle model's residual stiffness eps in this step (0: the exact relaxed energy)
+    residual_stiffness: float = 0.0
+    note: str = ""                    # what the solver changed in this step, for the user
+    #: the energy that share is of (``[wrinkling] residual_energy``: "taut", "neo-hookean");
+    #: "" where there is none (the exact relaxed energy)
+    residual_energy: str = ""
+    #: every Newton solve of the step's increments in order, failed ones included (their
+    #: ``solves`` add up to ``iterations``; none for dynamic relaxation alone, whose iterations
+    #: are time steps): where the step's solves went
+    attempts: tuple[Attempt, ...] = ()
+    #: the linear solves of each converged increment (one per entry of ``increments``), every
+    #: attempt since the increment before it included (its failed tries at larger sizes, its
+    #: continuation and fallback); they add up to ``iterations``.  An increment is the
+    #: adaptive stepping's own step: ``[solver] steps`` only sets where results are kept
+    increment_solves: tuple[int, ...] = ()
+    #: how the load path reached the step where it was not by increments from the step
+    #: before: "" (it was), "whole-load-first" (the whole load solved first, the earlier
+    #: steps reached by unloading from it), or "jump-to-step-end" (one increment past a stall)
+    path: str = attrs.field(default="", validator=attrs.validators.in_(
+        ("", "whole-load-first", "jump-to-step-end")))
+
+    def strategy(self, configured_residual_stiffness: float | None = None,
+                 relaxation_only: bool = False) -> str:
+        """The most escalated of :data:`STEP_STRATEGIES` that produced this step: the
+        stages of its kept attempts (Newton from the last or the predicted state, the
+        continuation, the relaxation fallback), its path, and a residual stiffness the solver
+        chose (``configured_residual_stiffness`` None: ``[wrinkling] residual_stiffness`` left
+        out, so a non-zero one on the step is the solver's regularisation).
+        ``relaxation_only``: the run was dynamic relaxation (``[solver] type``)."""
+        used = {"newton"}
+        if relaxation_only:
+            used = {"dynamic-relaxation"}
+        for attempt in self.attempts:
+            if attempt.converged and attempt.stage == "continuation":
+                used.add("continuation")
+            elif attempt.converged and attempt.stage == "fallback":
+                used.add("dynamic-relaxation")
+        if self.path:
+            used.add(self.path)
+        if self.residual_stiffness and configured_residual_stiffness is None:
+            used.add("regularisation-neo-hookean" if self.residual_energy == "neo-hookean"
+                     else "regularisation")
+        return max(used, key=STEP_STRATEGIES.index)
+
+    def solves_by_stage(self) -> dict[str, int]:
+        """The step's linear solves by :data:`SOLVER_STAGES`."""
+        totals = dict.fromkeys(SOLVER_STAGES, 0)
+        for attempt in self.attempts:
+            totals[attempt.stage] += attempt.solves
+        return totals
+
+    @property
+    def failed_solves(self) -> int:
+        """The step's linear solves in attempts whose state was not kept (failed ones, and the
+        levels of a continuation that failed further down)."""
+        return sum(a.solves for a in self.attempts if not a.converged)
+
+
+def residual_energy_of(model, residual_stiffness: float) -> str:
+    """The residual energy a model with ``residual_stiffness`` keeps, "" where it keeps none:
+    "neo-hookean" where the model says so under finite kinematics (under small kinematics the
+    share is the linear taut law whatever was asked), else "taut" (a share of the model's own
+    taut law)."""
+    if not residual_stiffness:
+        return ""
+    if getattr(model, "residual_energy", "taut") == "neo-hookean" \
+            and getattr(model, "kinematics", "finite") == "finite":
+        return "neo-hookean"
+    return "taut"
+
+
+def configured_residual_stiffness(problem) -> float:
+    """The residual stiffness the configured model uses (0 for the plain law and models
+    without a ``[wrinkling] type``)."""
+    wrinkling = problem.config["wrinkling"]
+    if wrinkling["type"] in (None, "none"):
+        return 0.0
+    return float(wrinkling.get("residual_stiffness") or 0.0)

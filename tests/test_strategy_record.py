@@ -1,0 +1,50 @@
+"""Which solver strategy produced each step: recorded in the result (``strategy(step)``, CF
+flags) and named on the CLI summary (README, Solver)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tensionfield.output.results import to_dataset
+from tensionfield.solution.records import STEP_STRATEGIES
+from tensionfield.solution.solver import solve
+
+from test_globalisation import sheet
+from test_scale_invariance import membrane
+from tensionfield.problem.config import load_config
+from tensionfield.solution.solver import build_problem
+
+
+def strategies(solution) -> list[str]:
+    ds = to_dataset(solution)
+    meanings = ds.strategy.attrs["flag_meanings"].split()
+    assert meanings == list(STEP_STRATEGIES)
+    assert list(ds.strategy.attrs["flag_values"]) == list(range(len(STEP_STRATEGIES)))
+    return [meanings[int(k)] for k in ds.strategy.values]
+
+
+def test_a_step_newton_finished_alone_says_newton():
+    assert strategies(solve(build_problem(load_config(membrane("wrinkle-displacement"))))) \
+        == ["newton"]
+
+
+@pytest.mark.regularises
+def test_a_step_the_solver_regularised_says_so_and_a_configured_stiffness_does_not():
+    """Newton given four corrections per attempt cannot finish the sheared sheet with the exact
+    energy, so the solver regularises the run; the same residual stiffness set by the user is
+    the user's model, not a rescue."""
+    regularised = solve(sheet({"type": "fem"}, spacing=0.1, max_iterations=4))
+    assert regularised.steps[-1].residual_stiffness > 0.0
+    assert strategies(regularised) == ["regularisation"]
+    chosen = solve(sheet({"type": "fem"}, spacing=0.1, max_iterations=20,
+                         residual_stiffness=regularised.steps[-1].residual_stiffness))
+    assert strategies(chosen)[0] != "regularisation"
+
+
+def test_dynamic_relaxation_runs_say_dynamic_relaxation():
+    raw = membrane("wrinkle-displacement")
+    raw["solver"] = {"type": "dynamic-relaxation", "relaxation_tolerance": 1e-6}
+    solution = solve(build_problem(load_config(raw)))
+    assert strategies(solution) == ["dynamic-relaxation"]
+    assert np.all(np.isfinite(solution.steps[-1].coefficients))
