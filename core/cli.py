@@ -259,6 +259,8 @@ def _cmd_run(args) -> int:
           + f"; total {time.perf_counter() - start:.2f}s")
     if "solver_notes" in ds.attrs:
         print(f"note: {ds.attrs['solver_notes']}", file=sys.stderr)
+    if "regularisation_effect" in ds.attrs:
+        print(f"note: regularised answer: {ds.attrs['regularisation_effect']}", file=sys.stderr)
     return 0
 
 

@@ -48,3 +48,31 @@ def test_dynamic_relaxation_runs_say_dynamic_relaxation():
     solution = solve(build_problem(load_config(raw)))
     assert strategies(solution) == ["dynamic-relaxation"]
     assert np.all(np.isfinite(solution.steps[-1].coefficients))
+
+
+@pytest.mark.regularises
+def test_a_regularised_answer_carries_its_effect_on_the_reactions():
+    """The solver regularised the run: the result says how much the reactions change when the
+    residual stiffness is divided by ten, and that change is the one a run configured with the
+    smaller stiffness gives (to its convergence)."""
+    regularised = solve(sheet({"type": "fem"}, spacing=0.1, max_iterations=4))
+    effect = regularised.regularisation
+    eps = regularised.steps[-1].residual_stiffness
+    assert effect is not None and effect.residual_stiffness == eps
+    assert effect.smaller == pytest.approx(0.1 * eps)
+    assert effect.relative_change is not None and 0.0 < effect.relative_change < 0.5
+    ds = to_dataset(regularised)
+    assert "divided by ten" in ds.attrs["regularisation_effect"]
+    assert float(ds.regularisation_relative_change) == pytest.approx(effect.relative_change)
+    smaller = solve(sheet({"type": "fem"}, spacing=0.1, residual_stiffness=effect.smaller))
+    assert smaller.regularisation is None          # configured: the user's model
+    direct = to_dataset(smaller).reaction.isel(step=-1).values \
+        - ds.reaction.isel(step=-1).values
+    np.testing.assert_allclose(ds.regularisation_reaction_change.values, direct,
+                               atol=1e-6 * float(np.abs(ds.reaction.values).max()))
+
+
+def test_an_exact_run_carries_no_regularisation_estimate():
+    solution = solve(build_problem(load_config(membrane("wrinkle-displacement"))))
+    assert solution.regularisation is None
+    assert "regularisation_effect" not in to_dataset(solution).attrs

@@ -262,6 +262,21 @@ def to_dataset(solution: Solution) -> xr.Dataset:
     notes = [f"step {k + 1}: {s.note}" for k, s in enumerate(steps) if s.note]
     if notes:
         ds.attrs["solver_notes"] = "\n".join(notes)
+    effect = solution.regularisation
+    if effect is not None:
+        ds.attrs["regularisation_effect"] = effect.summary
+        change = (np.full((len(names), 2), np.nan) if effect.reaction_change is None
+                  else np.asarray(effect.reaction_change).reshape(len(names), 2))
+        ds["regularisation_reaction_change"] = xr.Variable(
+            ("constraint", "component"), change,
+            {"units": u("force"),
+             "long_name": f"change of the last step's reaction force when the residual "
+                          f"stiffness the solver chose ({effect.residual_stiffness:g}) is "
+                          f"divided by ten (NaN: unknown, that solve did not converge)"})
+        ds["regularisation_relative_change"] = xr.Variable(
+            (), np.nan if effect.relative_change is None else effect.relative_change,
+            {"units": "1", "long_name": "norm of regularisation_reaction_change over that of "
+                                        "the reactions (NaN: unknown)"})
     return ds
 
 

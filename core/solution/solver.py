@@ -70,10 +70,39 @@ class Problem:
 
 
 @attrs.frozen(eq=False)
+class RegularisationEffect:
+    """How much a residual stiffness the solver chose changed the answer, estimated by
+    continuing from the regularised answer to a ten times smaller one (README, Solver).
+
+    ``reaction_change`` ``(constraints, 2)`` is ``r(ε/10) − r(ε)`` at the last step, and
+    ``relative_change`` its norm over that of ``r(ε)``; both are None where the continuation did
+    not converge (the effect is then unknown, and ``message`` says why)."""
+
+    residual_stiffness: float
+    smaller: float
+    reaction_change: np.ndarray | None
+    relative_change: float | None
+    message: str = ""
+
+    @property
+    def summary(self) -> str:
+        """One line for the CLI and the result's attributes."""
+        if self.relative_change is None:
+            return (f"the effect of residual_stiffness = {self.residual_stiffness:g} on the "
+                    f"reactions is unknown: continuing to {self.smaller:g} did not converge "
+                    f"({self.message})")
+        return (f"the reactions change by {self.relative_change:.3g} of their size when the "
+                f"residual stiffness is divided by ten ({self.residual_stiffness:g} -> "
+                f"{self.smaller:g})")
+
+
+@attrs.frozen(eq=False)
 class Solution:
     problem: Problem
     steps: tuple[StepResult, ...]
     timings: dict
+    #: where the solver regularised the run: the estimate of what that did to the reactions
+    regularisation: RegularisationEffect | None = None
 
 
 def _timed(timings: dict, key: str, start: float) -> float:
@@ -310,7 +339,53 @@ def solve(problem: Problem, progress=None) -> Solution:
     except IncrementFailed as exc:
         exc.solution = Solution(problem, exc.steps, timings) if exc.steps else None
         raise
-    return Solution(problem, steps, timings)
+    solution = Solution(problem, steps, timings)
+    return attrs.evolve(solution, regularisation=regularisation_effect(solution))
+
+
+#: a regularised answer is checked against the one with this fraction of its residual stiffness
+REGULARISATION_CHECK_RATIO = 0.1
+
+
+def regularisation_effect(solution: Solution) -> RegularisationEffect | None:
+    """Where the solver chose a residual stiffness ``ε`` (``[wrinkling] residual_stiffness``
+    left out and the exact energy failed), the change of the last step's reactions when ``ε``
+    is divided by ten: Newton (with its continuation) from the regularised answer at the same
+    load factor, with the model of ``ε/10``.  ``ε`` is small, so the answer is about linear in
+    it there, and the change estimates nine tenths of the regularisation's own effect.  None
+    for a run that was not regularised by the solver."""
+    from .equilibrium import Equilibrium
+    from .newton import SOLVE_FAILURES, _solve_increment
+
+    problem, step = solution.problem, solution.steps[-1]
+    config = problem.config
+    eps = step.residual_stiffness
+    if not eps or config["wrinkling"].get("residual_stiffness") is not None:
+        return None
+    smaller = REGULARISATION_CHECK_RATIO * eps
+    model = build_constitutive_model(
+        config["material"], {**config["wrinkling"], "residual_stiffness": smaller,
+                             "residual_energy": step.residual_energy or "taut"},
+        config["analysis"]["kinematics"], config["solver"]["regularization"])
+    variant = attrs.evolve(problem, model=model)
+    eq = Equilibrium(variant, {})
+    d = np.asarray(step.coefficients, dtype=float).ravel()
+    lam = (np.zeros(eq.G.shape[0]) if eq.method == "penalty"
+           else np.asarray(step.multipliers, dtype=float))
+    try:
+        d, lam, ev, _ = _solve_increment(eq, d, lam, step.load_factor, config["solver"],
+                                         [], [], rescue=True, fallback=False)
+    except SOLVE_FAILURES as exc:
+        return RegularisationEffect(eps, smaller, None, None, str(exc).split(":", 1)[0])
+    checked = attrs.evolve(step, coefficients=d.reshape(-1, 2).copy(), response=ev.response,
+                           multipliers=eq.multipliers(d, lam, step.load_factor),
+                           residual_stiffness=smaller)
+    before, _ = constraint_reactions(solution, step)
+    after, _ = constraint_reactions(Solution(variant, (checked,), {}), checked)
+    change = after - before
+    size = float(np.linalg.norm(before))
+    relative = float(np.linalg.norm(change)) / size if size > 0.0 else float("inf")
+    return RegularisationEffect(eps, smaller, change, relative)
 
 
 def stencil_sizes(problem: Problem) -> tuple[float, int]:
