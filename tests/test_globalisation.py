@@ -15,6 +15,7 @@ from tensionfield.output.results import area_ratio, folded_points
 
 from tensionfield.solution import newton
 from tensionfield.problem.config import load_config
+from tensionfield.solution.determinacy import determinacy
 from tensionfield.solution.newton import Equilibrium
 from tensionfield.solution.solver import build_problem, solve
 from tensionfield_wrinkle_models.relaxed import (SLACK, TAUT, WRINKLED, neo_hookean_energy,
@@ -338,6 +339,39 @@ def test_globalisation_decreases_the_energy_monotonically(approximant, monkeypat
         assert slope < 0.0                  # each correction is a descent direction
         assert after <= before + noise
     assert records[-1][1] < records[0][0]
+
+
+@pytest.mark.parametrize("approximant", [{"type": "fem"}, {"type": "fem", "order": 2},
+                                         {"type": "mls"}], ids=["P1", "P2", "MLS"])
+def test_the_trust_region_alone_lowers_the_energy_and_finds_the_same_answer(approximant,
+                                                                            monkeypatch):
+    """``globalisation = "trust-region"`` (Nocedal & Wright's Algorithm 4.1, no line search):
+    every step it takes lowers the total potential (to its round-off), a refused one leaves the
+    state as it was, and the answer is the line search's where the displacement is determined
+    (the sheared sheet's equilibrium, exact energy)."""
+    records = []
+    original = newton._trust_region_step
+
+    def recording(eq, d, lam, delta, ev, s, slope, curvature):
+        out = original(eq, d, lam, delta, ev, s, slope, curvature)
+        records.append((ev.potential, out[2].potential, max(ev.energy_noise,
+                                                            out[2].energy_noise), out[3],
+                        out[0] is d))
+        return out
+
+    monkeypatch.setattr(newton, "_trust_region_step", recording)
+    trust = solve(sheet(approximant, spacing=0.1, globalisation="trust-region")).steps[-1]
+    assert records
+    for before, after, noise, ratio, refused in records:
+        assert after <= before + noise
+        assert refused == (ratio <= newton.ACCEPT_RATIO)
+    monkeypatch.setattr(newton, "_trust_region_step", original)
+    problem = sheet(approximant, spacing=0.1)
+    searched = solve(problem).steps[-1]
+    determined = determinacy(problem, searched).determined
+    u_trust = problem.node_shape.interpolate(trust.coefficients)[determined]
+    u_searched = problem.node_shape.interpolate(searched.coefficients)[determined]
+    assert np.abs(u_trust - u_searched).max() <= 1e-8 * np.abs(u_searched).max()
 
 
 # Quadratic final convergence under the globalisation is tests/test_newton.py's

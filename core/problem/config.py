@@ -207,6 +207,12 @@ SOLVER_SCHEMA = Schema((
           "Newton correction must decrease it (energy line search, Armijo), and the ratio of "
           "the actual to the predicted decrease adapts the Levenberg-Marquardt shift (a trust "
           "region); false: full Newton steps"),
+    Param("globalisation", str, "line-search", "how a Newton correction is globalised by the "
+          "total potential: line-search, the energy line search along each correction with "
+          "the Levenberg-Marquardt gain adapted by the energy ratio of the full step; "
+          "trust-region, Nocedal & Wright's Algorithm 4.1 alone (the full correction taken "
+          "where the actual decrease exceeds 1e-4 of the predicted one, else refused and the "
+          "shift increased; no line search)", choices=("line-search", "trust-region")),
     Param("damping", float, 0.1, "initial Levenberg-Marquardt gain theta: the system is "
           "K + mu K0, mu = theta * min(r, 1) (r the relative residual, K0 the undeformed "
           "tangent), theta adapted by the energy ratio and carried between increments; "

@@ -193,6 +193,40 @@ def _line_search(eq: Equilibrium, d, lam, delta, ev: Evaluation, s, slope: float
     return d, lam, ev, 0.0, full_ratio
 
 
+#: a trust-region step is taken where the actual decrease of the potential is more than this
+#: fraction of the predicted one (η of Nocedal & Wright, Algorithm 4.1: any η in [0, 1/4))
+ACCEPT_RATIO = 1e-4
+
+
+def _trust_region_step(eq: Equilibrium, d, lam, delta, ev: Evaluation, s, slope: float,
+                       curvature: float):
+    """The trust-region test of a correction ``delta`` (``[solver] globalisation =
+    "trust-region"``): Nocedal & Wright, *Numerical Optimization* (2nd ed., 2006), Algorithm
+    4.1, with the subproblem solved by the shifted system ``(K + μ K0) δ = −R`` (Levenberg–
+    Marquardt read as a trust region in the metric ``K0``, Moré 1978; ``μ`` proportional to the
+    residual, Fan & Yuan 2005).  The full step is taken where the ratio ``ρ`` of the actual to
+    the predicted decrease ``−(R·δ + ½ δᵀKδ)`` exceeds :data:`ACCEPT_RATIO` (a prediction below
+    the potential's round-off counts as ``ρ = 1``, :func:`_energy_ratio`), else the state stays
+    and only ``μ`` grows (the caller adapts it from ``ρ``).  No line search.  Returns
+    ``(d, λ, evaluation, ρ)``."""
+    n = eq.n
+    d_try = d + delta[:n]
+    lam_try = lam + delta[n:] if eq.method != "penalty" else lam
+    trial = eq.evaluate(d_try, lam_try, s)
+    if not (np.isfinite(trial.merit) and np.isfinite(trial.potential)):
+        return d, lam, ev, -np.inf
+    if not np.isfinite(ev.potential):
+        # from an inadmissible state (a correction that was not globalised folded a point):
+        # any admissible trial is a decrease
+        return d_try, lam_try, trial, 1.0
+    change = _merit_change(ev, trial, delta[:n])
+    noise = max(ev.energy_noise, trial.energy_noise)
+    ratio = _energy_ratio(change, -(slope + 0.5 * curvature), noise)
+    if ratio > ACCEPT_RATIO:
+        return d_try, lam_try, trial, ratio
+    return d, lam, ev, ratio
+
+
 def _admissible(d, lam, ev: Evaluation, solves: int):
     """The converged increment, unless the membrane turned inside out somewhere."""
     if ev.inverted:
@@ -267,8 +301,12 @@ def _increment(eq: Equilibrium, d, lam, s, solver, history, energies):
             feasible = True
         else:
             curvature = float(delta[:n] @ (eq.hessian @ delta[:n]))
-            d, lam, ev, alpha, ratio = _line_search(eq, d, lam, delta, ev, s, slope,
-                                                    curvature)
+            if solver["globalisation"] == "trust-region":
+                d, lam, ev, ratio = _trust_region_step(eq, d, lam, delta, ev, s, slope,
+                                                       curvature)
+            else:
+                d, lam, ev, alpha, ratio = _line_search(eq, d, lam, delta, ev, s, slope,
+                                                        curvature)
             # the trust region: the full step's energy ratio adapts the shift
             if ratio > RATIO_GOOD:
                 eq.gain = max(eq.gain * GAIN_DOWN, GAIN_MIN)
