@@ -2,10 +2,10 @@
 defaults, and dynamic relaxation against Newton on three of its problems.
 
 The cases run in this process on the corpus runner's configs with ``--quick`` spacing (a third
-of the node density per direction).  Every one must converge with the default solver, its
-reactions balancing the loads (also checked for every solve by tests/conftest.py).  The subset is
-the one measured to converge at the defaults (studies/robustness/README.md, "Quick grid"); the
-full grid is the study's, too long for CI.
+of the node spacing per direction).  Every one must converge with the default solver with the
+outcome recorded for it (exact or regularised), its reactions balancing the loads (also
+checked for every solve by tests/conftest.py).  The full grid is the study's
+(studies/robustness/README.md), too long for CI.
 """
 
 from __future__ import annotations
@@ -45,34 +45,39 @@ def problem_path(prefix: str) -> Path:
     return next(RUNNER_MODULE.PROBLEMS_DIR.glob(f"{prefix}_*.toml"))
 
 
-#: (problem, basis, wrinkle model): coarse, one of each kind of load (a corner point force, a
-#: prescribed edge motion, loads on chamfers, hub rotation, radial traction, in-plane bending,
-#: a point force on a free edge, pure slack); 01, 10, 11 and 12 failed for every basis before
-#: the energy globalisation; 01 and 12 with MLS (Nitsche) failed until the line search measured
-#: the Nitsche residual's non-gradient part, and 07 with MLS with the exact-gradient variant;
-#: 11 with P2 (slack-extended) failed regularised too until the neo-Hookean last resort
+#: (problem, basis, wrinkle model, outcome): coarse, one of each kind of load (a corner point
+#: force, a prescribed edge motion, loads on chamfers, hub rotation, radial traction, in-plane
+#: bending, a point force on a free edge, pure slack), chosen among the cases that were hardest
+#: for the solver (docs/decisions.md, "The corpus subset of the tests").  The outcome is the one
+#: recorded for the case at the quick spacing: "exact" (the exact relaxed energy converged) or
+#: "regularised" (the exact energy failed and the solver's default regularisation,
+#: residual_stiffness = AUTO_RESIDUAL_STIFFNESS with the taut residual energy, finished the run).
+#: Recorded in results/quick/ of the grid run of 2026-12-23 on b18573e (history: commit 0418f1c)
+#: and confirmed case by case on 0418f1c (with the records' solve counts).
 SUBSET = [
-    ("11", "P2", "slack-extended"),
-    ("01", "P1", "slack-extended"),
-    ("01", "MLS", "slack-extended"),
-    ("07", "MLS", "slack-extended"),
-    ("12", "MLS", "slack-extended"),
-    ("04", "P1", "slack-extended"),
-    ("05", "MLS", "slack-extended"),
-    ("07", "P2", "roddeman"),
-    ("09", "RKPM", "slack-extended"),
-    ("10", "MLS", "slack-extended"),
-    ("11", "P1", "slack-extended"),
-    ("12", "P2", "slack-extended"),
+    ("11", "P2", "slack-extended", "exact"),
+    ("01", "P1", "slack-extended", "exact"),
+    ("01", "MLS", "slack-extended", "exact"),
+    ("07", "MLS", "slack-extended", "exact"),
+    ("12", "MLS", "slack-extended", "exact"),
+    ("04", "P1", "slack-extended", "exact"),
+    ("05", "MLS", "slack-extended", "exact"),
+    ("07", "P2", "roddeman", "exact"),
+    ("09", "RKPM", "slack-extended", "exact"),
+    ("10", "MLS", "slack-extended", "exact"),
+    ("11", "P1", "slack-extended", "exact"),
+    ("12", "P2", "slack-extended", "exact"),
+    ("10", "P2", "slack-extended", "regularised"),
 ]
 
 
 @pytest.mark.regularises
-@pytest.mark.parametrize("prefix, basis, wrinkling", SUBSET,
-                         ids=["-".join(case) for case in SUBSET])
-def test_corpus_case_converges_at_the_defaults(prefix, basis, wrinkling):
-    """At the defaults (the solver may regularise a run the exact energy cannot finish: then
-    every step says so, with one eps)."""
+@pytest.mark.parametrize("prefix, basis, wrinkling, outcome", SUBSET,
+                         ids=["-".join(case[:3]) for case in SUBSET])
+def test_corpus_case_converges_at_the_defaults(prefix, basis, wrinkling, outcome):
+    """At the defaults, with the recorded outcome: exact, or regularised with one eps in every
+    step, the taut residual energy and a note saying why (a solver change that changes an
+    outcome changes this list, with the new records)."""
     from tensionfield.solution.newton import AUTO_RESIDUAL_STIFFNESS
 
     record = RUNNER_MODULE.run_case(problem_path(prefix), basis, wrinkling, quick=True)
@@ -80,14 +85,19 @@ def test_corpus_case_converges_at_the_defaults(prefix, basis, wrinkling):
     assert record["load_factor"] == 1.0
     assert record["balance"] <= 1e-8
     eps = set(record["residual_stiffness"])
-    assert eps in ({0.0}, {AUTO_RESIDUAL_STIFFNESS})
-    assert bool(record["notes"]) == (eps == {AUTO_RESIDUAL_STIFFNESS})
+    if outcome == "exact":
+        assert eps == {0.0}
+        assert not record["notes"]
+        assert set(record["residual_energy"]) == {""}
+    else:
+        assert eps == {AUTO_RESIDUAL_STIFFNESS}
+        assert set(record["residual_energy"]) == {"taut"}
+        assert "did not converge" in record["notes"][0]
+        # a regularised energy keeps a stiffness everywhere: it determines every node
+        assert record["undetermined_nodes"] == 0
     # where each step's solves went accounts for all of them
     assert [sum(step.values()) for step in record["solves_by_stage"]] == record["iterations"]
-    # a regularised energy keeps a stiffness everywhere: it determines every node
     assert 0 <= record["undetermined_nodes"] < record["nodes"]
-    if eps == {AUTO_RESIDUAL_STIFFNESS}:
-        assert record["undetermined_nodes"] == 0
     assert 0.0 < record["max_determined_displacement"] <= record["max_displacement"]
 
 
