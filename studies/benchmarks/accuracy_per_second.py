@@ -57,7 +57,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tests"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from elasticity_cases import Timoshenko, error_norms
+from provenance import provenance, summary_line
 
 from tensionfield.problem.config import load_config
 from tensionfield.solution.solver import build_problem, constraint_reactions, solve
@@ -363,13 +365,7 @@ def main():
     log(f"accuracy per second: load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores,"
         f" OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')}, "
         f"NUMBA_NUM_THREADS={os.environ.get('NUMBA_NUM_THREADS', 'unset')}")
-    try:
-        import subprocess
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
-                                text=True, cwd=Path(__file__).parent, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        commit = "unknown"
-    log(f"tensionfield at commit {commit} (plus any uncommitted changes in the working tree)")
+    log(f"tensionfield: {summary_line(provenance())}")
     warm_up(log)
 
     levels = 2 if args.quick else None

@@ -6,15 +6,16 @@ fabric with its stiff axis at several angles (FEM P1, slack-extended wrinkling).
 
 Writes one netCDF result per case (``results/film.nc``, ``results/fabric_<angle>.nc``), the
 figure ``results/rays_and_states.png`` (membrane state and tension rays side by side, one row
-per case) and prints the table of README.md.
+per case), the record ``results/study.json`` (the rows, stamped by ``studies/provenance.py``)
+and prints the table of README.md.
 """
 
 from __future__ import annotations
 
 import argparse
-import subprocess
+import json
+import sys
 import time
-from datetime import date
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +27,9 @@ from tensionfield.output.export import state_flags
 from tensionfield.output.plotting import draw_result
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))
+from provenance import provenance, summary_line  # noqa: E402  (studies/provenance.py)
+
 FILM, FABRIC = HERE / "film.toml", HERE / "fabric.toml"
 ANGLES = (0.0, 30.0, 60.0, 90.0)
 
@@ -143,18 +147,19 @@ def main(argv=None) -> int:
         results.append((angle, ds))
     total = time.perf_counter() - start
     picture = figure(results, args.out / "rays_and_states.png")
-    try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=HERE,
-                                capture_output=True, text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        commit = "unknown"
+    stamp = provenance()
     spacing = args.spacing if args.spacing is not None else \
         case_config(None)["nodes"]["spacing"]
-    print(f"{date.today().isoformat()}, commit {commit}, FEM P1, slack-extended, "
-          f"spacing {spacing:g} mm, {total:.0f} s in all; area fractions of the last step; "
-          f"mean ray angle from x over the wrinkled points")
+    record = {"spacing": spacing, "wall_s": total, "provenance": stamp,
+              "cases": [{"case": label(angle), "angle_deg": angle, "wall_s": seconds,
+                         **{k: (v.tolist() if isinstance(v, np.ndarray) else v)
+                            for k, v in row.items()}} for angle, row, seconds in rows]}
+    (args.out / "study.json").write_text(json.dumps(record, indent=1) + "\n")
+    print(f"{summary_line(stamp)}; FEM P1, slack-extended, spacing {spacing:g} mm, "
+          f"{total:.0f} s in all; area fractions of the last step; mean ray angle from x over "
+          f"the wrinkled points")
     print(table(rows))
-    print(f"figure: {picture}")
+    print(f"figure: {picture}; record: {args.out / 'study.json'}")
     return 0
 
 

@@ -32,6 +32,8 @@ from tensionfield.physics.references import hub_torsion, ray_tangency_error, ric
 from tensionfield.sweeps import case_folder, load_sweep, run_sweep
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))
+from provenance import provenance  # noqa: E402  (studies/provenance.py: the record's stamp)
 SWEEPS = ("ex1_models", "ex4_models", "table2_fem_reference", "torsion_convergence",
           "torsion_reference", "table2_support", "ex3_models", "ex2_models")
 #: paper figure numbers of each example's fields (Shaw & Roy 2007)
@@ -306,6 +308,9 @@ def main(argv=None) -> int:
     target = HERE / "results" / ("study_coarse.json" if args.coarse else "study.json")
     previous = json.loads(target.read_text()) if target.exists() else {}
     previous.update(results)
+    if results:     # the stamp of the run that summarised these numbers (a resumed sweep's
+                    # earlier cases keep their own version in their output/ files)
+        previous.setdefault("provenance", {}).update({name: provenance() for name in results})
     target.write_text(json.dumps(previous, indent=1, sort_keys=True) + "\n")
     tables = target.with_suffix(".md")
     tables.write_text(markdown_tables(previous))

@@ -29,6 +29,9 @@ from tensionfield.physics.references import hub_torsion
 from tensionfield.problem.config import apply_overrides, load_config, read_toml
 from tensionfield.solution.newton import IncrementFailed
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from provenance import provenance  # noqa: E402  (studies/provenance.py: the record's stamp)
+
 #: centres of the patches where the load or the prescribed motion concentrates (per config stem)
 SINGULAR = {
     "triangle_apex_load": [(500.0, 950.0)],
@@ -37,18 +40,6 @@ SINGULAR = {
     "annulus_hub_torsion": [],
 }
 EXCLUSION_RADII = (50.0, 100.0)
-
-
-def framework_commit() -> str | None:
-    """The last git commit that changed the framework (core/, plugins/), if in a checkout."""
-    import subprocess
-
-    try:
-        return subprocess.run(["git", "log", "-1", "--format=%h", "--", "core", "plugins"], capture_output=True,
-                              text=True, cwd=Path(tf.__file__).resolve().parents[1],
-                              check=True).stdout.strip() or None
-    except (OSError, subprocess.CalledProcessError):
-        return None
 
 
 def summarise(ds, stem: str, wall: float) -> dict:
@@ -172,7 +163,7 @@ def main(argv=None):
                "wall_s": round(time.perf_counter() - start, 1)}
     else:
         out = summarise(ds, path.stem, time.perf_counter() - start)
-    out["commit"] = framework_commit()
+    out["provenance"] = provenance()
     out["set"] = args.set + ([f"approximant={args.approximant}"] if args.approximant else [])
     out["scale_load"] = args.scale_load
     out["defaults"] = args.defaults

@@ -2,7 +2,9 @@
 
 Each case runs in its own subprocess with a wall-time limit (a case over it counts as failed,
 "timeout"); its record (status, message, load factor reached, Newton iterations per step, wall
-time, reaction balance, area fractions) is written to ``results/<mode>/<case>.json``, and the
+time, reaction balance, area fractions, and the ``provenance`` stamp of
+``studies/provenance.py``: commit, date, machine, versions) is written to
+``results/<mode>/<case>.json``, and the
 table of all records replaces the one between the markers in ``README.md``::
 
     python studies/robustness/run_corpus.py                 # the full grid (120 cases)
@@ -32,6 +34,9 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))
+from provenance import provenance  # noqa: E402  (studies/provenance.py: the record's stamp)
+
 PROBLEMS_DIR = HERE / "problems"
 APPROXIMANTS = {
     "P1": {"type": "fem", "order": 1},
@@ -159,6 +164,7 @@ def worker_main(args) -> None:
         record = {"problem": path.stem, "basis": args.case[1], "wrinkling": args.case[2],
                   "status": "error", "message": f"{type(exc).__name__}: {exc}", "steps": 0,
                   "load_factor": 0.0, "iterations": [], "wall": float("nan")}
+    record["provenance"] = provenance()      # the code this process imported, this machine
     write_whole(Path(args.json), json.dumps(record, indent=1))
 
 
@@ -176,8 +182,13 @@ def source_path(source: Path | None) -> str | None:
 
 
 def launch(case, out: Path, quick: bool, timeout: float, pythonpath: str | None,
-           boundary: str | None = None, overrides: list[str] = ()) -> dict:
+           boundary: str | None = None, overrides: list[str] = (),
+           source: Path | None = None) -> dict:
+    """Run one case in its own process; a case that times out or dies is recorded here,
+    stamped with the provenance of the code it ran (``source``'s ``core/``, else the package
+    installed)."""
     problem, basis, wrinkling = case
+    stamp = provenance(None if source is None else source / "core")
     env = dict(os.environ)
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
                 "NUMBA_NUM_THREADS"):
@@ -195,14 +206,16 @@ def launch(case, out: Path, quick: bool, timeout: float, pythonpath: str | None,
     except subprocess.TimeoutExpired:
         record = {"problem": problem, "basis": basis, "wrinkling": wrinkling,
                   "status": "timeout", "message": f"over {timeout:.0f} s", "steps": 0,
-                  "load_factor": float("nan"), "iterations": [], "wall": timeout}
+                  "load_factor": float("nan"), "iterations": [], "wall": timeout,
+                  "provenance": stamp}
         write_whole(out, json.dumps(record, indent=1))
         return record
     if proc.returncode != 0 or not out.exists():
         tail = (proc.stderr.strip().splitlines() or ["(no output)"])[-1]
         record = {"problem": problem, "basis": basis, "wrinkling": wrinkling,
                   "status": "error", "message": f"exit {proc.returncode}: {tail}", "steps": 0,
-                  "load_factor": 0.0, "iterations": [], "wall": time.perf_counter() - start}
+                  "load_factor": 0.0, "iterations": [], "wall": time.perf_counter() - start,
+                  "provenance": stamp}
         write_whole(out, json.dumps(record, indent=1))
         return record
     return json.loads(out.read_text())
@@ -383,7 +396,7 @@ def write_whole(path: Path, text: str) -> None:
 
 
 def run_log(out_dir: Path, selection: str, elapsed: float, workers: int, timeout: float,
-            launched: int, rerun: bool) -> dict:
+            launched: int, rerun: bool, stamp: dict | None = None) -> dict:
     """``run.json``: one entry per invocation that computed cases, keyed by its selection (a
     grid run in parts, e.g. ``--bases P1,P2`` then ``--bases MLS``, one after the other, keeps
     both times); a part run again without ``--rerun`` (its missing cases) adds to its entry; a
@@ -401,6 +414,8 @@ def run_log(out_dir: Path, selection: str, elapsed: float, workers: int, timeout
         log["runs"][selection] = {"elapsed": elapsed, "workers": workers, "timeout": timeout,
                                   "launched": launched,
                                   "finished": time.strftime("%Y-%m-%d %H:%M")}
+        if stamp is not None:
+            log["runs"][selection]["provenance"] = stamp
         write_whole(path, json.dumps(log, indent=1))
     return log
 
@@ -484,7 +499,7 @@ def main(argv=None) -> None:
             out.unlink(missing_ok=True)
             launched[0] += 1
             record = launch(case, out, args.quick, args.timeout, pythonpath, args.boundary,
-                            args.set)
+                            args.set, args.source)
         done[0] += 1
         print(f"[{done[0]}/{len(cases)}] {' '.join(case)}: {record['status']} "
               f"(λ {fmt(reached(record), '.3g')}, {fmt(record.get('wall'), '.1f')} s)"
@@ -500,7 +515,8 @@ def main(argv=None) -> None:
                          (("problems", args.problems), ("bases", args.bases),
                           ("wrinkling", args.wrinkling)) if value) or "all"
     runs = run_log(out_dir, selection, wall, args.workers, args.timeout, launched[0],
-                   args.rerun and not args.table_only)["runs"]
+                   args.rerun and not args.table_only,
+                   provenance(None if args.source is None else args.source / "core"))["runs"]
     if args.table_only:
         records = [r for r in records if r is not None]
     global WORKERS_NOTE
