@@ -3,15 +3,16 @@
 :meth:`tensionfield.physics.assembly.Assembler.tangent` forms ``K = Bᵀ (W A B)`` with scipy's
 sparse product (the reference).  That product runs two passes (size, then values) through a
 sparse accumulator for every row, and it is what a Newton iteration with wide mesh-free
-supports spends its time on: ERKM's cubic reproduction on the corpus' sheared rectangle keeps
-140 nodes per point, and the product took 87 % of the solve (0.88 s per tangent for 936 dofs).
+supports spends its time on: ERKM's cubic reproduction keeps some 140 nodes per point on a
+sheared rectangle of 936 dofs, and the product took 87 % of the solve there (0.88 s per
+tangent; docs/decisions.md, 2026-12-22, "Tangent assembly: the upper-block fill").
 No sparse library offers "add dense element blocks into a known pattern" for arbitrary per-point
 supports, so the loop is written here: the node-pair pattern is built once
 (:func:`tensionfield.physics.assembly.node_pattern`), and each point adds its ``2 x 2`` blocks
 ``Σ_JL ∂_J Ψ_a A_iJkL ∂_L Ψ_b`` at positions found by one merge walk per row (each point's
 support visited in ascending node order); for a tangent with the major symmetry only the
 blocks on and above the diagonal (the caller mirrors them: 1.7x less work for mesh-free
-supports).  ``studies/benchmarks/assembly.py`` measures it
+supports, the same log entry).  ``studies/benchmarks/assembly.py`` measures it
 against the reference; ``tests/test_assembly.py`` checks they agree.
 
 Functions here call no compiled function of another module (numba's on-disk cache is keyed on
