@@ -1,5 +1,6 @@
-"""The paper-example configs of ``studies/paper_examples`` stay valid, and the cheapest of them
-still gives a physically sound answer (Shaw & Roy 2007 §6; see that folder's README.md)."""
+"""The paper-example configs of ``studies/paper_examples`` stay valid, the cheapest of them
+still give a physically sound answer (Shaw & Roy 2007 §6; see that folder's README.md) and the
+regression baselines below, and what the studies commit is stamped and within its budget."""
 
 from __future__ import annotations
 
@@ -24,11 +25,26 @@ def test_paper_example_config_checks(name, capsys):
     assert "valid" in capsys.readouterr().out
 
 
+#: Regression baselines: values this code gives for the committed configs, not independent
+#: references (the paper gives neither example 1's displacement nor example 3's load).  Measured
+#: on commit 0418f1c with each config as committed (ERKM degree 3, recipe shaw-roy-2007, its own
+#: spacing, 5 steps, tolerance 1e-6).  Solved again to tolerance 1e-9 they change by 3e-14
+#: (relative), so the solver's convergence leaves them determined to round-off; BASELINE_RTOL
+#: leaves room for another path to the same discrete equilibrium, while a change of the
+#: discretisation or of the equilibrium (the spacing moves them by 10-15 %) fails it.  A change
+#: that moves them on purpose updates them here, with its commit.
+BASELINE_RTOL = 1e-6
+#: triangle_apex_load.toml (h = 50 mm, 225 nodes): mid-height u_y, mm
+EX1_MID_HEIGHT_UY = 0.6843539012
+#: square_corner_loads.toml (h = 25 mm, 437 nodes, P = 100 N): centre u_x, mm
+EX3_CENTRE_UX = 2.3074223321
+
+
 def test_triangle_apex_load_coarse_run():
     """Example 1 at its coarse spacing (~5 s): the base carries exactly the apex load
-    P = 2 N/mm x 50 mm = 100 N, the membrane is mostly wrinkled (rays fanning from the apex), the
-    field is symmetric, and the mid-height displacement is within 25 % of the P2 finite-element
-    value on a fine mesh (0.821 mm, studies/paper_examples/README.md; the coarse ERKM gives 0.68)."""
+    P = 2 N/mm x 50 mm = 100 N (statics, independent of the discretisation), the membrane is
+    mostly wrinkled (rays fanning from the apex), the field is symmetric, and the mid-height
+    displacement is the regression baseline."""
     ds = tf.run(EXAMPLES / "triangle_apex_load.toml")
     last = ds.isel(step=-1)
     assert np.all(ds.cutbacks.values == 0)
@@ -41,7 +57,7 @@ def test_triangle_apex_load_coarse_run():
          for p in ("apex", "mid_height", "quarter_height")}
     assert u["apex"][1] > u["mid_height"][1] > u["quarter_height"][1] > 0
     assert all(abs(v[0]) < 0.01 * v[1] for v in u.values())
-    assert abs(u["mid_height"][1] / 0.821 - 1) < 0.25
+    assert u["mid_height"][1] == pytest.approx(EX1_MID_HEIGHT_UY, rel=BASELINE_RTOL)
 
 
 # -- the study of studies/README.md: sweep files and a coarse run of its pipeline ---------------
@@ -105,17 +121,16 @@ def test_hub_torsion_study_coarse(tmp_path):
 
 
 def test_square_corner_loads_coarse_run():
-    """Example 3 at its coarse spacing: the held corners carry the two diagonal loads, the
-    field is symmetric about the horizontal mid-line, and the centre displacement is within
-    the coarse ERKM's discretisation error of the converged P2 value (2.104 mm, Richardson
-    extrapolation of h = 25, 16.7, 11.1; measured here +9.6 %)."""
+    """Example 3 at its coarse spacing: the held corners carry the two diagonal loads
+    (statics), the field is symmetric about the horizontal mid-line, and the centre
+    displacement is the regression baseline."""
     ds = tf.run(EXAMPLES / "square_corner_loads.toml")
     last = ds.isel(step=-1)
     total = last.reaction.sum("constraint").values
     np.testing.assert_allclose(total, [-2 * 100.0 / np.sqrt(2), 0.0], atol=1e-6)
     ux, uy = last.probe_displacement.sel(probe="centre").values
     assert abs(uy) < 1e-2 * ux
-    assert abs(ux / 2.104 - 1) < 0.12
+    assert ux == pytest.approx(EX3_CENTRE_UX, rel=BASELINE_RTOL)
     top, bottom = (last.probe_displacement.sel(probe=p).values
                    for p in ("corner_top_right", "corner_bottom_right"))
     np.testing.assert_allclose([top[0], top[1]], [bottom[0], -bottom[1]], rtol=1e-2)
@@ -139,11 +154,19 @@ def test_triangle_apex_displacement_coarse_run():
     assert abs(apex[0] - 2.0) < 0.1        # prescribed weakly on the patch edge below it
 
 
+#: Table 2's square at 50 mm (121 nodes), centre u_x in mm, by (basis, support in a_min):
+#: regression baselines of commit 0418f1c (square_corner_loads.toml, the paper's recipe, 2
+#: load steps); with 5 steps they agree to 5e-9, and they are the 5-step study's Table 2
+#: (studies/README.md, 2.726, 2.127, 2.084, 2.174 mm, run on b743239)
+TABLE2_CENTRE_UX = {("erkm", 1.0): 2.7257602604, ("erkm", 2.0): 2.1270982170,
+                    ("mls", 1.0): 2.0837793504, ("mls", 2.0): 2.1743790403}
+
+
 def test_support_sensitivity_study_coarse(tmp_path):
     """Table 2's sweep, two supports and two bases at the study's spacing (50 mm) with two load
-    steps: every case converges, MLS moves little with the support, and ERKM at 2 a_min is
-    within 3 % of the converged P2 centre displacement (2.104 mm; measured +1.1 %) while at
-    1 a_min it overestimates it (2.73 mm): the study's headline numbers."""
+    steps: every case converges, and each centre displacement is its regression baseline (the
+    paper's load is unknown, so there is no independent value to compare with; ERKM's 22 %
+    drop from 1 to 2 a_min against MLS's 4 % rise is the study's finding, not the paper's)."""
     from tensionfield.sweeps import load_sweep, run_sweep
 
     sweep_file = tmp_path / "table2.toml"
@@ -154,8 +177,80 @@ def test_support_sensitivity_study_coarse(tmp_path):
     ds = run_sweep(load_sweep(sweep_file), tmp_path / "table2.nc", workers=2)
     assert (ds.status == 0).all()
     ux = ds.probe_displacement.sel(probe="centre", component="x")
-    mls = ux.sel(approximant_type="mls").values
-    assert abs(mls[1] / mls[0] - 1) < 0.1
-    erkm = ux.sel(approximant_type="erkm").values
-    assert abs(erkm[1] / 2.104 - 1) < 0.03
-    assert erkm[0] > 1.2 * 2.104
+    for (basis, support), expected in TABLE2_CENTRE_UX.items():
+        value = float(ux.sel(approximant_type=basis, approximant_support=support))
+        assert value == pytest.approx(expected, rel=BASELINE_RTOL), (basis, support)
+
+
+# -- what the studies commit: stamped records, figures the READMEs show -------------------------
+
+STUDIES = EXAMPLES.parent
+
+
+def _provenance_module():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("provenance", STUDIES / "provenance.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_a_record_stamp_names_the_commit_machine_and_versions():
+    """The stamp of the code imported: this checkout's commit (as git says it), the cores and
+    memory of this machine, and the versions imported."""
+    import os
+    import platform
+    import subprocess
+
+    import numpy
+    import scipy
+
+    stamp = _provenance_module().provenance()
+    code = Path(tf.__file__).resolve().parent
+    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=code, capture_output=True,
+                          text=True)
+    if head.returncode == 0:
+        assert stamp["commit"] == head.stdout.strip()
+        assert stamp["working_tree"] in ("clean", "modified")
+    else:
+        assert stamp["commit"] == "unknown"
+    assert stamp["source"] == str(code)
+    assert stamp["machine"]["cores"] == os.cpu_count()
+    assert stamp["machine"]["memory_bytes"] > 2**26
+    assert stamp["versions"] == {"python": platform.python_version(),
+                                 "numpy": numpy.__version__, "scipy": scipy.__version__,
+                                 "tensionfield": tf.__version__}
+    assert stamp["date"].endswith("+00:00")
+
+
+def test_a_stamp_outside_a_checkout_says_unknown(tmp_path):
+    """A tree that is no git checkout (a ``git archive`` copy run with ``--source``)."""
+    import subprocess
+
+    inside = subprocess.run(["git", "rev-parse", "--git-dir"], cwd=tmp_path,
+                            capture_output=True)
+    if inside.returncode == 0:
+        pytest.skip("the temporary folder lies inside a git checkout")
+    stamp = _provenance_module().provenance(tmp_path)
+    assert (stamp["commit"], stamp["working_tree"]) == ("unknown", "unknown")
+    assert stamp["source"] == str(tmp_path.resolve())
+
+
+def _readme_images():
+    import re
+
+    for readme in sorted(STUDIES.rglob("README.md")):
+        for target in re.findall(r"!\[[^\]]*\]\(([^)\s]+)\)", readme.read_text()):
+            yield readme, (readme.parent / target).resolve()
+
+
+def test_every_study_readme_image_exists_and_the_shown_figures_fit_2_mb():
+    """Every image a study README shows is there, and together they stay under 2 MB (the
+    other figures are redrawn by the scripts and kept out of git)."""
+    shown = list(_readme_images())
+    assert shown
+    missing = [f"{readme.relative_to(STUDIES)}: {path}" for readme, path in shown
+               if not path.is_file()]
+    assert not missing
+    assert sum(path.stat().st_size for path in {p for _, p in shown}) <= 2_000_000

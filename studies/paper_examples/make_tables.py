@@ -1,7 +1,11 @@
-"""Print the markdown tables of README.md from the summaries in results/*.json.
+"""Print markdown tables from the summaries in results/*.json.
 
-    python studies/paper_examples/make_tables.py            # the main table
-    python studies/paper_examples/make_tables.py defaults   # the runs at the defaults
+    python studies/paper_examples/make_tables.py defaults   # the runs at the defaults (README.md)
+    python studies/paper_examples/make_tables.py            # run_all.sh's single runs
+
+The single runs' summaries are not committed (their tables are in docs/decisions.md,
+2026-12-12): run ``run_all.sh`` first, or take the last committed ones from the history
+(``git checkout 0418f1c -- studies/paper_examples/results``).
 """
 
 from __future__ import annotations
