@@ -254,3 +254,26 @@ def test_every_study_readme_image_exists_and_the_shown_figures_fit_2_mb():
                if not path.is_file()]
     assert not missing
     assert sum(path.stat().st_size for path in {p for _, p in shown}) <= 2_000_000
+
+
+@pytest.mark.parametrize("path, ignored", [
+    ("paper_examples/figures/ex2_state_compare.png", True),      # redrawn by reproduce.py
+    ("paper_examples/figures/table2_support.png", False),        # shown by studies/README.md
+    ("paper_examples/results/s_ex3_P15.json", True),             # run_all.sh's single runs
+    ("paper_examples/results/study.json", False),
+    ("robustness/results/quick/01_square_corner_up__P1__roddeman.json", True),
+    ("robustness/results/full-tagged/01_square_corner_up__P1__roddeman.json", True),
+    ("robustness/results/full/01_square_corner_up__P1__roddeman.json", False),
+    ("orthotropic/results/film.nc", True),
+    ("orthotropic/results/study.json", False),
+    ("benchmarks/results/linear_solvers.png", True),
+])
+def test_regenerated_records_and_figures_stay_out_of_git(path, ignored):
+    """Only the committed baseline and the figures the READMEs show escape .gitignore."""
+    import subprocess
+
+    done = subprocess.run(["git", "check-ignore", "-q", str(STUDIES / path)], cwd=STUDIES,
+                          capture_output=True)
+    if done.returncode == 128:
+        pytest.skip("not a git checkout")
+    assert (done.returncode == 0) == ignored
