@@ -220,3 +220,40 @@ def test_the_reference_minimiser_names_the_cases_it_cannot_reduce(prefix, basis,
     problem = build_problem(load_config(RUNNER_MODULE.case_config(path, basis, "slack-extended",
                                                                   True), base_dir=path.parent))
     assert reason in script.skip_reason(problem)
+
+
+def test_a_case_record_is_stamped_with_its_provenance(tmp_path):
+    """The record the runner writes for a case (in the case's own process) names the commit
+    of the code that ran, the date, the machine and the versions (studies/provenance.py)."""
+    import json
+    import os
+    import subprocess
+
+    import tensionfield
+
+    out = tmp_path / "case.json"
+    subprocess.run([sys.executable, str(RUNNER), "--case", problem_path("05").stem, "P1",
+                    "slack-extended", "--json", str(out), "--quick"], check=True, timeout=300)
+    record = json.loads(out.read_text())
+    assert record["status"] == "converged"
+    stamp = record["provenance"]
+    assert stamp["source"] == str(Path(tensionfield.__file__).resolve().parent)
+    assert stamp["commit"] == RUNNER_MODULE.provenance()["commit"]
+    assert stamp["machine"]["cores"] == os.cpu_count()
+    assert set(stamp["versions"]) == {"python", "numpy", "scipy", "tensionfield"}
+
+
+def test_the_table_says_which_code_made_its_records():
+    """The corpus table's summary counts the records per stamped commit (a modified tree said
+    so) and those without a stamp."""
+    def stamp(commit, tree="clean", date="2026-12-24T10:00:00+00:00"):
+        return {"commit": commit, "working_tree": tree, "date": date,
+                "machine": {"cores": 2, "memory_bytes": 24 * 2**30}}
+
+    records = [{"provenance": stamp("a" * 40)}, {"provenance": stamp("a" * 40, date="2026-12-26")},
+               {"provenance": stamp("b" * 40, "modified")}, {}]
+    note = RUNNER_MODULE.provenance_note(records)
+    assert f"commit {'a' * 12}: 2 records, 2026-12-24 to 2026-12-26, 2 cores, 24 GiB" in note
+    assert f"commit {'b' * 12} (modified): 1 record," in note
+    assert "1 record without a stamp" in note
+    assert RUNNER_MODULE.provenance_note([]) == ""

@@ -315,6 +315,32 @@ def stages(records: list[dict]) -> str:
     return text
 
 
+def provenance_note(records: list[dict]) -> str:
+    """Which code made the records: each commit with its count, date range and machine (the
+    records' ``provenance`` stamps), and how many records predate the stamp."""
+    by_commit: dict[str, list[dict]] = {}
+    for r in records:
+        stamp = r.get("provenance")
+        if stamp:
+            key = stamp["commit"][:12] + ("" if stamp["working_tree"] == "clean"
+                                          else f" ({stamp['working_tree']})")
+            by_commit.setdefault(key, []).append(stamp)
+    parts = []
+    for commit, stamps in sorted(by_commit.items(), key=lambda item: -len(item[1])):
+        dates = sorted(s["date"][:10] for s in stamps)
+        machines = sorted({(s["machine"]["cores"], round((s["machine"]["memory_bytes"] or 0)
+                                                         / 2**30)) for s in stamps})
+        when = dates[0] if dates[0] == dates[-1] else f"{dates[0]} to {dates[-1]}"
+        where = ", ".join(f"{cores} cores, {gib} GiB" for cores, gib in machines)
+        plural = "s" if len(stamps) != 1 else ""
+        parts.append(f"commit {commit}: {len(stamps)} record{plural}, {when}, {where}")
+    unstamped = len(records) - sum(map(len, by_commit.values()))
+    if unstamped:
+        parts.append(f"{unstamped} record{'s' if unstamped != 1 else ''} without a stamp "
+                     f"(made before it: the README says by which code)")
+    return "  Provenance: " + "; ".join(parts) + "." if parts else ""
+
+
 def summary(records: list[dict], wall: float | None) -> str:
     n = len(records)
     ok = [r for r in records if r["status"] == "converged"]
@@ -381,6 +407,7 @@ def summary(records: list[dict], wall: float | None) -> str:
                      f"{statistics.median(spent):g} and at most {max(spent)} solves each, "
                      f"before their regularised runs began.")
     text += stages(ok)
+    text += provenance_note(records)
     total = sum(r["wall"] for r in records if r.get("wall") == r.get("wall"))
     text += f"  Sum of the case wall times: {total / 60:.1f} min"
     text += "." if wall is None else f"; elapsed ({WORKERS_NOTE}): {wall / 60:.1f} min summed over the logged runs."
