@@ -41,8 +41,9 @@ def _git(directory: Path, *args: str) -> str | None:
 
 def git_commit(directory: Path) -> tuple[str, str]:
     """The commit checked out at ``directory`` and whether the checkout's code (``core/`` and
-    ``plugins/``) differs from it (``"clean"``, ``"modified"``), or ``("unknown", "unknown")`` outside a git checkout (a
-    ``git archive`` copy run with ``run_corpus.py --source``, an installed wheel)."""
+    ``plugins/``) differs from it (``"clean"``, ``"modified"``), or ``("unknown", "unknown")``
+    outside a git checkout (a ``git archive`` copy run with ``run_corpus.py --source``, an
+    installed wheel)."""
     commit = _git(directory, "rev-parse", "HEAD")
     if not commit:
         return "unknown", "unknown"
