@@ -10,9 +10,10 @@ depends on its path, down to round-off.
 
 To second order those directions are the null space of the consistent tangent on the
 admissible variations (those the constraints allow): ``K v = 0``, ``G v = 0``.  Two
-equilibria of the corpus solved twice differ by a vector that lies in it to round-off (its
+equilibria of one problem solved twice differ by a vector that lies in it to round-off (its
 share outside the modes of ``K v = κ K0 v`` with ``κ < 1e-10`` is below 1e-4, with a gap of
-six decades to the next modes: 03 with P2 at quick spacing, 100 of 324 modes null).
+six decades to the next modes: a swinging sheet with P2, 100 of 324 modes null;
+``studies/robustness/non_unique.py``).
 
 The null space is found without an eigensolver: the filter ``x ← μ (K + μ K0)⁻¹ K0 x`` (the
 constrained solve) keeps a null mode as it is and multiplies a mode of stiffness ``κ`` (relative

@@ -38,20 +38,15 @@ LINEAR_TOLERANCE = 1e-10
 #: the GMRES reuse of an earlier LU gets ``fill / (REUSE_FILL_RATIO n)`` LU solves (4 to 40)
 #: before the tangent is factorised afresh: about half a factorisation's worth, estimated from
 #: the factor's fill per unknown (a factorisation costs ~fill²/n, a solve ~fill) and not timed,
-#: so a run repeats exactly whatever the machine's load.  Timed (half the measured factorisation
-#: over solve time), two runs of corpus problem 12 with FEM P1 and Roddeman in one process went
-#: different ways: one exact, one regularised.  16 matches the timed budgets of the corpus
-#: (4-12 at the quick spacing: fill/n 36-127 there)
+#: so that a run repeats exactly whatever the machine's load (timed budgets made two runs of one
+#: case in one process go different ways; docs/decisions.md, "Where the solves go; the first
+#: increment does not halve the next; an untimed GMRES reuse budget")
 REUSE_FILL_RATIO = 16.0
 #: a reuse is abandoned after REUSE_ABORT_AFTER inner GMRES iterations (or more) where the last
 #: iteration's rate, kept for the rest of its budget, would end above REUSE_ABORT_MARGIN times
-#: the target.  Logged at the corpus' full spacing with every residual history (03 with P2 and
-#: Roddeman, 02 with MLS and Roddeman; 11 with ERKM at the quick spacing): of 3 120 reuses 737
-#: converged, and the failed ones had spent 31 700 LU solves, about a factorisation's worth
-#: each; the rule saves 24 000 of those (76 %), and abandons 22 reuses that would have converged
-#: (all in 02 with MLS, which needed 8-19 of their 19 solves: near a factorisation's worth
-#: themselves), which are then factorised (studies/robustness/README.md, "Dense LU, and
-#: reuses abandoned early")
+#: the target: the factorisation is then due anyway, and the reuses that fail had each spent
+#: about a factorisation's worth of LU solves (docs/decisions.md, "Dense LU for small full
+#: systems; GMRES reuses abandoned early")
 REUSE_ABORT_AFTER, REUSE_ABORT_MARGIN = 2, 1e4
 
 

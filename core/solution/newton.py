@@ -132,7 +132,7 @@ def _energy_ratio(change: float, predicted: float, noise: float) -> float:
     that round-off.  A huge step along a soft direction can raise the potential by orders of
     magnitude, and the round-off of the potential it reached then exceeds the prediction;
     read as 1, that lowered the gain to its floor and the iterations stalled at line-search
-    steps of 1e-5 (corpus 03 with MLS, quick spacing).
+    steps of 1e-5 (docs/decisions.md, "A poor step read as a good one").
 
     >>> _energy_ratio(-0.9, 1.0, 1e-12)
     0.9
@@ -252,12 +252,8 @@ def _increment(eq: Equilibrium, d, lam, s, solver, history, energies):
     # an attempt starts with a gain no larger than the configured one: a gain grown by the
     # attempt before (one that failed, stalled at GAIN_MAX) says nothing about this one, which
     # starts from another state or with another energy, and coming down from GAIN_MAX by
-    # GAIN_DOWN per good correction took 13 solves of tiny steps (corpus 01 with ERKM at full
-    # spacing, the continuation after the failed exact attempt).  Measured against the carried
-    # gain (studies/robustness/compare_variants.py, START_GAIN_RATIO 1 against 1e20, one
-    # process): corpus 01, 02, 03, 11, 12 with P1 at full spacing 3 459 against 4 055 solves;
-    # the 60 slack-extended quick cases 194 against 240 s, 47 exact either way (03 with P2 and
-    # 12 with P1 become exact, 12 with MLS and RKPM regularised: that answer is not unique)
+    # GAIN_DOWN per good correction costs a dozen solves of tiny steps (docs/decisions.md,
+    # "Compiled tangent assembly and the gain cap")
     eq.gain = min(eq.gain, START_GAIN_RATIO * float(solver["damping"]))
     ev = eq.evaluate(d, lam, s)
     start_potential = ev.potential
@@ -351,15 +347,9 @@ CONTINUATION_START, CONTINUATION_RATIO, CONTINUATION_LEVELS = 0.5, 0.1, 4
 
 #: the tolerance (relative residual and energy) of a continuation level before the last: such
 #: a level only starts the next one, and only the last (the configured energy, solved to
-#: ``[solver] tolerance``) is the answer; 0 would keep ``[solver] tolerance`` for every level.
-#: Measured (studies/robustness/README.md, "Looser intermediate continuation levels"), 1e-4
-#: against 0: on the 120 quick corpus cases in one process 98 exact answers against 92, 11 670
-#: solves against 12 195, 1 892 of them in attempts not kept against 3 777, 333 s against
-#: 373 s, but 105 steps above 25 solves against 77 (cases now solved exactly, whose exact
-#: steps count, where the regularised run's steps counted before); on the 120 full-spacing
-#: cases the same 114 converge (55 exact), with 11 117 solves against 13 278 and 74 steps
-#: above 25 against 93.  A trace of 02 with P2 at full spacing showed why: a first level
-#: stopped at a relative residual of 2.8e-8 by the iteration limit failed the whole chain
+#: ``[solver] tolerance``) is the answer; a first level held to the full tolerance can exhaust
+#: its iterations short of it and fail the whole chain (docs/decisions.md, "Looser
+#: intermediate continuation levels")
 LEVEL_TOLERANCE = 1e-4
 
 
@@ -504,56 +494,41 @@ def _fall_back(eq: Equilibrium, d, lam, s, solver, history, energies, failure,
 
 
 #: an increment converged in at most this many linear solves lets the next grow by GROWTH; one
-#: needing at least HARD_SOLVES makes it shrink by SHRINK (a failed one is cut in half).  Hard
-#: is 25, not less: the state pattern of a tension field makes even a tiny first increment cost
-#: 15-30 solves (the relaxed energy is homogeneous of degree 2 in small strain: a smaller load
-#: is the same problem scaled), and shrinking on those only multiplied the increments (01 of the
-#: robustness corpus: 51 increments per step at 12).  The run's first increment (from the
-#: stress-free state, where the state pattern emerges from nothing, and the continuation often
-#: runs) never shrinks the next: its cost says nothing of the load path's, and halving after it
-#: made every later step two or three increments of 15-25 solves each (quick corpus, the 28
-#: slack-extended cases of problems 01-03, 06, 10-12 with P1, P2, MLS, ERKM, run with the
-#: exemption and without it: 3 907 -> 3 231 solves, steps above 25 solves 36 -> 26, the same
-#: 17 cases exact; 02 with P1 396 -> 238; the whole grid: studies/robustness/README.md).
-#: Easy is 8 (the median the robustness issue aims at), not 4: with 4 an increment of 5-8
-#: solves, the usual cost of the exact relaxed energy, neither grew nor shrank the next, so a
-#: size halved once stayed small (01 with P1 at full spacing: its last step in some 80
-#: increments of 5-40 solves, 792 in all).  Measured with compare_variants.py in one process,
-#: 4 against 8: the 24 P1 cases at full spacing 4 143 -> 4 014 solves, largest step 792 -> 493
-#: (01 with P1 and slack-extended 1 412 -> 857 solves in all, 11 with P1 and Roddeman exact
-#: instead of regularised, 535 solves; its exact steps raise the steps above 25, 25 -> 29);
-#: the 120 quick cases 11 670 -> 11 160 solves, steps above 25 105 -> 92, the same 118
-#: converged and 98 exact
+#: needing at least HARD_SOLVES makes it shrink by SHRINK (a failed one is cut in half).  The
+#: relaxed energy is homogeneous of degree 2 in small strain (a smaller load is the same
+#: problem scaled), so the state pattern of a tension field makes even a small increment cost
+#: 15-30 solves: shrinking on those only multiplies the increments, and the run's first
+#: increment (from the stress-free state, where the pattern emerges from nothing) says nothing
+#: of the load path's and never shrinks the next; an increment of 5-8 solves, the usual cost of
+#: the exact relaxed energy, lets the next grow (docs/decisions.md, "Where the solves go; the
+#: first increment does not halve the next; an untimed GMRES reuse budget" and "Increments of
+#: 5-8 solves grow the next")
 EASY_SOLVES, HARD_SOLVES = 8, 25
 #: the attempts of a step (counted by the cut-backs before them) that may use the continuation,
 #: and those that may use the fallback, besides the last.  The continuation from the first: an
-#: increment the exact energy fails at one size it usually fails at half that size too (the
-#: first increment from the stress-free state above all, where the state pattern emerges from
-#: nothing), and the plain attempt at half size cost 50 solves for nothing (robustness corpus,
-#: quick spacing: the largest step 437 -> 204 solves on the 12 hardest cases, 24 % fewer in all;
-#: on the whole quick grid the largest 437 -> 381, 95 of 118 exact instead of 86, half the
-#: wall time).  The fallback (dynamic relaxation,
-#: up to [solver] fallback_iterations time steps) only from the second: a large increment may
-#: only need cutting, which is cheaper
+#: increment the exact energy fails at one size it usually fails at half that size too, so the
+#: plain attempt at half size is spent for nothing (docs/decisions.md, "The continuation at
+#: once").  The fallback (dynamic relaxation, up to [solver] fallback_iterations time steps)
+#: only from the second: a large increment may only need cutting, which is cheaper
 CONTINUATION_AT, FALLBACK_AT = (0, 1), (1,)
 GROWTH, SHRINK = 1.5, 0.5
 #: ``[wrinkling] residual_stiffness`` absent: the residual stiffness the run is solved again with
 #: when the exact relaxed energy fails an increment twice in a step (with the continuation).  The
-#: exact discrete problem can be nearly singular: with FEM P2 under a point load the proximal
-#: iterations on it converge like 1/k (a near-flat valley of the energy, wrinkled points folding
-#: over), and 1e-4 already needs hundreds of solves per step where 1e-3 needs 20-30 (robustness
-#: corpus, studies/robustness/README.md, where its effect on the answers is measured)
+#: exact discrete problem can be nearly singular (a near-flat valley of the energy, where
+#: proximal iterations converge like 1/k and wrinkled points fold over); 1e-4 already needs
+#: hundreds of solves per step where 1e-3 needs 20-30 (docs/decisions.md, "A regularisation by
+#: default where the exact energy fails"); its effect on an answer is estimated with every
+#: regularised run (:func:`tensionfield.solution.solver.regularisation_effect`)
 AUTO_RESIDUAL_STIFFNESS = 1e-3
-#: the dynamic-relaxation fallback's budget while a run may still be regularised: enough for
-#: the pure-slack corpus problem (12, FEM P1: 2 000 time steps and Newton converge exactly),
-#: short of the ~100 s the full 20 000 cost on the FEM P2 point loads the exact energy fails
+#: the dynamic-relaxation fallback's budget while a run may still be regularised: enough for a
+#: purely slack membrane to relax and Newton to finish it exactly, short of the full budget's
+#: cost where the exact energy fails anyway (docs/decisions.md, "A regularisation by default
+#: where the exact energy fails")
 EXACT_FALLBACK_ITERATIONS = 2_000
 #: linear solves a load step may spend on the exact energy while a run may still be
 #: regularised: past them the exact problem is taken to be nearly singular and the run is
-#: regularised (the pure-slack corpus problem 12 with FEM P1 spent 1 100 to 10 300 in one step,
-#: depending on the path, before the continuation came at an increment's first attempt; on
-#: b823cee every exact case of the quick corpus at most 195, and 12 with P1 is regularised
-#: after 1 448 and 1 720)
+#: regularised (the exact steps measured needed at most about 200; docs/decisions.md, "The
+#: secant predictor and a neo-Hookean last resort")
 EXACT_STEP_SOLVES = 1_000
 
 
@@ -833,12 +808,8 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
 #: failure would be the solve's (the last resort: the neo-Hookean share's run by default, or a
 #: run with the residual stiffness configured), one more increment from the last converged
 #: state to the step's end (:func:`_jump_to_step_end`) before giving up.  At a limit point of
-#: the load path a smaller increment is no easier, a longer one may land past it: corpus 02 with
-#: P2 and Roddeman at full spacing, whose neo-Hookean run stalled at λ 0.4089 (8 cut-backs down
-#: to increments of 4e-4, the fallback's relaxation reaching 1e-6 and Newton's polish then
-#: stalling), converges with it (571 s; 683 s beside a test run).  Tried in the taut share's
-#: runs as well it rescued none, and its failed attempts took 02 with ERKM, 03 with ERKM and 03
-#: with P2 (slack-extended) past the corpus's 600 s (studies/robustness/README.md, "One
+#: the load path a smaller increment is no easier, a longer one may land past it; tried in the
+#: earlier runs as well it rescued nothing there and cost time (docs/decisions.md, "One
 #: increment past a stall")
 JUMP_TO_STEP_END = 1
 
@@ -862,13 +833,10 @@ def _jump_to_step_end(eq, d, lam, s, target, solver, history, energies, attempts
 
 #: when a run's first increment fails from the unloaded state, try the whole load at once and
 #: reach the earlier load factors by unloading from it (:func:`_whole_load_first`).  For a load
-#: that must first swing the membrane round (corpus 02, 03) a cut-back makes the increment no
-#: easier.  Only in a run that will not be solved again (regularised, or with the residual
-#: stiffness configured): in the exact attempt of a run that may still be regularised it rescued
-#: no full-spacing corpus case and made 06 with ERKM 119 -> 160 s and 01 with ERKM 429 -> 473 s;
-#: in the regularised runs it converged 02 with P2 and slack-extended (which failed) and gave
-#: 03 with MLS the taut share in 50-65 s instead of the neo-Hookean one in 251-395 s
-#: (studies/robustness/README.md, "Why 02 is not helped by smaller steps")
+#: that must first swing the membrane round a cut-back makes the increment no easier.  Only in
+#: a run that will not be solved again (regularised, or with the residual stiffness
+#: configured): in the exact attempt of a run that may still be regularised it rescued nothing
+#: and cost time (docs/decisions.md, "The whole load first")
 WHOLE_LOAD_FIRST = 1
 
 
