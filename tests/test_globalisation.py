@@ -14,7 +14,7 @@ from tensionfield.errors import ConfigError
 from tensionfield.output.results import area_ratio, folded_points
 
 from tensionfield.solution import newton
-from tensionfield.problem.config import load_config
+from tensionfield.problem.config import STRATEGIES, load_config
 from tensionfield.solution.determinacy import determinacy
 from tensionfield.solution.newton import Equilibrium
 from tensionfield.solution.solver import build_problem, solve
@@ -23,6 +23,11 @@ from tensionfield_wrinkle_models.relaxed import (SLACK, TAUT, WRINKLED, neo_hook
 
 Y, NU, D0 = 100.0, 0.3, 1.0
 
+
+
+def without(*names):
+    """``[solver] strategies`` with ``names`` dropped (the canonical order kept)."""
+    return [name for name in STRATEGIES if name not in names]
 
 def random_strains(n=3000, scale=0.01, seed=0):
     rng = np.random.default_rng(seed)
@@ -513,7 +518,8 @@ def test_dynamic_relaxation_fallback_finishes_what_newton_could_not(monkeypatch)
 
     monkeypatch.setattr(newton, "_increment", failing_first)
     monkeypatch.setattr(dynamic_relaxation, "relax_increment", recording)
-    problem = sheet({"type": "fem"}, spacing=0.1, max_cutbacks=0, continuation=False,
+    problem = sheet({"type": "fem"}, spacing=0.1, max_cutbacks=0,
+                    strategies=without("continuation"),
                     residual_stiffness=0.0)
     step = solve(problem).steps[-1]
     assert step.residual_stiffness == 0.0 and step.note == ""
@@ -555,14 +561,16 @@ def test_where_the_exact_energy_fails_the_default_goes_on_regularised_and_says_s
 
     monkeypatch.setattr(dynamic_relaxation, "relax_increment", short_and_failing)
     monkeypatch.setattr(newton, "_increment", failing_first)
-    problem = sheet({"type": "fem"}, spacing=0.1, max_cutbacks=0, continuation=False)
+    problem = sheet({"type": "fem"}, spacing=0.1, max_cutbacks=0,
+                    strategies=without("continuation"))
     stream = io.StringIO()
     with StepProgress(problem.rule, enabled=True, stream=stream) as progress:
         step = solve(problem, progress).steps[-1]
     eps = newton.AUTO_RESIDUAL_STIFFNESS
     # the exact attempt tried the short fallback only; the regularised run needed none
     assert budgets == [newton.EXACT_FALLBACK_ITERATIONS]
-    assert calls == [0.0, eps]
+    # (then the estimate of the regularisation's effect: Newton with eps / 10)
+    assert calls == [0.0, eps, 0.1 * eps]
     assert "note: the exact relaxed energy" in stream.getvalue()    # said at once, on the terminal
     assert step.residual_stiffness == eps and step.residual_energy == "taut"
     assert "did not converge" in step.note and f"residual_stiffness = {eps:g}" in step.note
@@ -657,11 +665,13 @@ def test_where_the_taut_share_fails_too_the_neo_hookean_one_is_tried_and_said(mo
         return original(eq, d, lam, s, solver, history, energies)
 
     monkeypatch.setattr(newton, "_increment", only_neo_hookean)
-    options = dict(spacing=0.1, max_cutbacks=0, continuation=False, fallback="none")
+    options = dict(spacing=0.1, max_cutbacks=0,
+                   strategies=without("continuation", "dynamic-relaxation"))
     step = solve(sheet({"type": "fem"}, **options)).steps[-1]
     eps = newton.AUTO_RESIDUAL_STIFFNESS
     assert models[0] == (0.0, "taut") and (eps, "taut") in models
-    assert models[-1] == (eps, "neo-hookean")
+    # the last solve, after the answer, estimates the regularisation's effect with eps / 10
+    assert models[-2] == (eps, "neo-hookean") and models[-1] == (0.1 * eps, "neo-hookean")
     assert step.residual_stiffness == eps and step.residual_energy == "neo-hookean"
     assert "neo-Hookean residual energy" in step.note and "failed too" in step.note
     monkeypatch.setattr(newton, "_increment", original)
@@ -675,8 +685,8 @@ def test_an_explicit_zero_residual_stiffness_is_never_regularised():
     """``residual_stiffness = 0`` insists on the exact energy: a failure is reported as one."""
     from tensionfield.solution.newton import IncrementFailed
 
-    problem = sheet({"type": "fem"}, spacing=0.1, max_cutbacks=0, continuation=False,
-                    fallback="none", max_iterations=3, residual_stiffness=0.0)
+    problem = sheet({"type": "fem"}, spacing=0.1, max_cutbacks=0, strategies=without("continuation",
+                    "dynamic-relaxation"), max_iterations=3, residual_stiffness=0.0)
     with pytest.raises(IncrementFailed, match="no convergence within 3 iterations"):
         solve(problem)
     assert problem.model.residual_stiffness == 0.0
@@ -687,8 +697,8 @@ def test_no_fallback_and_no_continuation_means_the_plain_failure():
     message says what was tried."""
     from tensionfield.solution.newton import IncrementFailed
 
-    problem = sheet({"type": "fem"}, spacing=0.1, max_cutbacks=0, continuation=False,
-                    fallback="none", max_iterations=3, residual_stiffness=0.0)
+    problem = sheet({"type": "fem"}, spacing=0.1, max_cutbacks=0, strategies=without("continuation",
+                    "dynamic-relaxation"), max_iterations=3, residual_stiffness=0.0)
     with pytest.raises(IncrementFailed, match="no convergence within 3 iterations") as info:
         solve(problem)
     assert "dynamic relaxation" not in str(info.value)
@@ -738,13 +748,14 @@ def test_an_exact_step_past_its_solve_budget_is_regularised_and_says_so(monkeypa
 
     monkeypatch.setattr(newton, "_increment", fail_once)
     monkeypatch.setattr(newton, "EXACT_STEP_SOLVES", 0)
-    step = solve(sheet({"type": "fem"}, spacing=0.2, continuation=False)).steps[-1]
+    step = solve(sheet({"type": "fem"}, spacing=0.2, strategies=without("continuation"))).steps[-1]
     assert step.residual_stiffness == newton.AUTO_RESIDUAL_STIFFNESS
     assert "needed more than 0 Newton corrections in step 1" in step.note
     # with the budget as configured the exact energy finishes the same run
     monkeypatch.setattr(newton, "EXACT_STEP_SOLVES", 10_000)
     failed.clear()
-    assert solve(sheet({"type": "fem"}, spacing=0.2, continuation=False)).steps[-1] \
+    assert solve(sheet({"type": "fem"}, spacing=0.2,
+                       strategies=without("continuation"))).steps[-1] \
         .residual_stiffness == 0.0
 
 
@@ -855,7 +866,8 @@ def test_a_relaxation_whose_polish_fails_is_recorded_as_not_kept(monkeypatch):
         return original(eq, d, lam, s, solver, history, energies)
 
     monkeypatch.setattr(newton, "_increment", failing_thrice)
-    problem = sheet({"type": "fem"}, spacing=0.2, max_cutbacks=2, continuation=False,
+    problem = sheet({"type": "fem"}, spacing=0.2, max_cutbacks=2,
+                    strategies=without("continuation"),
                     residual_stiffness=0.0)
     step = solve(problem).steps[-1]
     assert step.load_factor == 1.0
@@ -885,7 +897,8 @@ def test_the_residual_energy_recorded_is_the_one_used():
 
 
 def test_whole_load_first_reaches_every_load_factor_by_unloading(monkeypatch):
-    """WHOLE_LOAD_FIRST: the first increment (1/4 of the load) made to fail from the unloaded
+    """The whole-load-first strategy: the first increment (1/4 of the load) made to fail from
+    the unloaded
     state, a run that will not be solved again (residual_stiffness = 0 configured) solves the
     whole load at once and the earlier load factors by unloading from it; each step equals the
     plain run's (a taut-and-wrinkled shear, unique answers) and says how it was reached."""
@@ -953,5 +966,4 @@ def failing_increments(monkeypatch, fail_at_calls):
         return original(eq, d, lam, s, solver, history, energies)
 
     monkeypatch.setattr(newton, "_increment", failing)
-    monkeypatch.setattr(newton, "WHOLE_LOAD_FIRST", 1)
     return calls

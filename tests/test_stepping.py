@@ -9,10 +9,15 @@ import pytest
 
 import tensionfield.solution.newton as newton
 from tensionfield.errors import ConfigError
-from tensionfield.problem.config import load_config
+from tensionfield.problem.config import STRATEGIES, load_config
 from tensionfield.solution.progress import StepProgress, step_line
 from tensionfield.solution.solver import build_problem, constraint_reactions, solve
 
+
+
+def without(*names):
+    """``[solver] strategies`` with ``names`` dropped (the canonical order kept)."""
+    return [name for name in STRATEGIES if name not in names]
 
 def plate(steps=1, **solver):
     """A sheared plate; the exact energy insisted on (residual_stiffness = 0): the synthetic
@@ -127,7 +132,7 @@ def test_adapted_increment_carries_to_the_next_step(monkeypatch):
     assert solution.steps[0].cutbacks == 1
     # the second step starts from the carried size (0.5625 > its span): one increment
     assert second.increments == (1.0,) and second.cutbacks == 0
-    # after the first increment failed the whole load is tried (WHOLE_LOAD_FIRST: 1.0 from
+    # after the first increment failed the whole load is tried (the whole-load-first strategy: 1.0 from
     # the unloaded state, failing too), then the cut-back
     assert tried[:4] == [0.5, 1.0, 0.25, 0.25]
 
@@ -343,7 +348,7 @@ def limit_point(monkeypatch, step_end_fails=False):
 
 def test_where_the_cut_backs_are_exhausted_one_increment_to_the_step_end_is_tried(monkeypatch):
     """Past 0.25 every increment fails however small, the one to the step's end converges:
-    the step is reached by that jump (JUMP_TO_STEP_END), its note says so, and the answer is
+    the step is reached by that jump (the jump-to-step-end strategy), its note says so, and the answer is
     the plain run's (the sheared plate has one equilibrium)."""
     config = load_config(plate(steps=1, max_cutbacks=3))
     plain = solve(build_problem(config)).steps[-1]
@@ -391,7 +396,7 @@ def test_each_increment_counts_its_solves_failed_tries_included(monkeypatch):
     attempts between, in order); the counts add up to the step's solves."""
     synthetic_increments(monkeypatch, lambda s, reached: s - reached > 0.3 + 1e-12,
                          "increment too long", spent=3)
-    solution = solve(build_problem(load_config(plate(steps=2, continuation=False))))
+    solution = solve(build_problem(load_config(plate(steps=2, strategies=without("continuation")))))
     failed = 0
     for step in solution.steps:
         groups, spent = [], 0

@@ -82,7 +82,8 @@ def test_relaxed_stress_is_the_energy_derivative():
         for L in range(2):
             dF = np.zeros((2, 2))
             dF[k, L] = h
-            fd = (model.energy_density(gradient_of(F + dF)) - model.energy_density(gradient_of(F - dF))) / (2 * h)
+            fd = (model.energy_density(gradient_of(F + dF))
+                  - model.energy_density(gradient_of(F - dF))) / (2 * h)
             np.testing.assert_allclose(fd, P[:, k, L], atol=1e-7 * Y)
 
 
@@ -95,7 +96,8 @@ def test_objectivity():
     model = SlackExtended(Y, NU, D0)
     base, rotated = model.evaluate(gradient_of(F)), model.evaluate(gradient_of(R @ F))
     np.testing.assert_allclose(rotated.membrane_force, R @ base.membrane_force, atol=1e-12)
-    np.testing.assert_allclose(model.energy_density(gradient_of(R @ F)), model.energy_density(gradient_of(F)), atol=1e-14)
+    np.testing.assert_allclose(model.energy_density(gradient_of(R @ F)),
+                               model.energy_density(gradient_of(F)), atol=1e-14)
 
 
 @pytest.mark.parametrize("model_class", [SlackExtended, BetaContinuous, Roddeman, Unrelaxed])
@@ -223,7 +225,8 @@ def test_beta_continuous_equals_pipkin_where_not_slack():
     beta = BetaContinuous(Y, NU, D0, regularization=0.0)
     pipkin = SlackExtended(Y, NU, D0, regularization=0.0)
     state = pipkin.relaxed(gradient_of(F)).state
-    P_beta, P_pipkin = beta.evaluate(gradient_of(F)).membrane_force, pipkin.evaluate(gradient_of(F)).membrane_force
+    P_beta = beta.evaluate(gradient_of(F)).membrane_force
+    P_pipkin = pipkin.evaluate(gradient_of(F)).membrane_force
     keep = state != SLACK
     assert keep.sum() > 100 and (~keep).sum() > 20
     np.testing.assert_allclose(P_beta[keep], P_pipkin[keep], atol=1e-13 * Y)
@@ -236,7 +239,8 @@ def test_beta_continuous_equals_pipkin_where_not_slack():
 def test_roddeman_with_a_uniform_cell_is_the_pointwise_relaxed_law(F):
     """Where F is uniform over a cell (P1 elements) the cell's relaxation is the point's."""
     cells, weights = np.zeros(3, dtype=int), np.array([0.2, 0.5, 0.3])
-    rod = Roddeman(Y, NU, D0, regularization=0.0).evaluate(gradient_of(F[None].repeat(3, 0)), cells=cells,
+    rod = Roddeman(Y, NU, D0, regularization=0.0).evaluate(gradient_of(F[None].repeat(3, 0)),
+                                                           cells=cells,
                                                            weights=weights)
     ref = SlackExtended(Y, NU, D0, regularization=0.0).evaluate(gradient_of(F[None].repeat(3, 0)))
     np.testing.assert_allclose(rod.membrane_force, ref.membrane_force, atol=1e-13)
@@ -261,7 +265,8 @@ def test_roddeman_stress_is_the_gradient_of_the_cell_relaxed_energy():
         h = 1e-6
 
         def energy(G):
-            return np.sum(weights * model.energy_density(gradient_of(G), cells=cells, weights=weights))
+            return np.sum(weights * model.energy_density(gradient_of(G), cells=cells,
+                                                         weights=weights))
 
         fd = (energy(F + h * dF) - energy(F - h * dF)) / (2 * h)
         work = np.sum(weights * np.einsum("qiJ,qiJ->q", response.membrane_force, dF))

@@ -179,6 +179,28 @@ def _load_factors_check(value):
     return None
 
 
+#: the solver's strategies in their canonical order (``[solver] strategies``; README, Solver)
+STRATEGIES = ("newton", "continuation", "dynamic-relaxation", "whole-load-first",
+              "jump-to-step-end", "regularisation", "regularisation-neo-hookean")
+
+
+def _strategies_check(value):
+    if not all(isinstance(v, str) for v in value):
+        return "must be a list of strategy names"
+    unknown = [v for v in value if v not in STRATEGIES]
+    if unknown:
+        return f"names {unknown[0]!r}, which is none of {', '.join(STRATEGIES)}"
+    if not value or value[0] != "newton":
+        return "must begin with \"newton\" (every increment is first tried by Newton)"
+    if len(set(value)) != len(value) or \
+            [STRATEGIES.index(v) for v in value] != sorted(STRATEGIES.index(v) for v in value):
+        return (f"must list each strategy once, in the canonical order "
+                f"{', '.join(STRATEGIES)} (drop names to switch them off)")
+    if "regularisation-neo-hookean" in value and "regularisation" not in value:
+        return "lists regularisation-neo-hookean, which is tried after regularisation: add it"
+    return None
+
+
 SOLVER_SCHEMA = Schema((
     Param("type", str, "newton", "newton: Newton-Raphson with adaptive increments; "
           "dynamic-relaxation: explicit fictitious dynamics with kinetic damping (Barnes), no "
@@ -217,11 +239,6 @@ SOLVER_SCHEMA = Schema((
           "K + mu K0, mu = theta * min(r, 1) (r the relative residual, K0 the undeformed "
           "tangent), theta adapted by the energy ratio and carried between increments; "
           "mu vanishes with r, so the final convergence stays quadratic", minimum=0.0),
-    Param("fallback", str, "dynamic-relaxation", "when Newton and its continuation fail "
-          "an increment after its first cut-back or at its last attempt: dynamic-relaxation "
-          "relaxes it by kinetic damping (no tangent solve) and Newton finishes from there; "
-          "none: cut back at once (penalty conditions always)",
-          choices=("dynamic-relaxation", "none")),
     Param("fallback_iterations", int, 20_000, "time steps the dynamic-relaxation fallback "
           "may take per increment", minimum=1, maximum=100_000_000),
     Param("predictor", bool, True, "newton: from the second converged increment on, start "
@@ -229,9 +246,17 @@ SOLVER_SCHEMA = Schema((
           "(a secant predictor, at most twice the last increment), where that state is "
           "admissible and, under loads only, lowers the potential; if Newton fails from "
           "there, or after a cut-back, the increment starts from the last state"),
-    Param("continuation", bool, True, "when an increment fails with the exact relaxed "
-          "energy, solve it again through smoothed energies whose band (a strain) is driven "
-          "to zero, the last solve exact (wrinkle models only); then cut back"),
+    Param("strategies", list, list(STRATEGIES), "what an increment may try when Newton "
+          "fails, a subsequence of the canonical order: newton (Newton on the exact "
+          "energy, always first), continuation (solved again through smoothed energies driven "
+          "to the exact one), dynamic-relaxation (relaxed by kinetic damping, then Newton; not "
+          "with penalty conditions), whole-load-first (where the first increment fails from "
+          "the unloaded state: the whole load first, the earlier steps by unloading), "
+          "jump-to-step-end (one increment past a stall), regularisation (the run solved again "
+          "with residual_stiffness = 1e-3 of the taut law, where [wrinkling] "
+          "residual_stiffness is left out), regularisation-neo-hookean (then of the "
+          "neo-Hookean energy); drop a name to switch it off (README, Solver)",
+          check=_strategies_check),
     Param("linear_solver", str, "auto", "auto: dense LU (LAPACK) for a small system that is "
           "mostly non-zeros (wide mesh-free supports on a coarse node set), else sparse "
           "Cholesky (CHOLMOD, the optional extra tensionfield[cholmod]) for symmetric positive "

@@ -418,7 +418,7 @@ def _solve_increment(eq: Equilibrium, d, lam, s, solver, history, energies,
     if not rescue:
         raise failure
     scale = 0.0
-    if solver["continuation"] and hasattr(model, "configured_smoothing"):
+    if "continuation" in solver["strategies"] and hasattr(model, "configured_smoothing"):
         scale = max(_strain_scale(eq, failure.state[0]) if failure.state else 0.0,
                     _strain_scale(eq, d))
     if scale > 0.0:
@@ -463,7 +463,7 @@ def _fall_back(eq: Equilibrium, d, lam, s, solver, history, energies, failure,
     :data:`FALLBACK_TOLERANCE`, within ``iterations`` time steps, then finish with
     Newton from there (its tolerance, quadratic convergence near the solution).  Not for penalty
     conditions.  Re-raises ``failure`` (amended) when it does not converge."""
-    if solver["fallback"] != "dynamic-relaxation" or eq.method == "penalty":
+    if "dynamic-relaxation" not in solver["strategies"] or eq.method == "penalty":
         raise failure
     from .dynamic_relaxation import ConstraintProjection, relax_increment
 
@@ -660,7 +660,7 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
     """The load-step loop of :func:`solve_steps`: ``regularise``, raise :class:`_Regularise`
     where the exact energy fails; ``residual_stiffness``, the model's, recorded per step;
     ``note``, for the first step's record; ``last_resort``, the run's failure is the solve's
-    (no other energy is tried after it: :data:`JUMP_TO_STEP_END`)."""
+    (no other energy is tried after it: the step-end jump may run)."""
     d = np.zeros(eq.n)
     lam = np.zeros(eq.G.shape[0])
     s_done = 0.0
@@ -718,7 +718,8 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
             except SOLVE_FAILURES as exc:
                 cutbacks += 1
                 # (the run's first failure: once per run)
-                if WHOLE_LOAD_FIRST and not regularise and cutbacks == 1 and not steps \
+                if "whole-load-first" in solver["strategies"] and not regularise \
+                        and cutbacks == 1 and not steps \
                         and s_done == 0.0 and len(factors) > 1:
                     whole = _whole_load_first(problem, solver, factors, eq, progress,
                                               residual_stiffness, note, history, energies,
@@ -735,7 +736,8 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
                         f"load factor {s_try:.6g} (step {index + 1}, {spent} Newton corrections "
                         f"spent on it): {exc}", steps) from None
                 if cutbacks > solver["max_cutbacks"]:
-                    jumped = JUMP_TO_STEP_END and last_resort and s_done > 0.0
+                    jumped = ("jump-to-step-end" in solver["strategies"] and last_resort
+                              and s_done > 0.0)
                     jump = (_jump_to_step_end(eq, d, lam, s_done, target, solver, history,
                                               energies, attempts) if jumped else None)
                     if jump is not None:
@@ -807,11 +809,10 @@ def _steps(problem, solver, factors, eq, regularise, progress, residual_stiffnes
 #: where a step's cut-backs are exhausted part-way (from a load factor above 0) in the run whose
 #: failure would be the solve's (the last resort: the neo-Hookean share's run by default, or a
 #: run with the residual stiffness configured), one more increment from the last converged
-#: state to the step's end (:func:`_jump_to_step_end`) before giving up.  At a limit point of
-#: the load path a smaller increment is no easier, a longer one may land past it; tried in the
-#: earlier runs as well it rescued nothing there and cost time (docs/decisions.md, "One
-#: increment past a stall")
-JUMP_TO_STEP_END = 1
+#: state to the step's end (:func:`_jump_to_step_end`) before giving up (``[solver] strategies`` lists
+#: "jump-to-step-end").  At a limit point of the load path a smaller increment is no easier, a
+#: longer one may land past it; tried in the earlier runs as well it rescued nothing there and
+#: cost time (docs/decisions.md, "One increment past a stall")
 
 
 def _headline(failure: Exception) -> str:
@@ -835,9 +836,9 @@ def _jump_to_step_end(eq, d, lam, s, target, solver, history, energies, attempts
 #: reach the earlier load factors by unloading from it (:func:`_whole_load_first`).  For a load
 #: that must first swing the membrane round a cut-back makes the increment no easier.  Only in
 #: a run that will not be solved again (regularised, or with the residual stiffness
-#: configured): in the exact attempt of a run that may still be regularised it rescued nothing
-#: and cost time (docs/decisions.md, "The whole load first")
-WHOLE_LOAD_FIRST = 1
+#: configured; ``[solver] strategies`` lists "whole-load-first"): in the exact attempt of a run
+#: that may still be regularised it rescued nothing and cost time (docs/decisions.md, "The
+#: whole load first")
 
 
 def _whole_load_first(problem, solver, factors, eq, progress, residual_stiffness, note,

@@ -204,7 +204,8 @@ def regularised_models(config: Config) -> tuple:
     the first is not (tried where the first run fails too); None for each that is not built (a
     model that refuses an option: None)."""
     wrinkling = config["wrinkling"]
-    if wrinkling.get("residual_stiffness", 0.0) is not None or wrinkling["type"] in (None, "none"):
+    if wrinkling.get("residual_stiffness", 0.0) is not None or wrinkling["type"] in (None, "none") \
+            or "regularisation" not in config["solver"]["strategies"]:
         return None, None
 
     def build(energy):
@@ -219,7 +220,8 @@ def regularised_models(config: Config) -> tuple:
     first = wrinkling.get("residual_energy", "taut")
     regularised = build(first)
     fold_free = build("neo-hookean") if regularised is not None and first == "taut" \
-        and config["analysis"]["kinematics"] == "finite" else None
+        and config["analysis"]["kinematics"] == "finite" \
+        and "regularisation-neo-hookean" in config["solver"]["strategies"] else None
     return regularised, fold_free
 
 

@@ -261,8 +261,10 @@ def check_cell_tangent_by_finite_differences(model, F, cells, weights, step: flo
             for L in range(2):
                 dF = np.zeros_like(F)
                 dF[r, k, L] = step
-                plus = model.evaluate(gradient_of(F + dF), cells=cells, weights=weights).membrane_force
-                minus = model.evaluate(gradient_of(F - dF), cells=cells, weights=weights).membrane_force
+                plus = model.evaluate(gradient_of(F + dF), cells=cells,
+                                      weights=weights).membrane_force
+                minus = model.evaluate(gradient_of(F - dF), cells=cells,
+                                       weights=weights).membrane_force
                 fd[:, :, :, r, k, L] = (plus - minus) / (2 * step)
     err = np.abs(fd - full).max() / max(np.abs(full).max(), 1e-300)
     assert err < rtol, f"{model.name}: coupled tangent differs from finite differences by " \
