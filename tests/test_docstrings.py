@@ -1,5 +1,6 @@
 """The docstring examples of the package run and hold (``python -m doctest`` over every
-module of tensionfield and of the built-in plugins, imported by their package names)."""
+module of tensionfield and of the built-in plugins, the modules the tensionfield distribution
+registers in the entry-point group, imported by their package names)."""
 
 from __future__ import annotations
 
@@ -10,13 +11,13 @@ import pkgutil
 import pytest
 
 import tensionfield
-from tensionfield.plugin_framework.registry import BUILTIN_PLUGINS
+from tensionfield.plugin_framework.registry import entry_point_modules
 
 
 def _modules() -> list[str]:
     names = {module.name for module in pkgutil.walk_packages(tensionfield.__path__,
                                                               "tensionfield.")}
-    for plugin in BUILTIN_PLUGINS:
+    for plugin in entry_point_modules("tensionfield"):
         package = importlib.import_module(plugin)
         names.add(plugin)
         if hasattr(package, "__path__"):
@@ -33,7 +34,8 @@ def test_the_examples_are_found():
     """The finder sees the modules known to hold examples (so an empty list cannot pass)."""
     assert {"tensionfield.problem.config", "tensionfield.problem.schema",
             "tensionfield.problem.geometry",
-            "tensionfield.plugin_framework.registry"} <= set(MODULES)
+            "tensionfield.plugin_framework.registry", "tensionfield_fem",
+            "tensionfield_materials.isotropic"} <= set(MODULES)
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -269,7 +269,7 @@ def test_interpolation_error_converges_at_order_plus_one(order):
 
 
 def test_registered_with_order_schema():
-    registry = Registry(make_plugin_manager(builtins=("tensionfield_fem",), entry_points=False))
+    registry = Registry(make_plugin_manager(entry_points=False, extra=("tensionfield_fem",)))
     spec = registry.get("approximant", "fem")
     assert spec.schema.validate({}) == {"order": None, "degree": None}
     with pytest.raises(ConfigError, match="order"):

@@ -48,7 +48,7 @@ class DiffuseMls(MlsApproximant):
 
 # -- registration and configuration -----------------------------------------------------------
 def test_registered_with_schema_and_factory():
-    registry = Registry(make_plugin_manager(builtins=("tensionfield_mls",), entry_points=False))
+    registry = Registry(make_plugin_manager(entry_points=False, extra=("tensionfield_mls",)))
     spec = registry.get("approximant", "mls")
     approximant = spec.factory(domain("grid"), **spec.schema.validate({"degree": 2}))
     assert isinstance(approximant, MlsApproximant)

@@ -68,8 +68,24 @@ def test_entry_point_plugin_is_discovered_and_passes_the_contract(installed_toy_
 
 
 def test_without_entry_points_the_toy_is_absent(installed_toy_plugin):
-    registry = Registry(make_plugin_manager(entry_points=False))
-    assert "toy" not in registry.names("approximant")
+    """An isolated manager holds the plugins it is given and nothing of the entry points."""
+    registry = Registry(make_plugin_manager(entry_points=False, extra=("tensionfield_fem",)))
+    assert registry.names("approximant") == ["fem"]
+    assert registry.names("material") == []
+
+
+def test_the_builtins_register_through_the_entry_point_group():
+    """The built-ins are entry points of the tensionfield distribution, as a third party's are
+    of its own; the registry says so for each of them."""
+    from tensionfield.plugin_framework.registry import entry_point_modules, get_registry
+
+    modules = entry_point_modules("tensionfield")
+    assert {"tensionfield_erkm", "tensionfield_mls", "tensionfield_rkpm", "tensionfield_fem",
+            "tensionfield_materials", "tensionfield_wrinkle_models"} <= set(modules)
+    registry = get_registry()
+    for kind in KINDS:
+        for entry in registry.entries(kind):
+            assert entry.source.endswith("from tensionfield (entry point)"), (kind, entry)
 
 
 class _Duplicate:
@@ -82,7 +98,8 @@ class _Duplicate:
 
 def test_duplicate_names_are_an_error():
     with pytest.raises(PluginError, match="registered twice"):
-        Registry(make_plugin_manager(entry_points=False, extra=(_Duplicate(),)))
+        Registry(make_plugin_manager(entry_points=False,
+                                     extra=("tensionfield_fem", _Duplicate())))
 
 
 class _Misspelt:
@@ -114,7 +131,7 @@ def test_every_hook_is_documented():
 
 
 def test_every_component_has_a_description_and_schema():
-    registry = Registry(make_plugin_manager(entry_points=False))
+    registry = Registry(make_plugin_manager())
     for kind in KINDS:
         for entry in registry.entries(kind):
             assert entry.spec.description, entry.spec.name

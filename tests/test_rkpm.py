@@ -27,7 +27,7 @@ def random_points(size: float, n: int = 300, seed: int = 7) -> np.ndarray:
 
 # -- registration and configuration -----------------------------------------------------------
 def test_registered_with_schema_and_factory():
-    registry = Registry(make_plugin_manager(builtins=("tensionfield_rkpm",), entry_points=False))
+    registry = Registry(make_plugin_manager(entry_points=False, extra=("tensionfield_rkpm",)))
     spec = registry.get("approximant", "rkpm")
     params = spec.schema.validate({"degree": 2, "gradients": "implicit", "window": "quartic"})
     approximant = spec.factory(domain("grid"), **params)

@@ -1,10 +1,12 @@
 """The plugin manager and the typed records plugins return.
 
-Built-in plugins register from :data:`BUILTIN_PLUGINS`; third-party plugins through the entry-point
-group ``tensionfield``.  Duplicate component names and unknown hooks are errors.
+Every plugin registers through the entry-point group :data:`ENTRY_POINT_GROUP` (``tensionfield``):
+the built-ins, separate packages shipped in the ``tensionfield`` distribution, are declared in its
+``pyproject.toml`` exactly as a third-party distribution declares its own, and the core names none
+of them.  Duplicate component names and unknown hooks are errors.
 
 >>> reg = get_registry()
->>> "erkm" in reg.names("approximant")
+>>> "gauss" in reg.names("integrator")
 True
 """
 
@@ -24,16 +26,6 @@ from . import hookspecs
 hookimpl = pluggy.HookimplMarker("tensionfield")
 
 ENTRY_POINT_GROUP = "tensionfield"
-
-BUILTIN_PLUGINS: tuple[str, ...] = (
-    "tensionfield.plugin_framework.builtin",
-    "tensionfield_erkm",
-    "tensionfield_mls",
-    "tensionfield_rkpm",
-    "tensionfield_fem",
-    "tensionfield_wrinkle_models",
-    "tensionfield_materials",
-)
 
 KINDS = {
     "approximant": "tensionfield_approximants",
@@ -189,18 +181,30 @@ class Registry:
 def _source_of(manager: pluggy.PluginManager, plugin) -> str:
     for dist_plugin, dist in manager.list_plugin_distinfo():
         if dist_plugin is plugin:
-            return f"{dist.project_name} (entry point)"
+            module = getattr(plugin, "__name__", manager.get_name(plugin))
+            return f"{module} from {dist.project_name} (entry point)"
     return manager.get_name(plugin) or repr(plugin)
 
 
-def make_plugin_manager(builtins: tuple[str, ...] = BUILTIN_PLUGINS,
-                        entry_points: bool = True,
-                        extra: tuple = ()) -> pluggy.PluginManager:
-    """A manager with the built-ins, the entry-point plugins and ``extra`` plugin objects."""
+def entry_point_modules(distribution: str | None = None) -> list[str]:
+    """The modules registered in :data:`ENTRY_POINT_GROUP`, by every installed distribution or
+    by ``distribution`` only (``"tensionfield"``: the built-ins), sorted."""
+    from importlib.metadata import entry_points
+
+    return sorted(ep.value.split(":")[0] for ep in entry_points(group=ENTRY_POINT_GROUP)
+                  if distribution is None
+                  or (ep.dist is not None and ep.dist.name == distribution))
+
+
+def make_plugin_manager(entry_points: bool = True, extra: tuple = ()) -> pluggy.PluginManager:
+    """A manager with the plugins of the entry-point group and ``extra`` plugins.
+
+    ``extra`` holds plugin objects or module names (imported); with ``entry_points=False`` the
+    manager holds ``extra`` alone, an isolated registry for tests:
+    ``make_plugin_manager(entry_points=False, extra=("my_plugin",))``.
+    """
     manager = pluggy.PluginManager("tensionfield")
     manager.add_hookspecs(hookspecs)
-    for module_name in builtins:
-        manager.register(importlib.import_module(module_name), name=module_name)
     if entry_points:
         try:
             manager.load_setuptools_entrypoints(ENTRY_POINT_GROUP)
@@ -208,7 +212,10 @@ def make_plugin_manager(builtins: tuple[str, ...] = BUILTIN_PLUGINS,
             raise PluginError(f"a plugin of entry-point group {ENTRY_POINT_GROUP!r} failed to "
                               f"load: {exc}; fix or uninstall it") from exc
     for plugin in extra:
-        manager.register(plugin)
+        if isinstance(plugin, str):
+            manager.register(importlib.import_module(plugin), name=plugin)
+        else:
+            manager.register(plugin)
     try:
         manager.check_pending()
     except pluggy.PluginValidationError as exc:
@@ -218,5 +225,11 @@ def make_plugin_manager(builtins: tuple[str, ...] = BUILTIN_PLUGINS,
 
 @lru_cache(maxsize=1)
 def get_registry() -> Registry:
-    """The process-wide registry (built-ins plus installed entry points)."""
+    """The process-wide registry: every plugin of the entry-point group (the built-ins among
+    them).  Raises :class:`PluginError` when the ``tensionfield`` distribution's own entry points
+    are missing (the sources imported without installing them)."""
+    if not entry_point_modules("tensionfield"):
+        raise PluginError(f"no plugin of entry-point group {ENTRY_POINT_GROUP!r} comes from the "
+                          f"tensionfield distribution: install it (pip install -e .) so that "
+                          f"its built-in components register")
     return Registry(make_plugin_manager())
