@@ -61,12 +61,28 @@ class TestNodal(IntegratorContract):
 
 
 def test_every_registered_component_is_covered():
-    from tensionfield.plugin_framework.registry import get_registry
+    from tensionfield.plugin_framework.registry import KINDS, get_registry
 
     reg = get_registry()
-    assert sorted(reg.names("constitutive")) == sorted(
-        ["linear-elastic", "unrelaxed", "roddeman", "beta-continuous", "slack-extended"])
     assert sorted(reg.names("integrator")) == ["gauss", "nodal"]
+    assert set(KINDS) == {"approximant", "integrator", "material", "wrinkle_model"}
+
+
+def test_the_older_constitutive_hook_is_retired():
+    """``[material] type`` has one hook, the material hook: a plugin still implementing the
+    retired ``tensionfield_constitutive_models`` fails loudly when the plugins load."""
+    import pytest
+
+    from tensionfield.errors import PluginError
+    from tensionfield.plugin_framework.registry import hookimpl, make_plugin_manager
+
+    class OldStyle:
+        @hookimpl
+        def tensionfield_constitutive_models(self):
+            return []
+
+    with pytest.raises(PluginError, match="tensionfield_constitutive_models"):
+        make_plugin_manager(entry_points=False, extra=(OldStyle(),))
 
 
 # -- membrane materials and wrinkle models (tensionfield.testing.membranes) -------------------

@@ -60,7 +60,7 @@ def _schemas() -> dict:
     return {
         "geometry": GEOMETRY_SCHEMAS["rectangle"], "nodes": NODES_SCHEMA,
         "approximant": registry.get("approximant", "fem").schema,
-        "material": registry.get("constitutive", "linear-elastic").schema,
+        "material": registry.get("material", "linear-elastic").schema,
         "integration": registry.get("integrator", "gauss").schema,
         "boundary": cfg.BOUNDARY_SCHEMA, "load": cfg.LOAD_SCHEMA, "output": cfg.OUTPUT_SCHEMA,
         "units": cfg.UNITS_SCHEMA, "analysis": cfg.ANALYSIS_SCHEMA,
@@ -138,7 +138,7 @@ def hostile_value(param) -> st.SearchStrategy:
     return st.one_of(out)
 
 
-COMPONENTS = {"approximant": "approximant", "material": "constitutive",
+COMPONENTS = {"approximant": "approximant", "material": "material",
               "integration": "integrator"}
 
 

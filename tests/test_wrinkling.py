@@ -108,22 +108,22 @@ def test_tangent_in_each_state(model_class, F):
 
 
 class TestSlackExtendedContract(ConstitutiveContract):
-    name = "slack-extended"
+    name, wrinkling = "linear-elastic", "slack-extended"
     params = [{"youngs_modulus": Y, "poisson_ratio": NU}]
 
 
 class TestBetaContinuousContract(ConstitutiveContract):
-    name = "beta-continuous"
+    name, wrinkling = "linear-elastic", "beta-continuous"
     params = [{"youngs_modulus": Y, "poisson_ratio": NU}]
 
 
 class TestRoddemanContract(ConstitutiveContract):
-    name = "roddeman"
+    name, wrinkling = "linear-elastic", "roddeman"
     params = [{"youngs_modulus": Y, "poisson_ratio": 0.25, "thickness": 0.1}]
 
 
 class TestUnrelaxedContract(ConstitutiveContract):
-    name = "unrelaxed"
+    name, wrinkling = "linear-elastic", "none"
     params = [{"youngs_modulus": Y, "poisson_ratio": NU}]
 
 

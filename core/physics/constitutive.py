@@ -23,8 +23,8 @@ from typing import ClassVar
 import attrs
 import numpy as np
 
-from ..errors import ConfigError
-from ..plugin_framework.registry import ConstitutiveModelSpec, get_registry
+from ..errors import ConfigError, PluginError
+from ..plugin_framework.registry import get_registry
 from ..problem.schema import Param, Schema
 
 IDENTITY = np.eye(2)
@@ -313,10 +313,6 @@ LINEAR_ELASTIC_SCHEMA = Schema((
           exclusive_minimum=True),
 ))
 
-LINEAR_ELASTIC_SPEC = ConstitutiveModelSpec(
-    name="linear-elastic", factory=LinearElastic, schema=LINEAR_ELASTIC_SCHEMA,
-    description="isotropic plane stress: Hooke (small) or St. Venant-Kirchhoff (finite)")
-
 
 @attrs.frozen
 class LinearisedMaterial:
@@ -389,24 +385,18 @@ def build_constitutive_model(material: Mapping, wrinkling: Mapping | None = None
     ``[material] type`` names a registered material (``tensionfield_materials``): its record is
     built (which validates its parameters) and, with a ``[wrinkling] type``, relaxed by that
     registered wrinkle model; without one it is the material's own model or
-    :class:`MaterialModel`.  A name registered only as a constitutive model (the older
-    ``tensionfield_constitutive_models`` hook) is built directly, without wrinkling.  Raises
-    :class:`ConfigError` naming the key, the value and the registered names.
+    :class:`MaterialModel`.  Raises :class:`ConfigError` naming the key, the value and the
+    registered names.
     """
     registry = get_registry()
     table = dict(material)
     name = table.pop("type")
     options = dict(wrinkling or {})
     wrinkle_name = options.pop("type", None)
-    if name not in registry.names("material"):
-        if wrinkle_name is not None:
-            raise ConfigError(
-                f"[wrinkling] type = {wrinkle_name!r} relaxes a membrane material, and "
-                f"[material] type = {name!r} is a constitutive model, not a registered material "
-                f"(materials: {', '.join(registry.names('material'))}); choose one of those or "
-                f"remove [wrinkling] type")
-        return registry.get("constitutive", name).factory(kinematics=kinematics, **table)
-    spec = registry.get("material", name)
+    try:
+        spec = registry.get("material", name)
+    except PluginError as exc:
+        raise ConfigError(f"[material] type: {exc}") from None
     try:
         record = spec.factory(**table)
     except ValueError as exc:

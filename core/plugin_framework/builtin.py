@@ -1,15 +1,11 @@
-"""The core's own components: the linear-elastic material, the Gauss and the nodal integrator."""
+"""The core's own components: the Gauss and the nodal integrator.
+
+Registered through the entry-point group like every plugin (``core`` in pyproject.toml).
+"""
 
 from __future__ import annotations
 
 from .registry import hookimpl
-
-
-@hookimpl
-def tensionfield_constitutive_models():
-    from ..physics.constitutive import LINEAR_ELASTIC_SPEC
-
-    return [LINEAR_ELASTIC_SPEC]
 
 
 @hookimpl

@@ -19,11 +19,6 @@ def tensionfield_approximants() -> Iterable["ApproximantSpec"]:  # noqa: F821
 
 
 @hookspec
-def tensionfield_constitutive_models() -> Iterable["ConstitutiveModelSpec"]:  # noqa: F821
-    """Constitutive models (stress from deformation) this plugin provides."""
-
-
-@hookspec
 def tensionfield_integrators() -> Iterable["IntegratorSpec"]:  # noqa: F821
     """Integrators (quadrature of the weak form) this plugin provides."""
 

@@ -29,14 +29,12 @@ ENTRY_POINT_GROUP = "tensionfield"
 
 KINDS = {
     "approximant": "tensionfield_approximants",
-    "constitutive": "tensionfield_constitutive_models",
     "integrator": "tensionfield_integrators",
     "material": "tensionfield_materials",
     "wrinkle_model": "tensionfield_wrinkle_models",
 }
 #: how a kind is named in messages and listings
-KIND_TITLES = {"approximant": "approximant", "constitutive": "constitutive model",
-               "integrator": "integrator", "material": "material",
+KIND_TITLES = {"approximant": "approximant", "integrator": "integrator", "material": "material",
                "wrinkle_model": "wrinkle model"}
 
 
@@ -70,13 +68,6 @@ class ApproximantSpec(ComponentSpec):
 
     companions: Callable[[dict], dict] | None = attrs.field(default=None, repr=False)
     kind = "approximant"
-
-
-@attrs.frozen
-class ConstitutiveModelSpec(ComponentSpec):
-    """``factory(**params) -> ConstitutiveModel``."""
-
-    kind = "constitutive"
 
 
 @attrs.frozen
@@ -123,8 +114,7 @@ class WrinkleModelSpec(ComponentSpec):
     kind = "wrinkle_model"
 
 
-_SPEC_TYPES = {"approximant": ApproximantSpec, "constitutive": ConstitutiveModelSpec,
-               "integrator": IntegratorSpec, "material": MaterialSpec,
+_SPEC_TYPES = {"approximant": ApproximantSpec, "integrator": IntegratorSpec, "material": MaterialSpec,
                "wrinkle_model": WrinkleModelSpec}
 
 

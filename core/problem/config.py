@@ -409,20 +409,7 @@ def _component_table(raw: Mapping, section: str, kind: str, default_type: str | 
 
 
 def _material_table(raw: Mapping) -> dict:
-    """``[material]``: a registered material (``tensionfield_materials``) or, for the older
-    hook, a registered constitutive model, its keys validated by its schema."""
-    registry = get_registry()
-    table = _table(raw, "material")
-    name = table.get("type")
-    if isinstance(name, str) and name not in registry.names("material") \
-            and name in registry.names("constitutive"):
-        return _component_table(raw, "material", "constitutive")
-    if isinstance(name, str) and name not in registry.names("material"):
-        try:
-            registry.get("material", name)
-        except PluginError as exc:
-            raise ConfigError(f"[material] type: {exc}; constitutive models without wrinkling: "
-                              f"{', '.join(registry.names('constitutive'))}") from None
+    """``[material]``: a registered material, its keys validated by its schema."""
     return _component_table(raw, "material", "material")
 
 

@@ -290,10 +290,12 @@ def check_undeformed_state_is_stress_free(model):
 
 
 class ConstitutiveContract:
-    """Contract tests for one constitutive model; set ``name`` and ``params`` (one dict each, with
-    the material keys), optionally ``kinematics``."""
+    """Contract tests for the ConstitutiveModel the solver builds for ``[material] type = name``
+    (each of ``params`` holds the material keys) and, when ``wrinkling`` names a wrinkle model,
+    ``[wrinkling] type = wrinkling``; optionally ``kinematics``."""
 
     name: str = ""
+    wrinkling: str | None = None
     params: list[dict] = [{}]
     kinematics: tuple[str, ...] = ("small", "finite")
 
@@ -306,9 +308,18 @@ class ConstitutiveContract:
 
     @pytest.fixture
     def model(self, material, kinematics_name):
-        spec = get_registry().get("constitutive", self.name)
-        return spec.factory(kinematics=kinematics_name,
-                            **spec.schema.validate(dict(material), "material"))
+        from ..physics.constitutive import build_constitutive_model
+
+        registry = get_registry()
+        table = {"type": self.name,
+                 **registry.get("material", self.name).schema.validate(dict(material),
+                                                                        "material")}
+        wrinkling = None
+        if self.wrinkling is not None:
+            spec = registry.get("wrinkle_model", self.wrinkling)
+            wrinkling = {"type": self.wrinkling, "residual_stiffness": 0.0, "smoothing": 0.0,
+                         **spec.schema.validate({}, "wrinkling")}
+        return build_constitutive_model(table, wrinkling, kinematics_name)
 
     def test_tangent_matches_finite_differences(self, model):
         check_tangent_by_finite_differences(model, random_deformation_gradients())

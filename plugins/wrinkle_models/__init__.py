@@ -5,14 +5,14 @@ type``; each relaxes the record of whichever registered material ``[material]`` 
 isotropic St. Venant–Kirchhoff membrane (``linear-elastic``) is relaxed in closed form
 (:mod:`.models`, the fast path); every other material by the numerical relaxation
 (:mod:`.numerical`).  ``none`` is the plain law with the states classified, compression
-allowed.  The closed-form classes stay registered as constitutive models (the older hook).
+allowed.
 """
 
 from __future__ import annotations
 
-from tensionfield.physics.constitutive import LINEAR_ELASTIC_SCHEMA, SLACK, TAUT, WRINKLED
+from tensionfield.physics.constitutive import SLACK, TAUT, WRINKLED
 from tensionfield.errors import ConfigError
-from tensionfield.plugin_framework.registry import ConstitutiveModelSpec, WrinkleModelSpec, hookimpl
+from tensionfield.plugin_framework.registry import WrinkleModelSpec, hookimpl
 from tensionfield_materials import IsotropicSVK
 
 from .models import BetaContinuous, Roddeman, SlackExtended, Unrelaxed
@@ -24,14 +24,6 @@ __all__ = ["Roddeman", "BetaContinuous", "SlackExtended", "Unrelaxed", "relaxed_
            "NumericalRelaxation", "NumericalRoddeman", "NumericalBetaContinuous",
            "NumericalSlackExtended", "NumericalUnrelaxed", "relaxation_factory",
            "WRINKLE_MODEL_SPECS", "TAUT", "WRINKLED", "SLACK"]
-
-_DESCRIPTIONS = {
-    Roddeman: "tension-field relaxation uniform per integration cell (Roddeman et al. 1987)",
-    BetaContinuous: "pointwise, spatially continuous beta1 (Shaw & Roy 2007 §3); no slack",
-    SlackExtended: "pointwise beta1 and beta2: wrinkled and slack zones (Shaw & Roy Eq. 23)",
-    Unrelaxed: "plain St. Venant-Kirchhoff with states classified, compression allowed",
-}
-
 
 def relaxation_factory(closed_form, numerical):
     """A :class:`~tensionfield.plugin_framework.registry.WrinkleModelSpec` factory: ``closed_form``
@@ -86,11 +78,3 @@ WRINKLE_MODEL_SPECS = (
 @hookimpl
 def tensionfield_wrinkle_models():
     return list(WRINKLE_MODEL_SPECS)
-
-
-@hookimpl
-def tensionfield_constitutive_models():
-    return [ConstitutiveModelSpec(name=cls.name if cls is not Unrelaxed else "unrelaxed",
-                                  factory=cls, schema=LINEAR_ELASTIC_SCHEMA,
-                                  description=text)
-            for cls, text in _DESCRIPTIONS.items()]
