@@ -27,6 +27,7 @@ import numpy as np
 import pytest
 
 from ..physics.constitutive import TAUT, WRINKLED, build_constitutive_model, green_strain
+from ..physics.material_protocol import CAPABILITIES, ISOTROPIC_SVK, MembraneMaterial
 from ..plugin_framework.registry import get_registry
 from .contract import (check_cell_tangent_by_finite_differences, check_response_shapes,
                        check_tangent_by_finite_differences,
@@ -259,6 +260,27 @@ def _example(name: str) -> dict:
     return dict(get_registry().get("material", name).example)
 
 
+def check_capabilities(material, E: np.ndarray) -> None:
+    """Assert that ``material`` satisfies :class:`MembraneMaterial` and that each capability it
+    declares is one the core defines and holds at Green strains ``E``."""
+    from ..physics.constitutive import isotropic_tensor, plane_stress_moduli
+
+    assert isinstance(material, MembraneMaterial), \
+        f"{material!r} lacks a member of the material protocol (name, thickness, response)"
+    declared = frozenset(getattr(material, "capabilities", ()) or ())
+    unknown = declared - set(CAPABILITIES)
+    assert not unknown, f"{material.name}: unknown capabilities {sorted(unknown)}"
+    if ISOTROPIC_SVK in declared:
+        moduli = material.thickness * isotropic_tensor(
+            *plane_stress_moduli(material.youngs_modulus, material.poisson_ratio))
+        r = material.response(E)
+        S = np.einsum("IJKL,nKL->nIJ", moduli, E)
+        scale = np.abs(S).max()
+        assert np.abs(r.second_piola - S).max() <= 1e-12 * scale, \
+            f"{material.name} declares {ISOTROPIC_SVK!r} and its stress is not that law's"
+        assert np.abs(r.energy - 0.5 * np.einsum("nIJ,nIJ->n", S, E)).max() <= 1e-12 * scale
+
+
 class MaterialContract:
     """Contract tests for one registered material; set ``name``, optionally ``params`` (a
     list of parameter sets; default: the spec's example) and ``invalid`` (overrides of the
@@ -303,6 +325,11 @@ class MaterialContract:
     def test_kernel(self, record):
         """FD tangent and energy gradient, tangent symmetries, frame indifference, rest."""
         check_material(record, membrane_states_sample(30, seed=4))
+
+    def test_declared_capabilities_hold(self, record):
+        """The record satisfies the material protocol, and a capability it declares is true
+        of it (a wrinkle model trusts it to take a closed form)."""
+        check_capabilities(record, membrane_states_sample(12, seed=5))
 
     def test_model_tangent(self, model, sample):
         check_tangent_by_finite_differences(model, sample(12))

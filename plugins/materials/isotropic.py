@@ -17,6 +17,7 @@ import numpy as np
 
 from tensionfield.physics.constitutive import (constant_moduli_response, isotropic_tensor,
                                                plane_stress_moduli)
+from tensionfield.physics.material_protocol import ISOTROPIC_SVK
 
 from .law import MembraneStress, positive, require
 
@@ -49,9 +50,11 @@ def isotropic_svk(green_strain: np.ndarray, youngs_modulus: float, poisson_ratio
 
 @attrs.frozen
 class IsotropicSVK:
-    """The isotropic St. Venant–Kirchhoff membrane (config ``linear-elastic``, finite)."""
+    """The isotropic St. Venant–Kirchhoff membrane (config ``linear-elastic``, finite); it
+    declares the capability ``isotropic-svk``, so wrinkle models relax it in closed form."""
 
     name: ClassVar[str] = "linear-elastic"
+    capabilities: ClassVar[frozenset[str]] = frozenset({ISOTROPIC_SVK})
     youngs_modulus: float = attrs.field(converter=float)
     poisson_ratio: float = attrs.field(converter=float)
     thickness: float = attrs.field(default=1.0, converter=float)

@@ -9,36 +9,22 @@ A material here is hyperelastic and written in the reference configuration: at G
   ``C_IJKL = C_JIKL = C_IJLK`` (and the major one, being a second derivative),
 * the current thickness ``(n,)``.
 
-Frame indifference is built in: everything depends on ``F`` only through ``C = FᵀF``.  A
+The protocol a record satisfies is the core's
+:class:`tensionfield.physics.material_protocol.MembraneMaterial`.  Frame indifference is built in: everything depends on ``F`` only through ``C = FᵀF``.  A
 constitutive model turns this into the first Piola force ``P = F S`` and the tangent
 ``A_iJkL = δ_ik S_JL + F_iI C_IJKL F_kK`` (:func:`tensionfield.physics.constitutive.first_piola`).
 """
 
 from __future__ import annotations
 
-from typing import ClassVar, Protocol
-
 import numpy as np
 
-# the record and the two maps live in the core, which every plugin shares
+# the record, the two maps and the material protocol live in the core, which every plugin shares
 from tensionfield.physics.constitutive import IDENTITY, MembraneStress, first_piola, green_strain
+from tensionfield.physics.material_protocol import MembraneMaterial
 
 __all__ = ["IDENTITY", "MembraneMaterial", "MembraneStress", "first_piola", "green_strain",
            "positive", "require"]
-
-
-class MembraneMaterial(Protocol):
-    """The interface the tension-field relaxation needs from a material.
-
-    ``thickness`` is the reference thickness (the relaxation reports stresses per unit reference
-    volume, ``S / thickness``); ``response`` must be vectorised over the leading axis and give
-    ``S = 0`` at ``E = 0`` (a natural reference state).
-    """
-
-    name: ClassVar[str]
-    thickness: float
-
-    def response(self, green_strain: np.ndarray) -> MembraneStress: ...
 
 
 def require(name: str, value: float, condition: bool, allowed: str) -> None:

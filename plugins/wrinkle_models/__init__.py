@@ -1,9 +1,11 @@
 """Wrinkle models (Roddeman, β-continuous, slack-extended) over any membrane material.
 
 Registered through the ``tensionfield_wrinkle_models`` hook and selected by ``[wrinkling]
-type``; each relaxes the record of whichever registered material ``[material]`` names.  The
-isotropic St. Venant–Kirchhoff membrane (``linear-elastic``) is relaxed in closed form
-(:mod:`.models`, the fast path); every other material by the numerical relaxation
+type``; each relaxes the record of whichever registered material ``[material]`` names.  A
+record declaring the capability ``isotropic-svk``
+(:data:`tensionfield.physics.material_protocol.ISOTROPIC_SVK`, the built-in ``linear-elastic``)
+is relaxed in closed form (:mod:`.models`, the fast path); every other material by the numerical
+relaxation
 (:mod:`.numerical`).  ``none`` is the plain law with the states classified, compression
 allowed.
 """
@@ -12,8 +14,8 @@ from __future__ import annotations
 
 from tensionfield.physics.constitutive import SLACK, TAUT, WRINKLED
 from tensionfield.errors import ConfigError
+from tensionfield.physics.material_protocol import ISOTROPIC_SVK, has_capability
 from tensionfield.plugin_framework.registry import WrinkleModelSpec, hookimpl
-from tensionfield_materials import IsotropicSVK
 
 from .models import BetaContinuous, Roddeman, SlackExtended, Unrelaxed
 from .numerical import (NumericalBetaContinuous, NumericalRelaxation, NumericalRoddeman,
@@ -27,13 +29,15 @@ __all__ = ["Roddeman", "BetaContinuous", "SlackExtended", "Unrelaxed", "relaxed_
 
 def relaxation_factory(closed_form, numerical):
     """A :class:`~tensionfield.plugin_framework.registry.WrinkleModelSpec` factory: ``closed_form``
-    (a class of :mod:`.models`) for the isotropic SVK record, ``numerical`` (its :mod:`.numerical`
-    counterpart) for any other material."""
+    (a class of :mod:`.models`) for a record with the capability ``isotropic-svk``,
+    ``numerical`` (its :mod:`.numerical` counterpart) for any other material.
+    ``relaxation_options`` (not a config key: for a plugin building on this model) go to
+    :func:`tensionfield_materials.numerical_relaxation`; the closed form needs none."""
 
     def build(material, *, kinematics: str = "finite", regularization: float = 0.0,
               residual_stiffness: float = 0.0, smoothing: float = 0.0,
-              residual_energy: str = "taut"):
-        if type(material) is IsotropicSVK:
+              residual_energy: str = "taut", relaxation_options: dict | None = None):
+        if has_capability(material, ISOTROPIC_SVK):
             return closed_form(material.youngs_modulus, material.poisson_ratio,
                                material.thickness, kinematics=kinematics,
                                regularization=regularization,
@@ -51,7 +55,8 @@ def relaxation_factory(closed_form, numerical):
                 f"{material.name!r} is relaxed numerically; remove smoothing "
                 f"(residual_stiffness works with every material)")
         return numerical(material, kinematics=kinematics, regularization=regularization,
-                         residual_stiffness=residual_stiffness)
+                         residual_stiffness=residual_stiffness,
+                         relaxation_options=relaxation_options)
 
     return build
 
