@@ -267,3 +267,51 @@ def test_example_plugin_bad_parameters_are_refused(example_environment):
     assert checked.returncode == 2
     assert "lame_lambda must be > -2/3 shear_modulus" in checked.stderr
     assert "Traceback" not in checked.stderr
+
+
+# -- a plugin's knowledge travels in its record -----------------------------------------------
+
+def test_the_per_cell_plot_follows_the_wrinkle_model_record(monkeypatch):
+    """``plot`` draws β per cell for a wrinkle model whose record says ``uniform_per_cell``,
+    whatever its name: a third-party model gets the same plot by declaring it."""
+    import json
+
+    import attrs
+    import xarray as xr
+
+    from tensionfield.output import plotting
+    from tensionfield.plugin_framework import registry as registry_module
+
+    def result(name):
+        return xr.Dataset(attrs={"tensionfield_config": json.dumps({"wrinkling": {"type": name}})})
+
+    registry = registry_module.get_registry()
+    for entry in registry.entries("wrinkle_model"):
+        assert plotting.cell_wise(result(entry.spec.name)) is entry.spec.uniform_per_cell
+    assert any(e.spec.uniform_per_cell for e in registry.entries("wrinkle_model"))
+
+    class CellPlugin:
+        @hookimpl
+        def tensionfield_wrinkle_models(self):
+            base = registry.get("wrinkle_model", "slack-extended")
+            return [attrs.evolve(base, name="cells-of-mine", uniform_per_cell=True)]
+
+    assert not plotting.cell_wise(result("cells-of-mine"))            # not registered here
+    extended = Registry(make_plugin_manager(extra=(CellPlugin(),)))
+    monkeypatch.setattr(registry_module, "get_registry", lambda: extended)
+    assert plotting.cell_wise(result("cells-of-mine"))
+
+
+def test_erkm_companions_travel_in_its_record():
+    """The core reads a basis's companions from its record: ERKM's derivative formula and
+    window come from the ERKM plugin, not from the core's shared recipes."""
+    from tensionfield.discretisation import recipes
+    from tensionfield.plugin_framework.registry import get_registry
+    from tensionfield.problem.config import approximant_companions
+
+    assert not hasattr(recipes, "erkm_companions")
+    spec = get_registry().get("approximant", "erkm")
+    assert spec.companions.__module__.startswith("tensionfield_erkm")
+    paper = approximant_companions({"type": "erkm", "recipe": "shaw-roy-2007"})
+    assert paper["approximant"]["gradients"] == "eq49"
+    assert paper["integration"] == {"type": "gauss", "points": 3}

@@ -4,8 +4,8 @@ The default (``"consistent"``) is nodal integration (SCNI,
 :mod:`tensionfield.discretisation.nodal_integration`) with Nitsche's method
 (:mod:`tensionfield.physics.nitsche`): it passes the linear patch test to round-off for every basis
 that reproduces linear fields.  ``"shaw-roy-2007"`` is the paper's own recipe (Gauss cells of 3
-points, collocated multipliers, Eq. 49 derivatives for ERKM, one support for all nodes); it does not
-pass the patch test (README, "Defaults", gives the measured error) and is kept so that the paper can
+points, collocated multipliers, one support for all nodes, and whatever a basis's own plugin adds
+to it, such as the paper's derivative formula); it does not pass the patch test (README, "Defaults", gives the measured error) and is kept so that the paper can
 be reproduced.
 """
 
@@ -23,31 +23,13 @@ _COMPANIONS = {
 #: the approximant keys a recipe sets where the config leaves them unset
 _APPROXIMANT = {"consistent": {"support_sizing": "per-node"},
                 "shaw-roy-2007": {"support_sizing": "uniform"}}
-#: ERKM's derivative formula and window in addition: the true derivative (which needs the
-#: smooth quartic spline window), or the paper's Eq. 49 with its quartic window (Eq. 62)
-_ERKM = {"consistent": {"gradients": "direct", "window": "quartic-spline"},
-         "shaw-roy-2007": {"gradients": "eq49", "window": "quartic"}}
 
 
 def meshfree_companions(table: dict) -> dict:
     """The integrator, boundary method and unset approximant keys of a kernel approximant's
-    resolved config table, by its ``recipe``."""
+    resolved config table, by its ``recipe``; an approximant with keys of its own extends the
+    result in its plugin and puts that function in its record (``ApproximantSpec.companions``)."""
     recipe = table.get("recipe", "consistent") or "consistent"
     out = {section: dict(values) for section, values in _COMPANIONS[recipe].items()}
     out["approximant"] = dict(_APPROXIMANT[recipe])
-    return out
-
-
-def erkm_companions(table: dict) -> dict:
-    """:func:`meshfree_companions` plus ERKM's derivative formula and window.
-
-    A window given without a continuous gradient (the paper's quartic) keeps Eq. 49, the only
-    derivative it allows (nodal integration needs none).
-    """
-    from .kernels.windows import SMOOTH_WINDOWS
-
-    out = meshfree_companions(table)
-    out["approximant"].update(_ERKM[table.get("recipe", "consistent") or "consistent"])
-    if table.get("window") is not None and table["window"] not in SMOOTH_WINDOWS:
-        out["approximant"]["gradients"] = "eq49"
     return out

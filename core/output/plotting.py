@@ -308,14 +308,24 @@ def _contours(fig, ax, tri, values, label) -> None:
 
 
 def cell_wise(ds: xr.Dataset) -> bool:
-    """True for a run whose wrinkling state is uniform per cell (Roddeman): its β fields are
-    drawn per cell, as the model defines them, not as a projection that would smear (and
-    overshoot below zero at) the jumps between cells."""
+    """True for a run whose wrinkle model declares its state uniform per cell (the trait
+    ``uniform_per_cell`` of its registered record): its β fields are drawn per cell, as the model
+    defines them, not as a projection that would smear (and overshoot below zero at) the jumps
+    between cells.  False for a model that is not registered here."""
+    from ..errors import PluginError
+    from ..plugin_framework.registry import get_registry
+
     try:
         config = json.loads(ds.attrs.get("tensionfield_config", "{}"))
     except ValueError:
         return False
-    return (config.get("wrinkling") or {}).get("type") == "roddeman"
+    name = (config.get("wrinkling") or {}).get("type")
+    if not isinstance(name, str):
+        return False
+    try:
+        return bool(get_registry().get("wrinkle_model", name).uniform_per_cell)
+    except PluginError:
+        return False
 
 
 def _draw_beta(fig, ax, ds, i, tri, field, **_) -> str:

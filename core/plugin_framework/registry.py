@@ -63,7 +63,8 @@ class ApproximantSpec(ComponentSpec):
     (None: Gauss cells and collocated multipliers, right for interpolating bases).  An optional
     ``"approximant": {key: value}`` entry fills the approximant's keys the config left None
     (a recipe's support sizing, say).  Kernel approximants use
-    :func:`tensionfield.discretisation.recipes.meshfree_companions`.
+    :func:`tensionfield.discretisation.recipes.meshfree_companions`, or extend it with their own
+    keys in their plugin: the core reads a basis's companions from its record only.
     """
 
     companions: Callable[[dict], dict] | None = attrs.field(default=None, repr=False)
@@ -105,12 +106,15 @@ class WrinkleModelSpec(ComponentSpec):
     :class:`~tensionfield.errors.ConfigError` for an option it cannot honour for that material.
 
     Traits the contract suite checks: ``relaxes`` (False: the plain law with the states only
-    classified, ``none``), ``slack_carries_nothing`` (False: slack points keep a uniaxial
-    response that may be compressive along the ray, ``beta-continuous``).
+    classified), ``slack_carries_nothing`` (False: slack points keep a uniaxial response that
+    may be compressive along the ray).  A trait the output reads: ``uniform_per_cell`` (True:
+    the relaxation, and so ``beta1``/``beta2``, is uniform per integration cell; ``plot`` draws
+    them per cell instead of as a nodal projection that would smear the jumps between cells).
     """
 
     relaxes: bool = True
     slack_carries_nothing: bool = True
+    uniform_per_cell: bool = False
     kind = "wrinkle_model"
 
 

@@ -8,13 +8,13 @@ polynomials of ``degree`` together with their first and second derivatives (Eqs.
 from __future__ import annotations
 
 from tensionfield.discretisation.meshfree import kernel_params
-from tensionfield.discretisation.recipes import erkm_companions
 from tensionfield.plugin_framework.registry import ApproximantSpec, hookimpl
 from tensionfield.problem.schema import Param, Schema
 
 from .approximant import ErkmApproximant
+from .companions import erkm_companions
 
-__all__ = ["ErkmApproximant", "ERKM_SPEC"]
+__all__ = ["ErkmApproximant", "ERKM_SPEC", "erkm_companions"]
 
 ERKM_SPEC = ApproximantSpec(
     name="erkm",

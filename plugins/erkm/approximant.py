@@ -49,10 +49,10 @@ from tensionfield.discretisation.kernels.monomials import monomials
 from tensionfield.discretisation.kernels.windows import SMOOTH_WINDOWS
 from tensionfield.discretisation.meshfree import KernelApproximant, KernelData
 from tensionfield.discretisation.nodes import Discretisation
-from tensionfield.discretisation.recipes import erkm_companions
 from tensionfield.errors import ApproximationError
 
 from .bsplines import cardinal_weights
+from .companions import erkm_companions
 from .correction import origin_terms
 from .rational import COVERAGE_MARGIN, ClosedKnotKernels, OpenKnotBasis, default_knot_spacing
 
@@ -87,7 +87,7 @@ class ErkmApproximant(KernelApproximant):
                  knot_spacing: float | None = None, gradients: str | None = None,
                  backend: str = "auto", support_sizing: str | None = None,
                  recipe: str = "consistent"):
-        # unset keys follow the recipe (tensionfield.discretisation.recipes): the exact derivative
+        # unset keys follow the recipe (.companions): the exact derivative
         # with the smooth quartic spline window, or the paper's Eq. 49 with its quartic window
         defaults = erkm_companions({"recipe": recipe, "window": window})["approximant"]
         window = defaults["window"] if window is None else window

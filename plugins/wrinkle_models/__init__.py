@@ -67,7 +67,8 @@ WRINKLE_MODEL_SPECS = (
                                  "allowed)", relaxes=False),
     WrinkleModelSpec(name="roddeman", factory=relaxation_factory(Roddeman, NumericalRoddeman),
                      description="tension field uniform per integration cell, from the cell's "
-                                 "mean strain (Roddeman et al. 1987); taut, wrinkled, slack"),
+                                 "mean strain (Roddeman et al. 1987); taut, wrinkled, slack",
+                     uniform_per_cell=True),
     WrinkleModelSpec(name="beta-continuous",
                      factory=relaxation_factory(BetaContinuous, NumericalBetaContinuous),
                      description="pointwise, continuous beta1 (Shaw & Roy 2007 §3); slack "
