@@ -8,6 +8,7 @@ discretisation    nodes, approximants (``Approximant``, ``KernelApproximant``), 
 physics           constitutive models, assembly, loads, boundary conditions, Nitsche, references
 solution          the solver, Newton, dynamic relaxation, linear solvers, progress
 output            results, netCDF and VTU files, figures
+plugin            what a plugin author imports: hook marker, records, interfaces, errors
 plugin_framework  hook specifications, the registry, the core's own components
 sweeps            parameter sweeps on dask
 testing           the contract suite for plugin authors

@@ -315,3 +315,67 @@ def test_erkm_companions_travel_in_its_record():
     paper = approximant_companions({"type": "erkm", "recipe": "shaw-roy-2007"})
     assert paper["approximant"]["gradients"] == "eq49"
     assert paper["integration"] == {"type": "gauss", "points": 3}
+
+
+# -- the public plugin module ------------------------------------------------------------------
+
+def _imported_modules(path: Path) -> list[tuple[str, int]]:
+    """``(module, line)`` of every absolute import in the file (relative ones are the plugin's
+    own modules)."""
+    import ast
+
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            found += [(alias.name, node.lineno) for alias in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.level == 0:
+            found.append((node.module, node.lineno))
+    return found
+
+
+def test_the_example_plugin_imports_only_the_public_plugin_module():
+    """Every import of tensionfield (or of a built-in plugin) in the shipped example plugin, its
+    package and its contract suite, is of ``tensionfield.plugin``."""
+    files = sorted(EXAMPLE_PLUGIN.rglob("*.py"))
+    assert len(files) >= 3, files
+    imported = {(str(f.relative_to(EXAMPLE_PLUGIN)), module, line)
+                for f in files for module, line in _imported_modules(f)}
+    ours = [(f, m, line) for f, m, line in imported if m.split(".")[0].startswith("tensionfield")]
+    assert ours, "the example imports nothing of tensionfield"
+    stray = sorted((f, m, line) for f, m, line in ours if m != "tensionfield.plugin")
+    assert not stray, f"the example plugin imports more than tensionfield.plugin: {stray}"
+
+
+def test_the_import_check_sees_a_stray_import(tmp_path):
+    """The check above parses what it claims: a private import is found, with its line."""
+    source = tmp_path / "plugin.py"
+    source.write_text("import numpy\nfrom tensionfield.plugin import hookimpl\n"
+                      "from .own import thing\n"
+                      "def f():\n    from tensionfield_materials import IsotropicSVK\n")
+    assert _imported_modules(source) == [("numpy", 1), ("tensionfield.plugin", 2),
+                                         ("tensionfield_materials", 5)]
+
+
+def test_the_plugin_module_exports_what_it_lists_without_pytest():
+    """``tensionfield.plugin``: every name of ``__all__`` resolves, the records and interfaces
+    are the framework's own objects, and importing it does not import pytest (the contract
+    suite, which does, is imported on first use)."""
+    import tensionfield.plugin as plugin
+    from tensionfield.discretisation.approximant import Approximant
+    from tensionfield.physics.material_protocol import MembraneMaterial
+    from tensionfield.plugin_framework.registry import MaterialSpec
+
+    assert plugin.Approximant is Approximant and plugin.MaterialSpec is MaterialSpec
+    assert plugin.MembraneMaterial is MembraneMaterial and plugin.hookimpl is hookimpl
+    for name in ("hookimpl", "ApproximantSpec", "MaterialSpec", "WrinkleModelSpec",
+                 "IntegratorSpec", "Approximant", "ShapeFunctions", "ConstitutiveModel",
+                 "MaterialResponse", "MembraneStress", "OutputField", "MembraneMaterial",
+                 "WrinkleModel", "Integrator", "QuadratureRule", "ConfigError",
+                 "WrinkleModelContract"):
+        assert name in plugin.__all__, name
+    assert all(getattr(plugin, name) is not None for name in plugin.__all__)
+    code = ("import sys, tensionfield.plugin as p; assert 'pytest' not in sys.modules, "
+            "'pytest imported'; p.MaterialContract; assert 'pytest' in sys.modules")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr

@@ -1,9 +1,8 @@
 """The example plugin's contract suite, as its author runs it: ``pytest contract_suite.py``
 with the plugin installed."""
 
-from tensionfield.plugin_framework.registry import get_registry
-from tensionfield.testing.contract import ApproximantContract
-from tensionfield.testing.membranes import MaterialContract, WrinkleModelContract
+from tensionfield.plugin import (ApproximantContract, MaterialContract, WrinkleModelContract,
+                                 get_registry)
 
 
 class TestLameSVK(MaterialContract):

@@ -6,15 +6,16 @@ it adds
 * the material ``lame-svk``: the isotropic St. Venant–Kirchhoff membrane in Lamé's parameters
   (``lame_lambda``, ``shear_modulus``, ``thickness``), written from scratch (so that the wrinkle
   models relax it numerically: it is not the built-in ``linear-elastic`` record);
-* the wrinkle model ``pipkin``: Pipkin's relaxed energy (taut, wrinkled, slack carrying nothing)
-  by the public numerical relaxation, with its own ``[wrinkling]`` key
-  ``relaxation_tolerance``;
+* the wrinkle model ``pipkin``: Pipkin's relaxed energy (taut, wrinkled, slack carrying nothing),
+  built on the registered ``slack-extended`` model, looked up by name in the registry (a plugin
+  builds on another through the registry, never by importing it), with its own ``[wrinkling]``
+  key ``relaxation_tolerance`` for the numerical relaxation;
 * the approximant ``example-mls``: moving least squares of degree 1, a ``shape_chunk`` of
   twenty lines on the core's public kernel-approximant hooks (:mod:`.approximant`).
 
 Selected from a config by ``[material] type = "lame-svk"``, ``[wrinkling] type = "pipkin"`` and
 ``[approximant] type = "example-mls"``; ``contract_suite.py`` beside this package runs the
-contract suite on all three.
+contract suite on all three.  Everything comes from the public module ``tensionfield.plugin``.
 """
 
 from __future__ import annotations
@@ -24,14 +25,9 @@ from typing import ClassVar
 import attrs
 import numpy as np
 
-from tensionfield.discretisation.meshfree import kernel_params
-from tensionfield.discretisation.recipes import meshfree_companions
-from tensionfield.errors import ConfigError
-from tensionfield.physics.constitutive import MembraneStress
-from tensionfield.plugin_framework.registry import (ApproximantSpec, MaterialSpec,
-                                                     WrinkleModelSpec, hookimpl)
-from tensionfield.problem.schema import Param, Schema
-from tensionfield_wrinkle_models import NumericalSlackExtended
+from tensionfield.plugin import (ApproximantSpec, ConfigError, MaterialSpec, MembraneStress,
+                                 Param, Schema, WrinkleModelSpec, get_registry, hookimpl,
+                                 kernel_params, meshfree_companions)
 
 from .approximant import LinearMls
 
@@ -69,19 +65,18 @@ class LameSVK:
                               H0 * np.sqrt(np.maximum(1.0 + 2.0 * e33, 0.0)))
 
 
-class Pipkin(NumericalSlackExtended):
-    """The slack-extended relaxation of any material, with its own Newton tolerance."""
-
-    name = "pipkin"
-
-
 def _pipkin(material, *, kinematics="finite", regularization=0.0, residual_stiffness=0.0,
             smoothing=0.0, relaxation_tolerance=1e-13):
+    """The exact relaxed energy of any material: the registered ``slack-extended`` model, with
+    this plugin's tolerance for the numerical relaxation (a record declaring the capability
+    ``isotropic-svk`` is relaxed in closed form, which needs none)."""
     if residual_stiffness or smoothing:
         raise ConfigError("[wrinkling] type = \"pipkin\" is the exact relaxed energy: remove "
                           "residual_stiffness and smoothing")
-    return Pipkin(material, kinematics=kinematics, regularization=regularization,
-                  relaxation_options={"tolerance": relaxation_tolerance})
+    slack_extended = get_registry().get("wrinkle_model", "slack-extended")
+    return slack_extended.factory(material, kinematics=kinematics,
+                                  regularization=regularization,
+                                  relaxation_options={"tolerance": relaxation_tolerance})
 
 
 @hookimpl

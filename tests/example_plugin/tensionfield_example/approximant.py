@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tensionfield.discretisation.meshfree import KernelApproximant, KernelData
+from tensionfield.plugin import KernelApproximant, KernelData
 
 
 class LinearMls(KernelApproximant):
