@@ -42,3 +42,65 @@ def test_package_docstring_names_each_module(name):
     assert members, f"{name} holds no modules"
     assert not missing, (f"the docstring of {name} has no line starting with the module(s) "
                          f"{', '.join(missing)}")
+
+
+# -- core names no plugin ---------------------------------------------------------------------
+
+import shutil  # noqa: E402
+import subprocess  # noqa: E402
+
+#: the built-in plugins' component names, and their import names where they are not also hook
+#: names (``tensionfield_materials`` is both: the import is caught by its forms)
+PLUGIN_NAMES = (r"\berkm\b", r"\bmls\b", r"\brkpm\b", r"\bfem\b", r"\broddeman\b",
+                r"beta-continuous", r"slack-extended", r"neo-hookean", r"neo_hookean",
+                r"tensionfield_(erkm|mls|rkpm|fem)\b",
+                r"(import|from)\s+tensionfield_(materials|wrinkle_models)\b",
+                r"tensionfield_(materials|wrinkle_models)\.")
+#: paths the test leaves out, each with its reason
+EXCLUDED = {
+    # the Newton solver, rewritten by its own session, which removes its names itself
+    "core/solution": "the solver session",
+}
+#: single lines left out, each with its reason: the residual-energy option "neo-hookean" is a
+#: value of the core's own [wrinkling] residual_energy key, not the material plugin (its
+#: handling by name is the solver rewrite's to remove); the shipped example config selects a
+#: basis, as every config must
+ALLOWED_LINES = (
+    ("core/output/results.py", 'RESIDUAL_ENERGY_MEANINGS = ("none", "taut", "neo-hookean")'),
+    ("core/problem/config.py", '"neo-Hookean energy, which every step records'),
+    ("core/problem/config.py", '"neo-hookean, eps of a neo-Hookean energy with the same'),
+    ("core/problem/config.py", '"neo-hookean where that fails (README, Solver)'),
+    ("core/problem/config.py", 'choices=("taut", "neo-hookean")),'),
+    ("core/examples/plate_tension.toml", 'type = "erkm"'),
+)
+
+
+def _grep_plugin_names() -> list[str]:
+    repo = ROOT.parent
+    if shutil.which("git") is None or not (repo / ".git").exists():
+        pytest.fail("git and the repository are needed to grep core/")
+    pattern = "|".join(f"({p})" for p in PLUGIN_NAMES)
+    done = subprocess.run(["git", "grep", "-n", "-i", "-E", pattern, "--", "core/",
+                           *(f":(exclude){path}" for path in EXCLUDED)],
+                          cwd=repo, capture_output=True, text=True)
+    assert done.returncode in (0, 1), done.stderr           # 1: nothing found
+    hits = done.stdout.splitlines()
+    return [hit for hit in hits
+            if not any(hit.startswith(f"{path}:") and line in hit for path, line in ALLOWED_LINES)]
+
+
+def test_core_names_no_plugin():
+    """``git grep`` over core/ finds no built-in plugin's name (component or import name):
+    what a plugin knows travels in its record, and a built-in is registered as a third party's
+    is (core/solution excluded: see EXCLUDED)."""
+    hits = _grep_plugin_names()
+    assert not hits, "core/ names plugins:\n" + "\n".join(hits)
+
+
+def test_the_plugin_name_grep_finds_a_name():
+    """The grep above sees what it claims: the plugins' own folders name themselves."""
+    repo = ROOT.parent
+    pattern = "|".join(f"({p})" for p in PLUGIN_NAMES)
+    done = subprocess.run(["git", "grep", "-c", "-i", "-E", pattern, "--", "plugins/erkm/",
+                           "plugins/wrinkle_models/"], cwd=repo, capture_output=True, text=True)
+    assert done.returncode == 0 and "plugins/erkm/__init__.py" in done.stdout

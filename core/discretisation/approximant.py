@@ -84,7 +84,7 @@ class Approximant(abc.ABC):
         complete polynomial degree reproduced exactly (values and derivatives)
     dof_positions : (n_dofs, 2) array
     support_radius : float
-        radius of the support of every shape function (for FEM: the largest patch radius)
+        radius of the support of every shape function (for a mesh-based basis: the largest patch radius)
     a_min : float or None
         smallest radius with invertible moment matrices everywhere; None where the support is
         fixed by a mesh

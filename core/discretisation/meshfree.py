@@ -1,4 +1,4 @@
-"""Shared machinery of the kernel (moving-least-squares family) approximants: ERKM, MLS, RKPM.
+"""Shared machinery of the kernel approximants (the moving-least-squares family).
 
 One place resolves the supports, finds neighbours
 (:class:`~tensionfield.discretisation.kernels.neighbours.NodeGrid`), forms scaled monomials
@@ -20,8 +20,8 @@ was); an absolute ``support_radius`` is uniform too.
 Two lengths.  The window of node ``i`` is scaled by its radius ``a_i``; the monomials by ONE
 length ``s`` for all nodes and points, the :attr:`~KernelApproximant.monomial_scale` (the mean
 window radius; in uniform sizing the window radius, as before).  ``s`` only conditions the moment
-matrix, and the formulas assume it constant: ``d/dx H((x - x_i)/s) = H' / s`` (MLS, RKPM direct
-gradients), ERKM's origin terms ``c_beta = (-1/s)^|beta| H^(beta)(0)`` (Eq. 49) and RKPM's
+matrix, and the formulas assume it constant: ``d/dx H((x - x_i)/s) = H' / s`` (direct
+gradients), the paper's origin terms ``c_beta = (-1/s)^|beta| H^(beta)(0)`` (Eq. 49) and
 synchronised gradients all come from differentiating ``H((x0 - y)/s)`` with ``s`` fixed; a scale
 moving with ``x`` (say ``a_i`` of the nearest node) would add terms ``ds/dx`` to each of them.
 
@@ -132,7 +132,7 @@ class KernelData:
     neighbours : Neighbours
         ``indices (n, k)``, ``mask (n, k)``, ``counts (n,)`` and ``leading (n,)``: the first
         ``leading[q]`` columns are the nodes whose :meth:`~KernelApproximant.neighbour_boxes`
-        box contains the point (ERKM's B-splines), the rest are window neighbours
+        box contains the point (a B-spline part, say), the rest are window neighbours
     nodes : (N, 2) array
         all node coordinates
     monomial_scale : float
@@ -237,7 +237,7 @@ class KernelApproximant(Approximant):
     * :meth:`shape_chunk_into`: the same written into the output directly (a compiled formula);
     * :meth:`needs_monomial_table`: whether the formula reads the monomials;
     * :meth:`neighbour_radius`, :meth:`neighbour_boxes`: a part of the shape functions wider
-      than the window (ERKM's B-splines);
+      than the window (a B-spline part, say);
     * the class attributes ``needs_window_gradient`` (``KernelData.window_gradient`` is wanted
       for derivatives), ``max_derivative_order`` and ``interpolating``;
     * helpers a formula may call: :meth:`kernel_data`, :meth:`node_coordinates`, the
@@ -325,7 +325,7 @@ class KernelApproximant(Approximant):
         self.monomial_scale = (self.window_radius if self.support_sizing == "uniform"
                                else float(self.window_radii.mean()))
         #: radius of the support of every shape function; the largest window's unless a
-        #: subclass adds a part of wider support (ERKM's B-splines)
+        #: subclass adds a part of wider support (a B-spline part, say)
         self.support_radius = self.window_radius
         self._inverse_window_radii = np.ascontiguousarray(1.0 / self.window_radii)
         self._node_grid: NodeGrid | None = None
@@ -352,7 +352,7 @@ class KernelApproximant(Approximant):
 
         Default: ``support_radius`` (the largest window radius).  Override with
         :meth:`neighbour_boxes` when the shape functions have a part wider than the window
-        (ERKM widens it to cover its B-spline part); a node inside the radius but outside its
+        (a basis with a B-spline part widens it to cover that part); a node inside the radius but outside its
         own window and box is dropped, so the rows hold only nodes that may be non-zero.
         """
         return self.support_radius
@@ -416,7 +416,7 @@ class KernelApproximant(Approximant):
         (``w`` the width of ``data.indices``); ``gradients`` is None when ``derivatives == 0``,
         ``hessians`` when ``derivatives < 2``.  The override writes every entry of the arrays it
         is given and returns nothing.  Default: copies what :meth:`shape_chunk` returns; a
-        subclass with a compiled formula writes straight into the views instead (ERKM).
+        subclass with a compiled formula writes straight into the views instead.
         """
         v, g, h = self.shape_chunk(data, derivatives)
         values[...] = v

@@ -10,7 +10,7 @@ divergence theorem::
 Because the cells partition the domain conformingly, ``Σ_L A_L b̃_I(x_L) = ∮_{∂Ω} Ψ_I n ds``:
 the integration constraint of Galerkin exactness for linear fields holds by construction, so any
 basis that reproduces linear fields passes the linear patch test to round-off, whatever the
-derivative formula (ERKM's Eq. 49 is never used).  Under finite kinematics the same operator
+derivative formula (the paper's Eq. 49 is never used).  Under finite kinematics the same operator
 gives the smoothed deformation gradient ``F̃_L = I + Σ_I d_I ⊗ b̃_I(x_L)`` (Chen, Yoon & Wu 2002,
 *IJNME* 53:2587); every constitutive or wrinkle model is evaluated once per nodal cell.
 
@@ -29,9 +29,9 @@ W(F̃_s)``.  For a linear material this is nodal integration plus ``Σ_s (α/2) 
 (H_s - H_L)`` (since ``Σ_(s∈L) A_s (H_s - H_L) = 0``); written as further smoothing domains it
 holds for any material, and a wrinkled or slack sub-cell relaxes like any other point (a
 stabilisation with the taut moduli at rest stiffened the wrinkled hub-torsion membrane: torque
-+5.2 % against -1.2 % without, ERKM degree 2, h = 10).  Every smoothing domain satisfies the
-divergence theorem, so the patch test holds for any ``α``.  On the Timoshenko cantilever (MLS
-degree 1, h = 0.5) the relative L2 error is 1.9e-3 with ``α = 0``, 1.1e-3 with 0.5 and 3.6e-4 with 1 (the default:
++5.2 % against -1.2 % without, error-reproducing kernels of degree 2, h = 10).  Every smoothing domain satisfies the
+divergence theorem, so the patch test holds for any ``α``.  On the Timoshenko cantilever (moving
+least squares of degree 1, h = 0.5) the relative L2 error is 1.9e-3 with ``α = 0``, 1.1e-3 with 0.5 and 3.6e-4 with 1 (the default:
 smoothing on the sub-cells, the nodal points kept at zero weight as the hosts of the boundary
 terms and the outputs at the nodes).
 

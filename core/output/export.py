@@ -64,9 +64,8 @@ def wrinkling_hint(ds: xr.Dataset) -> str:
         wrinkling = None
     if wrinkling is None and "state" not in ds:
         return ("no wrinkling model in this run ([wrinkling] type is not set: the plain "
-                "elastic law, no membrane states); run with [wrinkling] type = "
-                "\"slack-extended\" (or one of " + ", ".join(_wrinkle_model_names()) + "; \"none\" "
-                "classifies the states without relaxing the stress)")
+                "elastic law, no membrane states); run with a [wrinkling] type: one of "
+                + ", ".join(_wrinkle_model_names()) + " (tensionfield plugins describes them)")
     return "the file does not record it"
 
 

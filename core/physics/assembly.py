@@ -234,7 +234,7 @@ class Assembler:
     def displacement_gradient(self, coefficients: np.ndarray) -> np.ndarray:
         """:func:`displacement_gradient` as ``B c`` (``(n, 2, 2)`` from flat interleaved
         coefficients): one sparse product with the operator kept for the internal force, 20x
-        faster than the gather of the supports' coefficients for ERKM's 140-node supports."""
+        faster than the gather of the supports' coefficients for 140-node mesh-free supports."""
         flat = np.asarray(coefficients, dtype=float).reshape(-1)
         return (self.gradient_operator_t.T @ flat).reshape(self._n, 2, 2)
 

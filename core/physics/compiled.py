@@ -3,7 +3,7 @@
 :meth:`tensionfield.physics.assembly.Assembler.tangent` forms ``K = Bᵀ (W A B)`` with scipy's
 sparse product (the reference).  That product runs two passes (size, then values) through a
 sparse accumulator for every row, and it is what a Newton iteration with wide mesh-free
-supports spends its time on: ERKM's cubic reproduction on the corpus' sheared rectangle keeps
+supports spends its time on: the error-reproducing kernels' cubic reproduction on the corpus' sheared rectangle keeps
 140 nodes per point, and the product took 87 % of the solve (0.88 s per tangent for 936 dofs).
 No sparse library offers "add dense element blocks into a known pattern" for arbitrary per-point
 supports, so the loop is written here: the node-pair pattern is built once

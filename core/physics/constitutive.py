@@ -8,7 +8,8 @@ tangent ``A = dP/dF`` of shape ``(n, 2, 2, 2, 2)`` and named per-point output fi
 
 A *membrane material* (the ``tensionfield_materials`` hook) is the pure part of such a model: at
 Green strains it returns a :class:`MembraneStress`; :class:`MaterialModel` makes it a
-ConstitutiveModel, and a wrinkle model (the ``tensionfield_wrinkle_models`` hook) relaxes it.
+ConstitutiveModel, and a wrinkle model (the ``tensionfield_wrinkle_models`` hook) relaxes it;
+both interfaces are in :mod:`tensionfield.physics.material_protocol`.
 :func:`build_constitutive_model` resolves ``[material]`` and ``[wrinkling]`` through the registry.
 The membrane state codes (:data:`TAUT`, :data:`WRINKLED`, :data:`SLACK`) are shared by every
 wrinkle model.
@@ -133,7 +134,7 @@ class OutputField:
 class CellTangent:
     """The part of a tangent that couples the points of a cell through its mean Green strain.
 
-    For a model whose relaxation is uniform per cell (Roddeman), ``S_q = S(E_q) + ΔS_c(Ē_c)``
+    For a model whose relaxation is uniform per cell, ``S_q = S(E_q) + ΔS_c(Ē_c)``
     with ``Ē_c = Σ_(q∈c) w_q E_q / W_c``; linearising gives, besides the pointwise tangent, the
     cell term ``W_c δĒ_c : ΔC_c : δĒ_c``, ``δE_q = sym(F_qᵀ δH_q)``, which the assembler adds.
 
@@ -187,7 +188,7 @@ class ConstitutiveModel(abc.ABC):
     """Stress from deformation, vectorised over points.
 
     ``cells`` (the background cell of each point) and ``weights`` are passed for models whose
-    state lives on cells (Roddeman) or is projected (beta-continuous); others ignore them.
+    state lives on cells or is projected over them; others ignore them.
     """
 
     name: ClassVar[str] = ""
@@ -199,7 +200,7 @@ class ConstitutiveModel(abc.ABC):
     #: * ``"relaxed"`` (the default): points whose state is not taut (wrinkled, slack): their
     #:   relaxed energy depends on C = FᵀF only and is finite at det F = 0, so a relaxed
     #:   membrane contracts across its wrinkles and a slack zone crumples at no cost; a taut
-    #:   point may not (a law like the neo-Hookean one is infinite at det F = 0, and a
+    #:   point may not (a law with a ln J barrier is infinite at det F = 0, and a
     #:   discrete step must not jump its barrier);
     #: * ``"anywhere"``: every point, for an energy of C alone that is finite at det F = 0 in
     #:   every state (the relaxed St. Venant–Kirchhoff membrane: a taut point that folded while

@@ -138,7 +138,7 @@ class NitscheTerms:
         """``D = d t / d d`` ``(2n, 2 n_dofs)``: the derivative of the boundary tractions
         ``t = P_c(P N)`` by the coefficients (``response`` None: at rest).
 
-        A cell-coupled model (Roddeman) makes a host's traction depend on its cell's mean
+        A cell-coupled model (a relaxation uniform per cell) makes a host's traction depend on its cell's mean
         strain as well; that part, ``P_c N·F ΔC Ḡ_c``, needs the ``assembler`` 's cell operator.
         """
         if response is None:

@@ -121,9 +121,9 @@ ANALYSIS_SCHEMA = Schema((
           "(linear)", choices=("small", "finite")),
 ))
 WRINKLING_SCHEMA = Schema((
-    Param("type", (str, type(None)), None, "wrinkle model: a registered name (built in: none, "
-          "the plain law with the states classified; roddeman; beta-continuous; "
-          "slack-extended; see tensionfield plugins); absent: the plain law"),
+    Param("type", (str, type(None)), None, "wrinkle model: a registered name (tensionfield "
+          "plugins lists them; one that does not relax classifies the states only); absent: "
+          "the plain law"),
     Param("residual_stiffness", (float, type(None)), None, "fraction eps of an elastic energy "
           "kept in every state, W = (1 - eps) W_relaxed + eps W_res, in stress and tangent "
           "alike (W_res: see residual_energy; other materials than linear-elastic keep their "
@@ -503,14 +503,17 @@ def validate(raw: Mapping) -> dict:
                           f"(explicit factors), not both: steps = {raw['solver']['steps']!r} "
                           f"would be ignored; remove one")
     tables["wrinkling"] = _wrinkling_table(raw)
+    wrinkle_name = tables["wrinkling"]["type"]
+    # whether the model relaxes is a trait of its record (WrinkleModelSpec.relaxes)
+    relaxing = [entry.spec.name for entry in get_registry().entries("wrinkle_model")
+                if entry.spec.relaxes]
     for key in ("residual_stiffness", "smoothing", "residual_energy"):
-        if tables["wrinkling"]["type"] in (None, "none") \
-                and tables["wrinkling"][key] not in (0.0, None, "taut"):
-            what = ("is not set" if tables["wrinkling"]["type"] is None
-                    else "is \"none\" (the plain law: nothing is relaxed)")
-            raise ConfigError(f"[wrinkling] {key} applies to a wrinkle model, and [wrinkling] "
-                              f"type {what}: set type = \"slack-extended\" (or "
-                              f"\"roddeman\", \"beta-continuous\") or remove {key}")
+        if wrinkle_name not in relaxing and tables["wrinkling"][key] not in (0.0, None, "taut"):
+            what = ("is not set" if wrinkle_name is None
+                    else f"is \"{wrinkle_name}\" (the plain law: nothing is relaxed)")
+            raise ConfigError(f"[wrinkling] {key} applies to a wrinkle model that relaxes, and "
+                              f"[wrinkling] type {what}: set type to one of "
+                              f"{', '.join(map(repr, relaxing))} or remove {key}")
     # the material and wrinkle model built once, cheaply: the material's own validation (an
     # orthotropic stiffness that is not positive definite, ...) and what a wrinkle model cannot
     # honour for it are refused here, before any work

@@ -47,7 +47,7 @@ TOLERANCE = 1e-8
 #: largest number of nodes a [nodes] table may ask for, whatever the memory
 MAX_NODES = 4_000_000
 #: peak memory of a solve per node, for the node bound and the estimate of large jobs: the
-#: 10^5-node MLS plate of studies/README peaked at 5.6 GB (56 kB per node); P2 and large
+#: 10^5-node moving-least-squares plate of studies/README peaked at 5.6 GB (56 kB per node); P2 and large
 #: supports need more, so this is the least a job needs
 BYTES_PER_NODE = 64 * 2**10
 #: nodes from which check and run print their estimate

@@ -3,12 +3,12 @@
 ```toml
 base = "square_corner_loads.toml"        # relative to this file
 set = ["nodes.spacing=25"]               # optional overrides of the base, applied to every case
-                                         # ("approximant={type=\"fem\", order=2}" replaces a table)
+                                         # ("approximant={type=\"a\", order=2}" replaces a table)
 [axes]                                   # one dimension per key; the full grid of cases runs
-"approximant.type" = ["erkm", "mls", "rkpm"]
+"approximant.type" = ["a", "b", "c"]     # registered names (tensionfield plugins)
 "approximant.support" = [1.0, 2.0, 3.0]
 # a section name swaps whole tables (keys that only one type knows):
-# "approximant" = [{label = "ERKM", type = "erkm", degree = 3}, {label = "P2", type = "fem", order = 2}]
+# "approximant" = [{label = "A3", type = "a", degree = 3}, {label = "B2", type = "b", order = 2}]
 [record]
 probes = [{name = "centre", at = [250.0, 250.0]}]
 ```
@@ -279,7 +279,7 @@ def _axes(path: Path, table) -> tuple[Axis, ...]:
         if not all(key.split(".")) or ("." not in key and not whole_tables):
             raise SweepError(f"{path}: axis {key!r} must be a dotted config key such as "
                              f"\"approximant.type\", or a section name whose values are whole "
-                             f"tables (\"approximant\" = [{{type = \"fem\", order = 2}}, ...])")
+                             f"tables (\"approximant\" = [{{type = ..., degree = 2}}, ...])")
         texts = [json.dumps(plain_data(v), sort_keys=True) for v in values]
         if len(set(texts)) != len(texts):
             raise SweepError(f"{path}: axis {key!r} repeats a value: {values}")

@@ -15,6 +15,8 @@ naming the failing property.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 import pytest
 
@@ -387,9 +389,33 @@ def check_integration_constraint(integrator, discretisation, approximant, tolera
     assert err < tolerance, f"{integrator.name}: integration constraint violated by {err:.2e}"
 
 
+@lru_cache(maxsize=1)
+def interpolating_approximant() -> str:
+    """The first registered approximant (by name) that is interpolating and reproduces linear
+    fields at its default parameters: the basis the integrator contract checks rules with
+    (with Gauss cells its gradients integrate exactly).  Chosen by its traits, not by name."""
+    registry = get_registry()
+    probe = rectangle_grid(1.0, 1.0, 5, 5)
+    for name in registry.names("approximant"):
+        try:
+            approximant = build_approximant(name, probe)
+        except Exception:  # a basis that needs parameters to be built is not a candidate
+            continue
+        if approximant.interpolating and approximant.reproduces_degree >= 1:
+            return name
+    raise LookupError("no registered approximant is interpolating and reproduces linear fields "
+                      "at its defaults: set IntegratorContract.approximant")
+
+
 class IntegratorContract:
+    """Contract tests for one registered integrator; set ``name`` and ``params``, optionally
+    ``approximant`` (a registered name and ``approximant_params``: the basis the rules are
+    checked with; default :func:`interpolating_approximant`)."""
+
     name: str = ""
     params: list[dict] = [{}]
+    approximant: str | None = None
+    approximant_params: dict = {}
 
     def pytest_generate_tests(self, metafunc):
         if "integrator_params" in metafunc.fixturenames:
@@ -405,19 +431,22 @@ class IntegratorContract:
     def discretisation(self, request):
         return DISCRETISATIONS[request.param]()
 
+    @pytest.fixture
+    def basis(self, discretisation):
+        name = self.approximant or interpolating_approximant()
+        return build_approximant(name, discretisation, self.approximant_params)
+
     def test_exactness(self, integrator, discretisation):
         check_integrator_exactness(integrator, discretisation)
 
-    def test_integration_constraint(self, integrator, discretisation):
+    def test_integration_constraint(self, integrator, discretisation, basis):
         """``Σ_q w_q ∇Ψ_I(x_q) = ∮ Ψ_I n ds`` for every dof, the boundary integral taken with
         the integrator's own boundary rule (P1 shape functions: Gauss cells satisfy it
         exactly, nodal cells by the divergence theorem) — the condition of an exact linear
         patch test."""
-        check_integration_constraint(integrator, discretisation,
-                                     build_approximant("fem", discretisation))
+        check_integration_constraint(integrator, discretisation, basis)
 
-    def test_rule_carries_shape_functions(self, integrator, discretisation):
-        approximant = build_approximant("fem", discretisation)
-        rule = integrator.prepare(discretisation, approximant)
+    def test_rule_carries_shape_functions(self, integrator, discretisation, basis):
+        rule = integrator.prepare(discretisation, basis)
         assert rule.shape.n_points == rule.n_points
         assert rule.shape.gradients is not None

@@ -2,7 +2,7 @@
 
 A node is a *neighbour* of a point ``x`` when its shape function may be non-zero there: ``x``
 lies in the node's window disc ``|x - x_i| < a_i`` (a radius per node, or one for all), or, when the approximant has a second
-part of other support (ERKM's B-splines), in the node's open *box* ``lower_i < x < upper_i``.
+part of other support (B-splines, say), in the node's open *box* ``lower_i < x < upper_i``.
 Every row lists the box members first, then the nodes in the disc only; ``leading[q]`` counts the
 box members, so a part supported on the boxes is evaluated on the leading columns alone.
 

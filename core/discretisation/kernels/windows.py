@@ -1,9 +1,9 @@
 """Compactly supported radial window (weight) functions ``phi(r)``, ``r = |x - x_i| / a``.
 
 Each window returns its value and ``d phi / d r``.  ``quartic`` is the paper's Eq. 62,
-``(1 - r)^4``: continuous but with a kink at ``r = 0`` in 2-D, so it suits ERKM (whose
-derivatives never differentiate the window) but not MLS or direct RKPM derivatives, which use the
-C² ``quartic-spline`` or ``cubic-spline`` by default.
+``(1 - r)^4``: continuous but with a kink at ``r = 0`` in 2-D, so it suits a basis whose
+derivatives never differentiate the window (the paper's Eq. 49) but not direct derivatives of a
+window, which use the C² ``quartic-spline`` or ``cubic-spline`` by default.
 """
 
 from __future__ import annotations
