@@ -185,8 +185,11 @@ def example_environment(tmp_path):
 def test_example_plugin_runs_end_to_end_and_passes_the_contract(example_environment, tmp_path):
     """Listed by ``tensionfield plugins``, selected from a TOML config and solved through the
     CLI; the answer is that of the built-in linear-elastic material (the same law in E, ν)
-    under slack-extended, which takes the closed form: the two relaxations agree.  Then the
-    plugin's own contract suite passes."""
+    under slack-extended, which takes the closed form: the two relaxations agree.  Its
+    integrator solves the same problem to the same answer.  Then the plugin's own contract
+    suite passes."""
+    import json
+
     import xarray as xr
 
     from tensionfield.cli import main
@@ -194,7 +197,7 @@ def test_example_plugin_runs_end_to_end_and_passes_the_contract(example_environm
     run, work = example_environment
     listing = run("-m", "tensionfield.cli", "plugins")
     assert listing.returncode == 0, listing.stderr
-    for name in ("lame-svk", "pipkin"):
+    for name in ("lame-svk", "pipkin", "edge-midpoint"):
         line = next(line for line in listing.stdout.splitlines() if line.split()[:1] == [name])
         assert "tensionfield-example (entry point)" in line
     solved = run("-m", "tensionfield.cli", "run", "example.toml", "-o", "plugin.nc", "-q")
@@ -219,6 +222,18 @@ def test_example_plugin_runs_end_to_end_and_passes_the_contract(example_environm
     u, u0 = plugin["displacement"].values, builtin["displacement"].values
     assert np.abs(u - u0).max() <= 1e-8 * np.abs(u0).max()
     assert np.array_equal(plugin["state"].values, builtin["state"].values)
+
+    # the plugin's integrator: P1 gradients are constant per cell, so any rule with the cells'
+    # areas gives the same equilibrium as the default Gauss cells
+    midpoint = run("-m", "tensionfield.cli", "run", "example.toml", "-o", "midpoint.nc", "-q",
+                   "--set", "integration.type=edge-midpoint")
+    assert midpoint.returncode == 0, midpoint.stderr
+    edge = xr.load_dataset(work / "midpoint.nc")
+    assert json.loads(edge.attrs["tensionfield_config"])["integration"]["type"] == "edge-midpoint"
+    # other points than the Gauss points, weighted to the same area (the unit square)
+    assert not np.allclose(edge["point_position"].values, plugin["point_position"].values)
+    assert np.isclose(float(edge["point_weight"].sum()), 1.0)
+    assert np.abs(edge["displacement"].values - u).max() <= 1e-8 * np.abs(u).max()
 
     suite = run("-m", "pytest", "contract_suite.py", "-q", "-p", "no:cacheprovider")
     assert suite.returncode == 0, suite.stdout[-3000:] + suite.stderr[-2000:]

@@ -1,8 +1,8 @@
 """The example plugin's contract suite, as its author runs it: ``pytest contract_suite.py``
 with the plugin installed."""
 
-from tensionfield.plugin import (ApproximantContract, MaterialContract, WrinkleModelContract,
-                                 get_registry)
+from tensionfield.plugin import (ApproximantContract, IntegratorContract, MaterialContract,
+                                 WrinkleModelContract, get_registry)
 
 
 class TestLameSVK(MaterialContract):
@@ -30,11 +30,19 @@ class TestLinearMls(ApproximantContract):
     params = [{}, {"backend": "numpy", "support_sizing": "uniform", "support": 2.5}]
 
 
+class TestEdgeMidpoint(IntegratorContract):
+    """The integrator: exact to its degree, the integration constraint with an interpolating
+    basis, shape functions on its points."""
+
+    name = "edge-midpoint"
+
+
 def test_both_are_registered_from_the_entry_point():
     registry = get_registry()
     assert "entry point" in registry.source("material", "lame-svk")
     assert "entry point" in registry.source("wrinkle_model", "pipkin")
 
 
-def test_the_approximant_is_registered_from_the_entry_point():
+def test_the_approximant_and_integrator_are_registered_from_the_entry_point():
     assert "entry point" in get_registry().source("approximant", "example-mls")
+    assert "entry point" in get_registry().source("integrator", "edge-midpoint")

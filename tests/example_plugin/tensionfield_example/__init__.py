@@ -1,4 +1,5 @@
-"""An example third-party plugin: one membrane material, one wrinkle model, one approximant.
+"""An example third-party plugin: a membrane material, a wrinkle model, an approximant and an
+integrator.
 
 Installed as a distribution whose entry point in the group ``tensionfield`` names this module,
 it adds
@@ -11,11 +12,13 @@ it adds
   builds on another through the registry, never by importing it), with its own ``[wrinkling]``
   key ``relaxation_tolerance`` for the numerical relaxation;
 * the approximant ``example-mls``: moving least squares of degree 1, a ``shape_chunk`` of
-  twenty lines on the core's public kernel-approximant hooks (:mod:`.approximant`).
+  twenty lines on the core's public kernel-approximant hooks (:mod:`.approximant`);
+* the integrator ``edge-midpoint``: the three-point edge-midpoint rule on the background
+  triangles, exact to degree 2 (:mod:`.integrator`).
 
 Selected from a config by ``[material] type = "lame-svk"``, ``[wrinkling] type = "pipkin"`` and
-``[approximant] type = "example-mls"``; ``contract_suite.py`` beside this package runs the
-contract suite on all three.  Everything comes from the public module ``tensionfield.plugin``.
+``[approximant] type = "example-mls"`` and ``[integration] type = "edge-midpoint"``;
+``contract_suite.py`` beside this package runs the contract suite on all four.  Everything comes from the public module ``tensionfield.plugin``.
 """
 
 from __future__ import annotations
@@ -25,11 +28,12 @@ from typing import ClassVar
 import attrs
 import numpy as np
 
-from tensionfield.plugin import (ApproximantSpec, ConfigError, MaterialSpec, MembraneStress,
-                                 Param, Schema, WrinkleModelSpec, get_registry, hookimpl,
-                                 kernel_params, meshfree_companions)
+from tensionfield.plugin import (ApproximantSpec, ConfigError, IntegratorSpec, MaterialSpec,
+                                 MembraneStress, Param, Schema, WrinkleModelSpec, get_registry,
+                                 hookimpl, kernel_params, meshfree_companions)
 
 from .approximant import LinearMls
+from .integrator import EdgeMidpoint
 
 
 @attrs.frozen
@@ -111,3 +115,10 @@ def tensionfield_approximants():
     return [ApproximantSpec(name="example-mls", factory=LinearMls, schema=Schema(params),
                             companions=meshfree_companions,
                             description="moving least squares of degree 1 (example plugin)")]
+
+
+@hookimpl
+def tensionfield_integrators():
+    return [IntegratorSpec(name="edge-midpoint", factory=EdgeMidpoint, schema=Schema(()),
+                           description="edge-midpoint rule, 3 points per background triangle, "
+                                       "exact to degree 2 (example plugin)")]
