@@ -394,3 +394,28 @@ def test_the_plugin_module_exports_what_it_lists_without_pytest():
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           timeout=300)
     assert done.returncode == 0, done.stderr
+
+
+def test_the_plugin_guide_documents_every_extension_point():
+    """docs/plugins.md: every hook and its record named, a worked example for each kind, and
+    each Python example parses and imports of tensionfield only ``tensionfield.plugin``."""
+    import ast
+    import re
+
+    from tensionfield.plugin_framework.registry import _SPEC_TYPES
+
+    guide = (Path(__file__).parent.parent / "docs" / "plugins.md").read_text()
+    for kind, hook_name in KINDS.items():
+        assert f"`{hook_name}`" in guide, hook_name
+        assert f"`{_SPEC_TYPES[kind].__name__}`" in guide, kind
+    sections = re.split(r"^## ", guide, flags=re.M)
+    for title in ("Approximants", "Integrators", "Materials", "Wrinkle models"):
+        section = next((s for s in sections if s.startswith(title + "\n")), None)
+        assert section is not None, f"no section {title!r}"
+        assert "**Worked example**" in section and "```python" in section, title
+    blocks = re.findall(r"```python\n(.*?)```", guide, flags=re.S)
+    assert len(blocks) >= 5
+    for block in blocks:
+        for node in ast.walk(ast.parse(block)):
+            if isinstance(node, ast.ImportFrom) and node.module.startswith("tensionfield"):
+                assert node.module == "tensionfield.plugin", node.module
