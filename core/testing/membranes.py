@@ -27,7 +27,6 @@ import numpy as np
 import pytest
 
 from ..physics.constitutive import TAUT, WRINKLED, build_constitutive_model, green_strain
-from ..physics.material_protocol import CAPABILITIES, ISOTROPIC_SVK, MembraneMaterial
 from ..plugin_framework.registry import get_registry
 from .contract import (check_cell_tangent_by_finite_differences, check_response_shapes,
                        check_tangent_by_finite_differences,
@@ -264,6 +263,7 @@ def check_capabilities(material, E: np.ndarray) -> None:
     """Assert that ``material`` satisfies :class:`MembraneMaterial` and that each capability it
     declares is one the core defines and holds at Green strains ``E``."""
     from ..physics.constitutive import isotropic_tensor, plane_stress_moduli
+    from ..physics.material_protocol import CAPABILITIES, ISOTROPIC_SVK, MembraneMaterial
 
     assert isinstance(material, MembraneMaterial), \
         f"{material!r} lacks a member of the material protocol (name, thickness, response)"
