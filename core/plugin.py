@@ -36,6 +36,8 @@ from .physics.constitutive import (FOLD_RULES, SLACK, TAUT, WRINKLED, CellTangen
                                    symmetric_eigen)
 from .physics.material_protocol import (CAPABILITIES, ISOTROPIC_SVK, MembraneMaterial,
                                         SmoothedWrinkleModel, WrinkleModel, has_capability)
+from .physics.relaxation import (RelaxationError, RelaxationResult, classify_states,
+                                 numerical_relaxation, unrelaxed_response)
 from .plugin_framework.registry import (ENTRY_POINT_GROUP, ApproximantSpec, ComponentSpec,
                                         IntegratorSpec, MaterialSpec, Registry, WrinkleModelSpec,
                                         get_registry, hookimpl, make_plugin_manager)
@@ -62,6 +64,8 @@ __all__ = [
     "LinearisedMaterial", "WrinkleModel", "SmoothedWrinkleModel", "FOLD_RULES", "TAUT",
     "WRINKLED", "SLACK", "green_strain", "small_strain", "first_piola", "symmetric_eigen",
     "constant_moduli_response", "isotropic_tensor", "plane_stress_moduli",
+    "numerical_relaxation", "unrelaxed_response", "classify_states", "RelaxationResult",
+    "RelaxationError",
     # errors
     "TensionfieldError", "ConfigError", "ApproximationError", "PluginError", "SolverError",
     # the contract suite

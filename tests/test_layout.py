@@ -84,9 +84,11 @@ def _grep_plugin_names() -> list[str]:
                            *(f":(exclude){path}" for path in EXCLUDED)],
                           cwd=repo, capture_output=True, text=True)
     assert done.returncode in (0, 1), done.stderr           # 1: nothing found
-    hits = done.stdout.splitlines()
-    return [hit for hit in hits
+    hits = [hit for hit in done.stdout.splitlines()
             if not any(hit.startswith(f"{path}:") and line in hit for path, line in ALLOWED_LINES)]
+    # a citation of the paper (Roddeman et al. 1987) names its authors, not the plugin
+    return [hit for hit in hits
+            if re.search(pattern, re.sub(r"Roddeman et al\.", "", hit), flags=re.I)]
 
 
 def test_core_names_no_plugin():
@@ -98,9 +100,13 @@ def test_core_names_no_plugin():
 
 
 def test_the_plugin_name_grep_finds_a_name():
-    """The grep above sees what it claims: the plugins' own folders name themselves."""
-    repo = ROOT.parent
+    """The grep above sees what it claims: the plugins' own folders name themselves, and a
+    citation is told from a name."""
     pattern = "|".join(f"({p})" for p in PLUGIN_NAMES)
+    assert not re.search(pattern, re.sub(r"Roddeman et al\.", "", "by Roddeman et al. (1987)"),
+                         flags=re.I)
+    assert re.search(pattern, 'if name == "roddeman":', flags=re.I)
+    repo = ROOT.parent
     done = subprocess.run(["git", "grep", "-c", "-i", "-E", pattern, "--", "plugins/erkm/",
                            "plugins/wrinkle_models/"], cwd=repo, capture_output=True, text=True)
     assert done.returncode == 0 and "plugins/erkm/__init__.py" in done.stdout

@@ -2,6 +2,7 @@
 
 constitutive  the ``ConstitutiveModel`` interface and the linear-elastic plane-stress membrane
 material_protocol  what a membrane material and a wrinkle model are (the plugin interfaces)
+relaxation    the numerical tension-field relaxation of any membrane material
 assembly      vectorised assembly of the weak form over a quadrature rule
 compiled      the compiled (numba) loops that fill the tangent into its node-pair pattern
 loads         point forces, edge tractions and body forces as consistent nodal vectors

@@ -12,7 +12,8 @@ neo-hookean        shear_modulus, thickness                          neo_hookean
 
 Each kernel maps Green strains ``E (n, 2, 2)`` to a :class:`MembraneStress` (energy, second Piola
 membrane force, material tangent, thickness); each record validates its parameters once and
-offers ``response(E)``.  :func:`numerical_relaxation` relaxes any such material by Roddeman's
+offers ``response(E)``.  :func:`numerical_relaxation` (the core's,
+:mod:`tensionfield.physics.relaxation`, re-exported) relaxes any such material by Roddeman's
 fictive deformation (taut / wrinkled / slack, β1, β2, the tension ray, the consistent tangent),
 and reproduces the isotropic closed form of :mod:`tensionfield_wrinkle_models.relaxed`.
 
@@ -27,8 +28,10 @@ from .law import MembraneMaterial, MembraneStress, first_piola, green_strain
 from .neo_hookean import NeoHookean, neo_hookean, validate_neo_hookean
 from .orthotropic import (Orthotropic, material_axes, orthotropic_elasticity, orthotropic_svk,
                           validate_orthotropic)
-from .relaxation import (SLACK, TAUT, WRINKLED, RelaxationError, RelaxationResult,
-                         classify_states, numerical_relaxation, unrelaxed_response)
+# the numerical relaxation needs only the material protocol: it is the core's, re-exported here
+from tensionfield.physics.relaxation import (SLACK, TAUT, WRINKLED, RelaxationError,
+                                             RelaxationResult, classify_states,
+                                             numerical_relaxation, unrelaxed_response)
 from .specs import MATERIAL_SPECS
 
 __all__ = [

@@ -32,7 +32,7 @@ def relaxation_factory(closed_form, numerical):
     (a class of :mod:`.models`) for a record with the capability ``isotropic-svk``,
     ``numerical`` (its :mod:`.numerical` counterpart) for any other material.
     ``relaxation_options`` (not a config key: for a plugin building on this model) go to
-    :func:`tensionfield_materials.numerical_relaxation`; the closed form needs none."""
+    :func:`tensionfield.physics.relaxation.numerical_relaxation`; the closed form needs none."""
 
     def build(material, *, kinematics: str = "finite", regularization: float = 0.0,
               residual_stiffness: float = 0.0, smoothing: float = 0.0,

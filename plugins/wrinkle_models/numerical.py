@@ -21,7 +21,7 @@ import attrs
 import numpy as np
 
 from tensionfield.physics.constitutive import TAUT, LinearisedMaterial
-from tensionfield_materials import numerical_relaxation, unrelaxed_response
+from tensionfield.physics.relaxation import numerical_relaxation, unrelaxed_response
 
 from .models import BetaContinuous, Roddeman, SlackExtended, Unrelaxed
 

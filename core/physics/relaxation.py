@@ -1,5 +1,9 @@
-"""Tension-field relaxation of any membrane material by the Roddeman construction, solved
-numerically (PAPER_NOTES §2–3).
+"""Tension-field relaxation of any membrane material by the fictive deformation of Roddeman et al.
+(1987), solved numerically (PAPER_NOTES §2–3).
+
+It needs nothing of a material but the protocol
+(:class:`~tensionfield.physics.material_protocol.MembraneMaterial`), so it lives in the core: a
+wrinkle model of any plugin relaxes any registered material with it.
 
 The fictive deformation ``F̄ = (I + β1 n1⊗n1) F`` stretches the membrane across its wrinkles,
 ``n1`` the unit wrinkle normal in the current configuration.  Then
@@ -50,14 +54,15 @@ orthotropic law), with the turn of the ray limited and the step halved until ``|
 a trial that does not decrease it gets ``t`` re-solved from ``r1 = 0`` at its angle first
 (where the ray is nearly undetermined the curve ``r1 = 0`` bends sharply and the linear step
 leaves it).  Measured over 36 000 random F (|F − I| up to ~1.5, det F > 0.1): 2–6 iterations
-for orthotropic SVK up to E1/E2 = 100, up to 17 for neo-Hookean at 10× contractions (the
+for orthotropic SVK up to E1/E2 = 100, up to 17 for the incompressible
+membrane law at 10× contractions (the
 fictive strain ``t`` grows geometrically from its linear estimate there).  The ray is
 accurate to about ``tolerance`` over the relative θ-stiffness, as an eigenvector is to ``eps``
 over the relative gap of its eigenvalues.  Each iteration evaluates
 the material on the points still active, in numpy; a compiled (numba) kernel fusing the
 material, the residual and the 2×2 solve would remove the temporaries of the ``(m, 2, 2, 2, 2)``
 contractions, but it is material-specific and not worth it now: ~1e5 points/s (36 000 points
-in 0.2–0.5 s for SVK, 0.7–0.9 s for neo-Hookean).
+in 0.2–0.5 s for SVK, 0.7–0.9 s for the incompressible law).
 """
 
 from __future__ import annotations
@@ -65,9 +70,9 @@ from __future__ import annotations
 import attrs
 import numpy as np
 
-from tensionfield.physics.constitutive import SLACK, TAUT, WRINKLED, symmetric_eigen
+from .constitutive import IDENTITY, SLACK, TAUT, WRINKLED, symmetric_eigen
+from .material_protocol import MembraneMaterial
 
-from .law import IDENTITY, MembraneMaterial
 
 __all__ = ["SLACK", "TAUT", "WRINKLED", "RelaxationError", "RelaxationResult", "classify_states",
            "numerical_relaxation", "unrelaxed_response"]
@@ -82,7 +87,7 @@ class RelaxationError(ArithmeticError):
 @attrs.frozen(eq=False)
 class RelaxationResult:
     """Per point: the relaxed response and the wrinkling fields (the fields of
-    :class:`tensionfield_wrinkle_models.relaxed.RelaxedResponse`, plus the solver's report).
+    closed-form relaxation of a wrinkle model, plus the solver's report).
 
     ``minor_direction``/``major_direction`` (reference frame) are the principal directions of
     the stress where taut, ``M⊥``/``M`` (the tension ray) where relaxed to uniaxial, and the
@@ -299,9 +304,9 @@ def numerical_relaxation(material: MembraneMaterial, green_strain: np.ndarray, *
     Parameters
     ----------
     material : anything with ``thickness`` and a vectorised ``response(E)``
-        (:class:`~tensionfield_materials.law.MembraneMaterial`)
-    slack : True for the slack-extended model (slack points carry nothing, ``β2 > 0``); False
-        for the β-continuous model without its slack extension: slack points keep the uniaxial
+        (:class:`~tensionfield.physics.material_protocol.MembraneMaterial`)
+    slack : True: slack points carry nothing (``β2 > 0``, the slack extension); False: the
+        β-continuous relaxation without its slack extension, slack points keep the uniaxial
         fictive state (``β2 = 0``), whose stress along the ray may be compressive
     tolerance : Newton stops where ``|r| <= tolerance |S(E)|``
     direction_tolerance : relative θ-stiffness below which the ray direction counts as
