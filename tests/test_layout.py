@@ -110,3 +110,24 @@ def test_the_plugin_name_grep_finds_a_name():
     done = subprocess.run(["git", "grep", "-c", "-i", "-E", pattern, "--", "plugins/erkm/",
                            "plugins/wrinkle_models/"], cwd=repo, capture_output=True, text=True)
     assert done.returncode == 0 and "plugins/erkm/__init__.py" in done.stdout
+
+
+def test_no_builtin_plugin_imports_another():
+    """A built-in plugin imports the core and itself only: what one needs of another (the
+    material a wrinkle model relaxes) comes through a record or the core's protocols."""
+    import ast
+
+    plugins = ROOT.parent / "plugins"
+    found = []
+    for folder in sorted(p for p in plugins.iterdir() if (p / "__init__.py").exists()):
+        own = f"tensionfield_{folder.name}"
+        for path in sorted(folder.rglob("*.py")):
+            for node in ast.walk(ast.parse(path.read_text(), str(path))):
+                names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                         [node.module] if isinstance(node, ast.ImportFrom) and node.level == 0
+                         else [])
+                found += [(str(path.relative_to(plugins)), name) for name in names
+                          if name.split(".")[0].startswith("tensionfield_")
+                          and name.split(".")[0] != own]
+    assert len(list(plugins.glob("*/__init__.py"))) >= 6
+    assert not found, f"built-in plugins importing another: {found}"
