@@ -60,3 +60,36 @@ def test_wrinkle_models_take_the_closed_form_by_capability_not_by_class(wrinkle_
         capabilities = frozenset()
 
     assert isinstance(factory(Undeclared(100.0, 0.3)), NumericalRelaxation)
+
+
+# -- the wrinkle-model interface (tensionfield.physics.material_protocol.WrinkleModel) ---------
+
+def test_the_interface_check_catches_a_half_smoothed_model():
+    """A model with ``smoothing`` but no ``configured_smoothing`` (the solver's continuation
+    would skip it while it evaluates smoothed), or without ``strain``, fails the check."""
+    from tensionfield.testing.membranes import check_wrinkle_model_interface, material_model
+
+    model = material_model("linear-elastic", {"youngs_modulus": 100.0, "poisson_ratio": 0.3},
+                           "finite", "slack-extended", {})
+    check_wrinkle_model_interface(model)
+
+    class HalfSmoothed:
+        def __init__(self, inner):
+            self._inner, self.smoothing = inner, 0.01
+
+        def __getattr__(self, name):
+            if name == "configured_smoothing":
+                raise AttributeError(name)
+            return getattr(self._inner, name)
+
+    with pytest.raises(AssertionError, match="both or neither"):
+        check_wrinkle_model_interface(HalfSmoothed(model))
+
+    class NoStrain(HalfSmoothed):
+        def __getattr__(self, name):
+            if name in ("strain", "smoothing", "configured_smoothing"):
+                raise AttributeError(name)
+            return getattr(self._inner, name)
+
+    with pytest.raises(AssertionError, match="lacks strain"):
+        check_wrinkle_model_interface(NoStrain(model))

@@ -281,6 +281,33 @@ def check_capabilities(material, E: np.ndarray) -> None:
         assert np.abs(r.energy - 0.5 * np.einsum("nIJ,nIJ->n", S, E)).max() <= 1e-12 * scale
 
 
+def check_wrinkle_model_interface(model) -> None:
+    """Assert that ``model`` has the members of
+    :class:`~tensionfield.physics.material_protocol.WrinkleModel` that the solver reads, and of
+    the smoothed energy both members or neither (:class:`SmoothedWrinkleModel`)."""
+    from ..physics.constitutive import FOLD_RULES
+    from ..physics.material_protocol import WrinkleModel
+
+    missing = [m for m in ("name", "kinematics", "fold_rule", "is_linear", "evaluate",
+                           "energy_density", "strain") if not hasattr(model, m)]
+    assert not missing and isinstance(model, WrinkleModel), \
+        f"{model!r} lacks {', '.join(missing)} of the wrinkle-model interface"
+    assert model.kinematics in ("small", "finite"), f"{model.name}: kinematics {model.kinematics!r}"
+    assert model.fold_rule in FOLD_RULES, f"{model.name}: fold_rule {model.fold_rule!r}"
+    has = [hasattr(model, m) for m in ("smoothing", "configured_smoothing")]
+    assert has[0] == has[1], (f"{model.name}: has one of smoothing and configured_smoothing; "
+                              f"the continuation needs both or neither")
+    if all(has):
+        assert model.smoothing == model.configured_smoothing >= 0.0, \
+            f"{model.name}: built with smoothing {model.smoothing!r} != configured " \
+            f"{model.configured_smoothing!r}"
+    from ..problem.config import WRINKLING_SCHEMA
+
+    energies = next(p for p in WRINKLING_SCHEMA.params if p.name == "residual_energy").choices
+    assert getattr(model, "residual_energy", "taut") in energies, \
+        f"{model.name}: residual_energy {model.residual_energy!r} is not one of {energies}"
+
+
 class MaterialContract:
     """Contract tests for one registered material; set ``name``, optionally ``params`` (a
     list of parameter sets; default: the spec's example) and ``invalid`` (overrides of the
@@ -418,3 +445,7 @@ class WrinkleModelContract:
 
     def test_uniform_cells(self, model, sample):
         check_uniform_cells_are_pointwise(model, sample(9, 5))
+
+    def test_interface(self, model):
+        """The members the solver reads (fold_rule, strain, smoothing, ...)."""
+        check_wrinkle_model_interface(model)
