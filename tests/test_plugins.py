@@ -68,8 +68,24 @@ def test_entry_point_plugin_is_discovered_and_passes_the_contract(installed_toy_
 
 
 def test_without_entry_points_the_toy_is_absent(installed_toy_plugin):
-    registry = Registry(make_plugin_manager(entry_points=False))
-    assert "toy" not in registry.names("approximant")
+    """An isolated manager holds the plugins it is given and nothing of the entry points."""
+    registry = Registry(make_plugin_manager(entry_points=False, extra=("tensionfield_fem",)))
+    assert registry.names("approximant") == ["fem"]
+    assert registry.names("material") == []
+
+
+def test_the_builtins_register_through_the_entry_point_group():
+    """The built-ins are entry points of the tensionfield distribution, as a third party's are
+    of its own; the registry says so for each of them."""
+    from tensionfield.plugin_framework.registry import entry_point_modules, get_registry
+
+    modules = entry_point_modules("tensionfield")
+    assert {"tensionfield_erkm", "tensionfield_mls", "tensionfield_rkpm", "tensionfield_fem",
+            "tensionfield_materials", "tensionfield_wrinkle_models"} <= set(modules)
+    registry = get_registry()
+    for kind in KINDS:
+        for entry in registry.entries(kind):
+            assert entry.source.endswith("from tensionfield (entry point)"), (kind, entry)
 
 
 class _Duplicate:
@@ -82,7 +98,8 @@ class _Duplicate:
 
 def test_duplicate_names_are_an_error():
     with pytest.raises(PluginError, match="registered twice"):
-        Registry(make_plugin_manager(entry_points=False, extra=(_Duplicate(),)))
+        Registry(make_plugin_manager(entry_points=False,
+                                     extra=("tensionfield_fem", _Duplicate())))
 
 
 class _Misspelt:
@@ -114,7 +131,7 @@ def test_every_hook_is_documented():
 
 
 def test_every_component_has_a_description_and_schema():
-    registry = Registry(make_plugin_manager(entry_points=False))
+    registry = Registry(make_plugin_manager())
     for kind in KINDS:
         for entry in registry.entries(kind):
             assert entry.spec.description, entry.spec.name
@@ -168,8 +185,11 @@ def example_environment(tmp_path):
 def test_example_plugin_runs_end_to_end_and_passes_the_contract(example_environment, tmp_path):
     """Listed by ``tensionfield plugins``, selected from a TOML config and solved through the
     CLI; the answer is that of the built-in linear-elastic material (the same law in E, ν)
-    under slack-extended, which takes the closed form: the two relaxations agree.  Then the
-    plugin's own contract suite passes."""
+    under slack-extended, which takes the closed form: the two relaxations agree.  Its
+    integrator solves the same problem to the same answer.  Then the plugin's own contract
+    suite passes."""
+    import json
+
     import xarray as xr
 
     from tensionfield.cli import main
@@ -177,7 +197,7 @@ def test_example_plugin_runs_end_to_end_and_passes_the_contract(example_environm
     run, work = example_environment
     listing = run("-m", "tensionfield.cli", "plugins")
     assert listing.returncode == 0, listing.stderr
-    for name in ("lame-svk", "pipkin"):
+    for name in ("lame-svk", "pipkin", "edge-midpoint"):
         line = next(line for line in listing.stdout.splitlines() if line.split()[:1] == [name])
         assert "tensionfield-example (entry point)" in line
     solved = run("-m", "tensionfield.cli", "run", "example.toml", "-o", "plugin.nc", "-q")
@@ -202,6 +222,18 @@ def test_example_plugin_runs_end_to_end_and_passes_the_contract(example_environm
     u, u0 = plugin["displacement"].values, builtin["displacement"].values
     assert np.abs(u - u0).max() <= 1e-8 * np.abs(u0).max()
     assert np.array_equal(plugin["state"].values, builtin["state"].values)
+
+    # the plugin's integrator: P1 gradients are constant per cell, so any rule with the cells'
+    # areas gives the same equilibrium as the default Gauss cells
+    midpoint = run("-m", "tensionfield.cli", "run", "example.toml", "-o", "midpoint.nc", "-q",
+                   "--set", "integration.type=edge-midpoint")
+    assert midpoint.returncode == 0, midpoint.stderr
+    edge = xr.load_dataset(work / "midpoint.nc")
+    assert json.loads(edge.attrs["tensionfield_config"])["integration"]["type"] == "edge-midpoint"
+    # other points than the Gauss points, weighted to the same area (the unit square)
+    assert not np.allclose(edge["point_position"].values, plugin["point_position"].values)
+    assert np.isclose(float(edge["point_weight"].sum()), 1.0)
+    assert np.abs(edge["displacement"].values - u).max() <= 1e-8 * np.abs(u).max()
 
     suite = run("-m", "pytest", "contract_suite.py", "-q", "-p", "no:cacheprovider")
     assert suite.returncode == 0, suite.stdout[-3000:] + suite.stderr[-2000:]
@@ -250,3 +282,140 @@ def test_example_plugin_bad_parameters_are_refused(example_environment):
     assert checked.returncode == 2
     assert "lame_lambda must be > -2/3 shear_modulus" in checked.stderr
     assert "Traceback" not in checked.stderr
+
+
+# -- a plugin's knowledge travels in its record -----------------------------------------------
+
+def test_the_per_cell_plot_follows_the_wrinkle_model_record(monkeypatch):
+    """``plot`` draws β per cell for a wrinkle model whose record says ``uniform_per_cell``,
+    whatever its name: a third-party model gets the same plot by declaring it."""
+    import json
+
+    import attrs
+    import xarray as xr
+
+    from tensionfield.output import plotting
+    from tensionfield.plugin_framework import registry as registry_module
+
+    def result(name):
+        return xr.Dataset(attrs={"tensionfield_config": json.dumps({"wrinkling": {"type": name}})})
+
+    registry = registry_module.get_registry()
+    for entry in registry.entries("wrinkle_model"):
+        assert plotting.cell_wise(result(entry.spec.name)) is entry.spec.uniform_per_cell
+    assert any(e.spec.uniform_per_cell for e in registry.entries("wrinkle_model"))
+
+    class CellPlugin:
+        @hookimpl
+        def tensionfield_wrinkle_models(self):
+            base = registry.get("wrinkle_model", "slack-extended")
+            return [attrs.evolve(base, name="cells-of-mine", uniform_per_cell=True)]
+
+    assert not plotting.cell_wise(result("cells-of-mine"))            # not registered here
+    extended = Registry(make_plugin_manager(extra=(CellPlugin(),)))
+    monkeypatch.setattr(registry_module, "get_registry", lambda: extended)
+    assert plotting.cell_wise(result("cells-of-mine"))
+
+
+def test_erkm_companions_travel_in_its_record():
+    """The core reads a basis's companions from its record: ERKM's derivative formula and
+    window come from the ERKM plugin, not from the core's shared recipes."""
+    from tensionfield.discretisation import recipes
+    from tensionfield.plugin_framework.registry import get_registry
+    from tensionfield.problem.config import approximant_companions
+
+    assert not hasattr(recipes, "erkm_companions")
+    spec = get_registry().get("approximant", "erkm")
+    assert spec.companions.__module__.startswith("tensionfield_erkm")
+    paper = approximant_companions({"type": "erkm", "recipe": "shaw-roy-2007"})
+    assert paper["approximant"]["gradients"] == "eq49"
+    assert paper["integration"] == {"type": "gauss", "points": 3}
+
+
+# -- the public plugin module ------------------------------------------------------------------
+
+def _imported_modules(path: Path) -> list[tuple[str, int]]:
+    """``(module, line)`` of every absolute import in the file (relative ones are the plugin's
+    own modules)."""
+    import ast
+
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            found += [(alias.name, node.lineno) for alias in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.level == 0:
+            found.append((node.module, node.lineno))
+    return found
+
+
+def test_the_example_plugin_imports_only_the_public_plugin_module():
+    """Every import of tensionfield (or of a built-in plugin) in the shipped example plugin, its
+    package and its contract suite, is of ``tensionfield.plugin``."""
+    files = sorted(EXAMPLE_PLUGIN.rglob("*.py"))
+    assert len(files) >= 3, files
+    imported = {(str(f.relative_to(EXAMPLE_PLUGIN)), module, line)
+                for f in files for module, line in _imported_modules(f)}
+    ours = [(f, m, line) for f, m, line in imported if m.split(".")[0].startswith("tensionfield")]
+    assert ours, "the example imports nothing of tensionfield"
+    stray = sorted((f, m, line) for f, m, line in ours if m != "tensionfield.plugin")
+    assert not stray, f"the example plugin imports more than tensionfield.plugin: {stray}"
+
+
+def test_the_import_check_sees_a_stray_import(tmp_path):
+    """The check above parses what it claims: a private import is found, with its line."""
+    source = tmp_path / "plugin.py"
+    source.write_text("import numpy\nfrom tensionfield.plugin import hookimpl\n"
+                      "from .own import thing\n"
+                      "def f():\n    from tensionfield_materials import IsotropicSVK\n")
+    assert _imported_modules(source) == [("numpy", 1), ("tensionfield.plugin", 2),
+                                         ("tensionfield_materials", 5)]
+
+
+def test_the_plugin_module_exports_what_it_lists_without_pytest():
+    """``tensionfield.plugin``: every name of ``__all__`` resolves, the records and interfaces
+    are the framework's own objects, and importing it does not import pytest (the contract
+    suite, which does, is imported on first use)."""
+    import tensionfield.plugin as plugin
+    from tensionfield.discretisation.approximant import Approximant
+    from tensionfield.physics.material_protocol import MembraneMaterial
+    from tensionfield.plugin_framework.registry import MaterialSpec
+
+    assert plugin.Approximant is Approximant and plugin.MaterialSpec is MaterialSpec
+    assert plugin.MembraneMaterial is MembraneMaterial and plugin.hookimpl is hookimpl
+    for name in ("hookimpl", "ApproximantSpec", "MaterialSpec", "WrinkleModelSpec",
+                 "IntegratorSpec", "Approximant", "ShapeFunctions", "ConstitutiveModel",
+                 "MaterialResponse", "MembraneStress", "OutputField", "MembraneMaterial",
+                 "WrinkleModel", "Integrator", "QuadratureRule", "ConfigError",
+                 "WrinkleModelContract"):
+        assert name in plugin.__all__, name
+    assert all(getattr(plugin, name) is not None for name in plugin.__all__)
+    code = ("import sys, tensionfield.plugin as p; assert 'pytest' not in sys.modules, "
+            "'pytest imported'; p.MaterialContract; assert 'pytest' in sys.modules")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr
+
+
+def test_the_plugin_guide_documents_every_extension_point():
+    """docs/plugins.md: every hook and its record named, a worked example for each kind, and
+    each Python example parses and imports of tensionfield only ``tensionfield.plugin``."""
+    import ast
+    import re
+
+    from tensionfield.plugin_framework.registry import _SPEC_TYPES
+
+    guide = (Path(__file__).parent.parent / "docs" / "plugins.md").read_text()
+    for kind, hook_name in KINDS.items():
+        assert f"`{hook_name}`" in guide, hook_name
+        assert f"`{_SPEC_TYPES[kind].__name__}`" in guide, kind
+    sections = re.split(r"^## ", guide, flags=re.M)
+    for title in ("Approximants", "Integrators", "Materials", "Wrinkle models"):
+        section = next((s for s in sections if s.startswith(title + "\n")), None)
+        assert section is not None, f"no section {title!r}"
+        assert "**Worked example**" in section and "```python" in section, title
+    blocks = re.findall(r"```python\n(.*?)```", guide, flags=re.S)
+    assert len(blocks) >= 5
+    for block in blocks:
+        for node in ast.walk(ast.parse(block)):
+            if isinstance(node, ast.ImportFrom) and node.module.startswith("tensionfield"):
+                assert node.module == "tensionfield.plugin", node.module

@@ -3,9 +3,9 @@
 :meth:`tensionfield.physics.assembly.Assembler.tangent` forms ``K = Bᵀ (W A B)`` with scipy's
 sparse product (the reference).  That product runs two passes (size, then values) through a
 sparse accumulator for every row, and it is what a Newton iteration with wide mesh-free
-supports spends its time on: ERKM's cubic reproduction keeps some 140 nodes per point on a
-sheared rectangle of 936 dofs, and the product took 87 % of the solve there (0.88 s per
-tangent; docs/decisions.md, 2026-12-22, "Tangent assembly: the upper-block fill").
+supports spends its time on: the error-reproducing kernels' cubic reproduction keeps some 140
+nodes per point on a sheared rectangle of 936 dofs, and the product took 87 % of the solve there
+(0.88 s per tangent; docs/decisions.md, 2026-12-22, "Tangent assembly: the upper-block fill").
 No sparse library offers "add dense element blocks into a known pattern" for arbitrary per-point
 supports, so the loop is written here: the node-pair pattern is built once
 (:func:`tensionfield.physics.assembly.node_pattern`), and each point adds its ``2 x 2`` blocks

@@ -14,7 +14,8 @@ freely: ``P = S + H S`` is accurate relative to ``S``.
 
 A *membrane material* (the ``tensionfield_materials`` hook) is the pure part of such a model: at
 Green strains it returns a :class:`MembraneStress`; :class:`MaterialModel` makes it a
-ConstitutiveModel, and a wrinkle model (the ``tensionfield_wrinkle_models`` hook) relaxes it.
+ConstitutiveModel, and a wrinkle model (the ``tensionfield_wrinkle_models`` hook) relaxes it;
+both interfaces are in :mod:`tensionfield.physics.material_protocol`.
 :func:`build_constitutive_model` resolves ``[material]`` and ``[wrinkling]`` through the registry.
 The membrane state codes (:data:`TAUT`, :data:`WRINKLED`, :data:`SLACK`) are shared by every
 wrinkle model.
@@ -29,8 +30,8 @@ from typing import ClassVar
 import attrs
 import numpy as np
 
-from ..errors import ConfigError
-from ..plugin_framework.registry import ConstitutiveModelSpec, get_registry
+from ..errors import ConfigError, PluginError
+from ..plugin_framework.registry import get_registry
 from ..problem.schema import Param, Schema
 
 IDENTITY = np.eye(2)
@@ -171,7 +172,7 @@ class OutputField:
 class CellTangent:
     """The part of a tangent that couples the points of a cell through its mean Green strain.
 
-    For a model whose relaxation is uniform per cell (Roddeman), ``S_q = S(E_q) + ΔS_c(Ē_c)``
+    For a model whose relaxation is uniform per cell, ``S_q = S(E_q) + ΔS_c(Ē_c)``
     with ``Ē_c = Σ_(q∈c) w_q E_q / W_c``; linearising gives, besides the pointwise tangent, the
     cell term ``W_c δĒ_c : ΔC_c : δĒ_c``, ``δE_q = sym(F_qᵀ δH_q)``, which the assembler adds.
 
@@ -225,7 +226,7 @@ class ConstitutiveModel(abc.ABC):
     """Stress from deformation, vectorised over points.
 
     ``cells`` (the background cell of each point) and ``weights`` are passed for models whose
-    state lives on cells (Roddeman) or is projected (beta-continuous); others ignore them.
+    state lives on cells or is projected over them; others ignore them.
     """
 
     name: ClassVar[str] = ""
@@ -237,7 +238,7 @@ class ConstitutiveModel(abc.ABC):
     #: * ``"relaxed"`` (the default): points whose state is not taut (wrinkled, slack): their
     #:   relaxed energy depends on C = FᵀF only and is finite at det F = 0, so a relaxed
     #:   membrane contracts across its wrinkles and a slack zone crumples at no cost; a taut
-    #:   point may not (a law like the neo-Hookean one is infinite at det F = 0, and a
+    #:   point may not (a law with a ln J barrier is infinite at det F = 0, and a
     #:   discrete step must not jump its barrier);
     #: * ``"anywhere"``: every point, for an energy of C alone that is finite at det F = 0 in
     #:   every state (the relaxed St. Venant–Kirchhoff membrane: a taut point that folded while
@@ -351,10 +352,6 @@ LINEAR_ELASTIC_SCHEMA = Schema((
           exclusive_minimum=True),
 ))
 
-LINEAR_ELASTIC_SPEC = ConstitutiveModelSpec(
-    name="linear-elastic", factory=LinearElastic, schema=LINEAR_ELASTIC_SCHEMA,
-    description="isotropic plane stress: Hooke (small) or St. Venant-Kirchhoff (finite)")
-
 
 @attrs.frozen
 class LinearisedMaterial:
@@ -425,24 +422,18 @@ def build_constitutive_model(material: Mapping, wrinkling: Mapping | None = None
     ``[material] type`` names a registered material (``tensionfield_materials``): its record is
     built (which validates its parameters) and, with a ``[wrinkling] type``, relaxed by that
     registered wrinkle model; without one it is the material's own model or
-    :class:`MaterialModel`.  A name registered only as a constitutive model (the older
-    ``tensionfield_constitutive_models`` hook) is built directly, without wrinkling.  Raises
-    :class:`ConfigError` naming the key, the value and the registered names.
+    :class:`MaterialModel`.  Raises :class:`ConfigError` naming the key, the value and the
+    registered names.
     """
     registry = get_registry()
     table = dict(material)
     name = table.pop("type")
     options = dict(wrinkling or {})
     wrinkle_name = options.pop("type", None)
-    if name not in registry.names("material"):
-        if wrinkle_name is not None:
-            raise ConfigError(
-                f"[wrinkling] type = {wrinkle_name!r} relaxes a membrane material, and "
-                f"[material] type = {name!r} is a constitutive model, not a registered material "
-                f"(materials: {', '.join(registry.names('material'))}); choose one of those or "
-                f"remove [wrinkling] type")
-        return registry.get("constitutive", name).factory(kinematics=kinematics, **table)
-    spec = registry.get("material", name)
+    try:
+        spec = registry.get("material", name)
+    except PluginError as exc:
+        raise ConfigError(f"[material] type: {exc}") from None
     try:
         record = spec.factory(**table)
     except ValueError as exc:

@@ -15,6 +15,8 @@ naming the failing property.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 import pytest
 
@@ -292,10 +294,12 @@ def check_undeformed_state_is_stress_free(model):
 
 
 class ConstitutiveContract:
-    """Contract tests for one constitutive model; set ``name`` and ``params`` (one dict each, with
-    the material keys), optionally ``kinematics``."""
+    """Contract tests for the ConstitutiveModel the solver builds for ``[material] type = name``
+    (each of ``params`` holds the material keys) and, when ``wrinkling`` names a wrinkle model,
+    ``[wrinkling] type = wrinkling``; optionally ``kinematics``."""
 
     name: str = ""
+    wrinkling: str | None = None
     params: list[dict] = [{}]
     kinematics: tuple[str, ...] = ("small", "finite")
 
@@ -308,9 +312,18 @@ class ConstitutiveContract:
 
     @pytest.fixture
     def model(self, material, kinematics_name):
-        spec = get_registry().get("constitutive", self.name)
-        return spec.factory(kinematics=kinematics_name,
-                            **spec.schema.validate(dict(material), "material"))
+        from ..physics.constitutive import build_constitutive_model
+
+        registry = get_registry()
+        table = {"type": self.name,
+                 **registry.get("material", self.name).schema.validate(dict(material),
+                                                                        "material")}
+        wrinkling = None
+        if self.wrinkling is not None:
+            spec = registry.get("wrinkle_model", self.wrinkling)
+            wrinkling = {"type": self.wrinkling, "residual_stiffness": 0.0, "smoothing": 0.0,
+                         **spec.schema.validate({}, "wrinkling")}
+        return build_constitutive_model(table, wrinkling, kinematics_name)
 
     def test_tangent_matches_finite_differences(self, model):
         check_tangent_by_finite_differences(model, random_deformation_gradients())
@@ -378,9 +391,33 @@ def check_integration_constraint(integrator, discretisation, approximant, tolera
     assert err < tolerance, f"{integrator.name}: integration constraint violated by {err:.2e}"
 
 
+@lru_cache(maxsize=1)
+def interpolating_approximant() -> str:
+    """The first registered approximant (by name) that is interpolating and reproduces linear
+    fields at its default parameters: the basis the integrator contract checks rules with
+    (with Gauss cells its gradients integrate exactly).  Chosen by its traits, not by name."""
+    registry = get_registry()
+    probe = rectangle_grid(1.0, 1.0, 5, 5)
+    for name in registry.names("approximant"):
+        try:
+            approximant = build_approximant(name, probe)
+        except Exception:  # a basis that needs parameters to be built is not a candidate
+            continue
+        if approximant.interpolating and approximant.reproduces_degree >= 1:
+            return name
+    raise LookupError("no registered approximant is interpolating and reproduces linear fields "
+                      "at its defaults: set IntegratorContract.approximant")
+
+
 class IntegratorContract:
+    """Contract tests for one registered integrator; set ``name`` and ``params``, optionally
+    ``approximant`` (a registered name and ``approximant_params``: the basis the rules are
+    checked with; default :func:`interpolating_approximant`)."""
+
     name: str = ""
     params: list[dict] = [{}]
+    approximant: str | None = None
+    approximant_params: dict = {}
 
     def pytest_generate_tests(self, metafunc):
         if "integrator_params" in metafunc.fixturenames:
@@ -396,19 +433,22 @@ class IntegratorContract:
     def discretisation(self, request):
         return DISCRETISATIONS[request.param]()
 
+    @pytest.fixture
+    def basis(self, discretisation):
+        name = self.approximant or interpolating_approximant()
+        return build_approximant(name, discretisation, self.approximant_params)
+
     def test_exactness(self, integrator, discretisation):
         check_integrator_exactness(integrator, discretisation)
 
-    def test_integration_constraint(self, integrator, discretisation):
+    def test_integration_constraint(self, integrator, discretisation, basis):
         """``Σ_q w_q ∇Ψ_I(x_q) = ∮ Ψ_I n ds`` for every dof, the boundary integral taken with
         the integrator's own boundary rule (P1 shape functions: Gauss cells satisfy it
         exactly, nodal cells by the divergence theorem) — the condition of an exact linear
         patch test."""
-        check_integration_constraint(integrator, discretisation,
-                                     build_approximant("fem", discretisation))
+        check_integration_constraint(integrator, discretisation, basis)
 
-    def test_rule_carries_shape_functions(self, integrator, discretisation):
-        approximant = build_approximant("fem", discretisation)
-        rule = integrator.prepare(discretisation, approximant)
+    def test_rule_carries_shape_functions(self, integrator, discretisation, basis):
+        rule = integrator.prepare(discretisation, basis)
         assert rule.shape.n_points == rule.n_points
         assert rule.shape.gradients is not None

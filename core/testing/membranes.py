@@ -260,6 +260,55 @@ def _example(name: str) -> dict:
     return dict(get_registry().get("material", name).example)
 
 
+def check_capabilities(material, E: np.ndarray) -> None:
+    """Assert that ``material`` satisfies :class:`MembraneMaterial` and that each capability it
+    declares is one the core defines and holds at Green strains ``E``."""
+    from ..physics.constitutive import isotropic_tensor, plane_stress_moduli
+    from ..physics.material_protocol import CAPABILITIES, ISOTROPIC_SVK, MembraneMaterial
+
+    assert isinstance(material, MembraneMaterial), \
+        f"{material!r} lacks a member of the material protocol (name, thickness, response)"
+    declared = frozenset(getattr(material, "capabilities", ()) or ())
+    unknown = declared - set(CAPABILITIES)
+    assert not unknown, f"{material.name}: unknown capabilities {sorted(unknown)}"
+    if ISOTROPIC_SVK in declared:
+        moduli = material.thickness * isotropic_tensor(
+            *plane_stress_moduli(material.youngs_modulus, material.poisson_ratio))
+        r = material.response(E)
+        S = np.einsum("IJKL,nKL->nIJ", moduli, E)
+        scale = np.abs(S).max()
+        assert np.abs(r.second_piola - S).max() <= 1e-12 * scale, \
+            f"{material.name} declares {ISOTROPIC_SVK!r} and its stress is not that law's"
+        assert np.abs(r.energy - 0.5 * np.einsum("nIJ,nIJ->n", S, E)).max() <= 1e-12 * scale
+
+
+def check_wrinkle_model_interface(model) -> None:
+    """Assert that ``model`` has the members of
+    :class:`~tensionfield.physics.material_protocol.WrinkleModel` that the solver reads, and of
+    the smoothed energy both members or neither (:class:`SmoothedWrinkleModel`)."""
+    from ..physics.constitutive import FOLD_RULES
+    from ..physics.material_protocol import WrinkleModel
+
+    missing = [m for m in ("name", "kinematics", "fold_rule", "is_linear", "evaluate",
+                           "energy_density", "strain") if not hasattr(model, m)]
+    assert not missing and isinstance(model, WrinkleModel), \
+        f"{model!r} lacks {', '.join(missing)} of the wrinkle-model interface"
+    assert model.kinematics in ("small", "finite"), f"{model.name}: kinematics {model.kinematics!r}"
+    assert model.fold_rule in FOLD_RULES, f"{model.name}: fold_rule {model.fold_rule!r}"
+    has = [hasattr(model, m) for m in ("smoothing", "configured_smoothing")]
+    assert has[0] == has[1], (f"{model.name}: has one of smoothing and configured_smoothing; "
+                              f"the continuation needs both or neither")
+    if all(has):
+        assert model.smoothing == model.configured_smoothing >= 0.0, \
+            f"{model.name}: built with smoothing {model.smoothing!r} != configured " \
+            f"{model.configured_smoothing!r}"
+    from ..problem.config import WRINKLING_SCHEMA
+
+    energies = next(p for p in WRINKLING_SCHEMA.params if p.name == "residual_energy").choices
+    assert getattr(model, "residual_energy", "taut") in energies, \
+        f"{model.name}: residual_energy {model.residual_energy!r} is not one of {energies}"
+
+
 class MaterialContract:
     """Contract tests for one registered material; set ``name``, optionally ``params`` (a
     list of parameter sets; default: the spec's example) and ``invalid`` (overrides of the
@@ -304,6 +353,11 @@ class MaterialContract:
     def test_kernel(self, record):
         """FD tangent and energy gradient, tangent symmetries, frame indifference, rest."""
         check_material(record, membrane_states_sample(30, seed=4))
+
+    def test_declared_capabilities_hold(self, record):
+        """The record satisfies the material protocol, and a capability it declares is true
+        of it (a wrinkle model trusts it to take a closed form)."""
+        check_capabilities(record, membrane_states_sample(12, seed=5))
 
     def test_model_tangent(self, model, sample):
         check_tangent_by_finite_differences(model, sample(12))
@@ -392,3 +446,7 @@ class WrinkleModelContract:
 
     def test_uniform_cells(self, model, sample):
         check_uniform_cells_are_pointwise(model, sample(9, 5))
+
+    def test_interface(self, model):
+        """The members the solver reads (fold_rule, strain, smoothing, ...)."""
+        check_wrinkle_model_interface(model)

@@ -1,19 +1,21 @@
 """Wrinkle models (Roddeman, β-continuous, slack-extended) over any membrane material.
 
 Registered through the ``tensionfield_wrinkle_models`` hook and selected by ``[wrinkling]
-type``; each relaxes the record of whichever registered material ``[material]`` names.  The
-isotropic St. Venant–Kirchhoff membrane (``linear-elastic``) is relaxed in closed form
-(:mod:`.models`, the fast path); every other material by the numerical relaxation
+type``; each relaxes the record of whichever registered material ``[material]`` names.  A
+record declaring the capability ``isotropic-svk``
+(:data:`tensionfield.physics.material_protocol.ISOTROPIC_SVK`, the built-in ``linear-elastic``)
+is relaxed in closed form (:mod:`.models`, the fast path); every other material by the numerical
+relaxation
 (:mod:`.numerical`).  ``none`` is the plain law with the states classified, compression
-allowed.  The closed-form classes stay registered as constitutive models (the older hook).
+allowed.
 """
 
 from __future__ import annotations
 
-from tensionfield.physics.constitutive import LINEAR_ELASTIC_SCHEMA, SLACK, TAUT, WRINKLED
+from tensionfield.physics.constitutive import SLACK, TAUT, WRINKLED
 from tensionfield.errors import ConfigError
-from tensionfield.plugin_framework.registry import ConstitutiveModelSpec, WrinkleModelSpec, hookimpl
-from tensionfield_materials import IsotropicSVK
+from tensionfield.physics.material_protocol import ISOTROPIC_SVK, has_capability
+from tensionfield.plugin_framework.registry import WrinkleModelSpec, hookimpl
 
 from .models import BetaContinuous, Roddeman, SlackExtended, Unrelaxed
 from .numerical import (NumericalBetaContinuous, NumericalRelaxation, NumericalRoddeman,
@@ -25,23 +27,17 @@ __all__ = ["Roddeman", "BetaContinuous", "SlackExtended", "Unrelaxed", "relaxed_
            "NumericalSlackExtended", "NumericalUnrelaxed", "relaxation_factory",
            "WRINKLE_MODEL_SPECS", "TAUT", "WRINKLED", "SLACK"]
 
-_DESCRIPTIONS = {
-    Roddeman: "tension-field relaxation uniform per integration cell (Roddeman et al. 1987)",
-    BetaContinuous: "pointwise, spatially continuous beta1 (Shaw & Roy 2007 §3); no slack",
-    SlackExtended: "pointwise beta1 and beta2: wrinkled and slack zones (Shaw & Roy Eq. 23)",
-    Unrelaxed: "plain St. Venant-Kirchhoff with states classified, compression allowed",
-}
-
-
 def relaxation_factory(closed_form, numerical):
     """A :class:`~tensionfield.plugin_framework.registry.WrinkleModelSpec` factory: ``closed_form``
-    (a class of :mod:`.models`) for the isotropic SVK record, ``numerical`` (its :mod:`.numerical`
-    counterpart) for any other material."""
+    (a class of :mod:`.models`) for a record with the capability ``isotropic-svk``,
+    ``numerical`` (its :mod:`.numerical` counterpart) for any other material.
+    ``relaxation_options`` (not a config key: for a plugin building on this model) go to
+    :func:`tensionfield.physics.relaxation.numerical_relaxation`; the closed form needs none."""
 
     def build(material, *, kinematics: str = "finite", regularization: float = 0.0,
               residual_stiffness: float = 0.0, smoothing: float = 0.0,
-              residual_energy: str = "taut"):
-        if type(material) is IsotropicSVK:
+              residual_energy: str = "taut", relaxation_options: dict | None = None):
+        if has_capability(material, ISOTROPIC_SVK):
             return closed_form(material.youngs_modulus, material.poisson_ratio,
                                material.thickness, kinematics=kinematics,
                                regularization=regularization,
@@ -59,7 +55,8 @@ def relaxation_factory(closed_form, numerical):
                 f"{material.name!r} is relaxed numerically; remove smoothing "
                 f"(residual_stiffness works with every material)")
         return numerical(material, kinematics=kinematics, regularization=regularization,
-                         residual_stiffness=residual_stiffness)
+                         residual_stiffness=residual_stiffness,
+                         relaxation_options=relaxation_options)
 
     return build
 
@@ -70,7 +67,8 @@ WRINKLE_MODEL_SPECS = (
                                  "allowed)", relaxes=False),
     WrinkleModelSpec(name="roddeman", factory=relaxation_factory(Roddeman, NumericalRoddeman),
                      description="tension field uniform per integration cell, from the cell's "
-                                 "mean strain (Roddeman et al. 1987); taut, wrinkled, slack"),
+                                 "mean strain (Roddeman et al. 1987); taut, wrinkled, slack",
+                     uniform_per_cell=True),
     WrinkleModelSpec(name="beta-continuous",
                      factory=relaxation_factory(BetaContinuous, NumericalBetaContinuous),
                      description="pointwise, continuous beta1 (Shaw & Roy 2007 §3); slack "
@@ -86,11 +84,3 @@ WRINKLE_MODEL_SPECS = (
 @hookimpl
 def tensionfield_wrinkle_models():
     return list(WRINKLE_MODEL_SPECS)
-
-
-@hookimpl
-def tensionfield_constitutive_models():
-    return [ConstitutiveModelSpec(name=cls.name if cls is not Unrelaxed else "unrelaxed",
-                                  factory=cls, schema=LINEAR_ELASTIC_SCHEMA,
-                                  description=text)
-            for cls, text in _DESCRIPTIONS.items()]

@@ -1,4 +1,5 @@
-"""An example third-party plugin: one membrane material, one wrinkle model, one approximant.
+"""An example third-party plugin: a membrane material, a wrinkle model, an approximant and an
+integrator.
 
 Installed as a distribution whose entry point in the group ``tensionfield`` names this module,
 it adds
@@ -6,15 +7,18 @@ it adds
 * the material ``lame-svk``: the isotropic St. Venant–Kirchhoff membrane in Lamé's parameters
   (``lame_lambda``, ``shear_modulus``, ``thickness``), written from scratch (so that the wrinkle
   models relax it numerically: it is not the built-in ``linear-elastic`` record);
-* the wrinkle model ``pipkin``: Pipkin's relaxed energy (taut, wrinkled, slack carrying nothing)
-  by the public numerical relaxation, with its own ``[wrinkling]`` key
-  ``relaxation_tolerance``;
+* the wrinkle model ``pipkin``: Pipkin's relaxed energy (taut, wrinkled, slack carrying nothing),
+  built on the registered ``slack-extended`` model, looked up by name in the registry (a plugin
+  builds on another through the registry, never by importing it), with its own ``[wrinkling]``
+  key ``relaxation_tolerance`` for the numerical relaxation;
 * the approximant ``example-mls``: moving least squares of degree 1, a ``shape_chunk`` of
-  twenty lines on the core's public kernel-approximant hooks (:mod:`.approximant`).
+  twenty lines on the core's public kernel-approximant hooks (:mod:`.approximant`);
+* the integrator ``edge-midpoint``: the three-point edge-midpoint rule on the background
+  triangles, exact to degree 2 (:mod:`.integrator`).
 
 Selected from a config by ``[material] type = "lame-svk"``, ``[wrinkling] type = "pipkin"`` and
-``[approximant] type = "example-mls"``; ``contract_suite.py`` beside this package runs the
-contract suite on all three.
+``[approximant] type = "example-mls"`` and ``[integration] type = "edge-midpoint"``;
+``contract_suite.py`` beside this package runs the contract suite on all four.  Everything comes from the public module ``tensionfield.plugin``.
 """
 
 from __future__ import annotations
@@ -24,16 +28,12 @@ from typing import ClassVar
 import attrs
 import numpy as np
 
-from tensionfield.discretisation.meshfree import kernel_params
-from tensionfield.discretisation.recipes import meshfree_companions
-from tensionfield.errors import ConfigError
-from tensionfield.physics.constitutive import MembraneStress
-from tensionfield.plugin_framework.registry import (ApproximantSpec, MaterialSpec,
-                                                     WrinkleModelSpec, hookimpl)
-from tensionfield.problem.schema import Param, Schema
-from tensionfield_wrinkle_models import NumericalSlackExtended
+from tensionfield.plugin import (ApproximantSpec, ConfigError, IntegratorSpec, MaterialSpec,
+                                 MembraneStress, Param, Schema, WrinkleModelSpec, get_registry,
+                                 hookimpl, kernel_params, meshfree_companions)
 
 from .approximant import LinearMls
+from .integrator import EdgeMidpoint
 
 
 @attrs.frozen
@@ -69,19 +69,18 @@ class LameSVK:
                               H0 * np.sqrt(np.maximum(1.0 + 2.0 * e33, 0.0)))
 
 
-class Pipkin(NumericalSlackExtended):
-    """The slack-extended relaxation of any material, with its own Newton tolerance."""
-
-    name = "pipkin"
-
-
 def _pipkin(material, *, kinematics="finite", regularization=0.0, residual_stiffness=0.0,
             smoothing=0.0, relaxation_tolerance=1e-13):
+    """The exact relaxed energy of any material: the registered ``slack-extended`` model, with
+    this plugin's tolerance for the numerical relaxation (a record declaring the capability
+    ``isotropic-svk`` is relaxed in closed form, which needs none)."""
     if residual_stiffness or smoothing:
         raise ConfigError("[wrinkling] type = \"pipkin\" is the exact relaxed energy: remove "
                           "residual_stiffness and smoothing")
-    return Pipkin(material, kinematics=kinematics, regularization=regularization,
-                  relaxation_options={"tolerance": relaxation_tolerance})
+    slack_extended = get_registry().get("wrinkle_model", "slack-extended")
+    return slack_extended.factory(material, kinematics=kinematics,
+                                  regularization=regularization,
+                                  relaxation_options={"tolerance": relaxation_tolerance})
 
 
 @hookimpl
@@ -116,3 +115,10 @@ def tensionfield_approximants():
     return [ApproximantSpec(name="example-mls", factory=LinearMls, schema=Schema(params),
                             companions=meshfree_companions,
                             description="moving least squares of degree 1 (example plugin)")]
+
+
+@hookimpl
+def tensionfield_integrators():
+    return [IntegratorSpec(name="edge-midpoint", factory=EdgeMidpoint, schema=Schema(()),
+                           description="edge-midpoint rule, 3 points per background triangle, "
+                                       "exact to degree 2 (example plugin)")]
