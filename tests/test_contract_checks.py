@@ -121,3 +121,39 @@ def test_the_response_check_catches_an_unknown_fold_rule():
     model.fold_rule = "taut-only"
     with pytest.raises(AssertionError, match="fold_rule 'taut-only' is not one of"):
         check_response_shapes(model, F)
+
+
+# -- without pytest: tensionfield.testing imports, and its suites say they need pytest --------
+
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+
+# ``sys.modules["pytest"] = None`` makes ``import pytest`` fail as it does where pytest is not
+# installed, in a fresh interpreter (this one has imported pytest already).
+HIDE_PYTEST = "import sys; sys.modules['pytest'] = None; "
+
+
+def run_without_pytest(code: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-c", HIDE_PYTEST + code], capture_output=True,
+                          text=True, timeout=120)
+
+
+def test_testing_package_and_fixtures_import_without_pytest():
+    done = run_without_pytest(
+        "import tensionfield.testing, tensionfield.testing.fixtures as f; "
+        "print(f.rectangle_grid(1.0, 1.0, 3, 3).n_nodes)")
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["9"]
+
+
+@pytest.mark.parametrize("module", ["contract", "membranes"])
+def test_contract_suites_say_they_need_pytest(module):
+    done = run_without_pytest(f"""
+try:
+    import tensionfield.testing.{module}
+except ImportError as error:
+    print(error)
+    raise SystemExit(3)
+""")
+    assert done.returncode == 3, done.stderr
+    assert "needs pytest" in done.stdout and "pip install pytest" in done.stdout

@@ -16,13 +16,15 @@ naming the failing property.
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from ..discretisation.kernels.monomials import monomials
 from ..errors import ApproximationError
 from ..physics.constitutive import FOLD_RULES
 from ..plugin_framework.registry import get_registry
+from . import import_pytest
 from .fixtures import rectangle_grid, rectangle_scattered
+
+pytest = import_pytest(__name__)
 
 VALUE_TOL = 1e-10
 

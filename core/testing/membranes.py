@@ -24,13 +24,15 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-import pytest
 
 from ..physics.constitutive import TAUT, WRINKLED, build_constitutive_model, green_strain
 from ..plugin_framework.registry import get_registry
+from . import import_pytest
 from .contract import (check_cell_tangent_by_finite_differences, check_response_shapes,
                        check_tangent_by_finite_differences,
                        check_undeformed_state_is_stress_free)
+
+pytest = import_pytest(__name__)
 
 EPS = np.finfo(float).eps
 
