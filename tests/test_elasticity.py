@@ -88,10 +88,17 @@ def test_patch_penalty_close_to_lagrange():
 
 
 def test_timoshenko_exact_fields_are_consistent():
-    """The reference solution itself: its strains give its stresses (catches sign slips)."""
+    """The reference solution itself: its strains give its stresses (catches sign slips).
+
+    The displacement is a cubic polynomial, so the central difference's truncation error is
+    exactly h²/6 times its third derivative: 2.8e-3 h² of the stress here.  Round-off adds
+    ~ eps |u| E / (h |σ|), 1.4e-15 / h measured.  At h = 3e-4, near the optimum of the sum, the
+    relative error is 2.6e-10; 1e-9 leaves a factor four for other platforms' round-off, and a
+    sign slip or a wrong factor errs by O(1).  The tip deflection
+    P/(6EI)·((4+5ν)D²L/4 + 2L³) = 230688000 / 2.592e10 is exactly the textbook's 0.0089."""
     beam = Timoshenko()
     X = np.array([[10.0, 2.0], [30.0, -4.0]])
-    h = 1e-5
+    h = 3e-4
     grad = np.stack([(beam.displacement(X + [h, 0]) - beam.displacement(X - [h, 0])) / (2 * h),
                      (beam.displacement(X + [0, h]) - beam.displacement(X - [0, h])) / (2 * h)],
                     axis=-1)
@@ -99,8 +106,9 @@ def test_timoshenko_exact_fields_are_consistent():
     E, nu = beam.E, beam.nu
     lam, mu = E * nu / (1 - nu**2), E / (2 * (1 + nu))
     sig = lam * np.trace(eps, axis1=1, axis2=2)[:, None, None] * np.eye(2) + 2 * mu * eps
-    np.testing.assert_allclose(sig, beam.stress(X), atol=1e-3 * abs(beam.stress(X)).max())
-    assert abs(beam.displacement(np.array([[48.0, 0.0]]))[0, 1]) == pytest.approx(0.0089, 1e-3)
+    np.testing.assert_allclose(sig, beam.stress(X), rtol=0, atol=1e-9 * abs(beam.stress(X)).max())
+    tip = beam.displacement(np.array([[48.0, 0.0]]))[0, 1]
+    assert tip == pytest.approx(0.0089, rel=1e-14)
 
 
 # (approximant, boundary method, quadrature (points, subdivisions), spacings, min L2 rate,
