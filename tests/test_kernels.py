@@ -36,16 +36,24 @@ def test_monomials_at_origin_is_the_derivative_at_zero():
                                    monomials(np.zeros(2), 3, beta), atol=0)
 
 
+# Central differences of a window (values O(1), radius ~ 1): the truncation, h²/6 times the
+# third derivative, and the round-off, ~ eps |φ| / h, balance near h = 3e-6, both ~1e-10 there;
+# measured at most 3e-10 over the three windows and both tests (up to 7e-10 at h = 1e-5 or
+# 1e-6).  A wrong gradient errs by O(1).
+FD_STEP = 3e-6
+FD_TOLERANCE = 2e-9
+
+
 @pytest.mark.parametrize("name", list(WINDOWS))
 def test_window_gradient_by_finite_differences(name):
     rng = np.random.default_rng(0)
     x = rng.uniform(-0.7, 0.7, (50, 2))
     _, grad = radial_window(name, x, 1.0, gradient=True)
-    h = 1e-6
+    h = FD_STEP
     fd = np.stack([(radial_window(name, x + [h, 0], 1.0) - radial_window(name, x - [h, 0], 1.0)),
                    (radial_window(name, x + [0, h], 1.0) - radial_window(name, x - [0, h], 1.0))],
                   axis=-1) / (2 * h)
-    np.testing.assert_allclose(grad, fd, atol=1e-6)
+    np.testing.assert_allclose(grad, fd, rtol=0, atol=FD_TOLERANCE)
     assert np.all(radial_window(name, np.array([[1.0, 0.0], [0.8, 0.8]]), 1.0) == 0)
 
 
@@ -57,10 +65,10 @@ def test_window_gradient_with_a_radius_per_node(name):
     radius = rng.uniform(0.8, 1.6, 60)
     w, grad = radial_window(name, x, radius, gradient=True)
     np.testing.assert_allclose(w, WINDOWS[name](np.linalg.norm(x, axis=1) / radius)[0])
-    h = 1e-6
+    h = FD_STEP
     fd = np.stack([radial_window(name, x + step, radius) - radial_window(name, x - step, radius)
                    for step in ([h, 0.0], [0.0, h])], axis=-1) / (2 * h)
-    np.testing.assert_allclose(grad, fd, atol=1e-6)
+    np.testing.assert_allclose(grad, fd, rtol=0, atol=FD_TOLERANCE)
 
 
 def test_neighbours_match_brute_force():
