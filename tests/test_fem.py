@@ -160,8 +160,12 @@ def test_conforming_across_edges(fem):
 
 
 def test_gradients_and_hessians_match_finite_differences(fem):
+    """P1 and P2 are polynomials of degree <= 2 in each cell, so central differences of the
+    values and of the gradients have no truncation error, only round-off ~ eps |N| / h: at
+    h = 1e-3 of the spacing (the points stay inside their cells, margin 0.1) at most 4e-12 of
+    the largest derivative measured over both meshes and orders (1.6e-10 at h = 1e-6)."""
     points, cells = points_in_cells(fem.discretisation, 2, seed=7, margin=0.1)
-    h = 1e-6 * fem.discretisation.mean_spacing()
+    h = 1e-3 * fem.discretisation.mean_spacing()
     sf = fem.evaluate(points, 2, cells=cells)
     for d in range(2):
         step = np.zeros(2)
@@ -169,11 +173,12 @@ def test_gradients_and_hessians_match_finite_differences(fem):
         up, down = (fem.evaluate(points + s * step, 1, cells=cells) for s in (1, -1))
         np.testing.assert_array_equal(up.indices, sf.indices)
         fd = (up.values - down.values) / (2 * h)
-        np.testing.assert_allclose(sf.gradients[..., d], fd, atol=1e-6 * np.abs(fd).max())
+        np.testing.assert_allclose(sf.gradients[..., d], fd, rtol=0,
+                                   atol=2e-11 * np.abs(fd).max())
         fd2 = (up.gradients - down.gradients) / (2 * h)  # d/dx_d of (d/dx, d/dy)
         scale = max(np.abs(fd2).max(), 1.0)
         which = [0, 1] if d == 0 else [1, 2]
-        np.testing.assert_allclose(sf.hessians[..., which], fd2, atol=1e-5 * scale)
+        np.testing.assert_allclose(sf.hessians[..., which], fd2, rtol=0, atol=2e-11 * scale)
 
 
 def test_point_outside_mesh_raises(fem):
@@ -263,9 +268,12 @@ def l2_interpolation_error(n: int, order: int) -> tuple[float, float]:
 
 @pytest.mark.parametrize("order", [1, 2])
 def test_interpolation_error_converges_at_order_plus_one(order):
+    """The fitted slope is 1.993 (P1) and 2.993 (P2) measured: the coarsest grid's local rate
+    (1.98, 2.98) is the only pre-asymptotic one, and the rest are within 0.005 of theory; 0.03
+    allows for that and no more, while a lost order is off by 1."""
     h, err = np.array([l2_interpolation_error(n, order) for n in (4, 8, 16, 32)]).T
     rate = np.polyfit(np.log(h), np.log(err), 1)[0]
-    assert rate == pytest.approx(order + 1, abs=0.2)
+    assert rate == pytest.approx(order + 1, abs=0.03)
 
 
 def test_registered_with_order_schema():
