@@ -58,6 +58,8 @@ def test_rectangle_origin_and_unequal_sides():
 def test_rectangle_grid_from_count_respects_aspect_ratio():
     d = build_discretisation({"kind": "rectangle", "size": [200, 100]}, {"count": 400})
     nx, ny = d.grid_shape
+    # loose for a real reason: nx and ny are whole numbers (28 x 14 = 392 here, aspect 27/13), and
+    # rounding ny - 1 ~ 13 moves the aspect by up to 4 % and the count by up to 5 %
     assert abs(nx * ny - 400) <= 0.1 * 400
     assert (nx - 1) / (ny - 1) == pytest.approx(2.0, rel=0.1)
 
@@ -68,7 +70,9 @@ def test_rectangle_scattered_density_margin_and_boundary():
                              {"spacing": s, "layout": "scattered"})
     assert_valid(d)
     assert d.grid_shape is None
-    assert d.n_nodes == pytest.approx(21 * 13, rel=0.05)
+    # the interior count is a grid's at the spacing (area/s² - perimeter/2s + 1 = 209, exactly:
+    # geometry.scattered_interior), plus 2 (20 + 12) boundary nodes: a 21 x 13 grid's count
+    assert d.n_nodes == 21 * 13
     assert d.cell_areas().sum() == pytest.approx(150000.0, rel=1e-12)
     on_boundary = PolygonDomain(np.array([[0, 0], [500, 0], [500, 300], [0, 300]])
                                 ).boundary_distance(d.nodes) < 1e-9
@@ -85,8 +89,8 @@ def test_scattered_layout_is_reproducible_and_seeded():
     c = build_discretisation(geometry, {**nodes, "seed": 7})
     np.testing.assert_array_equal(a.nodes, b.nodes)
     np.testing.assert_array_equal(a.triangles, b.triangles)
-    assert a.n_nodes == pytest.approx(c.n_nodes, rel=0.05)
-    assert not (a.n_nodes == c.n_nodes and np.allclose(a.nodes, c.nodes))
+    assert a.n_nodes == c.n_nodes            # the count is the spacing's, whatever the seed
+    assert not np.allclose(a.nodes, c.nodes)
     assert c.description["seed"] == 7
 
 
@@ -105,7 +109,10 @@ def test_seed_paper_triangle(layout):
     assert (distance < 1e-9).sum() == 20 + 22 + 22
     interior = distance > 1e-9
     assert distance[interior].min() >= 0.5 * 50 * (1 - 1e-9)
-    assert d.n_nodes == pytest.approx(500000 / 50**2 + 0.5 * 3236 / 50 + 1, rel=0.1)
+    if layout == "scattered":     # a grid's interior count, exactly, plus the boundary nodes
+        assert d.n_nodes == round(500000 / 50**2 - 0.5 * 3236 / 50 + 1) + 20 + 22 + 22
+    else:     # the grid clipped by two slanted edges keeps partial rows: 226, 3 % below
+        assert d.n_nodes == pytest.approx(500000 / 50**2 + 0.5 * 3236 / 50 + 1, rel=0.05)
 
 
 def test_polygon_contains_is_exact_even_odd():
