@@ -128,32 +128,30 @@ def test_the_response_check_catches_an_unknown_fold_rule():
 import subprocess  # noqa: E402
 import sys  # noqa: E402
 
-# ``sys.modules["pytest"] = None`` makes ``import pytest`` fail as it does where pytest is not
-# installed, in a fresh interpreter (this one has imported pytest already).
-HIDE_PYTEST = "import sys; sys.modules['pytest'] = None; "
+# In a fresh interpreter (this one has imported pytest), ``sys.modules["pytest"] = None`` makes
+# ``import pytest`` fail as it does where pytest is not installed.  One interpreter for all three
+# imports: starting one costs seconds.
+WITHOUT_PYTEST = """
+import sys
+sys.modules["pytest"] = None
+import tensionfield.testing, tensionfield.testing.fixtures as fixtures
+print("fixtures", fixtures.rectangle_grid(1.0, 1.0, 3, 3).n_nodes)
+for module in ("contract", "membranes"):
+    try:
+        __import__(f"tensionfield.testing.{module}")
+    except ImportError as error:
+        print(module, "refused:", error)
+    else:
+        print(module, "imported")
+"""
 
 
-def run_without_pytest(code: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-c", HIDE_PYTEST + code], capture_output=True,
-                          text=True, timeout=120)
-
-
-def test_testing_package_and_fixtures_import_without_pytest():
-    done = run_without_pytest(
-        "import tensionfield.testing, tensionfield.testing.fixtures as f; "
-        "print(f.rectangle_grid(1.0, 1.0, 3, 3).n_nodes)")
+def test_testing_imports_without_pytest_and_its_suites_say_they_need_it():
+    done = subprocess.run([sys.executable, "-c", WITHOUT_PYTEST], capture_output=True,
+                          text=True, timeout=300)
     assert done.returncode == 0, done.stderr
-    assert done.stdout.split() == ["9"]
-
-
-@pytest.mark.parametrize("module", ["contract", "membranes"])
-def test_contract_suites_say_they_need_pytest(module):
-    done = run_without_pytest(f"""
-try:
-    import tensionfield.testing.{module}
-except ImportError as error:
-    print(error)
-    raise SystemExit(3)
-""")
-    assert done.returncode == 3, done.stderr
-    assert "needs pytest" in done.stdout and "pip install pytest" in done.stdout
+    lines = done.stdout.splitlines()
+    assert lines[0] == "fixtures 9"
+    for module, line in zip(("contract", "membranes"), lines[1:], strict=True):
+        assert line.startswith(f"{module} refused:"), line
+        assert "needs pytest" in line and "pip install pytest" in line, line
