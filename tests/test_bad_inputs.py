@@ -360,6 +360,7 @@ def test_workers_below_one_is_refused(plate, tmp_path, capsys):
              ["--workers must be at least 1"])
 
 
+@pytest.mark.slow
 def test_truncated_case_file_is_moved_aside_and_recomputed(plate, tmp_path, capsys):
     """A case file cut short (a full disk, a copy interrupted) is not a finished case: the
     resumed sweep moves it aside to NAME.unreadable, says so, and runs the case again."""

@@ -108,6 +108,7 @@ max_cutbacks = 2
 '''
 
 
+@pytest.mark.slow
 def test_divergence_keeps_the_converged_steps(tmp_path, capsys):
     """A load step that diverges after every cut-back: one message naming the load factor, exit
     2, and a complete file holding the converged step, marked as failed, beside the output

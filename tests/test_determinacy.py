@@ -65,6 +65,7 @@ def dense_free_nodes(problem, step, kappa=5.6e-8):
     return amplitude > 1e-8, kappas
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("top, degree, boundary", [
     ((0.0, -0.05), 1, None), ((0.05, -0.05), 1, None), ((0.05, -0.05), 1, "penalty"),
     ((0.05, -0.05), 2, None)],
@@ -141,6 +142,7 @@ def test_states_without_a_flat_direction_determine_every_node(top, residual_stif
     assert kappas.min() > 1e-9
 
 
+@pytest.mark.slow
 @pytest.mark.regularises
 def test_a_run_the_solver_regularised_is_judged_by_the_energy_it_was_solved_with(monkeypatch):
     """Corpus problem 12 (pure slack) with MLS at quick spacing, its exact energy made to fail

@@ -64,6 +64,7 @@ def both(raw, **options):
     return problem, newton, steps
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("approximant, spacing, method",
                          [({"type": "fem"}, 0.1, "auto"),
                           ({"type": "mls", "degree": 1}, 0.125, "weak-lagrange")],
@@ -84,6 +85,7 @@ WRINKLING = {"hub-torsion": lambda: annulus_torsion({"type": "fem"}, steps=2, sp
              "sheared-square": sheared_square, "stretched-sheet": stretched_sheet}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", list(WRINKLING))
 def test_wrinkled_equilibrium_agrees_with_newton(case):
     """Finite deformation with slack-extended tension fields: at every load step the relaxed

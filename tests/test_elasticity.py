@@ -63,6 +63,7 @@ def test_patch_meshfree_consistent(approximant, layout):
     assert err < 1e-10
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("approximant", MESHFREE[:4], ids=_id)
 def test_patch_meshfree_plain_gauss_error(approximant, capsys):
     """Plain Gauss quadrature (the paper's §5.3) does not pass the patch test: the error is the
@@ -154,6 +155,7 @@ def convergence(approximant, method, quadrature, spacings):
     return l2, en
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("approximant,method,quadrature,spacings,l2_rate,energy_rate",
                          RATE_CASES, ids=_id)
 def test_timoshenko_convergence(approximant, method, quadrature, spacings, l2_rate,
@@ -182,6 +184,7 @@ def test_collocation_is_inconsistent_for_wide_supports(capsys):
     assert weak < 0.5 * nodal
 
 
+@pytest.mark.slow
 def test_erkm_eq49_derivatives_leave_a_consistency_error(capsys):
     """The paper's Eq. 49 derivatives reproduce polynomial derivatives but are not the
     derivatives of the ERKM shape functions, so a Galerkin solution with them (test functions

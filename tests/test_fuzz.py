@@ -320,6 +320,7 @@ def _check_in_folder(text: bytes | str, sets: list[str] = (), command: str = "ch
         assert made <= allowed, made
 
 
+@pytest.mark.slow
 @settings(settings.get_profile(PROFILE))
 @given(configs())
 def test_check_on_generated_configs(raw):

@@ -452,6 +452,7 @@ def test_looser_intermediate_levels_still_end_at_the_configured_tolerance(monkey
     assert loose["tolerance"] == 1e-3 and loose["energy_tolerance"] == 1e-4
 
 
+@pytest.mark.slow
 def test_dynamic_relaxation_fallback_finishes_what_newton_could_not(monkeypatch):
     """Newton's first attempt fails (forced), continuation off, the exact energy insisted on
     (residual_stiffness = 0: no regularisation first): dynamic relaxation relaxes the

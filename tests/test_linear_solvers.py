@@ -77,6 +77,7 @@ def test_kinds_solve_a_laplacian(kind):
     assert solver.fill >= A.nnz // 2 and solver.setup_time >= 0.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", available_kinds())
 @pytest.mark.parametrize("approximant, spacing", [({"type": "fem", "order": 1}, 1 / 16),
                                                   ({"type": "fem", "order": 2}, 1 / 8),
@@ -215,6 +216,7 @@ def test_lu_apply_is_one_substitution_and_solve_refines(kind):
     assert np.allclose(refined, once + solver.apply(rhs - A @ once), rtol=0, atol=0)
 
 
+@pytest.mark.slow
 def test_amg_reports_non_convergence():
     A = laplacian(16)
     solver = factorise(A, "amg", tolerance=1e-14, max_iterations=2)

@@ -55,6 +55,7 @@ def voigt(tensor: np.ndarray) -> np.ndarray:
     return np.stack([tensor[..., 0, 0], tensor[..., 1, 1], tensor[..., 0, 1]], -1)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("angle", [0.0, 30.0, 60.0])
 def test_orthotropic_sheared_square_is_the_pointwise_relaxation(tmp_path, angle):
     """Simple shear γ = 0.1 of an orthotropic square (E1/E2 = 5, axis 1 at ``angle``),

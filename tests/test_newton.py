@@ -131,6 +131,7 @@ def newton_system(problem):
     return A, rhs
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("approximant, spacing, banded",
                          [({"type": "fem"}, 1 / 60, False),
                           ({"type": "erkm", "degree": 3}, 1 / 24, True)], ids=["fem", "erkm"])
@@ -253,6 +254,7 @@ def test_convergence_needs_the_energy_norm_too():
     assert sum(s.iterations for s in strict) > sum(s.iterations for s in default)
 
 
+@pytest.mark.slow
 def test_damping_removes_the_state_switching_plateau(capsys):
     """Hub torsion, one step to the paper's rotation, P1 at h = 10 mm: the undamped Newton
     iteration corrects mispredicted rows of taut points one cell per iteration (18 solves

@@ -133,6 +133,7 @@ def test_plot_and_export_refuse_to_write_onto_the_result(config, tmp_path, capsy
     assert result.read_bytes() == before
 
 
+@pytest.mark.slow
 def test_plot_warns_on_a_failed_result(tmp_path, capsys):
     config = tmp_path / "bar.toml"
     config.write_text(COMPRESSED_BAR)

@@ -99,6 +99,7 @@ def average_by_loop(ds: xr.Dataset, values: np.ndarray) -> np.ndarray:
 
 # --- figures -------------------------------------------------------------------------------
 
+@pytest.mark.slow
 @pytest.mark.parametrize("field", FIELDS)
 def test_every_field_writes_a_png_of_the_requested_size(wrinkled, field, tmp_path):
     out = plot_result(wrinkled, field, tmp_path / f"{field}.png", step=0, **SMALL)
@@ -108,6 +109,7 @@ def test_every_field_writes_a_png_of_the_requested_size(wrinkled, field, tmp_pat
     assert [p.name for p in tmp_path.iterdir()] == [f"{field}.png"]  # no temporary left
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("field", "options"), [
     ("beta1", {"deformed": True}), ("stress", {"component": "xy", "deformed": True}),
     ("stress", {"component": "minor"}), ("displacement", {"component": "y", "scale": 0.0}),
@@ -128,6 +130,7 @@ def test_principal_values_are_the_eigenvalues():
     np.testing.assert_allclose(principal_values(tensors), np.linalg.eigvalsh(full))
 
 
+@pytest.mark.slow
 def test_every_approximant_gives_a_triangulation(by_approximant, tmp_path):
     # FEM P2 keeps the vertices as nodes (mid-edge dofs are only in dof_position): the
     # triangulation of cell_node over reference_position serves every approximant
@@ -428,6 +431,7 @@ def test_roddeman_beta_is_drawn_per_cell(tmp_path):
     assert not cell_wise(annulus({"type": "fem", "order": 1}))
 
 
+@pytest.mark.slow
 def test_the_displacement_map_marks_the_nodes_the_answer_does_not_determine():
     """A sheet pushed down and sideways (exact energy) has slack nodes whose displacement the
     answer does not determine: the displacement map marks exactly those, one cross each, and

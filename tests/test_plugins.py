@@ -165,6 +165,7 @@ def example_environment(tmp_path):
     return run, work
 
 
+@pytest.mark.slow
 def test_example_plugin_runs_end_to_end_and_passes_the_contract(example_environment, tmp_path):
     """Listed by ``tensionfield plugins``, selected from a TOML config and solved through the
     CLI; the answer is that of the built-in linear-elastic material (the same law in E, ν)
@@ -209,6 +210,7 @@ def test_example_plugin_runs_end_to_end_and_passes_the_contract(example_environm
         "skipped" not in suite.stdout
 
 
+@pytest.mark.slow
 def test_example_approximant_solves_as_the_builtin_mls(example_environment, tmp_path):
     """The example plugin's degree-1 moving least squares, written on the public hooks of
     KernelApproximant only, is listed, selected from a config and solved through the CLI with
@@ -243,6 +245,7 @@ def test_example_approximant_solves_as_the_builtin_mls(example_environment, tmp_
     assert np.array_equal(plugin["state"].values, builtin["state"].values)
 
 
+@pytest.mark.slow
 def test_example_plugin_bad_parameters_are_refused(example_environment):
     run, _ = example_environment
     checked = run("-m", "tensionfield.cli", "check", "example.toml", "--set",

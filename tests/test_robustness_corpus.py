@@ -23,6 +23,8 @@ from tensionfield.solution.solver import Solution, build_problem, constraint_rea
 
 from conftest import check_equilibrium
 
+pytestmark = pytest.mark.slow        # the corpus cases solved end to end: minutes in all
+
 ROOT = Path(__file__).resolve().parents[1]
 RUNNER = ROOT / "studies" / "robustness" / "run_corpus.py"
 

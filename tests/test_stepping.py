@@ -246,6 +246,7 @@ def pulled_plate(**solver):
     return raw
 
 
+@pytest.mark.slow
 def test_under_loads_the_predictor_is_used_where_it_lowers_the_potential(monkeypatch):
     """Under loads the predicted start is taken only where its potential is below the last
     state's at the new load factor, and the answer is the one without it.  (Whether it saves

@@ -11,6 +11,8 @@ import pytest
 import tensionfield as tf
 from tensionfield.cli import main
 
+pytestmark = pytest.mark.slow        # studies run end to end: minutes in all
+
 EXAMPLES = Path(__file__).resolve().parents[1] / "studies" / "paper_examples"
 CONFIGS = ("triangle_apex_load", "triangle_apex_displacement", "square_corner_loads",
            "annulus_hub_torsion")

@@ -75,6 +75,7 @@ def _sweep_command(path: Path, output: Path) -> list[str]:
             "sweep", str(path), "-o", str(output), "--workers", "2"]
 
 
+@pytest.mark.slow
 def test_interrupted_sweep_resumes_every_case_exactly_once(tmp_path):
     path = _write(tmp_path)
     output = tmp_path / "out.nc"
@@ -145,6 +146,7 @@ def test_interrupted_sweep_resumes_every_case_exactly_once(tmp_path):
                                rtol=1e-10, atol=1e-14)
 
 
+@pytest.mark.slow
 def test_existing_cluster_by_its_address(tmp_path):
     """The same sweep on a cluster started elsewhere, reached by its address."""
     from dask.distributed import LocalCluster

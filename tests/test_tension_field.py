@@ -40,6 +40,7 @@ def lame_wrinkle_radius():
 
 # stress tolerance: P1 stresses are constant per cell while σ_r ∝ 1/r, a relative error
 # ~ h / (2 r) ≈ 0.1 at the hole; the higher-order bases resolve the gradient
+@pytest.mark.slow
 @pytest.mark.parametrize("approximant,extra,stress_tol",
                          [({"type": "fem"}, {}, 0.08),
                           ({"type": "fem", "order": 2}, {}, 0.02),
