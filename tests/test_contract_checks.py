@@ -146,6 +146,7 @@ for module in ("contract", "membranes"):
 """
 
 
+@pytest.mark.slow
 def test_testing_imports_without_pytest_and_its_suites_say_they_need_it():
     done = subprocess.run([sys.executable, "-c", WITHOUT_PYTEST], capture_output=True,
                           text=True, timeout=300)

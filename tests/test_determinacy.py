@@ -93,6 +93,7 @@ def test_the_undetermined_nodes_are_those_a_null_mode_of_the_tangent_moves(top, 
     assert det.amplitude[det.determined].max() < 1e-7
 
 
+@pytest.mark.slow
 def test_two_equilibria_of_one_problem_differ_only_where_the_displacement_is_undetermined(
         monkeypatch):
     """Corpus problem 03 (the swinging sheet, P1, quick spacing, exact energy) solved twice, with

@@ -133,6 +133,7 @@ def test_failures_say_what_to_change():
         relax_steps(build_problem(load_config(raw)), {})
 
 
+@pytest.mark.slow
 def test_selected_by_solver_type_and_agrees_with_newton():
     """``[solver] type = "dynamic-relaxation"`` runs it through the ordinary solve: the same
     equilibrium as Newton's on a wrinkled hub torsion (FEM P1, coarse)."""

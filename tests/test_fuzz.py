@@ -327,6 +327,7 @@ def test_check_on_generated_configs(raw):
     _check_in_folder(_dump(raw))
 
 
+@pytest.mark.slow
 @settings(settings.get_profile(PROFILE), max_examples=min(
     settings.get_profile(PROFILE).max_examples, 25))
 @given(configs())

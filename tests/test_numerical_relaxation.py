@@ -146,6 +146,7 @@ def away_from_state_boundaries(material, E, slack, h):
     return E[keep]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("slack", [True, False], ids=["slack-extended", "beta-continuous"])
 @pytest.mark.parametrize("name", MATERIALS)
 def test_relaxed_tangent_and_stress_are_consistent(name, slack):

@@ -8,6 +8,9 @@ import importlib.util
 from pathlib import Path
 
 import numpy as np
+import pytest
+
+pytestmark = pytest.mark.slow        # the study run end to end
 
 STUDY = Path(__file__).resolve().parents[1] / "studies" / "orthotropic" / "run_study.py"
 COARSE = 22.0  # mm, twice the study's spacing

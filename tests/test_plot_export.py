@@ -198,6 +198,7 @@ def test_default_magnification_follows_the_1_2_5_rule():
 
 # --- ParaView export -----------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_vtu_reads_back_with_the_dataset_values(by_approximant, tmp_path):
     ds = by_approximant
     mesh = meshio.read(export_vtu(ds, tmp_path / "a.vtu", step=0))
@@ -365,6 +366,7 @@ def test_sweeps_and_runs_are_not_confused(wrinkled, tmp_path):
 
 # --- the commands -----------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_plot_and_export_commands_write_files_that_reopen(wrinkled, tmp_path, capsys):
     result = write_dataset(wrinkled, tmp_path / "run.nc")
     assert main(["plot", str(result), "--field", "state", "-o", str(tmp_path / "s.png")]) == 0
@@ -417,6 +419,7 @@ def test_panels_put_results_side_by_side(wrinkled, plain, tmp_path):
     assert not (tmp_path / "q.png").exists()
 
 
+@pytest.mark.slow
 def test_roddeman_beta_is_drawn_per_cell(tmp_path):
     """A Roddeman run's β is uniform per cell by definition: drawn per cell, not projected."""
     from tensionfield.output.plotting import cell_wise

@@ -116,6 +116,7 @@ def test_direct_gradients_match_finite_differences(kind, degree):
     assert np.abs(fd - dense_gradients(implicit.evaluate(points))).max() > 1e-3 * scale
 
 
+@pytest.mark.slow
 def test_implicit_gradients_converge_to_direct_under_refinement():
     """Implicit and direct gradients of a smooth field differ by O(h^p): ~2^p less per halving."""
     points = random_points(1.0, n=200, seed=3)

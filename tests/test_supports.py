@@ -149,6 +149,7 @@ def test_critical_sets_are_the_nearest_unisolvent_nodes():
                 assert not (len(sv) == vander.shape[1] and sv[-1] > UNISOLVENCE_TOL * sv[0])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("geometry", ["rectangle-scattered", "annulus-grid"])
 def test_sample_cover_covers_the_triangles(geometry):
     """Every point of the triangles lies within the cover distance of some sample."""

@@ -107,6 +107,7 @@ def torsion_errors(ds, c, torque):
     return moment / torque - 1, float(np.mean(np.abs(sin_phi - c / r[zone]))), last
 
 
+@pytest.mark.slow
 def test_hub_torsion_fem_converges_to_the_tension_field_torque(capsys):
     """P1 torque error falls like h toward the fully wrinkled estimate; the converged solution
     is slightly stiffer (the taut layer at the clamp), so the error stays positive."""
@@ -124,6 +125,7 @@ def test_hub_torsion_fem_converges_to_the_tension_field_torque(capsys):
     assert ray < 0.02
 
 
+@pytest.mark.slow
 def test_hub_torsion_erkm(capsys):
     c, torque = torsion_solution()
     err, ray, last = torsion_errors(
