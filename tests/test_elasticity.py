@@ -132,9 +132,14 @@ RATE_CASES = [
     ({"type": "mls", "degree": 2}, "weak-lagrange", (7, 1), (4.0, 2.0, 1.0), 2.5, 1.5),
     ({"type": "rkpm", "degree": 2}, "weak-lagrange", (7, 1), (4.0, 2.0, 1.0), 2.5, 1.5),
     (ERKM_DIRECT | {"degree": 1}, "weak-lagrange", (7, 0), (3.0, 1.5, 0.75), 1.7, 0.75),
-    # (2.3 and 1.4 with uniform supports; per-node windows are smaller, so the Gauss cells'
-    # error weighs more over this refinement: 2.15 and 1.17 measured)
-    (ERKM_DIRECT | {"degree": 2}, "weak-lagrange", (7, 1), (4.0, 2.0, 1.0), 2.0, 1.0),
+    # ERKM degree 2 from h = 2 (six spacings across the depth of 12): at h = 4 (three) the L2 error
+    # is pre-asymptotic, its local rate 4 -> 2 is 1.38, and the fit over (4, 2, 1) was 2.15.
+    # Over (2, 1, 0.5) the L2 local rates are 2.92 and 3.30, the fit 3.11: the bound is the
+    # theory, 3, less the table's 0.3.  The energy rate is not yet at its theory of 2 over this
+    # range: local rates 1.03 (2 -> 1) and 2.02 (1 -> 0.5), the fit 1.52 (1.57 with two Gauss
+    # subdivisions: not the quadrature); its bound, 1.3, is that measurement less 0.2, not the
+    # theory.  (1, 0.5, 0.25) would take minutes more.
+    (ERKM_DIRECT | {"degree": 2}, "weak-lagrange", (7, 1), (2.0, 1.0, 0.5), 2.7, 1.3),
 ]
 
 
