@@ -123,3 +123,38 @@ def test_the_response_check_catches_an_unknown_fold_rule():
     model.fold_rule = "taut-only"
     with pytest.raises(AssertionError, match="fold_rule 'taut-only' is not one of"):
         check_response_shapes(model, F)
+
+
+# -- without pytest: tensionfield.testing imports, and its suites say they need pytest --------
+
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+
+# In a fresh interpreter (this one has imported pytest), ``sys.modules["pytest"] = None`` makes
+# ``import pytest`` fail as it does where pytest is not installed.  One interpreter for all three
+# imports: starting one costs seconds.
+WITHOUT_PYTEST = """
+import sys
+sys.modules["pytest"] = None
+import tensionfield.testing, tensionfield.testing.fixtures as fixtures
+print("fixtures", fixtures.rectangle_grid(1.0, 1.0, 3, 3).n_nodes)
+for module in ("contract", "membranes"):
+    try:
+        __import__(f"tensionfield.testing.{module}")
+    except ImportError as error:
+        print(module, "refused:", error)
+    else:
+        print(module, "imported")
+"""
+
+
+@pytest.mark.slow
+def test_testing_imports_without_pytest_and_its_suites_say_they_need_it():
+    done = subprocess.run([sys.executable, "-c", WITHOUT_PYTEST], capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    assert lines[0] == "fixtures 9"
+    for module, line in zip(("contract", "membranes"), lines[1:], strict=True):
+        assert line.startswith(f"{module} refused:"), line
+        assert "needs pytest" in line and "pip install pytest" in line, line

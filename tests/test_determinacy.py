@@ -65,6 +65,7 @@ def dense_free_nodes(problem, step, kappa=5.6e-8):
     return amplitude > 1e-8, kappas
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("top, degree, boundary", [
     ((0.0, -0.05), 1, None), ((0.05, -0.05), 1, None), ((0.05, -0.05), 1, "penalty"),
     ((0.05, -0.05), 2, None)],
@@ -101,6 +102,7 @@ def test_the_undetermined_nodes_are_those_a_null_mode_of_the_tangent_moves(top, 
     assert det.amplitude[det.determined].max() < 1e-7
 
 
+@pytest.mark.slow
 def test_two_equilibria_of_one_problem_differ_only_where_the_displacement_is_undetermined(
         monkeypatch):
     """Corpus problem 03 (the swinging sheet, P1, quick spacing, exact energy) solved twice, with
@@ -150,6 +152,7 @@ def test_states_without_a_flat_direction_determine_every_node(top, residual_stif
     assert kappas.min() > 1e-9
 
 
+@pytest.mark.slow
 @pytest.mark.regularises
 def test_a_run_the_solver_regularised_is_judged_by_the_energy_it_was_solved_with(monkeypatch):
     """Corpus problem 12 (pure slack) with MLS at quick spacing, its exact energy made to fail

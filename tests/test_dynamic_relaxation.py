@@ -64,6 +64,7 @@ def both(raw, **options):
     return problem, newton, steps
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("approximant, spacing, method",
                          [({"type": "fem"}, 0.1, "auto"),
                           ({"type": "mls", "degree": 1}, 0.125, "weak-lagrange")],
@@ -84,6 +85,7 @@ WRINKLING = {"hub-torsion": lambda: annulus_torsion({"type": "fem"}, steps=2, sp
              "sheared-square": sheared_square, "stretched-sheet": stretched_sheet}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", list(WRINKLING))
 def test_wrinkled_equilibrium_agrees_with_newton(case):
     """Finite deformation with slack-extended tension fields: at every load step the relaxed
@@ -131,6 +133,7 @@ def test_failures_say_what_to_change():
         relax_steps(build_problem(load_config(raw)), {})
 
 
+@pytest.mark.slow
 def test_selected_by_solver_type_and_agrees_with_newton():
     """``[solver] type = "dynamic-relaxation"`` runs it through the ordinary solve: the same
     equilibrium as Newton's on a wrinkled hub torsion (FEM P1, coarse)."""

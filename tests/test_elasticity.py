@@ -63,6 +63,7 @@ def test_patch_meshfree_consistent(approximant, layout):
     assert err < 1e-10
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("approximant", MESHFREE[:4], ids=_id)
 def test_patch_meshfree_plain_gauss_error(approximant, capsys):
     """Plain Gauss quadrature (the paper's §5.3) does not pass the patch test: the error is the
@@ -88,10 +89,17 @@ def test_patch_penalty_close_to_lagrange():
 
 
 def test_timoshenko_exact_fields_are_consistent():
-    """The reference solution itself: its strains give its stresses (catches sign slips)."""
+    """The reference solution itself: its strains give its stresses (catches sign slips).
+
+    The displacement is a cubic polynomial, so the central difference's truncation error is
+    exactly h²/6 times its third derivative: 2.8e-3 h² of the stress here.  Round-off adds
+    ~ eps |u| E / (h |σ|), 1.4e-15 / h measured.  At h = 3e-4, near the optimum of the sum, the
+    relative error is 2.6e-10; 1e-9 leaves a factor four for other platforms' round-off, and a
+    sign slip or a wrong factor errs by O(1).  The tip deflection
+    P/(6EI)·((4+5ν)D²L/4 + 2L³) = 230688000 / 2.592e10 is exactly the textbook's 0.0089."""
     beam = Timoshenko()
     X = np.array([[10.0, 2.0], [30.0, -4.0]])
-    h = 1e-5
+    h = 3e-4
     grad = np.stack([(beam.displacement(X + [h, 0]) - beam.displacement(X - [h, 0])) / (2 * h),
                      (beam.displacement(X + [0, h]) - beam.displacement(X - [0, h])) / (2 * h)],
                     axis=-1)
@@ -99,8 +107,9 @@ def test_timoshenko_exact_fields_are_consistent():
     E, nu = beam.E, beam.nu
     lam, mu = E * nu / (1 - nu**2), E / (2 * (1 + nu))
     sig = lam * np.trace(eps, axis1=1, axis2=2)[:, None, None] * np.eye(2) + 2 * mu * eps
-    np.testing.assert_allclose(sig, beam.stress(X), atol=1e-3 * abs(beam.stress(X)).max())
-    assert abs(beam.displacement(np.array([[48.0, 0.0]]))[0, 1]) == pytest.approx(0.0089, 1e-3)
+    np.testing.assert_allclose(sig, beam.stress(X), rtol=0, atol=1e-9 * abs(beam.stress(X)).max())
+    tip = beam.displacement(np.array([[48.0, 0.0]]))[0, 1]
+    assert tip == pytest.approx(0.0089, rel=1e-14)
 
 
 # (approximant, boundary method, quadrature (points, subdivisions), spacings, min L2 rate,
@@ -123,9 +132,14 @@ RATE_CASES = [
     ({"type": "mls", "degree": 2}, "weak-lagrange", (7, 1), (4.0, 2.0, 1.0), 2.5, 1.5),
     ({"type": "rkpm", "degree": 2}, "weak-lagrange", (7, 1), (4.0, 2.0, 1.0), 2.5, 1.5),
     (ERKM_DIRECT | {"degree": 1}, "weak-lagrange", (7, 0), (3.0, 1.5, 0.75), 1.7, 0.75),
-    # (2.3 and 1.4 with uniform supports; per-node windows are smaller, so the Gauss cells'
-    # error weighs more over this refinement: 2.15 and 1.17 measured)
-    (ERKM_DIRECT | {"degree": 2}, "weak-lagrange", (7, 1), (4.0, 2.0, 1.0), 2.0, 1.0),
+    # ERKM degree 2 from h = 2 (six spacings across the depth of 12): at h = 4 (three) the L2 error
+    # is pre-asymptotic, its local rate 4 -> 2 is 1.38, and the fit over (4, 2, 1) was 2.15.
+    # Over (2, 1, 0.5) the L2 local rates are 2.92 and 3.30, the fit 3.11: the bound is the
+    # theory, 3, less the table's 0.3.  The energy rate is not yet at its theory of 2 over this
+    # range: local rates 1.03 (2 -> 1) and 2.02 (1 -> 0.5), the fit 1.52 (1.57 with two Gauss
+    # subdivisions: not the quadrature); its bound, 1.3, is that measurement less 0.2, not the
+    # theory.  (1, 0.5, 0.25) would take minutes more.
+    (ERKM_DIRECT | {"degree": 2}, "weak-lagrange", (7, 1), (2.0, 1.0, 0.5), 2.7, 1.3),
 ]
 
 
@@ -146,6 +160,7 @@ def convergence(approximant, method, quadrature, spacings):
     return l2, en
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("approximant,method,quadrature,spacings,l2_rate,energy_rate",
                          RATE_CASES, ids=_id)
 def test_timoshenko_convergence(approximant, method, quadrature, spacings, l2_rate,
@@ -174,6 +189,7 @@ def test_collocation_is_inconsistent_for_wide_supports(capsys):
     assert weak < 0.5 * nodal
 
 
+@pytest.mark.slow
 def test_erkm_eq49_derivatives_leave_a_consistency_error(capsys):
     """The paper's Eq. 49 derivatives reproduce polynomial derivatives but are not the
     derivatives of the ERKM shape functions, so a Galerkin solution with them (test functions

@@ -320,12 +320,14 @@ def _check_in_folder(text: bytes | str, sets: list[str] = (), command: str = "ch
         assert made <= allowed, made
 
 
+@pytest.mark.slow
 @settings(settings.get_profile(PROFILE))
 @given(configs())
 def test_check_on_generated_configs(raw):
     _check_in_folder(_dump(raw))
 
 
+@pytest.mark.slow
 @settings(settings.get_profile(PROFILE), max_examples=min(
     settings.get_profile(PROFILE).max_examples, 25))
 @given(configs())

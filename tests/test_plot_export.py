@@ -99,6 +99,7 @@ def average_by_loop(ds: xr.Dataset, values: np.ndarray) -> np.ndarray:
 
 # --- figures -------------------------------------------------------------------------------
 
+@pytest.mark.slow
 @pytest.mark.parametrize("field", FIELDS)
 def test_every_field_writes_a_png_of_the_requested_size(wrinkled, field, tmp_path):
     out = plot_result(wrinkled, field, tmp_path / f"{field}.png", step=0, **SMALL)
@@ -108,6 +109,7 @@ def test_every_field_writes_a_png_of_the_requested_size(wrinkled, field, tmp_pat
     assert [p.name for p in tmp_path.iterdir()] == [f"{field}.png"]  # no temporary left
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("field", "options"), [
     ("beta1", {"deformed": True}), ("stress", {"component": "xy", "deformed": True}),
     ("stress", {"component": "minor"}), ("displacement", {"component": "y", "scale": 0.0}),
@@ -128,6 +130,7 @@ def test_principal_values_are_the_eigenvalues():
     np.testing.assert_allclose(principal_values(tensors), np.linalg.eigvalsh(full))
 
 
+@pytest.mark.slow
 def test_every_approximant_gives_a_triangulation(by_approximant, tmp_path):
     # FEM P2 keeps the vertices as nodes (mid-edge dofs are only in dof_position): the
     # triangulation of cell_node over reference_position serves every approximant
@@ -195,6 +198,7 @@ def test_default_magnification_follows_the_1_2_5_rule():
 
 # --- ParaView export -----------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_vtu_reads_back_with_the_dataset_values(by_approximant, tmp_path):
     ds = by_approximant
     mesh = meshio.read(export_vtu(ds, tmp_path / "a.vtu", step=0))
@@ -362,6 +366,7 @@ def test_sweeps_and_runs_are_not_confused(wrinkled, tmp_path):
 
 # --- the commands -----------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_plot_and_export_commands_write_files_that_reopen(wrinkled, tmp_path, capsys):
     result = write_dataset(wrinkled, tmp_path / "run.nc")
     assert main(["plot", str(result), "--field", "state", "-o", str(tmp_path / "s.png")]) == 0
@@ -414,6 +419,7 @@ def test_panels_put_results_side_by_side(wrinkled, plain, tmp_path):
     assert not (tmp_path / "q.png").exists()
 
 
+@pytest.mark.slow
 def test_roddeman_beta_is_drawn_per_cell(tmp_path):
     """A Roddeman run's β is uniform per cell by definition: drawn per cell, not projected."""
     from tensionfield.output.plotting import cell_wise
@@ -428,6 +434,7 @@ def test_roddeman_beta_is_drawn_per_cell(tmp_path):
     assert not cell_wise(annulus({"type": "fem", "order": 1}))
 
 
+@pytest.mark.slow
 def test_the_displacement_map_marks_the_nodes_the_answer_does_not_determine():
     """A sheet pushed down and sideways (exact energy) has slack nodes whose displacement the
     answer does not determine: the displacement map marks exactly those, one cross each, and

@@ -40,6 +40,7 @@ def lame_wrinkle_radius():
 
 # stress tolerance: P1 stresses are constant per cell while σ_r ∝ 1/r, a relative error
 # ~ h / (2 r) ≈ 0.1 at the hole; the higher-order bases resolve the gradient
+@pytest.mark.slow
 @pytest.mark.parametrize("approximant,extra,stress_tol",
                          [({"type": "fem"}, {}, 0.08),
                           ({"type": "fem", "order": 2}, {}, 0.02),
@@ -106,6 +107,7 @@ def torsion_errors(ds, c, torque):
     return moment / torque - 1, float(np.mean(np.abs(sin_phi - c / r[zone]))), last
 
 
+@pytest.mark.slow
 def test_hub_torsion_fem_converges_to_the_tension_field_torque(capsys):
     """P1 torque error falls like h toward the fully wrinkled estimate; the converged solution
     is slightly stiffer (the taut layer at the clamp), so the error stays positive."""
@@ -123,6 +125,7 @@ def test_hub_torsion_fem_converges_to_the_tension_field_torque(capsys):
     assert ray < 0.02
 
 
+@pytest.mark.slow
 def test_hub_torsion_erkm(capsys):
     c, torque = torsion_solution()
     err, ray, last = torsion_errors(
