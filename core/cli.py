@@ -161,12 +161,15 @@ def _cmd_check(args) -> int:
     from .problem.config import load_config
     from .solution.solver import build_problem
 
-    from .output.safe_output import output_target
+    from .output.safe_output import config_output, failed_path, input_files, output_target
 
     config = load_config(args.config, args.set)
-    # what run would refuse before any work: the [output] file (a directory, a device, the
-    # config itself)
-    output_target(config.output_path(), inputs=[args.config], what="[output] file")
+    # what run would refuse before any work: the [output] file (outside the config's folder, a
+    # directory, a device, read-only, an input) and its .failed twin
+    output = output_target(config_output(config), inputs=input_files(config),
+                           what="[output] file")
+    output_target(failed_path(output), inputs=input_files(config),
+                  what="the failed-run file of [output] file")
     _announce_size(config)
     problem = build_problem(config)
     disc, info = problem.discretisation, problem.approximant.describe()
@@ -184,14 +187,16 @@ def _cmd_run(args) -> int:
     from .solution.progress import StepProgress
     from .solution.solver import build_problem, method_summary, solve
 
-    from .output.safe_output import failed_path, output_target
+    from .output.safe_output import config_output, failed_path, input_files, output_target
 
     start = time.perf_counter()
     config = load_config(args.config, args.set)
-    # the output is checked before any work: not a directory, device, FIFO or socket, not the
-    # config itself (a symlink is written through)
-    output = output_target(args.output if args.output is not None else config.output_path(),
-                           inputs=[args.config], what="output")
+    # the output and the NAME.failed.nc of a failed run are checked before any work: not a
+    # directory, device, FIFO or socket, not read-only, in a writable folder that exists, not
+    # an input (the config, its mesh; a symlink is written through)
+    inputs = input_files(config)
+    output = output_target(config_output(config, args.output), inputs=inputs, what="output")
+    output_target(failed_path(output), inputs=inputs, what="the failed-run file of the output")
     _announce_size(config)
     try:
         problem = build_problem(config)
@@ -262,7 +267,7 @@ def _cmd_run(args) -> int:
 
 def _cmd_sweep(args) -> int:
     from .sweeps import load_sweep, run_sweep
-    from .sweeps.runner import check_cluster
+    from .sweeps.runner import check_case_folder, check_cluster, sweep_inputs
 
     from .output.safe_output import output_target
 
@@ -271,6 +276,8 @@ def _cmd_sweep(args) -> int:
                            what="output")
     check_cluster(args.workers, args.scheduler)
     sweep = load_sweep(args.sweep, args.set)
+    output_target(output, inputs=sweep_inputs(sweep), what="output")
+    check_case_folder(output, inputs=sweep_inputs(sweep))
     ds = run_sweep(sweep, output, workers=args.workers, scheduler=args.scheduler,
                    retry_failed=args.retry_failed, rerun_stale=args.rerun_stale)
     for index in zip(*(ds.status.values == 1).nonzero()):

@@ -20,7 +20,7 @@ import attrs
 from ..errors import ConfigError, PluginError
 from ..physics.constitutive import build_constitutive_model
 from ..plugin_framework.registry import get_registry
-from .schema import Param, Schema, unknown_key_message
+from .schema import Param, Schema, shown, unknown_key_message
 
 SECTIONS = ("geometry", "nodes", "approximant", "material", "wrinkling", "integration",
             "boundary", "load", "output", "units", "analysis", "solver")
@@ -46,8 +46,10 @@ def _vector_check(length: int):
 
 
 def _matrix_check(value):
-    if len(value) != 2 or any(not isinstance(r, list) or len(r) != 2 for r in value):
-        return "must be a 2x2 array [[a, b], [c, d]]"
+    if len(value) != 2 or any(not isinstance(r, list) or len(r) != 2
+                              or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                                         for v in r) for r in value):
+        return "must be a 2x2 array of numbers [[a, b], [c, d]]"
     return None
 
 
@@ -353,26 +355,26 @@ def apply_overrides(raw: dict, overrides: list[str] | tuple[str, ...]) -> dict:
             out[other[0]].pop(other[1], None)
     for item in overrides:
         if not isinstance(item, str) or "=" not in item:
-            raise ConfigError(f"--set {item!r}: use section.key=value")
+            raise ConfigError(f"--set {shown(item)}: use section.key=value")
         key, text = item.split("=", 1)
         path = [part.strip() for part in key.split(".")]
         if len(path) < 2 or not all(path):
-            raise ConfigError(f"--set {item!r}: the key must be section.key, e.g. approximant.type")
+            raise ConfigError(f"--set {shown(item)}: the key must be section.key, e.g. approximant.type")
         try:
             value = tomllib.loads(f"v = {text}")["v"]
         except tomllib.TOMLDecodeError:
             value = text.strip()
         except RecursionError:
-            raise ConfigError(f"--set {item!r}: the value nests arrays or tables too deeply "
+            raise ConfigError(f"--set {shown(item)}: the value nests arrays or tables too deeply "
                               f"(at most {MAX_DEPTH} levels)") from None
         if nesting_depth(value) > MAX_DEPTH:
-            raise ConfigError(f"--set {item!r}: the value nests arrays or tables more than "
+            raise ConfigError(f"--set {shown(item)}: the value nests arrays or tables more than "
                               f"{MAX_DEPTH} levels deep")
         table = out
         for part in path[:-1]:
             table = table.setdefault(part, {})
             if not isinstance(table, dict):
-                raise ConfigError(f"--set {item!r}: {part!r} is not a table")
+                raise ConfigError(f"--set {shown(item)}: {shown(part, 60)} is not a table")
         table[path[-1]] = value
     return out
 
@@ -398,14 +400,19 @@ def _component_table(raw: Mapping, section: str, kind: str, default_type: str | 
         raise ConfigError(f"[{section}] needs a type (registered: "
                           f"{', '.join(get_registry().names(kind))})")
     if not isinstance(name, str):
-        raise ConfigError(f"{section}.type must be a name (a string), got {name!r}; registered: "
+        raise ConfigError(f"{section}.type must be a name (a string), got {shown(name)}; registered: "
                           f"{', '.join(get_registry().names(kind))}")
     try:
         spec = get_registry().get(kind, name)
     except PluginError as exc:
-        raise ConfigError(f"[{section}] type: {exc}") from None
+        raise ConfigError(f"[{section}] type: {_quoted_short(exc, name)}") from None
     resolved = spec.schema.validate(table, section)
     return {"type": name, **resolved}
+
+
+def _quoted_short(exc: Exception, name: str) -> str:
+    """The registry's message with the name it quotes cut to a line (:func:`shown`)."""
+    return str(exc).replace(repr(name), shown(name, 60))
 
 
 def _material_table(raw: Mapping) -> dict:
@@ -421,7 +428,8 @@ def _material_table(raw: Mapping) -> dict:
         try:
             registry.get("material", name)
         except PluginError as exc:
-            raise ConfigError(f"[material] type: {exc}; constitutive models without wrinkling: "
+            raise ConfigError(f"[material] type: {_quoted_short(exc, name)}; constitutive models "
+                              f"without wrinkling: "
                               f"{', '.join(registry.names('constitutive'))}") from None
     return _component_table(raw, "material", "material")
 
@@ -435,7 +443,7 @@ def _wrinkling_table(raw: Mapping) -> dict:
     try:
         spec = get_registry().get("wrinkle_model", name)
     except PluginError as exc:
-        raise ConfigError(f"[wrinkling] type: {exc}") from None
+        raise ConfigError(f"[wrinkling] type: {_quoted_short(exc, name)}") from None
     own = tuple(spec.schema.names())
     common = WRINKLING_SCHEMA.validate(table, "wrinkling", ignore=own)
     return {**common, **spec.schema.validate({k: v for k, v in table.items() if k in own},
@@ -447,7 +455,7 @@ def _table(raw: Mapping, section: str) -> dict:
     table = raw.get(section, {})
     if not isinstance(table, Mapping):
         raise ConfigError(f"[{section}] must be a table (section.key = value lines under "
-                          f"[{section}]), got {table!r}")
+                          f"[{section}]), got {shown(table)}")
     return dict(table)
 
 
@@ -463,7 +471,7 @@ def validate(raw: Mapping) -> dict:
     for section, table in raw.items():
         if not isinstance(table, Mapping):
             raise ConfigError(f"[{section}] must be a table (key = value lines under a "
-                              f"[{section}] header), got {section} = {table!r}")
+                              f"[{section}] header), got {section} = {shown(table)}")
     for section in REQUIRED_SECTIONS:
         if section not in raw:
             raise ConfigError(f"the config has no [{section}] section; add one")

@@ -154,6 +154,17 @@ def validate_geometry_tables(geometry: Mapping, nodes: Mapping | None = None
     return geo, table
 
 
+def mesh_path(geometry: Mapping, base_dir: Path | None = None) -> Path | None:
+    """The mesh file a ``[geometry]`` table of kind ``mesh`` reads (relative to ``base_dir``,
+    default the current folder), or ``None`` for another kind."""
+    if geometry.get("kind") != "mesh" or not isinstance(geometry.get("file"), str):
+        return None
+    path = Path(geometry["file"]).expanduser()
+    if not path.is_absolute():
+        path = Path(base_dir if base_dir is not None else Path.cwd()) / path
+    return path
+
+
 def build_discretisation(geometry: Mapping, nodes: Mapping | None = None,
                          base_dir: Path | None = None) -> Discretisation:
     """Nodes and background mesh of the domain described by the two config tables.
@@ -172,10 +183,7 @@ def build_discretisation(geometry: Mapping, nodes: Mapping | None = None,
     geo, table = validate_geometry_tables(geometry, nodes)
     kind = geo["kind"]
     if kind == "mesh":
-        path = Path(geo["file"]).expanduser()
-        if not path.is_absolute():
-            path = Path(base_dir if base_dir is not None else Path.cwd()) / path
-        return read_mesh(path)
+        return read_mesh(mesh_path(geo, base_dir))
     domain, description = _domain(geo)
     spacing = _resolve_spacing(table, domain, kind)
     description.update(layout=table["layout"], spacing=spacing)

@@ -12,6 +12,7 @@ import numpy as np
 
 from ..discretisation.nodes import Discretisation, signed_triangle_areas
 from ..errors import ApproximationError, ConfigError
+from .schema import shown
 
 _TRIANGLES = ("triangle", "triangle6", "triangle7")
 _LINES = ("line", "line3")
@@ -29,17 +30,23 @@ def read_mesh(path: Path | str) -> Discretisation:
     are lines of the group).
     """
     path = Path(path)
+    if not path.exists():
+        raise ConfigError(f"geometry.file: mesh file {shown(str(path))} not found; check the "
+                          f"path (relative paths are resolved against the config file's folder)")
     if not path.is_file():
-        raise ConfigError(f"geometry.file: mesh file {str(path)!r} not found; check the path "
-                          f"(relative paths are resolved against the config file's folder)")
+        kind = "a directory" if path.is_dir() else "not a regular file (a FIFO, device, ...)"
+        raise ConfigError(f"geometry.file: {shown(str(path))} is {kind}; give the path of a "
+                          f"mesh file")
     log = io.StringIO()
     try:   # meshio prints and raises many types (even SystemExit) for unreadable files
         with contextlib.redirect_stdout(log), contextlib.redirect_stderr(log):
             mesh = meshio.read(path)
-    except (Exception, SystemExit) as exc:
-        reason = " ".join(log.getvalue().split()) if isinstance(exc, SystemExit) else str(exc)
-        raise ConfigError(f"geometry.file: cannot read mesh {str(path)!r}: {reason or exc!r}; "
-                          f"give a mesh in a format meshio reads (gmsh .msh, .vtu, ...)") from exc
+    except (Exception, SystemExit):
+        # the reason is not shown: meshio's messages quote the file's content (a mesh path that
+        # is a link to another file would print that file's lines)
+        raise ConfigError(f"geometry.file: cannot read mesh {shown(str(path))}: not a "
+                          f"triangle mesh in a format meshio reads; give a gmsh .msh, "
+                          f".vtu, ... file") from None
     points = np.asarray(mesh.points, float)
     if points.ndim != 2 or points.shape[1] < 2:
         raise ConfigError(f"geometry.file: mesh {path.name!r} has no 2-D points (point array of "

@@ -27,6 +27,7 @@ from ..discretisation.nodes import Discretisation
 from ..errors import ConfigError
 from .domains import segment_distance
 from .geometry import TOLERANCE
+from .schema import shown
 
 __all__ = ["Region", "select_region", "outward_normals", "edge_lengths", "SELECTORS", "TOLERANCE"]
 
@@ -100,13 +101,13 @@ def select_region(discretisation: Discretisation, spec: Mapping, where: str) -> 
     kind = discretisation.kind
     valid = SELECTORS.get(kind, SELECTORS["points"])
     if not isinstance(spec, Mapping) or len(spec) != 1:
-        raise ConfigError(f"{where} must be a table with exactly one selector, got {spec!r}; "
+        raise ConfigError(f"{where} must be a table with exactly one selector, got {shown(spec)}; "
                           f"valid for {_article(kind)} geometry: {_valid_selectors(kind)}")
     key, value = next(iter(spec.items()))
     if key not in valid:
         near = difflib.get_close_matches(str(key), valid, n=1)
         hint = f" (did you mean {near[0]!r}?)" if near else ""
-        raise ConfigError(f"{where}: {key!r} is not a selector for {_article(kind)} "
+        raise ConfigError(f"{where}: {shown(key, 60)} is not a selector for {_article(kind)} "
                           f"geometry{hint}; valid: {_valid_selectors(kind)}")
     name = f'{key}="{value}"' if isinstance(value, str) else f"{key}={value}"
     nodes, edges, hint = _SELECT[key](discretisation, value, f"{where}.{key}")
@@ -139,11 +140,11 @@ def _rectangle_sides(d: Discretisation) -> dict[str, np.ndarray]:
 def _select_edge(d: Discretisation, value, where: str):
     if d.kind == "rectangle":
         sides = _rectangle_sides(d)
-        if value not in sides:
+        if not isinstance(value, str) or value not in sides:
             near = difflib.get_close_matches(str(value), RECTANGLE_SIDES, n=1)
             hint = f" (did you mean {near[0]!r}?)" if near else ""
             raise ConfigError(f"{where} must be one of {', '.join(map(repr, RECTANGLE_SIDES))} "
-                              f"for a rectangle, got {value!r}{hint}")
+                              f"for a rectangle, got {shown(value)}{hint}")
         segment = sides[value]
     else:
         if "vertices" not in d.description:
@@ -153,7 +154,7 @@ def _select_edge(d: Discretisation, value, where: str):
         m = len(vertices)
         if not isinstance(value, int) or isinstance(value, bool) or not 0 <= value < m:
             raise ConfigError(f"{where} must be a polygon edge number 0 to {m - 1} (edge K runs "
-                              f"from vertex K to K + 1), got {value!r}")
+                              f"from vertex K to K + 1), got {shown(value)}")
         segment = vertices[[value, (value + 1) % m]]
     nodes = np.flatnonzero(segment_distance(d.nodes, segment[:1], segment[1:]) <= _tolerance(d))
     hint = f"no node lies on the edge from {segment[0].tolist()} to {segment[1].tolist()}"
@@ -162,9 +163,9 @@ def _select_edge(d: Discretisation, value, where: str):
 
 def _select_boundary(d: Discretisation, value, where: str):
     choices = ("inner", "outer", "all") if d.kind == "annulus" else ("all",)
-    if value not in choices:
+    if not isinstance(value, str) or value not in choices:
         raise ConfigError(f"{where} must be one of {', '.join(map(repr, choices))} for "
-                          f"{_article(d.kind)} geometry, got {value!r}")
+                          f"{_article(d.kind)} geometry, got {shown(value)}")
     if value == "all":
         edges = np.arange(len(d.boundary_edges))
         return np.unique(d.boundary_edges), edges, "the mesh has no boundary"
@@ -184,7 +185,7 @@ def _as_points(value, count: int, where: str, form: str) -> np.ndarray:
         p = None
     if (p is None or p.shape != ((2,) if count == 1 else (count, 2)) or not np.isfinite(p).all()
             or any(isinstance(v, bool) for v in np.ravel(np.array(value, dtype=object)))):
-        raise ConfigError(f"{where} must be {form}, got {value!r}")
+        raise ConfigError(f"{where} must be {form}, got {shown(value)}")
     return p
 
 
@@ -214,7 +215,8 @@ def _select_group(d: Discretisation, value, where: str):
     if not isinstance(value, str) or value not in d.node_groups:
         near = difflib.get_close_matches(str(value), groups, n=1)
         hint = f" (did you mean {near[0]!r}?)" if near else ""
-        raise ConfigError(f"{where}: the mesh has no physical group {value!r}{hint}; groups: "
+        raise ConfigError(f"{where}: the mesh has no physical group {shown(value, 60)}{hint}; "
+                          f"groups: "
                           f"{', '.join(map(repr, groups)) or 'none (define physical groups)'}")
     nodes = np.asarray(d.node_groups[value], np.int64)
     edges = d.edge_groups.get(value, np.empty(0, np.int64))

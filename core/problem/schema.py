@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import unicodedata
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -32,10 +33,14 @@ def shown(value: Any, width: int = 120) -> str:
 
     >>> shown(list(range(100)), width=20)
     '[0, 1, 2, 3, 4, 5, ... (100 items)'
+    >>> shown("a" * 300, width=5)
+    "'aaaaa' ... (300 characters)"
     """
     text = repr(value)
     if len(text) <= width:
         return text
+    if isinstance(value, str):
+        return repr(value[:width]) + f" ... ({len(value)} characters)"
     count = f" ({len(value)} items)" if isinstance(value, (list, tuple, Mapping)) else ""
     return text[:width].rsplit(" ", 1)[0] + " ..." + count
 
@@ -61,6 +66,28 @@ def first_non_finite(value: Any) -> float | None:
             pending.extend(v for v in item if not isinstance(v, Mapping))
         elif isinstance(item, Mapping) and item is not value:
             pending.extend(item.values())
+    return None
+
+
+def first_control_character(value: Any) -> str | None:
+    """The first control character (NUL, escape, ... : Unicode category Cc) in a string or in
+    the strings of an array, or ``None``.  Names are printed and stored as given: a NUL would
+    be cut by netCDF and an escape sequence would drive the terminal.
+
+    >>> first_control_character("tip\x1b[31m")
+    '\x1b'
+    >>> first_control_character(["x", "y"]) is None
+    True
+    """
+    pending = [value]
+    while pending:
+        item = pending.pop()
+        if isinstance(item, str):
+            for char in item:
+                if unicodedata.category(char) == "Cc":
+                    return char
+        elif isinstance(item, (list, tuple)):
+            pending.extend(item)
     return None
 
 
@@ -111,6 +138,10 @@ class Param:
                               f"finite value" if isinstance(value, float) else
                               f"{key} must hold finite numbers only, got {shown(value)} (holding "
                               f"{bad}); give finite values")
+        char = first_control_character(value)
+        if char is not None:
+            raise ConfigError(f"{key} must not hold control characters, got {shown(value)} "
+                              f"(holding {char!r}); use printable characters only")
         if self.choices is not None and value not in self.choices:
             near = difflib.get_close_matches(str(value), [str(c) for c in self.choices], n=1)
             hint = f" (did you mean {near[0]!r}?)" if near else ""
@@ -144,7 +175,7 @@ class Schema:
                  ignore: tuple[str, ...] = ()) -> dict[str, Any]:
         """Return the table with defaults filled in; raise :class:`ConfigError` on any fault."""
         if not isinstance(table, Mapping):
-            raise ConfigError(f"[{where}] must be a table, got {table!r}")
+            raise ConfigError(f"[{where}] must be a table, got {shown(table)}")
         known = {p.name: p for p in self.params}
         for key in table:
             if key not in known and key not in ignore:
@@ -174,5 +205,5 @@ def unknown_key_message(key: str, known: list[str], where: str) -> str:
     near = difflib.get_close_matches(key, known, n=1, cutoff=0.5)
     place = f"[{where}]" if where else "the config"
     hint = f"; did you mean {near[0]!r}?" if near else ""
-    return (f"unknown key {key!r} in {place}{hint} "
+    return (f"unknown key {shown(key, 60)} in {place}{hint} "
             f"(valid keys: {', '.join(sorted(known)) or 'none'})")

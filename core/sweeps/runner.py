@@ -149,6 +149,39 @@ def dask_client(workers: int | None = None, scheduler: str | None = None):
         yield client
 
 
+def sweep_inputs(sweep: Sweep) -> list[Path]:
+    """Every file a sweep reads: the sweep file, its base config and each case's mesh."""
+    from ..problem.geometry import mesh_path
+
+    files = [Path(sweep.source), Path(sweep.base)]
+    for case in sweep.cases():
+        geometry = case.raw.get("geometry")
+        mesh = mesh_path(geometry, sweep.base_dir) if isinstance(geometry, dict) else None
+        if mesh is not None and mesh not in files:
+            files.append(mesh)
+    return files
+
+
+def check_case_folder(output: Path, inputs=()) -> None:
+    """Refuse, before any work, a case folder ``OUT_cases`` that is not a folder, or that holds
+    a case file which is a symbolic link or an input (the sweep writes only its own files
+    there, never through a link)."""
+    from ..output.safe_output import output_target
+
+    folder = case_folder(output)
+    if folder.is_symlink() or (folder.exists() and not folder.is_dir()):
+        raise SweepError(f"the case folder {str(folder)!r} exists and is not a folder (or is a "
+                         f"symbolic link); move it away or give another -o")
+    if not folder.exists():
+        return
+    resolved = {os.path.realpath(p) for p in inputs}
+    for path in sorted(folder.glob("case*")):
+        if path.is_symlink() or os.path.realpath(path) in resolved:
+            raise SweepError(f"{str(path)!r} in the case folder is a symbolic link or an input "
+                             f"file: the sweep does not write through it; remove it")
+    output_target(folder / "case.nc", what="case folder")
+
+
 @attrs.frozen
 class Plan:
     todo: list[Case]
@@ -173,7 +206,8 @@ def plan(sweep: Sweep, output: Path, retry_failed: bool = False,
          rerun_stale: bool = False) -> Plan:
     """The cases still to run, after recording the invalid ones; and how many are finished."""
     folder = case_folder(output)
-    folder.mkdir(parents=True, exist_ok=True)
+    check_case_folder(output)
+    folder.mkdir(exist_ok=True)   # beside the output, whose folder exists (output_target)
     for leftover in folder.glob(".case*.tmp"):  # left by a worker killed while writing
         leftover.unlink()
     files = index_case_files(folder)
