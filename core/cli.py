@@ -271,12 +271,11 @@ def _cmd_sweep(args) -> int:
 
     from .output.safe_output import output_target
 
-    output = output_target(args.output if args.output is not None
-                           else Path(args.sweep).with_suffix(".nc"), inputs=[args.sweep],
-                           what="output")
+    given = args.output if args.output is not None else Path(args.sweep).with_suffix(".nc")
+    output = output_target(given, inputs=[args.sweep], what="output")
     check_cluster(args.workers, args.scheduler)
     sweep = load_sweep(args.sweep, args.set)
-    output_target(output, inputs=sweep_inputs(sweep), what="output")
+    output_target(given, inputs=sweep_inputs(sweep), what="output")
     check_case_folder(output, inputs=sweep_inputs(sweep))
     ds = run_sweep(sweep, output, workers=args.workers, scheduler=args.scheduler,
                    retry_failed=args.retry_failed, rerun_stale=args.rerun_stale)

@@ -9,6 +9,7 @@ tests/test_fuzz.py are kept here as regression cases (marked "fuzz").
 
 from __future__ import annotations
 
+import os
 import shutil
 from pathlib import Path
 
@@ -207,6 +208,32 @@ CONFIG_CASES = [
     ("wrinkling-type-list", ["wrinkling.type=[1]"], ["wrinkling.type", "a string or left out"]),
     ("material-section-a-number", ["material=3"], ["material=3", "section.key"]),
     ("size-a-string", ['geometry.size="wide"'], ["geometry.size", "must be an array, got"]),
+    # --set with a list or table where a region's name or a gradient's numbers belong
+    # (issue 31: TypeError unhashable list, ValueError could not convert string to float)
+    ("edge-a-list", ['boundary.fixed=[{on={edge=["left"]}}]'],
+     ["boundary.fixed[0].on.edge", "must be one of", "got ['left']"]),
+    ("edge-a-table", ["boundary.fixed=[{on={edge={a=1}}}]"],
+     ["boundary.fixed[0].on.edge", "must be one of"]),
+    ("boundary-a-list", ['boundary.fixed=[{on={boundary=["all"]}}]'],
+     ["boundary.fixed[0].on.boundary", "must be one of 'all'"]),
+    ("gradient-strings", ['boundary.displacement=[{on={edge="right"},'
+                          'gradient=[["a","b"],["c","d"]]}]'],
+     ["boundary.displacement[0].gradient", "2x2 array of numbers"]),
+    ("gradient-tables", ['boundary.displacement=[{on={edge="right"},gradient=[{a=1},{b=2}]}]'],
+     ["boundary.displacement[0].gradient", "2x2 array of numbers"]),
+    # names: no control characters (a NUL was cut by netCDF: two probes both called "p")
+    ("probe-name-nul", ['output.probes=[{name="p\\u0000a",at=[250.0,250.0]},'
+                        '{name="p\\u0000b",at=[500.0,250.0]}]'],
+     ["output.probes[0].name", "control characters", "'\\x00'"]),
+    ("constraint-name-escape", ['boundary.fixed=[{on={edge="left"},name="c\\u001b[2J"}]'],
+     ["boundary.fixed[0].name", "control characters", "'\\x1b'"]),
+    ("units-bell", ['units.length="mm\\u0007"'], ["units.length", "control characters"]),
+    # no value longer than a line is echoed (a 6 kB value came back whole)
+    ("long-type", ['approximant.type="' + "e" * 6000 + '"'],
+     ["[approximant] type", "(6000 characters)"]),
+    ("long-selector", ['boundary.fixed=[{on={edge="' + "l" * 6000 + '"}}]'],
+     ["boundary.fixed[0].on.edge", "(6000 characters)"]),
+    ("long-key", ["geometry." + "k" * 6000 + "=1"], ["unknown key", "(6000 characters)"]),
     # found by the fuzzing (tests/test_fuzz.py)
     ("fuzz-spacing-subnormal", ["nodes.spacing=5e-324"],   # ZeroDivisionError in the estimate
      ["nodes.spacing = 4.94066e-324", "about inf nodes", "use nodes.spacing >="]),
@@ -220,6 +247,10 @@ def plate(tmp_path):
     return target
 
 
+#: longest message a bad input may produce (a line or two of a terminal, a value cut short)
+MAX_MESSAGE = 600
+
+
 def _refused(capsys, tmp_path, argv, fragments):
     """Run the CLI; assert exit 2, one message holding ``fragments``, no traceback, no output
     file (nor a temporary)."""
@@ -230,6 +261,8 @@ def _refused(capsys, tmp_path, argv, fragments):
     assert code == 2, (argv[:2], captured.out, message)
     assert "Traceback" not in message + captured.out
     assert message.startswith(f"tensionfield {argv[0]}: error: ") and message.count("\n") == 1
+    assert len(message) < MAX_MESSAGE and message.isprintable() is False  # only its newline
+    assert message[:-1].isprintable(), message
     for fragment in fragments:
         assert fragment in message, (fragment, message)
     assert sorted(p.name for p in tmp_path.iterdir()) == before
@@ -309,6 +342,37 @@ def test_bad_mesh_file_is_refused(tmp_path, capsys, command, name, points, trian
     config = tmp_path / "mesh.toml"
     config.write_text(MESH)
     _refused(capsys, tmp_path, [command, str(config)], fragments)
+
+
+@pytest.mark.parametrize("command", ["check", "run"])
+@pytest.mark.parametrize("kind", ["fifo", "directory"])
+def test_a_mesh_that_is_not_a_file_is_named_for_what_it_is(tmp_path, capsys, command, kind):
+    """A FIFO or a folder at the mesh path exists: the message says what it is, not "not
+    found" (and a FIFO is not opened: reading it would block)."""
+    config = tmp_path / "mesh.toml"
+    config.write_text(MESH)
+    if kind == "fifo":
+        os.mkfifo(tmp_path / "sheet.vtu")
+    else:
+        (tmp_path / "sheet.vtu").mkdir()
+    message = _refused(capsys, tmp_path, [command, str(config)],
+                       ["geometry.file", "sheet.vtu", "give the path of a mesh file"])
+    assert "not found" not in message
+    assert ("a directory" if kind == "directory" else "not a regular file") in message
+
+
+@pytest.mark.parametrize("command", ["check", "run"])
+def test_an_unreadable_mesh_is_refused_without_its_content(tmp_path, capsys, command):
+    """meshio's message quotes the file: a mesh path linked to another file printed that
+    file's first line."""
+    secret = tmp_path / "private.txt"
+    secret.write_text("root:x:0:0:the first line of somebody's file\n")
+    (tmp_path / "sheet.vtu").symlink_to(secret)
+    config = tmp_path / "mesh.toml"
+    config.write_text(MESH)
+    message = _refused(capsys, tmp_path, [command, str(config)],
+                       ["geometry.file", "cannot read mesh", "sheet.vtu"])
+    assert "root:x" not in message and "first line" not in message
 
 
 @pytest.mark.parametrize("command", ["check", "run"])

@@ -152,3 +152,150 @@ def test_check_refuses_an_output_file_that_run_would_refuse(config, tmp_path, ca
     assert config.read_text() == text
     assert main(["check", str(config), "--set", f'output.file="{tmp_path}"']) == 2
     assert "is a directory" in capsys.readouterr().err
+
+
+# issue 31: every input protected, outputs checked before the solve, nothing created unasked
+
+
+def _never_built(monkeypatch):
+    import tensionfield.solution.solver as solver
+
+    def never(*args, **kwargs):
+        raise AssertionError("the problem was built although the output is refused")
+
+    monkeypatch.setattr(solver, "build_problem", never)
+
+
+def _listing(folder):
+    return sorted((p.relative_to(folder).as_posix(), p.stat().st_mtime_ns)
+                  for p in folder.rglob("*") if not p.is_symlink())
+
+
+@pytest.mark.parametrize("given,fragment", [
+    ("newdir/", "ends in '/'"),
+    ("missing/out.nc", "does not exist; create it first"),
+    ("x" * 250 + ".nc", "give a shorter name"),
+])
+def test_a_bad_output_path_is_refused_before_any_work(config, tmp_path, capsys, monkeypatch,
+                                                      given, fragment):
+    _never_built(monkeypatch)
+    before = _listing(tmp_path)
+    code, err = run(config, tmp_path / given if given != "newdir/" else f"{tmp_path}/newdir/",
+                    capsys)
+    assert code == 2 and fragment in err and err.count("\n") == 1
+    assert _listing(tmp_path) == before          # no folder, no file named newdir
+
+
+def test_the_folder_of_a_dangling_symlink_is_not_created(config, tmp_path, capsys, monkeypatch):
+    _never_built(monkeypatch)
+    link = tmp_path / "link.nc"
+    link.symlink_to(tmp_path / "gone" / "deeper" / "r.nc")
+    code, err = run(config, link, capsys)
+    assert code == 2 and "does not exist; create it first" in err
+    assert not (tmp_path / "gone").exists() and link.is_symlink()
+
+
+def test_a_read_only_result_is_not_replaced(config, tmp_path, capsys, monkeypatch):
+    result = tmp_path / "r.nc"
+    result.write_bytes(b"an earlier result")
+    result.chmod(0o444)
+    _never_built(monkeypatch)
+    code, err = run(config, result, capsys)
+    assert code == 2 and "read-only" in err and "chmod u+w" in err
+    assert result.read_bytes() == b"an earlier result"
+
+
+def test_run_cannot_write_onto_the_mesh_it_read(tmp_path, capsys, monkeypatch):
+    from test_bad_inputs import MESH, _l_shape_mesh
+
+    mesh = _l_shape_mesh(tmp_path / "sheet.vtu")
+    before = mesh.read_bytes()
+    config = tmp_path / "m.toml"
+    config.write_text(MESH)
+    _never_built(monkeypatch)
+    for argv in (["run", str(config), "-q", "-o", str(mesh)],
+                 ["check", str(config), "--set", 'output.file="sheet.vtu"']):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert "is the input file" in err and "sheet.vtu" in err
+    assert mesh.read_bytes() == before
+
+
+def test_the_failed_run_file_cannot_land_on_an_input(tmp_path, capsys, monkeypatch):
+    """``-o r.toml`` puts a failed run's steps at ``r.failed.toml``: here the config itself."""
+    from tensionfield import example_path
+
+    config = tmp_path / "r.failed.toml"
+    config.write_text(example_path("plate_tension.toml").read_text())
+    text = config.read_text()
+    _never_built(monkeypatch)
+    code, err = run(config, tmp_path / "r.toml", capsys)
+    assert code == 2 and "failed-run file" in err and "is the input file" in err
+    assert config.read_text() == text
+
+
+@pytest.mark.parametrize("file", ["../escape.nc", "/tmp/tensionfield-absolute.nc",
+                                  "sub/../../escape.nc", "~/escape.nc"])
+@pytest.mark.parametrize("command", ["check", "run"])
+def test_a_configs_own_output_stays_in_its_folder(config, tmp_path, capsys, monkeypatch, file,
+                                                 command):
+    _never_built(monkeypatch)
+    argv = [command, str(config), "--set", f"output.file={file!r}".replace("'", '"')]
+    assert main(argv + (["-q"] if command == "run" else [])) == 2
+    err = capsys.readouterr().err
+    assert "leaves the config's folder" in err and "-o" in err and err.count("\n") == 1
+    assert not (tmp_path.parent / "escape.nc").exists()
+
+
+def test_o_chooses_a_path_outside_the_configs_folder(config, tmp_path, capsys):
+    (tmp_path / "elsewhere").mkdir()
+    inner = tmp_path / "cfg"
+    inner.mkdir()
+    moved = inner / "plate.toml"
+    config.rename(moved)
+    code, _ = run(moved, tmp_path / "elsewhere" / "r.nc", capsys)
+    assert code == 0 and (tmp_path / "elsewhere" / "r.nc").is_file()
+    assert main(["check", str(moved), "--set", 'output.file="sub/r.nc"']) == 2   # sub/ missing
+    assert "does not exist" in capsys.readouterr().err
+
+
+SWEEP = """base = "plate.toml"
+set = ["nodes.spacing=100.0", "approximant.degree=2"]
+[axes]
+"material.poisson_ratio" = [0.2, 0.3]
+"""
+
+
+def test_a_sweep_cannot_write_onto_its_base_config(config, tmp_path, capsys):
+    sweep = tmp_path / "s.toml"
+    sweep.write_text(SWEEP)
+    text = config.read_text()
+    assert main(["sweep", str(sweep), "-o", str(config), "--workers", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "is the input file" in err and "plate.toml" in err and "Traceback" not in err
+    assert config.read_text() == text
+
+
+def test_a_sweep_refuses_a_case_folder_that_is_a_file(config, tmp_path, capsys):
+    sweep = tmp_path / "s.toml"
+    sweep.write_text(SWEEP)
+    (tmp_path / "out_cases").write_text("mine")
+    assert main(["sweep", str(sweep), "-o", str(tmp_path / "out.nc"), "--workers", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "out_cases" in err and "is not a folder" in err and "Traceback" not in err
+    assert (tmp_path / "out_cases").read_text() == "mine"
+    assert not (tmp_path / "out.nc").exists()
+
+
+def test_retry_failed_does_not_write_through_a_planted_symlink(config, tmp_path, capsys):
+    sweep = tmp_path / "s.toml"
+    sweep.write_text(SWEEP)
+    victim = tmp_path / "victim.txt"
+    victim.write_text("not a case")
+    (tmp_path / "out_cases").mkdir()
+    (tmp_path / "out_cases" / "case0-0123456789abcdef.nc").symlink_to(victim)
+    assert main(["sweep", str(sweep), "-o", str(tmp_path / "out.nc"), "--workers", "1",
+                 "--retry-failed"]) == 2
+    err = capsys.readouterr().err
+    assert "symbolic link" in err and "remove it" in err and "Traceback" not in err
+    assert victim.read_text() == "not a case"

@@ -113,16 +113,18 @@ def output_target(path: str | Path, inputs: Iterable[str | Path] = (),
 
 def config_output(config, output: str | Path | None = None) -> str | Path:
     """The output of a run of ``config``: ``output`` (``-o``) as given, or the config's own
-    ``[output] file``, which must stay inside the config's folder (a relative path without
-    ``..``): a config from elsewhere does not choose where on the machine it writes."""
+    ``[output] file``, which must stay inside the config's folder (``..``, ``~`` and absolute
+    paths leading out of it are refused; links are the user's own and are not followed here):
+    a config from elsewhere does not choose where on the machine it writes."""
     if output is not None:
         return output
     file = config["output"]["file"]
-    parts = Path(file).parts
-    if Path(file).is_absolute() or file.startswith("~") or ".." in parts:
+    folder = os.path.abspath(config.base_dir)
+    path = os.path.normpath(os.path.join(folder, os.path.expanduser(file)))
+    if os.path.commonpath([folder, path]) != folder:
         raise ConfigError(f"output.file = {_shown(file)} leaves the config's folder: a config's "
-                          f"own output stays beside it; give a relative path inside it, or "
-                          f"choose the path with -o")
+                          f"own output stays beside it; give a path inside it, or choose "
+                          f"the path with -o")
     return config.output_path()
 
 
