@@ -87,6 +87,16 @@ def _polygon(m: int) -> tuple[str, str, str]:
     return ("edit", GEOMETRY, f'kind = "polygon"\nvertices = {v.tolist()}')
 
 
+MATERIAL = 'type = "linear-elastic"\nyoungs_modulus = 100.0\npoisson_ratio = 0.3'
+
+
+def _orthotropic(shear_modulus: float) -> tuple[str, str, str]:
+    """An edit of the plate: its material made orthotropic, of the given shear modulus."""
+    return ("edit", MATERIAL, f'type = "orthotropic"\nyoungs_modulus_1 = 120.0\n'
+                              f'youngs_modulus_2 = 30.0\nshear_modulus_12 = {shear_modulus!r}\n'
+                              f'poisson_ratio_12 = 0.35')
+
+
 # (id, overrides, fragments the message must hold: the key first, then what to change)
 CONFIG_CASES = [
     # --set with a list or table where a name is expected (TypeError: unhashable type)
@@ -234,9 +244,55 @@ CONFIG_CASES = [
     ("long-selector", ['boundary.fixed=[{on={edge="' + "l" * 6000 + '"}}]'],
      ["boundary.fixed[0].on.edge", "(6000 characters)"]),
     ("long-key", ["geometry." + "k" * 6000 + "=1"], ["unknown key", "(6000 characters)"]),
+    # numbers bounded by the problem's scale (check accepted them; run overflowed or hung)
+    ("E-1e308", ["material.youngs_modulus=1e308"],
+     ["material.youngs_modulus = 1e+308", "from 1e-100 to 1e+100"]),
+    ("E-1e-308", ["material.youngs_modulus=1e-308"],
+     ["material.youngs_modulus = 1e-308", "out of range"]),
+    ("thickness-1e308", ["material.thickness=1e308"], ["material.thickness", "out of range"]),
+    ("thickness-1e-308", ["material.thickness=1e-308"], ["material.thickness", "out of range"]),
+    ("traction-1e308", ['load.traction=[{on={edge="right"},vector=[1e308,0.0]}]'],
+     ["load.traction[0].vector", "out of range"]),
+    ("traction-1e-308", ['load.traction=[{on={edge="right"},vector=[1e-308,0.0]}]'],
+     ["load.traction[0].vector", "out of range"]),
+    ("traction-a-huge-strain", ['load.traction=[{on={edge="right"},vector=[1e9,0.0]}]'],
+     ["load.traction[0].vector", "strain of about 1e+07", "at most 1000"]),
+    ("point-force-a-huge-strain", ["load.point=[{at=[250.0,250.0],force=[1e12,0.0]}]"],
+     ["load.point[0].force", "strain of about"]),
+    ("body-1e308", ["load.body=[1e308, 0.0]"], ["load.body", "out of range"]),
+    ("displacement-a-huge-strain", ['boundary.displacement=[{on={edge="right"},'
+                                    'value=[1e7,0.0]}]'],
+     ["boundary.displacement[0].value", "displacement / domain size"]),
+    ("size-1e308", ["geometry.size=[1e308, 1e308]"], ["geometry.size", "out of range"]),
+    ("size-a-line", ["geometry.size=[1e90, 1e-90]"], ["geometry.size", "a line"]),
+    ("origin-far", ["geometry.origin=[1e12, 0.0]"], ["geometry.origin", "domain sizes"]),
+    ("annulus-1e308", [("edit", GEOMETRY, 'kind = "annulus"\ninner_radius = 50.0\n'
+                                          'outer_radius = 1e308')],   # OverflowError in area
+     ["geometry.outer_radius = 1e+308", "out of range"]),
+    ("orthotropic-shear-1e-308", [_orthotropic(1e-308)],        # a hang
+     ["material.shear_modulus_12", "out of range"]),
+    ("orthotropic-shear-soft", [_orthotropic(1e-9)],
+     ["material.shear_modulus_12 = 1e-09", "at least 1e-08 of the largest"]),
+    ("penalty-1e308", ["boundary.penalty=1e308"], ["boundary.penalty", "<= 1e+14"]),
+    ("penalty-1e-308", ["boundary.penalty=1e-308"], ["boundary.penalty", ">= 1.0"]),
+    ("nitsche-1e308", ["boundary.nitsche_parameter=1e308"], ["boundary.nitsche_parameter", "<="]),
+    ("tolerance-1e-308", ["solver.tolerance=1e-308"], ["solver.tolerance", ">= 1e-14"]),
+    ("tolerance-1e308", ["solver.tolerance=1e308"], ["solver.tolerance", "<= 0.01"]),
+    ("energy-tolerance-1e-308", ["solver.energy_tolerance=1e-308"],
+     ["solver.energy_tolerance", ">= 1e-14"]),
+    ("relaxation-below-round-off", ["solver.type=dynamic-relaxation",
+                                    "solver.relaxation_tolerance=1e-300"],   # a hang
+     ["solver.relaxation_tolerance", ">= 1e-14"]),
+    ("relaxation-tolerance-1e308", ["solver.type=dynamic-relaxation",
+                                    "solver.relaxation_tolerance=1e308"],    # zero "success"
+     ["solver.relaxation_tolerance", "<= 0.01"]),
+    ("damping-1e308", ["solver.damping=1e308"], ["solver.damping", "<= 1e+08"]),
+    ("spacing-gives-inf-nodes", [("edit", GEOMETRY, 'kind = "rectangle"\nsize = [1e90, 1e90]'),
+                                 "nodes.spacing=1e-90"],
+     ["nodes.spacing = 1e-90", "more than 1e308 nodes", "use nodes.spacing >="]),
     # found by the fuzzing (tests/test_fuzz.py)
     ("fuzz-spacing-subnormal", ["nodes.spacing=5e-324"],   # ZeroDivisionError in the estimate
-     ["nodes.spacing = 4.94066e-324", "about inf nodes", "use nodes.spacing >="]),
+     ["nodes.spacing = 4.94066e-324", "out of range", "from 1e-100 to 1e+100"]),
 ]
 
 

@@ -20,6 +20,7 @@ import attrs
 from ..errors import ConfigError, PluginError
 from ..physics.constitutive import build_constitutive_model
 from ..plugin_framework.registry import get_registry
+from .scales import check_scales
 from .schema import Param, Schema, shown, unknown_key_message
 
 SECTIONS = ("geometry", "nodes", "approximant", "material", "wrinkling", "integration",
@@ -81,9 +82,10 @@ BOUNDARY_SCHEMA = Schema((
           choices=BOUNDARY_METHODS),
     Param("nitsche_parameter", float, 20.0, "γ of the Nitsche stabilisation β = γ c0 / h (c0 "
           "the largest modulus of the membrane, h the boundary edge length)", minimum=0.0,
-          exclusive_minimum=True),
-    Param("penalty", float, 1e8, "penalty factor relative to the mean stiffness diagonal",
-          minimum=0.0, exclusive_minimum=True),
+          exclusive_minimum=True, maximum=1e8),
+    Param("penalty", float, 1e8, "penalty factor relative to the mean stiffness diagonal (at "
+          "least 1, or it does not enforce; at most 1e14, or the system is singular to "
+          "round-off)", minimum=1.0, maximum=1e14),
     Param("fixed", list, [], "fixed regions"),
     Param("displacement", list, [], "prescribed displacements"),
     Param("rotation", list, [], "prescribed rigid rotations (exact for large angles)"),
@@ -153,6 +155,9 @@ WRINKLING_SCHEMA = Schema((
 ))
 
 
+#: the range of a relative tolerance: above round-off (about 50 times float64's), below 1
+#: (a relative residual of 1 is that of the undeformed state: it would be accepted at once)
+MIN_TOLERANCE, MAX_TOLERANCE = 1e-14, 1e-2
 #: most load steps a run may take (each is a full nonlinear solve; their results are stored)
 MAX_STEPS = 10_000
 #: smallest load increment relative to the last (target) load factor that the step loop can
@@ -187,8 +192,8 @@ SOLVER_SCHEMA = Schema((
           "tangent solve (slower, but needs no invertible tangent)",
           choices=("newton", "dynamic-relaxation")),
     Param("relaxation_tolerance", float, 1e-8, "dynamic relaxation: relative residual at "
-          "which a load step has converged (it converges linearly)", minimum=0.0,
-          exclusive_minimum=True),
+          "which a load step has converged (it converges linearly)",
+          minimum=MIN_TOLERANCE, maximum=MAX_TOLERANCE),
     Param("relaxation_iterations", int, 200_000, "dynamic relaxation: time steps per load "
           "step before giving up", minimum=1, maximum=100_000_000),
     Param("steps", int, 1, "number of equal load steps", minimum=1, maximum=MAX_STEPS),
@@ -196,13 +201,13 @@ SOLVER_SCHEMA = Schema((
           "(instead of steps)", check=_load_factors_check),
     Param("tolerance", float, 1e-10, "relative residual tolerance (‖R‖ over the largest of "
           "the external, internal and reaction force norms; constraint violation alike)",
-          minimum=0.0, exclusive_minimum=True),
+          minimum=MIN_TOLERANCE, maximum=MAX_TOLERANCE),
     Param("energy_tolerance", float, 1e-10, "energy-norm tolerance: an increment has converged "
           "when the relative residual <= tolerance AND the energy |Δd·R| of the last Newton "
           "correction, relative to the first of the increment, <= energy_tolerance (so at least "
           "two corrections; the energy falls like the square of the residual, and the default "
           "binds only where a small residual still moves the membrane far: near-free wrinkled "
-          "or slack directions)", minimum=0.0, exclusive_minimum=True),
+          "or slack directions)", minimum=MIN_TOLERANCE, maximum=MAX_TOLERANCE),
     Param("max_iterations", int, 50, "Newton iterations (linear solves) per increment and "
           "continuation level", minimum=1, maximum=10_000),
     Param("line_search", bool, True, "globalisation by the total potential energy: a "
@@ -212,7 +217,8 @@ SOLVER_SCHEMA = Schema((
     Param("damping", float, 0.1, "initial Levenberg-Marquardt gain theta: the system is "
           "K + mu K0, mu = theta * min(r, 1) (r the relative residual, K0 the undeformed "
           "tangent), theta adapted by the energy ratio and carried between increments; "
-          "mu vanishes with r, so the final convergence stays quadratic", minimum=0.0),
+          "mu vanishes with r, so the final convergence stays quadratic", minimum=0.0,
+          maximum=1e8),
     Param("fallback", str, "dynamic-relaxation", "when Newton and its continuation fail "
           "an increment after its first cut-back or at its last attempt: dynamic-relaxation "
           "relaxes it by kinetic damping (no tangent solve) and Newton finishes from there; "
@@ -523,6 +529,7 @@ def validate(raw: Mapping) -> dict:
         raise ConfigError(f"give one of solver.steps (equal steps) and solver.load_factors "
                           f"(explicit factors), not both: steps = {raw['solver']['steps']!r} "
                           f"would be ignored; remove one")
+    _check_linear_solver(tables["solver"]["linear_solver"])
     tables["wrinkling"] = _wrinkling_table(raw)
     for key in ("residual_stiffness", "smoothing", "residual_energy"):
         if tables["wrinkling"]["type"] in (None, "none") \
@@ -532,6 +539,7 @@ def validate(raw: Mapping) -> dict:
             raise ConfigError(f"[wrinkling] {key} applies to a wrinkle model, and [wrinkling] "
                               f"type {what}: set type = \"slack-extended\" (or "
                               f"\"roddeman\", \"beta-continuous\") or remove {key}")
+    check_scales(tables)
     # the material and wrinkle model built once, cheaply: the material's own validation (an
     # orthotropic stiffness that is not positive definite, ...) and what a wrinkle model cannot
     # honour for it are refused here, before any work
@@ -541,6 +549,21 @@ def validate(raw: Mapping) -> dict:
         raise ConfigError("[boundary] constrains nothing: add a [[boundary.fixed]] or "
                           "[[boundary.displacement]] region, or the problem has rigid-body modes")
     return tables
+
+
+def _check_linear_solver(name: str) -> None:
+    """A linear solver asked for by name must be installed (``run`` would refuse it after the
+    discretisation)."""
+    import importlib.util
+
+    from ..solution.linear_solvers import CHOLMOD_MISSING, cholmod_available
+
+    if name == "cholesky" and not cholmod_available():
+        raise ConfigError(f"solver.linear_solver = \"cholesky\" is not installed here: "
+                          f"{CHOLMOD_MISSING} (or \"auto\")")
+    if name == "amg" and importlib.util.find_spec("pyamg") is None:
+        raise ConfigError("solver.linear_solver = \"amg\" needs pyamg, which is not installed "
+                          "(pip install pyamg); or use \"auto\" or \"lu\"")
 
 
 def point_positions(tables: Mapping) -> dict[str, Any]:

@@ -31,6 +31,7 @@ from ..discretisation.nodes import Discretisation, delaunay_triangles, signed_tr
 from ..errors import ConfigError
 from .domains import AnnulusDomain, PolygonDomain, polygon_vertices, segment_distance  # noqa: F401
 from .meshes import read_mesh  # noqa: F401
+from .scales import check_geometry_scale, check_magnitude
 from .schema import Param, Schema
 
 __all__ = ["GEOMETRY_SCHEMAS", "NODES_SCHEMA", "KINDS", "LAYOUTS", "build_discretisation",
@@ -121,6 +122,7 @@ def validate_geometry(geometry: Mapping) -> dict:
     if kind == "annulus" and not table["inner_radius"] < table["outer_radius"]:
         raise ConfigError(f"geometry.inner_radius ({table['inner_radius']:g}) must be smaller than "
                           f"geometry.outer_radius ({table['outer_radius']:g})")
+    check_geometry_scale(table)
     return table
 
 
@@ -149,6 +151,8 @@ def validate_geometry_tables(geometry: Mapping, nodes: Mapping | None = None
     if isinstance(nodes, Mapping):   # resolved tables hold None for an absent spacing/count
         nodes = {k: v for k, v in nodes.items() if v is not None}
     table = NODES_SCHEMA.validate(nodes, "nodes")
+    if table["spacing"] is not None:
+        check_magnitude("nodes.spacing", table["spacing"])
     domain, _ = _domain(geo)
     _resolve_spacing(table, domain, geo["kind"])
     return geo, table
@@ -354,14 +358,18 @@ def _resolve_spacing(table: dict, domain, kind: str) -> float:
         raise ConfigError(f"nodes.spacing = {spacing:g} is larger than the domain (the "
                           f"{domain.width_name} is {width:g}); use nodes.spacing <= {width:g}")
     limit = node_limit()
-    if estimate(spacing) > limit:
+    with np.errstate(all="ignore"):
+        n_estimate, least = estimate(spacing), spacing_for(limit)
+    if not n_estimate <= limit:
         change = (f"use nodes.count <= {limit}" if count is not None else
-                  f"use nodes.spacing >= {spacing_for(limit):.4g}")
+                  f"use nodes.spacing >= {least:.4g}" if np.isfinite(least) and least > 0 else
+                  "use a larger nodes.spacing")
+        about = (f"about {n_estimate:.3g} nodes, needing at least {memory_estimate(n_estimate)}"
+                 f" of memory" if np.isfinite(n_estimate) else "more than 1e308 nodes")
         raise ConfigError(
             f"nodes.{'count' if count is not None else 'spacing'} = "
-            f"{count if count is not None else format(spacing, 'g')} would create about "
-            f"{estimate(spacing):.3g} nodes, needing at least {memory_estimate(estimate(spacing))}"
-            f" of memory ({BYTES_PER_NODE // 2**10} kB per node); this machine has "
+            f"{count if count is not None else format(spacing, 'g')} would create {about}"
+            f" ({BYTES_PER_NODE // 2**10} kB per node); this machine has "
             f"{physical_memory() / 1e9:.3g} GB of memory, enough for {limit} nodes: {change}")
     return spacing
 

@@ -91,6 +91,11 @@ def first_control_character(value: Any) -> str | None:
     return None
 
 
+def _bound(limit: float) -> str:
+    """A range's limit in a message: as written for ordinary sizes, ``1e+14`` for large ones."""
+    return f"{limit:g}" if abs(limit) >= 1e5 else str(limit)
+
+
 @attrs.frozen
 class Param:
     """One config key.
@@ -150,11 +155,11 @@ class Param:
         if isinstance(value, (int, float)) and not isinstance(value, bool):
             if self.minimum is not None:
                 if self.exclusive_minimum and not value > self.minimum:
-                    raise ConfigError(f"{key} must be > {self.minimum}, got {value}")
+                    raise ConfigError(f"{key} must be > {_bound(self.minimum)}, got {value}")
                 if not self.exclusive_minimum and not value >= self.minimum:
-                    raise ConfigError(f"{key} must be >= {self.minimum}, got {value}")
+                    raise ConfigError(f"{key} must be >= {_bound(self.minimum)}, got {value}")
             if self.maximum is not None and not value <= self.maximum:
-                raise ConfigError(f"{key} must be <= {self.maximum}, got {value}")
+                raise ConfigError(f"{key} must be <= {_bound(self.maximum)}, got {value}")
         if self.check is not None:
             message = self.check(value)
             if message:
