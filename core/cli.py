@@ -76,13 +76,23 @@ def _parser() -> argparse.ArgumentParser:
 def _open_result(path: str):
     import xarray as xr
 
+    from .problem.schema import shown
+
+    if not Path(path).exists():
+        raise TensionfieldError(f"result file {shown(path)} does not exist")
     if not Path(path).is_file():
-        raise TensionfieldError(f"result file {path!r} does not exist")
+        raise TensionfieldError(f"result file {shown(path)} is not a regular file; give a "
+                                f"result written by tensionfield run or sweep")
     try:
-        with xr.open_dataset(path) as ds:
+        with xr.open_dataset(path, engine="netcdf4") as ds:
             return ds.load()
-    except (OSError, ValueError) as exc:
-        raise TensionfieldError(f"{path}: not a readable netCDF dataset ({exc})") from None
+    except PermissionError:
+        raise TensionfieldError(f"result file {shown(path)} cannot be read (permission "
+                                f"denied)") from None
+    except (OSError, ValueError, RuntimeError):
+        raise TensionfieldError(f"{shown(path)} is not a netCDF dataset (the file tensionfield "
+                                f"run or sweep writes), or it is damaged; give a result "
+                                f"file") from None
 
 
 def _selection(items: list[str]) -> dict:
@@ -103,8 +113,14 @@ def _checked_result(args):
     no directory or device); a failed run's result is drawn with a warning."""
     from .output.safe_output import output_target
 
+    from .output.export import check_result
+    from .output.plotting import is_sweep
+    from .problem.schema import shown
+
     output_target(args.output, inputs=[args.result], what="output")
     ds = _open_result(args.result)
+    if not is_sweep(ds):
+        check_result(ds, shown(args.result))
     if ds.attrs.get("status") == "failed":
         print(f"warning: {args.result} holds the converged steps of a failed run "
               f"({ds.attrs.get('error', 'no message')[:200]})", file=sys.stderr)

@@ -29,3 +29,7 @@ class SolverError(TensionfieldError):
 
 class ResultError(TensionfieldError, ValueError):
     """A request does not fit the result dataset: a field it lacks, a step it does not have."""
+
+
+class OutputError(TensionfieldError, OSError):
+    """An output could not be written (a full disk, a file system error)."""

@@ -180,3 +180,83 @@ def test_run_says_where_the_displacement_is_not_determined(tmp_path, capsys,
     assert ("displacement not determined at" in text) == said
     if said:
         assert f"displacement not determined at {free} of {nodes} nodes" in text
+
+
+# issue 31: plot and export check what they read; a full disk is a message
+
+
+@pytest.fixture
+def result(example, tmp_path):
+    out = tmp_path / "r.nc"
+    assert main(["run", str(example), "-o", str(out), "-q", *SMALL]) == 0
+    return out
+
+
+def _one_message(capsys, command):
+    captured = capsys.readouterr()
+    assert "Traceback" not in captured.err + captured.out
+    assert captured.err.startswith(f"tensionfield {command}: error: ")
+    assert captured.err.count("\n") == 1
+    return captured.err
+
+
+@pytest.mark.parametrize("content", [b"hello\n", b"[geometry]\nkind = 1\n", bytes(range(256))])
+@pytest.mark.parametrize("command", ["plot", "export"])
+def test_a_file_that_is_not_netcdf_is_one_message(tmp_path, capsys, content, command):
+    path = tmp_path / "not.nc"
+    path.write_bytes(content)
+    out = tmp_path / ("f.png" if command == "plot" else "f.vtu")
+    extra = ["--field", "displacement"] if command == "plot" else []
+    assert main([command, str(path), *extra, "-o", str(out)]) == 2
+    err = _one_message(capsys, command)
+    assert "is not a netCDF dataset" in err and "engine" not in err and "xarray" not in err
+    assert not out.exists()
+
+
+def _damaged(result, tmp_path, how):
+    with xr.open_dataset(result) as ds:
+        ds = ds.load()
+    if how == "index-beyond":
+        ds["cell_node"][0, 0] = ds.sizes["node"] + 7
+    elif how == "index-negative":
+        ds["cell_node"][-1, 2] = -1
+    elif how == "point-cell-beyond":
+        ds["point_cell"][0] = ds.sizes["cell"]
+    elif how == "displacement-nan":
+        ds["displacement"][-1, 0, 0] = float("nan")
+    elif how == "position-inf":
+        ds["reference_position"][1, 1] = float("inf")
+    path = tmp_path / f"{how}.nc"
+    ds.to_netcdf(path)
+    return path
+
+
+@pytest.mark.parametrize("how,fragment", [
+    ("index-beyond", "cell_node holds indices outside"),
+    ("index-negative", "cell_node holds indices outside"),
+    ("point-cell-beyond", "point_cell holds indices outside"),
+    ("displacement-nan", "displacement holds 1 value(s) that are not finite"),
+    ("position-inf", "reference_position holds 1 value(s) that are not finite"),
+])
+@pytest.mark.parametrize("command", ["plot", "export"])
+def test_a_damaged_result_is_refused_before_drawing(result, tmp_path, capsys, how, fragment,
+                                                    command):
+    path = _damaged(result, tmp_path, how)
+    out = tmp_path / ("f.png" if command == "plot" else "f.vtu")
+    extra = ["--field", "displacement"] if command == "plot" else []
+    assert main([command, str(path), *extra, "-o", str(out)]) == 2
+    err = _one_message(capsys, command)
+    assert fragment in err and "damaged" in err
+    assert not out.exists()
+
+
+def test_a_full_disk_is_one_message_and_leaves_no_file(example, tmp_path, capsys, monkeypatch):
+    def full(self, *args, **kwargs):
+        raise RuntimeError("NetCDF: HDF error")
+
+    monkeypatch.setattr(xr.Dataset, "to_netcdf", full)
+    out = tmp_path / "r.nc"
+    assert main(["run", str(example), "-o", str(out), "-q", *SMALL]) == 2
+    err = _one_message(capsys, "run")
+    assert "could not write" in err and "NetCDF: HDF error" in err and "disk may be full" in err
+    assert not out.exists() and not list(tmp_path.glob(".*.tmp"))

@@ -50,6 +50,34 @@ def step_index(ds: xr.Dataset, step: int) -> int:
     return int(step) % n
 
 
+def check_result(ds: xr.Dataset, where: str = "the result") -> None:
+    """Refuse a single run's result that cannot be drawn or exported faithfully: node positions
+    or displacements that are not finite, triangles or integration points whose indices lie
+    outside the nodes and cells (a file edited or damaged after the run wrote it)."""
+    if any(name not in ds for name in ("reference_position", "displacement", "cell_node")):
+        return   # not a run's result: plot and export say what it lacks
+    positions = np.asarray(ds["reference_position"])
+    n_nodes = ds.sizes.get("node", 0)
+    if positions.ndim != 2 or positions.shape[1] != 2 or not np.issubdtype(positions.dtype,
+                                                                           np.floating):
+        raise ResultError(f"{where}: reference_position is not (node, 2) numbers: the file is "
+                          f"damaged; run the config again")
+    for name in ("reference_position", "displacement", "point_position", "point_weight"):
+        if name in ds and not np.isfinite(np.asarray(ds[name], dtype=float)).all():
+            bad = int((~np.isfinite(np.asarray(ds[name], dtype=float))).sum())
+            raise ResultError(f"{where}: {name} holds {bad} value(s) that are not finite "
+                              f"numbers: the file is damaged; run the config again")
+    for name, dim, low in (("cell_node", "node", 0), ("point_cell", "cell", -1)):
+        if name not in ds:
+            continue
+        index = np.asarray(ds[name])
+        count = n_nodes if dim == "node" else ds.sizes.get("cell", 0)
+        if not np.issubdtype(index.dtype, np.integer) or (
+                index.size and (index.min() < low or index.max() >= count)):
+            raise ResultError(f"{where}: {name} holds indices outside the {count} {dim}s (or "
+                              f"not integers): the file is damaged; run the config again")
+
+
 def _wrinkle_model_names() -> list[str]:
     from ..plugin_framework.registry import get_registry
 

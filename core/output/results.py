@@ -292,8 +292,18 @@ def l2_projector(rule):
 def write_dataset(ds: xr.Dataset, path: str | Path) -> Path:
     """Write whole or not at all (:func:`tensionfield.output.safe_output.atomic_path`: a temporary
     file beside the target, then renamed; symlinks written through; the umask honoured)."""
+    from ..errors import OutputError
     from .safe_output import atomic_path
 
-    with atomic_path(path) as tmp:
-        ds.to_netcdf(tmp, engine="netcdf4")
+    try:
+        with atomic_path(path) as tmp:
+            ds.to_netcdf(tmp, engine="netcdf4")
+    except (OSError, RuntimeError) as exc:
+        # netCDF-C reports a full disk as "NetCDF: HDF error" (RuntimeError) or ENOSPC
+        if isinstance(exc, OutputError):
+            raise
+        reason = getattr(exc, "strerror", None) or str(exc).splitlines()[0][:120]
+        raise OutputError(f"could not write {path} ({reason}): the disk may be full or the "
+                          f"file system failing; nothing was written there; free space and "
+                          f"run again") from None
     return Path(path)
