@@ -381,7 +381,7 @@ def test_plot_and_export_commands_write_files_that_reopen(wrinkled, tmp_path, ca
 
 @pytest.mark.parametrize("args, fragment", [
     (["plot", "{missing}", "--field", "state"], "does not exist"),
-    (["plot", "{bad}", "--field", "state"], "not a readable netCDF"),
+    (["plot", "{bad}", "--field", "state"], "is not a netCDF dataset"),
     (["plot", "{run}", "--field", "bogus"], "unknown field 'bogus'"),
     (["plot", "{run}", "--field", "state", "--step", "99"], "step"),
     (["plot", "{sweep}", "--field", "probe_displacement"], "fix each"),
