@@ -244,3 +244,19 @@ def test_case_digest_follows_the_base_config(tmp_path):
     after = [c.digest for c in load_sweep(path).cases()]
     assert not set(before) & set(after)          # a changed base never reuses old results
     assert os.path.exists(path)
+
+
+def _sigint_ignored() -> bool:
+    return signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+
+
+def test_local_workers_leave_ctrl_c_to_the_client():
+    """Ctrl-C goes to the terminal's whole process group: each worker printed its
+    KeyboardInterrupt traceback (issue 31); the workers now ignore SIGINT, and the client
+    stops the sweep (exit 130, one message: test_interrupted_sweep_resumes_every_case_exactly_once)."""
+    from tensionfield.sweeps.runner import dask_client
+
+    with dask_client(workers=1) as client:
+        answers = client.run(_sigint_ignored)
+    assert answers and all(answers.values())
+    assert not _sigint_ignored()                  # the client itself still takes Ctrl-C

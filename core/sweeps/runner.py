@@ -143,10 +143,23 @@ def dask_client(workers: int | None = None, scheduler: str | None = None):
         return
     n = workers or os.cpu_count() or 1
     one_thread = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+    # the workers preload this module (dask_setup): Ctrl-C reaches the client alone, which
+    # closes the cluster, instead of every worker printing its KeyboardInterrupt
     with LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                       dashboard_address=None, silence_logs=logging.ERROR,
-                      env=one_thread) as cluster, Client(cluster) as client:
+                      env=one_thread, preload=[__name__]) as cluster, \
+            Client(cluster) as client:
         yield client
+
+
+def dask_setup(worker) -> None:
+    """Preloaded by each local worker process: ignore SIGINT (Ctrl-C in the terminal goes to
+    the whole process group; the client stops the sweep and the cluster)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def sweep_inputs(sweep: Sweep) -> list[Path]:
