@@ -358,6 +358,62 @@ def test_check_with_generated_set_strings(sets):
     _check_in_folder(_dump(BASE), sets)
 
 
+# --set values of every type where another is expected (issue 31: a list where a name belongs
+# crashed with "unhashable type", strings where numbers belong with "could not convert")
+typed_values = st.one_of(
+    st.integers(-10**6, 10**6), finite, st.booleans(),
+    st.sampled_from(["left", "all", "1.0", "nan", "", "x", "inner"]),
+    st.dates(min_value=datetime.date(1, 1, 1)),
+    st.lists(st.one_of(finite, st.text(string.ascii_letters, max_size=4)), max_size=3),
+    st.lists(st.lists(st.one_of(finite, st.sampled_from(["a", "b"])), max_size=3), max_size=3),
+    st.dictionaries(st.sampled_from(["a", "edge", "x"]), finite, min_size=1, max_size=2),
+    st.lists(st.dictionaries(st.sampled_from(["on", "at", "name"]), finite, max_size=2),
+             min_size=1, max_size=2))
+#: a valid item of each array of tables, into which one key is set to a value of any type
+ITEMS = {("boundary", "fixed"): {"on": {"edge": "left"}},
+         ("boundary", "displacement"): {"on": {"edge": "right"}, "value": [0.1, 0.0]},
+         ("boundary", "rotation"): {"on": {"edge": "right"}, "angle_deg": 1.0},
+         ("load", "point"): {"at": [1.0, 0.5], "force": [1.0, 0.0]},
+         ("load", "traction"): {"on": {"edge": "right"}, "vector": [1.0, 0.0]},
+         ("output", "probes"): {"name": "p", "at": [1.0, 0.5]}}
+SELECTOR_NAMES = ["edge", "boundary", "point", "box", "group"]
+
+
+@st.composite
+def typed_set_strings(draw) -> str:
+    """``section.key=VALUE`` with VALUE of any type: a top-level key, a key of an item of an
+    array of tables (the other keys valid), or a region selector's value."""
+    where = draw(st.sampled_from(["key", "item", "selector"]))
+    if where == "key":
+        section, param = draw(st.sampled_from(SECTION_KEYS))
+        return f"{section}.{param.name}={_inline(draw(typed_values))}"
+    (section, key), item = draw(st.sampled_from(sorted(ITEMS.items())))
+    item = dict(item)
+    if where == "selector" and "on" in item:
+        item["on"] = {draw(st.sampled_from(SELECTOR_NAMES)): draw(typed_values)}
+    else:
+        param = draw(st.sampled_from(SCHEMAS[key].params))
+        item[param.name] = draw(typed_values)
+    return f"{section}.{key}={_inline([item])}"
+
+
+@settings(settings.get_profile(PROFILE))
+@given(st.lists(typed_set_strings(), min_size=1, max_size=2))
+def test_check_with_set_values_of_every_type(sets):
+    _check_in_folder(_dump(BASE), sets)
+
+
+@pytest.mark.parametrize("sets", [
+    ['boundary.fixed=[{on={edge=["left"]}}]'],
+    ['boundary.displacement=[{on={edge="right"},gradient=[["a","b"],["c","d"]]}]'],
+    ['boundary.fixed=[{on={boundary={a=1}}}]'],
+    ['output.probes=[{name="p\\u0000q",at=[1.0,0.5]}]'],
+])
+def test_check_with_the_set_values_that_crashed(sets):
+    """The cases of issue 31 that ended in a traceback (now one message, exit 2)."""
+    _check_in_folder(_dump(BASE), sets)
+
+
 def test_dump_round_trips_the_base():
     """The generator's TOML writer is exact on the base (so generated files mean what was
     drawn)."""
