@@ -197,6 +197,11 @@ def test_unreachable_scheduler_is_a_clear_error(tmp_path, capsys):
      "replace the whole section"),
     ("base = 'base.toml'\n[record]\nprobes = 1\n[axes]\n'nodes.spacing' = [50.0]",
      "record.probes"),
+    ("base = 'base.toml'\ntime_limit = 0\n[axes]\n'nodes.spacing' = [50.0]", "time_limit must"),
+    ("base = 'base.toml'\ntime_limit = '1h'\n[axes]\n'nodes.spacing' = [50.0]",
+     "time_limit must"),
+    ("base = 'base.toml'\ntime_limit = 1e300\n[axes]\n'nodes.spacing' = [50.0]",
+     "time_limit must"),
 ])
 def test_bad_sweep_files_fail_before_any_case_runs(tmp_path, capsys, text, message):
     path = _write(tmp_path, text)
@@ -260,3 +265,36 @@ def test_local_workers_leave_ctrl_c_to_the_client():
         answers = client.run(_sigint_ignored)
     assert answers and all(answers.values())
     assert not _sigint_ignored()                  # the client itself still takes Ctrl-C
+
+
+def test_a_case_over_the_time_limit_is_stopped_and_recorded(tmp_path):
+    """A case that hangs (or is slow) would hold a worker for ever: with ``time_limit`` it is
+    stopped and recorded as failed, and the sweep goes on.  Starting a case's process alone
+    takes longer than 0.2 s, so the limit is reached every time here."""
+    path = _write(tmp_path, """
+base = "base.toml"
+time_limit = 0.2
+[axes]
+"material.poisson_ratio" = [0.2, 0.3]
+""")
+    output = tmp_path / "out.nc"
+    ds = run_sweep(load_sweep(path), output, workers=1, progress=lambda line: None)
+    assert (ds.status.values == 1).all()
+    assert all("time_limit of 0.2 s" in str(e) for e in ds.error.values)
+    folder = case_folder(output)
+    assert len(index_case_files(folder)) == 2 and not list(folder.glob(".*.tmp"))
+
+
+def test_a_case_within_the_time_limit_gives_the_result_of_an_unlimited_one(tmp_path):
+    path = _write(tmp_path, """
+base = "base.toml"
+time_limit = 600
+[axes]
+"material.poisson_ratio" = [0.3]
+""")
+    limited = run_sweep(load_sweep(path), tmp_path / "a.nc", workers=1, progress=lambda l: None)
+    assert (limited.status.values == 0).all()
+    direct = tf.run(tmp_path / "base.toml")
+    np.testing.assert_allclose(limited.reaction.isel(material_poisson_ratio=0).sel(
+        constraint="clamp").values, direct.reaction.isel(step=-1).sel(constraint="clamp").values,
+        rtol=1e-10)

@@ -29,8 +29,13 @@ from .spec import Case, Sweep, SweepError, check_cases, source_fingerprint
 ProgressSink = Callable[[str], None]
 
 
-def run_case(case: Case, base_dir: str, path: str) -> str:
-    """Solve one case and write its file (runs on a worker); returns its status."""
+def run_case(case: Case, base_dir: str, path: str, time_limit: float | None = None) -> str:
+    """Solve one case and write its file (runs on a worker); returns its status.
+
+    With a ``time_limit`` (seconds) the case runs in a process of its own, stopped when the
+    limit is reached and then recorded as failed (a thread cannot be stopped)."""
+    if time_limit is not None:
+        return _run_case_in_process(case, base_dir, path, time_limit)
     from ..output.results import to_dataset
     from ..problem.config import load_config
     from ..solution.newton import IncrementFailed
@@ -52,6 +57,44 @@ def run_case(case: Case, base_dir: str, path: str) -> str:
         error = f"{type(exc).__name__}: {exc} ({traceback.format_exc(limit=-1).strip()})"
     write_case(Path(path), ds, case, status, error, time.perf_counter() - start)
     return status
+
+
+def _run_case_in_process(case: Case, base_dir: str, path: str, time_limit: float) -> str:
+    import pickle
+    import subprocess
+
+    start = time.perf_counter()
+    command = [sys.executable, "-c", "from tensionfield.sweeps.runner import case_process_main; "
+                                     "case_process_main()"]
+    process = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
+                               stderr=subprocess.PIPE)
+    try:
+        _, err = process.communicate(pickle.dumps((case, base_dir, path)), timeout=time_limit)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.communicate()
+        for leftover in Path(path).parent.glob(f".{Path(path).name}.*.tmp"):
+            leftover.unlink()
+        write_case(Path(path), None, case, "failed",
+                   f"stopped at the sweep's time_limit of {time_limit:g} s per case (raise "
+                   f"time_limit, or make the case smaller)", time.perf_counter() - start)
+        return "failed"
+    if process.returncode != 0:
+        last = (err.decode(errors="replace").strip().splitlines() or ["no message"])[-1]
+        write_case(Path(path), None, case, "failed",
+                   f"the case's process ended with status {process.returncode} ({last[:200]})",
+                   time.perf_counter() - start)
+        return "failed"
+    return case_attributes(Path(path))["status"]
+
+
+def case_process_main() -> None:
+    """The process of one time-limited case: its arguments pickled on standard input (written
+    by the worker that runs it, never by a user)."""
+    import pickle
+
+    case, base_dir, path = pickle.loads(sys.stdin.buffer.read())
+    run_case(case, base_dir, path)
 
 
 @attrs.define
@@ -294,7 +337,8 @@ def _run_cases(sweep: Sweep, todo: list[Case], folder: Path, workers, scheduler,
         futures = {}
         for case in todo:
             future = client.submit(run_case, case, str(sweep.base_dir),
-                                   str(folder / case.file_name()), pure=False)
+                                   str(folder / case.file_name()), sweep.time_limit,
+                                   pure=False)
             futures[future] = case
         pending = set(futures)
         try:

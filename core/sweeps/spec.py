@@ -4,6 +4,8 @@
 base = "square_corner_loads.toml"        # relative to this file
 set = ["nodes.spacing=25"]               # optional overrides of the base, applied to every case
                                          # ("approximant={type=\"fem\", order=2}" replaces a table)
+time_limit = 600.0                       # optional: seconds a case may take; one over it is
+                                         # stopped and recorded as failed, the sweep goes on
 [axes]                                   # one dimension per key; the full grid of cases runs
 "approximant.type" = ["erkm", "mls", "rkpm"]
 "approximant.support" = [1.0, 2.0, 3.0]
@@ -37,9 +39,11 @@ from .. import __version__
 from ..problem.config import (MAX_DEPTH, apply_overrides, load_config, nesting_depth, plain_data,
                               read_toml)
 from ..errors import ConfigError, TensionfieldError
-from ..problem.schema import unknown_key_message
+from ..problem.schema import shown, unknown_key_message
 
-TOP_LEVEL_KEYS = ("base", "set", "axes", "record")
+TOP_LEVEL_KEYS = ("base", "set", "axes", "record", "time_limit")
+#: largest per-case time budget (seconds): a year
+MAX_TIME_LIMIT = 3.2e7
 #: most cases of one sweep
 MAX_CASES = 10_000
 RECORD_KEYS = ("probes",)
@@ -120,6 +124,8 @@ class Sweep:
     axes: tuple[Axis, ...]
     record_probes: tuple[Mapping[str, Any], ...]
     document: Mapping[str, Any]
+    #: wall-clock seconds a case may take before it is stopped and recorded as failed
+    time_limit: float | None = None
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -241,7 +247,14 @@ def load_sweep(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) ->
     if not isinstance(probes, list) or not all(isinstance(p, dict) for p in probes):
         raise SweepError(f"{path}: record.probes must be an array of tables "
                          f"{{name = ..., at = [x, y]}}")
-    sweep = Sweep(path, base, base_raw, axes, tuple(probes), document)
+    time_limit = document.get("time_limit")
+    if time_limit is not None and (isinstance(time_limit, bool)
+                                   or not isinstance(time_limit, (int, float))
+                                   or not 0 < time_limit <= MAX_TIME_LIMIT):
+        raise SweepError(f"{path}: time_limit must be a number of seconds per case, above 0 and "
+                         f"at most {MAX_TIME_LIMIT:g}, got {shown(time_limit)}")
+    sweep = Sweep(path, base, base_raw, axes, tuple(probes), document,
+                  None if time_limit is None else float(time_limit))
     check_cases(sweep)
     return sweep
 
