@@ -76,13 +76,23 @@ def _parser() -> argparse.ArgumentParser:
 def _open_result(path: str):
     import xarray as xr
 
+    from .problem.schema import shown
+
+    if not Path(path).exists():
+        raise TensionfieldError(f"result file {shown(path)} does not exist")
     if not Path(path).is_file():
-        raise TensionfieldError(f"result file {path!r} does not exist")
+        raise TensionfieldError(f"result file {shown(path)} is not a regular file; give a "
+                                f"result written by tensionfield run or sweep")
     try:
-        with xr.open_dataset(path) as ds:
+        with xr.open_dataset(path, engine="netcdf4") as ds:
             return ds.load()
-    except (OSError, ValueError) as exc:
-        raise TensionfieldError(f"{path}: not a readable netCDF dataset ({exc})") from None
+    except PermissionError:
+        raise TensionfieldError(f"result file {shown(path)} cannot be read (permission "
+                                f"denied)") from None
+    except (OSError, ValueError, RuntimeError):
+        raise TensionfieldError(f"{shown(path)} is not a netCDF dataset (the file tensionfield "
+                                f"run or sweep writes), or it is damaged; give a result "
+                                f"file") from None
 
 
 def _selection(items: list[str]) -> dict:
@@ -103,8 +113,14 @@ def _checked_result(args):
     no directory or device); a failed run's result is drawn with a warning."""
     from .output.safe_output import output_target
 
+    from .output.export import check_result
+    from .output.plotting import is_sweep
+    from .problem.schema import shown
+
     output_target(args.output, inputs=[args.result], what="output")
     ds = _open_result(args.result)
+    if not is_sweep(ds):
+        check_result(ds, shown(args.result))
     if ds.attrs.get("status") == "failed":
         print(f"warning: {args.result} holds the converged steps of a failed run "
               f"({ds.attrs.get('error', 'no message')[:200]})", file=sys.stderr)
@@ -161,12 +177,15 @@ def _cmd_check(args) -> int:
     from .problem.config import load_config
     from .solution.solver import build_problem
 
-    from .output.safe_output import output_target
+    from .output.safe_output import config_output, failed_path, input_files, output_target
 
     config = load_config(args.config, args.set)
-    # what run would refuse before any work: the [output] file (a directory, a device, the
-    # config itself)
-    output_target(config.output_path(), inputs=[args.config], what="[output] file")
+    # what run would refuse before any work: the [output] file (outside the config's folder, a
+    # directory, a device, read-only, an input) and its .failed twin
+    output = output_target(config_output(config), inputs=input_files(config),
+                           what="[output] file")
+    output_target(failed_path(output), inputs=input_files(config),
+                  what="the failed-run file of [output] file")
     _announce_size(config)
     problem = build_problem(config)
     disc, info = problem.discretisation, problem.approximant.describe()
@@ -184,14 +203,16 @@ def _cmd_run(args) -> int:
     from .solution.progress import StepProgress
     from .solution.solver import build_problem, method_summary, solve
 
-    from .output.safe_output import failed_path, output_target
+    from .output.safe_output import config_output, failed_path, input_files, output_target
 
     start = time.perf_counter()
     config = load_config(args.config, args.set)
-    # the output is checked before any work: not a directory, device, FIFO or socket, not the
-    # config itself (a symlink is written through)
-    output = output_target(args.output if args.output is not None else config.output_path(),
-                           inputs=[args.config], what="output")
+    # the output and the NAME.failed.nc of a failed run are checked before any work: not a
+    # directory, device, FIFO or socket, not read-only, in a writable folder that exists, not
+    # an input (the config, its mesh; a symlink is written through)
+    inputs = input_files(config)
+    output = output_target(config_output(config, args.output), inputs=inputs, what="output")
+    output_target(failed_path(output), inputs=inputs, what="the failed-run file of the output")
     _announce_size(config)
     try:
         problem = build_problem(config)
@@ -266,15 +287,16 @@ def _cmd_run(args) -> int:
 
 def _cmd_sweep(args) -> int:
     from .sweeps import load_sweep, run_sweep
-    from .sweeps.runner import check_cluster
+    from .sweeps.runner import check_case_folder, check_cluster, sweep_inputs
 
     from .output.safe_output import output_target
 
-    output = output_target(args.output if args.output is not None
-                           else Path(args.sweep).with_suffix(".nc"), inputs=[args.sweep],
-                           what="output")
+    given = args.output if args.output is not None else Path(args.sweep).with_suffix(".nc")
+    output = output_target(given, inputs=[args.sweep], what="output")
     check_cluster(args.workers, args.scheduler)
     sweep = load_sweep(args.sweep, args.set)
+    output_target(given, inputs=sweep_inputs(sweep), what="output")
+    check_case_folder(output, inputs=sweep_inputs(sweep))
     ds = run_sweep(sweep, output, workers=args.workers, scheduler=args.scheduler,
                    retry_failed=args.retry_failed, rerun_stale=args.rerun_stale)
     for index in zip(*(ds.status.values == 1).nonzero()):

@@ -9,6 +9,7 @@ tests/test_fuzz.py are kept here as regression cases (marked "fuzz").
 
 from __future__ import annotations
 
+import os
 import shutil
 from pathlib import Path
 
@@ -84,6 +85,16 @@ def _polygon(m: int) -> tuple[str, str, str]:
     t = np.linspace(0.0, 2 * np.pi, m, endpoint=False)
     v = 250.0 + 200.0 * np.c_[np.cos(t), np.sin(t)]
     return ("edit", GEOMETRY, f'kind = "polygon"\nvertices = {v.tolist()}')
+
+
+MATERIAL = 'type = "linear-elastic"\nyoungs_modulus = 100.0\npoisson_ratio = 0.3'
+
+
+def _orthotropic(shear_modulus: float) -> tuple[str, str, str]:
+    """An edit of the plate: its material made orthotropic, of the given shear modulus."""
+    return ("edit", MATERIAL, f'type = "orthotropic"\nyoungs_modulus_1 = 120.0\n'
+                              f'youngs_modulus_2 = 30.0\nshear_modulus_12 = {shear_modulus!r}\n'
+                              f'poisson_ratio_12 = 0.35')
 
 
 # (id, overrides, fragments the message must hold: the key first, then what to change)
@@ -207,9 +218,81 @@ CONFIG_CASES = [
     ("wrinkling-type-list", ["wrinkling.type=[1]"], ["wrinkling.type", "a string or left out"]),
     ("material-section-a-number", ["material=3"], ["material=3", "section.key"]),
     ("size-a-string", ['geometry.size="wide"'], ["geometry.size", "must be an array, got"]),
+    # --set with a list or table where a region's name or a gradient's numbers belong
+    # (issue 31: TypeError unhashable list, ValueError could not convert string to float)
+    ("edge-a-list", ['boundary.fixed=[{on={edge=["left"]}}]'],
+     ["boundary.fixed[0].on.edge", "must be one of", "got ['left']"]),
+    ("edge-a-table", ["boundary.fixed=[{on={edge={a=1}}}]"],
+     ["boundary.fixed[0].on.edge", "must be one of"]),
+    ("boundary-a-list", ['boundary.fixed=[{on={boundary=["all"]}}]'],
+     ["boundary.fixed[0].on.boundary", "must be one of 'all'"]),
+    ("gradient-strings", ['boundary.displacement=[{on={edge="right"},'
+                          'gradient=[["a","b"],["c","d"]]}]'],
+     ["boundary.displacement[0].gradient", "2x2 array of numbers"]),
+    ("gradient-tables", ['boundary.displacement=[{on={edge="right"},gradient=[{a=1},{b=2}]}]'],
+     ["boundary.displacement[0].gradient", "2x2 array of numbers"]),
+    # names: no control characters (a NUL was cut by netCDF: two probes both called "p")
+    ("probe-name-nul", ['output.probes=[{name="p\\u0000a",at=[250.0,250.0]},'
+                        '{name="p\\u0000b",at=[500.0,250.0]}]'],
+     ["output.probes[0].name", "control characters", "'\\x00'"]),
+    ("constraint-name-escape", ['boundary.fixed=[{on={edge="left"},name="c\\u001b[2J"}]'],
+     ["boundary.fixed[0].name", "control characters", "'\\x1b'"]),
+    ("units-bell", ['units.length="mm\\u0007"'], ["units.length", "control characters"]),
+    # no value longer than a line is echoed (a 6 kB value came back whole)
+    ("long-type", ['approximant.type="' + "e" * 6000 + '"'],
+     ["[approximant] type", "(6000 characters)"]),
+    ("long-selector", ['boundary.fixed=[{on={edge="' + "l" * 6000 + '"}}]'],
+     ["boundary.fixed[0].on.edge", "(6000 characters)"]),
+    ("long-key", ["geometry." + "k" * 6000 + "=1"], ["unknown key", "(6000 characters)"]),
+    # numbers bounded by the problem's scale (check accepted them; run overflowed or hung)
+    ("E-1e308", ["material.youngs_modulus=1e308"],
+     ["material.youngs_modulus = 1e+308", "from 1e-100 to 1e+100"]),
+    ("E-1e-308", ["material.youngs_modulus=1e-308"],
+     ["material.youngs_modulus = 1e-308", "out of range"]),
+    ("thickness-1e308", ["material.thickness=1e308"], ["material.thickness", "out of range"]),
+    ("thickness-1e-308", ["material.thickness=1e-308"], ["material.thickness", "out of range"]),
+    ("traction-1e308", ['load.traction=[{on={edge="right"},vector=[1e308,0.0]}]'],
+     ["load.traction[0].vector", "out of range"]),
+    ("traction-1e-308", ['load.traction=[{on={edge="right"},vector=[1e-308,0.0]}]'],
+     ["load.traction[0].vector", "out of range"]),
+    ("traction-a-huge-strain", ['load.traction=[{on={edge="right"},vector=[1e9,0.0]}]'],
+     ["load.traction[0].vector", "strain of about 1e+07", "at most 1000"]),
+    ("point-force-a-huge-strain", ["load.point=[{at=[250.0,250.0],force=[1e12,0.0]}]"],
+     ["load.point[0].force", "strain of about"]),
+    ("body-1e308", ["load.body=[1e308, 0.0]"], ["load.body", "out of range"]),
+    ("displacement-a-huge-strain", ['boundary.displacement=[{on={edge="right"},'
+                                    'value=[1e7,0.0]}]'],
+     ["boundary.displacement[0].value", "displacement / domain size"]),
+    ("size-1e308", ["geometry.size=[1e308, 1e308]"], ["geometry.size", "out of range"]),
+    ("size-a-line", ["geometry.size=[1e90, 1e-90]"], ["geometry.size", "a line"]),
+    ("origin-far", ["geometry.origin=[1e12, 0.0]"], ["geometry.origin", "domain sizes"]),
+    ("annulus-1e308", [("edit", GEOMETRY, 'kind = "annulus"\ninner_radius = 50.0\n'
+                                          'outer_radius = 1e308')],   # OverflowError in area
+     ["geometry.outer_radius = 1e+308", "out of range"]),
+    ("orthotropic-shear-1e-308", [_orthotropic(1e-308)],        # a hang
+     ["material.shear_modulus_12", "out of range"]),
+    ("orthotropic-shear-soft", [_orthotropic(1e-9)],
+     ["material.shear_modulus_12 = 1e-09", "at least 1e-08 of the largest"]),
+    ("penalty-1e308", ["boundary.penalty=1e308"], ["boundary.penalty", "<= 1e+14"]),
+    ("penalty-1e-308", ["boundary.penalty=1e-308"], ["boundary.penalty", ">= 1.0"]),
+    ("nitsche-1e308", ["boundary.nitsche_parameter=1e308"], ["boundary.nitsche_parameter", "<="]),
+    ("tolerance-1e-308", ["solver.tolerance=1e-308"], ["solver.tolerance", ">= 1e-14"]),
+    ("tolerance-1e308", ["solver.tolerance=1e308"], ["solver.tolerance", "<= 0.01"]),
+    ("energy-tolerance-1e-308", ["solver.energy_tolerance=1e-308"],
+     ["solver.energy_tolerance", ">= 1e-14"]),
+    ("relaxation-below-round-off", ["solver.type=dynamic-relaxation",
+                                    "solver.relaxation_tolerance=1e-300"],   # a hang
+     ["solver.relaxation_tolerance", ">= 1e-14"]),
+    ("relaxation-tolerance-1e308", ["solver.type=dynamic-relaxation",
+                                    "solver.relaxation_tolerance=1e308"],    # zero "success"
+     ["solver.relaxation_tolerance", "<= 0.01"]),
+    ("damping-1e308", ["solver.damping=1e308"], ["solver.damping", "<= 1e+08"]),
+    ("spacing-gives-inf-nodes", [("edit", GEOMETRY, 'kind = "rectangle"\nsize = [1e90, 1e90]'),
+                                 "nodes.spacing=1e-90"],
+     ["nodes.spacing = 1e-90", "more than 1e308 nodes", "use nodes.spacing >="]),
     # found by the fuzzing (tests/test_fuzz.py)
     ("fuzz-spacing-subnormal", ["nodes.spacing=5e-324"],   # ZeroDivisionError in the estimate
-     ["nodes.spacing = 4.94066e-324", "about inf nodes", "use nodes.spacing >="]),
+     ["nodes.spacing = 4.94066e-324", "out of range", "from 1e-100 to 1e+100"]),
 ]
 
 
@@ -218,6 +301,10 @@ def plate(tmp_path):
     target = tmp_path / "plate.toml"
     shutil.copy(example_path("plate_tension.toml"), target)
     return target
+
+
+#: longest message a bad input may produce (a line or two of a terminal, a value cut short)
+MAX_MESSAGE = 600
 
 
 def _refused(capsys, tmp_path, argv, fragments):
@@ -230,6 +317,8 @@ def _refused(capsys, tmp_path, argv, fragments):
     assert code == 2, (argv[:2], captured.out, message)
     assert "Traceback" not in message + captured.out
     assert message.startswith(f"tensionfield {argv[0]}: error: ") and message.count("\n") == 1
+    assert len(message) < MAX_MESSAGE and message.isprintable() is False  # only its newline
+    assert message[:-1].isprintable(), message
     for fragment in fragments:
         assert fragment in message, (fragment, message)
     assert sorted(p.name for p in tmp_path.iterdir()) == before
@@ -309,6 +398,37 @@ def test_bad_mesh_file_is_refused(tmp_path, capsys, command, name, points, trian
     config = tmp_path / "mesh.toml"
     config.write_text(MESH)
     _refused(capsys, tmp_path, [command, str(config)], fragments)
+
+
+@pytest.mark.parametrize("command", ["check", "run"])
+@pytest.mark.parametrize("kind", ["fifo", "directory"])
+def test_a_mesh_that_is_not_a_file_is_named_for_what_it_is(tmp_path, capsys, command, kind):
+    """A FIFO or a folder at the mesh path exists: the message says what it is, not "not
+    found" (and a FIFO is not opened: reading it would block)."""
+    config = tmp_path / "mesh.toml"
+    config.write_text(MESH)
+    if kind == "fifo":
+        os.mkfifo(tmp_path / "sheet.vtu")
+    else:
+        (tmp_path / "sheet.vtu").mkdir()
+    message = _refused(capsys, tmp_path, [command, str(config)],
+                       ["geometry.file", "sheet.vtu", "give the path of a mesh file"])
+    assert "not found" not in message
+    assert ("a directory" if kind == "directory" else "not a regular file") in message
+
+
+@pytest.mark.parametrize("command", ["check", "run"])
+def test_an_unreadable_mesh_is_refused_without_its_content(tmp_path, capsys, command):
+    """meshio's message quotes the file: a mesh path linked to another file printed that
+    file's first line."""
+    secret = tmp_path / "private.txt"
+    secret.write_text("root:x:0:0:the first line of somebody's file\n")
+    (tmp_path / "sheet.vtu").symlink_to(secret)
+    config = tmp_path / "mesh.toml"
+    config.write_text(MESH)
+    message = _refused(capsys, tmp_path, [command, str(config)],
+                       ["geometry.file", "cannot read mesh", "sheet.vtu"])
+    assert "root:x" not in message and "first line" not in message
 
 
 @pytest.mark.parametrize("command", ["check", "run"])

@@ -20,7 +20,8 @@ import attrs
 from ..errors import ConfigError, PluginError
 from ..physics.constitutive import build_constitutive_model
 from ..plugin_framework.registry import get_registry
-from .schema import Param, Schema, unknown_key_message
+from .bounds import check_scales
+from .schema import Param, Schema, shown, unknown_key_message
 
 SECTIONS = ("geometry", "nodes", "approximant", "material", "wrinkling", "integration",
             "boundary", "load", "output", "units", "analysis", "solver")
@@ -46,8 +47,10 @@ def _vector_check(length: int):
 
 
 def _matrix_check(value):
-    if len(value) != 2 or any(not isinstance(r, list) or len(r) != 2 for r in value):
-        return "must be a 2x2 array [[a, b], [c, d]]"
+    if len(value) != 2 or any(not isinstance(r, list) or len(r) != 2
+                              or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                                         for v in r) for r in value):
+        return "must be a 2x2 array of numbers [[a, b], [c, d]]"
     return None
 
 
@@ -79,9 +82,10 @@ BOUNDARY_SCHEMA = Schema((
           choices=BOUNDARY_METHODS),
     Param("nitsche_parameter", float, 20.0, "γ of the Nitsche stabilisation β = γ c0 / h (c0 "
           "the largest modulus of the membrane, h the boundary edge length)", minimum=0.0,
-          exclusive_minimum=True),
-    Param("penalty", float, 1e8, "penalty factor relative to the mean stiffness diagonal",
-          minimum=0.0, exclusive_minimum=True),
+          exclusive_minimum=True, maximum=1e8),
+    Param("penalty", float, 1e8, "penalty factor relative to the mean stiffness diagonal (at "
+          "least 1, or it does not enforce; at most 1e14, or the system is singular to "
+          "round-off)", minimum=1.0, maximum=1e14),
     Param("fixed", list, [], "fixed regions"),
     Param("displacement", list, [], "prescribed displacements"),
     Param("rotation", list, [], "prescribed rigid rotations (exact for large angles)"),
@@ -151,6 +155,9 @@ WRINKLING_SCHEMA = Schema((
 ))
 
 
+#: the range of a relative tolerance: above round-off (about 50 times float64's), below 1
+#: (a relative residual of 1 is that of the undeformed state: it would be accepted at once)
+MIN_TOLERANCE, MAX_TOLERANCE = 1e-14, 1e-2
 #: most load steps a run may take (each is a full nonlinear solve; their results are stored)
 MAX_STEPS = 10_000
 #: smallest load increment relative to the last (target) load factor that the step loop can
@@ -207,8 +214,8 @@ SOLVER_SCHEMA = Schema((
           "tangent solve (slower, but needs no invertible tangent)",
           choices=("newton", "dynamic-relaxation")),
     Param("relaxation_tolerance", float, 1e-8, "dynamic relaxation: relative residual at "
-          "which a load step has converged (it converges linearly)", minimum=0.0,
-          exclusive_minimum=True),
+          "which a load step has converged (it converges linearly)",
+          minimum=MIN_TOLERANCE, maximum=MAX_TOLERANCE),
     Param("relaxation_iterations", int, 200_000, "dynamic relaxation: time steps per load "
           "step before giving up", minimum=1, maximum=100_000_000),
     Param("steps", int, 1, "number of equal load steps", minimum=1, maximum=MAX_STEPS),
@@ -216,13 +223,13 @@ SOLVER_SCHEMA = Schema((
           "(instead of steps)", check=_load_factors_check),
     Param("tolerance", float, 1e-10, "relative residual tolerance (‖R‖ over the largest of "
           "the external, internal and reaction force norms; constraint violation alike)",
-          minimum=0.0, exclusive_minimum=True),
+          minimum=MIN_TOLERANCE, maximum=MAX_TOLERANCE),
     Param("energy_tolerance", float, 1e-10, "energy-norm tolerance: an increment has converged "
           "when the relative residual <= tolerance AND the energy |Δd·R| of the last Newton "
           "correction, relative to the first of the increment, <= energy_tolerance (so at least "
           "two corrections; the energy falls like the square of the residual, and the default "
           "binds only where a small residual still moves the membrane far: near-free wrinkled "
-          "or slack directions)", minimum=0.0, exclusive_minimum=True),
+          "or slack directions)", minimum=MIN_TOLERANCE, maximum=MAX_TOLERANCE),
     Param("max_iterations", int, 50, "Newton iterations (linear solves) per increment and "
           "continuation level", minimum=1, maximum=10_000),
     Param("line_search", bool, True, "globalisation by the total potential energy: a "
@@ -238,7 +245,8 @@ SOLVER_SCHEMA = Schema((
     Param("damping", float, 0.1, "initial Levenberg-Marquardt gain theta: the system is "
           "K + mu K0, mu = theta * min(r, 1) (r the relative residual, K0 the undeformed "
           "tangent), theta adapted by the energy ratio and carried between increments; "
-          "mu vanishes with r, so the final convergence stays quadratic", minimum=0.0),
+          "mu vanishes with r, so the final convergence stays quadratic", minimum=0.0,
+          maximum=1e8),
     Param("fallback_iterations", int, 20_000, "time steps the dynamic-relaxation fallback "
           "may take per increment", minimum=1, maximum=100_000_000),
     Param("predictor", bool, True, "newton: from the second converged increment on, start "
@@ -384,26 +392,26 @@ def apply_overrides(raw: dict, overrides: list[str] | tuple[str, ...]) -> dict:
             out[other[0]].pop(other[1], None)
     for item in overrides:
         if not isinstance(item, str) or "=" not in item:
-            raise ConfigError(f"--set {item!r}: use section.key=value")
+            raise ConfigError(f"--set {shown(item)}: use section.key=value")
         key, text = item.split("=", 1)
         path = [part.strip() for part in key.split(".")]
         if len(path) < 2 or not all(path):
-            raise ConfigError(f"--set {item!r}: the key must be section.key, e.g. approximant.type")
+            raise ConfigError(f"--set {shown(item)}: the key must be section.key, e.g. approximant.type")
         try:
             value = tomllib.loads(f"v = {text}")["v"]
         except tomllib.TOMLDecodeError:
             value = text.strip()
         except RecursionError:
-            raise ConfigError(f"--set {item!r}: the value nests arrays or tables too deeply "
+            raise ConfigError(f"--set {shown(item)}: the value nests arrays or tables too deeply "
                               f"(at most {MAX_DEPTH} levels)") from None
         if nesting_depth(value) > MAX_DEPTH:
-            raise ConfigError(f"--set {item!r}: the value nests arrays or tables more than "
+            raise ConfigError(f"--set {shown(item)}: the value nests arrays or tables more than "
                               f"{MAX_DEPTH} levels deep")
         table = out
         for part in path[:-1]:
             table = table.setdefault(part, {})
             if not isinstance(table, dict):
-                raise ConfigError(f"--set {item!r}: {part!r} is not a table")
+                raise ConfigError(f"--set {shown(item)}: {shown(part, 60)} is not a table")
         table[path[-1]] = value
     return out
 
@@ -429,14 +437,19 @@ def _component_table(raw: Mapping, section: str, kind: str, default_type: str | 
         raise ConfigError(f"[{section}] needs a type (registered: "
                           f"{', '.join(get_registry().names(kind))})")
     if not isinstance(name, str):
-        raise ConfigError(f"{section}.type must be a name (a string), got {name!r}; registered: "
+        raise ConfigError(f"{section}.type must be a name (a string), got {shown(name)}; registered: "
                           f"{', '.join(get_registry().names(kind))}")
     try:
         spec = get_registry().get(kind, name)
     except PluginError as exc:
-        raise ConfigError(f"[{section}] type: {exc}") from None
+        raise ConfigError(f"[{section}] type: {_quoted_short(exc, name)}") from None
     resolved = spec.schema.validate(table, section)
     return {"type": name, **resolved}
+
+
+def _quoted_short(exc: Exception, name: str) -> str:
+    """The registry's message with the name it quotes cut to a line (:func:`shown`)."""
+    return str(exc).replace(repr(name), shown(name, 60))
 
 
 def _material_table(raw: Mapping) -> dict:
@@ -453,7 +466,7 @@ def _wrinkling_table(raw: Mapping) -> dict:
     try:
         spec = get_registry().get("wrinkle_model", name)
     except PluginError as exc:
-        raise ConfigError(f"[wrinkling] type: {exc}") from None
+        raise ConfigError(f"[wrinkling] type: {_quoted_short(exc, name)}") from None
     own = tuple(spec.schema.names())
     common = WRINKLING_SCHEMA.validate(table, "wrinkling", ignore=own)
     return {**common, **spec.schema.validate({k: v for k, v in table.items() if k in own},
@@ -465,7 +478,7 @@ def _table(raw: Mapping, section: str) -> dict:
     table = raw.get(section, {})
     if not isinstance(table, Mapping):
         raise ConfigError(f"[{section}] must be a table (section.key = value lines under "
-                          f"[{section}]), got {table!r}")
+                          f"[{section}]), got {shown(table)}")
     return dict(table)
 
 
@@ -481,7 +494,7 @@ def validate(raw: Mapping) -> dict:
     for section, table in raw.items():
         if not isinstance(table, Mapping):
             raise ConfigError(f"[{section}] must be a table (key = value lines under a "
-                              f"[{section}] header), got {section} = {table!r}")
+                              f"[{section}] header), got {section} = {shown(table)}")
     for section in REQUIRED_SECTIONS:
         if section not in raw:
             raise ConfigError(f"the config has no [{section}] section; add one")
@@ -533,6 +546,7 @@ def validate(raw: Mapping) -> dict:
         raise ConfigError(f"give one of solver.steps (equal steps) and solver.load_factors "
                           f"(explicit factors), not both: steps = {raw['solver']['steps']!r} "
                           f"would be ignored; remove one")
+    _check_linear_solver(tables["solver"]["linear_solver"])
     tables["wrinkling"] = _wrinkling_table(raw)
     wrinkle_name = tables["wrinkling"]["type"]
     # whether the model relaxes is a trait of its record (WrinkleModelSpec.relaxes)
@@ -545,6 +559,7 @@ def validate(raw: Mapping) -> dict:
             raise ConfigError(f"[wrinkling] {key} applies to a wrinkle model that relaxes, and "
                               f"[wrinkling] type {what}: set type to one of "
                               f"{', '.join(map(repr, relaxing))} or remove {key}")
+    check_scales(tables)
     # the material and wrinkle model built once, cheaply: the material's own validation (an
     # orthotropic stiffness that is not positive definite, ...) and what a wrinkle model cannot
     # honour for it are refused here, before any work
@@ -554,6 +569,21 @@ def validate(raw: Mapping) -> dict:
         raise ConfigError("[boundary] constrains nothing: add a [[boundary.fixed]] or "
                           "[[boundary.displacement]] region, or the problem has rigid-body modes")
     return tables
+
+
+def _check_linear_solver(name: str) -> None:
+    """A linear solver asked for by name must be installed (``run`` would refuse it after the
+    discretisation)."""
+    import importlib.util
+
+    from ..solution.linear_solvers import CHOLMOD_MISSING, cholmod_available
+
+    if name == "cholesky" and not cholmod_available():
+        raise ConfigError(f"solver.linear_solver = \"cholesky\" is not installed here: "
+                          f"{CHOLMOD_MISSING} (or \"auto\")")
+    if name == "amg" and importlib.util.find_spec("pyamg") is None:
+        raise ConfigError("solver.linear_solver = \"amg\" needs pyamg, which is not installed "
+                          "(pip install pyamg); or use \"auto\" or \"lu\"")
 
 
 def point_positions(tables: Mapping) -> dict[str, Any]:

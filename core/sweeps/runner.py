@@ -29,8 +29,13 @@ from .spec import Case, Sweep, SweepError, check_cases, source_fingerprint
 ProgressSink = Callable[[str], None]
 
 
-def run_case(case: Case, base_dir: str, path: str) -> str:
-    """Solve one case and write its file (runs on a worker); returns its status."""
+def run_case(case: Case, base_dir: str, path: str, time_limit: float | None = None) -> str:
+    """Solve one case and write its file (runs on a worker); returns its status.
+
+    With a ``time_limit`` (seconds) the case runs in a process of its own, stopped when the
+    limit is reached and then recorded as failed (a thread cannot be stopped)."""
+    if time_limit is not None:
+        return _run_case_in_process(case, base_dir, path, time_limit)
     from ..output.results import to_dataset
     from ..problem.config import load_config
     from ..solution.records import IncrementFailed
@@ -52,6 +57,44 @@ def run_case(case: Case, base_dir: str, path: str) -> str:
         error = f"{type(exc).__name__}: {exc} ({traceback.format_exc(limit=-1).strip()})"
     write_case(Path(path), ds, case, status, error, time.perf_counter() - start)
     return status
+
+
+def _run_case_in_process(case: Case, base_dir: str, path: str, time_limit: float) -> str:
+    import pickle
+    import subprocess
+
+    start = time.perf_counter()
+    command = [sys.executable, "-c", "from tensionfield.sweeps.runner import case_process_main; "
+                                     "case_process_main()"]
+    process = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
+                               stderr=subprocess.PIPE)
+    try:
+        _, err = process.communicate(pickle.dumps((case, base_dir, path)), timeout=time_limit)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.communicate()
+        for leftover in Path(path).parent.glob(f".{Path(path).name}.*.tmp"):
+            leftover.unlink()
+        write_case(Path(path), None, case, "failed",
+                   f"stopped at the sweep's time_limit of {time_limit:g} s per case (raise "
+                   f"time_limit, or make the case smaller)", time.perf_counter() - start)
+        return "failed"
+    if process.returncode != 0:
+        last = (err.decode(errors="replace").strip().splitlines() or ["no message"])[-1]
+        write_case(Path(path), None, case, "failed",
+                   f"the case's process ended with status {process.returncode} ({last[:200]})",
+                   time.perf_counter() - start)
+        return "failed"
+    return case_attributes(Path(path))["status"]
+
+
+def case_process_main() -> None:
+    """The process of one time-limited case: its arguments pickled on standard input (written
+    by the worker that runs it, never by a user)."""
+    import pickle
+
+    case, base_dir, path = pickle.loads(sys.stdin.buffer.read())
+    run_case(case, base_dir, path)
 
 
 @attrs.define
@@ -143,10 +186,56 @@ def dask_client(workers: int | None = None, scheduler: str | None = None):
         return
     n = workers or os.cpu_count() or 1
     one_thread = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+    # the workers preload this module (dask_setup): Ctrl-C reaches the client alone, which
+    # closes the cluster, instead of every worker printing its KeyboardInterrupt
     with LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                       dashboard_address=None, silence_logs=logging.ERROR,
-                      env=one_thread) as cluster, Client(cluster) as client:
+                      env=one_thread, preload=[__name__]) as cluster, \
+            Client(cluster) as client:
         yield client
+
+
+def dask_setup(worker) -> None:
+    """Preloaded by each local worker process: ignore SIGINT (Ctrl-C in the terminal goes to
+    the whole process group; the client stops the sweep and the cluster)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def sweep_inputs(sweep: Sweep) -> list[Path]:
+    """Every file a sweep reads: the sweep file, its base config and each case's mesh."""
+    from ..problem.geometry import mesh_path
+
+    files = [Path(sweep.source), Path(sweep.base)]
+    for case in sweep.cases():
+        geometry = case.raw.get("geometry")
+        mesh = mesh_path(geometry, sweep.base_dir) if isinstance(geometry, dict) else None
+        if mesh is not None and mesh not in files:
+            files.append(mesh)
+    return files
+
+
+def check_case_folder(output: Path, inputs=()) -> None:
+    """Refuse, before any work, a case folder ``OUT_cases`` that is not a folder, or that holds
+    a case file which is a symbolic link or an input (the sweep writes only its own files
+    there, never through a link)."""
+    from ..output.safe_output import output_target
+
+    folder = case_folder(output)
+    if folder.is_symlink() or (folder.exists() and not folder.is_dir()):
+        raise SweepError(f"the case folder {str(folder)!r} exists and is not a folder (or is a "
+                         f"symbolic link); move it away or give another -o")
+    if not folder.exists():
+        return
+    resolved = {os.path.realpath(p) for p in inputs}
+    for path in sorted(folder.glob("case*")):
+        if path.is_symlink() or os.path.realpath(path) in resolved:
+            raise SweepError(f"{str(path)!r} in the case folder is a symbolic link or an input "
+                             f"file: the sweep does not write through it; remove it")
+    output_target(folder / "case.nc", what="case folder")
 
 
 @attrs.frozen
@@ -173,7 +262,8 @@ def plan(sweep: Sweep, output: Path, retry_failed: bool = False,
          rerun_stale: bool = False) -> Plan:
     """The cases still to run, after recording the invalid ones; and how many are finished."""
     folder = case_folder(output)
-    folder.mkdir(parents=True, exist_ok=True)
+    check_case_folder(output)
+    folder.mkdir(exist_ok=True)   # beside the output, whose folder exists (output_target)
     for leftover in folder.glob(".case*.tmp"):  # left by a worker killed while writing
         leftover.unlink()
     files = index_case_files(folder)
@@ -247,7 +337,8 @@ def _run_cases(sweep: Sweep, todo: list[Case], folder: Path, workers, scheduler,
         futures = {}
         for case in todo:
             future = client.submit(run_case, case, str(sweep.base_dir),
-                                   str(folder / case.file_name()), pure=False)
+                                   str(folder / case.file_name()), sweep.time_limit,
+                                   pure=False)
             futures[future] = case
         pending = set(futures)
         try:
