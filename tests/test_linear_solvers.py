@@ -279,11 +279,11 @@ def test_every_linear_solver_solves_a_problem_end_to_end(kind):
     from tensionfield.solution.solver import solve
 
     method = "nitsche" if kind == "amg" else "lagrange"
-    config = load_config(uniaxial_patch(method, kind))
     if kind == "cholesky" and not cholmod_available():
         with pytest.raises(ConfigError, match="scikit-sparse"):
-            build_problem(config)
+            load_config(uniaxial_patch(method, kind))
         return
+    config = load_config(uniaxial_patch(method, kind))
     solution = solve(build_problem(config))
     step = solution.steps[-1]
     nodes = solution.problem.discretisation.nodes

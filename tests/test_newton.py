@@ -201,7 +201,7 @@ def test_a_reuse_that_will_not_converge_is_abandoned_early():
 
     import scipy.sparse as sp
 
-    import tensionfield.solution.newton as newton
+    import tensionfield.solution.equilibrium as newton
     from tensionfield.solution.linear_solvers import factorise
 
     n = 20

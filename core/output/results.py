@@ -179,7 +179,8 @@ def to_dataset(solution: Solution) -> xr.Dataset:
     data["strategy"] = (
         ("step",), np.array([STEP_STRATEGIES.index(s.strategy(configured, relaxation))
                              for s in steps], dtype=np.int8),
-        {"long_name": "the most escalated solver strategy that produced the step (README, "
+        {"units": "1",
+         "long_name": "the most escalated solver strategy that produced the step (README, "
                       "Solver)",
          "flag_values": np.arange(len(STEP_STRATEGIES), dtype=np.int8),
          "flag_meanings": " ".join(STEP_STRATEGIES)})

@@ -1,6 +1,7 @@
 """The problem definition: the config, and the membrane's domain, nodes, mesh and regions.
 
 config        the TOML config: parsing, ``--set`` overrides and validation of every section
+bounds        bounds on every number of a config relative to the problem's scale
 schema        declarative config schemas: one ``Param`` per key, messages that name the key
 geometry      the ``[geometry]`` and ``[nodes]`` tables: the domain, its nodes and background mesh
 domains       plane domains (polygons, rectangles, annuli): point-in-domain tests, distances

@@ -229,7 +229,8 @@ SOLVER_SCHEMA = Schema((
           "correction, relative to the first of the increment, <= energy_tolerance (so at least "
           "two corrections; the energy falls like the square of the residual, and the default "
           "binds only where a small residual still moves the membrane far: near-free wrinkled "
-          "or slack directions)", minimum=MIN_TOLERANCE, maximum=MAX_TOLERANCE),
+          "or slack directions; it is bounded by the square of the residual tolerance's "
+          "bounds)", minimum=MIN_TOLERANCE ** 2, maximum=MAX_TOLERANCE),
     Param("max_iterations", int, 50, "Newton iterations (linear solves) per increment and "
           "continuation level", minimum=1, maximum=10_000),
     Param("line_search", bool, True, "globalisation by the total potential energy: a "

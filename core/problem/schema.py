@@ -70,7 +70,7 @@ def first_non_finite(value: Any) -> float | None:
 
 
 def first_control_character(value: Any) -> str | None:
-    """The first control character (NUL, escape, ... : Unicode category Cc) in a string or in
+    r"""The first control character (NUL, escape, ... : Unicode category Cc) in a string or in
     the strings of an array, or ``None``.  Names are printed and stored as given: a NUL would
     be cut by netCDF and an escape sequence would drive the terminal.
 
