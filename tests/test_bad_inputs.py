@@ -279,7 +279,7 @@ CONFIG_CASES = [
     ("tolerance-1e-308", ["solver.tolerance=1e-308"], ["solver.tolerance", ">= 1e-14"]),
     ("tolerance-1e308", ["solver.tolerance=1e308"], ["solver.tolerance", "<= 0.01"]),
     ("energy-tolerance-1e-308", ["solver.energy_tolerance=1e-308"],
-     ["solver.energy_tolerance", ">= 1e-14"]),
+     ["solver.energy_tolerance", ">= 1e-28"]),
     ("relaxation-below-round-off", ["solver.type=dynamic-relaxation",
                                     "solver.relaxation_tolerance=1e-300"],   # a hang
      ["solver.relaxation_tolerance", ">= 1e-14"]),
@@ -542,10 +542,44 @@ def test_node_bound_follows_the_machine_memory(plate, tmp_path, capsys, monkeypa
                        ["nodes.spacing = 2.5", "about 4.04e+04 nodes", "1 GB of memory",
                         f"enough for {limit} nodes"])
     spacing = float(message.rsplit(">= ", 1)[1])
-    # the spacing it proposes is accepted, and gives about the bound
+    # the spacing it proposes passes the node bound, and gives about the bound (the finer
+    # estimate of the built problem, which counts stencils and points on top of the nodes, is
+    # left out here: the test below checks it)
+    from tensionfield.problem import memory
+    monkeypatch.setattr(memory, "check_memory", memory.memory_need)
     assert main(["check", str(plate), "--set", f"nodes.spacing={spacing * 1.01}"]) == 0
     nodes = int(capsys.readouterr().out.split("valid; ")[1].split()[0])
     assert 0.9 * limit <= nodes <= limit
+
+
+def test_memory_counts_stencils_and_points_and_refuses_before_any_work(plate, tmp_path,
+                                                                       capsys, monkeypatch):
+    """The estimate grows with the stencil (a wider ERKM support: more shape functions non-zero
+    at each point, more tangent entries) at the same nodes, and a problem whose estimate exceeds
+    the machine's memory is refused by ``check`` with the estimate and what to change, before its
+    shape functions or tangent are built (the node bound alone lets it through)."""
+    from tensionfield.problem import geometry
+    from tensionfield.problem.config import load_config
+    from tensionfield.problem.memory import memory_need
+    from tensionfield.solution import solver
+
+    def need(support):
+        overrides = ["nodes.spacing=40.0", "approximant.degree=2"]
+        return memory_need(solver.build_components(load_config(
+            plate, overrides=[*overrides, f"approximant.support={support}"])))
+
+    narrow, wide = need(2.0), need(4.0)
+    assert narrow.nodes == wide.nodes and narrow.points == wide.points
+    assert wide.stencil > narrow.stencil and wide.bytes > narrow.bytes
+    # between the two needs: the node bound (BYTES_PER_NODE a node) passes both
+    monkeypatch.setattr(geometry, "physical_memory", lambda: (narrow.bytes + wide.bytes) // 2)
+    assert narrow.nodes * geometry.BYTES_PER_NODE < geometry.physical_memory()
+    fine = ["--set", "nodes.spacing=40.0", "--set", "approximant.degree=2"]
+    assert main(["check", str(plate), *fine, "--set", "approximant.support=2.0"]) == 0
+    capsys.readouterr()
+    _refused(capsys, tmp_path, ["check", str(plate), *fine, "--set", "approximant.support=4.0"],
+             ["this problem needs about", f"{wide.stencil} shape functions non-zero",
+              "a smaller approximant support"])
 
 
 def test_an_override_replaces_its_alternative(plate, capsys):

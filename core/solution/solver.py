@@ -134,6 +134,7 @@ def build_components(config: Config, timings: dict | None = None) -> Components:
     """
     from ..problem.config import point_positions
     from ..problem.geometry import build_discretisation, check_positions
+    from ..problem.memory import check_memory
     from ..problem.regions import select_region
 
     registry = get_registry()
@@ -174,8 +175,12 @@ def build_components(config: Config, timings: dict | None = None) -> Components:
             f"{approximant.required_quadrature_degree} (else the stiffness is singular); use "
             f"[integration] type = \"gauss\" with enough points per cell (points = 3 "
             f"integrates degree 2)")
-    return Components(disc, regions, traction_regions, approximant, integrator, model,
-                      regularised, fold_free)
+    components = Components(disc, regions, traction_regions, approximant, integrator, model,
+                            regularised, fold_free)
+    # the memory of the stencils, integration points and tangent, refused before any of them
+    # is built where the machine cannot hold it
+    check_memory(components)
+    return components
 
 
 def check_linear_solver(config: Config) -> None:

@@ -50,7 +50,6 @@ QUICK_COARSENING = 3.0          # --quick: node spacing times this (a ninth of t
                                 # the point supports of 05 on nodes)
 WORKERS_NOTE = ""
 TABLE_BEGIN, TABLE_END = "<!-- corpus-table:begin -->", "<!-- corpus-table:end -->"
-PLUGIN_PACKAGES = ("erkm", "fem", "mls", "rkpm", "wrinkle_models")
 
 
 def problem_files() -> list[Path]:
@@ -176,17 +175,20 @@ def source_path(source: Path | None) -> str | None:
         return None
     links = Path(tempfile.mkdtemp(prefix="tensionfield_source_"))
     (links / "tensionfield").symlink_to(source.resolve() / "core")
-    for name in PLUGIN_PACKAGES:
-        (links / f"tensionfield_{name}").symlink_to(source.resolve() / "plugins" / name)
+    # every built-in plugin package of that tree (a baseline may have fewer or other ones)
+    for package in sorted((source.resolve() / "plugins").glob("*/__init__.py")):
+        name = package.parent.name
+        (links / f"tensionfield_{name}").symlink_to(package.parent)
     return str(links)
 
 
 def launch(case, out: Path, quick: bool, timeout: float, pythonpath: str | None,
            boundary: str | None = None, overrides: list[str] = (),
-           source: Path | None = None) -> dict:
+           source: Path | None = None, python: str | None = None) -> dict:
     """Run one case in its own process; a case that times out or dies is recorded here,
     stamped with the provenance of the code it ran (``source``'s ``core/``, else the package
-    installed)."""
+    installed).  ``python``: the interpreter to run it with (a baseline installed in a venv of
+    its own, whose entry points are its own), else this one."""
     problem, basis, wrinkling = case
     stamp = provenance(None if source is None else source / "core")
     env = dict(os.environ)
@@ -195,7 +197,7 @@ def launch(case, out: Path, quick: bool, timeout: float, pythonpath: str | None,
         env[var] = "1"                 # one core per case; the cases run side by side
     if pythonpath:
         env["PYTHONPATH"] = pythonpath + os.pathsep + env.get("PYTHONPATH", "")
-    command = [sys.executable, str(Path(__file__).resolve()), "--case", problem, basis,
+    command = [python or sys.executable, str(Path(__file__).resolve()), "--case", problem, basis,
                wrinkling, "--json", str(out)] + (["--quick"] if quick else []) \
         + (["--boundary", boundary] if boundary else []) \
         + [arg for item in overrides for arg in ("--set", item)]
