@@ -4,7 +4,7 @@
         --variant old:/tmp/tf/old --variant new:. \\
         --variant new-tr:.:solver.globalisation="trust-region"
 
-Each variant is ``NAME:SOURCE[:KEY=VALUE,...]``: a source tree holding ``core/`` and
+Each variant is ``NAME:SOURCE[:KEY=VALUE;...]``: a source tree holding ``core/`` and
 ``plugins/`` (an archive of the baseline commit, ``git archive``) and optional config
 overrides (TOML values, as ``run_corpus.py --set``).  A tree with a ``.venv`` of its own (the
 archive installed there, ``pip install .``) runs with that interpreter, so that its entry points
@@ -16,12 +16,14 @@ alike.  Records go to ``results/side-by-side-<mode>/<variant>/`` (one JSON per c
 with the provenance of the code it ran); finished ones are kept, so an interrupted run resumes.
 
 Prints per variant: cases converged, solved with the exact energy (no residual stiffness in any
-step), the linear solves of the kept steps in all, the wall time in all (every process from start
-to its record: a regularised run's failed exact attempt and the regularisation estimate
-included), the largest step's solves; then, against the first variant, the cases lost (converged
+step), the linear solves of the kept steps in all, the wall time in all (every process from build to
+its record: a regularised run's failed exact attempt and the regularisation estimate included;
+a case that errs before solving counts none), the largest step's solves, the cases not
+converged by kind; then, against the first variant, the cases lost (converged
 or exact there, not here) and the largest relative difference of the answers of the cases solved
 exactly by both: the largest displacement over the nodes both determine, and the sum of the
-reaction magnitudes (the records' ``max_determined_displacement`` and ``reaction_sum_abs``).
+reaction magnitudes (the records' ``max_determined_displacement`` and ``reaction_sum_abs``; a
+sum below ``compare_records.ROUND_OFF_FORCE`` in both is round-off, a difference of 0).
 """
 
 from __future__ import annotations
@@ -40,17 +42,18 @@ sys.path.insert(0, str(HERE.parent))
 from run_corpus import (APPROXIMANTS, WRINKLING, launch, problem_files,  # noqa: E402
                         select, source_path)
 from provenance import provenance  # noqa: E402
+from compare_records import ROUND_OFF_FORCE  # noqa: E402
 
 
 def parse_variant(text: str) -> tuple[str, Path, list[str]]:
     name, _, rest = text.partition(":")
     source, _, settings = rest.partition(":")
     if not name or not source:
-        raise SystemExit(f"--variant {text!r}: give NAME:SOURCE[:KEY=VALUE,...]")
+        raise SystemExit(f"--variant {text!r}: give NAME:SOURCE[:KEY=VALUE;...]")
     path = Path(source).resolve()
     if not (path / "core").is_dir():
         raise SystemExit(f"--variant {text!r}: {path} holds no core/ folder")
-    return name, path, [s for s in settings.split(",") if s]
+    return name, path, [s for s in settings.split(";") if s]
 
 
 def exact(record: dict) -> bool:
@@ -62,23 +65,31 @@ def solves(record: dict) -> int:
     return int(sum(record.get("iterations") or []))
 
 
-def relative(a, b) -> float:
+def relative(a, b, floor: float = 0.0) -> float:
+    """``|a - b| / max(|a|, |b|)``; 0 where both are at most ``floor`` (round-off)."""
     if a is None or b is None:
         return float("nan")
+    if max(abs(a), abs(b)) <= floor:
+        return 0.0
     scale = max(abs(a), abs(b))
     return abs(a - b) / scale if scale > 0 else 0.0
 
 
 def summary(variants, records: dict, cases) -> str:
-    lines = ["| variant | cases | converged | exact | solves | wall (s) | largest step |",
-             "|---|---|---|---|---|---|---|"]
+    lines = ["| variant | cases | converged | exact | solves | wall (s) | largest step | "
+             "not converged |", "|---|---|---|---|---|---|---|---|"]
     for name, _, _ in variants:
         rs = [records[name][c] for c in cases if c in records[name]]
         ok = [r for r in rs if r.get("status") == "converged"]
         largest = max((max(r["iterations"]) for r in ok if r.get("iterations")), default=0)
+        wall = sum(r["wall"] for r in rs if r.get("wall") == r.get("wall"))
+        others = {}
+        for r in rs:
+            if r.get("status") != "converged":
+                others[r.get("status")] = others.get(r.get("status"), 0) + 1
         lines.append(f"| {name} | {len(rs)} | {len(ok)} | {sum(map(exact, rs))} | "
-                     f"{sum(solves(r) for r in ok)} | {sum(r.get('wall', 0.0) for r in rs):.0f}"
-                     f" | {largest} |")
+                     f"{sum(solves(r) for r in ok)} | {wall:.0f} | {largest} | "
+                     f"{', '.join(f'{n} {k}' for k, n in others.items()) or '-'} |")
     base = variants[0][0]
     for name, _, _ in variants[1:]:
         both = [c for c in cases if c in records[base] and c in records[name]]
@@ -88,9 +99,10 @@ def summary(variants, records: dict, cases) -> str:
         gained = [c for c in both if records[base][c].get("status") != "converged"
                   and records[name][c].get("status") == "converged"]
         common = [c for c in both if exact(records[base][c]) and exact(records[name][c])]
-        worst = {key: max((relative(records[base][c].get(key), records[name][c].get(key))
-                           for c in common), default=float("nan"))
-                 for key in ("max_determined_displacement", "reaction_sum_abs")}
+        floors = {"max_determined_displacement": 0.0, "reaction_sum_abs": ROUND_OFF_FORCE}
+        worst = {key: max((relative(records[base][c].get(key), records[name][c].get(key),
+                                    floor) for c in common), default=float("nan"))
+                 for key, floor in floors.items()}
         lines.append("")
         lines.append(f"{name} against {base}: {len(lost)} converged cases lost "
                      f"{['__'.join(c) for c in lost]}, {len(lost_exact)} exact cases lost "
@@ -99,7 +111,8 @@ def summary(variants, records: dict, cases) -> str:
                      f"largest determined displacement is {worst['max_determined_displacement']:.2e},"
                      f" of the reaction sum {worst['reaction_sum_abs']:.2e}")
         over = [("__".join(c), relative(records[base][c].get("reaction_sum_abs"),
-                                        records[name][c].get("reaction_sum_abs")))
+                                        records[name][c].get("reaction_sum_abs"),
+                                        ROUND_OFF_FORCE))
                 for c in common]
         over = [(c, d) for c, d in over if d > 1e-8]
         if over:
@@ -110,7 +123,7 @@ def summary(variants, records: dict, cases) -> str:
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--variant", action="append", required=True,
-                        help="NAME:SOURCE[:KEY=VALUE,...] (at least two; the first is the "
+                        help="NAME:SOURCE[:KEY=VALUE;...] (at least two; the first is the "
                         "baseline)")
     parser.add_argument("--quick", action="store_true", help="coarse meshes")
     parser.add_argument("--problems", help="comma-separated problem names, prefixes or numbers")
