@@ -400,6 +400,60 @@ def test_bad_mesh_file_is_refused(tmp_path, capsys, command, name, points, trian
     _refused(capsys, tmp_path, [command, str(config)], fragments)
 
 
+def _two_pieces(nodes):
+    """The L-shape and a copy of it moved 5 to the right: two separate pieces."""
+    moved = nodes + np.array([5.0, 0.0])
+    return np.c_[np.concatenate([nodes, moved]), np.zeros(2 * len(nodes))]
+
+
+def _second_piece_cells(triangles):
+    return np.concatenate([triangles, triangles + triangles.max() + 1])
+
+
+def _over_itself(nodes):
+    """The L-shape and a copy of it shifted by a quarter cell: laid over the first."""
+    moved = nodes + np.array([0.125, 0.125])
+    return np.c_[np.concatenate([nodes, moved]), np.zeros(2 * len(nodes))]
+
+
+@pytest.mark.parametrize("command", ["check", "run"])
+def test_a_mesh_piece_that_nothing_holds_is_refused(tmp_path, capsys, command):
+    """Two separate pieces, the boundary condition on the first only: the second would move as
+    a rigid body (a singular system after the assembly); check names it before any work."""
+    _l_shape_mesh(tmp_path / "sheet.vtu", _two_pieces, _second_piece_cells)
+    config = tmp_path / "mesh.toml"
+    config.write_text(MESH)
+    _refused(capsys, tmp_path, [command, str(config)],
+             ["2 separate pieces", "around (5.", "no boundary condition", "remove it"])
+    # held on both, the two pieces are a valid problem
+    config.write_text(MESH + "[[boundary.fixed]]\non = {box = [[4.99, -0.01], [5.01, 2.01]]}\n")
+    assert main(["check", str(config)]) == 0
+
+
+@pytest.mark.parametrize("command", ["check", "run"])
+def test_a_mesh_laid_over_itself_is_refused(tmp_path, capsys, command):
+    _l_shape_mesh(tmp_path / "sheet.vtu", _over_itself, _second_piece_cells)
+    config = tmp_path / "mesh.toml"
+    config.write_text(MESH)
+    _refused(capsys, tmp_path, [command, str(config)],
+             ["geometry.file", "overlapping triangles", "repair the mesh"])
+
+
+def test_the_overlap_test_passes_every_conforming_mesh():
+    """A conforming mesh (every generated background mesh here) has no overlap: a centroid on
+    no other triangle, shared edges and vertices included."""
+    from tensionfield.problem.geometry import build_discretisation
+    from tensionfield.problem.meshes import overlapping_triangles
+
+    for geometry in ({"kind": "rectangle", "size": [2.0, 1.0]},
+                     {"kind": "annulus", "inner_radius": 1.0, "outer_radius": 3.0},
+                     {"kind": "polygon", "vertices": [[0, 0], [2, 0], [2, 1], [1, 1], [1, 2],
+                                                      [0, 2]]}):
+        for spacing in (0.5, 0.1):
+            disc = build_discretisation(geometry, {"spacing": spacing})
+            assert overlapping_triangles(disc.nodes, disc.triangles) is None
+
+
 @pytest.mark.parametrize("command", ["check", "run"])
 @pytest.mark.parametrize("kind", ["fifo", "directory"])
 def test_a_mesh_that_is_not_a_file_is_named_for_what_it_is(tmp_path, capsys, command, kind):

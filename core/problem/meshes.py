@@ -84,6 +84,10 @@ def read_mesh(path: Path | str) -> Discretisation:
     if (flat := np.flatnonzero(twice_area <= 1e-12 * scale**2)).size:
         raise ConfigError(f"geometry.file: mesh {path.name!r} has {flat.size} triangle(s) of zero "
                           f"area (first: cell {int(flat[0])}); repair the mesh")
+    if (pair := overlapping_triangles(nodes, triangles)) is not None:
+        raise ConfigError(f"geometry.file: mesh {path.name!r} has overlapping triangles (the "
+                          f"centre of cell {pair[0]} lies inside cell {pair[1]}): pieces laid "
+                          f"over one another are not one membrane; repair the mesh")
     groups = _physical_groups(mesh)
     try:
         disc = Discretisation.from_nodes(nodes, triangles, kind="mesh", description={
@@ -127,3 +131,55 @@ def _physical_groups(mesh) -> dict[str, list[tuple[str, np.ndarray]]]:
             if index is not None and len(index):
                 groups.setdefault(name, []).append((block.type, np.asarray(block.data)[index]))
     return groups
+
+
+def overlapping_triangles(nodes: np.ndarray, triangles: np.ndarray) -> tuple[int, int] | None:
+    """A pair ``(i, j)`` of triangles of which the centroid of ``i`` lies strictly inside ``j``,
+    or None.  In a conforming mesh a centroid lies inside its own triangle only, so such a pair
+    means pieces laid over one another (a duplicated or folded region).  Candidates come from a
+    k-d tree of the centroids (``scipy.spatial.cKDTree``: the triangles whose centroid is within
+    the largest centroid-to-vertex distance), tested by barycentric signs with a margin of a
+    millionth of the triangle's size, so that a centroid on a shared edge is not an overlap.
+    (Two overlapping triangles neither of whose centroids lies in the other, slivers crossing,
+    are not found: a complete test would intersect every pair of edges.)"""
+    from scipy.spatial import cKDTree
+
+    corners = nodes[triangles]                                   # (m, 3, 2)
+    centroids = corners.mean(axis=1)
+    reach = float(np.linalg.norm(corners - centroids[:, None, :], axis=2).max(initial=0.0))
+    if not len(triangles):
+        return None
+    pairs = cKDTree(centroids).query_pairs(reach, output_type="ndarray")
+    if not len(pairs):
+        return None
+    pairs = np.concatenate([pairs, pairs[:, ::-1]])
+    i, j = pairs[:, 0], pairs[:, 1]
+    a, b, c = corners[j, 0], corners[j, 1], corners[j, 2]
+    p = centroids[i]
+
+    def cross(u, v):
+        return u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
+
+    area = cross(b - a, c - a)
+    sign = np.sign(area)
+    margin = 1e-6 * np.abs(area)
+    inside = ((sign * cross(b - a, p - a) > margin) & (sign * cross(c - b, p - b) > margin)
+              & (sign * cross(a - c, p - c) > margin))
+    if not inside.any():
+        return None
+    k = int(np.flatnonzero(inside)[0])
+    return int(i[k]), int(j[k])
+
+
+def pieces(n_nodes: int, triangles: np.ndarray) -> np.ndarray:
+    """The connected piece of each node (triangles sharing a node are connected;
+    ``scipy.sparse.csgraph.connected_components``), ``(n_nodes,)`` labels from 0."""
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+
+    t = np.asarray(triangles, dtype=np.int64)
+    rows = np.concatenate([t[:, 0], t[:, 1], t[:, 2]])
+    cols = np.concatenate([t[:, 1], t[:, 2], t[:, 0]])
+    graph = sp.coo_array((np.ones(len(rows)), (rows, cols)), shape=(n_nodes, n_nodes))
+    return connected_components(graph, directed=False)[1]
+

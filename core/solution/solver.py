@@ -150,6 +150,8 @@ def build_components(config: Config, timings: dict | None = None) -> Components:
     for group in ("fixed", "displacement", "rotation"):
         for k, item in enumerate(bc[group]):
             regions[(group, k)] = select_region(disc, item["on"], f"boundary.{group}[{k}].on")
+    if disc.kind == "mesh":
+        _check_every_piece_is_held(disc, regions)
     traction_regions = []
     for k, item in enumerate(config["load"]["traction"]):
         region = select_region(disc, item["on"], f"load.traction[{k}].on")
@@ -181,6 +183,28 @@ def build_components(config: Config, timings: dict | None = None) -> Components:
     # is built where the machine cannot hold it
     check_memory(components)
     return components
+
+
+def _check_every_piece_is_held(disc, regions: dict) -> None:
+    """A mesh read from a file may hold separate pieces; one that no boundary condition
+    touches is free to move as a rigid body, and the solve would end in a singular system.
+    Refused here, naming the piece."""
+    from ..problem.meshes import pieces
+
+    labels = pieces(disc.n_nodes, disc.triangles)
+    if labels.max(initial=0) == 0:
+        return
+    held = np.zeros(labels.max() + 1, dtype=bool)
+    for region in regions.values():
+        held[labels[np.asarray(region.nodes, dtype=np.int64)]] = True
+    if not held.all():
+        free = int(np.flatnonzero(~held)[0])
+        where = disc.nodes[labels == free].mean(axis=0)
+        raise ConfigError(
+            f"the mesh has {len(held)} separate pieces, and the piece around "
+            f"({where[0]:.4g}, {where[1]:.4g}) ({int((labels == free).sum())} nodes) has no "
+            f"boundary condition: it is free to move as a rigid body; hold it in "
+            f"[boundary] (fixed, displacement or rotation) or remove it from the mesh")
 
 
 def check_linear_solver(config: Config) -> None:
