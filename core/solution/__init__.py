@@ -1,15 +1,20 @@
 """The solution: from a validated config to equilibrium, in load steps.
 
 solver              builds the problem once from the config, then solves it in load steps
+settings            the Newton solver's settings: the [solver] keys and its tuning values
 scales              the length and stiffness the solver's unknowns are measured in
 equilibrium         residual, total potential and tangent at given unknowns; the Newton system
 records             what a solve returns and raises (step and attempt records, failures)
-newton              Newton-Raphson with load steps, globalisation, continuation and cut-back
+newton              the globalised Newton iteration of one increment (line search, trust region)
+strategies          the rescues an increment, a step or a run may try, one class each
+stepping            load stepping: adaptive increments, the secant predictor, cut-backs
 dynamic_relaxation  dynamic relaxation with kinetic damping (explicit, factorisation-free)
 linear_solvers      sparse linear solvers for the Newton systems, behind one interface
 progress            progress on the terminal: one line per converged load step
 determinacy         where an equilibrium does not determine the displacements (flat directions)
 
 The modules are imported by their full names (``tensionfield.solution.solver``); the package
-re-exports nothing, so that importing one module does not import the others.
+re-exports nothing, so that importing one module does not import the others.  They import one
+another without a cycle, from settings, records and equilibrium up through newton, strategies
+and stepping to solver (tests/test_layout.py checks it).
 """

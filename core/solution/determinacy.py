@@ -33,8 +33,7 @@ import numpy as np
 from ..errors import SolverError
 from .linear_solvers import factorise
 from .equilibrium import TAUT_FLAG, Equilibrium
-from .records import StepResult
-from .solver import step_problem
+from .records import StepResult, step_problem
 
 #: the filter's shift μ, relative to the undeformed tangent K0: the softness below which a mode
 #: counts as free.  The exact slack and zero-tension modes are 0 to round-off; a mode of 1e-8

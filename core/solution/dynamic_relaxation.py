@@ -38,7 +38,7 @@ equilibrium when rows mix dofs of unequal mass), and the spectrum of the constra
 lies inside the unconstrained one, so the masses stay stable.  The
 multipliers are accumulated into the ``λ`` at which the residual is evaluated, so at a rest
 point they are the reactions; the relative residual is Newton's
-(:attr:`~tensionfield.solution.newton.Evaluation.relative_residual`, with those multipliers).
+(:attr:`~tensionfield.solution.equilibrium.Evaluation.relative_residual`, with those multipliers).
 
 Penalty conditions are not supported: their stiffness ``α GᵀG`` would make the constrained dofs
 ``α`` times heavier than the rest and the condition number of ``M⁻¹K`` (so the iterations) grow
@@ -77,7 +77,7 @@ MASS_UPDATES = ("reset", "step", "initial")
 
 @attrs.frozen(eq=False)
 class RelaxationStep(StepResult):
-    """A :class:`~tensionfield.solution.newton.StepResult` with the statistics of the relaxation.
+    """A :class:`~tensionfield.solution.records.StepResult` with the statistics of the relaxation.
 
     ``iterations`` counts residual evaluations; ``residual_history`` and ``energy_history``
     (kinetic energy) hold every ``HISTORY_STRIDE``-th iteration and the last.
@@ -166,25 +166,9 @@ def relax_increment(eq: Equilibrium, cons: ConstraintProjection, d, lam, s, tole
     residuals, energies = [], []
     scale = 1.0                  # mass multiplier after unstable motions
     initial_mass = lumped_masses(eq.initial_tangent())
-
-    def new_masses(ev):
-        t = time.perf_counter()
-        # never lighter than the undeformed (taut) membrane: a slack or wrinkled region that
-        # pulls taut again would otherwise outgrow its masses by 1/regularization
-        m = scale * np.maximum(lumped_masses(eq.tangent(ev)), initial_mass)
-        timings["assembly"] = timings.get("assembly", 0.0) + time.perf_counter() - t
-        stats["mass_updates"] += 1
-        return m
-
     if mass is None or mass_update in ("reset", "step"):
-        mass = new_masses(eq.evaluate(d, lam, s))
-    cons.set_masses(mass)
-    # onto the constraints at this load factor (the motion keeps G v = 0)
-    d = d + cons.correction(d, eq.problem.constraints.values(s))
-    if cons.active:
-        # the reactions of this position, so that the residual is measured against them
-        lam = lam + cons.multiplier_increment(eq.evaluate(d, lam, s).residual)
-    ev = eq.evaluate(d, lam, s)
+        mass = _masses(eq, eq.evaluate(d, lam, s), scale, initial_mass, timings, stats)
+    d, lam, ev = _at_rest(eq, cons, d, lam, s, mass)
     v = np.zeros_like(d)
     energy_previous = 0.0
     restart_d, restart_lam = d, lam
@@ -227,7 +211,7 @@ def relax_increment(eq: Equilibrium, cons: ConstraintProjection, d, lam, s, tole
             stats["resets"] += 1
             ev = eq.evaluate(d, lam, s)
             if mass_update == "reset":
-                mass = new_masses(ev)
+                mass = _masses(eq, ev, scale, initial_mass, timings, stats)
                 cons.set_masses(mass)
             restart_d, restart_lam = d, lam
             continue
@@ -242,12 +226,57 @@ def relax_increment(eq: Equilibrium, cons: ConstraintProjection, d, lam, s, tole
     energies.append(energy_previous)
     stats["residual_history"] = tuple(residuals)
     stats["energy_history"] = tuple(energies)
-    # the explicit updates and projections (the residuals and tangents are timed by
-    # Equilibrium under "constitutive" and "assembly")
+    _time_relaxation(timings, start, evaluating)
+    return d, lam, ev, mass, stats
+
+
+def _masses(eq: Equilibrium, ev, scale: float, initial_mass, timings: dict, stats: dict):
+    """The lumped masses of the tangent at ``ev`` times ``scale`` (the doublings after
+    unstable motions), never lighter than those of the undeformed (taut) membrane: a slack or
+    wrinkled region that pulls taut again would otherwise outgrow its masses by
+    1/regularization."""
+    t = time.perf_counter()
+    m = scale * np.maximum(lumped_masses(eq.tangent(ev)), initial_mass)
+    timings["assembly"] = timings.get("assembly", 0.0) + time.perf_counter() - t
+    stats["mass_updates"] += 1
+    return m
+
+
+def _at_rest(eq: Equilibrium, cons: ConstraintProjection, d, lam, s, mass):
+    """The start of an increment's motion: the masses set, ``d`` moved onto the constraints
+    at load factor ``s`` (the motion keeps ``G v = 0``) and ``λ`` given the reactions of that
+    position; returns ``(d, λ, evaluation)``."""
+    cons.set_masses(mass)
+    d = d + cons.correction(d, eq.problem.constraints.values(s))
+    if cons.active:
+        # the reactions of this position, so that the residual is measured against them
+        lam = lam + cons.multiplier_increment(eq.evaluate(d, lam, s).residual)
+    return d, lam, eq.evaluate(d, lam, s)
+
+
+def _time_relaxation(timings: dict, start: float, evaluating: float) -> None:
+    """The time of the explicit updates and projections since ``start`` under "relaxation"
+    (the residuals and tangents are timed by Equilibrium under "constitutive" and "assembly",
+    which summed to ``evaluating`` at the start)."""
     evaluating = timings.get("constitutive", 0.0) + timings.get("assembly", 0.0) - evaluating
     timings["relaxation"] = (timings.get("relaxation", 0.0) + time.perf_counter() - start
                              - evaluating)
-    return d, lam, ev, mass, stats
+
+
+def _check_relaxation(problem, tolerance, max_iterations, mass_update) -> None:
+    """Refuse what :func:`relax_steps` cannot do, before any work."""
+    if mass_update not in MASS_UPDATES:
+        raise ConfigError(f"mass_update must be one of {', '.join(MASS_UPDATES)}, got "
+                          f"{mass_update!r}")
+    if not tolerance > 0:
+        raise ConfigError(f"tolerance must be > 0, got {tolerance}")
+    if int(max_iterations) < 1:
+        raise ConfigError(f"max_iterations must be >= 1, got {max_iterations}")
+    if problem.config["boundary"]["method"] == "penalty":
+        raise ConfigError("dynamic relaxation does not take penalty conditions (their "
+                          "stiffness alpha G^T G would make the constrained dofs alpha times "
+                          "heavier and the iterations grow with alpha); use [boundary] method = "
+                          "\"lagrange\", \"weak-lagrange\" or \"nitsche\"")
 
 
 def relax_steps(problem, timings: dict, tolerance: float = 1e-8,
@@ -255,7 +284,7 @@ def relax_steps(problem, timings: dict, tolerance: float = 1e-8,
                 ) -> tuple[RelaxationStep, ...]:
     """Dynamic relaxation with kinetic damping in the configured load steps.
 
-    The drop-in alternative to :func:`tensionfield.solution.newton.solve_steps`: same load factors,
+    The drop-in alternative to :func:`tensionfield.solution.stepping.solve_steps`: same load factors,
     same residual and records, no linear solve of the tangent (only of ``G M⁻¹ Gᵀ``, the
     size of the constraint rows).
 
@@ -295,20 +324,8 @@ def relax_steps(problem, timings: dict, tolerance: float = 1e-8,
         ``steps`` hold the converged ones.
     """
     eps = configured_residual_stiffness(problem)       # recorded with every step
-    if mass_update not in MASS_UPDATES:
-        raise ConfigError(f"mass_update must be one of {', '.join(MASS_UPDATES)}, got "
-                          f"{mass_update!r}")
-    if not tolerance > 0:
-        raise ConfigError(f"tolerance must be > 0, got {tolerance}")
-    if int(max_iterations) < 1:
-        raise ConfigError(f"max_iterations must be >= 1, got {max_iterations}")
-    if problem.config["boundary"]["method"] == "penalty":
-        raise ConfigError("dynamic relaxation does not take penalty conditions (their "
-                          "stiffness alpha G^T G would make the constrained dofs alpha times "
-                          "heavier and the iterations grow with alpha); use [boundary] method = "
-                          "\"lagrange\", \"weak-lagrange\" or \"nitsche\"")
-    solver = problem.config["solver"]
-    factors = solver["load_factors"] or list(np.linspace(0.0, 1.0, solver["steps"] + 1)[1:])
+    _check_relaxation(problem, tolerance, max_iterations, mass_update)
+    factors = problem.settings.load_factors
     eq = Equilibrium(problem, timings)
     cons = ConstraintProjection(eq.G)
     d = np.zeros(eq.n)

@@ -8,7 +8,9 @@ with its relative size, its round-off floor and the total potential (the merit o
 globalisation); :meth:`Equilibrium.direction` solves the Newton system, in the problem's
 dimensionless unknowns (:mod:`tensionfield.solution.scales`), by
 :func:`tensionfield.solution.linear_solvers.factorise` (``[solver] linear_solver``), later
-tangents first by GMRES preconditioned with the last factorisation.
+tangents first by GMRES preconditioned with the last factorisation.  Its tuning values (the
+residual's force scale, the GMRES reuse budget) are the problem's
+:class:`~tensionfield.solution.settings.NewtonSettings`.
 """
 
 from __future__ import annotations
@@ -24,30 +26,8 @@ from ..physics.constitutive import MaterialResponse
 from .linear_solvers import factorise, fill_reducing_ordering
 
 EPS = np.finfo(float).eps
-#: the smallest force scale of the relative residual, as a share of the force magnitude of the
-#: unrelaxed law at the same deformation (binds only where the membrane carries almost nothing)
-UNRELAXED_SHARE = 1e-3
 #: the "state" output's flag of a taut point (taut 0, wrinkled 1, slack 2)
 TAUT_FLAG = 0
-#: relative residual to which a Newton system is solved when GMRES (preconditioned by an earlier
-#: LU) replaces a factorisation: far below any Newton tolerance, so the iterates are those of
-#: the exact method
-LINEAR_TOLERANCE = 1e-10
-
-
-#: the GMRES reuse of an earlier LU gets ``fill / (REUSE_FILL_RATIO n)`` LU solves (4 to 40)
-#: before the tangent is factorised afresh: about half a factorisation's worth, estimated from
-#: the factor's fill per unknown (a factorisation costs ~fill²/n, a solve ~fill) and not timed,
-#: so that a run repeats exactly whatever the machine's load (timed budgets made two runs of one
-#: case in one process go different ways; docs/decisions.md, "Where the solves go; the first
-#: increment does not halve the next; an untimed GMRES reuse budget")
-REUSE_FILL_RATIO = 16.0
-#: a reuse is abandoned after REUSE_ABORT_AFTER inner GMRES iterations (or more) where the last
-#: iteration's rate, kept for the rest of its budget, would end above REUSE_ABORT_MARGIN times
-#: the target: the factorisation is then due anyway, and the reuses that fail had each spent
-#: about a factorisation's worth of LU solves (docs/decisions.md, "Dense LU for small full
-#: systems; GMRES reuses abandoned early")
-REUSE_ABORT_AFTER, REUSE_ABORT_MARGIN = 2, 1e4
 
 
 class _ReuseFails(Exception):
@@ -89,6 +69,7 @@ class Equilibrium:
         self.problem = problem
         self.timings = timings
         cfg = problem.config
+        self.settings = problem.settings
         self.method = cfg["boundary"]["method"]
         self.G = problem.constraints.matrix
         self.abs_G = abs(self.G)
@@ -108,8 +89,9 @@ class Equilibrium:
         self.prepared = None
         #: Levenberg–Marquardt gain θ (the shift is θ r K0, r the relative residual), adapted
         #: by the ratio of actual to predicted energy decrease and carried between increments,
-        #: at most ``[solver] damping`` at an increment's start (:func:`_increment`)
-        self.gain = float(problem.config["solver"]["damping"])
+        #: at most ``[solver] damping`` at an increment's start
+        #: (:func:`tensionfield.solution.newton.iterate`)
+        self.gain = float(self.settings.damping)
         self.factorisations = self.reuses = 0
         self.factor_time = self.solve_time = 0.0
 
@@ -159,45 +141,11 @@ class Equilibrium:
             reaction = reaction + weak
         residual = f_int - f_ext + reaction
         potential, noise = self._potential(d, lam, s, H, response, f_ext, violation)
-        inverted = 0
-        if p.model.kinematics == "finite":
-            # a point may fold over (det F <= 0) only where the model's energy allows it
-            # (ConstitutiveModel.fold_rule): elsewhere the state is inadmissible, and the
-            # energy line search treats it as infinitely high.  By default relaxed points
-            # only: a relaxed membrane contracts across its wrinkles, and a slack zone
-            # crumples, at no cost; a law with a barrier at det F = 0 must not have it jumped
-            # by a discrete step (and St. Venant-Kirchhoff in compression has equilibria past
-            # its limit load)
-            det = (1.0 + H[:, 0, 0]) * (1.0 + H[:, 1, 1]) - H[:, 0, 1] * H[:, 1, 0]
-            bad = (det <= 0.0) & (p.rule.weights > 0.0)
-            rule = p.model.fold_rule
-            state = response.fields.get("state")
-            if rule == "anywhere":
-                bad[:] = False
-            elif rule == "relaxed" and state is not None and bad.any():
-                bad &= np.asarray(state.values) == TAUT_FLAG
-            inverted = int(np.count_nonzero(bad))
-            if inverted:
-                potential = np.inf
-        # the force actually carried: the loads and the reactions (not the unrelaxed force a
-        # wrinkled membrane does not carry, which made the test up to 270x looser than it read)
-        scale = max(np.linalg.norm(f_ext), np.linalg.norm(reaction))
-        reference = response.membrane_force
-        if response.reference_force is not None:
-            # a relaxed (slack) membrane may carry no force at all: the round-off floor is set
-            # by the force the unrelaxed law would carry at the same deformation
-            reference = response.reference_force
-        unrelaxed = p.assembler.internal_force_magnitude(reference)
-        if response.reference_force is not None:
-            # a membrane that carries (next to) nothing, slack all over, has no force scale of
-            # its own: then the residual is measured against UNRELAXED_SHARE of the force the
-            # unrelaxed law would carry (wrinkled membranes carry far more than that share)
-            scale = max(scale, UNRELAXED_SHARE * unrelaxed)
-        floor = _relative(1e3 * EPS * unrelaxed, scale)
+        inverted = self._inverted(H, response)
+        if inverted:
+            potential = np.inf
+        scale, floor = self._force_scale(f_ext, reaction, response)
         if self.method == "penalty":
-            # α Gᵀ(G d - g) carries round-off ~ α·eps relative to the reactions; the violation
-            # is O(1/α) by design and is no convergence criterion
-            floor = max(floor, 100 * EPS * p.config["boundary"]["penalty"])
             rel_c = 0.0
         else:
             # relative to the prescribed values or to the size of the displacements (a clamp
@@ -209,6 +157,54 @@ class Equilibrium:
                           violation if self.method != "penalty" else np.zeros(0),
                           _relative(np.linalg.norm(residual), scale), rel_c, floor,
                           potential, noise, lam, inverted, non_gradient)
+
+    def _inverted(self, H, response) -> int:
+        """Points of positive weight folded over (det F <= 0) where the model's energy does not
+        allow it (finite kinematics; 0 under small)."""
+        p = self.problem
+        if p.model.kinematics != "finite":
+            return 0
+        # a point may fold over (det F <= 0) only where the model's energy allows it
+        # (ConstitutiveModel.fold_rule): elsewhere the state is inadmissible, and the
+        # energy line search treats it as infinitely high.  By default relaxed points
+        # only: a relaxed membrane contracts across its wrinkles, and a slack zone
+        # crumples, at no cost; a law with a barrier at det F = 0 must not have it jumped
+        # by a discrete step (and St. Venant-Kirchhoff in compression has equilibria past
+        # its limit load)
+        det = (1.0 + H[:, 0, 0]) * (1.0 + H[:, 1, 1]) - H[:, 0, 1] * H[:, 1, 0]
+        bad = (det <= 0.0) & (p.rule.weights > 0.0)
+        rule = p.model.fold_rule
+        state = response.fields.get("state")
+        if rule == "anywhere":
+            bad[:] = False
+        elif rule == "relaxed" and state is not None and bad.any():
+            bad &= np.asarray(state.values) == TAUT_FLAG
+        return int(np.count_nonzero(bad))
+
+    def _force_scale(self, f_ext, reaction, response) -> tuple[float, float]:
+        """The force scale of the relative residual and the residual's round-off floor
+        relative to it."""
+        p = self.problem
+        # the force actually carried: the loads and the reactions (not the unrelaxed force a
+        # wrinkled membrane does not carry, which made the test up to 270x looser than it read)
+        scale = max(np.linalg.norm(f_ext), np.linalg.norm(reaction))
+        reference = response.membrane_force
+        if response.reference_force is not None:
+            # a relaxed (slack) membrane may carry no force at all: the round-off floor is set
+            # by the force the unrelaxed law would carry at the same deformation
+            reference = response.reference_force
+        unrelaxed = p.assembler.internal_force_magnitude(reference)
+        if response.reference_force is not None:
+            # a membrane that carries (next to) nothing, slack all over, has no force scale of
+            # its own: then the residual is measured against unrelaxed_share of the force the
+            # unrelaxed law would carry (wrinkled membranes carry far more than that share)
+            scale = max(scale, self.settings.unrelaxed_share * unrelaxed)
+        floor = _relative(1e3 * EPS * unrelaxed, scale)
+        if self.method == "penalty":
+            # α Gᵀ(G d - g) carries round-off ~ α·eps relative to the reactions; the violation
+            # is O(1/α) by design and is no convergence criterion
+            floor = max(floor, 100 * EPS * p.config["boundary"]["penalty"])
+        return scale, floor
 
     def _fitted_multipliers(self, gradient: np.ndarray) -> np.ndarray:
         """``λ = −(G Gᵀ)⁻¹ G ∇Π``, the Gram matrix factorised once."""
@@ -276,8 +272,7 @@ class Equilibrium:
                 if self._order is False:
                     self._order = fill_reducing_ordering(system)
                 start = time.perf_counter()
-                self._lu = factorise(system, p.config["solver"]["linear_solver"],
-                                     order=self._order)
+                self._lu = factorise(system, self.settings.linear_solver, order=self._order)
                 self.factor_time = time.perf_counter() - start
                 self.factorisations += 1
             self._system = system
@@ -328,11 +323,13 @@ class Equilibrium:
 
     def _reuse(self, system, rhs, forcing) -> np.ndarray | None:
         """GMRES on ``system`` preconditioned by the last LU; ``None`` if it did not converge
-        within the LU solves that cost about half a factorisation (:data:`REUSE_FILL_RATIO`),
-        or was abandoned where its rate said it would not (:data:`REUSE_ABORT_AFTER`).
+        within the LU solves that cost about half a factorisation (``reuse_fill_ratio``), or was
+        abandoned where its rate said it would not (``reuse_abort_after``; both
+        :class:`~tensionfield.solution.settings.NewtonSettings`).
         """
+        settings = self.settings
         n = system.shape[0]
-        budget = int(np.clip(self._lu.fill / (REUSE_FILL_RATIO * max(n, 1)), 4, 40))
+        budget = int(np.clip(self._lu.fill / (settings.reuse_fill_ratio * max(n, 1)), 4, 40))
         preconditioner = spla.LinearOperator((n, n), matvec=self._lu.apply, dtype=float)
         target = forcing * np.linalg.norm(rhs)
         residuals = [1.0]
@@ -340,13 +337,13 @@ class Equilibrium:
         def watch(relative):
             # GMRES's (preconditioned) residual relative to the right-hand side's after each
             # inner iteration: where the last iteration's rate, kept for the rest of the
-            # budget, misses the target by REUSE_ABORT_MARGIN, the factorisation is due anyway
+            # budget, misses the target by reuse_abort_margin, the factorisation is due anyway
             rate = relative / residuals[-1] if residuals[-1] > 0.0 else 0.0
             residuals.append(relative)
             k = len(residuals) - 1
-            if k >= REUSE_ABORT_AFTER and not (
-                    rate < 1.0
-                    and relative * rate ** (budget - k) <= REUSE_ABORT_MARGIN * forcing):
+            if k >= settings.reuse_abort_after and not (
+                    rate < 1.0 and relative * rate ** (budget - k)
+                    <= settings.reuse_abort_margin * forcing):
                 raise _ReuseFails
 
         try:

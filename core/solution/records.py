@@ -1,6 +1,6 @@
 """What a solve returns and raises: the records of converged load steps and of the Newton
-solves that made them, shared by Newton (:mod:`.newton`) and dynamic relaxation
-(:mod:`.dynamic_relaxation`)."""
+solves that made them, shared by Newton (:mod:`.stepping`) and dynamic relaxation
+(:mod:`.dynamic_relaxation`), and the log a step keeps while it is being solved."""
 
 from __future__ import annotations
 
@@ -25,6 +25,10 @@ class IncrementFailed(SolverError):
     def __init__(self, message: str, steps: tuple):
         super().__init__(message)
         self.steps = steps
+
+
+#: what a failed solve raises (an increment's attempt, then the step's retry, catch these)
+SOLVE_FAILURES = (ArithmeticError, SolverError)
 
 
 #: the stages of an increment's Newton solves (:class:`Attempt`): from the predicted start,
@@ -150,3 +154,60 @@ def configured_residual_stiffness(problem) -> float:
     if wrinkling["type"] in (None, "none"):
         return 0.0
     return float(wrinkling.get("residual_stiffness") or 0.0)
+
+
+def step_problem(problem, step: StepResult):
+    """The problem ``step`` was solved with: ``problem``, or the variant with the regularised
+    (or the neo-Hookean) wrinkle model where the solver switched to one (the step's residual
+    stiffness and energy say so; :func:`tensionfield.solution.stepping.solve_steps`)."""
+    if problem.regularised_model is None or not step.residual_stiffness:
+        return problem
+    model = problem.regularised_model
+    if step.residual_energy == "neo-hookean" and problem.fold_free_model is not None:
+        model = problem.fold_free_model
+    return attrs.evolve(problem, model=model)
+
+
+@attrs.define(eq=False)
+class StepLog:
+    """A load step while it is being solved: the lists its Newton solves append to, the
+    increments converged so far and the cut-backs; :meth:`result` makes its
+    :class:`StepResult`.  (Mutable: the step loop and the strategies fill it in.)"""
+
+    #: the evaluator's factorisations when the step began
+    factorised: int = 0
+    #: the merit of every iterate, failed attempts included
+    history: list = attrs.Factory(list)
+    #: the relative energy of every correction: one per linear solve
+    energies: list = attrs.Factory(list)
+    #: the step's :class:`Attempt` records (None: not recorded)
+    attempts: list | None = attrs.Factory(list)
+    increments: list = attrs.Factory(list)
+    increment_solves: list = attrs.Factory(list)
+    cutbacks: int = 0
+
+    def add(self, spent) -> None:
+        """The histories, energies and attempts of ``spent`` (a log or a step's record)
+        appended to this log's (solves spent on a path given up count towards this step)."""
+        lists = ((spent.history, spent.energies, spent.attempts) if isinstance(spent, StepLog)
+                 else (spent.residual_history, spent.energy_history, spent.attempts))
+        for into, values in zip((self.history, self.energies, self.attempts), lists):
+            into.extend(values)
+
+    def converged(self, s) -> None:
+        """An increment converged at load factor ``s``: it costs the solves since the last."""
+        self.increments.append(float(s))
+        self.increment_solves.append(len(self.energies) - sum(self.increment_solves))
+
+    def result(self, eq, target, d, lam, ev, residual_stiffness: float, note: str = "",
+               path: str = "") -> StepResult:
+        """The step's record at load factor ``target``, state ``(d, λ)`` evaluated as ``ev``
+        by ``eq`` (its problem's model says which residual energy ``residual_stiffness`` is
+        of)."""
+        return StepResult(float(target), d.reshape(-1, 2).copy(), ev.response,
+                          eq.multipliers(d, lam, target), len(self.energies), self.cutbacks,
+                          tuple(self.history), tuple(self.energies),
+                          eq.factorisations - self.factorised, tuple(self.increments),
+                          float(residual_stiffness), note,
+                          residual_energy_of(eq.problem.model, residual_stiffness),
+                          tuple(self.attempts), tuple(self.increment_solves), path)

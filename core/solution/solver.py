@@ -9,13 +9,15 @@ linear small-strain problem the first iteration is exact and the second only con
 
 from __future__ import annotations
 
+import functools
 import time
+from collections.abc import Callable
 
 import attrs
 import numpy as np
 
 from ..discretisation.approximant import Approximant, ShapeFunctions
-from ..physics.assembly import Assembler
+from ..physics.assembly import Assembler, displacement_gradient
 from ..physics.boundary import (COMPONENT_INDEX, Constraint, ConstraintSystem, affine_displacement,
                                 build_constraint_system, collocation_operator, collocation_points,
                                 free_rigid_body_modes, multiplier_field_operator, rigid_rotation)
@@ -25,9 +27,15 @@ from ..discretisation.nodes import Discretisation
 from ..errors import ConfigError
 from ..discretisation.integration import QuadratureRule
 from ..physics.loads import body_force_vector, point_load_vector, traction_vector
+from .determinacy import Determinacy, determinacy
+from .equilibrium import Equilibrium
 from .linear_solvers import CHOLMOD_MISSING, cholmod_available
+from .newton import iterate as newton_iterate
+from .records import SOLVE_FAILURES, IncrementFailed, StepLog, StepResult
 from .scales import ProblemScales
-from .newton import AUTO_RESIDUAL_STIFFNESS, IncrementFailed, StepResult, solve_steps
+from .settings import NewtonSettings
+from .stepping import solve_steps
+from .strategies import Continuation, Trial, solve_increment, strategies_of
 from ..physics.nitsche import NitscheCondition, NitscheTerms
 from ..plugin_framework.registry import get_registry
 
@@ -50,7 +58,8 @@ class Problem:
     probe_positions: np.ndarray
     timings: dict
     nitsche: NitscheTerms | None = None
-    #: the wrinkle model with AUTO_RESIDUAL_STIFFNESS, for a run the exact energy cannot finish
+    #: the wrinkle model with ``settings.auto_residual_stiffness``, for a run the exact energy
+    #: cannot finish
     #: (``[wrinkling] residual_stiffness`` left out and the model honours it); else None
     regularised_model: ConstitutiveModel | None = None
     #: the same with the neo-Hookean residual energy, for a run the first cannot finish either
@@ -59,6 +68,10 @@ class Problem:
     #: the length and stiffness the solver's unknowns are measured in
     #: (:class:`~tensionfield.solution.scales.ProblemScales`)
     scales: ProblemScales = ProblemScales(1.0, 1.0)
+    #: what the Newton solver reads: the ``[solver]`` keys and its tuning values (a variant
+    #: with other tuning values: ``attrs.evolve(problem, settings=attrs.evolve(...))``)
+    settings: NewtonSettings = attrs.field(default=attrs.Factory(
+        lambda self: NewtonSettings.from_config(self.config["solver"]), takes_self=True))
 
     @property
     def constraint_names(self) -> list[str]:
@@ -98,11 +111,49 @@ class RegularisationEffect:
 
 @attrs.frozen(eq=False)
 class Solution:
+    """A problem and its converged steps, with what the result file reports of them, each
+    computed once when first asked for (the writer, :mod:`tensionfield.output.results`,
+    computes nothing of its own)."""
+
     problem: Problem
     steps: tuple[StepResult, ...]
     timings: dict
     #: where the solver regularised the run: the estimate of what that did to the reactions
     regularisation: RegularisationEffect | None = None
+
+    @functools.cached_property
+    def reactions(self) -> tuple:
+        """Per step, the constraints' reaction forces and moments
+        (:func:`constraint_reactions`)."""
+        return tuple(constraint_reactions(self, step) for step in self.steps)
+
+    @functools.cached_property
+    def strain_energy(self) -> np.ndarray:
+        """Per step, the stored energy ``∫ W(F) dA`` (NaN for a model that offers no energy
+        density)."""
+        return np.array([_strain_energy(self.problem, step) for step in self.steps])
+
+    @functools.cached_property
+    def determinacy(self) -> tuple[Determinacy, ...]:
+        """Per step, the nodes whose displacement its equilibrium does not determine
+        (:func:`tensionfield.solution.determinacy.determinacy`, of the energy the step was
+        solved with)."""
+        return tuple(determinacy(self.problem, step) for step in self.steps)
+
+
+def _strain_energy(problem: Problem, step: StepResult) -> float:
+    """Stored energy ``∫ W(F) dA`` of a step (NaN for a model that offers no energy density)."""
+    rule = problem.rule
+    if step.response.energy is not None:
+        # the density the step converged with (a regularised run's steps were solved with a
+        # model of their own, not the problem's)
+        return float(rule.weights @ step.response.energy)
+    H = displacement_gradient(rule.shape, step.coefficients)
+    try:
+        return float(np.sum(rule.weights * problem.model.energy_density(
+            H, cells=rule.cells, weights=rule.weights)))
+    except NotImplementedError:
+        return float("nan")
 
 
 def _timed(timings: dict, key: str, start: float) -> float:
@@ -196,8 +247,8 @@ def check_linear_solver(config: Config) -> None:
 
 
 def regularised_models(config: Config) -> tuple:
-    """The wrinkle models of ``config`` keeping
-    :data:`~tensionfield.solution.newton.AUTO_RESIDUAL_STIFFNESS` of an elastic energy, when
+    """The wrinkle models of ``config`` keeping ``auto_residual_stiffness``
+    (:class:`~tensionfield.solution.settings.NewtonSettings`) of an elastic energy, when
     ``[wrinkling] residual_stiffness`` is left out and the model relaxes (not ``none``) and
     honours the option: ``(regularised, fold_free)``, the first with the configured
     ``residual_energy`` (by default the taut law), the second with the neo-Hookean one where
@@ -208,10 +259,12 @@ def regularised_models(config: Config) -> tuple:
             or "regularisation" not in config["solver"]["strategies"]:
         return None, None
 
+    eps = NewtonSettings.from_config(config["solver"]).auto_residual_stiffness
+
     def build(energy):
         try:
             return build_constitutive_model(
-                config["material"], {**wrinkling, "residual_stiffness": AUTO_RESIDUAL_STIFFNESS,
+                config["material"], {**wrinkling, "residual_stiffness": eps,
                                      "residual_energy": energy},
                 config["analysis"]["kinematics"], config["solver"]["regularization"])
         except ConfigError:
@@ -223,18 +276,6 @@ def regularised_models(config: Config) -> tuple:
         and config["analysis"]["kinematics"] == "finite" \
         and "regularisation-neo-hookean" in config["solver"]["strategies"] else None
     return regularised, fold_free
-
-
-def step_problem(problem: Problem, step) -> Problem:
-    """The problem ``step`` was solved with: ``problem``, or the variant with the regularised
-    (or the neo-Hookean) wrinkle model where the solver switched to one (the step's residual
-    stiffness and energy say so; :func:`tensionfield.solution.newton.solve_steps`)."""
-    if problem.regularised_model is None or not step.residual_stiffness:
-        return problem
-    model = problem.regularised_model
-    if step.residual_energy == "neo-hookean" and problem.fold_free_model is not None:
-        model = problem.fold_free_model
-    return attrs.evolve(problem, model=model)
 
 
 def build_problem(config: Config) -> Problem:
@@ -317,13 +358,19 @@ def build_problem(config: Config) -> Problem:
                    ProblemScales.of(disc.nodes, rest_tangent))
 
 
-def solve(problem: Problem, progress=None) -> Solution:
-    """Newton–Raphson in load steps (:mod:`tensionfield.solution.newton`), or dynamic relaxation
-    (:mod:`tensionfield.solution.dynamic_relaxation`) with ``[solver] type = "dynamic-relaxation"``.
+def solve(problem: Problem, progress=None, *, iterate: Callable = newton_iterate) -> Solution:
+    """Newton–Raphson in load steps (:mod:`tensionfield.solution.stepping`), or dynamic
+    relaxation (:mod:`tensionfield.solution.dynamic_relaxation`) with ``[solver] type =
+    "dynamic-relaxation"``.
 
     ``progress(index, n_steps, step)`` is called after each converged load step.  Raises
-    :class:`~tensionfield.solution.newton.IncrementFailed` (a :class:`SolverError`) when an
+    :class:`~tensionfield.solution.records.IncrementFailed` (a :class:`SolverError`) when an
     increment fails after every cut-back; its ``solution`` holds the converged steps.
+
+    ``iterate`` is the Newton iteration of one increment that every strategy runs
+    (:func:`tensionfield.solution.newton.iterate`, whose signature it has): a replacement that
+    wraps it observes each Newton solve, or makes chosen ones fail (the tests of the
+    strategies do), without touching the solver's modules.
     """
     timings = dict(problem.timings)
     solver = problem.config["solver"]
@@ -337,34 +384,29 @@ def solve(problem: Problem, progress=None) -> Solution:
                 for index, step in enumerate(steps):
                     progress(index, len(steps), step)
         else:
-            steps = solve_steps(problem, timings, progress)
+            steps = solve_steps(problem, timings, progress, iterate=iterate)
     except IncrementFailed as exc:
         exc.solution = Solution(problem, exc.steps, timings) if exc.steps else None
         raise
     solution = Solution(problem, steps, timings)
-    return attrs.evolve(solution, regularisation=regularisation_effect(solution))
+    return attrs.evolve(solution, regularisation=regularisation_effect(solution, iterate))
 
 
-#: a regularised answer is checked against the one with this fraction of its residual stiffness
-REGULARISATION_CHECK_RATIO = 0.1
-
-
-def regularisation_effect(solution: Solution) -> RegularisationEffect | None:
+def regularisation_effect(solution: Solution, iterate: Callable = newton_iterate
+                          ) -> RegularisationEffect | None:
     """Where the solver chose a residual stiffness ``ε`` (``[wrinkling] residual_stiffness``
     left out and the exact energy failed), the change of the last step's reactions when ``ε``
-    is divided by ten: Newton (with its continuation) from the regularised answer at the same
-    load factor, with the model of ``ε/10``.  ``ε`` is small, so the answer is about linear in
-    it there, and the change estimates nine tenths of the regularisation's own effect.  None
-    for a run that was not regularised by the solver."""
-    from .equilibrium import Equilibrium
-    from .newton import SOLVE_FAILURES, _solve_increment
-
+    is multiplied by ``regularisation_check_ratio`` (divided by ten): Newton (with its
+    continuation) from the regularised answer at the same load factor, with the model of
+    ``ε/10``.  ``ε`` is small, so the answer is about linear in it there, and the change
+    estimates nine tenths of the regularisation's own effect.  None for a run that was not
+    regularised by the solver."""
     problem, step = solution.problem, solution.steps[-1]
-    config = problem.config
+    config, settings = problem.config, problem.settings
     eps = step.residual_stiffness
     if not eps or config["wrinkling"].get("residual_stiffness") is not None:
         return None
-    smaller = REGULARISATION_CHECK_RATIO * eps
+    smaller = settings.regularisation_check_ratio * eps
     model = build_constitutive_model(
         config["material"], {**config["wrinkling"], "residual_stiffness": smaller,
                              "residual_energy": step.residual_energy or "taut"},
@@ -374,9 +416,11 @@ def regularisation_effect(solution: Solution) -> RegularisationEffect | None:
     d = np.asarray(step.coefficients, dtype=float).ravel()
     lam = (np.zeros(eq.G.shape[0]) if eq.method == "penalty"
            else np.asarray(step.multipliers, dtype=float))
+    trial = Trial(eq, d, lam, step.load_factor, settings, StepLog(attempts=None), iterate,
+                  rescues=frozenset({Continuation.name}))
+    chain = tuple(s for s in strategies_of(settings.strategies) if s.scope == "increment")
     try:
-        d, lam, ev, _ = _solve_increment(eq, d, lam, step.load_factor, config["solver"],
-                                         [], [], rescue=True, fallback=False)
+        d, lam, ev, _ = solve_increment(trial, chain)
     except SOLVE_FAILURES as exc:
         return RegularisationEffect(eps, smaller, None, None, str(exc).split(":", 1)[0])
     checked = attrs.evolve(step, coefficients=d.reshape(-1, 2).copy(), response=ev.response,
