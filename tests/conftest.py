@@ -25,7 +25,7 @@ def check_equilibrium(problem, steps) -> None:
     tolerance = EQUILIBRIUM_TOLERANCE
     boundary = problem.config["boundary"]
     if boundary["method"] == "penalty":
-        # penalty residuals carry round-off ~ α eps (the Newton floor, tensionfield.solution.newton)
+        # penalty residuals carry round-off ~ α eps (the Newton floor, tensionfield.solution.equilibrium)
         tolerance = max(tolerance, 100 * np.finfo(float).eps * boundary["penalty"])
     for step in steps:
         imbalance, scale = equilibrium_balance(solution, step)
@@ -41,13 +41,13 @@ def every_solve_balances(monkeypatch, request):
     regularised behind its back (the solver's default where the exact energy fails, README,
     Solver), unless the test is marked ``regularises``."""
     import tensionfield.solution.solver as solver
-    from tensionfield.solution.newton import configured_residual_stiffness
+    from tensionfield.solution.records import configured_residual_stiffness
 
     original = solver.solve_steps
     allowed = request.node.get_closest_marker("regularises") is not None
 
-    def checked(problem, timings, progress=None):
-        steps = original(problem, timings, progress)
+    def checked(problem, timings, progress=None, **options):
+        steps = original(problem, timings, progress, **options)
         check_equilibrium(problem, steps)
         if not allowed:
             configured = configured_residual_stiffness(problem)

@@ -16,7 +16,7 @@ import scipy.linalg as sla
 from tensionfield.output.results import to_dataset
 from tensionfield.problem.config import load_config
 from tensionfield.solution.determinacy import Determinacy, determinacy
-from tensionfield.solution.newton import Equilibrium
+from tensionfield.solution.equilibrium import Equilibrium
 from tensionfield.solution.solver import Solution, build_problem, solve
 
 from test_robustness_corpus import RUNNER_MODULE
@@ -154,28 +154,27 @@ def test_states_without_a_flat_direction_determine_every_node(top, residual_stif
 
 @pytest.mark.slow
 @pytest.mark.regularises
-def test_a_run_the_solver_regularised_is_judged_by_the_energy_it_was_solved_with(monkeypatch):
+def test_a_run_the_solver_regularised_is_judged_by_the_energy_it_was_solved_with():
     """Corpus problem 12 (pure slack) with MLS at quick spacing, its exact energy made to fail
     (every Newton attempt with ``residual_stiffness = 0`` raises, so the continuation and the
-    fallback fail too): the solver regularises the run (residual_stiffness left out).  Its
-    steps are judged with the regularised tangent, which determines every node; the exact
-    model's tangent at the same state leaves many undetermined (41 of 49 measured)."""
+    fallback fail too; forced through ``solve(..., iterate=...)``): the solver regularises the
+    run (residual_stiffness left out).  Its steps are judged with the regularised tangent,
+    which determines every node; the exact model's tangent at the same state leaves many
+    undetermined (41 of 49 measured)."""
     import attrs
 
-    from tensionfield.solution import newton
+    from tensionfield.solution.newton import iterate
+    from tensionfield.solution.records import IterationsFailed
 
-    original = newton._increment
-
-    def exact_fails(eq, d, lam, s, solver, history, energies):
+    def exact_fails(eq, d, lam, s, settings, history, energies):
         if not eq.problem.model.residual_stiffness:
-            raise newton.IterationsFailed("forced", (d, lam))
-        return original(eq, d, lam, s, solver, history, energies)
+            raise IterationsFailed("forced", (d, lam))
+        return iterate(eq, d, lam, s, settings, history, energies)
 
-    monkeypatch.setattr(newton, "_increment", exact_fails)
     path = next(RUNNER_MODULE.PROBLEMS_DIR.glob("12_*.toml"))
     problem = build_problem(load_config(RUNNER_MODULE.case_config(
         path, "MLS", "slack-extended", True), base_dir=path.parent))
-    step = solve(problem).steps[-1]
+    step = solve(problem, iterate=exact_fails).steps[-1]
     assert step.residual_stiffness > 0.0
     assert determinacy(problem, step).undetermined == 0
     exact = attrs.evolve(problem, regularised_model=None, fold_free_model=None)

@@ -7,6 +7,7 @@ from __future__ import annotations
 import io
 import types
 
+import attrs
 import numpy as np
 import pytest
 
@@ -16,7 +17,9 @@ from tensionfield.output.results import area_ratio, folded_points
 from tensionfield.solution import newton
 from tensionfield.problem.config import STRATEGIES, load_config
 from tensionfield.solution.determinacy import determinacy
-from tensionfield.solution.newton import Equilibrium
+from tensionfield.solution.equilibrium import Equilibrium
+from tensionfield.solution.newton import iterate
+from tensionfield.solution.records import IncrementFailed, IterationsFailed, residual_energy_of
 from tensionfield.solution.solver import build_problem, solve
 from tensionfield_wrinkle_models.relaxed import (SLACK, TAUT, WRINKLED, neo_hookean_energy,
                                                  relaxed_response, smoothed_relaxed)
@@ -28,6 +31,61 @@ Y, NU, D0 = 100.0, 0.3, 1.0
 def without(*names):
     """``[solver] strategies`` with ``names`` dropped (the canonical order kept)."""
     return [name for name in STRATEGIES if name not in names]
+
+
+# Forced Newton failures go through ``solve(..., iterate=...)``: the Newton iteration every
+# strategy runs, wrapped (tensionfield.solution.solver.solve documents it); the corrections of
+# one increment are watched through an evaluator that records what the iteration asks of it.
+
+class Recording(Equilibrium):
+    """An evaluator that records, in order, each correction asked of it (the state it starts
+    from, the correction, and the unshifted tangent) and each evaluation."""
+
+    def __init__(self, problem):
+        super().__init__(problem, {})
+        self.events = []
+
+    def direction(self, ev, damping=0.0, forcing=0.0):
+        delta = super().direction(ev, damping, forcing)
+        self.events.append(("direction", ev, delta, self.hessian, damping))
+        return delta
+
+    def evaluate(self, d, lam, s, fit_multipliers=False):
+        ev = super().evaluate(d, lam, s, fit_multipliers)
+        self.events.append(("evaluate", ev))
+        return ev
+
+    def corrections(self, final):
+        """Each globalised correction taken from a state: ``(state, correction, tangent,
+        trials, state after)``, the trials the evaluations between it and the next correction
+        (with multipliers the first correction from a state off the constraints imposes the
+        prescribed motion, in full: it is left out)."""
+        start = self.events[0][1]
+        imposed = start.relative_violation > self.problem.settings.tolerance
+        out = []
+        for k, event in enumerate(self.events):
+            if event[0] != "direction":
+                continue
+            later = self.events[k + 1:]
+            if later and later[0][0] == "direction":
+                continue                # solved again with a larger shift: not taken
+            trials = [e[1] for e in later[:next((j for j, e in enumerate(later)
+                                                 if e[0] == "direction"), len(later))]]
+            after = next((e[1] for e in later if e[0] == "direction"), final)
+            out.append((event[1], event[2], event[3], trials, after))
+        return out[1:] if imposed else out
+
+
+def one_increment(problem, gain=None):
+    """Newton from rest to the whole load on a recording evaluator (the solve's one increment
+    where it converges at once): the evaluator and the converged evaluation."""
+    eq = Recording(problem)
+    if gain is not None:
+        eq.gain = gain
+    _, _, ev, solves = iterate(eq, np.zeros(eq.n), np.zeros(eq.G.shape[0]), 1.0,
+                               problem.settings, [], [])
+    return eq, ev, solves
+
 
 def random_strains(n=3000, scale=0.01, seed=0):
     rng = np.random.default_rng(seed)
@@ -324,53 +382,56 @@ def test_the_residual_is_the_gradient_of_the_potential(approximant, boundary):
 
 @pytest.mark.parametrize("approximant", [{"type": "fem"}, {"type": "fem", "order": 2}],
                          ids=["P1", "P2"])
-def test_globalisation_decreases_the_energy_monotonically(approximant, monkeypatch):
+def test_globalisation_decreases_the_energy_monotonically(approximant):
     """Every accepted correction after the one that imposes the prescribed motion lowers the
-    total potential (up to its round-off), on a wrinkled sheet solved in one step."""
-    records = []
-    original = newton._line_search
-
-    def recording(eq, d, lam, delta, ev, s, slope, curvature):
-        out = original(eq, d, lam, delta, ev, s, slope, curvature)
-        records.append((ev.potential, out[2].potential, max(ev.energy_noise,
-                                                            out[2].energy_noise), slope))
-        return out
-
-    monkeypatch.setattr(newton, "_line_search", recording)
-    solution = solve(sheet(approximant, spacing=0.1))
+    total potential (up to its round-off), on a wrinkled sheet solved in one step (its one
+    increment, from rest, solved by Newton at once: the solve's own)."""
+    problem = sheet(approximant, spacing=0.1)
+    solution = solve(problem)
     assert solution.steps[-1].load_factor == 1.0
+    assert [a.stage for a in solution.steps[-1].attempts] == ["exact"]
+    eq, final, solves = one_increment(problem)
+    assert solves == solution.steps[-1].iterations
+    records = eq.corrections(final)
     assert len(records) >= 2
-    for before, after, noise, slope in records:
-        assert slope < 0.0                  # each correction is a descent direction
-        assert after <= before + noise
-    assert records[-1][1] < records[0][0]
+    for before, delta, _, trials, after in records:
+        assert float(delta[:eq.n] @ before.residual) < 0.0    # a descent direction
+        assert after.potential <= before.potential + max(before.energy_noise,
+                                                         after.energy_noise)
+    assert records[-1][4].potential < records[0][0].potential
 
 
 @pytest.mark.parametrize("approximant", [{"type": "fem"}, {"type": "fem", "order": 2},
                                          {"type": "mls"}], ids=["P1", "P2", "MLS"])
-def test_the_trust_region_alone_lowers_the_energy_and_finds_the_same_answer(approximant,
-                                                                            monkeypatch):
+def test_the_trust_region_alone_lowers_the_energy_and_finds_the_same_answer(approximant):
     """``globalisation = "trust-region"`` (Nocedal & Wright's Algorithm 4.1, no line search):
     every step it takes lowers the total potential (to its round-off), a refused one leaves the
-    state as it was, and the answer is the line search's where the displacement is determined
-    (the sheared sheet's equilibrium, exact energy)."""
-    records = []
-    original = newton._trust_region_step
-
-    def recording(eq, d, lam, delta, ev, s, slope, curvature):
-        out = original(eq, d, lam, delta, ev, s, slope, curvature)
-        records.append((ev.potential, out[2].potential, max(ev.energy_noise,
-                                                            out[2].energy_noise), out[3],
-                        out[0] is d))
-        return out
-
-    monkeypatch.setattr(newton, "_trust_region_step", recording)
-    trust = solve(sheet(approximant, spacing=0.1, globalisation="trust-region")).steps[-1]
+    state as it was and is refused exactly where the energy ratio is at most
+    ``accept_ratio``, and the answer is the line search's where the displacement is
+    determined (the sheared sheet's equilibrium, exact energy)."""
+    problem = sheet(approximant, spacing=0.1, globalisation="trust-region")
+    trust = solve(problem).steps[-1]
+    assert [a.stage for a in trust.attempts] == ["exact"]
+    eq, final, _ = one_increment(problem)
+    records = eq.corrections(final)
     assert records
-    for before, after, noise, ratio, refused in records:
-        assert after <= before + noise
-        assert refused == (ratio <= newton.ACCEPT_RATIO)
-    monkeypatch.setattr(newton, "_trust_region_step", original)
+    for before, delta, tangent, trials, after in records:
+        assert after.potential <= before.potential + max(before.energy_noise,
+                                                         after.energy_noise)
+        assert len(trials) == 1                 # one trial point, no line search
+        trial, step = trials[0], delta[:eq.n]
+        slope, curvature = float(step @ before.residual), float(step @ (tangent @ step))
+        if not (np.isfinite(trial.merit) and np.isfinite(trial.potential)):
+            ratio = -np.inf
+        elif not np.isfinite(before.potential):
+            ratio = 1.0                         # from an inadmissible state: any decrease
+        else:
+            ratio = newton._energy_ratio(newton._merit_change(before, trial, step),
+                                         -(slope + 0.5 * curvature),
+                                         max(before.energy_noise, trial.energy_noise))
+        refused = after is before
+        assert refused == (ratio <= problem.settings.accept_ratio)
+        assert refused or after is trial
     problem = sheet(approximant, spacing=0.1)
     searched = solve(problem).steps[-1]
     determined = determinacy(problem, searched).determined
@@ -412,38 +473,46 @@ def reaction_and_energy(problem, step):
     return force, eq.evaluate(d, step.multipliers, step.load_factor).potential
 
 
-def strained_failure(d, lam) -> newton.IterationsFailed:
+def strained_failure(d, lam) -> IterationsFailed:
     """A forced Newton failure whose last iterate is strained: its strain sets the first
     smoothing band of the continuation."""
-    return newton.IterationsFailed("forced", (d + 0.01 * np.sin(np.arange(len(d))), lam))
+    return IterationsFailed("forced", (d + 0.01 * np.sin(np.arange(len(d))), lam))
 
 
-def test_continuation_rescues_an_increment_the_exact_energy_fails(monkeypatch):
+def failing(calls: list, fails, record=lambda eq, d, s, settings: None):
+    """A Newton iteration that appends ``record(eq, d, s, settings)`` to ``calls`` and raises
+    ``fails(eq, d, lam, s, calls)`` where it gives a failure, else solves."""
+    def run(eq, d, lam, s, settings, history, energies):
+        calls.append(record(eq, d, s, settings))
+        failure = fails(eq, d, lam, s, calls)
+        if failure is not None:
+            raise failure
+        return iterate(eq, d, lam, s, settings, history, energies)
+
+    return run
+
+
+def first_fails(calls, record, failure=strained_failure):
+    """:func:`failing` whose first call fails (``failure(d, λ)``)."""
+    return failing(calls, lambda eq, d, lam, s, calls: failure(d, lam) if len(calls) == 1
+                   else None, record)
+
+
+def smoothing(eq, d, s, settings):
+    return eq.problem.model.smoothing
+
+
+def test_continuation_rescues_an_increment_the_exact_energy_fails():
     """When the exact energy's iterations fail, the increment is solved through smoothed
     energies and ends exact: the reactions and the potential equal the plain solve's (the
-    displacements of slack points are not unique, the minimum and the forces are)."""
+    displacements of slack points are not unique, the minimum and the forces are).  The
+    continuation is tried at once, before any cut-back, and the fallback is not (the step
+    records no fallback attempt)."""
     problem = sheet({"type": "fem"}, spacing=0.1)
     plain_force, plain_energy = reaction_and_energy(problem, solve(problem).steps[-1])
     calls = []
-    original = newton._increment
-
-    def failing_first(eq, d, lam, s, solver, history, energies):
-        calls.append(eq.problem.model.smoothing)
-        if len(calls) == 1:
-            # a strained last iterate: its strain sets the first smoothing band
-            raise strained_failure(d, lam)
-        return original(eq, d, lam, s, solver, history, energies)
-
-    from tensionfield.solution import dynamic_relaxation
-
-    def no_fallback(*args, **kwargs):
-        raise AssertionError("the fallback ran at an increment's first attempt")
-
-    monkeypatch.setattr(newton, "_increment", failing_first)
-    monkeypatch.setattr(dynamic_relaxation, "relax_increment", no_fallback)
-    # cut-backs allowed: the continuation is tried at once, before any (the fallback is not)
     problem = sheet({"type": "fem"}, spacing=0.1, steps=1, residual_stiffness=0.0)
-    step = solve(problem).steps[-1]
+    step = solve(problem, iterate=first_fails(calls, smoothing)).steps[-1]
     print("smoothing of the successive solves:", calls)
     assert calls[0] == 0.0 and calls[1] > 0.0 and calls[-1] == 0.0
     assert all(a > b for a, b in zip(calls[1:-1], calls[2:-1]))     # bands driven down
@@ -459,54 +528,42 @@ def test_continuation_rescues_an_increment_the_exact_energy_fails(monkeypatch):
     assert abs(energy - plain_energy) <= 1e-10 * abs(plain_energy)
 
 
-def test_looser_intermediate_levels_still_end_at_the_configured_tolerance(monkeypatch):
-    """With ``LEVEL_TOLERANCE`` set, the continuation's levels before the last are solved to
-    it, the last to ``[solver] tolerance``; the answer is the plain solve's all the same."""
+def test_looser_intermediate_levels_still_end_at_the_configured_tolerance():
+    """The continuation's levels before the last are solved to ``level_tolerance`` (1e-4),
+    the last to ``[solver] tolerance``; the answer is the plain solve's all the same."""
     problem = sheet({"type": "fem"}, spacing=0.1)
     plain_force, plain_energy = reaction_and_energy(problem, solve(problem).steps[-1])
     levels = []
-    original = newton._increment
-
-    def failing_first(eq, d, lam, s, solver, history, energies):
-        levels.append((eq.problem.model.smoothing, solver["tolerance"],
-                       solver["energy_tolerance"]))
-        if len(levels) == 1:
-            raise strained_failure(d, lam)
-        return original(eq, d, lam, s, solver, history, energies)
-
-    monkeypatch.setattr(newton, "_increment", failing_first)
-    monkeypatch.setattr(newton, "LEVEL_TOLERANCE", 1e-4)
     problem = sheet({"type": "fem"}, spacing=0.1, steps=1, residual_stiffness=0.0)
+    loose = problem.settings.level_tolerance
+    assert loose == 1e-4
     configured = problem.config["solver"]["tolerance"]
-    step = solve(problem).steps[-1]
+    step = solve(problem, iterate=first_fails(levels, lambda eq, d, s, settings: (
+        eq.problem.model.smoothing, settings.tolerance, settings.energy_tolerance))).steps[-1]
     assert len(levels) >= 3 and levels[0][0] == 0.0 and levels[-1][0] == 0.0
-    assert all(w > 0.0 and tol == 1e-4 and energy == 1e-4 for w, tol, energy in levels[1:-1])
+    assert all(w > 0.0 and tol == loose and energy == loose for w, tol, energy in levels[1:-1])
     assert levels[0][1] == levels[-1][1] == configured
     assert step.residual_history[-1] <= configured
     force, energy = reaction_and_energy(problem, step)
     assert np.abs(force - plain_force).max() <= 1e-8 * np.abs(plain_force).max()
     assert abs(energy - plain_energy) <= 1e-10 * abs(plain_energy)
     # never tighter than configured
-    loose = newton._level_solver({"tolerance": 1e-3, "energy_tolerance": 1e-10})
-    assert loose["tolerance"] == 1e-3 and loose["energy_tolerance"] == 1e-4
+    from tensionfield.solution.strategies import _level_settings
+
+    level = _level_settings(attrs.evolve(problem.settings, tolerance=1e-3,
+                                         energy_tolerance=1e-10))
+    assert level.tolerance == 1e-3 and level.energy_tolerance == 1e-4
 
 
 @pytest.mark.slow
 def test_dynamic_relaxation_fallback_finishes_what_newton_could_not(monkeypatch):
     """Newton's first attempt fails (forced), continuation off, the exact energy insisted on
     (residual_stiffness = 0: no regularisation first): dynamic relaxation relaxes the
-    increment, Newton polishes it, and the reactions and the potential are the plain solve's."""
+    increment, Newton polishes it, and the reactions and the potential are the plain solve's.
+    (The relaxation's time steps are read from the public relax_increment, wrapped.)"""
     problem = sheet({"type": "fem"}, spacing=0.1)
     plain_force, plain_energy = reaction_and_energy(problem, solve(problem).steps[-1])
     calls = []
-    original = newton._increment
-
-    def failing_first(eq, d, lam, s, solver, history, energies):
-        calls.append(float(np.abs(d).max()))
-        if len(calls) == 1:
-            raise newton.IterationsFailed("forced", (d, lam))
-        return original(eq, d, lam, s, solver, history, energies)
-
     relaxed = []
     from tensionfield.solution import dynamic_relaxation
 
@@ -517,12 +574,13 @@ def test_dynamic_relaxation_fallback_finishes_what_newton_could_not(monkeypatch)
         relaxed.append(out[4]["iterations"])
         return out
 
-    monkeypatch.setattr(newton, "_increment", failing_first)
     monkeypatch.setattr(dynamic_relaxation, "relax_increment", recording)
     problem = sheet({"type": "fem"}, spacing=0.1, max_cutbacks=0,
                     strategies=without("continuation"),
                     residual_stiffness=0.0)
-    step = solve(problem).steps[-1]
+    moved = lambda eq, d, s, settings: float(np.abs(d).max())  # noqa: E731
+    step = solve(problem, iterate=first_fails(calls, moved, lambda d, lam: IterationsFailed(
+        "forced", (d, lam)))).steps[-1]
     assert step.residual_stiffness == 0.0 and step.note == ""
     assert len(relaxed) == 1 and relaxed[0] > 10        # the relaxation ran, and moved
     assert len(calls) == 2 and calls[1] > 0.0           # Newton restarted from its state
@@ -535,22 +593,23 @@ def test_dynamic_relaxation_fallback_finishes_what_newton_could_not(monkeypatch)
     assert abs(energy - plain_energy) <= 1e-10 * abs(plain_energy)
 
 
+def residual_stiffness(eq, d, s, settings):
+    return eq.problem.model.residual_stiffness
+
+
+def forced(d, lam):
+    return IterationsFailed("forced", (d, lam))
+
+
 @pytest.mark.regularises
 def test_where_the_exact_energy_fails_the_default_goes_on_regularised_and_says_so(monkeypatch):
     """``residual_stiffness`` left out: an increment the exact energy cannot finish (forced,
-    continuation off, no cut-back) is solved again with eps = AUTO_RESIDUAL_STIFFNESS before
-    the full fallback (a short one is tried); the step records eps and says why, and its
-    answer is the one the config with that eps gives (W = (1 - eps) W_rel + eps W_res: not the
-    exact one)."""
+    continuation off, no cut-back) is solved again with eps = ``auto_residual_stiffness``
+    before the full fallback (a short one, ``exact_fallback_iterations``, is tried); the step
+    records eps and says why, and its answer is the one the config with that eps gives
+    (W = (1 - eps) W_rel + eps W_res: not the exact one).  (The fallback's budget is read
+    from the public relax_increment, replaced by one that fails.)"""
     calls = []
-    original = newton._increment
-
-    def failing_first(eq, d, lam, s, solver, history, energies):
-        calls.append(eq.problem.model.residual_stiffness)
-        if len(calls) == 1:
-            raise newton.IterationsFailed("forced", (d, lam))
-        return original(eq, d, lam, s, solver, history, energies)
-
     from tensionfield.solution import dynamic_relaxation
     from tensionfield.solution.progress import StepProgress
 
@@ -561,15 +620,15 @@ def test_where_the_exact_energy_fails_the_default_goes_on_regularised_and_says_s
         raise ArithmeticError("forced: the relaxation did not converge")
 
     monkeypatch.setattr(dynamic_relaxation, "relax_increment", short_and_failing)
-    monkeypatch.setattr(newton, "_increment", failing_first)
     problem = sheet({"type": "fem"}, spacing=0.1, max_cutbacks=0,
                     strategies=without("continuation"))
     stream = io.StringIO()
     with StepProgress(problem.rule, enabled=True, stream=stream) as progress:
-        step = solve(problem, progress).steps[-1]
-    eps = newton.AUTO_RESIDUAL_STIFFNESS
+        step = solve(problem, progress,
+                     iterate=first_fails(calls, residual_stiffness, forced)).steps[-1]
+    eps = problem.settings.auto_residual_stiffness
     # the exact attempt tried the short fallback only; the regularised run needed none
-    assert budgets == [newton.EXACT_FALLBACK_ITERATIONS]
+    assert budgets == [problem.settings.exact_fallback_iterations]
     # (then the estimate of the regularisation's effect: Newton with eps / 10)
     assert calls == [0.0, eps, 0.1 * eps]
     assert "note: the exact relaxed energy" in stream.getvalue()    # said at once, on the terminal
@@ -587,7 +646,6 @@ def test_where_the_exact_energy_fails_the_default_goes_on_regularised_and_says_s
     assert [meanings[f] for f in ds.residual_energy.values] == ["taut"]
     assert ds.attrs["solver_notes"].startswith("step 1: the exact relaxed energy (with its "
                                                "continuation) did not converge")
-    monkeypatch.setattr(newton, "_increment", original)
     fixed = sheet({"type": "fem"}, spacing=0.1, residual_stiffness=eps)
     exact = sheet({"type": "fem"}, spacing=0.1, residual_stiffness=0.0)
     fixed_step, exact_step = solve(fixed).steps[-1], solve(exact).steps[-1]
@@ -609,7 +667,7 @@ def test_only_a_model_that_honours_it_is_regularised():
     value, and not for a model that refuses the option (its ConfigError means: cannot)."""
     from tensionfield.physics import constitutive
 
-    eps = newton.AUTO_RESIDUAL_STIFFNESS
+    eps = sheet({"type": "fem"}).settings.auto_residual_stiffness
     assert sheet({"type": "fem"}).regularised_model.residual_stiffness == eps
     assert sheet({"type": "fem"}, wrinkling="roddeman").regularised_model is not None
     assert sheet({"type": "fem"}, wrinkling="none").regularised_model is None
@@ -651,31 +709,26 @@ def test_a_neo_hookean_residual_energy_is_refused_where_it_does_not_apply():
 
 
 @pytest.mark.regularises
-def test_where_the_taut_share_fails_too_the_neo_hookean_one_is_tried_and_said(monkeypatch):
+def test_where_the_taut_share_fails_too_the_neo_hookean_one_is_tried_and_said():
     """The exact energy fails, the run regularised with the taut share fails too (both
     forced): the run is solved a third time with the neo-Hookean share, whose answer it
     returns (the config with that share and eps gives the same), and the note says both."""
-    original = newton._increment
     models = []
 
-    def only_neo_hookean(eq, d, lam, s, solver, history, energies):
-        model = eq.problem.model
-        models.append((model.residual_stiffness, model.residual_energy))
-        if model.residual_energy != "neo-hookean":
-            raise newton.IterationsFailed("forced", (d, lam))
-        return original(eq, d, lam, s, solver, history, energies)
+    def unless_neo_hookean(eq, d, lam, s, calls):
+        return None if eq.problem.model.residual_energy == "neo-hookean" else forced(d, lam)
 
-    monkeypatch.setattr(newton, "_increment", only_neo_hookean)
     options = dict(spacing=0.1, max_cutbacks=0,
                    strategies=without("continuation", "dynamic-relaxation"))
-    step = solve(sheet({"type": "fem"}, **options)).steps[-1]
-    eps = newton.AUTO_RESIDUAL_STIFFNESS
+    problem = sheet({"type": "fem"}, **options)
+    step = solve(problem, iterate=failing(models, unless_neo_hookean, lambda eq, d, s, settings: (
+        eq.problem.model.residual_stiffness, eq.problem.model.residual_energy))).steps[-1]
+    eps = problem.settings.auto_residual_stiffness
     assert models[0] == (0.0, "taut") and (eps, "taut") in models
     # the last solve, after the answer, estimates the regularisation's effect with eps / 10
     assert models[-2] == (eps, "neo-hookean") and models[-1] == (0.1 * eps, "neo-hookean")
     assert step.residual_stiffness == eps and step.residual_energy == "neo-hookean"
     assert "neo-Hookean residual energy" in step.note and "failed too" in step.note
-    monkeypatch.setattr(newton, "_increment", original)
     fixed = solve(sheet({"type": "fem"}, residual_stiffness=eps, residual_energy="neo-hookean",
                         **options)).steps[-1]
     assert np.abs(step.coefficients - fixed.coefficients).max() \
@@ -684,8 +737,6 @@ def test_where_the_taut_share_fails_too_the_neo_hookean_one_is_tried_and_said(mo
 
 def test_an_explicit_zero_residual_stiffness_is_never_regularised():
     """``residual_stiffness = 0`` insists on the exact energy: a failure is reported as one."""
-    from tensionfield.solution.newton import IncrementFailed
-
     problem = sheet({"type": "fem"}, spacing=0.1, max_cutbacks=0, strategies=without("continuation",
                     "dynamic-relaxation"), max_iterations=3, residual_stiffness=0.0)
     with pytest.raises(IncrementFailed, match="no convergence within 3 iterations"):
@@ -696,8 +747,6 @@ def test_an_explicit_zero_residual_stiffness_is_never_regularised():
 def test_no_fallback_and_no_continuation_means_the_plain_failure():
     """With both off an increment Newton cannot finish is cut back and reported, and the
     message says what was tried."""
-    from tensionfield.solution.newton import IncrementFailed
-
     problem = sheet({"type": "fem"}, spacing=0.1, max_cutbacks=0, strategies=without("continuation",
                     "dynamic-relaxation"), max_iterations=3, residual_stiffness=0.0)
     with pytest.raises(IncrementFailed, match="no convergence within 3 iterations") as info:
@@ -715,9 +764,11 @@ def test_a_failure_that_looks_like_a_mechanism_says_so():
     far = np.zeros(eq.n)
     far[1::2] = -50.0                  # the whole sheet 50 sizes down: the loads did work
     moved = eq.evaluate(far, lam, 0.0)
-    note = newton._mechanism(eq, far, start.potential + 1.0, moved)
+    settings = problem.settings
+    assert settings.mechanism_span < 50.0
+    note = newton._mechanism(eq, far, start.potential + 1.0, moved, settings)
     assert "no equilibrium, a mechanism" in note and "50 times its size" in note
-    assert newton._mechanism(eq, 0.1 * far / 50.0, start.potential + 1.0, moved) == ""
+    assert newton._mechanism(eq, 0.1 * far / 50.0, start.potential + 1.0, moved, settings) == ""
 
 
 @pytest.mark.parametrize("key", ["residual_stiffness", "smoothing"])
@@ -733,87 +784,74 @@ def test_wrinkle_options_without_a_wrinkle_model_are_refused(key):
 
 
 @pytest.mark.regularises
-def test_an_exact_step_past_its_solve_budget_is_regularised_and_says_so(monkeypatch):
-    """A load step that has spent more than EXACT_STEP_SOLVES linear solves on the exact energy
-    and is not finished is taken to be nearly singular: the run is regularised, and the note
-    names the budget.  (Budget forced to 0; the first increment forced to fail once, so the
-    step is reached in two.)"""
-    original = newton._increment
+def test_an_exact_step_past_its_solve_budget_is_regularised_and_says_so():
+    """A load step that has spent more than ``exact_step_solves`` linear solves on the exact
+    energy and is not finished is taken to be nearly singular: the run is regularised, and
+    the note names the budget.  (Budget set to 0; the first increment forced to fail once,
+    so the step is reached in two.)"""
     failed = []
 
-    def fail_once(eq, d, lam, s, solver, history, energies):
+    def once_exact(eq, d, lam, s, calls):
         if eq.problem.model.residual_stiffness == 0.0 and not failed:
             failed.append(s)
-            raise newton.IterationsFailed("forced", (d, lam))
-        return original(eq, d, lam, s, solver, history, energies)
+            return forced(d, lam)
+        return None
 
-    monkeypatch.setattr(newton, "_increment", fail_once)
-    monkeypatch.setattr(newton, "EXACT_STEP_SOLVES", 0)
-    step = solve(sheet({"type": "fem"}, spacing=0.2, strategies=without("continuation"))).steps[-1]
-    assert step.residual_stiffness == newton.AUTO_RESIDUAL_STIFFNESS
+    problem = sheet({"type": "fem"}, spacing=0.2, strategies=without("continuation"))
+    budget = lambda solves: attrs.evolve(problem, settings=attrs.evolve(  # noqa: E731
+        problem.settings, exact_step_solves=solves))
+    step = solve(budget(0), iterate=failing([], once_exact)).steps[-1]
+    assert step.residual_stiffness == problem.settings.auto_residual_stiffness
     assert "needed more than 0 Newton corrections in step 1" in step.note
     # with the budget as configured the exact energy finishes the same run
-    monkeypatch.setattr(newton, "EXACT_STEP_SOLVES", 10_000)
     failed.clear()
-    assert solve(sheet({"type": "fem"}, spacing=0.2,
-                       strategies=without("continuation"))).steps[-1] \
+    assert solve(budget(10_000), iterate=failing([], once_exact)).steps[-1] \
         .residual_stiffness == 0.0
 
 
-def test_an_attempt_after_a_stalled_one_starts_from_the_configured_gain(monkeypatch):
-    """A failed attempt that stalled with its gain at GAIN_MAX (its steps shrunk to nothing)
-    leaves the next attempt (the continuation's first level) the configured damping, not
-    GAIN_MAX, which it would need 13 good corrections to come down from."""
-    calls, first_gains = [], []
-    original = newton._increment
-    original_shift = newton._shift
-
-    def stalling_first(eq, d, lam, s, solver, history, energies):
-        calls.append(s)
-        if len(calls) == 1:
-            eq.gain = newton.GAIN_MAX
-            raise strained_failure(d, lam)
-        first_gains.append(None)
-        return original(eq, d, lam, s, solver, history, energies)
-
-    def shift(eq, ev, solver, first):
-        if first_gains and first_gains[-1] is None:
-            first_gains[-1] = eq.gain
-        return original_shift(eq, ev, solver, first)
-
-    monkeypatch.setattr(newton, "_increment", stalling_first)
-    monkeypatch.setattr(newton, "_shift", shift)
+def test_an_attempt_after_a_stalled_one_starts_from_the_configured_gain():
+    """A failed attempt that stalled with its gain at ``gain_max`` (its steps shrunk to
+    nothing) leaves the next attempt (the continuation's first level) the configured damping,
+    not ``gain_max``, which it would need 13 good corrections to come down from: in a run, the
+    stalled attempt leaves ``gain_max`` for the continuation, which converges; and an
+    iteration started with ``gain_max`` solves its first correction with a shift of at most
+    ``damping · min(r, 1)``."""
     problem = sheet({"type": "fem"}, spacing=0.1, steps=1, residual_stiffness=0.0)
-    step = solve(problem).steps[-1]
+    settings = problem.settings
+    gains = []
+
+    def stalling_first(eq, d, lam, s, calls):
+        if len(calls) == 1:
+            eq.gain = settings.gain_max
+            return strained_failure(d, lam)
+        return None
+
+    step = solve(problem, iterate=failing(gains, stalling_first,
+                                          lambda eq, d, s, settings: eq.gain)).steps[-1]
     assert step.load_factor == 1.0
     assert [a.stage for a in step.attempts][:2] == ["exact", "continuation"]
-    damping = problem.config["solver"]["damping"]
-    assert first_gains and all(g <= damping for g in first_gains), first_gains
+    assert gains[1] == settings.gain_max            # what the continuation started from
+    eq, _, _ = one_increment(problem, gain=settings.gain_max)
+    _, first, _, _, shift = next(e for e in eq.events if e[0] == "direction")
+    assert shift <= max(settings.damping * min(first.merit, 1.0), settings.shift_floor)
+    assert shift < settings.gain_max * min(first.merit, 1.0)
 
 
-def test_a_continuation_that_fails_further_down_keeps_none_of_its_levels(monkeypatch):
+def test_a_continuation_that_fails_further_down_keeps_none_of_its_levels():
     """The continuation's last level fails (forced): its levels before it are recorded as not
     kept, their solves among the step's failed ones; the cut-back then converges."""
-    original = newton._increment
     at_full = []
 
-    def failing(eq, d, lam, s, solver, history, energies):
+    def at_first_and_second_level(eq, d, lam, s, calls):
         if s == 1.0:
             at_full.append(eq.problem.model.smoothing)
             if len(at_full) in (1, 3):
                 # the exact attempt, then the second level (after the first converged)
-                raise strained_failure(d, lam)
-        return original(eq, d, lam, s, solver, history, energies)
+                return strained_failure(d, lam)
+        return None
 
-    from tensionfield.solution import dynamic_relaxation
-
-    def no_relaxation(*args, **kwargs):
-        raise ArithmeticError("forced: no relaxation")
-
-    monkeypatch.setattr(newton, "_increment", failing)
-    monkeypatch.setattr(dynamic_relaxation, "relax_increment", no_relaxation)
     problem = sheet({"type": "fem"}, spacing=0.2, steps=1, residual_stiffness=0.0)
-    step = solve(problem).steps[-1]
+    step = solve(problem, iterate=failing([], at_first_and_second_level)).steps[-1]
     levels = [a for a in step.attempts if a.stage == "continuation"][:2]
     assert [(a.load_factor, a.converged) for a in levels] == [(1.0, False), (1.0, False)]
     assert levels[0].solves > 0 and levels[0].smoothing == at_full[1] > 0.0
@@ -828,49 +866,41 @@ def test_the_fallback_comes_after_the_first_cut_back_and_at_the_last_attempt(mon
     """An increment nothing solves (forced), the exact energy insisted on: the first attempt
     tries the continuation and is cut back without the fallback, the second (after the first
     cut-back) tries both, the ones between plain Newton only, the last both again; then the
-    failure is reported."""
+    failure is reported.  (The relaxations are read from the public relax_increment,
+    replaced by one that fails.)"""
     from tensionfield.solution import dynamic_relaxation
-    from tensionfield.solution.newton import IncrementFailed
 
     smoothed, relaxed = [], []
 
-    def failing(eq, d, lam, s, solver, history, energies):
+    def always(eq, d, lam, s, calls):
         if eq.problem.model.smoothing > 0.0:
             smoothed.append(s)
         # a strained last iterate: its strain sets the first smoothing band
-        raise strained_failure(d, lam)
+        return strained_failure(d, lam)
 
     def recording(eq, projection, d, lam, s, *args, **kwargs):
         relaxed.append(s)
         raise ArithmeticError("forced: the relaxation did not converge")
 
-    monkeypatch.setattr(newton, "_increment", failing)
     monkeypatch.setattr(dynamic_relaxation, "relax_increment", recording)
     problem = sheet({"type": "fem"}, spacing=0.2, max_cutbacks=3, residual_stiffness=0.0)
     with pytest.raises(IncrementFailed, match="after 3 cut-backs"):
-        solve(problem)
+        solve(problem, iterate=failing([], always))
     assert sorted(set(smoothed), reverse=True) == [1.0, 0.5, 0.125]
     assert relaxed == [0.5, 0.125]
 
 
-def test_a_relaxation_whose_polish_fails_is_recorded_as_not_kept(monkeypatch):
+def test_a_relaxation_whose_polish_fails_is_recorded_as_not_kept():
     """The fallback relaxes the increment (for real), then Newton's polish from there fails
     (forced): the relaxation's attempt and the polish are both recorded as not kept, and the
     step goes on by cutting back (its later increments converge)."""
     calls = []
-    original = newton._increment
-
-    def failing_thrice(eq, d, lam, s, solver, history, energies):
-        calls.append(s)
-        if len(calls) <= 3:
-            raise strained_failure(d, lam)
-        return original(eq, d, lam, s, solver, history, energies)
-
-    monkeypatch.setattr(newton, "_increment", failing_thrice)
     problem = sheet({"type": "fem"}, spacing=0.2, max_cutbacks=2,
                     strategies=without("continuation"),
                     residual_stiffness=0.0)
-    step = solve(problem).steps[-1]
+    step = solve(problem, iterate=failing(
+        calls, lambda eq, d, lam, s, calls: strained_failure(d, lam) if len(calls) <= 3
+        else None, lambda eq, d, s, settings: s)).steps[-1]
     assert step.load_factor == 1.0
     # exact at 1 (no fallback at the first attempt), exact at 1/2, its relaxation and the
     # failed polish, then the increments that converged
@@ -892,12 +922,12 @@ def test_the_residual_energy_recorded_is_the_one_used():
                "residual_energy": "neo-hookean", "smoothing": 0.0}
     small = build_constitutive_model(material, options, "small", 0.0)
     finite = build_constitutive_model(material, options, "finite", 0.0)
-    assert newton.residual_energy_of(small, 1e-3) == "taut"
-    assert newton.residual_energy_of(finite, 1e-3) == "neo-hookean"
-    assert newton.residual_energy_of(finite, 0.0) == ""
+    assert residual_energy_of(small, 1e-3) == "taut"
+    assert residual_energy_of(finite, 1e-3) == "neo-hookean"
+    assert residual_energy_of(finite, 0.0) == ""
 
 
-def test_whole_load_first_reaches_every_load_factor_by_unloading(monkeypatch):
+def test_whole_load_first_reaches_every_load_factor_by_unloading():
     """The whole-load-first strategy: the first increment (1/4 of the load) made to fail from
     the unloaded
     state, a run that will not be solved again (residual_stiffness = 0 configured) solves the
@@ -905,8 +935,8 @@ def test_whole_load_first_reaches_every_load_factor_by_unloading(monkeypatch):
     plain run's (a taut-and-wrinkled shear, unique answers) and says how it was reached."""
     problem = sheet({"type": "fem"}, steps=4, residual_stiffness=0.0)
     plain = solve(problem).steps
-    calls = failing_increments(monkeypatch, fail_at_calls={1})
-    steps = solve(problem).steps
+    calls = []
+    steps = solve(problem, iterate=failing_calls(calls, {1})).steps
     assert calls[0] == 0.25 and calls[1] == 1.0
     assert [s.load_factor for s in steps] == [0.25, 0.5, 0.75, 1.0]
     for mine, theirs in zip(steps, plain):
@@ -917,35 +947,48 @@ def test_whole_load_first_reaches_every_load_factor_by_unloading(monkeypatch):
     assert steps[0].increments == (0.25,) and steps[-1].increments == (1.0,)
 
 
-def test_a_run_reached_through_the_whole_load_keeps_its_note_on_the_first_step(monkeypatch):
+@pytest.mark.regularises
+def test_a_run_reached_through_the_whole_load_keeps_its_note_on_the_first_step():
     """The note a run carries (why it was regularised) stays on its first step's record, as
-    in a run without the rule, ahead of how the step was reached."""
-    problem = sheet({"type": "fem"}, steps=4, residual_stiffness=0.0)
-    failing_increments(monkeypatch, fail_at_calls={1})
-    steps = newton._steps(problem, problem.config["solver"], [0.25, 0.5, 0.75, 1.0],
-                          newton.Equilibrium(problem, {}), False, None, 0.0, "the run's note")
-    assert steps[0].note.startswith("the run's note; reached by unloading")
-    assert all("the run's note" not in s.note for s in steps[1:])
+    in a run without the rule, ahead of how the step was reached: the exact energy fails
+    (forced), and in the regularised run, which may go the whole load first, the first
+    increment fails once."""
+    regularised = []
+
+    def exact_and_first_regularised(eq, d, lam, s, calls):
+        if eq.problem.model.residual_stiffness == 0.0:
+            return forced(d, lam)
+        regularised.append(s)
+        return forced(d, lam) if len(regularised) == 1 else None
+
+    problem = sheet({"type": "fem"}, steps=4,
+                    strategies=without("continuation", "dynamic-relaxation"))
+    steps = solve(problem, iterate=failing([], exact_and_first_regularised)).steps
+    assert regularised[:2] == [0.25, 1.0]
+    assert [s.residual_stiffness for s in steps] == [problem.settings.auto_residual_stiffness] * 4
+    note, _, reached = steps[0].note.partition("; reached by unloading")
+    assert note.startswith("the exact relaxed energy") and reached
+    assert all(note not in s.note and "reached by unloading" in s.note for s in steps[1:])
 
 
-def test_whole_load_first_is_not_tried_where_the_run_may_still_be_regularised(monkeypatch):
+def test_whole_load_first_is_not_tried_where_the_run_may_still_be_regularised():
     """The exact attempt of a run that is regularised on failure (residual_stiffness left out)
     cuts back instead (1/8 of the load after 1/4 failed): there the whole load cost time in
     the corpus and rescued nothing."""
-    calls = failing_increments(monkeypatch, fail_at_calls={1})
-    steps = solve(sheet({"type": "fem"}, steps=4)).steps
+    calls = []
+    steps = solve(sheet({"type": "fem"}, steps=4), iterate=failing_calls(calls, {1})).steps
     assert calls[:2] == [0.25, 0.125]
     assert not any("whole load" in s.note for s in steps)
 
 
-def test_where_the_whole_load_fails_too_the_run_cuts_back_and_counts_every_solve(monkeypatch):
+def test_where_the_whole_load_fails_too_the_run_cuts_back_and_counts_every_solve():
     """The whole load failing as well, the run goes on as without the rule (1/8 of the load
     next) to the plain answer, and the failed whole-load attempt's solves are in the first
     step's count."""
     problem = sheet({"type": "fem"}, steps=4, residual_stiffness=0.0)
     plain = solve(problem).steps
-    calls = failing_increments(monkeypatch, fail_at_calls={1, 2})
-    steps = solve(problem).steps
+    calls = []
+    steps = solve(problem, iterate=failing_calls(calls, {1, 2})).steps
     assert calls[:3] == [0.25, 1.0, 0.125]
     for mine, theirs in zip(steps, plain):
         np.testing.assert_allclose(mine.coefficients, theirs.coefficients, atol=1e-8)
@@ -954,17 +997,9 @@ def test_where_the_whole_load_fails_too_the_run_cuts_back_and_counts_every_solve
     assert sum(s.iterations for s in steps) == sum(a.solves for s in steps for a in s.attempts)
 
 
-def failing_increments(monkeypatch, fail_at_calls):
-    """Make the Newton increments numbered ``fail_at_calls`` (from 1) fail; the load factors
-    tried, in order, are recorded in the list returned."""
-    original = newton._increment
-    calls = []
-
-    def failing(eq, d, lam, s, solver, history, energies):
-        calls.append(round(s, 9))
-        if len(calls) in fail_at_calls:
-            raise newton.IterationsFailed("forced", (d, lam))
-        return original(eq, d, lam, s, solver, history, energies)
-
-    monkeypatch.setattr(newton, "_increment", failing)
-    return calls
+def failing_calls(calls: list, fail_at_calls):
+    """A Newton iteration whose calls numbered ``fail_at_calls`` (from 1) fail; the load
+    factors tried, in order, are recorded in ``calls``."""
+    return failing(calls, lambda eq, d, lam, s, calls: forced(d, lam)
+                   if len(calls) in fail_at_calls else None,
+                   lambda eq, d, s, settings: round(s, 9))

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from tensionfield.problem.config import load_config
-from tensionfield.solution.newton import Equilibrium
+from tensionfield.solution.equilibrium import Equilibrium
 from tensionfield.solution.solver import build_problem
 
 STATES = {"taut": [[1.01, 0.0], [0.0, 1.004]], "wrinkled": [[1.0, 0.05], [0.0, 1.0]],
@@ -167,11 +167,10 @@ def test_ordering_and_factorisation(approximant, spacing, banded):
 
 
 def test_gmres_reuse_solves_the_current_tangent():
-    """A later tangent solved by GMRES on the previous LU meets LINEAR_TOLERANCE on the current
-    matrix, and a tangent too far from the factorised one is factorised afresh."""
-    from tensionfield.solution.newton import LINEAR_TOLERANCE
-
+    """A later tangent solved by GMRES on the previous LU meets ``linear_tolerance`` on the
+    current matrix, and a tangent too far from the factorised one is factorised afresh."""
     problem = small_problem({"type": "erkm", "degree": 2}, "slack-extended", 1e-6)
+    LINEAR_TOLERANCE = problem.settings.linear_tolerance
     eq = Equilibrium(problem, {})
     X = problem.approximant.dof_positions
     lam = np.zeros(problem.constraints.n_rows)
@@ -194,15 +193,15 @@ def test_gmres_reuse_solves_the_current_tangent():
 
 def test_a_reuse_that_will_not_converge_is_abandoned_early():
     """GMRES on a 2-D Laplacian preconditioned by the LU of its diagonal (Jacobi: each iteration
-    gains little) is abandoned after REUSE_ABORT_AFTER iterations, where its rate says it cannot
+    gains little) is abandoned after ``reuse_abort_after`` iterations, where its rate says it cannot
     reach the tolerance in its budget, not after the whole budget; preconditioned by the LU of a
     nearby matrix it converges, to the tolerance on the matrix given."""
     from types import SimpleNamespace
 
     import scipy.sparse as sp
 
-    import tensionfield.solution.equilibrium as newton
     from tensionfield.solution.linear_solvers import factorise
+    from tensionfield.solution.settings import NewtonSettings
 
     n = 20
     T = sp.diags_array([-1.0, 2.0, -1.0], offsets=[-1, 0, 1], shape=(n, n))
@@ -219,14 +218,15 @@ def test_a_reuse_that_will_not_converge_is_abandoned_early():
 
     # the budget as for a factor of 16 entries per row: fill / (16 n) = 20 GMRES iterations
     jacobi = Counted(factorise(sp.csc_array(sp.diags_array(A.diagonal())), "lu"), 320 * n * n)
-    assert newton.Equilibrium._reuse(SimpleNamespace(_lu=jacobi, reuses=0), A, rhs, 1e-10) \
-        is None
+    settings = NewtonSettings.from_config()
+    assert Equilibrium._reuse(SimpleNamespace(_lu=jacobi, reuses=0, settings=settings), A, rhs,
+                              1e-10) is None
     # (two at the start: the preconditioned right-hand side and first residual; without the
     # rule all 20 iterations would run)
-    assert jacobi.calls <= newton.REUSE_ABORT_AFTER + 2
+    assert jacobi.calls <= settings.reuse_abort_after + 2
     nearby = Counted(factorise(sp.csc_array(A * 1.001), "lu"), 320 * n * n)
-    owner = SimpleNamespace(_lu=nearby, reuses=0)
-    delta = newton.Equilibrium._reuse(owner, A, rhs, 1e-10)
+    owner = SimpleNamespace(_lu=nearby, reuses=0, settings=settings)
+    delta = Equilibrium._reuse(owner, A, rhs, 1e-10)
     assert delta is not None and owner.reuses == 1
     assert np.linalg.norm(A @ delta - rhs) <= 1e-10 * np.linalg.norm(rhs)
 

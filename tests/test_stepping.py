@@ -4,20 +4,33 @@ from __future__ import annotations
 
 import io
 
+import attrs
 import numpy as np
 import pytest
 
-import tensionfield.solution.newton as newton
 from tensionfield.errors import ConfigError
 from tensionfield.problem.config import STRATEGIES, load_config
+from tensionfield.solution.equilibrium import Equilibrium
+from tensionfield.solution.newton import iterate
 from tensionfield.solution.progress import StepProgress, step_line
+from tensionfield.solution.records import SOLVER_STAGES, IncrementFailed, IterationsFailed
 from tensionfield.solution.solver import build_problem, constraint_reactions, solve
+
+# The synthetic failures below are forced through ``solve(..., iterate=...)``: the Newton
+# iteration every strategy runs, wrapped (tensionfield.solution.solver.solve documents it).
+# The tuning values a test changes are the problem's settings, varied by attrs.evolve.
 
 
 
 def without(*names):
     """``[solver] strategies`` with ``names`` dropped (the canonical order kept)."""
     return [name for name in STRATEGIES if name not in names]
+
+
+def tuned(problem, **values):
+    """``problem`` with some of its solver's tuning values changed."""
+    return attrs.evolve(problem, settings=attrs.evolve(problem.settings, **values))
+
 
 def plate(steps=1, **solver):
     """A sheared plate; the exact energy insisted on (residual_stiffness = 0): the synthetic
@@ -34,44 +47,45 @@ def plate(steps=1, **solver):
     }
 
 
-def test_increments_shrink_on_failure_and_grow_after_easy_ones(monkeypatch):
+def test_increments_shrink_on_failure_and_grow_after_easy_ones():
     """An increment longer than 0.3 fails (a synthetic hard stretch); the increment size is
-    halved on failure and grows by GROWTH after each easy success, so the step is reached
+    halved on failure and grows by ``growth`` after each easy success, so the step is reached
     with increments that both shrink and grow, none longer than 0.3."""
-    original = newton._increment
     reached = [0.0]
 
-    def hard_beyond(eq, d, lam, s, solver, history, energies):
+    def hard_beyond(eq, d, lam, s, settings, history, energies):
         if s - reached[0] > 0.3 + 1e-12:
             raise ArithmeticError("synthetic: increment too long")
-        out = original(eq, d, lam, s, solver, history, energies)
+        out = iterate(eq, d, lam, s, settings, history, energies)
         reached[0] = s
         return out
 
-    monkeypatch.setattr(newton, "_increment", hard_beyond)
-    monkeypatch.setattr(newton, "EASY_SOLVES", 100)      # every converged increment is easy
-    solution = solve(build_problem(load_config(plate(steps=1))))
+    # every converged increment is easy
+    problem = tuned(build_problem(load_config(plate(steps=1))), easy_solves=100)
+    solution = solve(problem, iterate=hard_beyond)
     step = solution.steps[-1]
     sizes = np.diff([0.0, *step.increments])
     assert step.increments[-1] == 1.0 and step.cutbacks > 0
     assert np.all(sizes <= 0.3 + 1e-12)
-    assert np.any(sizes[1:] > sizes[:-1] * (newton.GROWTH - 1e-9))   # grew after an easy one
+    # grew after an easy one
+    assert np.any(sizes[1:] > sizes[:-1] * (problem.settings.growth - 1e-9))
     assert len(step.increments) >= 4
 
 
 def costing(hard_at, too_long=None):
-    """``_increment`` whose converged solves at the load factors ``hard_at`` cost HARD_SOLVES
-    corrections in all and elsewhere one more than EASY_SOLVES (neither easy nor hard); with
-    ``too_long``, an increment longer than that from the last converged state fails."""
-    original = newton._increment
+    """A Newton iteration whose converged solves at the load factors ``hard_at`` cost
+    ``hard_solves`` corrections in all and elsewhere one more than ``easy_solves`` (neither
+    easy nor hard); with ``too_long``, an increment longer than that from the last converged
+    state fails."""
     reached = [0.0]
 
-    def run(eq, d, lam, s, solver, history, energies):
+    def run(eq, d, lam, s, settings, history, energies):
         if too_long is not None and s - reached[0] > too_long + 1e-12:
-            raise newton.IterationsFailed("synthetic: increment too long", (d, lam))
+            raise IterationsFailed("synthetic: increment too long", (d, lam))
         spent = len(energies)
-        out = original(eq, d, lam, s, solver, history, energies)
-        target = newton.HARD_SOLVES if round(s, 9) in hard_at else newton.EASY_SOLVES + 1
+        out = iterate(eq, d, lam, s, settings, history, energies)
+        target = (settings.hard_solves if round(s, 9) in hard_at
+                  else settings.easy_solves + 1)
         # the step counts corrections by their energies: pad (or cut) them to the cost
         del energies[spent + target:]
         energies.extend([0.0] * (spent + target - len(energies)))
@@ -81,50 +95,45 @@ def costing(hard_at, too_long=None):
     return run
 
 
-def test_a_hard_first_increment_leaves_the_next_a_later_hard_one_shrinks_it(monkeypatch):
-    """The run's first increment (from the stress-free state) costing HARD_SOLVES keeps the
-    next at full size; a later one that hard halves the next (no growth: every other increment
-    neither easy nor hard)."""
-    monkeypatch.setattr(newton, "_increment", costing({0.25, 0.5}))
-    steps = solve(build_problem(load_config(plate(steps=4)))).steps
+def test_a_hard_first_increment_leaves_the_next_a_later_hard_one_shrinks_it():
+    """The run's first increment (from the stress-free state) costing ``hard_solves`` keeps
+    the next at full size; a later one that hard halves the next (no growth: every other
+    increment neither easy nor hard)."""
+    problem = build_problem(load_config(plate(steps=4)))
+    steps = solve(problem, iterate=costing({0.25, 0.5})).steps
+    settings = problem.settings
     assert [s.increments for s in steps] == [(0.25,), (0.5,), (0.625, 0.75), (0.875, 1.0)]
-    assert [s.iterations for s in steps] == [newton.HARD_SOLVES] * 2 + \
-        [2 * (newton.EASY_SOLVES + 1)] * 2
+    assert [s.iterations for s in steps] == [settings.hard_solves] * 2 + \
+        [2 * (settings.easy_solves + 1)] * 2
 
 
-def test_within_the_first_step_only_the_first_increment_is_spared(monkeypatch):
+def test_within_the_first_step_only_the_first_increment_is_spared():
     """One step reached through cut-backs (increments over 0.3 fail until one converges): the
-    first converged increment costing HARD_SOLVES keeps the size, the second halves it."""
-    from tensionfield.solution import dynamic_relaxation
-
-    def no_relaxation(*args, **kwargs):
-        raise ArithmeticError("synthetic: no relaxation")
-
-    monkeypatch.setattr(newton, "_increment", costing({0.25, 0.5}, too_long=0.3))
-    monkeypatch.setattr(dynamic_relaxation, "relax_increment", no_relaxation)
-    step = solve(build_problem(load_config(plate(steps=1, max_cutbacks=4)))).steps[-1]
+    first converged increment costing ``hard_solves`` keeps the size, the second halves it.
+    (No dynamic relaxation: it would be finished by the same failing Newton.)"""
+    config = load_config(plate(steps=1, max_cutbacks=4,
+                               strategies=without("dynamic-relaxation")))
+    step = solve(build_problem(config), iterate=costing({0.25, 0.5}, too_long=0.3)).steps[-1]
     assert step.increments == (0.25, 0.5, 0.625, 0.75, 0.875, 1.0)
     assert step.cutbacks == 2
 
 
-def test_adapted_increment_carries_to_the_next_step(monkeypatch):
+def test_adapted_increment_carries_to_the_next_step():
     """After a step that needed a cut-back, the next starts from the adapted (smaller but
     grown) increment instead of its whole span."""
-    original = newton._increment
     reached = [0.0]
     tried = []
 
-    def hard_first(eq, d, lam, s, solver, history, energies):
+    def hard_first(eq, d, lam, s, settings, history, energies):
         tried.append(s - reached[0])
         if reached[0] == 0.0 and s > 0.3:
             raise ArithmeticError("synthetic: first increment too long")
-        out = original(eq, d, lam, s, solver, history, energies)
+        out = iterate(eq, d, lam, s, settings, history, energies)
         reached[0] = s
         return out
 
-    monkeypatch.setattr(newton, "_increment", hard_first)
-    monkeypatch.setattr(newton, "EASY_SOLVES", 100)
-    solution = solve(build_problem(load_config(plate(steps=2))))
+    problem = tuned(build_problem(load_config(plate(steps=2))), easy_solves=100)
+    solution = solve(problem, iterate=hard_first)
     second = solution.steps[1]
     # the first step: 0.5 fails, 0.25 converges, the size grows to 0.375 and the next try is
     # clipped at the step's end 0.5
@@ -202,7 +211,7 @@ def test_each_step_records_where_its_solves_went():
     for step in solution.steps:
         assert sum(a.solves for a in step.attempts) == step.iterations
         assert sum(step.solves_by_stage().values()) == step.iterations
-        assert {a.stage for a in step.attempts} <= set(newton.SOLVER_STAGES)
+        assert {a.stage for a in step.attempts} <= set(SOLVER_STAGES)
         finished = [a.load_factor for a in step.attempts if a.converged and a.smoothing == 0.0]
         assert tuple(finished) == step.increments
         assert step.failed_solves == sum(a.solves for a in step.attempts if not a.converged)
@@ -211,22 +220,20 @@ def test_each_step_records_where_its_solves_went():
     assert solution.steps[0].attempts[0].stage == "exact"
 
 
-def test_a_predicted_start_newton_cannot_finish_is_dropped_for_the_last_state(monkeypatch):
+def test_a_predicted_start_newton_cannot_finish_is_dropped_for_the_last_state():
     """Where Newton fails from the predicted state, the increment is solved from the last
     converged state instead, without a cut-back."""
-    original = newton._increment
     starts = []
 
-    def fails_when_predicted(eq, d, lam, s, solver, history, energies):
+    def fails_when_predicted(eq, d, lam, s, settings, history, energies):
         predicted = bool(starts) and starts[-1][1] == s    # a second call at the same s
         starts.append((d.copy(), s))
         if len(starts) >= 2 and not predicted and s > 0.2:
             # the first call at a new load factor is the predicted start: fail it
-            raise newton.IterationsFailed("synthetic: predicted start", (d, lam))
-        return original(eq, d, lam, s, solver, history, energies)
+            raise IterationsFailed("synthetic: predicted start", (d, lam))
+        return iterate(eq, d, lam, s, settings, history, energies)
 
-    monkeypatch.setattr(newton, "_increment", fails_when_predicted)
-    solution = solve(build_problem(load_config(hub_sheet())))
+    solution = solve(build_problem(load_config(hub_sheet())), iterate=fails_when_predicted)
     assert [s.cutbacks for s in solution.steps] == [0] * 6
     # every later step called Newton twice at its load factor: predicted, then from the last
     factors = [s for _, s in starts]
@@ -235,7 +242,6 @@ def test_a_predicted_start_newton_cannot_finish_is_dropped_for_the_last_state(mo
     for step in solution.steps[1:]:
         stages = [(a.stage, a.converged) for a in step.attempts]
         assert stages[:2] == [("predicted", False), ("exact", True)], stages
-    monkeypatch.setattr(newton, "_increment", original)
     reference = solve(build_problem(load_config(hub_sheet(predictor=False)))).steps[-1]
     scale = np.abs(reference.coefficients).max()
     assert np.abs(solution.steps[-1].coefficients - reference.coefficients).max() <= 1e-8 * scale
@@ -252,24 +258,27 @@ def pulled_plate(**solver):
 
 
 @pytest.mark.slow
-def test_under_loads_the_predictor_is_used_where_it_lowers_the_potential(monkeypatch):
+def test_under_loads_the_predictor_is_used_where_it_lowers_the_potential():
     """Under loads the predicted start is taken only where its potential is below the last
     state's at the new load factor, and the answer is the one without it.  (Whether it saves
     solves depends on the path: on this plate 85 against 95 in steps 2-6 while a hard
     increment halved the next, 66 against 64 since the run's first no longer does; the saving
     is asserted on the hub sheet above.)"""
-    used = []
-    original = newton._predicted
+    used, last = [], [None]
 
-    def recording(eq, before, d, lam, s, s_try):
-        start = original(eq, before, d, lam, s, s_try)
-        if start is not None:
-            last = eq.evaluate(d, lam, s_try).potential
-            used.append(eq.evaluate(*start, s_try).potential < last)
-        return start
+    def recording(eq, d, lam, s, settings, history, energies):
+        prepared = eq.prepared
+        if prepared is not None and prepared[0] is d:
+            # a predicted start (the predictor evaluated it ahead): against the last state,
+            # the evaluation put back for the increment to start on
+            used.append(prepared[3].potential < eq.evaluate(*last[0], s).potential)
+            eq.prepared = prepared
+        out = iterate(eq, d, lam, s, settings, history, energies)
+        if not getattr(eq.problem.model, "smoothing", 0.0):
+            last[0] = out[:2]                 # a converged increment (no continuation level)
+        return out
 
-    monkeypatch.setattr(newton, "_predicted", recording)
-    with_it = solve(build_problem(load_config(pulled_plate())))
+    with_it = solve(build_problem(load_config(pulled_plate())), iterate=recording)
     without = solve(build_problem(load_config(pulled_plate(predictor=False))))
     assert used and all(used)
     ours, theirs = with_it.steps[-1], without.steps[-1]
@@ -282,12 +291,12 @@ def test_under_loads_the_predictor_is_used_where_it_lowers_the_potential(monkeyp
     assert np.abs(ours.coefficients - theirs.coefficients).max() <= 1e-6 * scale
 
 
-def test_the_predicted_start_is_evaluated_once(monkeypatch):
+def test_the_predicted_start_is_evaluated_once():
     """The predictor evaluates its state to check it; the increment that starts there takes
     that evaluation instead of computing it again, and only that one: an evaluation of other
     arrays or another load factor drops it and is computed."""
     problem = build_problem(load_config(hub_sheet()))
-    eq = newton.Equilibrium(problem, {})
+    eq = Equilibrium(problem, {})
     d, lam = np.full(eq.n, 1e-3), np.zeros(eq.G.shape[0])
     ev = eq.evaluate(d, lam, 0.5)
     eq.prepared = (d, lam, 0.5, ev)
@@ -300,43 +309,36 @@ def test_the_predicted_start_is_evaluated_once(monkeypatch):
     eq.prepared = (d, lam, 0.5, ev)
     assert eq.evaluate(d, lam, 0.6) is not ev and eq.prepared is None
     # in a run: every increment from a predicted state starts on the prepared evaluation
-    original, predicted = newton._increment, []
+    predicted = []
 
-    def checking(eq, d, lam, s, solver, history, energies):
+    def checking(eq, d, lam, s, settings, history, energies):
         if eq.prepared is not None and eq.prepared[0] is d:
             predicted.append(eq.prepared[2] == s)
-        return original(eq, d, lam, s, solver, history, energies)
+        return iterate(eq, d, lam, s, settings, history, energies)
 
-    monkeypatch.setattr(newton, "_increment", checking)
-    solve(problem)
+    solve(problem, iterate=checking)
     assert predicted and all(predicted)
 
 
-def synthetic_increments(monkeypatch, fails, message, spent=0):
-    """``_increment`` that spends ``spent`` corrections and raises ``IterationsFailed`` where
-    ``fails(s, reached)`` holds (``reached``: the last load factor it converged at), and
-    otherwise solves; no relaxation (it would be polished by the same failing Newton)."""
-    from tensionfield.solution import dynamic_relaxation
-
-    original = newton._increment
+def synthetic_increments(fails, message, spent=0):
+    """A Newton iteration that spends ``spent`` corrections and raises ``IterationsFailed``
+    where ``fails(s, reached)`` holds (``reached``: the last load factor it converged at), and
+    otherwise solves.  (The configs using it leave dynamic relaxation out: it would be
+    finished by the same failing Newton.)"""
     reached = [0.0]
 
-    def run(eq, d, lam, s, solver, history, energies):
+    def run(eq, d, lam, s, settings, history, energies):
         if fails(s, reached[0]):
             energies.extend([1.0] * spent)
-            raise newton.IterationsFailed(f"synthetic: {message}", (d, lam))
-        out = original(eq, d, lam, s, solver, history, energies)
+            raise IterationsFailed(f"synthetic: {message}", (d, lam))
+        out = iterate(eq, d, lam, s, settings, history, energies)
         reached[0] = s
         return out
 
-    def no_relaxation(*args, **kwargs):
-        raise ArithmeticError("synthetic: no relaxation")
-
-    monkeypatch.setattr(newton, "_increment", run)
-    monkeypatch.setattr(dynamic_relaxation, "relax_increment", no_relaxation)
+    return run
 
 
-def limit_point(monkeypatch, step_end_fails=False):
+def limit_point(step_end_fails=False):
     """Every increment ending between 0.3 and 1 fails (and the whole load from the unloaded
     state), however small, as past a limit point the load path cannot follow; ending at 1 from
     above 0 it converges, unless ``step_end_fails``."""
@@ -344,17 +346,21 @@ def limit_point(monkeypatch, step_end_fails=False):
         at_end = abs(s - 1.0) < 1e-12
         return (0.3 < s and not at_end) or (at_end and (reached == 0.0 or step_end_fails))
 
-    synthetic_increments(monkeypatch, fails, "past the limit point")
+    return synthetic_increments(fails, "past the limit point")
 
 
-def test_where_the_cut_backs_are_exhausted_one_increment_to_the_step_end_is_tried(monkeypatch):
+def limit_plate(**solver):
+    """The plate of the limit-point tests: one step, three cut-backs, no relaxation."""
+    return plate(steps=1, max_cutbacks=3, strategies=without("dynamic-relaxation"), **solver)
+
+
+def test_where_the_cut_backs_are_exhausted_one_increment_to_the_step_end_is_tried():
     """Past 0.25 every increment fails however small, the one to the step's end converges:
     the step is reached by that jump (the jump-to-step-end strategy), its note says so, and the answer is
     the plain run's (the sheared plate has one equilibrium)."""
-    config = load_config(plate(steps=1, max_cutbacks=3))
+    config = load_config(limit_plate())
     plain = solve(build_problem(config)).steps[-1]
-    limit_point(monkeypatch)
-    step = solve(build_problem(config)).steps[-1]
+    step = solve(build_problem(config), iterate=limit_point()).steps[-1]
     assert step.increments == (0.25, 1.0)
     assert step.cutbacks == 4
     assert len(step.increment_solves) == 2 and sum(step.increment_solves) == step.iterations
@@ -362,42 +368,42 @@ def test_where_the_cut_backs_are_exhausted_one_increment_to_the_step_end_is_trie
     np.testing.assert_allclose(step.coefficients, plain.coefficients, atol=1e-8)
 
 
-def test_where_the_jump_fails_too_the_run_fails_and_says_so(monkeypatch):
+def test_where_the_jump_fails_too_the_run_fails_and_says_so():
     """The increment to the step's end failing as well, the run fails with a message saying
     where, that the jump was tried, and what to change."""
-    limit_point(monkeypatch, step_end_fails=True)
-    with pytest.raises(newton.IncrementFailed) as failed:
-        solve(build_problem(load_config(plate(steps=1, max_cutbacks=3))))
+    with pytest.raises(IncrementFailed) as failed:
+        solve(build_problem(load_config(limit_plate())), iterate=limit_point(True))
     message = str(failed.value)
     assert "(from 0.25, after 3 cut-backs)" in message
     assert "one increment to the step's end (1) failed too" in message
     assert "use more load steps" in message
 
 
-def test_only_the_last_resort_run_jumps(monkeypatch):
+def test_only_the_last_resort_run_jumps():
     """The jump is tried only in the run whose failure is the solve's: not in the exact attempt
     of a run that is regularised on failure, nor in its taut-share run, which is followed by the
     neo-Hookean one (whose increments fail alike here, so the solve fails after one jump)."""
-    raw = plate(steps=1, max_cutbacks=3)
+    raw = limit_plate()
     del raw["wrinkling"]["residual_stiffness"]
     problem = build_problem(load_config(raw))
     assert problem.regularised_model is not None and problem.fold_free_model is not None
-    limit_point(monkeypatch, step_end_fails=True)
-    with pytest.raises(newton.IncrementFailed) as failed:
-        solve(problem)
+    with pytest.raises(IncrementFailed) as failed:
+        solve(problem, iterate=limit_point(True))
     message = str(failed.value)
     assert message.startswith("the exact relaxed energy")
     assert message.count("one increment to the step's end (1) failed too") == 1
     assert message.index("one increment to the step") > message.index("with the neo-Hookean")
 
 
-def test_each_increment_counts_its_solves_failed_tries_included(monkeypatch):
+def test_each_increment_counts_its_solves_failed_tries_included():
     """An increment longer than 0.3 spends 3 corrections and fails.  Each converged increment
     counts its own solves and those of every try that failed since the increment before (the
     attempts between, in order); the counts add up to the step's solves."""
-    synthetic_increments(monkeypatch, lambda s, reached: s - reached > 0.3 + 1e-12,
-                         "increment too long", spent=3)
-    solution = solve(build_problem(load_config(plate(steps=2, strategies=without("continuation")))))
+    too_long = synthetic_increments(lambda s, reached: s - reached > 0.3 + 1e-12,
+                                    "increment too long", spent=3)
+    config = load_config(plate(steps=2, strategies=without("continuation",
+                                                           "dynamic-relaxation")))
+    solution = solve(build_problem(config), iterate=too_long)
     failed = 0
     for step in solution.steps:
         groups, spent = [], 0

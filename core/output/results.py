@@ -4,6 +4,10 @@ Variable names are a contract read by studies, sweeps and users' scripts:
 ``reference_position``, ``displacement`` (the approximated field at the nodes, not the nodal
 coefficients), ``point_position``, ``point_weight``, ``stress``, ``strain``, ``reaction``,
 ``reaction_moment``, ``probe_displacement`` and the solver statistics.
+
+The writer computes nothing of the solution's: reactions, strain energy and which
+displacements are determined are the :class:`~tensionfield.solution.solver.Solution`'s
+(computed there once, when first asked for); it only reads the solver's records and names.
 """
 
 from __future__ import annotations
@@ -11,16 +15,17 @@ from __future__ import annotations
 import json
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import xarray as xr
 
 from .. import __version__
-from ..physics.assembly import displacement_gradient
 from ..problem.config import plain_data
-from ..solution.determinacy import determinacy
 from ..solution.records import SOLVER_STAGES, STEP_STRATEGIES
-from ..solution.solver import Solution, constraint_reactions
+
+if TYPE_CHECKING:
+    from ..solution.solver import Solution
 
 TENSOR_COMPONENTS = ["xx", "yy", "xy"]
 #: ``residual_energy`` per step, a CF flag variable (the flag is the index): the energy a
@@ -44,21 +49,6 @@ def variable_units(quantity: str, units: dict) -> str:
             "moment": f"{force} {length}", "stress": f"{force} {length}-2",
             "membrane_force": f"{force} {length}-1", "strain": "1", "dimensionless": "1",
             "angle": "rad", "flag": "1", "energy": f"{force} {length}", "time": "s"}[quantity]
-
-
-def _strain_energy(problem, step) -> float:
-    """Stored energy ``∫ W(F) dA`` of a step (NaN for a model that offers no energy density)."""
-    rule = problem.rule
-    if step.response.energy is not None:
-        # the density the step converged with (a regularised run's steps were solved with a
-        # model of their own, not the problem's)
-        return float(rule.weights @ step.response.energy)
-    H = displacement_gradient(rule.shape, step.coefficients)
-    try:
-        return float(np.sum(rule.weights * problem.model.energy_density(
-            H, cells=rule.cells, weights=rule.weights)))
-    except NotImplementedError:
-        return float("nan")
 
 
 def area_ratio(problem, step) -> np.ndarray:
@@ -97,10 +87,10 @@ def to_dataset(solution: Solution) -> xr.Dataset:
 
     disp = np.stack([problem.node_shape.interpolate(s.coefficients) for s in steps])
     probe = np.stack([problem.probe_shape.interpolate(s.coefficients) for s in steps])
-    reactions = [constraint_reactions(solution, s) for s in steps]
+    reactions = solution.reactions
     force = np.stack([r[0] for r in reactions]).reshape(len(steps), len(names), 2)
     moment = np.stack([r[1] for r in reactions]).reshape(len(steps), len(names))
-    energy = np.array([_strain_energy(problem, s) for s in steps])
+    energy = solution.strain_energy
 
     data = {
         "reference_position": (("node", "component"), disc.nodes,
@@ -221,7 +211,7 @@ def to_dataset(solution: Solution) -> xr.Dataset:
                                         "model's energy allows it: its fold_rule)"})
     if "state" in steps[0].response.fields:
         data.update(_wrinkling_summaries(problem, steps, data))
-        judged = [determinacy(problem, s) for s in steps]
+        judged = solution.determinacy
         data["displacement_determined"] = (
             ("step", "node"),
             np.stack([j.determined.astype(np.int8) if j.known

@@ -284,8 +284,8 @@ def relax_steps(problem, timings: dict, tolerance: float = 1e-8,
                 ) -> tuple[RelaxationStep, ...]:
     """Dynamic relaxation with kinetic damping in the configured load steps.
 
-    The drop-in alternative to :func:`tensionfield.solution.stepping.solve_steps`: same load factors,
-    same residual and records, no linear solve of the tangent (only of ``G M⁻¹ Gᵀ``, the
+    The drop-in alternative to :func:`tensionfield.solution.stepping.solve_steps`: same load
+    factors, same residual and records, no linear solve of the tangent (only of ``G M⁻¹ Gᵀ``, the
     size of the constraint rows).
 
     Parameters
