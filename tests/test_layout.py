@@ -131,3 +131,126 @@ def test_no_builtin_plugin_imports_another():
                           and name.split(".")[0] != own]
     assert len(list(plugins.glob("*/__init__.py"))) >= 6
     assert not found, f"built-in plugins importing another: {found}"
+
+
+# -- the solver's layout shows the algorithm ---------------------------------------------------
+
+import ast  # noqa: E402
+
+SOLUTION = ROOT / "solution"
+#: the rules of core/solution (issue 28): modules a reader takes in whole, functions read at once
+MAX_MODULE_LINES, MAX_FUNCTION_LINES = 500, 80
+
+
+def _solution_modules() -> dict[str, ast.Module]:
+    return {path.stem: ast.parse(path.read_text(), str(path))
+            for path in sorted(SOLUTION.glob("*.py"))}
+
+
+def _function_lengths(tree: ast.Module):
+    """``(name, lines)`` of every function and method: its body, docstring included, from the
+    first line after the signature to the last."""
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            yield node.name, node.end_lineno - node.body[0].lineno + 1
+
+
+def _solution_imports(tree: ast.Module) -> set[str]:
+    """The modules of tensionfield.solution a module imports, anywhere in it (a function's
+    import is a dependency too)."""
+    found = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            if node.level == 1:                 # from .records import ..., from . import x
+                found |= {node.module.split(".")[0]} if node.module else \
+                    {alias.name for alias in node.names}
+            elif node.module and node.module.startswith("tensionfield.solution."):
+                found.add(node.module.split(".")[2])
+        elif isinstance(node, ast.Import):
+            found |= {a.name.split(".")[2] for a in node.names
+                      if a.name.startswith("tensionfield.solution.")}
+    return found
+
+
+def test_the_layout_rules_are_measured():
+    """The measures below see what they claim: a function's lines and a module's imports."""
+    tree = ast.parse('def f(x,\n      y):\n    """Doc."""\n    return x\n\n\n'
+                     'def g():\n    from .records import A\n    from . import strategies\n')
+    assert dict(_function_lengths(tree)) == {"f": 2, "g": 2}
+    assert _solution_imports(tree) == {"records", "strategies"}
+    assert {"newton", "stepping", "strategies", "settings", "solver"} <= set(_solution_modules())
+
+
+@pytest.mark.parametrize("name", sorted(_solution_modules()))
+def test_solution_modules_and_functions_are_short(name):
+    """No module of core/solution over 500 lines, no function over 80 (its body, docstring
+    included): each reads as one piece of the algorithm."""
+    path = SOLUTION / f"{name}.py"
+    lines = len(path.read_text().splitlines())
+    assert lines <= MAX_MODULE_LINES, f"{path.name} has {lines} lines"
+    long = [(f, n) for f, n in _function_lengths(_solution_modules()[name])
+            if n > MAX_FUNCTION_LINES]
+    assert not long, f"functions of {path.name} over {MAX_FUNCTION_LINES} lines: {long}"
+
+
+def test_solution_modules_import_one_another_without_a_cycle():
+    """The modules of core/solution form a directed acyclic graph of imports (settings and
+    records at the bottom, solver at the top), so that each can be read after the ones it
+    uses."""
+    modules = _solution_modules()
+    graph = {name: _solution_imports(tree) & set(modules) - {name}
+             for name, tree in modules.items()}
+    assert graph["solver"] >= {"stepping", "settings"} and "solver" not in graph["stepping"]
+    done, stack = set(), []
+
+    def visit(name):
+        if name in stack:
+            raise AssertionError(f"import cycle: {' -> '.join(stack[stack.index(name):])} "
+                                 f"-> {name}")
+        if name in done:
+            return
+        stack.append(name)
+        for other in sorted(graph[name]):
+            visit(other)
+        stack.pop()
+        done.add(name)
+
+    for name in sorted(graph):
+        visit(name)
+
+
+def test_the_output_layer_computes_nothing_of_the_solution():
+    """core/output imports from the solution only its records (names and flags) at run time:
+    reactions, energy and determinacy are computed by the Solution and handed to the writer
+    (the Solution class itself is imported for type annotations only)."""
+    imported = {}
+    for path in sorted((ROOT / "output").glob("*.py")):
+        tree = ast.parse(path.read_text(), str(path))
+        typing_only = {id(node) for block in ast.walk(tree)
+                       if isinstance(block, ast.If) and getattr(block.test, "id", None)
+                       == "TYPE_CHECKING" for node in ast.walk(block)}
+        for node in ast.walk(tree):
+            if not isinstance(node, ast.ImportFrom) or id(node) in typing_only:
+                continue
+            module = node.module or ""
+            if node.level == 2 and module.startswith("solution") \
+                    or node.level == 0 and module.startswith("tensionfield.solution"):
+                imported.setdefault(path.name, set()).add(module.split(".")[-1])
+    assert imported == {"results.py": {"records"}}, imported
+
+
+def test_one_strategy_class_per_configured_strategy_in_the_canonical_order():
+    """``[solver] strategies`` names exactly the strategy classes, in their order (the config's
+    canonical order and the records' are the same), each declaring a name and a scope and
+    evaluating ``attempt``."""
+    from tensionfield.problem.config import STRATEGIES
+    from tensionfield.solution import strategies
+    from tensionfield.solution.records import STEP_STRATEGIES
+
+    classes = strategies.STRATEGIES
+    assert tuple(c.name for c in classes) == STRATEGIES == STEP_STRATEGIES
+    assert [c.scope for c in classes] == ["increment"] * 3 + ["step"] * 2 + ["run"] * 2
+    assert all(callable(getattr(c, "attempt", None)) for c in classes)
+    chosen = strategies.strategies_of(["newton", "dynamic-relaxation", "regularisation"])
+    assert [type(s) for s in chosen] == [strategies.Newton, strategies.DynamicRelaxation,
+                                         strategies.Regularisation]

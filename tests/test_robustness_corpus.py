@@ -80,8 +80,9 @@ def test_corpus_case_converges_at_the_defaults(prefix, basis, wrinkling, outcome
     """At the defaults, with the recorded outcome: exact, or regularised with one eps in every
     step, the taut residual energy and a note saying why (a solver change that changes an
     outcome changes this list, with the new records)."""
-    from tensionfield.solution.newton import AUTO_RESIDUAL_STIFFNESS
+    from tensionfield.solution.settings import NewtonSettings
 
+    AUTO_RESIDUAL_STIFFNESS = NewtonSettings.from_config().auto_residual_stiffness
     record = RUNNER_MODULE.run_case(problem_path(prefix), basis, wrinkling, quick=True)
     assert record["status"] == "converged", record["message"]
     assert record["load_factor"] == 1.0
@@ -162,21 +163,15 @@ def test_a_run_repeats_exactly_whatever_the_clock(monkeypatch):
         np.testing.assert_array_equal(a.coefficients, b.coefficients)
 
 
-def test_solver_variants_run_side_by_side_and_leave_the_defaults(capsys):
-    """Two variants of one coarse case in one process: a config override (fewer steps) and
-    a Newton constant; the counts differ where the setting matters, and the module's constant
-    is back to its value afterwards."""
-    import tensionfield.physics.assembly as assembly
-    import tensionfield.solution.newton as newton
-
+def test_solver_variants_run_side_by_side(capsys):
+    """Two variants of one coarse case in one process, each config overrides only (fewer
+    steps, a smaller initial Levenberg-Marquardt gain): the counts differ where the setting
+    matters.  (A variant is a config of its own: no module state is set, none restored.)"""
     script = study_script("compare_variants")
-    before = newton.GAIN_DOWN, assembly.SYMMETRY_TOLERANCE
     script.main(["--quick", "--problems", "04", "--bases", "P1", "--wrinkling",
                  "slack-extended", "--variant", "default:",
-                 "--variant", "two:solver.steps=2,newton.GAIN_DOWN=0.5,"
-                              "assembly.SYMMETRY_TOLERANCE=-1"])
+                 "--variant", "two:solver.steps=2,solver.damping=0.05"])
     out = capsys.readouterr().out
-    assert (newton.GAIN_DOWN, assembly.SYMMETRY_TOLERANCE) == before
     line = next(row for row in out.splitlines() if row.startswith("04_"))
     default, two = line.split(" | ")[1:]
     assert default.startswith("default: exact") and two.startswith("two: exact")
@@ -185,16 +180,20 @@ def test_solver_variants_run_side_by_side_and_leave_the_defaults(capsys):
     assert default.split()[2] != two.split()[2]
 
 
-def test_a_variant_that_names_no_constant_is_refused():
+def test_a_variant_that_names_no_config_key_is_refused():
+    """A variant sets config keys only: a module's constant (the earlier way) or a key the
+    config does not have is refused before any case runs, naming the nearest key."""
     script = study_script("compare_variants")
-    with pytest.raises(SystemExit, match="not a numeric constant"):
+    with pytest.raises(SystemExit, match="'newton.GAIN_DOWN' in variant 'bad' is not a config"):
         script.main(["--quick", "--problems", "04", "--bases", "P1", "--wrinkling",
-                     "slack-extended", "--variant", "bad:newton.NO_SUCH=1"])
-    with pytest.raises(SystemExit, match="assembly.NO_SUCH is not a numeric constant"):
-        script.main(["--quick", "--problems", "04", "--bases", "P1", "--wrinkling",
-                     "slack-extended", "--variant", "bad:assembly.NO_SUCH=1"])
+                     "slack-extended", "--variant", "bad:newton.GAIN_DOWN=0.5"])
+    with pytest.raises(SystemExit, match=r"unknown key 'dampng' in \[solver\]; did you mean "
+                                         r"'damping'"):
+        script.parse_variant("bad:solver.dampng=0.5")
     with pytest.raises(SystemExit, match="is not KEY=VALUE"):
         script.parse_variant("bad:solver.steps")
+    assert script.parse_variant("good:solver.steps=2, nodes.spacing=0.1") == \
+        ("good", ["solver.steps=2", "nodes.spacing=0.1"])
 
 
 def test_the_reference_minimiser_finds_the_first_increment_this_solver_finds():

@@ -2,16 +2,14 @@
 
     python studies/robustness/compare_variants.py --quick --problems 01,02 --bases P1,MLS \\
         --variant default: --variant steps10:solver.steps=10 \\
-        --variant slowgain:newton.GAIN_DOWN=0.5
+        --variant lowgain:solver.damping=0.01
 
-Each variant is ``NAME:SETTING=VALUE,...`` (an empty list: the defaults).  A setting is either
-a config key (``solver.steps``, ``solver.damping``, any ``section.key``; the value in TOML
-syntax, as ``run_corpus.py --set``) or a numeric constant of the Newton module
-(``newton.NAME``, e.g. ``GAIN_DOWN``, ``HARD_SOLVES``, ``EXACT_STEP_SOLVES``: the step rule's
-and the globalisation's constants), of the linear solvers (``linear_solvers.NAME``, e.g.
-``linear_solvers.DENSE_MAX_UNKNOWNS=0``: no dense LU) or of the assembly (``assembly.NAME``, e.g.
-``assembly.SYMMETRY_TOLERANCE=-1``: every tangent filled whole), set for that variant's runs
-and restored after.  Values are
+Each variant is ``NAME:SETTING=VALUE,...`` (an empty list: the defaults).  A setting is a
+config key (``solver.steps``, ``solver.damping``, ``solver.strategies``, any ``section.key``;
+the value in TOML syntax, as ``run_corpus.py --set``), checked against the config's sections
+and, for the fixed tables, their keys before any case runs.  The solver's tuning values
+(``tensionfield.solution.settings.NewtonSettings``) are not config keys: a study of one
+derives the problem's settings with ``attrs.evolve`` in a script of its own.  Values are
 parsed, never executed.  Every case is run with each variant in turn, so that a change of
 machine load hits them alike; the runs share the process (and its numba caches), so the wall
 times compare.
@@ -27,7 +25,6 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-import tomllib
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -37,68 +34,67 @@ import run_corpus  # noqa: E402
 
 #: the per-step solve count the robustness issue aims at
 STEP_TARGET = 25
-#: the modules whose numeric constants a variant may set, by the prefix it names them with
-MODULES = {"newton": "tensionfield.solution.newton",
-           "assembly": "tensionfield.physics.assembly",
-           "linear_solvers": "tensionfield.solution.linear_solvers"}
+def _schemas() -> dict:
+    """The config's sections, and the schema of each whose keys are fixed (the component
+    tables' keys depend on their type)."""
+    from tensionfield.problem import config
+
+    fixed = {"solver": config.SOLVER_SCHEMA, "analysis": config.ANALYSIS_SCHEMA,
+             "boundary": config.BOUNDARY_SCHEMA, "load": config.LOAD_SCHEMA,
+             "output": config.OUTPUT_SCHEMA, "units": config.UNITS_SCHEMA,
+             "wrinkling": config.WRINKLING_SCHEMA}
+    return {section: fixed.get(section) for section in config.SECTIONS}
 
 
-def parse_variant(text: str) -> tuple[str, list[str], dict[str, float]]:
-    """``NAME:a.b=1,newton.C=2`` -> (name, config overrides, module constants by
-    ``"module.NAME"``)."""
+def parse_variant(text: str) -> tuple[str, list[str]]:
+    """``NAME:a.b=1,c.d=2`` -> (name, config overrides); a key that is not ``section.key``
+    of the config is refused, naming the nearest."""
+    from tensionfield.problem.schema import unknown_key_message
+
     name, _, settings = text.partition(":")
     if not name:
         raise SystemExit(f"compare_variants: a variant needs a name before ':', got {text!r}")
-    overrides, constants = [], {}
+    schemas = _schemas()
+    overrides = []
     for item in filter(None, (s.strip() for s in settings.split(","))):
-        key, sep, value = item.partition("=")
+        key, sep, _ = item.partition("=")
         if not sep:
             raise SystemExit(f"compare_variants: {item!r} in variant {name!r} is not KEY=VALUE")
-        if key.partition(".")[0] in MODULES:
-            constants[key] = tomllib.loads(f"v = {value}")["v"]
-        else:
-            overrides.append(item)
-    return name, overrides, constants
+        section, _, field = key.strip().partition(".")
+        if section not in schemas or not field:
+            raise SystemExit(f"compare_variants: {key!r} in variant {name!r} is not a config "
+                             f"key: {unknown_key_message(section, list(schemas), '')}")
+        schema = schemas[section]
+        if schema is not None and field.split(".")[0] not in schema.names():
+            raise SystemExit(f"compare_variants: {key!r} in variant {name!r} is not a config "
+                             f"key: {unknown_key_message(field, schema.names(), section)}")
+        overrides.append(item)
+    return name, overrides
 
 
-def run(path: Path, basis: str, wrinkling: str, quick: bool, overrides, constants) -> dict:
-    import importlib
-
+def run(path: Path, basis: str, wrinkling: str, quick: bool, overrides) -> dict:
     import numpy as np
 
     from tensionfield.errors import SolverError, TensionfieldError
     from tensionfield.problem.config import load_config
-    from tensionfield.solution.newton import IncrementFailed
+    from tensionfield.solution.records import IncrementFailed
     from tensionfield.solution.solver import build_problem, solve
 
-    saved = {}
-    for key, value in constants.items():
-        prefix, _, name = key.partition(".")
-        module = importlib.import_module(MODULES[prefix])
-        current = getattr(module, name, None)
-        if not isinstance(current, (int, float)) or isinstance(current, bool):
-            raise SystemExit(f"compare_variants: {key} is not a numeric constant")
-        saved[module, name] = current
-        setattr(module, name, type(current)(value))
     start = time.perf_counter()
     try:
+        problem = build_problem(load_config(
+            run_corpus.case_config(path, basis, wrinkling, quick, overrides=overrides),
+            base_dir=path.parent))
+    except TensionfieldError:
+        # the case cannot be set up (e.g. ERKM's degree on the strip's coarse nodes)
+        steps, status = (), "error"
+    else:
         try:
-            problem = build_problem(load_config(
-                run_corpus.case_config(path, basis, wrinkling, quick, overrides=overrides),
-                base_dir=path.parent))
-        except TensionfieldError:
-            # the case cannot be set up (e.g. ERKM's degree on the strip's coarse nodes)
-            steps, status = (), "error"
-        else:
-            try:
-                steps, status = solve(problem).steps, "converged"
-            except IncrementFailed as exc:
-                steps, status = exc.steps, "failed"
-            except (SolverError, ArithmeticError, np.linalg.LinAlgError):
-                steps, status = (), "failed"
-    finally:
-        for (module, name), value in saved.items():
-            setattr(module, name, value)
+            steps, status = solve(problem).steps, "converged"
+        except IncrementFailed as exc:
+            steps, status = exc.steps, "failed"
+        except (SolverError, ArithmeticError, np.linalg.LinAlgError):
+            steps, status = (), "failed"
     iterations = [int(s.iterations) for s in steps]
     return {"status": status, "wall": time.perf_counter() - start, "iterations": iterations,
             "exact": status == "converged" and all(s.residual_stiffness == 0 for s in steps),
@@ -123,13 +119,13 @@ def main(argv=None) -> None:
     bases = run_corpus.select(list(run_corpus.APPROXIMANTS), args.bases)
     models = run_corpus.select(list(run_corpus.WRINKLING), args.wrinkling)
     totals = {name: {"cases": 0, "converged": 0, "exact": 0, "solves": 0, "over": 0,
-                     "not_kept": 0, "wall": 0.0} for name, _, _ in variants}
+                     "not_kept": 0, "wall": 0.0} for name, _ in variants}
     for stem in chosen:
         for basis in bases:
             for wrinkling in models:
                 cells = []
-                for name, overrides, constants in variants:
-                    r = run(problems[stem], basis, wrinkling, args.quick, overrides, constants)
+                for name, overrides in variants:
+                    r = run(problems[stem], basis, wrinkling, args.quick, overrides)
                     t = totals[name]
                     t["cases"] += 1
                     t["converged"] += r["status"] == "converged"
