@@ -443,7 +443,7 @@ def build_constitutive_model(material: Mapping, wrinkling: Mapping | None = None
                 else MaterialModel(record, kinematics))
     wrinkle = registry.get("wrinkle_model", wrinkle_name)
     if options.get("residual_stiffness", 0.0) is None:
-        # absent: the exact energy (the solver may regularise later, see newton.solve_steps)
+        # absent: the exact energy (the solver may regularise later, see stepping.solve_steps)
         options["residual_stiffness"] = 0.0
     if options.get("residual_energy") == "taut":
         # the default is not passed on: a plugin's factory need not know the option

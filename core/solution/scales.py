@@ -15,7 +15,7 @@ scaling is exact in floating point: a problem restated in other units by a power
 the same iterates to the last bit, and in any other units the same ones to round-off.
 
 Answers must not depend on the size of the load either: the tolerances are relative to the
-force actually carried (:mod:`tensionfield.solution.newton`), and the strain is formed from the
+force actually carried (:mod:`tensionfield.solution.equilibrium`), and the strain is formed from the
 displacement gradient, never from ``F = I + H`` (:func:`~tensionfield.physics.constitutive.
 strain_of_gradient`).
 """

@@ -80,7 +80,7 @@ class RelaxedMembrane(ConstitutiveModel):
                    and kinematics == "finite" and self.pointwise_relaxation)
         self.fold_rule = "nowhere" if barrier or not self.relax else "anywhere"
         #: width (a strain) of the smoothed relaxed energy; 0 is the exact one (the solver's
-        #: continuation lowers it to this configured value, see tensionfield.solution.newton)
+        #: continuation lowers it to this configured value, see tensionfield.solution.strategies)
         self.smoothing = self.configured_smoothing = float(smoothing)
 
     def relaxed(self, H: np.ndarray, regularization: float | None = None):
