@@ -134,6 +134,34 @@ class StepResult:
         return sum(a.solves for a in self.attempts if not a.converged)
 
 
+@attrs.frozen(eq=False)
+class RegularisationEffect:
+    """How much a residual stiffness the solver chose changed the answer, estimated by
+    continuing from the regularised answer to a ten times smaller one (README, Solver;
+    :func:`tensionfield.solution.solver.regularisation_effect`).
+
+    ``reaction_change`` ``(constraints, 2)`` is ``r(ε/10) − r(ε)`` at the last step, and
+    ``relative_change`` its norm over that of ``r(ε)``; both are None where the continuation did
+    not converge (the effect is then unknown, and ``message`` says why)."""
+
+    residual_stiffness: float
+    smaller: float
+    reaction_change: np.ndarray | None
+    relative_change: float | None
+    message: str = ""
+
+    @property
+    def summary(self) -> str:
+        """One line for the CLI and the result's attributes."""
+        if self.relative_change is None:
+            return (f"the effect of residual_stiffness = {self.residual_stiffness:g} on the "
+                    f"reactions is unknown: continuing to {self.smaller:g} did not converge "
+                    f"({self.message})")
+        return (f"the reactions change by {self.relative_change:.3g} of their size when the "
+                f"residual stiffness is divided by ten ({self.residual_stiffness:g} -> "
+                f"{self.smaller:g})")
+
+
 def residual_energy_of(model, residual_stiffness: float) -> str:
     """The residual energy a model with ``residual_stiffness`` keeps, "" where it keeps none:
     "neo-hookean" where the model says so under finite kinematics (under small kinematics the

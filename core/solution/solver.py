@@ -31,7 +31,8 @@ from .determinacy import Determinacy, determinacy
 from .equilibrium import Equilibrium
 from .linear_solvers import CHOLMOD_MISSING, cholmod_available
 from .newton import iterate as newton_iterate
-from .records import SOLVE_FAILURES, IncrementFailed, StepLog, StepResult
+from .records import (SOLVE_FAILURES, IncrementFailed, RegularisationEffect, StepLog,
+                      StepResult)
 from .scales import ProblemScales
 from .settings import NewtonSettings
 from .stepping import solve_steps
@@ -80,33 +81,6 @@ class Problem:
         if self.nitsche is not None:
             names += [c.name for c in self.nitsche.conditions]
         return names
-
-
-@attrs.frozen(eq=False)
-class RegularisationEffect:
-    """How much a residual stiffness the solver chose changed the answer, estimated by
-    continuing from the regularised answer to a ten times smaller one (README, Solver).
-
-    ``reaction_change`` ``(constraints, 2)`` is ``r(ε/10) − r(ε)`` at the last step, and
-    ``relative_change`` its norm over that of ``r(ε)``; both are None where the continuation did
-    not converge (the effect is then unknown, and ``message`` says why)."""
-
-    residual_stiffness: float
-    smaller: float
-    reaction_change: np.ndarray | None
-    relative_change: float | None
-    message: str = ""
-
-    @property
-    def summary(self) -> str:
-        """One line for the CLI and the result's attributes."""
-        if self.relative_change is None:
-            return (f"the effect of residual_stiffness = {self.residual_stiffness:g} on the "
-                    f"reactions is unknown: continuing to {self.smaller:g} did not converge "
-                    f"({self.message})")
-        return (f"the reactions change by {self.relative_change:.3g} of their size when the "
-                f"residual stiffness is divided by ten ({self.residual_stiffness:g} -> "
-                f"{self.smaller:g})")
 
 
 @attrs.frozen(eq=False)
