@@ -170,24 +170,24 @@ def test_gmres_reuse_solves_the_current_tangent():
     """A later tangent solved by GMRES on the previous LU meets ``linear_tolerance`` on the
     current matrix, and a tangent too far from the factorised one is factorised afresh."""
     problem = small_problem({"type": "erkm", "degree": 2}, "slack-extended", 1e-6)
-    LINEAR_TOLERANCE = problem.settings.linear_tolerance
+    tolerance = problem.settings.linear_tolerance
     eq = Equilibrium(problem, {})
     X = problem.approximant.dof_positions
     lam = np.zeros(problem.constraints.n_rows)
     d0 = (0.02 * np.column_stack([X[:, 1], X[:, 0] * X[:, 1]])).ravel()
-    eq.direction(eq.evaluate(d0, lam, 1.0), 0.0, LINEAR_TOLERANCE)
+    eq.direction(eq.evaluate(d0, lam, 1.0), 0.0, tolerance)
     assert (eq.factorisations, eq.reuses) == (1, 0)
     ev = eq.evaluate(d0 * 1.0001, lam, 1.0)                # a nearby state: GMRES on the LU
-    delta = eq.direction(ev, 1e-7, LINEAR_TOLERANCE)
+    delta = eq.direction(ev, 1e-7, tolerance)
     assert (eq.factorisations, eq.reuses) == (1, 1)
     K = eq.tangent(ev) \
         + 1e-7 * eq.initial_tangent()
     G = problem.constraints.matrix
     rhs = -np.concatenate([ev.residual, ev.violation])
     applied = np.concatenate([K @ delta[:eq.n] + G.T @ delta[eq.n:], G @ delta[:eq.n]])
-    assert np.linalg.norm(applied - rhs) <= LINEAR_TOLERANCE * np.linalg.norm(rhs)
+    assert np.linalg.norm(applied - rhs) <= tolerance * np.linalg.norm(rhs)
     far = (0.05 * np.column_stack([-X[:, 0], X[:, 1] ** 2])).ravel()   # compressed: slack
-    eq.direction(eq.evaluate(far, lam, 1.0), 0.0, LINEAR_TOLERANCE)
+    eq.direction(eq.evaluate(far, lam, 1.0), 0.0, tolerance)
     assert eq.factorisations == 2
 
 

@@ -53,7 +53,7 @@ def problem_path(prefix: str) -> Path:
 #: for the solver (docs/decisions.md, "The corpus subset of the tests").  The outcome is the one
 #: recorded for the case at the quick spacing: "exact" (the exact relaxed energy converged) or
 #: "regularised" (the exact energy failed and the solver's default regularisation,
-#: residual_stiffness = AUTO_RESIDUAL_STIFFNESS with the taut residual energy, finished the run).
+#: residual_stiffness = auto_residual_stiffness with the taut residual energy, finished the run).
 #: Recorded in results/quick/ of the grid run of 2026-12-23 on b18573e (history: commit 0418f1c)
 #: and confirmed case by case on 0418f1c (with the records' solve counts).
 SUBSET = [
@@ -82,7 +82,7 @@ def test_corpus_case_converges_at_the_defaults(prefix, basis, wrinkling, outcome
     outcome changes this list, with the new records)."""
     from tensionfield.solution.settings import NewtonSettings
 
-    AUTO_RESIDUAL_STIFFNESS = NewtonSettings.from_config().auto_residual_stiffness
+    chosen = NewtonSettings.from_config().auto_residual_stiffness
     record = RUNNER_MODULE.run_case(problem_path(prefix), basis, wrinkling, quick=True)
     assert record["status"] == "converged", record["message"]
     assert record["load_factor"] == 1.0
@@ -93,7 +93,7 @@ def test_corpus_case_converges_at_the_defaults(prefix, basis, wrinkling, outcome
         assert not record["notes"]
         assert set(record["residual_energy"]) == {""}
     else:
-        assert eps == {AUTO_RESIDUAL_STIFFNESS}
+        assert eps == {chosen}
         assert set(record["residual_energy"]) == {"taut"}
         assert "did not converge" in record["notes"][0]
         # a regularised energy keeps a stiffness everywhere: it determines every node

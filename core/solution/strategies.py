@@ -4,17 +4,13 @@
 Each strategy declares its ``name`` (its ``[solver] strategies`` entry) and its ``scope``
 (what it rescues) and evaluates one method, ``attempt(context)``:
 
-========================  =========  ==========================================================
-strategy                  scope      ``attempt`` of its context
-========================  =========  ==========================================================
-:class:`Newton`           increment  Newton from the predicted start, then from the last state
-:class:`Continuation`     increment  Newton through smoothed energies driven to the exact one
-:class:`DynamicRelaxation` increment kinetic damping from the last state, Newton to finish
-:class:`WholeLoadFirst`   step       the whole load at once, the earlier steps by unloading
-:class:`JumpToStepEnd`    step       one increment past a stall to the step's end
-:class:`Regularisation`   run        the run again with a residual stiffness (taut share)
-:class:`FoldFreeRegularisation` run  the run again with the neo-Hookean residual energy
-========================  =========  ==========================================================
+* :class:`Newton` (increment): Newton from the predicted start, then from the last state;
+* :class:`Continuation` (increment): Newton through smoothed energies driven to the exact one;
+* :class:`DynamicRelaxation` (increment): kinetic damping from the last state, Newton to finish;
+* :class:`WholeLoadFirst` (step): the whole load at once, the earlier steps by unloading;
+* :class:`JumpToStepEnd` (step): one increment past a stall to the step's end;
+* :class:`Regularisation` (run): the run again with a residual stiffness (the taut share);
+* :class:`FoldFreeRegularisation` (run): the run again with the neo-Hookean residual energy.
 
 An increment's strategies (:class:`Trial` context) return the converged ``(d, λ, evaluation,
 solves)`` or raise :class:`~tensionfield.solution.records.IterationsFailed`, the failure the
