@@ -129,6 +129,8 @@ def main(argv=None) -> None:
     parser.add_argument("--problems", help="comma-separated problem names, prefixes or numbers")
     parser.add_argument("--bases", help=f"comma-separated subset of {','.join(APPROXIMANTS)}")
     parser.add_argument("--wrinkling", help=f"comma-separated subset of {','.join(WRINKLING)}")
+    parser.add_argument("--cases", type=Path, help="a file of case names "
+                        "(PROBLEM__BASIS__WRINKLING, one a line): only those of the grid")
     parser.add_argument("--timeout", type=float, default=600.0, help="seconds per case")
     parser.add_argument("--workers", type=int, default=1, help="processes side by side")
     parser.add_argument("--table-only", action="store_true", help="print the tables of the "
@@ -146,6 +148,9 @@ def main(argv=None) -> None:
     bases = args.bases.split(",") if args.bases else list(APPROXIMANTS)
     wrinkling = args.wrinkling.split(",") if args.wrinkling else list(WRINKLING)
     cases = [(p, b, w) for p in problems for b in bases for w in wrinkling]
+    if args.cases:
+        wanted = {line.strip() for line in args.cases.read_text().splitlines() if line.strip()}
+        cases = [c for c in cases if "__".join(c) in wanted]
     out = HERE / "results" / f"side-by-side-{'quick' if args.quick else 'full'}"
     records: dict = {name: {} for name, _, _ in variants}
     jobs = []
