@@ -287,8 +287,7 @@ def test_a_step_whose_energy_soared_is_a_poor_one_however_large_its_round_off():
 def test_a_folded_slack_membrane_is_admissible_only_with_the_exact_energy():
     """u = (−1.5 x, 0) folds the sheet over (F = diag(−0.5, 1), det F = −0.5) and leaves it
     slack everywhere (E11 = −0.375, E22 = 0): the exact relaxed energy is zero there, and the
-    taut share finite, a finite potential; with the neo-Hookean share (the default's last
-    resort) every point is inadmissible and the potential infinite."""
+    taut share finite, a finite potential; with the neo-Hookean share every point is inadmissible and the potential infinite."""
     for eps, energy, admissible in ((0.0, "taut", True), (1e-3, "taut", True),
                                     (1e-3, "neo-hookean", False)):
         problem = sheet({"type": "fem"}, residual_stiffness=eps, residual_energy=energy)
@@ -299,11 +298,13 @@ def test_a_folded_slack_membrane_is_admissible_only_with_the_exact_energy():
         assert np.all(ev.response.fields["state"].values == SLACK)
         assert np.isfinite(ev.potential) == admissible
         assert (ev.inverted == 0) == admissible
+    # the solver's own regularisation keeps the configured residual energy
     problem = sheet({"type": "fem"})
     assert problem.regularised_model.residual_energy == "taut"
     assert problem.regularised_model.fold_rule == "anywhere"
-    assert problem.fold_free_model.residual_energy == "neo-hookean"
-    assert problem.fold_free_model.fold_rule == "nowhere"
+    problem = sheet({"type": "fem"}, residual_energy="neo-hookean")
+    assert problem.regularised_model.residual_energy == "neo-hookean"
+    assert problem.regularised_model.fold_rule == "nowhere"
 
 
 def test_the_residual_energy_derivatives_at_finite_strain():
@@ -709,30 +710,38 @@ def test_a_neo_hookean_residual_energy_is_refused_where_it_does_not_apply():
 
 
 @pytest.mark.regularises
-def test_where_the_taut_share_fails_too_the_neo_hookean_one_is_tried_and_said():
-    """The exact energy fails, the run regularised with the taut share fails too (both
-    forced): the run is solved a third time with the neo-Hookean share, whose answer it
-    returns (the config with that share and eps gives the same), and the note says both."""
+def test_the_solvers_regularisation_keeps_the_configured_residual_energy():
+    """The exact energy fails (forced): the run is solved again with eps of the residual energy
+    the config names (here the neo-Hookean one), whose answer is the config's with that eps;
+    where the regularised run fails too the solve fails, saying so, and no other energy is
+    tried (docs/decisions.md, "The quick grid side by side": the neo-Hookean last resort never
+    produced a step and was dropped)."""
     models = []
 
-    def unless_neo_hookean(eq, d, lam, s, calls):
-        return None if eq.problem.model.residual_energy == "neo-hookean" else forced(d, lam)
+    def exact_fails(eq, d, lam, s, calls):
+        return None if eq.problem.model.residual_stiffness else forced(d, lam)
 
     options = dict(spacing=0.1, max_cutbacks=0,
                    strategies=without("continuation", "dynamic-relaxation"))
-    problem = sheet({"type": "fem"}, **options)
-    step = solve(problem, iterate=failing(models, unless_neo_hookean, lambda eq, d, s, settings: (
+    problem = sheet({"type": "fem"}, residual_energy="neo-hookean", **options)
+    step = solve(problem, iterate=failing(models, exact_fails, lambda eq, d, s, settings: (
         eq.problem.model.residual_stiffness, eq.problem.model.residual_energy))).steps[-1]
     eps = problem.settings.auto_residual_stiffness
-    assert models[0] == (0.0, "taut") and (eps, "taut") in models
+    assert models[0] == (0.0, "neo-hookean")
+    assert set(models[1:-1]) == {(eps, "neo-hookean")}
     # the last solve, after the answer, estimates the regularisation's effect with eps / 10
-    assert models[-2] == (eps, "neo-hookean") and models[-1] == (0.1 * eps, "neo-hookean")
+    assert models[-1] == (0.1 * eps, "neo-hookean")
     assert step.residual_stiffness == eps and step.residual_energy == "neo-hookean"
-    assert "neo-Hookean residual energy" in step.note and "failed too" in step.note
     fixed = solve(sheet({"type": "fem"}, residual_stiffness=eps, residual_energy="neo-hookean",
                         **options)).steps[-1]
     assert np.abs(step.coefficients - fixed.coefficients).max() \
         <= 1e-10 * np.abs(fixed.coefficients).max()
+    tried = []
+    with pytest.raises(IncrementFailed, match="the regularised run failed too") as info:
+        solve(sheet({"type": "fem"}, **options), iterate=failing(
+            tried, lambda eq, d, lam, s, calls: forced(d, lam),
+            lambda eq, d, s, settings: eq.problem.model.residual_energy))
+    assert set(tried) == {"taut"} and "neo-Hookean" not in str(info.value)
 
 
 def test_an_explicit_zero_residual_stiffness_is_never_regularised():

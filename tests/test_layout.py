@@ -56,21 +56,11 @@ PLUGIN_NAMES = (r"\berkm\b", r"\bmls\b", r"\brkpm\b", r"\bfem\b", r"\broddeman\b
                 r"tensionfield_(erkm|mls|rkpm|fem)\b",
                 r"(import|from)\s+tensionfield_(materials|wrinkle_models)\b",
                 r"tensionfield_(materials|wrinkle_models)\.")
-#: paths the test leaves out, each with its reason
-EXCLUDED = {
-    # the Newton solver, rewritten by its own session, which removes its names itself
-    "core/solution": "the solver session",
-}
-#: single lines left out, each with its reason: the residual-energy option "neo-hookean" is a
-#: value of the core's own [wrinkling] residual_energy key, not the material plugin (its
-#: handling by name is the solver rewrite's to remove); the shipped example config selects a
-#: basis, as every config must
+#: paths the test leaves out, each with its reason (none)
+EXCLUDED: dict = {}
+#: single lines left out, each with its reason: the shipped example config selects a basis, as
+#: every config must
 ALLOWED_LINES = (
-    ("core/output/results.py", 'RESIDUAL_ENERGY_MEANINGS = ("none", "taut", "neo-hookean")'),
-    ("core/problem/config.py", '"neo-Hookean energy, which every step records'),
-    ("core/problem/config.py", '"neo-hookean, eps of a neo-Hookean energy with the same'),
-    ("core/problem/config.py", '"neo-hookean where that fails (README, Solver)'),
-    ("core/problem/config.py", 'choices=("taut", "neo-hookean")),'),
     ("core/examples/plate_tension.toml", 'type = "erkm"'),
 )
 
@@ -249,7 +239,7 @@ def test_one_strategy_class_per_configured_strategy_in_the_canonical_order():
 
     classes = strategies.STRATEGIES
     assert tuple(c.name for c in classes) == STRATEGIES == STEP_STRATEGIES
-    assert [c.scope for c in classes] == ["increment"] * 3 + ["step"] * 2 + ["run"] * 2
+    assert [c.scope for c in classes] == ["increment"] * 3 + ["step"] * 2 + ["run"]
     assert all(callable(getattr(c, "attempt", None)) for c in classes)
     chosen = strategies.strategies_of(["newton", "dynamic-relaxation", "regularisation"])
     assert [type(s) for s in chosen] == [strategies.Newton, strategies.DynamicRelaxation,

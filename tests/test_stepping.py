@@ -381,18 +381,18 @@ def test_where_the_jump_fails_too_the_run_fails_and_says_so():
 
 def test_only_the_last_resort_run_jumps():
     """The jump is tried only in the run whose failure is the solve's: not in the exact attempt
-    of a run that is regularised on failure, nor in its taut-share run, which is followed by the
-    neo-Hookean one (whose increments fail alike here, so the solve fails after one jump)."""
+    of a run that is regularised on failure, but in the regularised run (whose increments fail
+    alike here, so the solve fails after one jump)."""
     raw = limit_plate()
     del raw["wrinkling"]["residual_stiffness"]
     problem = build_problem(load_config(raw))
-    assert problem.regularised_model is not None and problem.fold_free_model is not None
+    assert problem.regularised_model is not None
     with pytest.raises(IncrementFailed) as failed:
         solve(problem, iterate=limit_point(True))
     message = str(failed.value)
     assert message.startswith("the exact relaxed energy")
     assert message.count("one increment to the step's end (1) failed too") == 1
-    assert message.index("one increment to the step") > message.index("with the neo-Hookean")
+    assert message.index("one increment to the step") > message.index("the regularised run")
 
 
 def test_each_increment_counts_its_solves_failed_tries_included():

@@ -263,10 +263,11 @@ def test_local_workers_leave_ctrl_c_to_the_client():
     stops the sweep (exit 130, one message: test_interrupted_sweep_resumes_every_case_exactly_once)."""
     from tensionfield.sweeps.runner import dask_client
 
+    before = _sigint_ignored()      # (a shell's background job starts with SIGINT ignored)
     with dask_client(workers=1) as client:
         answers = client.run(_sigint_ignored)
     assert answers and all(answers.values())
-    assert not _sigint_ignored()                  # the client itself still takes Ctrl-C
+    assert _sigint_ignored() == before            # the client's own handling is left alone
 
 
 def test_a_case_over_the_time_limit_is_stopped_and_recorded(tmp_path):

@@ -28,9 +28,10 @@ if TYPE_CHECKING:
     from ..solution.solver import Solution
 
 TENSOR_COMPONENTS = ["xx", "yy", "xy"]
-#: ``residual_energy`` per step, a CF flag variable (the flag is the index): the energy a
-#: residual stiffness kept (``StepResult.residual_energy``; "" for none, the exact energy)
-RESIDUAL_ENERGY_MEANINGS = ("none", "taut", "neo-hookean")
+#: ``residual_energy`` per step, a CF flag variable (the flag is the index into "none" and the
+#: energies the steps kept, as the wrinkle model names them: ``StepResult.residual_energy``,
+#: "" for none, the exact energy)
+NO_RESIDUAL_ENERGY = "none"
 
 
 def variable_units(quantity: str, units: dict) -> str:
@@ -148,13 +149,15 @@ def to_dataset(solution: Solution) -> xr.Dataset:
         ("step",), np.array([s.residual_stiffness for s in steps]),
         {"units": "1", "long_name": "fraction of an elastic energy the wrinkle model kept "
                                     "in every state (0: the exact relaxed energy)"})
+    meanings = (NO_RESIDUAL_ENERGY,
+                *dict.fromkeys(s.residual_energy for s in steps if s.residual_energy))
     data["residual_energy"] = (
-        ("step",), np.array([RESIDUAL_ENERGY_MEANINGS.index(s.residual_energy or "none")
+        ("step",), np.array([meanings.index(s.residual_energy or NO_RESIDUAL_ENERGY)
                              for s in steps], dtype=np.int8),
-        {"units": "1", "long_name": "energy the residual stiffness kept (none: the exact "
-                                    "relaxed energy)",
-         "flag_values": np.arange(len(RESIDUAL_ENERGY_MEANINGS), dtype=np.int8),
-         "flag_meanings": " ".join(RESIDUAL_ENERGY_MEANINGS)})
+        {"units": "1", "long_name": "energy the residual stiffness kept, as the wrinkle model "
+                                    "names it (none: the exact relaxed energy)",
+         "flag_values": np.arange(len(meanings), dtype=np.int8),
+         "flag_meanings": " ".join(meanings)})
     data["solves_by_stage"] = (
         ("step", "solver_stage"),
         np.array([[s.solves_by_stage()[k] for k in SOLVER_STAGES] for s in steps],

@@ -445,14 +445,5 @@ def build_constitutive_model(material: Mapping, wrinkling: Mapping | None = None
     if options.get("residual_stiffness", 0.0) is None:
         # absent: the exact energy (the solver may regularise later, see stepping.solve_steps)
         options["residual_stiffness"] = 0.0
-    if options.get("residual_energy") == "taut":
-        # the default is not passed on: a plugin's factory need not know the option
-        del options["residual_energy"]
-    try:
-        return wrinkle.factory(record, kinematics=kinematics, regularization=regularization,
-                               **options)
-    except TypeError as exc:
-        if "residual_energy" in options and "residual_energy" in str(exc):
-            raise ConfigError(f"[wrinkling] type = {wrinkle_name!r} does not take "
-                              f"residual_energy: remove it") from None
-        raise
+    return wrinkle.factory(record, kinematics=kinematics, regularization=regularization,
+                           **options)

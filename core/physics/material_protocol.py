@@ -114,10 +114,10 @@ class WrinkleModel(Protocol):
         :data:`~tensionfield.physics.constitutive.FOLD_RULES` (``"relaxed"``, ``"anywhere"``,
         ``"nowhere"``; see :attr:`ConstitutiveModel.fold_rule`); the solver treats a fold where
         the rule allows none as inadmissible
-    residual_energy : the energy a ``residual_stiffness`` share keeps, one of the values of the
-        core's ``[wrinkling] residual_energy`` key: ``"taut"`` (a share of the material's own
-        law, the default when absent) or the solver's fold-free alternative, offered only to a
-        model whose factory takes ``residual_energy``
+    residual_energy : the energy a ``residual_stiffness`` share keeps under the model's
+        kinematics, one word as the model names it (results write it as a CF flag meaning):
+        ``"taut"`` (a share of the material's own law, the default when absent); a wrinkle
+        model may offer others through a ``[wrinkling]`` key of its own schema
     """
 
     name: str

@@ -5,6 +5,7 @@ bounds        bounds on every number of a config relative to the problem's scale
 schema        declarative config schemas: one ``Param`` per key, messages that name the key
 geometry      the ``[geometry]`` and ``[nodes]`` tables: the domain, its nodes and background mesh
 domains       plane domains (polygons, rectangles, annuli): point-in-domain tests, distances
+memory        the memory a built problem needs, counted from stencils and integration points
 meshes        triangle meshes read with meshio, with their physical groups
 regions       boundary regions: the nodes and boundary edges an ``on = {...}`` table selects
 

@@ -130,24 +130,16 @@ WRINKLING_SCHEMA = Schema((
           "the plain law"),
     Param("residual_stiffness", (float, type(None)), None, "fraction eps of an elastic energy "
           "kept in every state, W = (1 - eps) W_relaxed + eps W_res, in stress and tangent "
-          "alike (W_res: see residual_energy; other materials than linear-elastic keep their "
-          "own law): with the taut share slack and wrinkled zones then carry eps times the "
-          "unrelaxed stress (compression): the answer changes by about eps times the unrelaxed "
-          "over the carried stress; 0: the exact tension-field energy, always; absent: the "
-          "exact energy, and where an increment fails twice in a load step (both times with "
-          "the continuation, the second at half size and with a short fallback) the run is "
-          "solved again with eps = 1e-3 of the taut law, and where that fails too of the "
-          "neo-Hookean energy, which every step records, the first with a note (README, "
-          "Solver)",
+          "alike (W_res: by default the material's own taut law; a wrinkle model may offer "
+          "others, its own residual_energy key): slack and wrinkled zones then carry eps times "
+          "the unrelaxed stress (compression): the answer changes by about eps times the "
+          "unrelaxed over the carried stress; 0: the exact tension-field energy, always; "
+          "absent: the exact energy, and where an increment fails twice in a load step (both "
+          "times with the continuation, the second at half size and with a short fallback) the "
+          "run is solved again with eps = 1e-3 (the regularisation strategy), which every "
+          "step records, the first with a note, and whose effect on the reactions is "
+          "estimated (README, Solver)",
           minimum=0.0, maximum=0.5),
-    Param("residual_energy", str, "taut", "the energy a residual stiffness keeps: taut, "
-          "eps of the taut law (St. Venant-Kirchhoff; a small change of the answer); "
-          "neo-hookean, eps of a neo-Hookean energy with the same small-strain moduli, infinite "
-          "at det F = 0 (the solver then forbids folds: robust where point loads fold the "
-          "taut share's iterates, but it changes the answer by far more than eps where the exact "
-          "solution crushes a zone); with residual_stiffness left out, taut is tried first and "
-          "neo-hookean where that fails (README, Solver); linear-elastic material only",
-          choices=("taut", "neo-hookean")),
     Param("smoothing", float, 0.0, "width (a strain) over which the relaxed energy's kinks "
           "at the taut/wrinkled/slack transitions are smoothed (C2); changes the answer by "
           "O(width); 0 is exact (the solver's continuation smooths only on the way)",
@@ -188,7 +180,7 @@ def _load_factors_check(value):
 
 #: the solver's strategies in their canonical order (``[solver] strategies``; README, Solver)
 STRATEGIES = ("newton", "continuation", "dynamic-relaxation", "whole-load-first",
-              "jump-to-step-end", "regularisation", "regularisation-neo-hookean")
+              "jump-to-step-end", "regularisation")
 
 
 def _strategies_check(value):
@@ -203,8 +195,6 @@ def _strategies_check(value):
             [STRATEGIES.index(v) for v in value] != sorted(STRATEGIES.index(v) for v in value):
         return (f"must list each strategy once, in the canonical order "
                 f"{', '.join(STRATEGIES)} (drop names to switch them off)")
-    if "regularisation-neo-hookean" in value and "regularisation" not in value:
-        return "lists regularisation-neo-hookean, which is tried after regularisation: add it"
     return None
 
 
@@ -262,9 +252,8 @@ SOLVER_SCHEMA = Schema((
           "with penalty conditions), whole-load-first (where the first increment fails from "
           "the unloaded state: the whole load first, the earlier steps by unloading), "
           "jump-to-step-end (one increment past a stall), regularisation (the run solved again "
-          "with residual_stiffness = 1e-3 of the taut law, where [wrinkling] "
-          "residual_stiffness is left out), regularisation-neo-hookean (then of the "
-          "neo-Hookean energy); drop a name to switch it off (README, Solver)",
+          "with residual_stiffness = 1e-3, where [wrinkling] residual_stiffness is left out); "
+          "drop a name to switch it off (README, Solver)",
           check=_strategies_check),
     Param("linear_solver", str, "auto", "auto: dense LU (LAPACK) for a small system that is "
           "mostly non-zeros (wide mesh-free supports on a coarse node set), else sparse "
@@ -553,7 +542,7 @@ def validate(raw: Mapping) -> dict:
     # whether the model relaxes is a trait of its record (WrinkleModelSpec.relaxes)
     relaxing = [entry.spec.name for entry in get_registry().entries("wrinkle_model")
                 if entry.spec.relaxes]
-    for key in ("residual_stiffness", "smoothing", "residual_energy"):
+    for key in ("residual_stiffness", "smoothing"):
         if wrinkle_name not in relaxing and tables["wrinkling"][key] not in (0.0, None, "taut"):
             what = ("is not set" if wrinkle_name is None
                     else f"is \"{wrinkle_name}\" (the plain law: nothing is relaxed)")

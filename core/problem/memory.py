@@ -1,8 +1,8 @@
 """The memory a solve needs, counted from its stencils and quadrature points (issue 31).
 
 The node bound of :mod:`tensionfield.problem.geometry` (:data:`BYTES_PER_NODE` per node, before
-anything is built) misses what grows with the support and the quadrature: a 20,000-node ERKM
-basis of ``support = 20`` asked for 14 GiB at once.  Once the problem's parts are built (cheap:
+anything is built) misses what grows with the support and the quadrature: a 20,000-node
+error-reproducing basis of ``support = 20`` asked for 14 GiB at once.  Once the problem's parts are built (cheap:
 nodes, regions, the approximant's traits), :func:`memory_need` counts
 
 * the integration points ``q`` (the integrator's own points, without shape functions);

@@ -21,7 +21,7 @@ finite mass).  With ``mass_update="reset"`` they are recomputed from the current
 start of each load step and at every reset (a stiffening membrane outgrows its initial masses),
 and never below those of the undeformed tangent ``K0``: the tangent of a wrinkled or slack
 region is only the regularisation (``[solver] regularization`` times the taut one), and masses
-taken from it go unstable the moment the region pulls taut again (on a sheared FEM square, 16
+taken from it go unstable the moment the region pulls taut again (on a sheared square of linear triangles, 16
 mass doublings and 98 000 iterations without the ``K0`` bound, 700 with it).  Should the motion
 become unstable all the same (the norm of the projected force ``BLOW_UP`` times its smallest in
 the step, or not finite), it restarts from the last reset position with doubled masses.

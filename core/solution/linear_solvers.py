@@ -21,10 +21,10 @@ the non-zeros the solver stores and ``setup_time`` the seconds the set-up took. 
 ``"dense"``
     LAPACK's LU with partial pivoting (``getrf``, :class:`DenseFactorisation`) of the matrix
     as a dense array, with one step of iterative refinement in ``solve``; any non-singular
-    matrix.  No sparse library beats it on a small matrix that is mostly non-zeros: ERKM's
-    cubic reproduction at the corpus' spacing couples each of 722 unknowns with two thirds of
-    the others, and SuperLU's factorisation then costs 2.6 times the dense one (1.3–2.6 on the
-    corpus' ERKM systems).
+    matrix.  No sparse library beats it on a small matrix that is mostly non-zeros: a cubic
+    mesh-free reproduction at the corpus' spacing couples each of 722 unknowns with two thirds
+    of the others, and SuperLU's factorisation then costs 2.6 times the dense one (1.3–2.6 on
+    the corpus' cubic error-reproducing systems).
 ``"auto"``
     A small matrix that is mostly non-zeros (:func:`is_dense`) by ``dense``; else a symmetric
     matrix (``max|A - Aᵀ| <= 1e-12 max|A|``) is factorised by Cholesky when
@@ -32,27 +32,12 @@ the non-zeros the solver stores and ``setup_time`` the seconds the set-up took. 
     indefinite or singular tangent of a wrinkled or slack membrane); any other matrix, or a
     symmetric one without scikit-sparse, by LU.  AMG is never chosen automatically.
 
-The rule is measured (``studies/benchmarks/linear_solvers.py``, ``OMP_NUM_THREADS=1`` on a
-shared 2-core machine, so ±30 %: the small-strain penalty stiffness ``K + α GᵀG`` of a 4:1
-cantilever; set-up + solve seconds and the peak memory of the solve in MB; AMG with the
-rigid-body modes, to a relative residual of 1e-10)::
-
-    system   unknowns   nnz(A)   LU                  Cholesky            AMG
-    FEM P1     20 000    0.24M   0.16+0.02    43     0.14+0.007   26     0.21+0.17  28
-    FEM P1    100 000    1.2M    1.8+0.11    289     1.8+0.05    145     0.51+1.0   96
-    FEM P1    200 000    2.4M    8.3+0.21    681     3.6+0.21    303     1.8+2.2   185
-    FEM P2     20 000    0.45M   0.18+0.02    57     0.17+0.006   33     0.14+1.3  112
-    FEM P2    100 000    2.2M    2.7+0.12    467     0.90+0.03   171     0.65+1.8  125
-    FEM P2    200 000    4.5M    11.5+0.32  1094     2.3+0.09    315     1.3+3.8   240
-    MLS 1      20 000    2.8M    2.5+0.08    259     1.2+0.02    133     fails (CG stalls)
-    MLS 1     100 000    14M     82+0.75    2482     31+0.18    1026     not run
-
-Cholesky beats LU at every size: 1–5 times in factorisation, 1–4 times in solve, about half
-the memory (a factor of 1.6–3.5); it is also the one that leaves a factor to reuse for many
-right-hand sides.  AMG's single solve is on par with Cholesky's set-up + solve only for the
-largest FEM systems (4.0 s against 3.8 s at 200 000 P1 unknowns, in 60 % of the memory), its
-every further solve costs 10–200 times a Cholesky solve, and on the penalty-stiffened mesh-free
-stiffness (κ ~ α κ(K), wide stencils) CG does not converge at all; so ``auto`` never picks it.
+The rule is measured (``studies/benchmarks/linear_solvers.py``; the table is in
+docs/decisions.md, "The linear solvers measured"): Cholesky beats LU at every size, 1–5 times
+in factorisation, 1–4 times in solve, in about half the memory; AMG's single solve is on par
+with Cholesky's set-up and solve only for the largest sparse (linear-triangle) systems, every
+further solve costs 10–200 times a Cholesky solve, and on a penalty-stiffened wide-stencil
+stiffness CG does not converge at all; so ``auto`` never picks it.
 """
 
 from __future__ import annotations
@@ -77,18 +62,19 @@ SYMMETRY_TOLERANCE = 1e-12
 
 #: a banded (reverse Cuthill–McKee) ordering is taken when its envelope predicts a factor of at
 #: most this many times nnz(A); on the saddle-point systems measured COLAMD's factors held
-#: 12–17 nnz(A) (P1, P2 and ERKM), RCM's 4–9 nnz(A) for the wide mesh-free stencils (ERKM
-#: degree 3: 3.7x faster at 11 000 unknowns) but 33–36 nnz(A) for the sparse FEM ones
+#: 12–17 nnz(A) (linear and quadratic triangles, cubic error-reproducing kernels), RCM's 4–9
+#: nnz(A) for the wide mesh-free stencils (the cubic kernels: 3.7x faster at 11 000 unknowns)
+#: but 33–36 nnz(A) for the sparse finite-element ones
 BANDED_FILL_RATIO = 10.0
 
 #: ``auto`` factorises a matrix dense when it has at most DENSE_MAX_UNKNOWNS rows (a dense copy
 #: of 32 MB) and at least DENSE_SHARE of its entries stored.  Measured on the corpus' Newton
 #: systems, both kinds side by side in one process, one thread
-#: (``studies/benchmarks/dense_factorisation.py``, whose docstring has the table): ERKM at the
-#: corpus' spacing (722-936 unknowns, shares 0.38-0.67) factorises 1.3-2.6 times faster dense;
-#: MLS there (shares 0.12-0.16) 0.3-1.1 times, so stays sparse; at 1 740-1 800 unknowns dense
-#: won at a share of 0.37 (2.2x), lost at 0.25-0.31 (0.5-0.9x); FEM (shares below 0.04) loses
-#: 3-100 times
+#: (``studies/benchmarks/dense_factorisation.py``, whose docstring has the table): the cubic
+#: error-reproducing kernels at the corpus' spacing (722-936 unknowns, shares 0.38-0.67)
+#: factorise 1.3-2.6 times faster dense; linear moving least squares there (shares 0.12-0.16)
+#: 0.3-1.1 times, so stay sparse; at 1 740-1 800 unknowns dense won at a share of 0.37 (2.2x),
+#: lost at 0.25-0.31 (0.5-0.9x); finite elements (shares below 0.04) lose 3-100 times
 DENSE_MAX_UNKNOWNS, DENSE_SHARE = 2_000, 0.3
 
 #: relative residual to which :class:`AMGSolve` iterates by default (that of Newton's inexact
@@ -308,8 +294,8 @@ class CholeskyFactorisation(LinearSolve):
 
     ``order`` as for :class:`Factorisation`: a symmetric permutation that CHOLMOD keeps
     (``natural``), ``None`` for CHOLMOD's own (AMD, METIS when AMD fills much), or
-    :data:`CHOOSE`.  The banded order matters for the mesh-free stencils: MLS at 20 000
-    unknowns factorised in 1.1 s with it and 4.9 s in CHOLMOD's order (whose analysis tries
+    :data:`CHOOSE`.  The banded order matters for the mesh-free stencils: linear moving least
+    squares at 20 000 unknowns factorised in 1.1 s with it and 4.9 s in CHOLMOD's order (whose analysis tries
     METIS), at the same fill.  Raises :class:`NotPositiveDefinite` when a pivot is not positive,
     and :class:`SolverUnavailable` (an ``ImportError``) saying what to install when
     scikit-sparse is missing.

@@ -40,10 +40,9 @@ SOLVER_STAGES = ("predicted", "exact", "continuation", "fallback")
 #: what may produce a step, from the least escalated to the most: Newton alone (from the
 #: last converged state or the secant predictor), the continuation in the smoothing, the
 #: dynamic-relaxation fallback, the whole load first (and unloading from it), one increment past
-#: a stall, the run solved again with a residual stiffness of the taut law, then of the
-#: neo-Hookean energy
+#: a stall, the run solved again with a residual stiffness
 STEP_STRATEGIES = ("newton", "continuation", "dynamic-relaxation", "whole-load-first",
-                   "jump-to-step-end", "regularisation", "regularisation-neo-hookean")
+                   "jump-to-step-end", "regularisation")
 
 
 @attrs.frozen
@@ -79,7 +78,7 @@ class StepResult:
     #: the wrinkle model's residual stiffness eps in this step (0: the exact relaxed energy)
     residual_stiffness: float = 0.0
     note: str = ""                    # what the solver changed in this step, for the user
-    #: the energy that share is of (``[wrinkling] residual_energy``: "taut", "neo-hookean");
+    #: the energy that share is of, as the wrinkle model names it (its ``residual_energy``);
     #: "" where there is none (the exact relaxed energy)
     residual_energy: str = ""
     #: every Newton solve of the step's increments in order, failed ones included (their
@@ -116,8 +115,7 @@ class StepResult:
         if self.path:
             used.add(self.path)
         if self.residual_stiffness and configured_residual_stiffness is None:
-            used.add("regularisation-neo-hookean" if self.residual_energy == "neo-hookean"
-                     else "regularisation")
+            used.add("regularisation")
         return max(used, key=STEP_STRATEGIES.index)
 
     def solves_by_stage(self) -> dict[str, int]:
@@ -164,36 +162,29 @@ class RegularisationEffect:
 
 def residual_energy_of(model, residual_stiffness: float) -> str:
     """The residual energy a model with ``residual_stiffness`` keeps, "" where it keeps none:
-    "neo-hookean" where the model says so under finite kinematics (under small kinematics the
-    share is the linear taut law whatever was asked), else "taut" (a share of the model's own
-    taut law)."""
+    the model's ``residual_energy`` (the energy it keeps under its kinematics, as it names it),
+    "taut" (a share of its own taut law) for a model that does not say."""
     if not residual_stiffness:
         return ""
-    if getattr(model, "residual_energy", "taut") == "neo-hookean" \
-            and getattr(model, "kinematics", "finite") == "finite":
-        return "neo-hookean"
-    return "taut"
+    return str(getattr(model, "residual_energy", None) or "taut")
 
 
 def configured_residual_stiffness(problem) -> float:
     """The residual stiffness the configured model uses (0 for the plain law and models
     without a ``[wrinkling] type``)."""
     wrinkling = problem.config["wrinkling"]
-    if wrinkling["type"] in (None, "none"):
-        return 0.0
+    if wrinkling["type"] is None:     # (the config refuses a stiffness for a model that does
+        return 0.0                    # not relax)
     return float(wrinkling.get("residual_stiffness") or 0.0)
 
 
 def step_problem(problem, step: StepResult):
     """The problem ``step`` was solved with: ``problem``, or the variant with the regularised
-    (or the neo-Hookean) wrinkle model where the solver switched to one (the step's residual
-    stiffness and energy say so; :func:`tensionfield.solution.stepping.solve_steps`)."""
+    wrinkle model where the solver switched to it (the step's residual stiffness says so;
+    :func:`tensionfield.solution.stepping.solve_steps`)."""
     if problem.regularised_model is None or not step.residual_stiffness:
         return problem
-    model = problem.regularised_model
-    if step.residual_energy == "neo-hookean" and problem.fold_free_model is not None:
-        model = problem.fold_free_model
-    return attrs.evolve(problem, model=model)
+    return attrs.evolve(problem, model=problem.regularised_model)
 
 
 @attrs.define(eq=False)

@@ -162,8 +162,8 @@ class NewtonSettings:
     shrink: float = attrs.field(default=0.5, validator=_fraction)
     #: the secant predictor extrapolates at most this multiple of the last increment (after a
     #: short increment clipped at a step's end, or between uneven load factors, a longer
-    #: secant would magnify the last increment's convergence error; docs/decisions.md, "The
-    #: secant predictor and a neo-Hookean last resort")
+    #: secant would magnify the last increment's convergence error; docs/decisions.md, the
+    #: 2026-12-22 entry on the secant predictor)
     predictor_max_ratio: float = attrs.field(default=2.0, validator=_positive)
 
     # -- the regularisation (``[wrinkling] residual_stiffness`` left out) ---------------------
@@ -180,8 +180,8 @@ class NewtonSettings:
     exact_fallback_iterations: int = attrs.field(default=2_000, validator=_positive)
     #: linear solves a load step may spend on the exact energy while a run may still be
     #: regularised: past them the exact problem is taken to be nearly singular (the exact steps
-    #: measured needed at most about 200; docs/decisions.md, "The secant predictor and a
-    #: neo-Hookean last resort")
+    #: measured needed at most about 200; docs/decisions.md, the 2026-12-22
+    #: entry on the secant predictor)
     exact_step_solves: int = attrs.field(default=1_000, validator=_non_negative)
     #: a regularised answer is checked against the one with this fraction of its residual
     #: stiffness (``tensionfield.solution.solver.regularisation_effect``)

@@ -63,9 +63,6 @@ class Problem:
     #: cannot finish
     #: (``[wrinkling] residual_stiffness`` left out and the model honours it); else None
     regularised_model: ConstitutiveModel | None = None
-    #: the same with the neo-Hookean residual energy, for a run the first cannot finish either
-    #: (None where the first is already neo-Hookean or the model does not offer it)
-    fold_free_model: ConstitutiveModel | None = None
     #: the length and stiffness the solver's unknowns are measured in
     #: (:class:`~tensionfield.solution.scales.ProblemScales`)
     scales: ProblemScales = ProblemScales(1.0, 1.0)
@@ -147,7 +144,6 @@ class Components:
     integrator: object
     model: ConstitutiveModel
     regularised_model: ConstitutiveModel | None = None
-    fold_free_model: ConstitutiveModel | None = None
 
 
 def build_components(config: Config, timings: dict | None = None) -> Components:
@@ -188,7 +184,7 @@ def build_components(config: Config, timings: dict | None = None) -> Components:
     model = build_constitutive_model(config["material"], config["wrinkling"],
                                      config["analysis"]["kinematics"],
                                      config["solver"]["regularization"])
-    regularised, fold_free = regularised_models(config)
+    regularised = regularised_model(config)
     table = dict(config["integration"])
     integrator = registry.get("integrator", table.pop("type")).factory(**table)
     t = _timed(timings, "regions", t)
@@ -203,7 +199,7 @@ def build_components(config: Config, timings: dict | None = None) -> Components:
             f"[integration] type = \"gauss\" with enough points per cell (points = 3 "
             f"integrates degree 2)")
     components = Components(disc, regions, traction_regions, approximant, integrator, model,
-                            regularised, fold_free)
+                            regularised)
     # the memory of the stencils, integration points and tangent, refused before any of them
     # is built where the machine cannot hold it
     check_memory(components)
@@ -249,36 +245,25 @@ def check_linear_solver(config: Config) -> None:
                           f"installed: {CHOLMOD_MISSING}")
 
 
-def regularised_models(config: Config) -> tuple:
-    """The wrinkle models of ``config`` keeping ``auto_residual_stiffness``
-    (:class:`~tensionfield.solution.settings.NewtonSettings`) of an elastic energy, when
-    ``[wrinkling] residual_stiffness`` is left out and the model relaxes (not ``none``) and
-    honours the option: ``(regularised, fold_free)``, the first with the configured
-    ``residual_energy`` (by default the taut law), the second with the neo-Hookean one where
-    the first is not (tried where the first run fails too); None for each that is not built (a
-    model that refuses an option: None)."""
+def regularised_model(config: Config):
+    """The wrinkle model of ``config`` keeping ``auto_residual_stiffness``
+    (:class:`~tensionfield.solution.settings.NewtonSettings`) of its residual energy (the
+    model's own option, as configured), when ``[wrinkling] residual_stiffness`` is left out,
+    the model relaxes (its record's ``relaxes``) and ``regularisation`` is among the
+    strategies; None where it is not, or where the model refuses the option."""
     wrinkling = config["wrinkling"]
-    if wrinkling.get("residual_stiffness", 0.0) is not None or wrinkling["type"] in (None, "none") \
+    if wrinkling.get("residual_stiffness", 0.0) is not None or wrinkling["type"] is None \
+            or not get_registry().get("wrinkle_model", wrinkling["type"]).relaxes \
             or "regularisation" not in config["solver"]["strategies"]:
-        return None, None
-
+        return None
     eps = NewtonSettings.from_config(config["solver"]).auto_residual_stiffness
-
-    def build(energy):
-        try:
-            return build_constitutive_model(
-                config["material"], {**wrinkling, "residual_stiffness": eps,
-                                     "residual_energy": energy},
-                config["analysis"]["kinematics"], config["solver"]["regularization"])
-        except ConfigError:
-            return None
-
-    first = wrinkling.get("residual_energy", "taut")
-    regularised = build(first)
-    fold_free = build("neo-hookean") if regularised is not None and first == "taut" \
-        and config["analysis"]["kinematics"] == "finite" \
-        and "regularisation-neo-hookean" in config["solver"]["strategies"] else None
-    return regularised, fold_free
+    try:
+        return build_constitutive_model(config["material"],
+                                        {**wrinkling, "residual_stiffness": eps},
+                                        config["analysis"]["kinematics"],
+                                        config["solver"]["regularization"])
+    except ConfigError:
+        return None
 
 
 def build_problem(config: Config) -> Problem:
@@ -357,7 +342,7 @@ def build_problem(config: Config) -> Problem:
     _timed(timings, "assembly", t)
     return Problem(config, disc, approximant, rule, model, assembler, system, external,
                    node_shape, probe_shape, tuple(p["name"] for p in probes), probe_positions,
-                   timings, nitsche, parts.regularised_model, parts.fold_free_model,
+                   timings, nitsche, parts.regularised_model,
                    ProblemScales.of(disc.nodes, rest_tangent))
 
 
@@ -411,8 +396,7 @@ def regularisation_effect(solution: Solution, iterate: Callable = newton_iterate
         return None
     smaller = settings.regularisation_check_ratio * eps
     model = build_constitutive_model(
-        config["material"], {**config["wrinkling"], "residual_stiffness": smaller,
-                             "residual_energy": step.residual_energy or "taut"},
+        config["material"], {**config["wrinkling"], "residual_stiffness": smaller},
         config["analysis"]["kinematics"], config["solver"]["regularization"])
     variant = attrs.evolve(problem, model=model)
     eq = Equilibrium(variant, {})

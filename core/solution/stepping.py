@@ -38,9 +38,8 @@ With ``[wrinkling] residual_stiffness`` left out (``problem.regularised_model``)
 increment the exact energy fails after the cut-backs that may use the continuation and the
 fallback (``NewtonSettings.regularise_after``; the fallback then short,
 ``exact_fallback_iterations``), or whose step spends more than ``exact_step_solves`` on it, is
-solved again from the start by the run's strategies
-(:class:`~tensionfield.solution.strategies.Regularisation`, then
-:class:`~tensionfield.solution.strategies.FoldFreeRegularisation`), and says so.
+solved again from the start by the run's strategy
+(:class:`~tensionfield.solution.strategies.Regularisation`), and says so.
 """
 
 from __future__ import annotations
@@ -69,8 +68,7 @@ def solve_steps(problem, timings: dict, progress=None,
     increment and ``[wrinkling] residual_stiffness`` is left out, the whole run is solved again
     with ``auto_residual_stiffness`` (``problem.regularised_model``; the problem's own model is
     never changed), one energy for every step; each step records the value, the first a note
-    saying why (:attr:`StepResult.note`); if that run fails as well, once more with the
-    neo-Hookean residual energy (``problem.fold_free_model``).  ``progress(index, n_steps,
+    saying why (:attr:`StepResult.note`).  ``progress(index, n_steps,
     result)``, if given, is called after every converged step (and ``progress.restart(note)``,
     if it has one, before a run is solved again).  ``iterate`` is the Newton iteration every
     strategy runs (:func:`tensionfield.solution.newton.iterate`).

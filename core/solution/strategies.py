@@ -10,7 +10,6 @@ Each strategy declares its ``name`` (its ``[solver] strategies`` entry) and its 
 * :class:`WholeLoadFirst` (step): the whole load at once, the earlier steps by unloading;
 * :class:`JumpToStepEnd` (step): one increment past a stall to the step's end;
 * :class:`Regularisation` (run): the run again with a residual stiffness (the taut share);
-* :class:`FoldFreeRegularisation` (run): the run again with the neo-Hookean residual energy.
 
 An increment's strategies (:class:`Trial` context) return the converged ``(d, λ, evaluation,
 solves)`` or raise :class:`~tensionfield.solution.records.IterationsFailed`, the failure the
@@ -432,7 +431,7 @@ class JumpToStepEnd:
 @attrs.frozen
 class Regularisation:
     """The whole run solved again from the start with ``auto_residual_stiffness`` of the
-    taut law kept in every state (``problem.regularised_model``: ``[wrinkling]
+    model's residual energy kept in every state (``problem.regularised_model``: ``[wrinkling]
     residual_stiffness`` left out and the model honours it), one energy for every step; its
     first step's note says why (docs/decisions.md, "A regularisation by default where the
     exact energy fails")."""
@@ -451,34 +450,9 @@ class Regularisation:
         return rerun.solve(self.model_of(rerun.problem), rerun.reason)
 
 
-@attrs.frozen
-class FoldFreeRegularisation:
-    """Where the regularised run failed too (its iterates fold where point loads meet slack
-    zones): once more with the neo-Hookean residual energy (``problem.fold_free_model``),
-    whose barrier keeps them from folding, and the note says so (docs/decisions.md, "The
-    secant predictor and a neo-Hookean last resort")."""
-
-    name: ClassVar[str] = "regularisation-neo-hookean"
-    scope: ClassVar[str] = "run"
-    failed_too: ClassVar[str] = "with the neo-Hookean residual energy too"
-
-    @staticmethod
-    def model_of(problem):
-        """The wrinkle model this run solves with (None: the strategy does not apply)."""
-        return problem.fold_free_model
-
-    def attempt(self, rerun: Rerun) -> tuple:
-        note = (f"{rerun.reason}; that run failed too ({_headline(rerun.previous)}), so it "
-                f"was solved again with the neo-Hookean residual energy (residual_energy = "
-                f"\"neo-hookean\": a fold barrier, which changes the answer by more than "
-                f"{rerun.settings.auto_residual_stiffness:g} where a zone is strongly "
-                f"crushed)")
-        return rerun.solve(self.model_of(rerun.problem), note)
-
-
 #: every strategy, in the canonical order of ``[solver] strategies``
 STRATEGIES = (Newton, Continuation, DynamicRelaxation, WholeLoadFirst, JumpToStepEnd,
-              Regularisation, FoldFreeRegularisation)
+              Regularisation)
 
 
 def strategies_of(names) -> tuple:

@@ -304,11 +304,9 @@ def check_wrinkle_model_interface(model) -> None:
         assert model.smoothing == model.configured_smoothing >= 0.0, \
             f"{model.name}: built with smoothing {model.smoothing!r} != configured " \
             f"{model.configured_smoothing!r}"
-    from ..problem.config import WRINKLING_SCHEMA
-
-    energies = next(p for p in WRINKLING_SCHEMA.params if p.name == "residual_energy").choices
-    assert getattr(model, "residual_energy", "taut") in energies, \
-        f"{model.name}: residual_energy {model.residual_energy!r} is not one of {energies}"
+    energy = getattr(model, "residual_energy", "taut")
+    assert isinstance(energy, str) and energy and energy.isprintable() and " " not in energy, \
+        f"{model.name}: residual_energy {energy!r} must be one word (it is a CF flag meaning)"
 
 
 class MaterialContract:

@@ -16,8 +16,9 @@ from tensionfield.physics.constitutive import SLACK, TAUT, WRINKLED
 from tensionfield.errors import ConfigError
 from tensionfield.physics.material_protocol import ISOTROPIC_SVK, has_capability
 from tensionfield.plugin_framework.registry import WrinkleModelSpec, hookimpl
+from tensionfield.plugin import Param, Schema
 
-from .models import BetaContinuous, Roddeman, SlackExtended, Unrelaxed
+from .models import RESIDUAL_ENERGIES, BetaContinuous, Roddeman, SlackExtended, Unrelaxed
 from .numerical import (NumericalBetaContinuous, NumericalRelaxation, NumericalRoddeman,
                         NumericalSlackExtended, NumericalUnrelaxed)
 from .relaxed import relaxed_response
@@ -61,6 +62,18 @@ def relaxation_factory(closed_form, numerical):
     return build
 
 
+#: the [wrinkling] key the relaxing models add to the common ones
+RELAXING_SCHEMA = Schema((
+    Param("residual_energy", str, "taut", "the energy a residual stiffness keeps: taut, "
+          "eps of the taut law (St. Venant-Kirchhoff; a small change of the answer); "
+          "neo-hookean, eps of a neo-Hookean energy with the same small-strain moduli, infinite "
+          "at det F = 0 under finite kinematics (no point may then fold: robust where point "
+          "loads fold the taut share's iterates, but it changes the answer by far more than eps "
+          "where the exact solution crushes a zone); linear-elastic material only; the "
+          "solver's own regularisation keeps the one configured here",
+          choices=RESIDUAL_ENERGIES),
+))
+
 WRINKLE_MODEL_SPECS = (
     WrinkleModelSpec(name="none", factory=relaxation_factory(Unrelaxed, NumericalUnrelaxed),
                      description="the plain law with the states classified (compression "
@@ -68,16 +81,17 @@ WRINKLE_MODEL_SPECS = (
     WrinkleModelSpec(name="roddeman", factory=relaxation_factory(Roddeman, NumericalRoddeman),
                      description="tension field uniform per integration cell, from the cell's "
                                  "mean strain (Roddeman et al. 1987); taut, wrinkled, slack",
-                     uniform_per_cell=True),
+                     uniform_per_cell=True, schema=RELAXING_SCHEMA),
     WrinkleModelSpec(name="beta-continuous",
                      factory=relaxation_factory(BetaContinuous, NumericalBetaContinuous),
                      description="pointwise, continuous beta1 (Shaw & Roy 2007 §3); slack "
                                  "points keep the uniaxial response",
-                     slack_carries_nothing=False),
+                     slack_carries_nothing=False, schema=RELAXING_SCHEMA),
     WrinkleModelSpec(name="slack-extended",
                      factory=relaxation_factory(SlackExtended, NumericalSlackExtended),
                      description="pointwise beta1 and beta2: wrinkled and slack zones, slack "
-                                 "carries nothing (Shaw & Roy Eq. 23)"),
+                                 "carries nothing (Shaw & Roy Eq. 23)",
+                     schema=RELAXING_SCHEMA),
 )
 
 

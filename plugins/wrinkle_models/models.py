@@ -63,9 +63,11 @@ class RelaxedMembrane(ConstitutiveModel):
         self.regularization = float(regularization)
         #: fraction of an elastic energy kept in every state (0: the exact relaxed energy)
         self.residual_stiffness = float(residual_stiffness)
-        #: which: "taut" (the SVK law) or "neo-hookean"
-        #: (:func:`~tensionfield_wrinkle_models.relaxed.neo_hookean_energy`)
-        self.residual_energy = residual_energy
+        #: which it keeps (read by the solver's records): "taut" (the SVK law) or, under finite
+        #: kinematics, "neo-hookean" (:func:`~tensionfield_wrinkle_models.relaxed
+        #: .neo_hookean_energy`); under small kinematics the share is the linear taut law
+        #: whatever was asked
+        self.residual_energy = residual_energy if kinematics == "finite" else "taut"
         # which points may fold (ConstitutiveModel.fold_rule): the relaxed St. Venant–Kirchhoff
         # energy is a function of C = FᵀF, finite at det F = 0, in every state, so any point
         # may; the neo-Hookean share is infinite at det F = 0 at every point where it is kept
