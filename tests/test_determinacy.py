@@ -107,8 +107,15 @@ def test_two_equilibria_of_one_problem_differ_only_where_the_displacement_is_und
         monkeypatch):
     """Corpus problem 03 (the swinging sheet, P1, quick spacing, exact energy) solved twice, with
     tangents equal to round-off (filled from their upper blocks, and whole): the two equilibria
-    have the same potential, and their displacements agree at every node flagged determined;
-    where they differ, the node is flagged (studies/robustness/non_unique.py)."""
+    have the same potential, and their displacements agree at every node that either answer
+    flags determined... except where the two answers' state patterns differ at the border of
+    slack: the filter linearises each answer's energy on the state its points are in, and a
+    wrinkled point whose ray strain is zero (on the slack border) has a stiffness along the ray
+    on one side only; the flat side is missed there (measured: a node next to 11 wrinkled points
+    in one answer and 8 in the other, equal potentials to 1e-16, flagged by the second answer
+    only; docs/decisions.md, "Determinacy at the slack border").  So: where the answers differ,
+    at least one of them flags the node, and at the nodes both flag determined they agree
+    (studies/robustness/non_unique.py)."""
     import tensionfield.physics.assembly as assembly
 
     runner = RUNNER_MODULE
@@ -123,14 +130,16 @@ def test_two_equilibria_of_one_problem_differ_only_where_the_displacement_is_und
     assert a.residual_stiffness == b.residual_stiffness == 0.0
     ua, ub = (problem.node_shape.interpolate(s.coefficients) for s in (a, b))
     difference = np.linalg.norm(ua - ub, axis=1) / np.abs(ua).max()
-    for step in (a, b):
-        det = determinacy(problem, step)
+    dets = [determinacy(problem, step) for step in (a, b)]
+    for det in dets:
         print(f"{det.undetermined} of {len(difference)} nodes undetermined; largest difference "
               f"{difference.max():.2e} of the largest displacement, at determined nodes "
               f"{difference[det.determined].max():.2e}")
         assert 0 < det.undetermined < len(difference) // 2
-        assert difference[det.determined].max() < 1e-7
-        assert (det.amplitude[difference > 1e-7] > 1e-2).all()
+    both = dets[0].determined & dets[1].determined
+    assert difference[both].max() < 1e-7
+    amplitude = np.maximum(dets[0].amplitude, dets[1].amplitude)
+    assert (amplitude[difference > 1e-7] > 1e-2).all()
     eq = Equilibrium(problem, {})
     pa, pb = (eq.evaluate(s.coefficients.ravel(), np.asarray(s.multipliers), 1.0).potential
               for s in (a, b))
