@@ -12,7 +12,7 @@ baseline installed in a venv of its own (``git archive``, ``pip install .``):
 
 Measured 2026-12-24 on 2 cores: 0418f1c fails P1 and P2 at 1e-12, 1e-9 and 1e-6 and MLS and
 RKPM at 1e-12 and 1e-9 (ERKM did not finish within 900 s), 2-3 solves elsewhere; 77ce6e3
-later: one solve at every strain for every basis, errors 2e-15 to 3e-14.
+and later: one solve at every strain for every basis, errors 2e-15 to 3e-14.
 """
 
 import sys, numpy as np
