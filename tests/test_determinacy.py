@@ -186,7 +186,7 @@ def test_a_run_the_solver_regularised_is_judged_by_the_energy_it_was_solved_with
     step = solve(problem, iterate=exact_fails).steps[-1]
     assert step.residual_stiffness > 0.0
     assert determinacy(problem, step).undetermined == 0
-    exact = attrs.evolve(problem, regularised_model=None, fold_free_model=None)
+    exact = attrs.evolve(problem, regularised_model=None)
     assert determinacy(exact, step).undetermined > problem.discretisation.n_nodes // 2
 
 
