@@ -290,6 +290,10 @@ CONFIG_CASES = [
     ("spacing-gives-inf-nodes", [("edit", GEOMETRY, 'kind = "rectangle"\nsize = [1e90, 1e90]'),
                                  "nodes.spacing=1e-90"],
      ["nodes.spacing = 1e-90", "more than 1e308 nodes", "use nodes.spacing >="]),
+    # a window wider than the node set by far: its moment matrix is singular to round-off, and
+    # the message said "use a larger support"
+    ("support-far-too-large", ["approximant.support=1e50"],
+     ["wider than the whole node set", "far too large", "a support of a few a_min"]),
     # found by the fuzzing (tests/test_fuzz.py)
     ("fuzz-spacing-subnormal", ["nodes.spacing=5e-324"],   # ZeroDivisionError in the estimate
      ["nodes.spacing = 4.94066e-324", "out of range", "from 1e-100 to 1e+100"]),

@@ -578,6 +578,19 @@ class KernelApproximant(Approximant):
         if bad.size:
             p = points[bad[0]]
             need = float(np.sort(self.tree.query(p, k=min(4 * self.n_basis, self.tree.n))[0])[-1])
+            smallest = (self.window_radius if self.support_sizing == "uniform"
+                        else float(self.window_radii.min()))
+            extent = float(np.ptp(self.tree.data, axis=0).max())
+            if smallest > max(need, extent):
+                # the windows already hold every node: a larger support cannot help; a window
+                # far wider than the node set is flat over it, and its moment matrix, a sum of
+                # monomials of offsets tiny against the radius, is singular to round-off
+                raise ApproximationError(
+                    f"{self.name}: the moment matrix is singular at {p.tolist()} ({bad.size} "
+                    f"point(s)) with {self._radii()}, wider than the whole node set (extent "
+                    f"{extent:.6g}), so the support is not too small but far too large: use a "
+                    f"support of a few a_min (a_min = {self.a_min:.6g}; about {need:.6g} "
+                    f"covers this point)")
             raise ApproximationError(
                 f"{self.name}: the moment matrix is singular at {p.tolist()} ({bad.size} point(s)) "
                 f"with {self._radii()}; the point is outside the domain "
