@@ -98,6 +98,7 @@ def summary(variants, records: dict, cases) -> str:
         lost_exact = [c for c in both if exact(records[base][c]) and not exact(records[name][c])]
         gained = [c for c in both if records[base][c].get("status") != "converged"
                   and records[name][c].get("status") == "converged"]
+        gained_exact = [c for c in both if not exact(records[base][c]) and exact(records[name][c])]
         common = [c for c in both if exact(records[base][c]) and exact(records[name][c])]
         floors = {"max_determined_displacement": 0.0, "reaction_sum_abs": ROUND_OFF_FORCE}
         worst = {key: max((relative(records[base][c].get(key), records[name][c].get(key),
@@ -106,7 +107,9 @@ def summary(variants, records: dict, cases) -> str:
         lines.append("")
         lines.append(f"{name} against {base}: {len(lost)} converged cases lost "
                      f"{['__'.join(c) for c in lost]}, {len(lost_exact)} exact cases lost "
-                     f"{['__'.join(c) for c in lost_exact]}, {len(gained)} gained; over the "
+                     f"{['__'.join(c) for c in lost_exact]}, {len(gained)} converged cases "
+                     f"gained, {len(gained_exact)} exact cases gained "
+                     f"{['__'.join(c) for c in gained_exact]}; over the "
                      f"{len(common)} cases exact in both the largest relative difference of the "
                      f"largest determined displacement is {worst['max_determined_displacement']:.2e},"
                      f" of the reaction sum {worst['reaction_sum_abs']:.2e}")
