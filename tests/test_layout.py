@@ -14,6 +14,8 @@ import pytest
 import tensionfield
 
 ROOT = Path(tensionfield.__file__).parent
+#: the checkout these tests belong to (the package may be installed elsewhere, non-editable)
+REPO = Path(__file__).resolve().parents[1]
 PACKAGES = ["tensionfield"] + sorted(
     m.name for m in pkgutil.walk_packages(tensionfield.__path__, "tensionfield.") if m.ispkg)
 
@@ -66,7 +68,7 @@ ALLOWED_LINES = (
 
 
 def _grep_plugin_names() -> list[str]:
-    repo = ROOT.parent
+    repo = REPO
     if shutil.which("git") is None or not (repo / ".git").exists():
         pytest.fail("git and the repository are needed to grep core/")
     pattern = "|".join(f"({p})" for p in PLUGIN_NAMES)
@@ -96,7 +98,7 @@ def test_the_plugin_name_grep_finds_a_name():
     assert not re.search(pattern, re.sub(r"Roddeman et al\.", "", "by Roddeman et al. (1987)"),
                          flags=re.I)
     assert re.search(pattern, 'if name == "roddeman":', flags=re.I)
-    repo = ROOT.parent
+    repo = REPO
     done = subprocess.run(["git", "grep", "-c", "-i", "-E", pattern, "--", "plugins/erkm/",
                            "plugins/wrinkle_models/"], cwd=repo, capture_output=True, text=True)
     assert done.returncode == 0 and "plugins/erkm/__init__.py" in done.stdout
@@ -107,7 +109,7 @@ def test_no_builtin_plugin_imports_another():
     material a wrinkle model relaxes) comes through a record or the core's protocols."""
     import ast
 
-    plugins = ROOT.parent / "plugins"
+    plugins = REPO / "plugins"
     found = []
     for folder in sorted(p for p in plugins.iterdir() if (p / "__init__.py").exists()):
         own = f"tensionfield_{folder.name}"
