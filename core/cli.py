@@ -154,8 +154,7 @@ def _cmd_plugins(_args) -> int:
 
     registry = get_registry()
     notes = {"material": "  ([material] type; every wrinkle model relaxes every material)",
-             "wrinkle_model": "  ([wrinkling] type)",
-             "constitutive": "  ([material] type without wrinkling; the older hook)"}
+             "wrinkle_model": "  ([wrinkling] type)"}
     for kind in KINDS:
         print(f"{KIND_TITLES[kind]}s:{notes.get(kind, '')}")
         for entry in registry.entries(kind):

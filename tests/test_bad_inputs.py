@@ -290,6 +290,13 @@ CONFIG_CASES = [
     ("spacing-gives-inf-nodes", [("edit", GEOMETRY, 'kind = "rectangle"\nsize = [1e90, 1e90]'),
                                  "nodes.spacing=1e-90"],
      ["nodes.spacing = 1e-90", "more than 1e308 nodes", "use nodes.spacing >="]),
+    # a key only the relaxing wrinkle models take, with one that does not relax or none
+    ("residual-energy-for-the-plain-law", ["wrinkling.type=none",
+                                           "wrinkling.residual_energy=neo-hookean"],
+     ["[wrinkling] residual_energy is a key of the wrinkle model(s)", "'slack-extended'",
+      "type is 'none'", "remove residual_energy"]),
+    ("residual-energy-without-a-model", ["wrinkling.residual_energy=taut"],
+     ["[wrinkling] residual_energy is a key of", "type is not set"]),
     # a window wider than the node set by far: its moment matrix is singular to round-off, and
     # the message said "use a larger support"
     ("support-far-too-large", ["approximant.support=1e50"],

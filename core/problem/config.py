@@ -219,8 +219,8 @@ SOLVER_SCHEMA = Schema((
           "correction, relative to the first of the increment, <= energy_tolerance (so at least "
           "two corrections; the energy falls like the square of the residual, and the default "
           "binds only where a small residual still moves the membrane far: near-free wrinkled "
-          "or slack directions; it is bounded by the square of the residual tolerance's "
-          "bounds)", minimum=MIN_TOLERANCE ** 2, maximum=MAX_TOLERANCE),
+          "or slack directions; its least value is the square of the residual tolerance's, "
+          "1e-28)", minimum=MIN_TOLERANCE ** 2, maximum=MAX_TOLERANCE),
     Param("max_iterations", int, 50, "Newton iterations (linear solves) per increment and "
           "continuation level", minimum=1, maximum=10_000),
     Param("line_search", bool, True, "globalisation by the total potential energy: a "
@@ -451,13 +451,26 @@ def _wrinkling_table(raw: Mapping) -> dict:
     """``[wrinkling]``: the common keys, then the wrinkle model's own (its schema)."""
     table = _table(raw, "wrinkling")
     name = table.get("type")
-    if name is None or not isinstance(name, str):
+    spec = None
+    if isinstance(name, str):
+        try:
+            spec = get_registry().get("wrinkle_model", name)
+        except PluginError as exc:
+            raise ConfigError(f"[wrinkling] type: {_quoted_short(exc, name)}") from None
+    own = tuple(spec.schema.names()) if spec is not None else ()
+    # a key of other wrinkle models' own schemas, not of this one: say which models take it
+    for key in table:
+        if key in own or key in WRINKLING_SCHEMA.names():
+            continue
+        takers = [e.spec.name for e in get_registry().entries("wrinkle_model")
+                  if key in e.spec.schema.names()]
+        if takers:
+            what = "not set" if name is None else shown(name, 60)
+            raise ConfigError(f"[wrinkling] {key} is a key of the wrinkle model(s) "
+                              f"{', '.join(map(repr, takers))}, and [wrinkling] type is "
+                              f"{what}: set type to one of them or remove {key}")
+    if spec is None:
         return WRINKLING_SCHEMA.validate(table, "wrinkling")
-    try:
-        spec = get_registry().get("wrinkle_model", name)
-    except PluginError as exc:
-        raise ConfigError(f"[wrinkling] type: {_quoted_short(exc, name)}") from None
-    own = tuple(spec.schema.names())
     common = WRINKLING_SCHEMA.validate(table, "wrinkling", ignore=own)
     return {**common, **spec.schema.validate({k: v for k, v in table.items() if k in own},
                                              "wrinkling")}
@@ -543,7 +556,7 @@ def validate(raw: Mapping) -> dict:
     relaxing = [entry.spec.name for entry in get_registry().entries("wrinkle_model")
                 if entry.spec.relaxes]
     for key in ("residual_stiffness", "smoothing"):
-        if wrinkle_name not in relaxing and tables["wrinkling"][key] not in (0.0, None, "taut"):
+        if wrinkle_name not in relaxing and tables["wrinkling"][key] not in (0.0, None):
             what = ("is not set" if wrinkle_name is None
                     else f"is \"{wrinkle_name}\" (the plain law: nothing is relaxed)")
             raise ConfigError(f"[wrinkling] {key} applies to a wrinkle model that relaxes, and "

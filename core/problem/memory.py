@@ -9,6 +9,10 @@ nodes, regions, the approximant's traits), :func:`memory_need` counts
 * the stencil width ``k``: the non-zeros per point of the shape functions, evaluated at a few
   points (the stored arrays are padded to the widest);
 * the shape functions: values and two derivatives plus an index per non-zero, 32 q k bytes;
+* the assembler's operators built from them (:class:`~tensionfield.physics.assembly.Assembler`):
+  ``Bᵀ`` in CSR with 4 q k non-zeros and its absolute values (12 bytes an entry each), the
+  coordinate triplets they are built from (24 bytes an entry, transient) and its own copies of
+  the indices and gradients (24 q k bytes): 216 q k bytes;
 * the tangent: a dof couples with about 4 k others (supports of twice the radius overlap it),
   two components each, so 16 n_dofs k entries, kept in four sparse matrices (the tangent, the
   undeformed one of the globalisation, their sum and its factor: 12 bytes an entry); or, where
@@ -49,10 +53,11 @@ class MemoryNeed:
                 f"{matrix})")
 
 
-def _stencil_width(components, points: np.ndarray, cells: np.ndarray | None) -> int:
+def _stencil_width(components, points: np.ndarray) -> int:
+    # the points are located by the approximant itself: an integrator's ``cells`` are not
+    # always background triangles (nodal integration numbers its smoothing cells by node)
     pick = np.linspace(0, len(points) - 1, min(STENCIL_SAMPLE, len(points))).astype(int)
-    shape = components.approximant.evaluate(points[pick], derivatives=1,
-                                            cells=None if cells is None else cells[pick])
+    shape = components.approximant.evaluate(points[pick], derivatives=1)
     return int(np.asarray(shape.indices).shape[1])
 
 
@@ -60,15 +65,14 @@ def memory_need(components) -> MemoryNeed:
     """The memory a solve of built ``components`` (:func:`tensionfield.solution.solver
     .build_problem`) needs, at least."""
     disc, approximant = components.discretisation, components.approximant
-    points, _, cells = components.integrator.points(disc)
-    points = np.asarray(points, dtype=float)
+    points = np.asarray(components.integrator.points(disc)[0], dtype=float)
     q = len(points)
-    k = _stencil_width(components, points, None if cells is None else np.asarray(cells))
+    k = _stencil_width(components, points)
     n_dofs = int(approximant.n_dofs)
     rows = 2 * n_dofs
     entries = min(rows * rows, 16 * n_dofs * k)
     sparse, dense = 4 * 12 * entries, 2 * 8 * rows * rows
-    total = disc.n_nodes * geometry.BYTES_PER_NODE + 32 * q * k + min(sparse, dense)
+    total = disc.n_nodes * geometry.BYTES_PER_NODE + (32 + 216) * q * k + min(sparse, dense)
     return MemoryNeed(disc.n_nodes, q, k, entries, dense < sparse, int(total))
 
 
@@ -79,6 +83,7 @@ def check_memory(components) -> MemoryNeed:
     available = geometry.physical_memory()
     if need.bytes > available:
         raise ConfigError(f"this problem needs {need.describe()} of memory; this machine has "
-                          f"{available / 1e9:.3g} GB: use fewer nodes (a larger nodes.spacing), "
+                          f"{available / 1e9:.3g} GB: use fewer nodes (a larger nodes.spacing or a "
+                          f"coarser mesh), "
                           f"a smaller approximant support, or fewer integration points")
     return need

@@ -137,23 +137,28 @@ def overlapping_triangles(nodes: np.ndarray, triangles: np.ndarray) -> tuple[int
     """A pair ``(i, j)`` of triangles of which the centroid of ``i`` lies strictly inside ``j``,
     or None.  In a conforming mesh a centroid lies inside its own triangle only, so such a pair
     means pieces laid over one another (a duplicated or folded region).  Candidates come from a
-    k-d tree of the centroids (``scipy.spatial.cKDTree``: the triangles whose centroid is within
-    the largest centroid-to-vertex distance), tested by barycentric signs with a margin of a
+    k-d tree of the centroids (``scipy.spatial.cKDTree``: for each triangle the centroids within
+    its own largest centroid-to-vertex distance), tested by barycentric signs with a margin of a
     millionth of the triangle's size, so that a centroid on a shared edge is not an overlap.
     (Two overlapping triangles neither of whose centroids lies in the other, slivers crossing,
     are not found: a complete test would intersect every pair of edges.)"""
     from scipy.spatial import cKDTree
 
-    corners = nodes[triangles]                                   # (m, 3, 2)
-    centroids = corners.mean(axis=1)
-    reach = float(np.linalg.norm(corners - centroids[:, None, :], axis=2).max(initial=0.0))
     if not len(triangles):
         return None
-    pairs = cKDTree(centroids).query_pairs(reach, output_type="ndarray")
-    if not len(pairs):
+    corners = nodes[triangles]                                   # (m, 3, 2)
+    centroids = corners.mean(axis=1)
+    # each triangle's own reach (a graded mesh's fine triangles are not paired with everything
+    # within a coarse one's size): the centroids within it are the candidates inside it
+    reach = np.linalg.norm(corners - centroids[:, None, :], axis=2).max(axis=1)
+    found = cKDTree(centroids).query_ball_point(centroids, reach)
+    counts = np.fromiter(map(len, found), dtype=np.int64, count=len(found))
+    j = np.repeat(np.arange(len(found)), counts)
+    i = np.concatenate(found).astype(np.int64) if counts.sum() else np.zeros(0, np.int64)
+    keep = i != j
+    i, j = i[keep], j[keep]
+    if not len(i):
         return None
-    pairs = np.concatenate([pairs, pairs[:, ::-1]])
-    i, j = pairs[:, 0], pairs[:, 1]
     a, b, c = corners[j, 0], corners[j, 1], corners[j, 2]
     p = centroids[i]
 

@@ -84,8 +84,9 @@ def solve_steps(problem, timings: dict, progress=None,
     def again(model, note, last_resort):
         if progress is not None and hasattr(progress, "restart"):
             progress.restart(note)
-        return run(attrs.evolve(problem, model=model), settings.auto_residual_stiffness, note,
-                   last_resort=last_resort)
+        # the stiffness the model was built with is the one its steps record
+        eps = float(getattr(model, "residual_stiffness", settings.auto_residual_stiffness))
+        return run(attrs.evolve(problem, model=model), eps, note, last_resort=last_resort)
 
     reruns = [s for s in strategies if s.scope == "run" and s.model_of(problem) is not None]
     try:

@@ -9,7 +9,8 @@ Each strategy declares its ``name`` (its ``[solver] strategies`` entry) and its 
 * :class:`DynamicRelaxation` (increment): kinetic damping from the last state, Newton to finish;
 * :class:`WholeLoadFirst` (step): the whole load at once, the earlier steps by unloading;
 * :class:`JumpToStepEnd` (step): one increment past a stall to the step's end;
-* :class:`Regularisation` (run): the run again with a residual stiffness (the taut share);
+* :class:`Regularisation` (run): the run again with a residual stiffness (of the configured
+  residual energy);
 
 An increment's strategies (:class:`Trial` context) return the converged ``(d, λ, evaluation,
 solves)`` or raise :class:`~tensionfield.solution.records.IterationsFailed`, the failure the

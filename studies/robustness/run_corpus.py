@@ -252,8 +252,8 @@ def reached(record: dict) -> float:
 
 
 def neo_hookean(record: dict) -> bool:
-    """Whether the regularised run that converged kept the neo-Hookean share (the default's
-    last resort, after the taut share failed), from the steps' ``residual_energy`` (in a record
+    """Whether the regularised run that converged kept the neo-Hookean share (the solver's last
+    resort until 2026-12-24, or configured), from the steps' ``residual_energy`` (in a record
     written before it was kept: from the first step's note)."""
     if "residual_energy" in record:
         return "neo-hookean" in record["residual_energy"]
@@ -364,7 +364,7 @@ def summary(records: list[dict], wall: float | None) -> str:
         text += (f"  Of the converged, {len(ok) - len(regularised)} with the exact energy and "
                  f"{len(regularised)} regularised (eps > 0, the solver's default where the exact "
                  f"energy fails), {sum(map(neo_hookean, regularised))} of them with the "
-                 f"neo-Hookean share (where the taut share failed too).")
+                 f"neo-Hookean share.")
     told = [r for r in ok if "undetermined_nodes" in r]
     free = [r for r in told if r["undetermined_nodes"]]
     if told:
