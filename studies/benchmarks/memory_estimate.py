@@ -6,8 +6,10 @@ and the tangent's entries of a built problem, before its shape functions or tang
 (a 2 x 1 sheet stretched by an edge traction, finite kinematics, no wrinkling, one load step)
 runs in a process of its own: it prints the estimate, then builds and solves the problem and
 prints the process' peak resident memory (``resource.getrusage``, ``ru_maxrss``) less the
-resident memory before the build (the interpreter and its imports).  The estimate is a lower
-bound by design ("needs at least"); the ratio measured / estimated says how far below.
+resident memory before the build (the interpreter and its imports); the ratio measured /
+estimated says how good the estimate is.  Measured 2026-12-24 (2 cores, the machine shared):
+0.72 (P1, h = 0.025) to 2.97 (ERKM, h = 0.05); 0.78-1.09 for MLS with 7 Gauss points on 4
+sub-triangles per cell, where the assembler's operators dominate.
 
     python studies/benchmarks/memory_estimate.py [--spacings 0.05,0.035,0.025]
 """
@@ -24,11 +26,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from provenance import provenance, summary_line  # noqa: E402
 
 BASES = {"P1": {"type": "fem", "order": 1}, "P2": {"type": "fem", "order": 2},
-         "MLS": {"type": "mls"}, "ERKM": {"type": "erkm"}}
+         "MLS": {"type": "mls"}, "ERKM": {"type": "erkm"},
+         # many points per triangle: the assembler's operators grow with points x stencil
+         "MLS, 7 points x 4 sub-triangles": {"type": "mls"}}
+INTEGRATION = {"MLS, 7 points x 4 sub-triangles": {"type": "gauss", "points": 7,
+                                                   "subdivisions": 1}}
 
 
-def sheet(basis: dict, spacing: float) -> dict:
-    return {"geometry": {"kind": "rectangle", "size": [2.0, 1.0]},
+def sheet(basis: dict, spacing: float, integration: dict | None = None) -> dict:
+    return {**({"integration": integration} if integration else {}),"geometry": {"kind": "rectangle", "size": [2.0, 1.0]},
             "nodes": {"spacing": spacing}, "approximant": basis,
             "material": {"type": "linear-elastic", "youngs_modulus": 1e6, "poisson_ratio": 0.3},
             "analysis": {"kinematics": "finite"},
@@ -46,7 +52,7 @@ def one_case(name: str, spacing: float) -> dict:
     from tensionfield.problem.memory import memory_need
     from tensionfield.solution.solver import build_components, build_problem, solve
 
-    config = load_config(sheet(BASES[name], spacing))
+    config = load_config(sheet(BASES[name], spacing, INTEGRATION.get(name)))
     before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     need = memory_need(build_components(config))
     solve(build_problem(config))
