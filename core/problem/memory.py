@@ -63,7 +63,8 @@ def _stencil_width(components, points: np.ndarray) -> int:
 
 def memory_need(components) -> MemoryNeed:
     """The memory a solve of built ``components`` (:func:`tensionfield.solution.solver
-    .build_problem`) needs, estimated (studies/benchmarks/memory_estimate.py: 0.7 to 3 times it measured)."""
+    .build_problem`) needs, estimated (``studies/benchmarks/memory_estimate.py`` measured 0.7 to
+    3 times it)."""
     disc, approximant = components.discretisation, components.approximant
     points = np.asarray(components.integrator.points(disc)[0], dtype=float)
     q = len(points)
