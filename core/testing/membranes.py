@@ -305,8 +305,12 @@ def check_wrinkle_model_interface(model) -> None:
             f"{model.name}: built with smoothing {model.smoothing!r} != configured " \
             f"{model.configured_smoothing!r}"
     energy = getattr(model, "residual_energy", "taut")
-    assert isinstance(energy, str) and energy and energy.isprintable() and " " not in energy, \
-        f"{model.name}: residual_energy {energy!r} must be one word (it is a CF flag meaning)"
+    from ..output.results import NO_RESIDUAL_ENERGY
+
+    assert isinstance(energy, str) and energy and energy.isprintable() and " " not in energy \
+        and energy != NO_RESIDUAL_ENERGY, \
+        f"{model.name}: residual_energy {energy!r} must be one word other than " \
+        f"{NO_RESIDUAL_ENERGY!r} (it is a CF flag meaning beside the exact energy's)"
 
 
 class MaterialContract:
