@@ -11,6 +11,7 @@ that fails is recorded with its message while the sweep goes on.
 from __future__ import annotations
 
 import contextlib
+import json
 import logging
 import os
 import sys
@@ -60,7 +61,6 @@ def run_case(case: Case, base_dir: str, path: str, time_limit: float | None = No
 
 
 def _run_case_in_process(case: Case, base_dir: str, path: str, time_limit: float) -> str:
-    import pickle
     import subprocess
 
     start = time.perf_counter()
@@ -69,7 +69,9 @@ def _run_case_in_process(case: Case, base_dir: str, path: str, time_limit: float
     process = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
                                stderr=subprocess.PIPE)
     try:
-        _, err = process.communicate(pickle.dumps((case, base_dir, path)), timeout=time_limit)
+        message = json.dumps({"case": attrs.asdict(case), "base_dir": str(base_dir),
+                              "path": str(path)})
+        _, err = process.communicate(message.encode(), timeout=time_limit)
     except subprocess.TimeoutExpired:
         process.kill()
         process.communicate()
@@ -89,12 +91,13 @@ def _run_case_in_process(case: Case, base_dir: str, path: str, time_limit: float
 
 
 def case_process_main() -> None:
-    """The process of one time-limited case: its arguments pickled on standard input (written
-    by the worker that runs it, never by a user)."""
-    import pickle
-
-    case, base_dir, path = pickle.loads(sys.stdin.buffer.read())
-    run_case(case, base_dir, path)
+    """The process of one time-limited case: its arguments as JSON on standard input (the case
+    is plain data: axis values and the resolved TOML config), parsed, never unpickled."""
+    message = json.loads(sys.stdin.buffer.read())
+    fields = message["case"]
+    case = Case(tuple(fields["index"]), fields["flat"], fields["values"], fields["raw"],
+                fields["digest"], fields["labels"])
+    run_case(case, message["base_dir"], message["path"])
 
 
 @attrs.define
