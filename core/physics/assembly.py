@@ -249,6 +249,40 @@ class Assembler:
         weighted = np.abs(membrane_force * self.weights[:, None, None]).reshape(-1)
         return float(np.linalg.norm(self._abs_gradient_operator_t @ weighted))
 
+    @property
+    def summands(self) -> int:
+        """The most terms summed into one entry of the internal force (the points and
+        components of the widest row of ``Bᵀ``) plus the most summed into one entry of
+        ``H = B c`` at a point (the widest stencil): the ``m`` of the round-off bound
+        ``γ_m`` of :meth:`force_round_off`."""
+        rows = np.diff(self.gradient_operator_t.indptr)
+        return int(rows.max(initial=0)) + int(self.shape.indices.shape[1])
+
+    def force_round_off(self, membrane_force: np.ndarray, tangent: np.ndarray,
+                        coefficients: np.ndarray) -> float:
+        """``‖ |Bᵀ| w (|P| + |A| : |B| |c|) ‖``: with ``γ_m`` (:attr:`summands`) the bound
+        on the round-off of the computed internal force at the coefficients ``c`` (Higham,
+        *Accuracy and Stability of Numerical Algorithms*, 2nd ed. 2002: Lemma 3.1 for the
+        sums, and §7.1's ``|r̂ − r| ≤ γ_(n+1) (|A||x̂| + |b|)`` for a residual, here with
+        ``|A||x̂|`` replaced by ``|Bᵀ| w |A| |B| |c|``).  The first term is the round-off of
+        summing the points' terms; the second carries that of ``H = B c`` through the
+        tangent ``A = ∂P/∂F``: under a large rigid motion ``|B||c|`` is far larger than
+        ``|H|``, and so is the round-off of the stress."""
+        flat = np.abs(np.asarray(coefficients, dtype=float).reshape(-1))
+        spread = (self._abs_gradient_operator_t.T @ flat).reshape(self._n, 2, 2)
+        carried = np.einsum("nijkl,nkl->nij", np.abs(tangent), spread)
+        weighted = (np.abs(membrane_force) + carried) * np.abs(self.weights)[:, None, None]
+        return float(np.linalg.norm(self._abs_gradient_operator_t @ weighted.reshape(-1)))
+
+    def energy_round_off(self, membrane_force: np.ndarray, coefficients: np.ndarray) -> float:
+        """``Σ_q w_q |P_q| : (|B| |c|)_q``: the round-off of ``H = B c`` carried into the
+        stored energy ``Σ w W(H)`` (``∂W/∂H = P``), to be multiplied by ``γ_m``
+        (:meth:`force_round_off` for the force)."""
+        flat = np.abs(np.asarray(coefficients, dtype=float).reshape(-1))
+        spread = (self._abs_gradient_operator_t.T @ flat).reshape(self._n, 2, 2)
+        return float(np.abs(self.weights) @ np.einsum("nij,nij->n", np.abs(membrane_force),
+                                                      spread))
+
     def tangent(self, tangent: np.ndarray, cell_tangent: CellTangent | None = None
                 ) -> sp.csr_array:
         """``K_(I,i)(K,k) = Σ_q w_q ∂_J Ψ_I A_iJkL ∂_L Ψ_K``, CSR ``(2 n_dofs)²``, plus the

@@ -26,6 +26,10 @@ from ..physics.constitutive import MaterialResponse
 from .linear_solvers import factorise, fill_reducing_ordering
 
 EPS = np.finfo(float).eps
+#: the rounding operations of a membrane law's stress from ``H`` at a point, counted for the
+#: St. Venant–Kirchhoff law (``C = FᵀF`` 2, ``E`` 1, ``S = λ tr E I + 2μE`` 3, ``P = FS`` 2):
+#: added to the summands of the round-off bound :func:`gamma`
+LAW_OPERATIONS = 8
 #: the "state" output's flag of a taut point (taut 0, wrinkled 1, slack 2)
 TAUT_FLAG = 0
 
@@ -39,6 +43,14 @@ def _relative(value: float, scale: float) -> float:
     if value == 0.0:
         return 0.0
     return float(value / scale) if scale > 1e-280 else float("inf")
+
+
+def gamma(m: int) -> float:
+    """``γ_m = m u / (1 − m u)``, ``u = eps/2`` the unit round-off: the bound on the relative
+    round-off of a sum or product of ``m`` floating-point terms (Higham, *Accuracy and
+    Stability of Numerical Algorithms*, 2nd ed. 2002, Lemma 3.1)."""
+    mu = 0.5 * EPS * m
+    return mu / (1.0 - mu) if mu < 1.0 else float("inf")
 
 
 @attrs.frozen(eq=False)
@@ -74,6 +86,10 @@ class Equilibrium:
         self.G = problem.constraints.matrix
         self.abs_G = abs(self.G)
         self.row_mass = float(np.mean(self.abs_G.sum(axis=1))) if self.G.shape[0] else 0.0
+        #: the most terms in a row of G plus the most in a column (the sums of Gᵀ(G d − g))
+        self.constraint_summands = (int(np.diff(sp.csr_array(self.G).indptr).max(initial=0))
+                                    + int(np.diff(sp.csc_array(self.G).indptr).max(initial=0))
+                                    + 1) if self.G.shape[0] else 0
         self.n = 2 * problem.approximant.n_dofs
         self.penalty = None
         self._lu = None
@@ -140,11 +156,11 @@ class Equilibrium:
         if weak is not None:
             reaction = reaction + weak
         residual = f_int - f_ext + reaction
-        potential, noise = self._potential(d, lam, s, H, response, f_ext, violation)
+        potential, noise = self._potential(d, lam, s, H, response, f_ext, violation, g)
         inverted = self._inverted(H, response)
         if inverted:
             potential = np.inf
-        scale, floor = self._force_scale(f_ext, reaction, response)
+        scale, floor = self._force_scale(f_ext, reaction, response, d, g)
         if self.method == "penalty":
             rel_c = 0.0
         else:
@@ -181,17 +197,21 @@ class Equilibrium:
             bad &= np.asarray(state.values) == TAUT_FLAG
         return int(np.count_nonzero(bad))
 
-    def _force_scale(self, f_ext, reaction, response) -> tuple[float, float]:
+    def _force_scale(self, f_ext, reaction, response, d, g) -> tuple[float, float]:
         """The force scale of the relative residual and the residual's round-off floor
-        relative to it."""
+        relative to it: ``γ_m`` (:func:`gamma`, ``m`` the assembler's
+        :attr:`~tensionfield.physics.assembly.Assembler.summands` and the law's own operations)
+        times the sizes of the terms summed
+        (:meth:`~tensionfield.physics.assembly.Assembler.force_round_off`, the loads, the
+        reactions), the textbook bound on the round-off of a computed residual."""
         p = self.problem
         # the force actually carried: the loads and the reactions (not the unrelaxed force a
         # wrinkled membrane does not carry, which made the test up to 270x looser than it read)
         scale = max(np.linalg.norm(f_ext), np.linalg.norm(reaction))
         reference = response.membrane_force
         if response.reference_force is not None:
-            # a relaxed (slack) membrane may carry no force at all: the round-off floor is set
-            # by the force the unrelaxed law would carry at the same deformation
+            # a relaxed membrane's force is the unrelaxed one less its relaxation, computed
+            # from the unrelaxed terms: their size sets its round-off
             reference = response.reference_force
         unrelaxed = p.assembler.internal_force_magnitude(reference)
         if response.reference_force is not None:
@@ -199,12 +219,16 @@ class Equilibrium:
             # its own: then the residual is measured against unrelaxed_share of the force the
             # unrelaxed law would carry (wrinkled membranes carry far more than that share)
             scale = max(scale, self.settings.unrelaxed_share * unrelaxed)
-        floor = _relative(1e3 * EPS * unrelaxed, scale)
+        summed = (p.assembler.force_round_off(reference, response.tangent, d)
+                  + np.linalg.norm(f_ext) + np.linalg.norm(reaction))
+        m = p.assembler.summands + LAW_OPERATIONS
         if self.method == "penalty":
-            # α Gᵀ(G d - g) carries round-off ~ α·eps relative to the reactions; the violation
-            # is O(1/α) by design and is no convergence criterion
-            floor = max(floor, 100 * EPS * p.config["boundary"]["penalty"])
-        return scale, floor
+            # α Gᵀ(G d − g): its terms α |Gᵀ| (|G| |d| + |g|), each row of G summed too (the
+            # violation is O(1/α) by design and is no convergence criterion)
+            summed += self.penalty * np.linalg.norm(
+                self.abs_G.T @ (self.abs_G @ np.abs(d) + np.abs(g)))
+            m += self.constraint_summands
+        return scale, _relative(gamma(m) * summed, scale)
 
     def _fitted_multipliers(self, gradient: np.ndarray) -> np.ndarray:
         """``λ = −(G Gᵀ)⁻¹ G ∇Π``, the Gram matrix factorised once."""
@@ -214,7 +238,7 @@ class Equilibrium:
                                    * sp.identity(gram.shape[0], format="csc"))
         return -self._gram.solve(self.G @ gradient)
 
-    def _potential(self, d, lam, s, H, response, f_ext, violation) -> tuple[float, float]:
+    def _potential(self, d, lam, s, H, response, f_ext, violation, g) -> tuple[float, float]:
         """The total potential ``Π = Σ w W − s f_ext·d`` plus the boundary method's part
         (penalty ``½ α |G d − g|²``, multipliers ``λ·(G d − g)``, Nitsche's terms), and the
         round-off of its evaluation."""
@@ -230,9 +254,21 @@ class Equilibrium:
             boundary = float(lam @ violation) if len(lam) else 0.0
         if p.nitsche is not None:
             boundary += p.nitsche.potential(d, s, response)
-        noise = 1e3 * EPS * (abs(stored) + abs(work) + abs(boundary)
-                             + float(p.rule.weights @ np.abs(density)))
-        return stored - work + boundary, noise
+        # the round-off bound γ_m Σ|terms| (Higham 2002, Lemma 3.1): the points' energies and
+        # the round-off of H = B d carried into them (|P| : |B||d|, the same as in the force's
+        # floor), the load's work term by term, and the constraints' terms
+        reference = response.membrane_force if response.reference_force is None \
+            else response.reference_force
+        constraint = 0.0
+        if self.G.shape[0]:
+            summed = self.abs_G @ np.abs(d) + np.abs(g)          # the terms of G d − g
+            weight = self.penalty * np.abs(violation) if self.method == "penalty" else np.abs(lam)
+            constraint = float(weight @ summed) if len(weight) else 0.0
+        terms = (float(p.rule.weights @ np.abs(density))
+                 + p.assembler.energy_round_off(reference, d)
+                 + float(np.abs(f_ext) @ np.abs(d)) + constraint + abs(boundary))
+        m = max(len(p.rule.weights), self.n) + p.assembler.summands + LAW_OPERATIONS + 3
+        return stored - work + boundary, gamma(m) * terms
 
     def initial_tangent(self) -> sp.csr_array:
         """Tangent of the undeformed state ``K0`` (the damping metric), assembled once."""

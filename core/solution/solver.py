@@ -377,7 +377,13 @@ def solve(problem: Problem, progress=None, *, iterate: Callable = newton_iterate
         exc.solution = Solution(problem, exc.steps, timings) if exc.steps else None
         raise
     solution = Solution(problem, steps, timings)
-    return attrs.evolve(solution, regularisation=regularisation_effect(solution, iterate))
+    start = time.perf_counter()
+    effect = regularisation_effect(solution, iterate)
+    if effect is None:
+        return solution
+    # the estimate's cost is the solution's, kept apart from the solve's own
+    timings["regularisation_check"] = time.perf_counter() - start
+    return attrs.evolve(solution, timings=timings, regularisation=effect)
 
 
 def regularisation_effect(solution: Solution, iterate: Callable = newton_iterate

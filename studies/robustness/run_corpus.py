@@ -108,6 +108,12 @@ def run_case(path: Path, basis: str, wrinkling: str, quick: bool,
     try:
         solution = solve(problem)
         steps, status, message = solution.steps, "converged", ""
+        # the regularisation estimate of a regularised run (issue 28, item 4): its cost is in
+        # "wall", and apart here, so that the solve's own cost can be compared
+        record["regularisation_check"] = float(solution.timings.get("regularisation_check",
+                                                                    0.0))
+        if solution.regularisation is not None:
+            record["regularisation_change"] = solution.regularisation.relative_change
     except IncrementFailed as exc:
         steps, status, message = exc.steps, "failed", str(exc)
     except (SolverError, ArithmeticError, FloatingPointError, np.linalg.LinAlgError) as exc:

@@ -17,7 +17,8 @@ with the provenance of the code it ran); finished ones are kept, so an interrupt
 
 Prints per variant: cases converged, solved with the exact energy (no residual stiffness in any
 step), the linear solves of the kept steps in all, the wall time in all (every process from build to
-its record: a regularised run's failed exact attempt and the regularisation estimate included;
+its record: a regularised run's failed exact attempt and the regularisation estimate included,
+the estimate also apart;
 a case that errs before solving counts none), the largest step's solves, the cases not
 converged by kind; then, against the first variant, the cases lost (converged
 or exact there, not here) and the largest relative difference of the answers of the cases solved
@@ -76,19 +77,21 @@ def relative(a, b, floor: float = 0.0) -> float:
 
 
 def summary(variants, records: dict, cases) -> str:
-    lines = ["| variant | cases | converged | exact | solves | wall (s) | largest step | "
-             "not converged |", "|---|---|---|---|---|---|---|---|"]
+    lines = ["| variant | cases | converged | exact | solves | wall (s) | of it, regularisation "
+             "estimate (s) | largest step | not converged |", "|---|---|---|---|---|---|---|---|---|"]
     for name, _, _ in variants:
         rs = [records[name][c] for c in cases if c in records[name]]
         ok = [r for r in rs if r.get("status") == "converged"]
         largest = max((max(r["iterations"]) for r in ok if r.get("iterations")), default=0)
         wall = sum(r["wall"] for r in rs if r.get("wall") == r.get("wall"))
+        # records made before the estimate was timed apart have no "regularisation_check"
+        check = sum(r.get("regularisation_check", 0.0) for r in ok)
         others = {}
         for r in rs:
             if r.get("status") != "converged":
                 others[r.get("status")] = others.get(r.get("status"), 0) + 1
         lines.append(f"| {name} | {len(rs)} | {len(ok)} | {sum(map(exact, rs))} | "
-                     f"{sum(solves(r) for r in ok)} | {wall:.0f} | {largest} | "
+                     f"{sum(solves(r) for r in ok)} | {wall:.0f} | {check:.0f} | {largest} | "
                      f"{', '.join(f'{n} {k}' for k, n in others.items()) or '-'} |")
     base = variants[0][0]
     for name, _, _ in variants[1:]:
