@@ -112,8 +112,9 @@ def run_case(path: Path, basis: str, wrinkling: str, quick: bool,
         # "wall", and apart here, so that the solve's own cost can be compared
         record["regularisation_check"] = float(solution.timings.get("regularisation_check",
                                                                     0.0))
-        if solution.regularisation is not None:
-            record["regularisation_change"] = solution.regularisation.relative_change
+        effect = getattr(solution, "regularisation", None)      # absent before 0211dc8
+        if effect is not None:
+            record["regularisation_change"] = effect.relative_change
     except IncrementFailed as exc:
         steps, status, message = exc.steps, "failed", str(exc)
     except (SolverError, ArithmeticError, FloatingPointError, np.linalg.LinAlgError) as exc:
