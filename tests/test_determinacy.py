@@ -62,7 +62,11 @@ def dense_free_nodes(problem, step, kappa=5.6e-8):
     for k in range(null.shape[1]):
         nodal = problem.node_shape.interpolate(null[:, k].reshape(-1, 2))
         amplitude = np.maximum(amplitude, np.linalg.norm(nodal, axis=1))
-    return amplitude > 1e-8, kappas
+    # a null mode's amplitude is O(1) where it moves a node, and elsewhere at the level to
+    # which the answer is converged: round-off, or with a penalty its floor (2e-6 here:
+    # amplitudes to 3e-7 since the energy's round-off bound of 2093e57 changed the last
+    # iterates)
+    return amplitude > 1e-4, kappas
 
 
 @pytest.mark.slow
@@ -99,7 +103,8 @@ def test_the_undetermined_nodes_are_those_a_null_mode_of_the_tangent_moves(top, 
         assert kappas[soft].max() < 1e-8
         # the flagged amplitudes are O(1), the others at round-off
         assert det.amplitude[~det.determined].min() > 1e-2
-    assert det.amplitude[det.determined].max() < 1e-7
+    # the others at the level the answer is converged to (a penalty's floor: 2e-6)
+    assert det.amplitude[det.determined].max() < (1e-5 if boundary == "penalty" else 1e-7)
 
 
 @pytest.mark.slow

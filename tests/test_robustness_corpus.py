@@ -133,17 +133,23 @@ def test_dynamic_relaxation_and_newton_agree_on_corpus_problems(prefix):
 
 
 @pytest.mark.regularises
-def test_a_run_repeats_exactly_whatever_the_clock(monkeypatch):
+@pytest.mark.parametrize("residual_stiffness", (None, 1e-3))
+def test_a_run_repeats_exactly_whatever_the_clock(monkeypatch, residual_stiffness):
     """Whether a Newton system is solved by GMRES on an earlier LU or factorised afresh does
     not depend on timings: under two clocks that disagree wildly the pure-slack problem (12,
     P1, Roddeman: nearly singular, where a 1e-10 difference in a solve changes the path) takes
     the same solves and factorisations and reaches the same answer, bit for bit.  (With the
-    budget timed, two runs in one process went different ways, one exact, one regularised.)"""
+    budget timed, two runs in one process went different ways, one exact, one regularised.)
+    At the defaults it is solved with the exact energy in some 950 solves, each factorised
+    afresh; with a residual stiffness of 1e-3 (the regularised run) GMRES reuses earlier
+    factorisations."""
     import time as clock
 
     rng = np.random.default_rng(7)
     path = problem_path("12")
     raw = RUNNER_MODULE.case_config(path, "P1", "roddeman", True)
+    if residual_stiffness is not None:
+        raw["wrinkling"]["residual_stiffness"] = residual_stiffness
     runs = []
     for jumps in (lambda: 1e-6, lambda: float(rng.uniform(0.0, 1e3))):
         now = [0.0]
@@ -156,7 +162,8 @@ def test_a_run_repeats_exactly_whatever_the_clock(monkeypatch):
         runs.append(solve(build_problem(load_config(raw, base_dir=path.parent))).steps)
         monkeypatch.undo()
     first, second = runs
-    assert any(s.factorisations < s.iterations for s in first)      # GMRES reuse ran
+    if residual_stiffness is not None:
+        assert any(s.factorisations < s.iterations for s in first)      # GMRES reuse ran
     assert [(s.iterations, s.factorisations, s.residual_stiffness) for s in first] == \
         [(s.iterations, s.factorisations, s.residual_stiffness) for s in second]
     for a, b in zip(first, second):

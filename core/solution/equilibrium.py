@@ -86,10 +86,6 @@ class Equilibrium:
         self.G = problem.constraints.matrix
         self.abs_G = abs(self.G)
         self.row_mass = float(np.mean(self.abs_G.sum(axis=1))) if self.G.shape[0] else 0.0
-        #: the most terms in a row of G plus the most in a column (the sums of Gᵀ(G d − g))
-        self.constraint_summands = (int(np.diff(sp.csr_array(self.G).indptr).max(initial=0))
-                                    + int(np.diff(sp.csc_array(self.G).indptr).max(initial=0))
-                                    + 1) if self.G.shape[0] else 0
         self.n = 2 * problem.approximant.n_dofs
         self.penalty = None
         self._lu = None
@@ -221,14 +217,17 @@ class Equilibrium:
             scale = max(scale, self.settings.unrelaxed_share * unrelaxed)
         summed = (p.assembler.force_round_off(reference, response.tangent, d)
                   + np.linalg.norm(f_ext) + np.linalg.norm(reaction))
-        m = p.assembler.summands + LAW_OPERATIONS
+        floor = gamma(p.assembler.summands + LAW_OPERATIONS) * summed
+        floor = _relative(floor, scale)
         if self.method == "penalty":
-            # α Gᵀ(G d − g): its terms α |Gᵀ| (|G| |d| + |g|), each row of G summed too (the
-            # violation is O(1/α) by design and is no convergence criterion)
-            summed += self.penalty * np.linalg.norm(
-                self.abs_G.T @ (self.abs_G @ np.abs(d) + np.abs(g)))
-            m += self.constraint_summands
-        return scale, _relative(gamma(m) * summed, scale)
+            # α Gᵀ(G d − g) carries round-off ~ α eps relative to the reactions (the violation
+            # is O(1/α) by design and is no convergence criterion).  The worst-case bound of
+            # its terms, γ_3 α ‖|Gᵀ|(|G||d| + |g|)‖, exceeds what Newton attains by some 30x
+            # (the clamped sheet of tests/test_determinacy.py: bound 5.7e-5, attained 1.7e-6)
+            # and stops it early, so the penalty keeps its measured level, 100 eps α / k̄
+            # (docs/decisions.md, "The residual's round-off floor")
+            floor = max(floor, 100 * EPS * p.config["boundary"]["penalty"])
+        return scale, floor
 
     def _fitted_multipliers(self, gradient: np.ndarray) -> np.ndarray:
         """``λ = −(G Gᵀ)⁻¹ G ∇Π``, the Gram matrix factorised once."""

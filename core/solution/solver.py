@@ -390,9 +390,10 @@ def regularisation_effect(solution: Solution, iterate: Callable = newton_iterate
                           ) -> RegularisationEffect | None:
     """Where the solver chose a residual stiffness ``ε`` (``[wrinkling] residual_stiffness``
     left out and the exact energy failed), the change of the last step's reactions when ``ε``
-    is multiplied by ``regularisation_check_ratio`` (divided by ten): Newton (with its
-    continuation) from the regularised answer at the same load factor, with the model of
-    ``ε/10``.  ``ε`` is small, so the answer is about linear in it there, and the change
+    is multiplied by ``regularisation_check_ratio`` (divided by ten): the configured
+    strategies of an increment (Newton, its continuation, dynamic relaxation) from the
+    regularised answer at the same load factor, with the model of ``ε/10``; its time is the
+    solution's ``timings["regularisation_check"]``.  ``ε`` is small, so the answer is about linear in it there, and the change
     estimates nine tenths of the regularisation's own effect.  None for a run that was not
     regularised by the solver."""
     problem, step = solution.problem, solution.steps[-1]
