@@ -70,6 +70,13 @@ def test_a_regularised_answer_carries_its_effect_on_the_reactions():
         - ds.reaction.isel(step=-1).values
     np.testing.assert_allclose(ds.regularisation_reaction_change.values, direct,
                                atol=1e-6 * float(np.abs(ds.reaction.values).max()))
+    # and the displacements: the same continuation against the configured run's answer
+    u_reg = np.linalg.norm(ds.displacement.isel(step=-1).values, axis=-1)
+    u_small = to_dataset(smaller).displacement.isel(step=-1).values
+    moved = np.linalg.norm(u_small - ds.displacement.isel(step=-1).values, axis=-1).max()
+    assert effect.displacement_change == pytest.approx(moved / u_reg.max(), rel=1e-3, abs=1e-9)
+    assert float(ds.regularisation_displacement_change) == effect.displacement_change
+    assert "the displacements by" in ds.attrs["regularisation_effect"]
 
 
 def test_an_exact_run_carries_no_regularisation_estimate():

@@ -271,6 +271,12 @@ def to_dataset(solution: Solution) -> xr.Dataset:
             (), np.nan if effect.relative_change is None else effect.relative_change,
             {"units": "1", "long_name": "norm of regularisation_reaction_change over that of "
                                         "the reactions (NaN: unknown)"})
+        moved = effect.displacement_change
+        ds["regularisation_displacement_change"] = xr.Variable(
+            (), np.nan if moved is None else moved,
+            {"units": "1", "long_name": "largest change of a nodal displacement over the "
+                                        "largest nodal displacement, same continuation "
+                                        "(NaN: unknown)"})
     return ds
 
 

@@ -139,14 +139,18 @@ class RegularisationEffect:
     :func:`tensionfield.solution.solver.regularisation_effect`).
 
     ``reaction_change`` ``(constraints, 2)`` is ``r(ε/10) − r(ε)`` at the last step, and
-    ``relative_change`` its norm over that of ``r(ε)``; both are None where the continuation did
-    not converge (the effect is then unknown, and ``message`` says why)."""
+    ``relative_change`` its norm over that of ``r(ε)``; ``displacement_change`` the largest
+    change of a nodal displacement over the largest nodal displacement (a statically determinate
+    support's reaction is the load's whatever ``ε``: the displacements still show the effect).
+    All are None where the continuation did not converge (the effect is then unknown, and
+    ``message`` says why)."""
 
     residual_stiffness: float
     smaller: float
     reaction_change: np.ndarray | None
     relative_change: float | None
     message: str = ""
+    displacement_change: float | None = None
 
     @property
     def summary(self) -> str:
@@ -155,9 +159,11 @@ class RegularisationEffect:
             return (f"the effect of residual_stiffness = {self.residual_stiffness:g} on the "
                     f"reactions is unknown: continuing to {self.smaller:g} did not converge "
                     f"({self.message})")
-        return (f"the reactions change by {self.relative_change:.3g} of their size when the "
-                f"residual stiffness is divided by ten ({self.residual_stiffness:g} -> "
-                f"{self.smaller:g})")
+        moved = ("" if self.displacement_change is None else
+                 f", the displacements by {self.displacement_change:.3g} of the largest")
+        return (f"the reactions change by {self.relative_change:.3g} of their size{moved} "
+                f"when the residual stiffness is divided by ten ({self.residual_stiffness:g} "
+                f"-> {self.smaller:g})")
 
 
 def residual_energy_of(model, residual_stiffness: float) -> str:

@@ -425,7 +425,12 @@ def regularisation_effect(solution: Solution, iterate: Callable = newton_iterate
     change = after - before
     size = float(np.linalg.norm(before))
     relative = float(np.linalg.norm(change)) / size if size > 0.0 else float("inf")
-    return RegularisationEffect(eps, smaller, change, relative)
+    u_before = np.linalg.norm(problem.node_shape.interpolate(step.coefficients), axis=1)
+    moved = np.linalg.norm(problem.node_shape.interpolate(checked.coefficients - step.coefficients),
+                           axis=1)
+    largest = float(u_before.max(initial=0.0))
+    displaced = float(moved.max(initial=0.0)) / largest if largest > 0.0 else float("inf")
+    return RegularisationEffect(eps, smaller, change, relative, displacement_change=displaced)
 
 
 def stencil_sizes(problem: Problem) -> tuple[float, int]:

@@ -115,6 +115,8 @@ def run_case(path: Path, basis: str, wrinkling: str, quick: bool,
         effect = getattr(solution, "regularisation", None)      # absent before 0211dc8
         if effect is not None:
             record["regularisation_change"] = effect.relative_change
+            record["regularisation_displacement_change"] = getattr(
+                effect, "displacement_change", None)
     except IncrementFailed as exc:
         steps, status, message = exc.steps, "failed", str(exc)
     except (SolverError, ArithmeticError, FloatingPointError, np.linalg.LinAlgError) as exc:
