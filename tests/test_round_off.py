@@ -74,7 +74,8 @@ def test_the_floor_bounds_the_round_off_of_the_internal_force(basis):
     w = problem.rule.weights.astype(np.longdouble)
     exact = Bt @ (P_exact * w[:, None, None]).reshape(-1)
     error = float(np.linalg.norm((computed - exact).astype(float)))
-    terms = assembler.force_round_off(response.membrane_force, response.tangent, d)
+    terms = assembler.force_round_off(response.membrane_force, response.tangent,
+                                      assembler.spread(d))
     bound = gamma(assembler.summands + LAW_OPERATIONS) * terms
     print(f"{basis}: round-off {error:.2e}, bound {bound:.2e}")
     assert 0.0 < error <= bound

@@ -258,28 +258,31 @@ class Assembler:
         rows = np.diff(self.gradient_operator_t.indptr)
         return int(rows.max(initial=0)) + int(self.shape.indices.shape[1])
 
-    def force_round_off(self, membrane_force: np.ndarray, tangent: np.ndarray,
-                        coefficients: np.ndarray) -> float:
-        """``‖ |Bᵀ| w (|P| + |A| : |B| |c|) ‖``: with ``γ_m`` (:attr:`summands`) the bound
-        on the round-off of the computed internal force at the coefficients ``c`` (Higham,
-        *Accuracy and Stability of Numerical Algorithms*, 2nd ed. 2002: Lemma 3.1 for the
-        sums, and §7.1's ``|r̂ − r| ≤ γ_(n+1) (|A||x̂| + |b|)`` for a residual, here with
-        ``|A||x̂|`` replaced by ``|Bᵀ| w |A| |B| |c|``).  The first term is the round-off of
-        summing the points' terms; the second carries that of ``H = B c`` through the
-        tangent ``A = ∂P/∂F``: under a large rigid motion ``|B||c|`` is far larger than
-        ``|H|``, and so is the round-off of the stress."""
+    def spread(self, coefficients: np.ndarray) -> np.ndarray:
+        """``|B| |c|`` ``(n, 2, 2)``: the sizes of the terms summed into ``H = B c`` at each
+        point, which bound its round-off (:meth:`force_round_off`, :meth:`energy_round_off`)."""
         flat = np.abs(np.asarray(coefficients, dtype=float).reshape(-1))
-        spread = (self._abs_gradient_operator_t.T @ flat).reshape(self._n, 2, 2)
+        return (self._abs_gradient_operator_t.T @ flat).reshape(self._n, 2, 2)
+
+    def force_round_off(self, membrane_force: np.ndarray, tangent: np.ndarray,
+                        spread: np.ndarray) -> float:
+        """``‖ |Bᵀ| w (|P| + |A| : |B| |c|) ‖`` (``spread`` = :meth:`spread` of the
+        coefficients ``c``): with ``γ_m`` (:attr:`summands`) the bound on the round-off of the
+        computed internal force at ``c`` (Higham, *Accuracy and Stability of Numerical
+        Algorithms*, 2nd ed. 2002: Lemma 3.1 for the sums, and §7.1's
+        ``|r̂ − r| ≤ γ_(n+1) (|A||x̂| + |b|)`` for a residual, here with ``|A||x̂|`` replaced by
+        ``|Bᵀ| w |A| |B| |c|``).  The first term is the round-off of summing the points' terms;
+        the second carries that of ``H = B c`` through the tangent ``A = ∂P/∂F``: under a large
+        rigid motion ``|B||c|`` is far larger than ``|H|``, and so is the round-off of the
+        stress."""
         carried = np.einsum("nijkl,nkl->nij", np.abs(tangent), spread)
         weighted = (np.abs(membrane_force) + carried) * np.abs(self.weights)[:, None, None]
         return float(np.linalg.norm(self._abs_gradient_operator_t @ weighted.reshape(-1)))
 
-    def energy_round_off(self, membrane_force: np.ndarray, coefficients: np.ndarray) -> float:
-        """``Σ_q w_q |P_q| : (|B| |c|)_q``: the round-off of ``H = B c`` carried into the
-        stored energy ``Σ w W(H)`` (``∂W/∂H = P``), to be multiplied by ``γ_m``
-        (:meth:`force_round_off` for the force)."""
-        flat = np.abs(np.asarray(coefficients, dtype=float).reshape(-1))
-        spread = (self._abs_gradient_operator_t.T @ flat).reshape(self._n, 2, 2)
+    def energy_round_off(self, membrane_force: np.ndarray, spread: np.ndarray) -> float:
+        """``Σ_q w_q |P_q| : (|B| |c|)_q`` (``spread`` = :meth:`spread`): the round-off of
+        ``H = B c`` carried into the stored energy ``Σ w W(H)`` (``∂W/∂H = P``), to be multiplied
+        by ``γ_m`` (:meth:`force_round_off` for the force)."""
         return float(np.abs(self.weights) @ np.einsum("nij,nij->n", np.abs(membrane_force),
                                                       spread))
 

@@ -152,11 +152,13 @@ class Equilibrium:
         if weak is not None:
             reaction = reaction + weak
         residual = f_int - f_ext + reaction
-        potential, noise = self._potential(d, lam, s, H, response, f_ext, violation, g)
+        spread = p.assembler.spread(d)          # |B||d|: the round-off bounds' share
+        potential, noise = self._potential(d, lam, s, H, response, f_ext, violation, g,
+                                           spread)
         inverted = self._inverted(H, response)
         if inverted:
             potential = np.inf
-        scale, floor = self._force_scale(f_ext, reaction, response, d, g)
+        scale, floor = self._force_scale(f_ext, reaction, response, spread)
         if self.method == "penalty":
             rel_c = 0.0
         else:
@@ -193,7 +195,7 @@ class Equilibrium:
             bad &= np.asarray(state.values) == TAUT_FLAG
         return int(np.count_nonzero(bad))
 
-    def _force_scale(self, f_ext, reaction, response, d, g) -> tuple[float, float]:
+    def _force_scale(self, f_ext, reaction, response, spread) -> tuple[float, float]:
         """The force scale of the relative residual and the residual's round-off floor
         relative to it: ``γ_m`` (:func:`gamma`, ``m`` the assembler's
         :attr:`~tensionfield.physics.assembly.Assembler.summands` and the law's own operations)
@@ -215,7 +217,7 @@ class Equilibrium:
             # its own: then the residual is measured against unrelaxed_share of the force the
             # unrelaxed law would carry (wrinkled membranes carry far more than that share)
             scale = max(scale, self.settings.unrelaxed_share * unrelaxed)
-        summed = (p.assembler.force_round_off(reference, response.tangent, d)
+        summed = (p.assembler.force_round_off(reference, response.tangent, spread)
                   + np.linalg.norm(f_ext) + np.linalg.norm(reaction))
         floor = gamma(p.assembler.summands + LAW_OPERATIONS) * summed
         floor = _relative(floor, scale)
@@ -237,7 +239,8 @@ class Equilibrium:
                                    * sp.identity(gram.shape[0], format="csc"))
         return -self._gram.solve(self.G @ gradient)
 
-    def _potential(self, d, lam, s, H, response, f_ext, violation, g) -> tuple[float, float]:
+    def _potential(self, d, lam, s, H, response, f_ext, violation, g, spread
+                   ) -> tuple[float, float]:
         """The total potential ``Π = Σ w W − s f_ext·d`` plus the boundary method's part
         (penalty ``½ α |G d − g|²``, multipliers ``λ·(G d − g)``, Nitsche's terms), and the
         round-off of its evaluation."""
@@ -264,7 +267,7 @@ class Equilibrium:
             weight = self.penalty * np.abs(violation) if self.method == "penalty" else np.abs(lam)
             constraint = float(weight @ summed) if len(weight) else 0.0
         terms = (float(p.rule.weights @ np.abs(density))
-                 + p.assembler.energy_round_off(reference, d)
+                 + p.assembler.energy_round_off(reference, spread)
                  + float(np.abs(f_ext) @ np.abs(d)) + constraint + abs(boundary))
         m = max(len(p.rule.weights), self.n) + p.assembler.summands + LAW_OPERATIONS + 3
         return stored - work + boundary, gamma(m) * terms
