@@ -242,6 +242,7 @@ def _cmd_run(args) -> int:
     print(f"  max |displacement component| = {umax:.6g} {ds.displacement.attrs['units']}")
     print("  Newton iterations per step: " + ", ".join(str(int(k)) for k in ds.iterations.values)
           + (f" ({int(ds.cutbacks.sum())} cut-backs)" if int(ds.cutbacks.sum()) else ""))
+    print(f"  linear solves: {ds.attrs.get('factorisations', 'not recorded')}")
     names = ds.strategy.attrs["flag_meanings"].split()
     print("  strategy per step: " + ", ".join(names[int(k)] for k in ds.strategy.values))
     if "area_fraction" in ds:

@@ -1,5 +1,6 @@
 """The linear solvers of tensionfield.solution.linear_solvers: accuracy against a dense solve, the
-auto rule's fall-backs, and the errors for a missing library."""
+auto rule's fall-backs (an indefinite matrix, a saddle point), the errors for a missing library,
+and the record of which factorisation a run used."""
 
 from __future__ import annotations
 
@@ -23,7 +24,6 @@ from tensionfield.solution.linear_solvers import (
 )
 from tensionfield.solution.solver import build_problem
 
-needs_cholmod = pytest.mark.skipif(not cholmod_available(), reason="scikit-sparse not installed")
 
 
 def laplacian(n: int) -> sp.csr_array:
@@ -55,7 +55,15 @@ def penalty_stiffness(approximant: dict, spacing: float):
 
 
 def available_kinds():
-    return [pytest.param(k, marks=needs_cholmod) if k == "cholesky" else k for k in KINDS]
+    return list(KINDS)
+
+
+def test_a_cholmod_binding_comes_with_the_package():
+    """cholespy is a dependency (wheels only), so every install has a Cholesky: CI runs the
+    Cholesky tests instead of skipping them."""
+    from tensionfield.solution import cholmod
+
+    assert cholmod_available() and cholmod.binding() in cholmod.BINDINGS
 
 
 def dense_error(A, x, rhs) -> float:
@@ -69,8 +77,7 @@ def test_kinds_solve_a_laplacian(kind):
     A = laplacian(24)
     rhs = np.random.default_rng(1).standard_normal(A.shape[0])
     solver = factorise(A, kind)
-    assert solver.name == ("cholesky" if kind == "auto" and cholmod_available()
-                           else "lu" if kind == "auto" else kind)
+    assert solver.name == ("cholesky" if kind == "auto" else kind)
     bound = 1e-12 if solver.name != "amg" else 400 * 1e-10
     assert dense_error(A, solver.solve(rhs), rhs) < bound
     assert solver.fill >= A.nnz // 2 and solver.setup_time >= 0.0
@@ -95,7 +102,6 @@ def test_kinds_solve_an_elastic_stiffness(kind, approximant, spacing):
     assert dense_error(A, x, rhs) < 1e-9
 
 
-@needs_cholmod
 def test_auto_takes_cholesky_for_spd():
     A = laplacian(10)
     assert factorise(A).name == "cholesky"
@@ -104,7 +110,7 @@ def test_auto_takes_cholesky_for_spd():
 
 def test_auto_falls_back_to_lu_on_indefinite_symmetric():
     """A shifted Laplacian (eigenvalues of both signs) is symmetric but not positive definite:
-    CHOLMOD (when installed) refuses it and LU solves it."""
+    CHOLMOD refuses it and LU solves it."""
     A = sp.csr_array(laplacian(12) - 1.0 * sp.eye_array(144))
     eigenvalues = np.linalg.eigvalsh(A.toarray())
     assert eigenvalues.min() < 0 < eigenvalues.max() and is_symmetric(A)
@@ -114,7 +120,6 @@ def test_auto_falls_back_to_lu_on_indefinite_symmetric():
     assert dense_error(A, solver.solve(rhs), rhs) < 1e-12
 
 
-@needs_cholmod
 @pytest.mark.parametrize("shift", [1.0, 0.75], ids=["zero-pivot", "negative-pivot"])
 def test_cholesky_refuses_indefinite(shift):
     """Either kind of failed pivot (exactly zero, or negative, which a simplicial LDLᵀ would
@@ -163,41 +168,30 @@ def test_auto_takes_dense_lu_for_a_small_matrix_that_is_mostly_non_zeros():
     solver = factorise(A)
     assert solver.name == "dense" and solver.fill == 300**2
     assert dense_error(A, solver.solve(rhs), rhs) < 1e-13
-    assert factorise(laplacian(12)).name == "lu"
+    assert factorise(laplacian(12)).name == "cholesky"         # (sparse)
     wide = sp.csr_array(np.ones((1, DENSE_MAX_UNKNOWNS + 1)))
     assert not is_dense(sp.block_array([[wide]] * (DENSE_MAX_UNKNOWNS + 1)))
 
 
-def test_cholesky_without_scikit_sparse_says_what_to_install(monkeypatch):
-    """Requested explicitly without the library: the message says what to install; auto falls
-    back to LU silently.  Runs only where scikit-sparse is missing."""
-    if cholmod_available():
-        pytest.skip("scikit-sparse is installed")
-    with pytest.raises(SolverUnavailable) as info:
-        factorise(laplacian(4), "cholesky")
-    assert CHOLMOD_MISSING in str(info.value)
-    assert CHOLMOD_MISSING == ("install scikit-sparse (pip install 'tensionfield[cholmod]') or "
-                               "use linear_solver = 'lu'")
-    assert isinstance(info.value, ImportError)
-    assert factorise(laplacian(6)).name == "lu"      # (16 x 16 would be dense)
-
-
-def test_cholesky_with_the_library_blocked(monkeypatch):
-    """Where scikit-sparse IS installed, hide it: the same message and fall-back."""
-    pytest.importorskip("sksparse.cholmod")
+def test_cholesky_without_a_binding_says_what_to_install(monkeypatch):
+    """Neither binding importable (both hidden): asked for explicitly, the message says what to
+    install; auto falls back to LU silently."""
     import sys
 
-    import tensionfield.solution.linear_solvers as ls
+    from tensionfield.solution import cholmod
 
-    monkeypatch.setitem(sys.modules, "sksparse", None)
-    monkeypatch.setitem(sys.modules, "sksparse.cholmod", None)
-    ls.cholmod_available.cache_clear()
+    for name in ("sksparse", "sksparse.cholmod", "cholespy"):
+        monkeypatch.setitem(sys.modules, name, None)
+    cholmod.binding.cache_clear()
     try:
-        with pytest.raises(SolverUnavailable, match="pip install 'tensionfield\\[cholmod\\]'"):
+        assert not cholmod_available()
+        with pytest.raises(SolverUnavailable) as info:
             factorise(laplacian(4), "cholesky")
+        assert CHOLMOD_MISSING in str(info.value) and isinstance(info.value, ImportError)
+        assert "pip install cholespy" in CHOLMOD_MISSING
         assert factorise(laplacian(6)).name == "lu"      # (16 x 16 would be dense)
     finally:
-        ls.cholmod_available.cache_clear()
+        cholmod.binding.cache_clear()
 
 
 @pytest.mark.parametrize("kind", ["lu", "dense"])
@@ -239,10 +233,10 @@ def test_rigid_body_modes_are_the_null_space_of_an_unconstrained_stiffness():
     assert np.abs(K @ modes).max() < 1e-10 * abs(K).max() * np.abs(modes).max()
 
 
-@needs_cholmod
 def test_cholesky_in_a_given_order_and_in_its_own():
-    """A banded order kept by CHOLMOD (the mesh-free choice) and CHOLMOD's own order (the FEM
-    choice) give the same solution; the band of the RCM order fills more on a 2D grid."""
+    """A banded order (the mesh-free choice: kept by scikit-sparse, a relabelling for cholespy,
+    which orders by itself) and CHOLMOD's own order (the FEM choice) give the same solution;
+    where the factor is exposed the band of the RCM order fills more on a 2D grid."""
     from scipy.sparse.csgraph import reverse_cuthill_mckee
 
     A = laplacian(20)
@@ -251,7 +245,94 @@ def test_cholesky_in_a_given_order_and_in_its_own():
     own = factorise(A, "cholesky", order=None)
     for solver in (banded, own):
         assert dense_error(A, solver.solve(rhs), rhs) < 1e-12
-    assert banded.fill > own.fill
+    if not own.fill_estimated:
+        assert banded.fill > own.fill
+
+
+def test_envelope_fill_bounds_the_banded_cholesky_factor():
+    """A Cholesky factor without pivoting lies inside the envelope of its matrix (George & Liu
+    1981, ch. 4): the nnz(L) of a dense Cholesky in the RCM order is at most
+    :func:`envelope_fill`, with equality for a band that fills completely (a tridiagonal
+    matrix); the estimate a hidden factor reports is that bound."""
+    from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+    from tensionfield.solution.linear_solvers import envelope_fill
+
+    A, _, _ = penalty_stiffness({"type": "fem", "order": 1}, 1 / 6)
+    order = reverse_cuthill_mckee(A, symmetric_mode=True)
+    L = np.linalg.cholesky(A[order][:, order].toarray())
+    assert np.count_nonzero(L) <= envelope_fill(A)
+    T = sp.csr_array(sp.diags_array([-1.0, 2.0, -1.0], offsets=[-1, 0, 1], shape=(30, 30)))
+    assert np.count_nonzero(np.linalg.cholesky(T.toarray())) == envelope_fill(T) == 59
+    solver = factorise(A, "cholesky")
+    assert solver.fill == envelope_fill(A) if solver.fill_estimated else solver.fill > 0
+
+
+def test_cholesky_solves_a_stiffness_to_round_off():
+    """Cholesky is backward stable (Higham 2002, Theorem 10.3): on the SPD penalty stiffness of
+    a P1 square (κ ~ 1e7) one solve, no refinement, leaves a relative residual below 1e-12,
+    and the answer is the dense solve's to κ·eps."""
+    A, rhs, _ = penalty_stiffness({"type": "fem", "order": 1}, 1 / 12)
+    solver = factorise(A, "cholesky")
+    x = solver.solve(rhs)
+    assert np.linalg.norm(A @ x - rhs) / np.linalg.norm(rhs) < 1e-12
+    assert dense_error(A, x, rhs) < 1e-9
+
+
+def test_a_failed_cholesky_prints_nothing(capfd):
+    """CHOLMOD reports a failed pivot on the C library's standard output; the fall-back to LU
+    under auto is silent (the run's summary is not interleaved with it)."""
+    A = sp.csr_array(laplacian(12) - 0.75 * sp.eye_array(144))
+    assert factorise(A).name == "lu"
+    out, err = capfd.readouterr()
+    assert "CHOLMOD" not in out + err
+
+
+def saddle_point(spacing: float = 1 / 8):
+    """The Newton system of multipliers: the small-strain stiffness of a P1 square bordered by
+    the constraint rows of its clamped left edge, ``[[K, Gᵀ], [G, 0]]`` (symmetric, indefinite:
+    as many negative eigenvalues as rows of G), and a right-hand side."""
+    raw = {"geometry": {"kind": "rectangle", "size": [1.0, 1.0]},
+           "nodes": {"spacing": spacing}, "approximant": {"type": "fem", "order": 1},
+           "material": {"type": "linear-elastic", "youngs_modulus": 100.0,
+                        "poisson_ratio": 0.3},
+           "analysis": {"kinematics": "small"},
+           "boundary": {"method": "lagrange", "fixed": [{"on": {"edge": "left"}}]},
+           "load": {"traction": [{"on": {"edge": "right"}, "vector": [1.0, 0.5]}]}}
+    p = build_problem(load_config(raw))
+    H = np.zeros((p.rule.n_points, 2, 2))
+    response = p.model.evaluate(H, cells=p.rule.cells, weights=p.rule.weights)
+    K = p.assembler.tangent(response.tangent, response.cell_tangent)
+    G = p.constraints.matrix
+    A = sp.csr_array(sp.block_array([[K, G.T], [G, None]]))
+    return A, np.concatenate([p.external_force, np.zeros(G.shape[0])]), G.shape[0]
+
+
+def test_a_saddle_point_is_solved_by_lu_under_auto():
+    """Multipliers make the system indefinite: Cholesky refuses it, auto solves it by LU,
+    after a failed Cholesky where it is not told, at once where the caller says so
+    (``definite=False``, as the Newton solver does for multiplier rows)."""
+    import tensionfield.solution.linear_solvers as ls
+
+    A, rhs, rows = saddle_point()
+    eigenvalues = np.linalg.eigvalsh(A.toarray())
+    assert is_symmetric(A) and int(np.sum(eigenvalues < 0)) == rows
+    with pytest.raises(NotPositiveDefinite):
+        factorise(A, "cholesky")
+    for definite in (None, False):
+        solver = factorise(A, "auto", definite=definite)
+        assert solver.name == "lu"
+        assert dense_error(A, solver.solve(rhs), rhs) < 1e-12
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("a Cholesky was attempted")
+
+    original = ls.CholeskyFactorisation
+    ls.CholeskyFactorisation = refuse
+    try:
+        assert factorise(A, "auto", definite=False).name == "lu"
+    finally:
+        ls.CholeskyFactorisation = original
 
 
 def uniaxial_patch(method: str, kind: str, strain: float = 1e-6) -> dict:
@@ -273,16 +354,12 @@ def uniaxial_patch(method: str, kind: str, strain: float = 1e-6) -> dict:
 
 @pytest.mark.parametrize("kind", KINDS)
 def test_every_linear_solver_solves_a_problem_end_to_end(kind):
-    """Each ``[solver] linear_solver`` value runs a whole solve (``amg`` with a symmetric
-    positive definite system: Nitsche's conditions) and reproduces the exact linear field;
-    ``cholesky`` without scikit-sparse is refused before any work with what to install."""
+    """Each ``[solver] linear_solver`` value runs a whole solve (``amg`` and ``cholesky`` with a
+    symmetric positive definite system: Nitsche's conditions) and reproduces the exact linear
+    field."""
     from tensionfield.solution.solver import solve
 
-    method = "nitsche" if kind == "amg" else "lagrange"
-    if kind == "cholesky" and not cholmod_available():
-        with pytest.raises(ConfigError, match="scikit-sparse"):
-            load_config(uniaxial_patch(method, kind))
-        return
+    method = "nitsche" if kind in ("amg", "cholesky") else "lagrange"
     config = load_config(uniaxial_patch(method, kind))
     solution = solve(build_problem(config))
     step = solution.steps[-1]
@@ -296,8 +373,70 @@ def test_every_linear_solver_solves_a_problem_end_to_end(kind):
     assert step.iterations == 1
 
 
-def test_amg_is_refused_for_a_saddle_point_before_any_work():
-    """Multipliers make the Newton system indefinite, which conjugate gradients cannot solve:
-    the config is refused when the problem is built (``tensionfield check`` stops there)."""
+@pytest.mark.parametrize("kind", ["amg", "cholesky"])
+def test_spd_solvers_are_refused_for_a_saddle_point_before_any_work(kind):
+    """Multipliers make the Newton system indefinite, which neither conjugate gradients nor a
+    Cholesky factorisation solves: the config is refused when the problem is built
+    (``tensionfield check`` stops there)."""
     with pytest.raises(ConfigError, match="saddle point"):
-        build_problem(load_config(uniaxial_patch("lagrange", "amg")))
+        build_problem(load_config(uniaxial_patch("lagrange", kind)))
+
+
+def stretched_sheet(kind: str, method: str = "penalty") -> dict:
+    """A finite-strain P1 sheet, clamped on the left and pulled 20 % on the right,
+    neo-Hookean: several Newton corrections in two load steps."""
+    return {"geometry": {"kind": "rectangle", "size": [2.0, 1.0]}, "nodes": {"spacing": 0.2},
+            "approximant": {"type": "fem", "order": 1},
+            "material": {"type": "neo-hookean", "shear_modulus": 400.0},
+            "boundary": {"method": method,
+                         "fixed": [{"on": {"edge": "left"}}],
+                         "displacement": [{"on": {"edge": "right"}, "value": [0.4, 0.1]}]},
+            "solver": {"linear_solver": kind, "steps": 2}}
+
+
+def test_cholesky_and_lu_give_one_answer_and_the_record_names_the_factorisation():
+    """A finite-strain solve with penalty conditions (symmetric positive definite tangents; at
+    finite strain Nitsche's Jacobian is not symmetric, 1 % of its size here, and goes to LU)
+    with ``linear_solver = "cholesky"`` ends where the one with ``"lu"``
+    does, to 1e-10 of the largest displacement (both are exact solves of the same systems;
+    Newton's iterates differ by round-off); each step's record and the result file say which
+    factorisation made every factor."""
+    from tensionfield.output.results import to_dataset
+    from tensionfield.solution.solver import solve
+
+    answers = {}
+    for kind in ("cholesky", "lu"):
+        solution = solve(build_problem(load_config(stretched_sheet(kind))))
+        answers[kind] = np.stack([s.coefficients for s in solution.steps])
+        for step in solution.steps:
+            (label, count), = step.factorised_by
+            assert label.split(" (")[0] == kind and count == step.factorisations > 0
+        summary = to_dataset(solution).attrs["factorisations"]
+        assert summary.startswith(f"factorised by {solution.steps[0].factorised_by[0][0]} ")
+    scale = np.abs(answers["lu"]).max()
+    assert scale > 0.1 and np.abs(answers["cholesky"] - answers["lu"]).max() <= 1e-10 * scale
+
+
+def test_auto_names_cholesky_and_takes_lu_at_once_for_multipliers(monkeypatch):
+    """Under ``auto`` the penalty sheet is factorised by Cholesky (and the result file and
+    summary say so, with the LU it would fall back to at 0); with multipliers by LU with no
+    Cholesky attempted (the Newton solver knows the saddle point)."""
+    from tensionfield.output.results import to_dataset
+    from tensionfield.solution import cholmod
+    from tensionfield.solution.solver import solve
+
+    penalty = solve(build_problem(load_config(stretched_sheet("auto"))))
+    ds = to_dataset(penalty)
+    label = f"cholesky ({cholmod.binding()})"
+    assert list(ds.linear_solver.values) == [label]
+    assert int(ds.factorisations.sum()) == sum(s.factorisations for s in penalty.steps)
+    total = int(ds.factorisations.sum())
+    assert ds.attrs["factorisations"] == f"factorised by {label} {total} times, lu 0 times"
+    import tensionfield.solution.linear_solvers as ls
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("a Cholesky was attempted on a saddle point")
+
+    monkeypatch.setattr(ls, "CholeskyFactorisation", refuse)
+    lagrange = solve(build_problem(load_config(stretched_sheet("auto", "lagrange"))))
+    assert {label for s in lagrange.steps for label, _ in s.factorised_by} == {"lu"}

@@ -22,7 +22,7 @@ import xarray as xr
 
 from .. import __version__
 from ..problem.config import plain_data
-from ..solution.records import SOLVER_STAGES, STEP_STRATEGIES
+from ..solution.records import SOLVER_STAGES, STEP_STRATEGIES, factorisation_summary
 
 if TYPE_CHECKING:
     from ..solution.solver import Solution
@@ -74,6 +74,25 @@ def folded_points(problem, step) -> int:
 
 def _symmetric(tensors: np.ndarray) -> np.ndarray:
     return np.stack([tensors[..., 0, 0], tensors[..., 1, 1], tensors[..., 0, 1]], axis=-1)
+
+
+def _factorisations(data: dict, coords: dict, steps) -> list[str]:
+    """The variable ``factorisations(step, linear_solver)`` (each step's factorisations by the
+    solver that made them, :attr:`StepResult.factorised_by`) and its coordinate added where the
+    run factorised at all; the solvers' labels."""
+    labels = list(dict.fromkeys(label for s in steps for label, _ in s.factorised_by))
+    if labels:
+        counts = np.zeros((len(steps), len(labels)), dtype=np.int32)
+        for k, s in enumerate(steps):
+            for label, count in s.factorised_by:
+                counts[k, labels.index(label)] = count
+        data["factorisations"] = (
+            ("step", "linear_solver"), counts,
+            {"units": "1", "long_name": "factorisations of the Newton systems in the step, by "
+                                        "the linear solver (and its library) that made them"})
+        coords["linear_solver"] = ("linear_solver", labels,
+                                   {"long_name": "linear solver (library)", "units": "1"})
+    return labels
 
 
 def to_dataset(solution: Solution) -> xr.Dataset:
@@ -241,6 +260,7 @@ def to_dataset(solution: Solution) -> xr.Dataset:
                          {"long_name": "stage of the Newton solves of an increment",
                           "units": "1"}),
     }
+    labels = _factorisations(data, coords, steps)
     ds = xr.Dataset({k: xr.Variable(*v) for k, v in data.items()}, coords=coords)
     stamp = datetime.now(timezone.utc).isoformat(timespec="seconds")
     ds.attrs = {
@@ -252,6 +272,8 @@ def to_dataset(solution: Solution) -> xr.Dataset:
         "tensionfield_config": json.dumps(plain_data(cfg.tables), sort_keys=True),
         "approximant": json.dumps(problem.approximant.describe(), sort_keys=True),
         "timings": json.dumps({k: round(v, 6) for k, v in solution.timings.items()}),
+        "factorisations": factorisation_summary(
+            steps, "lu" if labels and cfg["solver"]["linear_solver"] == "auto" else ""),
     }
     notes = [f"step {k + 1}: {s.note}" for k, s in enumerate(steps) if s.note]
     if notes:

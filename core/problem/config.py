@@ -257,9 +257,10 @@ SOLVER_SCHEMA = Schema((
           check=_strategies_check),
     Param("linear_solver", str, "auto", "auto: dense LU (LAPACK) for a small system that is "
           "mostly non-zeros (wide mesh-free supports on a coarse node set), else sparse "
-          "Cholesky (CHOLMOD, the optional extra tensionfield[cholmod]) for symmetric positive "
-          "definite Newton systems (small strain with Nitsche conditions), else LU; lu: "
-          "SuperLU; dense: LAPACK's LU; cholesky: CHOLMOD; amg: pyamg preconditioned CG "
+          "Cholesky (CHOLMOD through cholespy, or scikit-sparse where installed) for symmetric "
+          "Newton systems without multipliers, LU where CHOLMOD finds one not positive "
+          "definite, else LU; lu: SuperLU; dense: LAPACK's LU; cholesky: CHOLMOD (symmetric "
+          "positive definite only: not with multipliers); amg: pyamg preconditioned CG "
           "(symmetric positive definite only)",
           choices=("auto", "lu", "dense", "cholesky", "amg")),
     Param("max_cutbacks", int, 8, "halvings of a failing increment before giving up",

@@ -10,6 +10,8 @@ strategies          the rescues an increment, a step or a run may try, one class
 stepping            load stepping: adaptive increments, the secant predictor, cut-backs
 dynamic_relaxation  dynamic relaxation with kinetic damping (explicit, factorisation-free)
 linear_solvers      sparse linear solvers for the Newton systems, behind one interface
+cholmod             CHOLMOD's sparse Cholesky through whichever binding is installed
+orderings           symmetric fill-reducing orderings (banded or minimum degree)
 progress            progress on the terminal: one line per converged load step
 determinacy         where an equilibrium does not determine the displacements (flat directions)
 

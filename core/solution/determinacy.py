@@ -111,8 +111,9 @@ def _filtered(problem, step: StepResult, rng) -> np.ndarray:
         lam = np.zeros(eq.G.shape[0])
     ev = eq.evaluate(d, lam, step.load_factor)
     system = eq.system(ev, SHIFT)
-    # Cholesky where the shifted system is positive definite and CHOLMOD is there, else LU
-    solver = factorise(system, "auto")
+    # Cholesky where the shifted system is positive definite, else LU (at once for the saddle
+    # point of multipliers)
+    solver = factorise(system, "auto", definite=False if eq.saddle_point else None)
     K0 = eq.initial_tangent()
     n = eq.n
     x = rng.standard_normal((n, PROBES))

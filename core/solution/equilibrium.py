@@ -105,6 +105,9 @@ class Equilibrium:
         #: (:func:`tensionfield.solution.newton.iterate`)
         self.gain = float(self.settings.damping)
         self.factorisations = self.reuses = 0
+        #: the label (:attr:`~tensionfield.solution.linear_solvers.LinearSolve.label`) of each
+        #: factorisation in order, one per count of ``factorisations``
+        self.factorised_with: list[str] = []
         self.factor_time = self.solve_time = 0.0
 
     def _time(self, key, start):
@@ -307,9 +310,13 @@ class Equilibrium:
                 if self._order is False:
                     self._order = fill_reducing_ordering(system)
                 start = time.perf_counter()
-                self._lu = factorise(system, self.settings.linear_solver, order=self._order)
+                # (multiplier rows make a saddle point: no Cholesky is attempted on it)
+                self._lu = factorise(system, self.settings.linear_solver,
+                                     definite=False if self.saddle_point else None,
+                                     order=self._order)
                 self.factor_time = time.perf_counter() - start
                 self.factorisations += 1
+                self.factorised_with.append(self._lu.label)
             self._system = system
         else:
             delta = None
@@ -324,6 +331,12 @@ class Equilibrium:
             raise FloatingPointError("the linear solve gave non-finite values")
         return np.concatenate([length * delta[:self.n], force * delta[self.n:]])
 
+    @property
+    def saddle_point(self) -> bool:
+        """Whether :meth:`system` is bordered by multiplier rows (indefinite, never a
+        Cholesky's)."""
+        return self.method != "penalty" and self.G.shape[0] > 0
+
     def system(self, ev: Evaluation, damping: float = 0.0) -> sp.csc_array:
         """The matrix of a correction at ``ev`` in the problem's dimensionless unknowns: the
         tangent (with the penalty's stiffness ``α GᵀG``) plus ``damping`` times the undeformed
@@ -337,7 +350,7 @@ class Equilibrium:
         if damping > 0.0:
             K = K + damping * self.initial_tangent()
         K = K * (1.0 / self.problem.scales.stiffness)
-        if self.method == "penalty" or self.G.shape[0] == 0:
+        if not self.saddle_point:
             return sp.csc_array(K)
         return sp.block_array([[K, self.G.T], [self.G, None]], format="csc")
 

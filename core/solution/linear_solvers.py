@@ -10,7 +10,8 @@ the non-zeros the solver stores and ``setup_time`` the seconds the set-up took. 
     :func:`fill_reducing_ordering` (reverse Cuthill–McKee for wide stencils, COLAMD for sparse
     ones), with one step of iterative refinement in ``solve``; any non-singular matrix.
 ``"cholesky"``
-    CHOLMOD's sparse Cholesky (:class:`CholeskyFactorisation`, scikit-sparse, the optional extra
+    CHOLMOD's sparse Cholesky (:class:`CholeskyFactorisation`) through cholespy (a dependency,
+    wheels only) or, where it is installed, scikit-sparse (the optional extra
     ``tensionfield[cholmod]``, which builds against the SuiteSparse headers of the system:
     ``apt-get install libsuitesparse-dev``); symmetric positive definite matrices.
 ``"amg"``
@@ -27,10 +28,11 @@ the non-zeros the solver stores and ``setup_time`` the seconds the set-up took. 
     the corpus' cubic error-reproducing systems).
 ``"auto"``
     A small matrix that is mostly non-zeros (:func:`is_dense`) by ``dense``; else a symmetric
-    matrix (``max|A - Aᵀ| <= 1e-12 max|A|``) is factorised by Cholesky when
-    scikit-sparse is installed, and by LU when CHOLMOD reports it not positive definite (an
-    indefinite or singular tangent of a wrinkled or slack membrane); any other matrix, or a
-    symmetric one without scikit-sparse, by LU.  AMG is never chosen automatically.
+    matrix (``max|A - Aᵀ| <= 1e-12 max|A|``) is factorised by Cholesky, and by LU when
+    CHOLMOD reports it not positive definite (an indefinite or singular tangent of a wrinkled
+    or slack membrane) or the caller says it is not (``definite=False``: the saddle point of
+    multipliers, tried no Cholesky); any other matrix, or a symmetric one without a CHOLMOD
+    binding, by LU.  AMG is never chosen automatically.
 
 The rule is measured (``studies/benchmarks/linear_solvers.py``; the table is in
 docs/decisions.md, "The linear solvers measured"): Cholesky beats LU at every size, 1–5 times
@@ -50,22 +52,16 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from ..errors import ConfigError, SolverError
+from . import cholmod
+from .orderings import BANDED_FILL_RATIO, envelope_fill, fill_reducing_ordering  # noqa: F401
 
 #: the kinds :func:`factorise` accepts
 KINDS = ("auto", "lu", "dense", "cholesky", "amg")
 
 #: a matrix is symmetric when ``max|A - Aᵀ| <= SYMMETRY_TOLERANCE · max|A|``
 SYMMETRY_TOLERANCE = 1e-12
-
-#: a banded (reverse Cuthill–McKee) ordering is taken when its envelope predicts a factor of at
-#: most this many times nnz(A); on the saddle-point systems measured COLAMD's factors held
-#: 12–17 nnz(A) (linear and quadratic triangles, cubic error-reproducing kernels), RCM's 4–9
-#: nnz(A) for the wide mesh-free stencils (the cubic kernels: 3.7x faster at 11 000 unknowns)
-#: but 33–36 nnz(A) for the sparse finite-element ones
-BANDED_FILL_RATIO = 10.0
 
 #: ``auto`` factorises a matrix dense when it has at most DENSE_MAX_UNKNOWNS rows (a dense copy
 #: of 32 MB) and at least DENSE_SHARE of its entries stored.  Measured on the corpus' Newton
@@ -81,7 +77,8 @@ DENSE_MAX_UNKNOWNS, DENSE_SHARE = 2_000, 0.3
 #: solves, far below any Newton tolerance)
 AMG_TOLERANCE = 1e-10
 
-CHOLMOD_MISSING = ("install scikit-sparse (pip install 'tensionfield[cholmod]') or use "
+CHOLMOD_MISSING = ("install cholespy (pip install cholespy, a dependency of tensionfield) or "
+                   "scikit-sparse (pip install 'tensionfield[cholmod]'), or use "
                    "linear_solver = 'lu'")
 
 
@@ -93,14 +90,10 @@ class SolverUnavailable(SolverError, ImportError):
     """The library of a requested solver is not installed."""
 
 
-@functools.cache
 def cholmod_available() -> bool:
-    """Whether scikit-sparse's CHOLMOD imports (its extension finds the SuiteSparse library)."""
-    try:
-        from sksparse import cholmod  # noqa: F401
-    except ImportError:
-        return False
-    return True
+    """Whether a CHOLMOD binding imports: scikit-sparse (its extension finds the SuiteSparse
+    library) or cholespy (a core dependency, so true on every complete install)."""
+    return cholmod.binding() is not None
 
 
 def is_symmetric(matrix: sp.sparray, tolerance: float = SYMMETRY_TOLERANCE) -> bool:
@@ -145,12 +138,18 @@ def rigid_body_modes(positions: np.ndarray) -> np.ndarray:
 
 
 class LinearSolve:
-    """A prepared solver of ``A x = b``: ``name``, ``fill``, ``setup_time``, ``solve``,
-    ``apply``."""
+    """A prepared solver of ``A x = b``: ``name`` (its kind), ``backend`` (the library, where a
+    kind has more than one), ``label``, ``fill``, ``setup_time``, ``solve``, ``apply``."""
 
     name = ""
+    backend = ""
     matrix: sp.sparray
     setup_time: float = 0.0
+
+    @property
+    def label(self) -> str:
+        """The kind and, where it has more than one, the library: ``cholesky (cholespy)``."""
+        return f"{self.name} ({self.backend})" if self.backend else self.name
 
     @property
     def fill(self) -> int:
@@ -164,26 +163,6 @@ class LinearSolve:
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         """``A⁻¹ rhs`` to the accuracy of the kind."""
         return self.apply(rhs)
-
-
-def fill_reducing_ordering(matrix: sp.sparray) -> np.ndarray | None:
-    """A symmetric permutation for the LU of ``matrix``, or ``None`` for SuperLU's COLAMD.
-
-    Wide stencils (mesh-free supports couple each unknown with a few hundred others) make the
-    graph thick: minimum-degree orderings then fill far more than a band of the width of the
-    reverse Cuthill–McKee ordering, whose factor (without pivoting) lies inside the envelope
-    ``Σ_i (i - min_j{a_ij ≠ 0})``; sparse finite-element graphs are the other way round.
-    """
-    pattern = sp.csr_array(matrix)
-    order = reverse_cuthill_mckee(pattern, symmetric_mode=True)
-    permuted = pattern[order][:, order].tocsr()
-    rows = np.arange(permuted.shape[0])
-    first = rows.copy()                             # leftmost column of each row
-    filled = permuted.indptr[:-1] < permuted.indptr[1:]
-    first[filled] = np.minimum.reduceat(permuted.indices, permuted.indptr[:-1][filled])
-    envelope = int(np.sum(rows - np.minimum(first, rows)))
-    predicted = 2 * envelope + permuted.shape[0]
-    return order if predicted <= BANDED_FILL_RATIO * max(matrix.nnz, 1) else None
 
 
 #: ``order`` argument of :class:`Factorisation`: choose with :func:`fill_reducing_ordering`
@@ -289,16 +268,22 @@ class DenseFactorisation(_Refined):
 
 
 class CholeskyFactorisation(LinearSolve):
-    """CHOLMOD's sparse Cholesky ``P A Pᵀ = L Lᵀ`` (or ``L D Lᵀ``) of a symmetric positive
-    definite ``matrix`` (its lower triangle is read).
+    """CHOLMOD's sparse Cholesky ``P A Pᵀ = L Lᵀ`` of a symmetric positive definite ``matrix``
+    (its lower triangle is read), through scikit-sparse where it is installed, else cholespy
+    (:mod:`tensionfield.solution.cholmod`; ``backend`` names the one used).
 
-    ``order`` as for :class:`Factorisation`: a symmetric permutation that CHOLMOD keeps
-    (``natural``), ``None`` for CHOLMOD's own (AMD, METIS when AMD fills much), or
-    :data:`CHOOSE`.  The banded order matters for the mesh-free stencils: linear moving least
-    squares at 20 000 unknowns factorised in 1.1 s with it and 4.9 s in CHOLMOD's order (whose analysis tries
-    METIS), at the same fill.  Raises :class:`NotPositiveDefinite` when a pivot is not positive,
-    and :class:`SolverUnavailable` (an ``ImportError``) saying what to install when
-    scikit-sparse is missing.
+    ``order`` as for :class:`Factorisation`: a symmetric permutation, ``None`` for CHOLMOD's
+    own (AMD, METIS when AMD fills much), or :data:`CHOOSE`.  scikit-sparse keeps a given order
+    (``natural``), which matters for the mesh-free stencils: linear moving least squares at
+    20 000 unknowns factorised in 1.1 s with the banded order and 4.9 s in CHOLMOD's (whose
+    analysis tries METIS), at the same fill.  cholespy always orders by itself, so there a
+    given order only relabels the unknowns (docs/decisions.md, "Symmetric factorisation by
+    default").  ``fill`` is nnz(L) from scikit-sparse; cholespy hides its factor, and ``fill``
+    is then the envelope bound of :func:`envelope_fill` (nnz(L) in the reverse Cuthill–McKee
+    order, computed once when first asked for), an estimate that ``fill_estimated`` flags.
+    Raises :class:`NotPositiveDefinite` when a pivot is not positive (CHOLMOD's status, which
+    both bindings report: a zero pivot and a negative one alike), and
+    :class:`SolverUnavailable` (an ``ImportError``) when neither binding imports.
     """
 
     name = "cholesky"
@@ -306,47 +291,36 @@ class CholeskyFactorisation(LinearSolve):
     def __init__(self, matrix: sp.sparray, order: np.ndarray | None | str = CHOOSE):
         if not cholmod_available():
             raise SolverUnavailable(f"the Cholesky solver needs CHOLMOD: {CHOLMOD_MISSING}")
-        from sksparse import cholmod
-
         start = time.perf_counter()
         if isinstance(order, str):
             order = fill_reducing_ordering(matrix)
         self.matrix, self.order = matrix, order
-        A = sp.csc_matrix(matrix if order is None else sp.csr_array(matrix)[order][:, order])
-        method = "default" if order is None else "natural"
+        A = matrix if order is None else sp.csr_array(matrix)[order][:, order]
         if order is not None:
             self.inverse = np.empty_like(order)
             self.inverse[order] = np.arange(len(order))
         try:
-            if hasattr(cholmod, "cho_factor"):          # scikit-sparse >= 0.5
-                self._factor = cholmod.cho_factor(A, lower=True, order=method)
-                self._solve = self._factor.solve
-                self._nnz = lambda: int(self._factor.nnz)
-            else:
-                self._factor = cholmod.cholesky(A, ordering_method=method)
-                # a simplicial L D Lᵀ passes a negative pivot: read D (a view, no conversion)
-                pivots = self._factor.D()
-                if not np.all(pivots > 0.0):
-                    raise cholmod.CholmodNotPositiveDefiniteError(
-                        f"pivot {int(np.argmin(pivots))} is {pivots.min():.3e}")
-                self._solve = self._factor.solve_A
-                self._nnz = lambda: int(self._factor.L().nnz)
-        except cholmod.CholmodNotPositiveDefiniteError as exc:
+            self._factor = cholmod.factor(A, natural=order is not None)
+        except cholmod.PivotNotPositive as exc:
             raise NotPositiveDefinite(
                 f"the matrix is not positive definite ({exc}): use linear_solver = 'lu'") \
                 from None
+        self.backend = self._factor.binding
+        self.fill_estimated = self._factor.nnz is None
         self.setup_time = time.perf_counter() - start
 
-    @property
+    @functools.cached_property
     def fill(self) -> int:
-        """nnz(L)."""
-        return self._nnz()
+        """nnz(L), or its estimate where the binding hides it (``fill_estimated``)."""
+        if self._factor.nnz is not None:
+            return self._factor.nnz
+        return envelope_fill(self.matrix)
 
     def apply(self, rhs: np.ndarray) -> np.ndarray:
         rhs = np.asarray(rhs, dtype=float)
         if self.order is None:
-            return self._solve(rhs)
-        return self._solve(rhs[self.order])[self.inverse]
+            return self._factor.solve(rhs)
+        return self._factor.solve(rhs[self.order])[self.inverse]
 
 
 class AMGSolve(LinearSolve):
@@ -406,7 +380,7 @@ class AMGSolve(LinearSolve):
 
 
 def factorise(matrix: sp.sparray, kind: str = "auto", symmetric: bool | None = None,
-              **options) -> LinearSolve:
+              definite: bool | None = None, **options) -> LinearSolve:
     """Prepare a solver of ``matrix x = b`` of the given ``kind`` (see the module docstring).
 
     Parameters
@@ -418,6 +392,10 @@ def factorise(matrix: sp.sparray, kind: str = "auto", symmetric: bool | None = N
     symmetric
         Whether ``matrix`` is symmetric, if the caller knows; ``None``: checked
         (:func:`is_symmetric`).  Only ``auto``, ``cholesky`` and ``amg`` ask.
+    definite
+        ``False`` where the caller knows ``matrix`` is not positive definite (a saddle point:
+        multiplier rows): ``auto`` then takes LU without a Cholesky attempt, which fails at
+        about the cost of a successful factorisation.  ``None``: not known (tried).
     **options
         Passed to the solver's class: ``order`` for ``lu``, ``cholesky`` and ``auto`` (default:
         :func:`fill_reducing_ordering`'s choice, made once), ``tolerance``, ``near_nullspace``
@@ -434,7 +412,7 @@ def factorise(matrix: sp.sparray, kind: str = "auto", symmetric: bool | None = N
         An unknown kind, or a non-symmetric matrix for ``cholesky`` or ``amg`` (a
         ``ValueError``).
     SolverUnavailable
-        ``cholesky`` without scikit-sparse (an ``ImportError``).
+        ``cholesky`` without a CHOLMOD binding (an ``ImportError``).
     NotPositiveDefinite
         ``cholesky`` on a matrix that is not positive definite.
     SolverError
@@ -469,7 +447,7 @@ def factorise(matrix: sp.sparray, kind: str = "auto", symmetric: bool | None = N
         if isinstance(order, str):
             order = fill_reducing_ordering(matrix)
         solver = None
-        if symmetric and cholmod_available():
+        if symmetric and definite is not False and cholmod_available():
             try:
                 solver = CholeskyFactorisation(matrix, order)
             except NotPositiveDefinite:

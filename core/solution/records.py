@@ -95,6 +95,10 @@ class StepResult:
     #: steps reached by unloading from it), or "jump-to-step-end" (one increment past a stall)
     path: str = attrs.field(default="", validator=attrs.validators.in_(
         ("", "whole-load-first", "jump-to-step-end")))
+    #: the step's factorisations by the solver that made them, ``((label, count), ...)`` in the
+    #: order first used (labels as :attr:`~tensionfield.solution.linear_solvers.LinearSolve.label`:
+    #: ``"cholesky (cholespy)"``, ``"lu"``, ``"dense"``); the counts add up to ``factorisations``
+    factorised_by: tuple[tuple[str, int], ...] = ()
 
     def strategy(self, configured_residual_stiffness: float | None = None,
                  relaxation_only: bool = False) -> str:
@@ -229,4 +233,37 @@ class StepLog:
                           eq.factorisations - self.factorised, tuple(self.increments),
                           float(residual_stiffness), note,
                           residual_energy_of(eq.problem.model, residual_stiffness),
-                          tuple(self.attempts), tuple(self.increment_solves), path)
+                          tuple(self.attempts), tuple(self.increment_solves), path,
+                          factorised_by(eq.factorised_with[self.factorised:]))
+
+
+def factorised_by(labels) -> tuple[tuple[str, int], ...]:
+    """``((label, count), ...)`` of a sequence of factorisation labels, in the order first used.
+
+    >>> factorised_by(["cholesky (cholespy)", "lu", "cholesky (cholespy)"])
+    (('cholesky (cholespy)', 2), ('lu', 1))
+    """
+    counts: dict[str, int] = {}
+    for label in labels:
+        counts[label] = counts.get(label, 0) + 1
+    return tuple(counts.items())
+
+
+def factorisation_summary(steps, fallback: str = "") -> str:
+    """One line of the run's factorisations, ``"factorised by cholesky (cholespy) 12 times, lu
+    0 times"``: every solver the steps used, and ``fallback`` (the kind ``auto`` falls back to)
+    with its count even where it is 0.
+
+    >>> factorisation_summary([], "lu")
+    'factorised by lu 0 times'
+    """
+    totals: dict[str, int] = {}
+    for step in steps:
+        for label, count in step.factorised_by:
+            totals[label] = totals.get(label, 0) + count
+    if fallback:
+        totals.setdefault(fallback, 0)
+    if not totals:
+        return "no factorisation"
+    return "factorised by " + ", ".join(
+        f"{label} {count} time{'' if count == 1 else 's'}" for label, count in totals.items())

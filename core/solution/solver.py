@@ -230,16 +230,17 @@ def _check_every_piece_is_held(disc, regions: dict) -> None:
 
 def check_linear_solver(config: Config) -> None:
     """Refuse, before any work, a ``[solver] linear_solver`` that cannot solve this problem's
-    Newton systems: ``amg`` (conjugate gradients) needs them symmetric positive definite, which
-    multipliers (``lagrange``, ``weak-lagrange``: a saddle point) never are, and ``cholesky``
-    needs scikit-sparse installed."""
+    Newton systems: ``amg`` (conjugate gradients) and ``cholesky`` need them symmetric positive
+    definite, which multipliers (``lagrange``, ``weak-lagrange``: a saddle point) never are,
+    and ``cholesky`` needs a CHOLMOD binding installed."""
     kind = config["solver"]["linear_solver"]
     method = config["boundary"]["method"]
-    if kind == "amg" and method in ("lagrange", "weak-lagrange"):
+    if kind in ("amg", "cholesky") and method in ("lagrange", "weak-lagrange"):
+        what = "conjugate gradients" if kind == "amg" else "a Cholesky factorisation"
         raise ConfigError(
-            f"solver.linear_solver = 'amg' (conjugate gradients) needs a symmetric positive "
+            f"solver.linear_solver = {kind!r} ({what}) needs a symmetric positive "
             f"definite system, and boundary.method = {method!r} makes a saddle point; use "
-            f"boundary.method = 'penalty' or 'nitsche' with amg, or linear_solver = 'auto'")
+            f"boundary.method = 'penalty' or 'nitsche' with {kind}, or linear_solver = 'auto'")
     if kind == "cholesky" and not cholmod_available():
         raise ConfigError(f"solver.linear_solver = 'cholesky' needs CHOLMOD, which is not "
                           f"installed: {CHOLMOD_MISSING}")
