@@ -1,23 +1,41 @@
-"""Benchmark: the kinds of :func:`tensionfield.solution.linear_solvers.factorise` on real SPD
-stiffnesses.
+"""Benchmark: the kinds of :func:`tensionfield.solution.linear_solvers.factorise` on the
+project's real Newton systems.
 
-Each system is the small-strain stiffness of a 48 x 12 cantilever (plane stress, clamped on the
-left edge, end shear on the right), with the clamp enforced by a penalty, ``K + α GᵀG``
-(``--boundary penalty``, α = 1e8 times the mean stiffness diagonal, as ``[boundary] penalty``),
-or by Nitsche's method (``--boundary nitsche``).  A case is an approximant at a target count of
-approximation nodes (``n_dofs``: P2's count its mid-side nodes, so every case at one size has
-the same number of unknowns).  One process builds each system and saves it; every solver kind
-then runs in a fresh process of its own, so that its peak resident memory (``ru_maxrss`` less the
+Two states (``--state``):
+
+``taut``
+    The small-strain stiffness of a 48 x 12 cantilever (plane stress, clamped on the left edge,
+    end shear on the right) at rest.
+``wrinkled``
+    The finite-strain tangent of a 2 x 1 slack-extended sheet whose top edge is moved by
+    (0.05, 0.01) over the fixed bottom one (``tests/test_scale_invariance.py``'s
+    "wrinkle-displacement"), at the affine shear state that meets both edges (the interior's
+    answer, the state Newton starts its first increment from at the whole load, wrinkled at
+    every point), not at a converged state.
+
+Each is the Newton system of :meth:`tensionfield.solution.equilibrium.Equilibrium.system` (in
+the problem's dimensionless units) with the clamp enforced by a penalty (``--boundary penalty``:
+``K + α GᵀG``), Nitsche's method (``nitsche``; at finite strain its Jacobian is not symmetric)
+or multipliers (``lagrange``: the saddle point ``[[K, Gᵀ], [G, 0]]``), and its right-hand side
+the Newton one.  A case is an approximant at a target count of approximation nodes (P2's count
+its mid-side nodes).  One process builds each system and saves it; every solver kind then runs
+in a fresh process of its own, so that its peak resident memory (``ru_maxrss`` less the
 resident size after loading the system) is its own.  Prints one line per case and kind: set-up
-(factorisation or AMG hierarchy) and solve seconds, the stored non-zeros relative to nnz(A),
-the memory delta, the relative residual ``‖A x - b‖ / ‖b‖`` and the CG iterations (AMG).
+(factorisation or AMG hierarchy) and solve seconds, the stored non-zeros relative to nnz(A)
+(``~``: an estimate, the library hides its factor), the memory delta, the relative residual
+``‖A x - b‖ / ‖b‖``, the CG iterations (AMG), and the library.
 
-Kinds: ``lu``, ``cholesky`` (scikit-sparse), ``amg`` (translations as near-null space),
-``amg-rbm`` (the three rigid-body modes), ``auto``.  Set ``OMP_NUM_THREADS=1`` for one-core
-figures (CHOLMOD's supernodal factor calls BLAS).  Usage::
+Kinds: ``lu``; ``cholesky`` (scikit-sparse where installed, else cholespy, in the order
+:func:`~tensionfield.solution.linear_solvers.fill_reducing_ordering` chooses);
+``cholesky-own`` (CHOLMOD's own order), ``cholesky-rcm`` (the matrix given in the reverse
+Cuthill–McKee order); ``cholesky-cholespy`` (scikit-sparse hidden); ``auto``; ``auto-hint``
+(``definite=False`` for a saddle point, as the Newton solver passes); ``amg`` (translations as
+near-null space), ``amg-rbm`` (the three rigid-body modes).  Set ``OMP_NUM_THREADS=1`` for
+one-core figures (CHOLMOD's supernodal factor calls BLAS).  Usage::
 
-    OMP_NUM_THREADS=1 python studies/benchmarks/linear_solvers.py \\
-        [--sizes 10000,50000,100000] [--cases fem,fem2,mls] [--kinds lu,cholesky,amg-rbm,auto]
+    OMP_NUM_THREADS=1 python studies/benchmarks/linear_solvers.py [--state taut|wrinkled] \\
+        [--boundary penalty|nitsche|lagrange] [--sizes 1000,10000,100000] [--cases fem,fem2,mls] \\
+        [--kinds lu,cholesky,auto]
 """
 
 from __future__ import annotations
@@ -37,7 +55,10 @@ CASES = {
     "fem2": ({"type": "fem", "order": 2}, 2),     # nodes per vertex spacing along an edge
     "mls": ({"type": "mls", "degree": 1}, 1),
 }
-LENGTH, DEPTH = 48.0, 12.0
+#: length and depth of the cantilever (taut) and of the sheared sheet (wrinkled)
+SHAPES = {"taut": (48.0, 12.0), "wrinkled": (2.0, 1.0)}
+#: the sheared sheet's top-edge displacement
+SHEAR = (0.05, 0.01)
 
 
 def _resident_mb() -> float:
@@ -49,53 +70,67 @@ def _peak_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def build(case: str, nodes: int, boundary: str, path: str) -> dict:
-    """Build the system of ``case`` at about ``nodes`` approximation nodes; save it to ``path``."""
+def config(case: str, nodes: int, boundary: str, state: str) -> dict:
+    """The raw config of ``case`` at about ``nodes`` approximation nodes."""
+    import numpy as np
+
+    approximant, per_spacing = CASES[case]
+    length, depth = SHAPES[state]
+    # (L/h' + 1)(D/h' + 1) = nodes with h' = h / per_spacing the spacing of approximation nodes
+    ratio = length / depth
+    root = (-(1 + ratio) + np.sqrt((1 + ratio) ** 2 + 4 * ratio * (nodes - 1))) / (2 * ratio)
+    spacing = per_spacing * depth / root
+    raw = {"nodes": {"spacing": float(spacing), "layout": "grid"}, "approximant": approximant}
+    if state == "taut":
+        raw.update({
+            "geometry": {"kind": "rectangle", "size": [length, depth], "origin": [0.0, -depth / 2]},
+            "material": {"type": "linear-elastic", "youngs_modulus": 3e7, "poisson_ratio": 0.3,
+                         "thickness": 1.0},
+            "analysis": {"kinematics": "small"},
+            "boundary": {"method": boundary, "fixed": [{"name": "clamp", "on": {"edge": "left"}}]},
+            "load": {"traction": [{"on": {"edge": "right"}, "vector": [0.0, -1000.0 / depth]}]}})
+    else:
+        raw.update({
+            "geometry": {"kind": "rectangle", "size": [length, depth]},
+            "material": {"type": "linear-elastic", "youngs_modulus": 1e3, "poisson_ratio": 0.3,
+                         "thickness": 1.0},
+            "analysis": {"kinematics": "finite"}, "wrinkling": {"type": "slack-extended"},
+            "boundary": {"method": boundary, "fixed": [{"on": {"edge": "bottom"}}],
+                         "displacement": [{"on": {"edge": "top"}, "value": list(SHEAR)}]}})
+    return raw
+
+
+def build(case: str, nodes: int, boundary: str, state: str, path: str) -> dict:
+    """Build the Newton system of ``case`` at about ``nodes`` approximation nodes in ``state``
+    (at rest, or at the affine shear state); save it to ``path``."""
     import numpy as np
     import scipy.sparse as sp
 
-
     from tensionfield.problem.config import load_config
+    from tensionfield.solution.equilibrium import Equilibrium
     from tensionfield.solution.linear_solvers import rigid_body_modes
     from tensionfield.solution.solver import build_problem
 
     start = time.perf_counter()
-    approximant, per_spacing = CASES[case]
-    # (L/h' + 1)(D/h' + 1) = nodes with h' = h / per_spacing the spacing of approximation nodes
-    ratio = LENGTH / DEPTH
-    root = (-(1 + ratio) + np.sqrt((1 + ratio) ** 2 + 4 * ratio * (nodes - 1))) / (2 * ratio)
-    spacing = per_spacing * DEPTH / root
-    clamp = {"name": "clamp", "on": {"edge": "left"}}
-    raw = {
-        "geometry": {"kind": "rectangle", "size": [LENGTH, DEPTH], "origin": [0.0, -DEPTH / 2]},
-        "nodes": {"spacing": float(spacing), "layout": "grid"},
-        "approximant": approximant,
-        "material": {"type": "linear-elastic", "youngs_modulus": 3e7, "poisson_ratio": 0.3,
-                     "thickness": 1.0},
-        "analysis": {"kinematics": "small"},
-        "boundary": {"method": boundary, "fixed": [clamp]},
-        "load": {"traction": [{"on": {"edge": "right"}, "vector": [0.0, -1000.0 / DEPTH]}]},
-    }
-    problem = build_problem(load_config(raw))
+    problem = build_problem(load_config(config(case, nodes, boundary, state)))
     built = time.perf_counter()
-    H = np.zeros((problem.rule.n_points, 2, 2))
-    response = problem.model.evaluate(H, cells=problem.rule.cells, weights=problem.rule.weights)
-    K = problem.assembler.tangent(response.tangent, response.cell_tangent)
-    if problem.stabilisation is not None:
-        K = K + problem.stabilisation
-    rhs = problem.external_force.copy()
-    if boundary == "penalty":
-        G = problem.constraints.matrix
-        alpha = problem.config["boundary"]["penalty"] * float(np.mean(np.abs(K.diagonal())))
-        A = K + alpha * (G.T @ G)
-        rhs += alpha * (G.T @ problem.constraints.values(1.0))
-    else:
-        A = K + problem.nitsche.stiffness(response, linear=True)
-        rhs -= problem.nitsche.force(np.zeros(len(rhs)), 1.0, response)
-    A = sp.csr_array(A)
+    eq = Equilibrium(problem, {})
+    X = problem.approximant.dof_positions
+    d = np.zeros_like(X)
+    if state == "wrinkled":      # u = y (0.05, 0.01): reproduced by the coefficients of
+        d = np.outer(X[:, 1] / SHAPES[state][1], SHEAR)      # every basis of degree >= 1
+    d = d.ravel()
+    lam = np.zeros(eq.G.shape[0])
+    ev = eq.evaluate(d, lam, 1.0, fit_multipliers=eq.saddle_point)
+    A = sp.csr_array(eq.system(ev))
     A.sum_duplicates()
+    rhs = -np.concatenate([ev.residual / problem.scales.force,
+                           ev.violation / problem.scales.length])
+    modes = rigid_body_modes(X)
+    if eq.saddle_point:
+        modes = np.vstack([modes, np.zeros((eq.G.shape[0], 3))])
     np.savez(path, data=A.data, indices=A.indices, indptr=A.indptr, shape=A.shape, rhs=rhs,
-             modes=rigid_body_modes(problem.approximant.dof_positions))
+             modes=modes, saddle=eq.saddle_point)
     return {"case": case, "nodes": int(problem.approximant.n_dofs), "dofs": int(A.shape[0]),
             "nnz": int(A.nnz), "build_s": built - start,
             "assemble_s": time.perf_counter() - built}
@@ -103,8 +138,11 @@ def build(case: str, nodes: int, boundary: str, path: str) -> dict:
 
 def run(path: str, kind: str, tolerance: float) -> dict:
     """Load the saved system, prepare the solver ``kind``, solve; times, memory, residual."""
+    if kind == "cholesky-cholespy":             # scikit-sparse hidden from this process
+        sys.modules["sksparse"] = sys.modules["sksparse.cholmod"] = None
     import numpy as np
     import scipy.sparse as sp
+    from scipy.sparse.csgraph import reverse_cuthill_mckee
 
     from tensionfield.solution.linear_solvers import factorise, is_symmetric
 
@@ -112,24 +150,31 @@ def run(path: str, kind: str, tolerance: float) -> dict:
     A = sp.csr_array((saved["data"], saved["indices"], saved["indptr"]),
                      shape=tuple(saved["shape"]))
     rhs = saved["rhs"]
+    base, _, variant = kind.partition("-")
     options = {}
-    if kind.startswith("amg"):
+    if base == "amg":
         options["tolerance"] = tolerance
-        if kind == "amg-rbm":
+        if variant == "rbm":
             options["near_nullspace"] = saved["modes"]
     resident = _resident_mb()
     start = time.perf_counter()
-    symmetric = None if kind == "auto" else is_symmetric(A)
+    symmetric = None if base == "auto" else is_symmetric(A)
     symmetry_s = time.perf_counter() - start
-    solver = factorise(A, "amg" if kind.startswith("amg") else kind, symmetric, **options)
-    setup = time.perf_counter() - start - (0.0 if kind == "auto" else symmetry_s)
+    if variant == "own":
+        options["order"] = None
+    elif variant == "rcm":
+        options["order"] = reverse_cuthill_mckee(A, symmetric_mode=True)
+    definite = False if variant == "hint" and bool(saved["saddle"]) else None
+    solver = factorise(A, base, symmetric, definite, **options)
+    setup = time.perf_counter() - start - (0.0 if base == "auto" else symmetry_s)
     start = time.perf_counter()
     x = solver.solve(rhs)
     solve_s = time.perf_counter() - start
     peak = _peak_mb()
     residual = float(np.linalg.norm(A @ x - rhs) / np.linalg.norm(rhs))
-    return {"kind": kind, "chosen": solver.name, "setup_s": setup, "solve_s": solve_s,
+    return {"kind": kind, "chosen": solver.label, "setup_s": setup, "solve_s": solve_s,
             "symmetry_s": symmetry_s, "fill": solver.fill / A.nnz,
+            "estimated": bool(getattr(solver, "fill_estimated", False)),
             "memory_mb": peak - resident, "residual": residual,
             "iterations": getattr(solver, "iterations", None)}
 
@@ -147,15 +192,28 @@ def _child(args: list[str], timeout: float) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def _kinds(requested: str) -> list[str]:
+    """The kinds asked for; ``cholesky-cholespy`` only where scikit-sparse is installed (else it
+    is ``cholesky``)."""
+    import importlib.util
+
+    kinds = requested.split(",")
+    if "cholesky-cholespy" in kinds and importlib.util.find_spec("sksparse") is None:
+        kinds.remove("cholesky-cholespy")
+    return kinds
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sizes", default="10000,50000,100000")
+    parser.add_argument("--sizes", default="1000,10000,100000")
     parser.add_argument("--cases", default="fem,fem2,mls")
-    parser.add_argument("--kinds", default="lu,cholesky,amg,amg-rbm,auto")
-    parser.add_argument("--boundary", default="penalty", choices=("penalty", "nitsche"))
+    parser.add_argument("--kinds", default="lu,cholesky,cholesky-cholespy,auto")
+    parser.add_argument("--state", default="taut", choices=tuple(SHAPES))
+    parser.add_argument("--boundary", default="penalty",
+                        choices=("penalty", "nitsche", "lagrange"))
     parser.add_argument("--tolerance", type=float, default=1e-10,
                         help="relative residual of the AMG-preconditioned CG")
-    parser.add_argument("--build-timeout", type=float, default=180.0,
+    parser.add_argument("--build-timeout", type=float, default=300.0,
                         help="skip a size whose system takes longer to build (seconds)")
     parser.add_argument("--solve-timeout", type=float, default=600.0)
     parser.add_argument("--build", nargs=3, metavar=("CASE", "NODES", "PATH"),
@@ -164,38 +222,48 @@ def main() -> None:
     args = parser.parse_args()
     if args.build:
         case, nodes, path = args.build
-        print(json.dumps(build(case, int(nodes), args.boundary, path)))
+        print(json.dumps(build(case, int(nodes), args.boundary, args.state, path)))
         return
     if args.run:
         print(json.dumps(run(*args.run, args.tolerance)))
         return
-    print(f"boundary {args.boundary}; OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', '-')}; "
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from provenance import provenance, summary_line
+
+    from importlib.metadata import version
+
+    print(f"{summary_line(provenance())}, cholespy {version('cholespy')}", flush=True)
+    print(f"state {args.state}; boundary {args.boundary}; "
+          f"OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', '-')}; "
           f"load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}; times in seconds; "
-          f"fill = stored non-zeros / nnz(A); mem = peak RSS delta (MB)", flush=True)
-    print(f"{'case':<6}{'nodes':>8}{'dofs':>8}{'nnz(A)':>10}{'build':>7} {'kind':<9}"
-          f"{'setup':>8}{'solve':>8}{'fill':>6}{'mem':>7}{'residual':>10}{'its':>5}", flush=True)
+          f"fill = stored non-zeros / nnz(A) (~ estimated); mem = peak RSS delta (MB)",
+          flush=True)
+    print(f"{'case':<6}{'nodes':>8}{'dofs':>8}{'nnz(A)':>10}{'build':>7} {'kind':<18}"
+          f"{'setup':>8}{'solve':>8}{'fill':>7}{'mem':>7}{'residual':>10}{'its':>5}  library",
+          flush=True)
+    kinds = _kinds(args.kinds)
     with tempfile.TemporaryDirectory() as scratch:
         for case in args.cases.split(","):
             for size in (int(s) for s in args.sizes.split(",")):
                 path = str(Path(scratch) / f"{case}-{size}.npz")
-                system = _child(["--boundary", args.boundary, "--build", case, str(size), path],
-                                args.build_timeout)
+                system = _child(["--boundary", args.boundary, "--state", args.state,
+                                 "--build", case, str(size), path], args.build_timeout)
                 if "error" in system:
                     print(f"{case:<6}{size:>8}  skipped: {system['error']}", flush=True)
                     continue
                 head = (f"{case:<6}{system['nodes']:>8}{system['dofs']:>8}{system['nnz']:>10}"
                         f"{system['build_s'] + system['assemble_s']:>7.1f} ")
-                for kind in args.kinds.split(","):
+                for kind in kinds:
                     r = _child(["--tolerance", str(args.tolerance), "--run", path, kind],
                                args.solve_timeout)
                     if "error" in r:
-                        print(f"{head}{kind:<9} failed: {r['error']}", flush=True)
+                        print(f"{head}{kind:<18} failed: {r['error'][:90]}", flush=True)
                         continue
-                    label = kind if kind != "auto" else f"auto:{r['chosen']}"
                     its = "" if r["iterations"] is None else str(r["iterations"])
-                    print(f"{head}{label:<9}{r['setup_s']:>8.3f}{r['solve_s']:>8.3f}"
-                          f"{r['fill']:>6.1f}{r['memory_mb']:>7.0f}{r['residual']:>10.1e}"
-                          f"{its:>5}", flush=True)
+                    fill = ("~" if r["estimated"] else "") + f"{r['fill']:.1f}"
+                    print(f"{head}{kind:<18}{r['setup_s']:>8.3f}{r['solve_s']:>8.3f}"
+                          f"{fill:>7}{r['memory_mb']:>7.0f}{r['residual']:>10.1e}"
+                          f"{its:>5}  {r['chosen']}", flush=True)
                 os.unlink(path)
 
 
