@@ -234,8 +234,8 @@ def test_rigid_body_modes_are_the_null_space_of_an_unconstrained_stiffness():
 
 
 def test_cholesky_in_a_given_order_and_in_its_own():
-    """A banded order (the mesh-free choice: kept by scikit-sparse, a relabelling for cholespy,
-    which orders by itself) and CHOLMOD's own order (the FEM choice) give the same solution;
+    """A banded order (the mesh-free choice: kept by scikit-sparse, ignored by cholespy, which
+    orders by itself) and CHOLMOD's own order (the FEM choice) give the same solution;
     where the factor is exposed the band of the RCM order fills more on a 2D grid."""
     from scipy.sparse.csgraph import reverse_cuthill_mckee
 

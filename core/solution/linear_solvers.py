@@ -276,11 +276,14 @@ class CholeskyFactorisation(LinearSolve):
     own (AMD, METIS when AMD fills much), or :data:`CHOOSE`.  scikit-sparse keeps a given order
     (``natural``), which matters for the mesh-free stencils: linear moving least squares at
     20 000 unknowns factorised in 1.1 s with the banded order and 4.9 s in CHOLMOD's (whose
-    analysis tries METIS), at the same fill.  cholespy always orders by itself, so there a
-    given order only relabels the unknowns (docs/decisions.md, "Symmetric factorisation by
-    default").  ``fill`` is nnz(L) from scikit-sparse; cholespy hides its factor, and ``fill``
+    analysis tries METIS), at the same fill.  cholespy always orders by itself (a given order
+    would only relabel the unknowns, measured no faster, in a permuted copy), so with it
+    ``order`` is ignored.  ``fill`` is nnz(L) from scikit-sparse; cholespy hides its factor, and ``fill``
     is then the envelope bound of :func:`envelope_fill` (nnz(L) in the reverse Cuthill–McKee
-    order, computed once when first asked for), an estimate that ``fill_estimated`` flags.
+    order, computed once when first asked for), an estimate that ``fill_estimated`` flags: it
+    is about right for the wide mesh-free stencils, where RCM and AMD fill alike, and high for
+    the sparse finite-element graphs, where AMD fills less (P1 at 2·10⁵ unknowns: 28.8 nnz(A)
+    estimated, at most 11 nnz(A) by the factor's memory).
     Raises :class:`NotPositiveDefinite` when a pivot is not positive (CHOLMOD's status, which
     both bindings report: a zero pivot and a negative one alike), and
     :class:`SolverUnavailable` (an ``ImportError``) when neither binding imports.
@@ -292,7 +295,11 @@ class CholeskyFactorisation(LinearSolve):
         if not cholmod_available():
             raise SolverUnavailable(f"the Cholesky solver needs CHOLMOD: {CHOLMOD_MISSING}")
         start = time.perf_counter()
-        if isinstance(order, str):
+        if cholmod.binding() == "cholespy":
+            # it reorders whatever it is given: a permuted copy would cost memory for nothing
+            # (docs/decisions.md, "Symmetric factorisation by default")
+            order = None
+        elif isinstance(order, str):
             order = fill_reducing_ordering(matrix)
         self.matrix, self.order = matrix, order
         A = matrix if order is None else sp.csr_array(matrix)[order][:, order]

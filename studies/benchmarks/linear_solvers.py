@@ -25,12 +25,13 @@ resident size after loading the system) is its own.  Prints one line per case an
 (``~``: an estimate, the library hides its factor), the memory delta, the relative residual
 ``‖A x - b‖ / ‖b‖``, the CG iterations (AMG), and the library.
 
-Kinds: ``lu``; ``cholesky`` (scikit-sparse where installed, else cholespy, in the order
-:func:`~tensionfield.solution.linear_solvers.fill_reducing_ordering` chooses);
-``cholesky-own`` (CHOLMOD's own order), ``cholesky-rcm`` (the matrix given in the reverse
-Cuthill–McKee order); ``cholesky-cholespy`` (scikit-sparse hidden); ``auto``; ``auto-hint``
-(``definite=False`` for a saddle point, as the Newton solver passes); ``amg`` (translations as
-near-null space), ``amg-rbm`` (the three rigid-body modes).  Set ``OMP_NUM_THREADS=1`` for
+Kinds: ``lu``; ``cholesky`` (scikit-sparse where installed, in the order
+:func:`~tensionfield.solution.linear_solvers.fill_reducing_ordering` chooses, else cholespy,
+in its own); ``cholesky-own`` (CHOLMOD's own order), ``cholesky-rcm`` (the matrix handed over
+permuted to the reverse Cuthill–McKee order, then factorised in CHOLMOD's own);
+``cholesky-cholespy`` (scikit-sparse hidden); ``auto``; ``auto-hint`` (``definite=False`` for
+a saddle point, as the Newton solver passes); ``amg`` (translations as near-null space),
+``amg-rbm`` (the three rigid-body modes).  Set ``OMP_NUM_THREADS=1`` for
 one-core figures (CHOLMOD's supernodal factor calls BLAS).  Usage::
 
     OMP_NUM_THREADS=1 python studies/benchmarks/linear_solvers.py [--state taut|wrinkled] \\
@@ -162,8 +163,9 @@ def run(path: str, kind: str, tolerance: float) -> dict:
     symmetry_s = time.perf_counter() - start
     if variant == "own":
         options["order"] = None
-    elif variant == "rcm":
-        options["order"] = reverse_cuthill_mckee(A, symmetric_mode=True)
+    elif variant == "rcm":           # the matrix handed over permuted (cholespy keeps no order)
+        order = reverse_cuthill_mckee(A, symmetric_mode=True)
+        A, rhs, options["order"] = sp.csr_array(A[order][:, order]), rhs[order], None
     definite = False if variant == "hint" and bool(saved["saddle"]) else None
     solver = factorise(A, base, symmetric, definite, **options)
     setup = time.perf_counter() - start - (0.0 if base == "auto" else symmetry_s)
