@@ -34,9 +34,13 @@ the non-zeros the solver stores and ``setup_time`` the seconds the set-up took. 
     multipliers, tried no Cholesky); any other matrix, or a symmetric one without a CHOLMOD
     binding, by LU.  AMG is never chosen automatically.
 
-The rule is measured (``studies/benchmarks/linear_solvers.py``; the table is in
-docs/decisions.md, "The linear solvers measured"): Cholesky beats LU at every size, 1–5 times
-in factorisation, 1–4 times in solve, in about half the memory; AMG's single solve is on par
+The rule is measured (``studies/benchmarks/linear_solvers.py``; the tables are in
+docs/decisions.md, "The linear solvers measured" and "Symmetric factorisation by default"):
+scikit-sparse's Cholesky (on an optimised BLAS) beats LU at every size, 1–5 times in
+factorisation, 1–4 times in solve, in about half the memory; cholespy's (its wheel's reference
+BLAS) solves 3.5–5 times faster than LU, factorises 1.2–1.6 times faster on wrinkled tangents
+and at 10⁵ finite-element nodes, but 1.1–1.8 times slower on taut systems of 10⁴ nodes whose
+LU factor stays about symmetric, in 0.5–1 times LU's memory; AMG's single solve is on par
 with Cholesky's set-up and solve only for the largest sparse (linear-triangle) systems, every
 further solve costs 10–200 times a Cholesky solve, and on a penalty-stiffened wide-stencil
 stiffness CG does not converge at all; so ``auto`` never picks it.
@@ -278,13 +282,12 @@ class CholeskyFactorisation(LinearSolve):
     20 000 unknowns factorised in 1.1 s with the banded order and 4.9 s in CHOLMOD's (whose
     analysis tries METIS), at the same fill.  cholespy always orders by itself (a given order
     would only relabel the unknowns, measured no faster, in a permuted copy), so with it
-    ``order`` is ignored.  ``fill`` is nnz(L) from scikit-sparse; cholespy hides its factor, and ``fill``
-    is then the envelope bound of :func:`envelope_fill` (nnz(L) in the reverse Cuthill–McKee
-    order, computed once when first asked for), an estimate that ``fill_estimated`` flags: it
-    is about right for the wide mesh-free stencils, where RCM and AMD fill alike, and high for
-    the sparse finite-element graphs, where AMD fills less (P1 at 2·10⁵ unknowns: 28.8 nnz(A)
-    estimated, at most 11 nnz(A) by the factor's memory).
-    Raises :class:`NotPositiveDefinite` when a pivot is not positive (CHOLMOD's status, which
+    ``order`` is ignored.  ``fill`` is nnz(L) from scikit-sparse; cholespy hides its factor,
+    and ``fill`` is then the envelope bound of :func:`envelope_fill` (nnz(L) in the reverse
+    Cuthill–McKee order, computed once when first asked for), an estimate that
+    ``fill_estimated`` flags: about right for the wide mesh-free stencils, where RCM and AMD
+    fill alike, high for the sparse finite-element graphs, where AMD fills less (P1 at 2·10⁵
+    unknowns: 28.8 nnz(A) estimated, at most 11 nnz(A) by the factor's memory).  Raises :class:`NotPositiveDefinite` when a pivot is not positive (CHOLMOD's status, which
     both bindings report: a zero pivot and a negative one alike), and
     :class:`SolverUnavailable` (an ``ImportError``) when neither binding imports.
     """

@@ -35,8 +35,12 @@ a saddle point, as the Newton solver passes); ``amg`` (translations as near-null
 one-core figures (CHOLMOD's supernodal factor calls BLAS).  Usage::
 
     OMP_NUM_THREADS=1 python studies/benchmarks/linear_solvers.py [--state taut|wrinkled] \\
-        [--boundary penalty|nitsche|lagrange] [--sizes 1000,10000,100000] [--cases fem,fem2,mls] \\
-        [--kinds lu,cholesky,auto]
+        [--boundary penalty|nitsche|lagrange] [--sizes 1000,10000,100000] \\
+        [--cases fem,fem2,mls] [--kinds lu,cholesky,auto] [--whole]
+
+``--whole`` solves each case's problem instead, with ``[solver] linear_solver`` each of the
+kinds (``lu``, ``cholesky``, ``auto``), one process each, and prints its Newton solves, its
+factorisations by library, wall and linear-solve seconds, peak memory and largest coefficient.
 """
 
 from __future__ import annotations
@@ -181,6 +185,30 @@ def run(path: str, kind: str, tolerance: float) -> dict:
             "iterations": getattr(solver, "iterations", None)}
 
 
+def whole(case: str, nodes: int, boundary: str, state: str, kind: str) -> dict:
+    """Solve the problem of ``case`` with ``[solver] linear_solver = kind``: the Newton solves
+    and factorisations by library, wall and linear-solve seconds, peak memory, largest
+    coefficient."""
+    import numpy as np
+
+    from tensionfield.problem.config import load_config
+    from tensionfield.solution.solver import build_problem, solve
+
+    raw = config(case, nodes, boundary, state)
+    raw["solver"] = {"linear_solver": kind}
+    start = time.perf_counter()
+    solution = solve(build_problem(load_config(raw)))
+    wall = time.perf_counter() - start
+    by: dict[str, int] = {}
+    for step in solution.steps:
+        for label, count in step.factorised_by:
+            by[label] = by.get(label, 0) + count
+    return {"solves": sum(s.iterations for s in solution.steps), "factorised_by": by,
+            "wall_s": wall, "solve_s": solution.timings.get("solve", 0.0),
+            "peak_mb": _peak_mb(),
+            "umax": float(np.abs(solution.steps[-1].coefficients).max())}
+
+
 def _child(args: list[str], timeout: float) -> dict:
     """Run this script with ``args`` in a fresh process; its JSON line, or the error."""
     try:
@@ -221,7 +249,15 @@ def main() -> None:
     parser.add_argument("--build", nargs=3, metavar=("CASE", "NODES", "PATH"),
                         help=argparse.SUPPRESS)
     parser.add_argument("--run", nargs=2, metavar=("PATH", "KIND"), help=argparse.SUPPRESS)
+    parser.add_argument("--whole", action="store_true",
+                        help="solve each case whole with each kind (linear_solver values)")
+    parser.add_argument("--solve-case", nargs=3, metavar=("CASE", "NODES", "KIND"),
+                        help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.solve_case:
+        case, nodes, kind = args.solve_case
+        print(json.dumps(whole(case, int(nodes), args.boundary, args.state, kind)))
+        return
     if args.build:
         case, nodes, path = args.build
         print(json.dumps(build(case, int(nodes), args.boundary, args.state, path)))
@@ -244,6 +280,9 @@ def main() -> None:
           f"{'setup':>8}{'solve':>8}{'fill':>7}{'mem':>7}{'residual':>10}{'its':>5}  library",
           flush=True)
     kinds = _kinds(args.kinds)
+    if args.whole:
+        _whole(args, kinds)
+        return
     with tempfile.TemporaryDirectory() as scratch:
         for case in args.cases.split(","):
             for size in (int(s) for s in args.sizes.split(",")):
@@ -267,6 +306,22 @@ def main() -> None:
                           f"{fill:>7}{r['memory_mb']:>7.0f}{r['residual']:>10.1e}"
                           f"{its:>5}  {r['chosen']}", flush=True)
                 os.unlink(path)
+
+
+def _whole(args, kinds: list[str]) -> None:
+    """``--whole``: one line per case and kind, each solve in its own process."""
+    for case in args.cases.split(","):
+        for size in (int(s) for s in args.sizes.split(",")):
+            for kind in kinds:
+                r = _child(["--boundary", args.boundary, "--state", args.state,
+                            "--solve-case", case, str(size), kind], args.solve_timeout)
+                if "error" in r:
+                    print(f"{case:<6}{size:>8} {kind:<10} failed: {r['error'][:90]}", flush=True)
+                    continue
+                by = ", ".join(f"{k} {v}" for k, v in r["factorised_by"].items())
+                print(f"{case:<6}{size:>8} {kind:<10} solves {r['solves']:>4} ({by}); wall "
+                      f"{r['wall_s']:.1f} s, linear solves {r['solve_s']:.1f} s, peak "
+                      f"{r['peak_mb']:.0f} MB, max coefficient {r['umax']:.13g}", flush=True)
 
 
 if __name__ == "__main__":
