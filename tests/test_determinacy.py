@@ -63,9 +63,8 @@ def dense_free_nodes(problem, step, kappa=5.6e-8):
         nodal = problem.node_shape.interpolate(null[:, k].reshape(-1, 2))
         amplitude = np.maximum(amplitude, np.linalg.norm(nodal, axis=1))
     # a null mode's amplitude is O(1) where it moves a node, and elsewhere at the level to
-    # which the answer is converged: round-off, or with a penalty its floor (2e-6 here:
-    # amplitudes to 3e-7 since the energy's round-off bound of 2093e57 changed the last
-    # iterates)
+    # which the answer is converged: round-off, or with a penalty its floor (2e-6 here, and
+    # amplitudes up to 3e-7 elsewhere)
     return amplitude > 1e-4, kappas
 
 

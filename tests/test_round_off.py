@@ -89,7 +89,7 @@ def test_the_floor_bounds_the_round_off_of_the_internal_force(basis):
 def test_a_linear_problem_with_a_large_rigid_motion_takes_one_correction(basis, translation):
     """The answer ``T + ε (x, −ν y)`` in one correction, whatever the translation ``T``: to the
     round-off the translation itself sets (``u T`` over the stretch), every basis.  The floor
-    of a fixed multiple of ``eps`` (1e3 eps ‖|Bᵀ||wP|‖, up to 385ff37) took two corrections at
+    of a fixed multiple of ``eps`` (1e3 eps ‖|Bᵀ||wP|‖, the earlier rule) took two corrections at
     ``T`` = 1e4 and failed from 1e5 on, every basis (Newton stalled at relative residuals of
     1e-9 against its 1e-10).  From about 1e6 on the suite's balance check (1e-8 of the forces
     that cancel) no longer holds: the reactions carry the translation's round-off too."""

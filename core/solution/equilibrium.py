@@ -222,8 +222,7 @@ class Equilibrium:
             scale = max(scale, self.settings.unrelaxed_share * unrelaxed)
         summed = (p.assembler.force_round_off(reference, response.tangent, spread)
                   + np.linalg.norm(f_ext) + np.linalg.norm(reaction))
-        floor = gamma(p.assembler.summands + LAW_OPERATIONS) * summed
-        floor = _relative(floor, scale)
+        floor = _relative(gamma(p.assembler.summands + LAW_OPERATIONS) * summed, scale)
         if self.method == "penalty":
             # α Gᵀ(G d − g) carries round-off ~ α eps relative to the reactions (the violation
             # is O(1/α) by design and is no convergence criterion).  The worst-case bound of

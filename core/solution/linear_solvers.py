@@ -287,8 +287,9 @@ class CholeskyFactorisation(LinearSolve):
     Cuthill–McKee order, computed once when first asked for), an estimate that
     ``fill_estimated`` flags: about right for the wide mesh-free stencils, where RCM and AMD
     fill alike, high for the sparse finite-element graphs, where AMD fills less (P1 at 2·10⁵
-    unknowns: 28.8 nnz(A) estimated, at most 11 nnz(A) by the factor's memory).  Raises :class:`NotPositiveDefinite` when a pivot is not positive (CHOLMOD's status, which
-    both bindings report: a zero pivot and a negative one alike), and
+    unknowns: 28.8 nnz(A) estimated, at most 11 nnz(A) by the factor's memory).  Raises
+    :class:`NotPositiveDefinite` when a pivot is not positive (CHOLMOD's status, which both
+    bindings report: a zero pivot and a negative one alike), and
     :class:`SolverUnavailable` (an ``ImportError``) when neither binding imports.
     """
 

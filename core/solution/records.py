@@ -4,6 +4,8 @@ solves that made them, shared by Newton (:mod:`.stepping`) and dynamic relaxatio
 
 from __future__ import annotations
 
+from collections import Counter
+
 import attrs
 import numpy as np
 
@@ -249,10 +251,7 @@ def factorised_by(labels) -> tuple[tuple[str, int], ...]:
     >>> factorised_by(["cholesky (cholespy)", "lu", "cholesky (cholespy)"])
     (('cholesky (cholespy)', 2), ('lu', 1))
     """
-    counts: dict[str, int] = {}
-    for label in labels:
-        counts[label] = counts.get(label, 0) + 1
-    return tuple(counts.items())
+    return tuple(Counter(labels).items())        # (a Counter keeps the order first seen)
 
 
 def factorisation_summary(steps, fallback: str = "") -> str:
@@ -263,10 +262,9 @@ def factorisation_summary(steps, fallback: str = "") -> str:
     >>> factorisation_summary([], "lu")
     'factorised by lu 0 times'
     """
-    totals: dict[str, int] = {}
+    totals = Counter()
     for step in steps:
-        for label, count in step.factorised_by:
-            totals[label] = totals.get(label, 0) + count
+        totals.update(dict(step.factorised_by))
     if fallback:
         totals.setdefault(fallback, 0)
     if not totals:

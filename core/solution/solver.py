@@ -393,10 +393,11 @@ def regularisation_effect(solution: Solution, iterate: Callable = newton_iterate
     left out and the exact energy failed), the change of the last step's reactions when ``ε``
     is multiplied by ``regularisation_check_ratio`` (divided by ten): the configured
     strategies of an increment (Newton, its continuation, dynamic relaxation) from the
-    regularised answer at the same load factor, with the model of ``ε/10``; its time is the
-    solution's ``timings["regularisation_check"]``.  ``ε`` is small, so the answer is about linear in it there, and the change
-    estimates nine tenths of the regularisation's own effect.  None for a run that was not
-    regularised by the solver."""
+    regularised answer at the same load factor, with the model of ``ε/10``; the change of the
+    nodal displacements is given too.  Its time is the solution's
+    ``timings["regularisation_check"]``.  ``ε`` is small, so the answer is about linear in it
+    there, and the change estimates nine tenths of the regularisation's own effect.  None for a
+    run that was not regularised by the solver."""
     problem, step = solution.problem, solution.steps[-1]
     config, settings = problem.config, problem.settings
     eps = step.residual_stiffness
@@ -426,11 +427,11 @@ def regularisation_effect(solution: Solution, iterate: Callable = newton_iterate
     change = after - before
     size = float(np.linalg.norm(before))
     relative = float(np.linalg.norm(change)) / size if size > 0.0 else float("inf")
-    u_before = np.linalg.norm(problem.node_shape.interpolate(step.coefficients), axis=1)
-    moved = np.linalg.norm(problem.node_shape.interpolate(checked.coefficients - step.coefficients),
-                           axis=1)
-    largest = float(u_before.max(initial=0.0))
-    displaced = float(moved.max(initial=0.0)) / largest if largest > 0.0 else float("inf")
+    nodal = problem.node_shape.interpolate
+    largest = float(np.linalg.norm(nodal(step.coefficients), axis=1).max(initial=0.0))
+    moved = float(np.linalg.norm(nodal(checked.coefficients - step.coefficients),
+                                 axis=1).max(initial=0.0))
+    displaced = moved / largest if largest > 0.0 else float("inf")
     return RegularisationEffect(eps, smaller, change, relative, displacement_change=displaced)
 
 

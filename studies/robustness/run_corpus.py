@@ -112,7 +112,7 @@ def run_case(path: Path, basis: str, wrinkling: str, quick: bool,
         # "wall", and apart here, so that the solve's own cost can be compared
         record["regularisation_check"] = float(solution.timings.get("regularisation_check",
                                                                     0.0))
-        effect = getattr(solution, "regularisation", None)      # absent before 0211dc8
+        effect = getattr(solution, "regularisation", None)   # (older trees have none)
         if effect is not None:
             record["regularisation_change"] = effect.relative_change
             record["regularisation_displacement_change"] = getattr(
