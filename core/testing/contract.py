@@ -295,6 +295,102 @@ def check_undeformed_state_is_stress_free(model):
     assert np.abs(response.tangent).max() > 0, f"{model.name}: zero tangent at F = I"
 
 
+def random_rotations(n: int, seed: int = 0) -> np.ndarray:
+    """Random 3-D rotations ``(n, 3, 3)`` (QR of Gaussian matrices, the sign fixed so that
+    the diagonal of R is positive and det = +1)."""
+    rng = np.random.default_rng(seed)
+    Q, R = np.linalg.qr(rng.standard_normal((n, 3, 3)))
+    Q = Q * np.sign(np.diagonal(R, axis1=1, axis2=2))[:, None, :]
+    Q[np.linalg.det(Q) < 0, :, 2] *= -1.0
+    return Q
+
+
+def check_spatial_frame_indifference(model, F: np.ndarray, cells=None, weights=None) -> None:
+    """The spatial model of a plane one (:class:`~tensionfield.physics.spatial.SpatialModel`):
+    an in-plane state ``F (n, 2, 2)`` turned by a random 3-D rotation ``Q`` (``Q [F; 0]``)
+    gives the turned response ``Q [P; 0]``, the same energy and the same output fields."""
+    from ..physics.spatial import PLANE, SpatialModel
+
+    spatial = SpatialModel(model)
+    Q = random_rotations(len(F), seed=3)
+    here = model.evaluate(gradient_of(F), cells=cells, weights=weights)
+    turned = spatial.evaluate(Q @ (PLANE @ F) - PLANE, cells=cells, weights=weights)
+    P = here.membrane_force
+    gap = np.abs(Q @ (PLANE @ P) - turned.membrane_force).max()
+    assert gap <= 1e-10 * np.abs(P).max(), (
+        f"{model.name}: P does not turn with a membrane turned in space (off by {gap:.2e})")
+    if here.energy is not None:
+        assert np.abs(here.energy - turned.energy).max() <= 1e-10 * np.abs(here.energy).max(), (
+            f"{model.name}: the energy changes when the membrane is turned in space")
+    for name, field in here.fields.items():
+        values, other = np.asarray(field.values), np.asarray(turned.fields[name].values)
+        scale = max(float(np.abs(values).max(initial=0.0)), 1e-300)
+        if name == "tension_ray_angle":      # a direction: defined up to a half turn
+            values, other = np.cos(2 * values), np.cos(2 * other)
+        assert np.abs(values - other).max() <= 1e-8 * scale, (
+            f"{model.name}: the field {name} changes when the membrane is turned in space")
+
+
+def spatial_sample(F: np.ndarray, seed: int = 0, out_of_plane: float = 0.3) -> np.ndarray:
+    """Spatial gradients ``(n, 3, 2)`` from plane ones: turned by random rotations, then given
+    an out-of-plane shear of size ``out_of_plane`` (not a rotation of a plane state)."""
+    from ..physics.spatial import PLANE
+
+    rng = np.random.default_rng(seed)
+    spatial = random_rotations(len(F), seed) @ (PLANE @ F)
+    spatial[:, 2, :] += out_of_plane * rng.uniform(-1.0, 1.0, (len(F), 2))
+    return spatial
+
+
+def check_spatial_tangent_by_finite_differences(model, F3: np.ndarray, cells=None,
+                                                weights=None, step: float = 1e-6,
+                                                rtol: float = 1e-5) -> None:
+    """The spatial tangent ``A (n, 3, 2, 3, 2)`` (with the cell coupling, where the model has
+    one, for ``cells`` and ``weights``) against central differences of ``P (n, 3, 2)``."""
+    from ..physics.spatial import PLANE, SpatialModel
+
+    spatial = SpatialModel(model)
+    response = spatial.evaluate(F3 - PLANE, cells=cells, weights=weights)
+    n = len(F3)
+    full = np.zeros((n, 3, 2, n, 3, 2))
+    full[np.arange(n), :, :, np.arange(n)] = response.tangent
+    cell = response.cell_tangent
+    if cell is not None:
+        F, local = cell.deformation_gradient, cell.cells
+        area = np.bincount(local, weights=weights)
+        share = np.where(local[:, None] == local[None, :], weights[None, :]
+                         / area[local][:, None], 0.0)
+        strain_map = 0.5 * (np.einsum("rkI,JL->rIJkL", F, np.eye(2))
+                            + np.einsum("rkJ,IL->rIJkL", F, np.eye(2)))
+        dS = np.einsum("qr,qIJMN,rMNkL->qIJrkL", share, cell.moduli[local], strain_map)
+        full += np.einsum("qiI,qIJrkL->qiJrkL", F, dS)
+    fd = np.empty_like(full)
+    points = range(n) if cell is not None else [None]
+    for r in points:
+        for k in range(3):
+            for L in range(2):
+                dF = np.zeros_like(F3)
+                if r is None:
+                    dF[:, k, L] = step
+                else:
+                    dF[r, k, L] = step
+                plus = spatial.evaluate(F3 + dF - PLANE, cells=cells,
+                                        weights=weights).membrane_force
+                minus = spatial.evaluate(F3 - dF - PLANE, cells=cells,
+                                         weights=weights).membrane_force
+                diff = (plus - minus) / (2 * step)
+                if r is None:
+                    fd[np.arange(n), :, :, np.arange(n), k, L] = diff
+                else:
+                    fd[:, :, :, r, k, L] = diff
+    if cell is None:
+        diagonal = np.arange(n)
+        full, fd = full[diagonal, :, :, diagonal], fd[diagonal, :, :, diagonal]
+    err = np.abs(fd - full).max() / max(np.abs(full).max(), 1e-300)
+    assert err < rtol, (f"{model.name}: the spatial tangent differs from finite differences "
+                        f"by {err:.2e}")
+
+
 class ConstitutiveContract:
     """Contract tests for the ConstitutiveModel the solver builds for ``[material] type = name``
     (each of ``params`` holds the material keys) and, when ``wrinkling`` names a wrinkle model,
@@ -343,6 +439,18 @@ class ConstitutiveContract:
         cells = np.array([4, 4, 4, 1, 1, 1, 7, 7, 9])
         weights = np.linspace(0.5, 1.3, 9)
         check_cell_tangent_by_finite_differences(model, F, cells, weights)
+
+    def test_spatial_membrane(self, model, kinematics_name):
+        """Turned in space, a plane state gives the turned response; the spatial tangent is
+        the derivative of the spatial membrane force (with a cell coupling, where one)."""
+        if kinematics_name != "finite":
+            return
+        F = random_deformation_gradients(9)
+        cells, weights = np.array([4, 4, 4, 1, 1, 1, 7, 7, 9]), np.linspace(0.5, 1.3, 9)
+        check_spatial_frame_indifference(model, F)
+        check_spatial_frame_indifference(model, F, cells, weights)
+        check_spatial_tangent_by_finite_differences(model, spatial_sample(F))
+        check_spatial_tangent_by_finite_differences(model, spatial_sample(F), cells, weights)
 
 
 # -- integrators ------------------------------------------------------------------------------

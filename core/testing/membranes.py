@@ -30,8 +30,10 @@ from ..physics.constitutive import (TAUT, WRINKLED, build_constitutive_model, gr
 from ..plugin_framework.registry import get_registry
 from . import import_pytest
 from .contract import (check_cell_tangent_by_finite_differences, check_response_shapes,
+                       check_spatial_frame_indifference,
+                       check_spatial_tangent_by_finite_differences,
                        check_tangent_by_finite_differences,
-                       check_undeformed_state_is_stress_free)
+                       check_undeformed_state_is_stress_free, spatial_sample)
 
 pytest = import_pytest(__name__)
 
@@ -243,6 +245,17 @@ def check_uniform_cells_are_pointwise(model, F: np.ndarray) -> None:
         f"{model.name}: uniform cells differ from the pointwise response by {gap:.2e}")
 
 
+def check_spatial_membrane(model, F: np.ndarray) -> None:
+    """The spatial model of ``model`` (issue 29): frame indifference in 3-D, pointwise and in
+    cells, and its tangent against finite differences, pointwise and in cells."""
+    cells, weights = np.array([4, 4, 4, 1, 1, 1, 7, 7, 9]), np.linspace(0.5, 1.3, 9)
+    check_spatial_frame_indifference(model, F)
+    check_spatial_frame_indifference(model, F, cells, weights)
+    spatial = spatial_sample(F, seed=2, out_of_plane=0.05)
+    check_spatial_tangent_by_finite_differences(model, spatial)
+    check_spatial_tangent_by_finite_differences(model, spatial, cells, weights)
+
+
 def material_model(material: str, params: dict, kinematics: str, wrinkle_model=None,
                    options: dict | None = None):
     """The ConstitutiveModel the solver builds for ``[material] type = material`` (its
@@ -373,6 +386,12 @@ class MaterialContract:
     def test_model_energy(self, model, sample):
         check_energy_consistency(model, sample(12))
 
+    def test_spatial_membrane(self, model, sample, kinematics_name):
+        """In space: turned plane states give the turned response, and the spatial tangent is
+        the derivative of the spatial membrane force."""
+        if kinematics_name == "finite":
+            check_spatial_membrane(model, sample(9, 6))
+
     def test_invalid_parameters_are_refused(self, invalid_params):
         if invalid_params is None:
             return
@@ -450,6 +469,13 @@ class WrinkleModelContract:
 
     def test_uniform_cells(self, model, sample):
         check_uniform_cells_are_pointwise(model, sample(9, 5))
+
+    def test_spatial_membrane(self, model, sample, kinematics_name):
+        """In space (``F`` 3 × 2, issue 29's kinematics): turned plane states give the turned
+        response, and the spatial tangent (with its cell coupling) is the derivative of the
+        spatial membrane force."""
+        if kinematics_name == "finite":
+            check_spatial_membrane(model, sample(9, 6))
 
     def test_interface(self, model):
         """The members the solver reads (fold_rule, strain, smoothing, ...)."""
