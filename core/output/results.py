@@ -21,6 +21,7 @@ import numpy as np
 import xarray as xr
 
 from .. import __version__
+from ..physics.spatial import stretch_factor
 from ..problem.config import plain_data
 from ..solution.records import SOLVER_STAGES, STEP_STRATEGIES, factorisation_summary
 
@@ -54,9 +55,23 @@ def variable_units(quantity: str, units: dict) -> str:
 
 def area_ratio(problem, step) -> np.ndarray:
     """``det F`` at the integration points of a converged step (finite kinematics):
-    negative where the in-plane map folds the membrane over."""
+    negative where the in-plane map folds the membrane over; for a spatial membrane
+    (``F`` 3 × 2) ``J = √det C``, never negative."""
     H = problem.assembler.displacement_gradient(step.coefficients.reshape(-1))
+    if H.shape[1] == 3:
+        _, R_I = stretch_factor(H)
+        return (1.0 + R_I[:, 0, 0]) * (1.0 + R_I[:, 1, 1])
     return (1.0 + H[:, 0, 0]) * (1.0 + H[:, 1, 1]) - H[:, 0, 1] * H[:, 1, 0]
+
+
+def spatial_positions(points: np.ndarray, dimension: int) -> np.ndarray:
+    """Reference positions ``(n, 2)`` with the components of the displacement: a spatial
+    membrane's plane reference at ``z = 0``."""
+    points = np.asarray(points, dtype=float)
+    if dimension == points.shape[-1]:
+        return points
+    return np.concatenate([points, np.zeros((len(points), dimension - points.shape[-1]))],
+                          axis=-1)
 
 
 def folded(problem, step) -> np.ndarray:
@@ -108,12 +123,14 @@ def to_dataset(solution: Solution) -> xr.Dataset:
     disp = np.stack([problem.node_shape.interpolate(s.coefficients) for s in steps])
     probe = np.stack([problem.probe_shape.interpolate(s.coefficients) for s in steps])
     reactions = solution.reactions
-    force = np.stack([r[0] for r in reactions]).reshape(len(steps), len(names), 2)
+    dimension = problem.dimension
+    at = lambda points: spatial_positions(points, dimension)  # noqa: E731
+    force = np.stack([r[0] for r in reactions]).reshape(len(steps), len(names), dimension)
     moment = np.stack([r[1] for r in reactions]).reshape(len(steps), len(names))
     energy = solution.strain_energy
 
     data = {
-        "reference_position": (("node", "component"), disc.nodes,
+        "reference_position": (("node", "component"), at(disc.nodes),
                                {"units": u("length"), "long_name": "node position in the "
                                                                    "reference configuration"}),
         "displacement": (("step", "node", "component"), disp,
@@ -125,11 +142,11 @@ def to_dataset(solution: Solution) -> xr.Dataset:
                                       "long_name": "coefficients of the approximant's shape "
                                                    "functions (not nodal displacements unless "
                                                    "the basis interpolates)"}),
-        "dof_position": (("dof", "component"), problem.approximant.dof_positions,
+        "dof_position": (("dof", "component"), at(problem.approximant.dof_positions),
                          {"units": u("length"), "long_name": "position of each degree of freedom"}),
         "cell_node": (("cell", "vertex"), disc.triangles.astype(np.int32),
                       {"units": "1", "long_name": "node indices of the background triangles"}),
-        "point_position": (("point", "component"), rule.points,
+        "point_position": (("point", "component"), at(rule.points),
                            {"units": u("length"), "long_name": "integration point position"}),
         "point_weight": (("point",), rule.weights,
                          {"units": u("area"), "long_name": "integration weight"}),
@@ -143,7 +160,7 @@ def to_dataset(solution: Solution) -> xr.Dataset:
                              "about the origin, deformed configuration"}),
         "probe_displacement": (("step", "probe", "component"), probe,
                                {"units": u("length"), "long_name": "displacement at the probes"}),
-        "probe_position": (("probe", "component"), problem.probe_positions,
+        "probe_position": (("probe", "component"), at(problem.probe_positions),
                            {"units": u("length"), "long_name": "probe position"}),
         "load_factor": (("step",), np.array([s.load_factor for s in steps]),
                         {"units": "1", "long_name": "load factor"}),
@@ -245,8 +262,8 @@ def to_dataset(solution: Solution) -> xr.Dataset:
              "flag_values": np.array([-1, 0, 1], dtype=np.int8),
              "flag_meanings": "unknown undetermined determined"})
     coords = {
-        "component": ("component", ["x", "y"], {"long_name": "vector component",
-                                                "units": "1"}),
+        "component": ("component", ["x", "y", "z"][:dimension],
+                      {"long_name": "vector component", "units": "1"}),
         "tensor_component": ("tensor_component", TENSOR_COMPONENTS,
                              {"long_name": "symmetric tensor component", "units": "1"}),
         "constraint": ("constraint", names, {"long_name": "essential boundary condition",

@@ -1,6 +1,8 @@
 """Vectorised assembly of the weak form ``∫ P : ∇η dA`` over a quadrature rule.
 
-Degrees of freedom are interleaved: dof ``I`` carries coefficients ``2I`` (x) and ``2I + 1`` (y).
+Degrees of freedom are interleaved: dof ``I`` carries coefficients ``dI + i`` for its ``d``
+components ``i`` (``d = 2``: x, y; ``d = 3`` for a spatial membrane: x, y, z; the gradient is
+always taken in the two reference coordinates, ``H`` is ``(n, d, 2)``).
 The :class:`Assembler` is built once per quadrature rule (shape functions do not change between
 Newton iterations).  With ``B`` the sparse gradient operator (rows: point ``q`` and gradient
 component ``iJ``; ``(B c)_(q,iJ) = ∂u_i/∂X_J(x_q)``) the tangent is ``K = Bᵀ (W A B)``:
@@ -28,29 +30,35 @@ from .constitutive import CellTangent
 
 
 def displacement_gradient(shape: ShapeFunctions, coefficients: np.ndarray) -> np.ndarray:
-    """``H_iJ = ∂u_i/∂X_J`` at the points, ``(n, 2, 2)``, from coefficients ``(n_dofs, 2)``."""
+    """``H_iJ = ∂u_i/∂X_J`` at the points, ``(n, d, 2)``, from coefficients ``(n_dofs, d)``."""
     return np.einsum("qaJ,qai->qiJ", shape.gradients, coefficients[shape.indices])
 
 
-def gradient_operator(indices: np.ndarray, gradients: np.ndarray, n_dofs: int) -> sp.csr_array:
-    """``B`` ``(4n, 2 n_dofs)``: row ``4q + 2i + J`` gives ``∂u_i/∂X_J`` at point ``q`` from
-    interleaved coefficients (padded shape-function gradients ``(n, k, 2)``)."""
+def gradient_operator(indices: np.ndarray, gradients: np.ndarray, n_dofs: int,
+                      components: int = 2) -> sp.csr_array:
+    """``B`` ``(2dn, d n_dofs)``: row ``2dq + 2i + J`` gives ``∂u_i/∂X_J`` at point ``q`` from
+    interleaved coefficients of ``d = components`` (padded shape-function gradients
+    ``(n, k, 2)``)."""
     n, k = indices.shape
-    comp = np.arange(2)
-    rows = np.broadcast_to(4 * np.arange(n)[:, None, None, None] + 2 * comp[None, None, :, None]
-                           + comp[None, None, None, :], (n, k, 2, 2))
-    cols = np.broadcast_to(2 * indices[:, :, None, None] + comp[None, None, :, None],
-                           (n, k, 2, 2))
-    vals = np.broadcast_to(gradients[:, :, None, :], (n, k, 2, 2))
-    return sp.csr_array((vals.ravel(), (rows.ravel(), cols.ravel())), shape=(4 * n, 2 * n_dofs))
+    d = components
+    comp, ref = np.arange(d), np.arange(2)
+    rows = np.broadcast_to(2 * d * np.arange(n)[:, None, None, None]
+                           + 2 * comp[None, None, :, None] + ref[None, None, None, :],
+                           (n, k, d, 2))
+    cols = np.broadcast_to(d * indices[:, :, None, None] + comp[None, None, :, None],
+                           (n, k, d, 2))
+    vals = np.broadcast_to(gradients[:, :, None, :], (n, k, d, 2))
+    return sp.csr_array((vals.ravel(), (rows.ravel(), cols.ravel())),
+                        shape=(2 * d * n, d * n_dofs))
 
 
 def load_vector(shape: ShapeFunctions, forces: np.ndarray) -> np.ndarray:
-    """Consistent vector ``f_(I,i) = Σ_q Ψ_I(x_q) F_i(q)`` of point forces ``(n, 2)`` (already
-    multiplied by their quadrature weights), flat, length ``2 n_dofs``."""
+    """Consistent vector ``f_(I,i) = Σ_q Ψ_I(x_q) F_i(q)`` of point forces ``(n, d)`` (already
+    multiplied by their quadrature weights), flat, length ``d n_dofs``."""
+    d = forces.shape[1]
     local = shape.values[..., None] * forces[:, None, :]
-    rows = (2 * shape.indices[..., None] + np.arange(2)).ravel()
-    return np.bincount(rows, weights=local.ravel(), minlength=2 * shape.n_dofs)
+    rows = (d * shape.indices[..., None] + np.arange(d)).ravel()
+    return np.bincount(rows, weights=local.ravel(), minlength=d * shape.n_dofs)
 
 
 def node_pattern(indices: np.ndarray, gradients: np.ndarray, weights: np.ndarray,
@@ -123,7 +131,7 @@ SYMMETRY_TOLERANCE = 1e-12
 
 
 def major_symmetric(moduli: np.ndarray) -> bool:
-    """``A_iJkL = A_kLiJ`` to :data:`SYMMETRY_TOLERANCE` of ``max |A|`` (``(n, 2, 2, 2, 2)``)."""
+    """``A_iJkL = A_kLiJ`` to :data:`SYMMETRY_TOLERANCE` of ``max |A|`` (``(n, d, 2, d, 2)``)."""
     moduli = np.asarray(moduli)
     scale = float(np.abs(moduli).max(initial=0.0))
     asymmetry = float(np.abs(moduli - moduli.transpose(0, 3, 4, 1, 2)).max(initial=0.0))
@@ -173,7 +181,7 @@ class CellLayout:
 
 
 def strain_map(F: np.ndarray) -> np.ndarray:
-    """``L_q`` ``(n, 2, 2, 2, 2)``: ``(L_q δH)_IJ = sym(F_qᵀ δH)_IJ``, the variation of the Green
+    """``L_q`` ``(n, 2, 2, d, 2)``: ``(L_q δH)_IJ = sym(F_qᵀ δH)_IJ``, the variation of the Green
     strain, ``L[q, I, J, k, L] = ½ (F[q, k, I] δ_JL + F[q, k, J] δ_IL)``."""
     eye = np.eye(2)
     return 0.5 * (np.einsum("qkI,JL->qIJkL", F, eye) + np.einsum("qkJ,IL->qIJkL", F, eye))
@@ -195,7 +203,8 @@ ASSEMBLY_BACKENDS = ("auto", "numba", "numpy")
 class Assembler:
     """Internal force and tangent over one quadrature rule, with the sparse structure cached."""
 
-    def __init__(self, shape: ShapeFunctions, weights: np.ndarray, backend: str = "auto"):
+    def __init__(self, shape: ShapeFunctions, weights: np.ndarray, backend: str = "auto",
+                 components: int = 2):
         if shape.gradients is None:
             raise ValueError("assembly needs shape-function gradients")
         if backend not in ASSEMBLY_BACKENDS:
@@ -203,13 +212,18 @@ class Assembler:
                              f"got {backend!r}")
         if backend == "auto":
             backend = "numba" if importlib.util.find_spec("numba") is not None else "numpy"
+        if components != 2:
+            # the compiled fill is written for two components
+            backend = "numpy"
         self.backend = backend
+        #: components of the displacement, ``d`` (2 plane, 3 spatial)
+        self.components = d = int(components)
         self.shape = shape
         self.weights = np.asarray(weights, dtype=float)
         n, k = shape.indices.shape
-        self.size = 2 * shape.n_dofs
-        comp = np.arange(2)
-        operator = gradient_operator(shape.indices, shape.gradients, shape.n_dofs)
+        self.size = d * shape.n_dofs
+        comp = np.arange(d)
+        operator = gradient_operator(shape.indices, shape.gradients, shape.n_dofs, d)
         self.gradient_operator_t = operator.T.tocsr()   # Bᵀ
         del operator
         # |Bᵀ| shares the index arrays of Bᵀ (only the values are new)
@@ -218,12 +232,12 @@ class Assembler:
                                                      shape=g.shape)
         self._n = n
         if backend == "numpy":
-            # pattern of W A B: row 4q + m (m = iJ), columns 2 I_a + k for every a, k
-            index = np.int32 if max(4 * n * 2 * k, self.size) < 2**31 - 1 else np.int64
+            # pattern of W A B: row 2dq + m (m = iJ), columns d I_a + k for every a, k
+            index = np.int32 if max(2 * d * n * d * k, self.size) < 2**31 - 1 else np.int64
             self._wab_indices = np.broadcast_to(
-                (2 * shape.indices[:, None, :, None] + comp[None, None, None, :]),
-                (n, 4, k, 2)).reshape(-1).astype(index)
-            self._wab_indptr = np.arange(0, 4 * n * 2 * k + 1, 2 * k, dtype=index)
+                (d * shape.indices[:, None, :, None] + comp[None, None, None, :]),
+                (n, 2 * d, k, d)).reshape(-1).astype(index)
+            self._wab_indptr = np.arange(0, 2 * d * n * d * k + 1, d * k, dtype=index)
         else:
             pattern = node_pattern(shape.indices, shape.gradients, self.weights, shape.n_dofs)
             self._pattern = BlockPattern.of(pattern.indptr, pattern.indices)
@@ -236,10 +250,10 @@ class Assembler:
         coefficients): one sparse product with the operator kept for the internal force, 20x
         faster than the gather of the supports' coefficients for 140-node mesh-free supports."""
         flat = np.asarray(coefficients, dtype=float).reshape(-1)
-        return (self.gradient_operator_t.T @ flat).reshape(self._n, 2, 2)
+        return (self.gradient_operator_t.T @ flat).reshape(self._n, self.components, 2)
 
     def internal_force(self, membrane_force: np.ndarray) -> np.ndarray:
-        """``f_(I,i) = Σ_q w_q P_iJ(q) ∂_J Ψ_I(x_q)``, flat, length ``2 n_dofs``."""
+        """``f_(I,i) = Σ_q w_q P_iJ(q) ∂_J Ψ_I(x_q)``, flat, length ``d n_dofs``."""
         weighted = (membrane_force * self.weights[:, None, None]).reshape(-1)
         return self.gradient_operator_t @ weighted
 
@@ -262,7 +276,7 @@ class Assembler:
         """``|B| |c|`` ``(n, 2, 2)``: the sizes of the terms summed into ``H = B c`` at each
         point, which bound its round-off (:meth:`force_round_off`, :meth:`energy_round_off`)."""
         flat = np.abs(np.asarray(coefficients, dtype=float).reshape(-1))
-        return (self._abs_gradient_operator_t.T @ flat).reshape(self._n, 2, 2)
+        return (self._abs_gradient_operator_t.T @ flat).reshape(self._n, self.components, 2)
 
     def force_round_off(self, membrane_force: np.ndarray, tangent: np.ndarray,
                         spread: np.ndarray) -> float:
@@ -288,7 +302,7 @@ class Assembler:
 
     def tangent(self, tangent: np.ndarray, cell_tangent: CellTangent | None = None
                 ) -> sp.csr_array:
-        """``K_(I,i)(K,k) = Σ_q w_q ∂_J Ψ_I A_iJkL ∂_L Ψ_K``, CSR ``(2 n_dofs)²``, plus the
+        """``K_(I,i)(K,k) = Σ_q w_q ∂_J Ψ_I A_iJkL ∂_L Ψ_K``, CSR ``(d n_dofs)²``, plus the
         coupling of the points of each cell if the model returns one (:class:`CellTangent`)."""
         if cell_tangent is not None and self.backend == "numba":
             return self._compiled_tangent(tangent, cell_tangent)
@@ -393,7 +407,7 @@ class Assembler:
 
     def cell_strain_operator(self, cell: CellTangent, only: np.ndarray | None = None
                              ) -> tuple[sp.csr_array, np.ndarray]:
-        """``Ḡ`` ``(4m, 2 n_dofs)``, rows ``4c + 2I + J``: the variation of the cell-mean Green
+        """``Ḡ`` ``(4m, d n_dofs)``, rows ``4c + 2I + J``: the variation of the cell-mean Green
         strain ``Ḡ_c = Σ_(q∈c) (w_q/W_c) L_q B_q``, ``(L_q δH)_IJ = sym(F_qᵀ δH_q)_IJ``, and
         the cell areas ``W_c``.  ``only`` (distinct cell numbers): the rows of those cells
         alone, ``4j + 2I + J`` for ``only[j]``, from their points' gradients alone (Nitsche's
@@ -411,14 +425,16 @@ class Assembler:
             points = np.flatnonzero(position[local] >= 0)
             blocks, rows_of = len(only), position[local[points]]
             gradient = gradient_operator(self.shape.indices[points],
-                                         self.shape.gradients[points], self.shape.n_dofs)
-        values = share[points, None, None] * strain_map(F[points]).reshape(-1, 4, 4)
-        four = np.arange(4)
+                                         self.shape.gradients[points], self.shape.n_dofs,
+                                         self.components)
+        w = 2 * self.components                     # the entries iJ of a point's gradient
+        values = share[points, None, None] * strain_map(F[points]).reshape(-1, 4, w)
+        four, wide = np.arange(4), np.arange(w)
         k = len(points)
-        rows = np.broadcast_to(4 * rows_of[:, None, None] + four[None, :, None], (k, 4, 4))
-        cols = np.broadcast_to(4 * np.arange(k)[:, None, None] + four[None, None, :], (k, 4, 4))
+        rows = np.broadcast_to(4 * rows_of[:, None, None] + four[None, :, None], (k, 4, w))
+        cols = np.broadcast_to(w * np.arange(k)[:, None, None] + wide[None, None, :], (k, 4, w))
         mean = sp.csr_array((values.ravel(), (rows.ravel(), cols.ravel())),
-                            shape=(4 * blocks, 4 * k))
+                            shape=(4 * blocks, w * k))
         return (mean @ gradient).tocsr(), area
 
     def _pointwise_tangent(self, tangent: np.ndarray) -> sp.csr_array:
@@ -427,10 +443,12 @@ class Assembler:
             blocks, upper, missing = self._fill(self._pattern, tangent)
             _check_pattern(missing)
             return self._from_blocks(self._pattern, blocks, upper)
-        wa = (np.asarray(tangent) * self.weights[:, None, None, None, None]).reshape(n, 4, 2, 2)
+        d = self.components
+        wa = (np.asarray(tangent) * self.weights[:, None, None, None, None]).reshape(n, 2 * d,
+                                                                                     d, 2)
         data = np.einsum("qmkL,qaL->qmak", wa, self.shape.gradients)
         wab = sp.csr_array((data.reshape(-1), self._wab_indices, self._wab_indptr),
-                           shape=(4 * n, self.size))
+                           shape=(2 * d * n, self.size))
         out = self.gradient_operator_t @ wab
         out.sum_duplicates()
         return out

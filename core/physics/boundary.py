@@ -39,7 +39,7 @@ from ..discretisation.integration import segment_points
 from ..discretisation.nodes import Discretisation
 from ..errors import ConfigError
 
-COMPONENT_INDEX = {"x": 0, "y": 1}
+COMPONENT_INDEX = {"x": 0, "y": 1, "z": 2}
 #: edges meeting at a larger angle (degrees) get separate multiplier values at their node
 CORNER_ANGLE = 30.0
 
@@ -49,7 +49,7 @@ class Constraint:
     """One configured essential condition.
 
     ``samples`` are where ``ū`` is evaluated, ``weights`` the ``(rows, samples)`` operator ``W``;
-    ``prescribed(points, load_factor) -> (n, 2)`` gives the displacement to impose.
+    ``prescribed(points, load_factor) -> (n, d)`` gives the displacement to impose.
     """
 
     name: str
@@ -69,6 +69,9 @@ class ConstraintSystem:
     component_of_row: np.ndarray
     constraints: tuple[Constraint, ...]
 
+    #: the dofs (nodes) of the approximant the rows act on
+    n_dofs: int = 0
+
     @property
     def n_rows(self) -> int:
         return self.matrix.shape[0]
@@ -84,10 +87,11 @@ class ConstraintSystem:
         return out
 
     def reactions(self, multipliers: np.ndarray, deformed_samples: list[np.ndarray]):
-        """Per constraint: reaction force ``(n, 2)`` on the body and its moment about the origin
-        (positions in the deformed configuration)."""
+        """Per constraint: reaction force ``(n, d)`` on the body and its moment about the
+        origin's z axis (positions in the deformed configuration)."""
         n = len(self.constraints)
-        force = np.zeros((n, 2))
+        d = self.matrix.shape[1] // max(self.n_dofs, 1)
+        force = np.zeros((n, d))
         moment = np.zeros(n)
         for c, constraint in enumerate(self.constraints):
             rows = np.flatnonzero(self.constraint_of_row == c)
@@ -96,8 +100,8 @@ class ConstraintSystem:
             first = (W @ deformed_samples[c])[self.local_row[rows]]   # ∫ μ y ds per row
             lam = multipliers[rows]
             comp = self.component_of_row[rows]
-            force[c, 0] = -np.sum(lam * mass * (comp == 0))
-            force[c, 1] = -np.sum(lam * mass * (comp == 1))
+            for i in range(d):
+                force[c, i] = -np.sum(lam * mass * (comp == i))
             # M_z = x F_y - y F_x, the row force distributed like its weights
             moment[c] = -np.sum(lam * np.where(comp == 1, first[:, 0], -first[:, 1]))
         return force, moment
@@ -150,14 +154,16 @@ def multiplier_field_operator(discretisation: Discretisation, edges: np.ndarray,
 
 
 def affine_displacement(value, gradient) -> Callable[[np.ndarray, float], np.ndarray]:
-    """``ū(X) = λ (value + gradient·X)``, or a user callable ``value(X) -> (n, 2)`` scaled by λ."""
+    """``ū(X) = λ (value + gradient·X)`` (``value`` of the displacement's ``d`` components,
+    ``gradient`` d × 2), or a user callable ``value(X) -> (n, d)`` scaled by λ."""
     if callable(value):
         def prescribed(points, load_factor):
-            return load_factor * np.broadcast_to(np.asarray(value(points), float),
-                                                 points.shape)
+            out = np.asarray(value(points), float)
+            width = out.shape[-1] if out.ndim else points.shape[-1]
+            return load_factor * np.broadcast_to(out, (len(points), width))
         return prescribed
     v = np.asarray(value, dtype=float)
-    g = np.zeros((2, 2)) if gradient is None else np.asarray(gradient, dtype=float)
+    g = np.zeros((len(v), 2)) if gradient is None else np.asarray(gradient, dtype=float)
 
     def prescribed(points, load_factor):
         return load_factor * (v + points @ g.T)
@@ -176,8 +182,8 @@ def rigid_rotation(angle_deg: float, center) -> Callable[[np.ndarray, float], np
     return prescribed
 
 
-def build_constraint_system(approximant: Approximant, constraints: list[Constraint]
-                            ) -> ConstraintSystem:
+def build_constraint_system(approximant: Approximant, constraints: list[Constraint],
+                            components: int = 2) -> ConstraintSystem:
     """Evaluate the shape functions at every sample once and form the rows ``G = W Ψ``.
 
     A collocated point and component prescribed by several constraints (the corner shared by
@@ -205,7 +211,7 @@ def build_constraint_system(approximant: Approximant, constraints: list[Constrai
                             raise ConfigError(
                                 f"the point {constraint.samples[r].tolist()} is prescribed by "
                                 f"both {constraints[first].name!r} and {constraint.name!r} with "
-                                f"different {'xy'[comp]} displacements; make the regions "
+                                f"different {'xyz'[comp]} displacements; make the regions "
                                 f"agree or not overlap")
                         keep[r] = False
                     else:
@@ -214,14 +220,15 @@ def build_constraint_system(approximant: Approximant, constraints: list[Constrai
             local = np.cumsum(keep) - 1
             blocks.append(sp.csr_array((rows_of_field.data[sel],
                                         (local[rows_of_field.row[sel]],
-                                         2 * rows_of_field.col[sel] + comp)),
-                                       shape=(int(keep.sum()), 2 * n_dofs)))
+                                         components * rows_of_field.col[sel] + comp)),
+                                       shape=(int(keep.sum()), components * n_dofs)))
             c_of.append(np.full(int(keep.sum()), c))
             r_of.append(np.flatnonzero(keep))
             i_of.append(np.full(int(keep.sum()), comp))
-    matrix = sp.vstack(blocks, format="csr") if blocks else sp.csr_array((0, 2 * n_dofs))
+    matrix = (sp.vstack(blocks, format="csr") if blocks
+              else sp.csr_array((0, components * n_dofs)))
     cat = (lambda parts: np.concatenate(parts) if parts else np.zeros(0, np.int64))
-    return ConstraintSystem(matrix, cat(c_of), cat(r_of), cat(i_of), tuple(constraints))
+    return ConstraintSystem(matrix, cat(c_of), cat(r_of), cat(i_of), tuple(constraints), n_dofs)
 
 
 def _is_identity(weights: sp.csr_array) -> bool:
@@ -230,30 +237,50 @@ def _is_identity(weights: sp.csr_array) -> bool:
             and np.array_equal(weights.indices, np.arange(n)) and np.all(weights.data == 1.0))
 
 
+def rigid_body_modes(dof_positions: np.ndarray, components: int = 2
+                     ) -> tuple[np.ndarray, list[str]]:
+    """The rigid-body modes of a plane reference ``(n, d, m)`` and their names: in-plane
+    translations and rotation (``d = 2``, ``m = 3``); in space also the translation in z and
+    the rotations about the x and y axes (``d = 3``, ``m = 6``), positions relative to the
+    centre over the size."""
+    centre = dof_positions.mean(axis=0)
+    size = max(float(np.ptp(dof_positions, axis=0).max()), 1e-300)
+    rel = (dof_positions - centre) / size
+    names = ["translation in x", "translation in y", "rotation"]
+    m = 3 if components == 2 else 6
+    modes = np.zeros((len(dof_positions), components, m))
+    modes[:, 0, 0] = 1.0
+    modes[:, 1, 1] = 1.0
+    modes[:, 0, 2], modes[:, 1, 2] = -rel[:, 1], rel[:, 0]
+    if components == 3:
+        names = names[:2] + ["rotation about z", "translation in z", "rotation about x",
+                             "rotation about y"]
+        modes[:, 2, 3] = 1.0
+        modes[:, 2, 4] = rel[:, 1]                  # about x: w = y
+        modes[:, 2, 5] = -rel[:, 0]                 # about y: w = -x
+    return modes, names
+
+
 def free_rigid_body_modes(system: ConstraintSystem, dof_positions: np.ndarray,
-                          extra_rows: sp.sparray | None = None) -> list[str]:
-    """Names of the rigid-body modes (x, y translation; rotation) the constraints leave free.
+                          extra_rows: sp.sparray | None = None, components: int = 2
+                          ) -> list[str]:
+    """Names of the rigid-body modes (:func:`rigid_body_modes`) the constraints leave free.
 
     Every basis here reproduces linear fields, so the coefficients ``d_I = r(x_I)`` of a rigid
     mode ``r`` give exactly that mode, and ``G d = 0`` means the constraints do not see it.
     """
-    centre = dof_positions.mean(axis=0)
-    size = max(float(np.ptp(dof_positions, axis=0).max()), 1e-300)
-    rel = (dof_positions - centre) / size
-    modes = np.zeros((len(dof_positions), 2, 3))
-    modes[:, 0, 0] = 1.0
-    modes[:, 1, 1] = 1.0
-    modes[:, 0, 2], modes[:, 1, 2] = -rel[:, 1], rel[:, 0]
+    modes, labels = rigid_body_modes(dof_positions, components)
+    m = modes.shape[-1]
     rows = system.matrix if extra_rows is None else sp.vstack([system.matrix, extra_rows])
     if rows.shape[0] == 0:
-        return ["translation in x", "translation in y", "rotation"]
-    seen = rows @ modes.reshape(-1, 3)                       # (rows, 3)
+        return labels
+    seen = rows @ modes.reshape(-1, m)                       # (rows, m)
     _, sv, vt = np.linalg.svd(seen, full_matrices=True)
-    sv = np.concatenate([sv, np.zeros(3 - len(sv))])
+    sv = np.concatenate([sv, np.zeros(m - len(sv))])
     # a mode is free when the constraints see it ~1e8 times less than the best-seen mode
     free = vt[sv <= 1e-8 * max(sv.max(), 1e-300)] if sv.max() > 0 else vt
     names = []
     for mode in free:
         k = int(np.argmax(np.abs(mode)))
-        names.append(["translation in x", "translation in y", "rotation"][k])
+        names.append(labels[k])
     return names

@@ -63,14 +63,17 @@ class NitscheCondition:
     edge_length: np.ndarray           # (n,) length of each point's boundary edge
 
 
-def value_operator(indices: np.ndarray, values: np.ndarray, n_dofs: int) -> sp.csr_array:
-    """``(2n, 2 n_dofs)``: row ``2b + i`` gives ``u_i(x_b)`` from interleaved coefficients."""
+def value_operator(indices: np.ndarray, values: np.ndarray, n_dofs: int,
+                   components: int = 2) -> sp.csr_array:
+    """``(dn, d n_dofs)``: row ``db + i`` gives ``u_i(x_b)`` from interleaved coefficients of
+    ``d = components``."""
     n, k = indices.shape
-    comp = np.arange(2)
-    rows = np.broadcast_to(2 * np.arange(n)[:, None, None] + comp[None, None, :], (n, k, 2))
-    cols = np.broadcast_to(2 * indices[:, :, None] + comp[None, None, :], (n, k, 2))
-    vals = np.broadcast_to(values[:, :, None], (n, k, 2))
-    return sp.csr_array((vals.ravel(), (rows.ravel(), cols.ravel())), shape=(2 * n, 2 * n_dofs))
+    d = components
+    comp = np.arange(d)
+    rows = np.broadcast_to(d * np.arange(n)[:, None, None] + comp[None, None, :], (n, k, d))
+    cols = np.broadcast_to(d * indices[:, :, None] + comp[None, None, :], (n, k, d))
+    vals = np.broadcast_to(values[:, :, None], (n, k, d))
+    return sp.csr_array((vals.ravel(), (rows.ravel(), cols.ravel())), shape=(d * n, d * n_dofs))
 
 
 def block_diagonal(blocks: np.ndarray) -> sp.csr_array:

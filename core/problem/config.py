@@ -24,33 +24,40 @@ from .bounds import check_scales
 from .schema import Param, Schema, shown, unknown_key_message
 
 SECTIONS = ("geometry", "nodes", "approximant", "material", "wrinkling", "integration",
-            "boundary", "load", "output", "units", "analysis", "solver")
+            "boundary", "load", "output", "units", "analysis", "solver", "prestress")
 REQUIRED_SECTIONS = ("geometry", "approximant", "material")
-COMPONENTS = ("x", "y")
+#: displacement components by ``[analysis] dimension`` (z for a spatial membrane only)
+COMPONENTS = ("x", "y", "z")
 
 
 def _components_check(value) -> str | None:
     if not value or any(c not in COMPONENTS for c in value) or len(set(value)) != len(value):
-        return 'must be a non-empty list of distinct "x", "y"'
+        return 'must be a non-empty list of distinct "x", "y" (and "z" in 3-D)'
     return None
 
 
-def _vector_check(length: int):
+def _vector_check(length: int, spatial: bool = False):
+    """A list of ``length`` numbers (``spatial``: or of 3, for ``[analysis] dimension = 3``,
+    checked against the dimension by :func:`_check_dimension`)."""
+    lengths = (length, 3) if spatial else (length,)
+
     def check(value):
         if callable(value):
             return None
-        if len(value) != length or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                                           for v in value):
-            return f"must be a list of {length} numbers"
+        if len(value) not in lengths or not all(isinstance(v, (int, float))
+                                                and not isinstance(v, bool) for v in value):
+            return f"must be a list of {' or '.join(map(str, lengths))} numbers"
         return None
     return check
 
 
 def _matrix_check(value):
-    if len(value) != 2 or any(not isinstance(r, list) or len(r) != 2
-                              or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                                         for v in r) for r in value):
-        return "must be a 2x2 array of numbers [[a, b], [c, d]]"
+    if len(value) not in (2, 3) or any(
+            not isinstance(r, list) or len(r) != 2
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in r)
+            for r in value):
+        return ("must be a 2x2 array of numbers [[a, b], [c, d]] (3x2 for [analysis] "
+                "dimension = 3)")
     return None
 
 
@@ -62,8 +69,8 @@ FIXED_SCHEMA = Schema((_REGION, Param("components", list, ["x", "y"], "constrain
                                       check=_components_check), _NAME))
 DISPLACEMENT_SCHEMA = Schema((
     _REGION,
-    Param("value", list, [0.0, 0.0], "prescribed displacement [ux, uy] (or a callable X -> u)",
-          check=_vector_check(2), allow_callable=True),
+    Param("value", list, [0.0, 0.0], "prescribed displacement [ux, uy] ([ux, uy, uz] in 3-D; "
+          "or a callable X -> u)", check=_vector_check(2, spatial=True), allow_callable=True),
     Param("gradient", (list, type(None)), None,
           "optional [[a, b], [c, d]]: u = value + gradient·X", check=_matrix_check),
     Param("components", list, ["x", "y"], "constrained components", check=_components_check),
@@ -92,11 +99,13 @@ BOUNDARY_SCHEMA = Schema((
 ))
 POINT_LOAD_SCHEMA = Schema((
     Param("at", list, doc="position [x, y]", check=_vector_check(2)),
-    Param("force", list, doc="force [fx, fy]", check=_vector_check(2)), _NAME))
+    Param("force", list, doc="force [fx, fy] ([fx, fy, fz] in 3-D)",
+          check=_vector_check(2, spatial=True)), _NAME))
 TRACTION_SCHEMA = Schema((
     _REGION,
-    Param("vector", (list, type(None)), None, "traction [tx, ty] per unit length (or callable)",
-          check=_vector_check(2), allow_callable=True),
+    Param("vector", (list, type(None)), None, "traction [tx, ty] ([tx, ty, tz] in 3-D) per "
+          "unit reference length (or callable)", check=_vector_check(2, spatial=True),
+          allow_callable=True),
     Param("normal", (float, type(None)), None,
           "normal traction p per unit length; p > 0 pulls along the outward normal",
           allow_callable=True),
@@ -104,11 +113,32 @@ TRACTION_SCHEMA = Schema((
           "integration; default 4); nodal integration integrates on the points that close its "
           "cells", minimum=1, maximum=10),
     _NAME))
+PRESSURE_SCHEMA = Schema((
+    Param("value", float, doc="pressure p (force per unit deformed area): a follower load "
+          "normal to the deformed surface, positive along the reference normal (+z)"),
+    Param("on", (dict, type(None)), None, "the part of the membrane loaded: absent, the whole "
+          "membrane; or {box=[[x0,y0],[x1,y1]]}"),
+    _NAME))
 LOAD_SCHEMA = Schema((
     Param("point", list, [], "point loads"),
     Param("traction", list, [], "edge tractions"),
-    Param("body", (list, type(None)), None, "body force [bx, by] per unit area (or callable)",
-          check=_vector_check(2), allow_callable=True),
+    Param("body", (list, type(None)), None, "body force [bx, by] ([bx, by, bz] in 3-D: a dead "
+          "load such as self-weight) per unit reference area (or callable)",
+          check=_vector_check(2, spatial=True), allow_callable=True),
+    Param("pressure", list, [], "pressures ([analysis] dimension = 3)"),
+))
+PRESTRESS_SCHEMA = Schema((
+    Param("force", (float, type(None)), None, "an isotropic membrane force n0 (force per "
+          "length) added to the second Piola membrane force in every state, S = S(E) + n0 I "
+          "(a prestressed membrane); absent: none"),
+    Param("start", str, "auto", "the start of a flat spatial membrane under pressure, which "
+          "has no out-of-plane stiffness at rest: auto, the first load step solved first with "
+          "the start prestress (start_force), that solution the start of the step without it; "
+          "none: from rest", choices=("auto", "none")),
+    Param("start_force", (float, type(None)), None, "the start prestress; absent: the "
+          "membrane force of Hencky's pressurised disk, E t (p a / E t)^(2/3) (p the largest "
+          "first-step pressure, a the half-width of the membrane, E t its membrane stiffness)",
+          minimum=0.0, exclusive_minimum=True),
 ))
 PROBE_SCHEMA = Schema((Param("name", str, doc="probe name"),
                        Param("at", list, doc="position [x, y]", check=_vector_check(2))))
@@ -123,6 +153,9 @@ UNITS_SCHEMA = Schema((
 ANALYSIS_SCHEMA = Schema((
     Param("kinematics", str, "finite", "finite (total Lagrangian, Green strain) or small "
           "(linear)", choices=("small", "finite")),
+    Param("dimension", int, 2, "components of the displacement over the plane reference: 2 "
+          "(in-plane) or 3 (a spatial membrane: x, y and z; finite kinematics)",
+          choices=(2, 3)),
 ))
 WRINKLING_SCHEMA = Schema((
     Param("type", (str, type(None)), None, "wrinkle model: a registered name (tensionfield "
@@ -524,6 +557,7 @@ def validate(raw: Mapping) -> dict:
     load = LOAD_SCHEMA.validate(raw.get("load", {}), "load")
     load["point"] = _validate_list(load["point"], POINT_LOAD_SCHEMA, "load.point")
     load["traction"] = _validate_list(load["traction"], TRACTION_SCHEMA, "load.traction")
+    load["pressure"] = _validate_list(load["pressure"], PRESSURE_SCHEMA, "load.pressure")
     for k, t in enumerate(load["traction"]):
         if (t["vector"] is None) == (t["normal"] is None):
             raise ConfigError(f"load.traction[{k}] needs exactly one of vector = [tx, ty] or "
@@ -545,6 +579,8 @@ def validate(raw: Mapping) -> dict:
     check_positions(tables["geometry"], point_positions(tables))
     tables["units"] = UNITS_SCHEMA.validate(raw.get("units", {}), "units")
     tables["analysis"] = ANALYSIS_SCHEMA.validate(raw.get("analysis", {}), "analysis")
+    tables["prestress"] = PRESTRESS_SCHEMA.validate(raw.get("prestress", {}), "prestress")
+    _check_dimension(raw, tables)
     tables["solver"] = SOLVER_SCHEMA.validate(raw.get("solver", {}), "solver")
     if tables["solver"]["load_factors"] is not None and "steps" in raw.get("solver", {}):
         raise ConfigError(f"give one of solver.steps (equal steps) and solver.load_factors "
@@ -573,6 +609,40 @@ def validate(raw: Mapping) -> dict:
         raise ConfigError("[boundary] constrains nothing: add a [[boundary.fixed]] or "
                           "[[boundary.displacement]] region, or the problem has rigid-body modes")
     return tables
+
+
+def _check_dimension(raw: Mapping, tables: dict) -> None:
+    """Vectors and components against ``[analysis] dimension``; in 3-D the conditions without
+    ``components`` hold all three, and a displacement's default value is zero in all three."""
+    d = tables["analysis"]["dimension"]
+    bc, load = tables["boundary"], tables["load"]
+    if d == 3 and tables["analysis"]["kinematics"] != "finite":
+        raise ConfigError("[analysis] dimension = 3 needs kinematics = \"finite\" (the "
+                          "small-strain law is not frame indifferent)")
+    if d == 2 and load["pressure"]:
+        raise ConfigError("load.pressure needs a spatial membrane: set [analysis] dimension = 3")
+    vectors = [(f"boundary.displacement[{k}].value", item["value"])
+               for k, item in enumerate(bc["displacement"])]
+    vectors += [(f"load.point[{k}].force", item["force"]) for k, item in enumerate(load["point"])]
+    vectors += [(f"load.traction[{k}].vector", item["vector"])
+                for k, item in enumerate(load["traction"])]
+    vectors.append(("load.body", load["body"]))
+    for group in ("fixed", "displacement"):
+        given = raw.get("boundary", {}).get(group, [])
+        for k, item in enumerate(bc[group]):
+            if d == 3 and "components" not in given[k]:
+                item["components"] = ["x", "y", "z"]
+            if d == 2 and "z" in item["components"]:
+                raise ConfigError(f"boundary.{group}[{k}].components names \"z\", a component "
+                                  f"of a spatial membrane: set [analysis] dimension = 3")
+            if group == "displacement" and d == 3 and "value" not in given[k]:
+                item["value"] = [0.0, 0.0, 0.0]
+            if item.get("gradient") is not None:
+                vectors.append((f"boundary.{group}[{k}].gradient", item["gradient"]))
+    for key, value in vectors:
+        if value is not None and not callable(value) and len(value) != d:
+            raise ConfigError(f"{key} has {len(value)} components and [analysis] dimension "
+                              f"is {d}: give {d}")
 
 
 def _check_linear_solver(name: str) -> None:

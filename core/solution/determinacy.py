@@ -89,10 +89,10 @@ def determinacy(problem, step: StepResult, seed: int = 0) -> Determinacy:
     problem = step_problem(problem, step)
     try:
         x = _filtered(problem, step, np.random.default_rng(seed))
-        nodal = np.stack([problem.node_shape.interpolate(x[:, k].reshape(-1, 2))
+        nodal = np.stack([problem.node_shape.interpolate(x[:, k].reshape(-1, problem.dimension))
                           for k in range(PROBES)])
     except (SolverError, ArithmeticError, np.linalg.LinAlgError):
-        nodal = np.full((PROBES, n_nodes, 2), np.nan)
+        nodal = np.full((PROBES, n_nodes, problem.dimension), np.nan)
         x = None
     amplitude = np.linalg.norm(nodal, axis=-1).max(axis=0)
     if not np.all(np.isfinite(amplitude)):

@@ -342,7 +342,7 @@ def relax_steps(problem, timings: dict, tolerance: float = 1e-8,
                 f"steps, a larger max_iterations or a looser tolerance (or Newton)",
                 tuple(steps)) from None
         steps.append(RelaxationStep(
-            load_factor=float(target), coefficients=d.reshape(-1, 2).copy(),
+            load_factor=float(target), coefficients=d.reshape(-1, problem.dimension).copy(),
             response=ev.response, multipliers=lam.copy(), iterations=stats["iterations"],
             cutbacks=0, residual_history=stats["residual_history"],
             energy_history=stats["energy_history"], factorisations=0,

@@ -56,7 +56,7 @@ def gamma(m: int) -> float:
 @attrs.frozen(eq=False)
 class Evaluation:
     response: MaterialResponse
-    residual: np.ndarray        # equilibrium part, length 2 n_dofs
+    residual: np.ndarray        # equilibrium part, length d n_dofs
     violation: np.ndarray       # constraint part
     relative_residual: float
     relative_violation: float
@@ -67,6 +67,9 @@ class Evaluation:
     inverted: int = 0           # points of positive weight with det F <= 0 (finite strain)
     #: the residual minus the potential's gradient (Nitsche under finite strain), or None
     non_gradient: np.ndarray | None = None
+    #: the coefficients and load factor evaluated (what a follower load's stiffness needs)
+    state: np.ndarray | None = None
+    load_factor: float = 0.0
 
     @property
     def merit(self) -> float:
@@ -86,7 +89,7 @@ class Equilibrium:
         self.G = problem.constraints.matrix
         self.abs_G = abs(self.G)
         self.row_mass = float(np.mean(self.abs_G.sum(axis=1))) if self.G.shape[0] else 0.0
-        self.n = 2 * problem.approximant.n_dofs
+        self.n = problem.dimension * problem.approximant.n_dofs
         self.penalty = None
         self._lu = None
         self._system = None
@@ -145,23 +148,25 @@ class Equilibrium:
         self._time("assembly", t)
         g = p.constraints.values(s)
         f_ext = s * p.external_force
+        # the follower pressure, at the state (its work in the potential: -s p V)
+        f_load = f_ext if p.pressure is None else f_ext + p.pressure.force(d, s)
         violation = self.G @ d - g
         if self.method == "penalty":
             reaction = self.penalty * (self.G.T @ violation)
         else:
             if fit_multipliers and self.G.shape[0]:
-                lam = self._fitted_multipliers(f_int - f_ext + (0.0 if weak is None else weak))
+                lam = self._fitted_multipliers(f_int - f_load + (0.0 if weak is None else weak))
             reaction = self.G.T @ lam
         if weak is not None:
             reaction = reaction + weak
-        residual = f_int - f_ext + reaction
+        residual = f_int - f_load + reaction
         spread = p.assembler.spread(d)          # |B||d|: the round-off bounds' share
         potential, noise = self._potential(d, lam, s, H, response, f_ext, violation, g,
                                            spread)
         inverted = self._inverted(H, response)
         if inverted:
             potential = np.inf
-        scale, floor = self._force_scale(f_ext, reaction, response, spread)
+        scale, floor = self._force_scale(f_load, reaction, response, spread)
         if self.method == "penalty":
             rel_c = 0.0
         else:
@@ -173,7 +178,7 @@ class Equilibrium:
         return Evaluation(response, residual,
                           violation if self.method != "penalty" else np.zeros(0),
                           _relative(np.linalg.norm(residual), scale), rel_c, floor,
-                          potential, noise, lam, inverted, non_gradient)
+                          potential, noise, lam, inverted, non_gradient, d, float(s))
 
     def _inverted(self, H, response) -> int:
         """Points of positive weight folded over (det F <= 0) where the model's energy does not
@@ -252,6 +257,11 @@ class Equilibrium:
             density = p.model.energy_density(H, cells=p.rule.cells, weights=p.rule.weights)
         stored = float(p.rule.weights @ density)
         work = float(f_ext @ d)
+        volume_terms = 0.0
+        if p.pressure is not None:
+            # the pressure's potential -s p V (exact where the boundary is held)
+            work += s * p.pressure.volume(d)
+            volume_terms = abs(s) * p.pressure.volume_terms(d)
         if self.method == "penalty":
             boundary = 0.5 * self.penalty * float(violation @ violation)
         else:
@@ -270,7 +280,7 @@ class Equilibrium:
             constraint = float(weight @ summed) if len(weight) else 0.0
         terms = (float(p.rule.weights @ np.abs(density))
                  + p.assembler.energy_round_off(reference, spread)
-                 + float(np.abs(f_ext) @ np.abs(d)) + constraint + abs(boundary))
+                 + float(np.abs(f_ext) @ np.abs(d)) + constraint + abs(boundary) + volume_terms)
         m = max(len(p.rule.weights), self.n) + p.assembler.summands + LAW_OPERATIONS + 3
         return stored - work + boundary, gamma(m) * terms
 
@@ -279,7 +289,7 @@ class Equilibrium:
         if self._initial_tangent is None:
             p = self.problem
             t = time.perf_counter()
-            H = np.zeros((len(p.rule.weights), 2, 2))
+            H = np.zeros((len(p.rule.weights), p.dimension, 2))
             response = p.model.evaluate(H, cells=p.rule.cells, weights=p.rule.weights)
             t = self._time("constitutive", t)
             self._initial_tangent = self._with_weak_terms(
@@ -360,8 +370,11 @@ class Equilibrium:
         """The Jacobian of :attr:`Evaluation.residual` by the coefficients: the assembled
         tangent plus the Nitsche terms (not the constraint rows)."""
         p = self.problem
-        return self._with_weak_terms(
+        K = self._with_weak_terms(
             p.assembler.tangent(ev.response.tangent, ev.response.cell_tangent), ev.response)
+        if p.pressure is not None:
+            K = sp.csr_array(K - p.pressure.stiffness(ev.state, ev.load_factor))
+        return K
 
     def _with_weak_terms(self, K: sp.csr_array, response) -> sp.csr_array:
         """``K`` plus the Nitsche Jacobian (``response`` None: at rest)."""

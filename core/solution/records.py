@@ -235,7 +235,8 @@ class StepLog:
         """The step's record at load factor ``target``, state ``(d, λ)`` evaluated as ``ev``
         by ``eq`` (its problem's model says which residual energy ``residual_stiffness`` is
         of)."""
-        return StepResult(float(target), d.reshape(-1, 2).copy(), ev.response,
+        d_nodal = d.reshape(-1, eq.problem.dimension).copy()
+        return StepResult(float(target), d_nodal, ev.response,
                           eq.multipliers(d, lam, target), len(self.energies), self.cutbacks,
                           tuple(self.history), tuple(self.energies),
                           eq.factorisations - self.factorised, tuple(self.increments),

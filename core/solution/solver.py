@@ -18,15 +18,13 @@ import numpy as np
 
 from ..discretisation.approximant import Approximant, ShapeFunctions
 from ..physics.assembly import Assembler, displacement_gradient
-from ..physics.boundary import (COMPONENT_INDEX, Constraint, ConstraintSystem, affine_displacement,
-                                build_constraint_system, collocation_operator, collocation_points,
-                                free_rigid_body_modes, multiplier_field_operator, rigid_rotation)
+from ..physics.boundary import ConstraintSystem
 from ..problem.config import Config
 from ..physics.constitutive import ConstitutiveModel, build_constitutive_model
+from ..physics.prestress import prestressed
 from ..discretisation.nodes import Discretisation
 from ..errors import ConfigError
 from ..discretisation.integration import QuadratureRule
-from ..physics.loads import body_force_vector, point_load_vector, traction_vector
 from .determinacy import Determinacy, determinacy
 from .equilibrium import Equilibrium
 from .linear_solvers import CHOLMOD_MISSING, cholmod_available
@@ -37,7 +35,11 @@ from .scales import ProblemScales
 from .settings import NewtonSettings
 from .stepping import solve_steps
 from .strategies import Continuation, Trial, solve_increment, strategies_of
-from ..physics.nitsche import NitscheCondition, NitscheTerms
+from ..physics.nitsche import NitscheTerms
+from ..physics.pressure import Pressure
+from ..physics.spatial import spatial_model
+from .conditions import essential_conditions, external_force
+from .conditions import pressure as pressure_load
 from ..plugin_framework.registry import get_registry
 
 
@@ -70,6 +72,13 @@ class Problem:
     #: with other tuning values: ``attrs.evolve(problem, settings=attrs.evolve(...))``)
     settings: NewtonSettings = attrs.field(default=attrs.Factory(
         lambda self: NewtonSettings.from_config(self.config["solver"]), takes_self=True))
+    #: the follower pressures ([[load.pressure]], a spatial membrane), or None
+    pressure: Pressure | None = None
+
+    @property
+    def dimension(self) -> int:
+        """Components of the displacement: 2 in-plane, 3 for a spatial membrane."""
+        return self.config["analysis"].get("dimension", 2)
 
     @property
     def constraint_names(self) -> list[str]:
@@ -181,9 +190,7 @@ def build_components(config: Config, timings: dict | None = None) -> Components:
                               f"a traction needs an edge or boundary region")
         traction_regions.append(region)
     check_linear_solver(config)
-    model = build_constitutive_model(config["material"], config["wrinkling"],
-                                     config["analysis"]["kinematics"],
-                                     config["solver"]["regularization"])
+    model = configured_model(config, config["wrinkling"])
     regularised = regularised_model(config)
     table = dict(config["integration"])
     integrator = registry.get("integrator", table.pop("type")).factory(**table)
@@ -260,12 +267,19 @@ def regularised_model(config: Config):
         return None
     eps = NewtonSettings.from_config(config["solver"]).auto_residual_stiffness
     try:
-        return build_constitutive_model(config["material"],
-                                        {**wrinkling, "residual_stiffness": eps},
-                                        config["analysis"]["kinematics"],
-                                        config["solver"]["regularization"])
+        return configured_model(config, {**wrinkling, "residual_stiffness": eps})
     except ConfigError:
         return None
+
+
+def configured_model(config: Config, wrinkling) -> ConstitutiveModel:
+    """The model of ``[material]``, ``wrinkling`` (a ``[wrinkling]`` table), ``[analysis]`` and
+    ``[prestress] force``, for displacements of ``[analysis] dimension`` components."""
+    model = build_constitutive_model(config["material"], wrinkling,
+                                     config["analysis"]["kinematics"],
+                                     config["solver"]["regularization"])
+    model = prestressed(model, config["prestress"]["force"])
+    return spatial_model(model, config["analysis"]["dimension"])
 
 
 def build_problem(config: Config) -> Problem:
@@ -273,79 +287,28 @@ def build_problem(config: Config) -> Problem:
     timings: dict[str, float] = {}
     parts = build_components(config, timings)
     disc, approximant, model = parts.discretisation, parts.approximant, parts.model
-    regions, traction_regions = parts.regions, parts.traction_regions
-    bc, loads = config["boundary"], config["load"]
     t = time.perf_counter()
     rule = parts.integrator.prepare(disc, approximant)
     t = _timed(timings, "shape_functions", t)
 
-    H_rest = np.zeros((rule.n_points, 2, 2))
+    d = config["analysis"]["dimension"]
+    H_rest = np.zeros((rule.n_points, d, 2))
     rest_tangent = model.evaluate(H_rest, cells=rule.cells, weights=rule.weights).tangent
-    method = bc["method"]
-    constraints, nitsche_conditions = [], []
-    names = set()
-    for (group, k), region in regions.items():
-        item = bc[group][k]
-        name = item["name"] or f"{group}[{k}]"
-        if name in names:
-            raise ConfigError(f"boundary.{group}[{k}]: constraint name {name!r} is used twice; "
-                              f"give each condition its own name")
-        names.add(name)
-        if group == "fixed":
-            prescribed = affine_displacement([0.0, 0.0], None)
-        elif group == "rotation":
-            prescribed = rigid_rotation(item["angle_deg"], item["center"])
-        else:
-            prescribed = affine_displacement(item["value"], item["gradient"])
-        components = tuple(COMPONENT_INDEX[c] for c in item.get("components", ["x", "y"]))
-        if method == "nitsche" and len(region.edges):
-            brule = parts.integrator.boundary_rule(disc, approximant, rule, region.edges)
-            pairs = disc.boundary_edges[region.edges]
-            length = np.linalg.norm(disc.nodes[pairs[:, 1]] - disc.nodes[pairs[:, 0]], axis=1)
-            nitsche_conditions.append(NitscheCondition(name, brule, components, prescribed,
-                                                       length[brule.edge]))
-            continue
-        # an interpolating basis is enforced exactly (and consistently) by collocation; its
-        # trace has no room for the corner-split multiplier field (the saddle point would be
-        # singular), so weak-lagrange applies to non-interpolating bases only
-        if (method == "weak-lagrange" and len(region.edges)
-                and not approximant.interpolating):
-            samples, weights = multiplier_field_operator(disc, region.edges)
-        else:
-            samples, weights = collocation_operator(
-                collocation_points(disc, approximant, region.nodes, region.edges))
-        constraints.append(Constraint(name, samples, weights, components, prescribed))
-    system = build_constraint_system(approximant, constraints)
-    nitsche = (NitscheTerms(nitsche_conditions, approximant, rule, rest_tangent,
-                            bc["nitsche_parameter"]) if nitsche_conditions else None)
-    free = free_rigid_body_modes(system, approximant.dof_positions,
-                                 None if nitsche is None else nitsche.seen_rows())
-    if free:
-        raise ConfigError(f"the boundary conditions leave rigid-body motion free "
-                          f"({', '.join(free)}); constrain more components in [boundary]")
-
-    external = np.zeros(2 * approximant.n_dofs)
-    if loads["point"]:
-        external += point_load_vector(approximant, [p["at"] for p in loads["point"]],
-                                      [p["force"] for p in loads["point"]])
-    for item, region in zip(loads["traction"], traction_regions):
-        brule = parts.integrator.boundary_rule(disc, approximant, rule, region.edges,
-                                               item["quadrature"])
-        external += traction_vector(approximant, brule, item["vector"], item["normal"])
-    if loads["body"] is not None:
-        external += body_force_vector(rule, loads["body"])
+    system, nitsche = essential_conditions(config, parts, rule, rest_tangent, d)
+    external = external_force(config, parts, rule, d)
 
     node_shape = approximant.evaluate(disc.nodes, derivatives=0)
     probes = config["output"]["probes"]
     probe_positions = np.array([p["at"] for p in probes], dtype=float).reshape(-1, 2)
     probe_shape = approximant.evaluate(probe_positions, derivatives=0)
     t = _timed(timings, "shape_functions", t)
-    assembler = Assembler(rule.shape, rule.weights)
+    assembler = Assembler(rule.shape, rule.weights, components=d)
     _timed(timings, "assembly", t)
     return Problem(config, disc, approximant, rule, model, assembler, system, external,
                    node_shape, probe_shape, tuple(p["name"] for p in probes), probe_positions,
                    timings, nitsche, parts.regularised_model,
-                   ProblemScales.of(disc.nodes, rest_tangent))
+                   ProblemScales.of(disc.nodes, rest_tangent),
+                   pressure=pressure_load(config, rule, assembler))
 
 
 def solve(problem: Problem, progress=None, *, iterate: Callable = newton_iterate) -> Solution:
@@ -405,9 +368,7 @@ def regularisation_effect(solution: Solution, iterate: Callable = newton_iterate
     if not eps or config["wrinkling"].get("residual_stiffness") is not None:
         return None
     smaller = settings.regularisation_check_ratio * eps
-    model = build_constitutive_model(
-        config["material"], {**config["wrinkling"], "residual_stiffness": smaller},
-        config["analysis"]["kinematics"], config["solver"]["regularization"])
+    model = configured_model(config, {**config["wrinkling"], "residual_stiffness": smaller})
     variant = attrs.evolve(problem, model=model)
     eq = Equilibrium(variant, {})
     d = np.asarray(step.coefficients, dtype=float).ravel()
@@ -420,7 +381,7 @@ def regularisation_effect(solution: Solution, iterate: Callable = newton_iterate
         d, lam, ev, _ = solve_increment(trial, chain)
     except SOLVE_FAILURES as exc:
         return RegularisationEffect(eps, smaller, None, None, str(exc).split(":", 1)[0])
-    checked = attrs.evolve(step, coefficients=d.reshape(-1, 2).copy(), response=ev.response,
+    checked = attrs.evolve(step, coefficients=d.reshape(-1, problem.dimension).copy(), response=ev.response,
                            multipliers=eq.multipliers(d, lam, step.load_factor),
                            residual_stiffness=smaller)
     before, _ = constraint_reactions(solution, step)
@@ -475,7 +436,7 @@ def equilibrium_balance(solution: Solution, step: StepResult) -> tuple[float, fl
     problem = solution.problem
     force, _ = constraint_reactions(solution, step)
     # Σ_I Ψ_I = 1: the resultant of the consistent load vector is the sum of its entries
-    load = step.load_factor * problem.external_force.reshape(-1, 2).sum(axis=0)
+    load = step.load_factor * problem.external_force.reshape(-1, problem.dimension).sum(axis=0)
     internal = problem.assembler.internal_force_magnitude(step.response.membrane_force)
     if step.response.reference_force is not None:
         internal = max(internal, problem.assembler.internal_force_magnitude(
@@ -485,12 +446,16 @@ def equilibrium_balance(solution: Solution, step: StepResult) -> tuple[float, fl
 
 
 def constraint_reactions(solution: Solution, step: StepResult):
-    """Per-constraint reaction force ``(n, 2)`` and moment about the origin, deformed positions."""
+    """Per-constraint reaction force ``(n, d)`` and moment about the origin's z axis, deformed
+    positions."""
     problem = solution.problem
     deformed = []
     for constraint in problem.constraints.constraints:
         shape = problem.approximant.evaluate(constraint.samples, derivatives=0)
-        deformed.append(constraint.samples + shape.interpolate(step.coefficients))
+        u = shape.interpolate(step.coefficients)
+        samples = np.zeros_like(u)
+        samples[:, :2] = constraint.samples           # the plane reference
+        deformed.append(samples + u)
     force, moment = problem.constraints.reactions(step.multipliers, deformed)
     if problem.nitsche is not None:
         f, m = problem.nitsche.reactions(step.coefficients.reshape(-1), step.load_factor,

@@ -51,6 +51,7 @@ import attrs
 import numpy as np
 
 from .equilibrium import Equilibrium, Evaluation
+from .flat_start import start_state
 from .newton import iterate as newton_iterate
 from .records import (SOLVE_FAILURES, IncrementFailed, StepLog, StepResult,
                       configured_residual_stiffness)
@@ -155,8 +156,10 @@ def _steps(run: Run) -> tuple:
     solved again): one :class:`StepResult` per load factor, or the steps a step's strategy
     reached them by.  Raises :class:`_Regularise` where the run gives the exact energy up,
     :class:`IncrementFailed` where a step fails."""
-    eq = run.eq
-    path = _Path(np.zeros(eq.n), np.zeros(eq.G.shape[0]))
+    d, lam, note = start_state(run)
+    if note:
+        run = attrs.evolve(run, note=f"{run.note}; {note}" if run.note else note)
+    path = _Path(d, lam)
     steps = []
     factors = run.settings.load_factors
     for index, target in enumerate(factors):

@@ -1,0 +1,131 @@
+"""Pressure on a spatial membrane: a follower load normal to the deformed surface.
+
+Over a plane reference with the deformed position ``x = X + u`` (``X = (X, Y, 0)``), a
+pressure ``p`` (force per unit deformed area, positive along the reference normal ``+z``) does
+the virtual work
+
+    δW = ∫ p (x,₁ × x,₂) · δu dA          (over the reference; ``x,_J = F e_J``)
+
+since ``x,₁ × x,₂ dA`` is the deformed area element times its normal.  With
+``δ(x,₁ × x,₂) = x,₁ × δx,₂ − x,₂ × δx,₁`` the load stiffness (the derivative of the load
+vector by the coefficients) is
+
+    K_p[(I,i), (K,k)] = ∫ p Ψ_I ([x,₁]ₓ ∂₂Ψ_K − [x,₂]ₓ ∂₁Ψ_K)_ik dA,
+
+``[a]ₓ`` the matrix of ``a ×``.  It is not symmetric in general; where the edges are held
+(``δu = 0`` on the boundary) it is, being the Hessian of the potential ``p V``, ``V = ⅓ ∫ x ·
+(x,₁ × x,₂) dA`` the volume enclosed between the membrane and the origin's cone over its
+boundary (:meth:`Pressure.volume`: its variation is the load's virtual work when the boundary
+does not move).  Every point of the domain's integration rule is a point of this rule: the
+gradients there give ``F``.
+"""
+
+from __future__ import annotations
+
+import attrs
+import numpy as np
+import scipy.sparse as sp
+
+from ..discretisation.integration import QuadratureRule
+from .nitsche import block_diagonal, value_operator
+from .spatial import PLANE
+
+
+def cross_matrix(a: np.ndarray) -> np.ndarray:
+    """``[a]ₓ`` ``(n, 3, 3)``: ``[a]ₓ b = a × b``."""
+    out = np.zeros(a.shape[:-1] + (3, 3))
+    out[..., 0, 1], out[..., 0, 2] = -a[..., 2], a[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = a[..., 2], -a[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -a[..., 1], a[..., 0]
+    return out
+
+
+@attrs.frozen(eq=False)
+class Pressure:
+    """The pressures of a problem on the points of its integration rule.
+
+    Attributes
+    ----------
+    intensity : (n,) the pressure at each point of the rule at load factor 1 (0 off the loaded
+        region); the weights of the rule multiplied in
+    points : (n, 3) the reference positions of the points
+    values : the operator ``(3n, 3 n_dofs)`` of the displacement at the points
+    gradient : the operator ``(6n, 3 n_dofs)`` of ``H`` at the points (the assembler's)
+    """
+
+    intensity: np.ndarray
+    points: np.ndarray
+    values: sp.csr_array
+    gradient: sp.csr_array
+
+    @classmethod
+    def of(cls, rule: QuadratureRule, gradient_operator: sp.csr_array, tables: list,
+           masks: list) -> "Pressure":
+        """From the ``[[load.pressure]]`` tables and, for each, the mask of the rule's points
+        it loads."""
+        intensity = np.zeros(len(rule.weights))
+        for table, mask in zip(tables, masks):
+            intensity += float(table["value"]) * np.asarray(mask, dtype=float)
+        points = np.column_stack([rule.points, np.zeros(len(rule.points))])
+        values = value_operator(rule.shape.indices, rule.shape.values, rule.shape.n_dofs, 3)
+        return cls(intensity * rule.weights, points, values, gradient_operator)
+
+    def _gradients(self, d: np.ndarray) -> np.ndarray:
+        """``F = I₃₂ + H`` ``(n, 3, 2)`` at the points."""
+        return PLANE + (self.gradient @ np.asarray(d, float).reshape(-1)).reshape(-1, 3, 2)
+
+    def force(self, d: np.ndarray, s: float) -> np.ndarray:
+        """The load vector ``∫ s p Ψ_I (x,₁ × x,₂) dA``, flat, length ``3 n_dofs``."""
+        F = self._gradients(d)
+        area = np.cross(F[:, :, 0], F[:, :, 1])
+        return self.values.T @ (s * self.intensity[:, None] * area).reshape(-1)
+
+    def stiffness(self, d: np.ndarray, s: float) -> sp.csr_array:
+        """The load vector's derivative by the coefficients (the load stiffness; the residual's
+        Jacobian takes it with a minus sign)."""
+        F = self._gradients(d)
+        block = np.zeros((len(F), 3, 3, 2))        # (point, i, k, L)
+        block[..., 1] = cross_matrix(F[:, :, 0])
+        block[..., 0] = -cross_matrix(F[:, :, 1])
+        block *= s * self.intensity[:, None, None, None]
+        return (self.values.T @ (block_diagonal(block.reshape(-1, 3, 6)) @ self.gradient)).tocsr()
+
+    def volume(self, d: np.ndarray) -> float:
+        """``V = ⅓ ∫ x · (x,₁ × x,₂) dA`` weighted by the pressure (``Σ p_q w_q ...``): the
+        pressure's potential is ``−s V`` where the boundary is held."""
+        F = self._gradients(d)
+        x = self.points + (self.values @ np.asarray(d, float).reshape(-1)).reshape(-1, 3)
+        area = np.cross(F[:, :, 0], F[:, :, 1])
+        return float(self.intensity @ np.einsum("ni,ni->n", x, area)) / 3.0
+
+    def volume_terms(self, d: np.ndarray) -> float:
+        """``Σ |p_q w_q| |x_q| |x,₁ × x,₂|`` / 3: the size of the terms summed into
+        :meth:`volume` (its round-off's scale)."""
+        F = self._gradients(d)
+        x = self.points + (self.values @ np.asarray(d, float).reshape(-1)).reshape(-1, 3)
+        area = np.linalg.norm(np.cross(F[:, :, 0], F[:, :, 1]), axis=1)
+        return float(np.abs(self.intensity) @ (np.linalg.norm(x, axis=1) * area)) / 3.0
+
+
+def pressure_masks(rule: QuadratureRule, tables: list, where: str = "load.pressure") -> list:
+    """For each ``[[load.pressure]]`` table, the rule's points it loads: all (no ``on``), or
+    those in its ``{box = [[x0, y0], [x1, y1]]}``."""
+    from ..errors import ConfigError
+
+    masks = []
+    for k, table in enumerate(tables):
+        on = table["on"]
+        if on is None:
+            masks.append(np.ones(len(rule.weights), dtype=bool))
+            continue
+        if set(on) != {"box"}:
+            raise ConfigError(f"{where}[{k}].on = {on}: a pressure takes the whole membrane "
+                              f"(no on) or a box, {{box = [[x0, y0], [x1, y1]]}}")
+        (x0, y0), (x1, y1) = np.asarray(on["box"], dtype=float)
+        p = rule.points
+        mask = (p[:, 0] >= x0) & (p[:, 0] <= x1) & (p[:, 1] >= y0) & (p[:, 1] <= y1)
+        if not mask.any():
+            raise ConfigError(f"{where}[{k}].on = {on} holds no integration point of the "
+                              f"membrane; give a box that overlaps it")
+        masks.append(mask)
+    return masks
