@@ -108,19 +108,21 @@ class NitscheTerms:
         self.normals = cat([c.rule.normals for c in conditions])
         self.host = cat([c.rule.host for c in conditions])
         self.condition = cat([np.full(len(c.rule.weights), k) for k, c in enumerate(conditions)])
-        mask = np.zeros((len(self.weights), 2))
+        #: components of the displacement (2 in-plane, 3 spatial: the rest tangent's shape)
+        self.components = d = int(np.shape(rest_tangent)[1])
+        mask = np.zeros((len(self.weights), d))
         for k, c in enumerate(conditions):
             mask[np.ix_(self.condition == k, list(c.components))] = 1.0
         self.mask = mask
         n_dofs = approximant.n_dofs
-        self.size = 2 * n_dofs
+        self.size = d * n_dofs
         shape = approximant.evaluate(self.points, derivatives=0)
-        self.values = value_operator(shape.indices, shape.values, n_dofs)
+        self.values = value_operator(shape.indices, shape.values, n_dofs, d)
         self.gradients = gradient_operator(rule.shape.indices[self.host],
-                                           rule.shape.gradients[self.host], n_dofs)
+                                           rule.shape.gradients[self.host], n_dofs, d)
         self.rest = np.asarray(rest_tangent)[self.host]                 # C₀ at the hosts
-        c0 = np.linalg.eigvalsh(0.5 * (self.rest.reshape(-1, 4, 4)
-                                       + self.rest.reshape(-1, 4, 4).transpose(0, 2, 1)))[:, -1]
+        flat = self.rest.reshape(-1, 2 * d, 2 * d)
+        c0 = np.linalg.eigvalsh(0.5 * (flat + flat.transpose(0, 2, 1)))[:, -1]
         length = cat([c.edge_length for c in conditions])
         self.beta = self.parameter * np.abs(c0) / length
         # the constant part β Vᵀ W P_c V
@@ -133,12 +135,14 @@ class NitscheTerms:
         self._cached = (None, None)          # (response, its traction operator)
 
     def _traction_map(self, tangent: np.ndarray) -> np.ndarray:
-        """``T[b, i, (k, L)] = Σ_J A_iJkL N_J``: the traction's derivative by ``∇u`` ``(n, 2, 4)``."""
-        return np.einsum("biJkL,bJ->bikL", tangent, self.normals).reshape(-1, 2, 4)
+        """``T[b, i, (k, L)] = Σ_J A_iJkL N_J``: the traction's derivative by ``∇u``
+        ``(n, d, 2d)``."""
+        d = self.components
+        return np.einsum("biJkL,bJ->bikL", tangent, self.normals).reshape(-1, d, 2 * d)
 
     def traction_operator(self, response: MaterialResponse | None,
                           assembler=None) -> sp.csr_array:
-        """``D = d t / d d`` ``(2n, 2 n_dofs)``: the derivative of the boundary tractions
+        """``D = d t / d d`` ``(dn, d n_dofs)``: the derivative of the boundary tractions
         ``t = P_c(P N)`` by the coefficients (``response`` None: at rest).
 
         A cell-coupled model (a relaxation uniform per cell) makes a host's traction depend on its cell's mean
@@ -159,7 +163,7 @@ class NitscheTerms:
 
     def _pointwise_operator(self, tangent: np.ndarray) -> sp.csr_array:
         """``P_c T(A) B``: the traction's dependence on the hosts' displacement gradients."""
-        block = block_diagonal(self._traction_map(tangent) * self.mask[:, :, None])  # (2n, 4n)
+        block = block_diagonal(self._traction_map(tangent) * self.mask[:, :, None])  # (dn, 2dn)
         return (block @ self.gradients).tocsr()
 
     def _cell_operator(self, cell, assembler) -> sp.csr_array:
@@ -172,20 +176,21 @@ class NitscheTerms:
         strain = strain[(4 * which.reshape(-1)[:, None] + np.arange(4)).ravel()]
         F = np.asarray(cell.deformation_gradient)[self.host]
         moduli = np.asarray(cell.moduli)[cells]
-        traction = np.einsum("biK,bKJML,bJ->biML", F, moduli, self.normals).reshape(-1, 2, 4)
-        block = block_diagonal(traction * self.mask[:, :, None])      # (2n, 4n)
+        traction = np.einsum("biK,bKJML,bJ->biML", F, moduli,
+                             self.normals).reshape(-1, self.components, 4)
+        block = block_diagonal(traction * self.mask[:, :, None])      # (dn, 4n)
         return (block @ strain).tocsr()
 
     def prescribed(self, load_factor: float) -> np.ndarray:
-        out = np.zeros((len(self.weights), 2))
+        out = np.zeros((len(self.weights), self.components))
         for k, c in enumerate(self.conditions):
             sel = self.condition == k
             out[sel] = c.prescribed(self.points[sel], load_factor)
         return out
 
     def gap(self, d: np.ndarray, load_factor: float) -> np.ndarray:
-        """``P_c (u_h - ū)`` at the boundary points ``(n, 2)``."""
-        u = (self.values @ d).reshape(-1, 2)
+        """``P_c (u_h - ū)`` at the boundary points ``(n, d)``."""
+        u = (self.values @ d).reshape(-1, self.components)
         return self.mask * (u - self.prescribed(load_factor))
 
     def tractions(self, response: MaterialResponse) -> np.ndarray:
@@ -195,7 +200,7 @@ class NitscheTerms:
 
     def force(self, d: np.ndarray, load_factor: float, response: MaterialResponse,
               assembler=None) -> np.ndarray:
-        """The residual contribution, flat ``2 n_dofs``: ``Vᵀ W (β g − t) − D₀ᵀ W g``."""
+        """The residual contribution, flat ``d n_dofs``: ``Vᵀ W (β g − t) − D₀ᵀ W g``."""
         gap = self.gap(d, load_factor)
         w = self.weights[:, None]
         boundary = w * (self.beta[:, None] * gap - self.tractions(response))
@@ -232,14 +237,14 @@ class NitscheTerms:
         return (self._penalty - coupling - self._rest_symmetric).tocsr()
 
     def reactions(self, d: np.ndarray, load_factor: float, response: MaterialResponse):
-        """Per condition: the support's force on the body ``(m, 2)`` and its moment about the
-        origin, at deformed positions."""
+        """Per condition: the support's force on the body ``(m, d)`` and its moment about the
+        origin's z axis, at deformed positions."""
         gap = self.gap(d, load_factor)
         local = self.weights[:, None] * (self.tractions(response) - self.beta[:, None] * gap)
         m = len(self.conditions)
         force = np.stack([np.bincount(self.condition, weights=local[:, i], minlength=m)
-                          for i in range(2)], axis=1)
-        x = self.points + (self.values @ d).reshape(-1, 2)
+                          for i in range(self.components)], axis=1)
+        x = self.points[:, :2] + (self.values @ d).reshape(-1, self.components)[:, :2]
         arm = x[:, 0] * local[:, 1] - x[:, 1] * local[:, 0]
         return force, np.bincount(self.condition, weights=arm, minlength=m)
 

@@ -42,10 +42,6 @@ def essential_conditions(config, parts, rule, rest_tangent, d: int
     bc = config["boundary"]
     disc, approximant = parts.discretisation, parts.approximant
     method = bc["method"]
-    if d == 3 and method == "nitsche":
-        raise ConfigError("boundary.method = \"nitsche\" is not yet written for a spatial "
-                          "membrane ([analysis] dimension = 3); use boundary.method = "
-                          "\"lagrange\" or \"penalty\"")
     constraints, nitsche_conditions, names = [], [], set()
     for (group, k), region in parts.regions.items():
         item = bc[group][k]
