@@ -436,7 +436,10 @@ def equilibrium_balance(solution: Solution, step: StepResult) -> tuple[float, fl
     problem = solution.problem
     force, _ = constraint_reactions(solution, step)
     # Σ_I Ψ_I = 1: the resultant of the consistent load vector is the sum of its entries
-    load = step.load_factor * problem.external_force.reshape(-1, problem.dimension).sum(axis=0)
+    external = step.load_factor * problem.external_force
+    if problem.pressure is not None:
+        external = external + problem.pressure.force(step.coefficients, step.load_factor)
+    load = external.reshape(-1, problem.dimension).sum(axis=0)
     internal = problem.assembler.internal_force_magnitude(step.response.membrane_force)
     if step.response.reference_force is not None:
         internal = max(internal, problem.assembler.internal_force_magnitude(

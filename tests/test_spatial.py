@@ -1,0 +1,143 @@
+"""Spatial membranes (issue 29): the assembled tangent and the pressure's load stiffness against
+finite differences, the pressure's potential, the configuration of ``[analysis] dimension``
+and the three-component result file.  (The models' spatial response and tangent are checked
+for every registered material and wrinkle model by the contract suites.)"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tensionfield.errors import ConfigError
+from tensionfield.output.results import to_dataset
+from tensionfield.problem.config import load_config
+from tensionfield.solution.equilibrium import Equilibrium
+from tensionfield.solution.solver import build_problem, solve
+
+
+def disk(order: int = 2, spacing: float = 0.4, **tables) -> dict:
+    config = {
+        "geometry": {"kind": "disk", "radius": 1.0},
+        "nodes": {"spacing": spacing},
+        "approximant": {"type": "fem", "order": order},
+        "material": {"type": "linear-elastic", "youngs_modulus": 1000.0,
+                     "poisson_ratio": 0.3, "thickness": 0.01},
+        "analysis": {"dimension": 3},
+        "boundary": {"fixed": [{"on": {"boundary": "all"}}]},
+        "load": {"pressure": [{"value": 1e-4}]},
+        "output": {"probes": [{"name": "centre", "at": [0.0, 0.0]}]},
+    }
+    for key, value in tables.items():
+        config[key] = {**config.get(key, {}), **value}
+    return config
+
+
+def curved_state(problem, seed: int = 0, size: float = 0.05) -> np.ndarray:
+    """Coefficients of a bulged and sheared state, zero on the held boundary."""
+    rng = np.random.default_rng(seed)
+    X = problem.approximant.dof_positions
+    bubble = np.clip(1.0 - np.einsum("ni,ni->n", X, X), 0.0, None)
+    d = size * bubble[:, None] * (np.array([0.2, -0.3, 1.0]) + 0.3 * rng.standard_normal(
+        (len(X), 3)))
+    return d.reshape(-1)
+
+
+def test_pressure_stiffness_matches_finite_differences():
+    """The load stiffness ``∂f_p/∂d`` is the central difference of the load vector, and it
+    is not symmetric off the held boundary (a follower load)."""
+    problem = build_problem(load_config(disk()))
+    pressure, d = problem.pressure, curved_state(problem)
+    K = pressure.stiffness(d, 0.7).toarray()
+    step = 1e-7
+    columns = np.random.default_rng(1).choice(len(d), 25, replace=False)
+    for j in columns:
+        e = np.zeros_like(d)
+        e[j] = step
+        fd = (pressure.force(d + e, 0.7) - pressure.force(d - e, 0.7)) / (2 * step)
+        assert np.abs(fd - K[:, j]).max() <= 1e-7 * np.abs(K).max()
+    assert np.abs(K - K.T).max() > 1e-3 * np.abs(K).max()
+
+
+@pytest.mark.parametrize("order, points", [(1, 3), (2, 7)])
+def test_the_pressure_derives_from_the_volume_where_the_edges_are_held(order, points):
+    """On the free dofs, ``f_p = ∂(pV)/∂d`` and the load stiffness is symmetric: the
+    potential ``−pV`` of the energy line search is that of the load there.  The identity
+    integrates ``x · (δx,₁ × x,₂)`` by parts: exact where the rule integrates it (degree 1 for
+    P1, 4 for P2: 7 Gauss points; P2's default of 3 misses it by about 1 % of the force on
+    this coarse mesh, the potential then is that of the load to the quadrature error)."""
+    tolerance = 1e-8
+    problem = build_problem(load_config(disk(order=order, spacing=0.25, integration={
+        "type": "gauss", "points": points})))
+    pressure, d = problem.pressure, curved_state(problem, seed=3)
+    held = np.zeros(len(d), dtype=bool)
+    held[np.unique(problem.constraints.matrix.indices)] = True
+    free = np.flatnonzero(~held)
+    force = pressure.force(d, 1.0)
+    step = 1e-6
+    for j in free[::7]:
+        e = np.zeros_like(d)
+        e[j] = step
+        fd = (pressure.volume(d + e) - pressure.volume(d - e)) / (2 * step)
+        assert abs(fd - force[j]) <= tolerance * np.abs(force).max()
+    K = pressure.stiffness(d, 1.0).toarray()
+    inner = K[np.ix_(free, free)]
+    assert np.abs(inner - inner.T).max() <= tolerance * np.abs(K).max()
+
+
+@pytest.mark.parametrize("wrinkling", [None, "roddeman"])
+def test_assembled_spatial_tangent_matches_finite_differences(wrinkling):
+    """The residual's Jacobian (membrane, cell coupling of a cell-wise relaxation, pressure)
+    against central differences of the residual, at a curved state."""
+    tables = {"wrinkling": {"type": wrinkling}} if wrinkling else {}
+    problem = build_problem(load_config(disk(order=1, spacing=0.35, **tables)))
+    eq = Equilibrium(problem, {})
+    d = curved_state(problem, seed=5, size=0.1)
+    lam = np.zeros(eq.G.shape[0])
+    K = eq.tangent(eq.evaluate(d, lam, 1.0)).toarray()
+    step = 1e-7
+    for j in np.random.default_rng(2).choice(len(d), 20, replace=False):
+        e = np.zeros_like(d)
+        e[j] = step
+        fd = (eq.evaluate(d + e, lam, 1.0).residual
+              - eq.evaluate(d - e, lam, 1.0).residual) / (2 * step)
+        assert np.abs(fd - K[:, j]).max() <= 1e-6 * np.abs(K).max()
+
+
+def test_the_result_file_has_three_components(tmp_path):
+    problem = build_problem(load_config(disk(order=1)))
+    ds = to_dataset(solve(problem))
+    assert list(ds["component"].values) == ["x", "y", "z"]
+    assert ds["displacement"].shape[-1] == 3
+    assert np.all(ds["reference_position"].sel(component="z") == 0.0)
+    assert float(ds["probe_displacement"].sel(component="z")[-1, 0]) > 0.0
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"analysis": {"dimension": 2}}, "load.pressure needs a spatial membrane"),
+    ({"analysis": {"kinematics": "small"}}, "needs kinematics"),
+    ({"boundary": {"fixed": [{"on": {"boundary": "all"}, "components": ["z"]}]}},
+     "rigid-body motion free"),
+    ({"load": {"point": [{"at": [0.0, 0.0], "force": [1.0, 0.0]}]}},
+     "has 2 components and \\[analysis\\] dimension is 3"),
+])
+def test_inconsistent_spatial_configs_are_refused(change, message):
+    with pytest.raises(ConfigError, match=message):
+        build_problem(load_config(disk(order=1, **change)))
+
+
+def test_z_is_refused_in_the_plane():
+    config = disk(order=1, analysis={"dimension": 2}, load={"pressure": []})
+    config["boundary"]["fixed"][0]["components"] = ["x", "y", "z"]
+    with pytest.raises(ConfigError, match="names \"z\""):
+        load_config(config)
+
+
+def test_dead_load_and_point_load_in_space():
+    """A clamped disk under its own weight ``[0, 0, -b]`` and a point load ``[0, 0, -f]``
+    sags down (the flat start applies to pressures only: a prestress set by hand starts it)."""
+    config = disk(order=1, load={"pressure": [], "body": [0.0, 0.0, -1e-4],
+                                 "point": [{"at": [0.0, 0.0], "force": [0.0, 0.0, -1e-5]}]},
+                  prestress={"force": 1e-3})
+    solution = solve(build_problem(load_config(config)))
+    w = solution.problem.probe_shape.interpolate(solution.steps[-1].coefficients)[0]
+    assert w[2] < 0.0 and abs(w[0]) < 1e-6 * abs(w[2])
