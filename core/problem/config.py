@@ -619,6 +619,9 @@ def _check_dimension(raw: Mapping, tables: dict) -> None:
     if d == 3 and tables["analysis"]["kinematics"] != "finite":
         raise ConfigError("[analysis] dimension = 3 needs kinematics = \"finite\" (the "
                           "small-strain law is not frame indifferent)")
+    if tables["prestress"]["force"] and tables["analysis"]["kinematics"] != "finite":
+        raise ConfigError("[prestress] force needs kinematics = \"finite\" (a prestress is a "
+                          "geometric stiffness)")
     if d == 2 and load["pressure"]:
         raise ConfigError("load.pressure needs a spatial membrane: set [analysis] dimension = 3")
     vectors = [(f"boundary.displacement[{k}].value", item["value"])
