@@ -3,10 +3,12 @@
 solver              builds the problem once from the config, then solves it in load steps
 settings            the Newton solver's settings: the [solver] keys and its tuning values
 scales              the length and stiffness the solver's unknowns are measured in
+conditions          the constraint rows, Nitsche terms, loads and pressures of a problem
 equilibrium         residual, total potential and tangent at given unknowns; the Newton system
 records             what a solve returns and raises (step and attempt records, failures)
 newton              the globalised Newton iteration of one increment (line search, trust region)
 strategies          the rescues an increment, a step or a run may try, one class each
+flat_start          the prestressed start of a flat spatial membrane under pressure
 stepping            load stepping: adaptive increments, the secant predictor, cut-backs
 dynamic_relaxation  dynamic relaxation with kinetic damping (explicit, factorisation-free)
 linear_solvers      sparse linear solvers for the Newton systems, behind one interface
