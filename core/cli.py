@@ -298,11 +298,12 @@ def _cmd_run(args) -> int:
     for name in ds.constraint.values:
         r = ds.reaction.isel(step=-1).sel(constraint=name).values
         m = float(ds.reaction_moment.isel(step=-1).sel(constraint=name))
-        print(f"  reaction {name}: ({r[0]:.6g}, {r[1]:.6g}) {ds.reaction.attrs['units']}, "
+        print(f"  reaction {name}: ({', '.join(f'{v:.6g}' for v in r)}) "
+              f"{ds.reaction.attrs['units']}, "
               f"moment {m:.6g} {ds.reaction_moment.attrs['units']}")
     for name in ds.probe.values:
         p = ds.probe_displacement.isel(step=-1).sel(probe=name).values
-        print(f"  probe {name}: u = ({p[0]:.6g}, {p[1]:.6g})")
+        print(f"  probe {name}: u = ({', '.join(f'{v:.6g}' for v in p)})")
     print("  time: " + ", ".join(f"{k} {v:.2f}s" for k, v in solution.timings.items())
           + f"; total {time.perf_counter() - start:.2f}s")
     if "solver_notes" in ds.attrs:

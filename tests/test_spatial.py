@@ -141,3 +141,26 @@ def test_dead_load_and_point_load_in_space():
     solution = solve(build_problem(load_config(config)))
     w = solution.problem.probe_shape.interpolate(solution.steps[-1].coefficients)[0]
     assert w[2] < 0.0 and abs(w[0]) < 1e-6 * abs(w[2])
+
+
+def test_a_spatial_result_is_exported_and_drawn(tmp_path):
+    """The VTU holds the deformed surface's 3-D displacements; the plot draws the
+    out-of-plane component in plan view; a plane result has no z component to draw."""
+    import meshio
+
+    from tensionfield.errors import ResultError
+    from tensionfield.output.export import export_vtu
+    from tensionfield.output.plotting import plot_result
+
+    config = disk(order=1, wrinkling={"type": "slack-extended"})
+    ds = to_dataset(solve(build_problem(load_config(config))))
+    mesh = meshio.read(export_vtu(ds, tmp_path / "disk.vtu"))
+    assert mesh.point_data["displacement"].shape[1] == 3
+    assert mesh.point_data["displacement"][:, 2].max() > 0.0
+    assert plot_result(ds, "displacement", tmp_path / "w.png", component="z").exists()
+    assert plot_result(ds, "state", tmp_path / "state.png").exists()
+    plane = to_dataset(solve(build_problem(load_config(disk(
+        order=1, analysis={"dimension": 2}, load={"pressure": [],
+                                                  "body": [1e-4, 0.0]})))))
+    with pytest.raises(ResultError, match="no component 'z'"):
+        plot_result(plane, "displacement", tmp_path / "plane.png", component="z")

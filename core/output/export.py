@@ -58,10 +58,10 @@ def check_result(ds: xr.Dataset, where: str = "the result") -> None:
         return   # not a run's result: plot and export say what it lacks
     positions = np.asarray(ds["reference_position"])
     n_nodes = ds.sizes.get("node", 0)
-    if positions.ndim != 2 or positions.shape[1] != 2 or not np.issubdtype(positions.dtype,
-                                                                           np.floating):
-        raise ResultError(f"{where}: reference_position is not (node, 2) numbers: the file is "
-                          f"damaged; run the config again")
+    if positions.ndim != 2 or positions.shape[1] not in (2, 3) \
+            or not np.issubdtype(positions.dtype, np.floating):
+        raise ResultError(f"{where}: reference_position is not (node, 2) numbers (or (node, 3) "
+                          f"of a spatial membrane): the file is damaged; run the config again")
     for name in ("reference_position", "displacement", "point_position", "point_weight"):
         if name in ds and not np.isfinite(np.asarray(ds[name], dtype=float)).all():
             bad = int((~np.isfinite(np.asarray(ds[name], dtype=float))).sum())
@@ -195,6 +195,9 @@ def cell_state(ds: xr.Dataset, step: int) -> np.ndarray:
 
 
 def _pad3(vectors: np.ndarray) -> np.ndarray:
+    """Points or vectors with three components (a plane result's with z = 0)."""
+    if vectors.shape[1] == 3:
+        return vectors
     return np.concatenate([vectors, np.zeros((len(vectors), 1))], axis=1)
 
 

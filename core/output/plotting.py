@@ -49,7 +49,7 @@ FIELD_VARIABLES = {
     "displacement": ("displacement",),
     "stress": ("stress",),
 }
-COMPONENTS = {"displacement": ("magnitude", "x", "y"),
+COMPONENTS = {"displacement": ("magnitude", "x", "y", "z"),
               "stress": ("major", "minor", "xx", "yy", "xy")}
 STATE_COLOURS = {"taut": "#9ecae1", "wrinkled": "#e6550d", "slack": "#bcbddc"}
 #: the automatic magnification draws the largest displacement at this fraction of the extent
@@ -114,6 +114,8 @@ def _check_request(ds: xr.Dataset, field: str, component: str | None, scale) -> 
                           f"{wrinkling_hint(ds)}. Fields this file has: "
                           f"{', '.join(available_fields(ds)) or 'none'}")
     choices = COMPONENTS.get(field, ())
+    if field == "displacement" and ds.sizes.get("component", 2) == 2:
+        choices = choices[:-1]          # z: a spatial membrane's only
     if component is not None and component not in choices:
         raise ResultError(f"field {field!r} has no component {component!r}"
                           + (f": choose one of {', '.join(choices)}" if choices
@@ -250,6 +252,8 @@ def draw_result(fig: Figure, ax, ds: xr.Dataset, field: str, step: int = -1,
     if deformed and scale is None:
         scale = magnification(reference, displacement)
     positions = reference + (scale or 0.0) * displacement if deformed else reference
+    # a spatial membrane in plan view (its out-of-plane displacement: component z)
+    reference, positions = reference[:, :2], positions[:, :2]
     tri = Triangulation(positions[:, 0], positions[:, 1], triangles)
     draw = {"state": _draw_state, "beta1": _draw_beta, "beta2": _draw_beta, "rays": _draw_rays,
             "displacement": _draw_displacement, "stress": _draw_stress}[field]
@@ -406,7 +410,7 @@ def _draw_displacement(fig, ax, ds, i, tri, component, **_) -> str:
     u = np.asarray(var[i], dtype=float)
     component = component or "magnitude"
     values = np.linalg.norm(u, axis=1) if component == "magnitude" else \
-        u[:, "xy".index(component)]
+        u[:, "xyz".index(component)]
     what = f"displacement {component if component == 'magnitude' else component + ' component'}"
     label = f"{what} {units_label(var.attrs.get('units'))}"
     _contours(fig, ax, tri, values, label)
