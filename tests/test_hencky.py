@@ -1,7 +1,8 @@
 """Hencky's clamped circular membrane under uniform pressure (issue 29's acceptance): the centre
 deflection ``w0 = c(ν) a (p a / E t)^(1/3)``, ``c(ν)`` from Föppl's equations
 (:mod:`hencky_cases`, never from the code under test), at the defaults: a spatial membrane of
-St. Venant–Kirchhoff material, started flat by the prestressed first step.
+St. Venant–Kirchhoff material, started flat by the geometric stiffness of a prestress in the
+Newton metric (:mod:`tensionfield.solution.flat_start`).
 
 Hencky's solution is that of Föppl's moderate-rotation membrane of linear material; the
 finite-strain law here differs from it by terms of the order of the strain, about
@@ -97,16 +98,36 @@ def test_erkm_at_its_defaults(hencky_c):
     assert abs(error) < TOLERANCE, f"centre deflection off by {error:+.3%}"
 
 
-def test_the_flat_start_is_recorded():
-    """The first step says it was started by the prestress, which is gone from the answer:
-    the membrane force at the centre is Hencky's, ``N_r(0) = E t q^(2/3) g(0)``."""
+@pytest.mark.parametrize("start", ["auto", "prestressed"])
+def test_either_flat_start_leaves_no_prestress_in_the_answer(start, hencky_c):
+    """Both starts (the geometric stiffness of n0 in the Newton metric; the first step solved
+    prestressed first) end at the membrane without prestress: the centre deflection and
+    Hencky's membrane force at the centre, ``N_r(0) = E t q^(2/3) g(0)``."""
     load = 1e-5
-    w, solution = centre_deflection(load, 0.1, {"type": "fem", "order": 2})
+    config = disk_config(load, 0.1, {"type": "fem", "order": 2})
+    config["prestress"] = {"start": start}
+    solution = solve(build_problem(load_config(config)))
     step = solution.steps[-1]
-    assert "flat start" in step.note and "prestress" in step.note
+    assert ("flat start" in step.note) == (start == "prestressed")
     problem = solution.problem
+    w = problem.probe_shape.interpolate(step.coefficients)[0]
+    assert abs(w[2] / (hencky_c * load ** (1.0 / 3.0)) - 1.0) < TOLERANCE
     centre = np.argmin(np.linalg.norm(problem.rule.points, axis=1))
     S = step.response.fields["stress"].values[centre] * THICKNESS
     expected = MODULUS * THICKNESS * load ** (2.0 / 3.0) * by_collocation(POISSON)["g0"]
     assert abs(S[0, 0] - expected) < 0.02 * expected
     assert abs(S[1, 1] - expected) < 0.02 * expected
+
+
+def test_a_flat_membrane_does_not_start_from_rest():
+    """Without a start (``[prestress] start = "none"``) the first Newton solve meets a
+    tangent without out-of-plane stiffness: the solve needs the strategies' rescues (many
+    more solves), where the default start needs a few."""
+    config = disk_config(1e-5, 0.2, {"type": "fem", "order": 1})
+    solved = solve(build_problem(load_config(config)))
+    assert solved.steps[-1].iterations <= 12
+    config["prestress"] = {"start": "none"}
+    config["solver"] = {"strategies": ["newton"]}
+    from tensionfield.solution.records import IncrementFailed
+    with pytest.raises(IncrementFailed):
+        solve(build_problem(load_config(config)))

@@ -134,13 +134,18 @@ def test_z_is_refused_in_the_plane():
 
 def test_dead_load_and_point_load_in_space():
     """A clamped disk under its own weight ``[0, 0, -b]`` and a point load ``[0, 0, -f]``
-    sags down (the flat start applies to pressures only: a prestress set by hand starts it)."""
+    sags down, started flat by the default start; and prestressed by hand (``[prestress]
+    force``, permanent: stiffer, so it sags less)."""
     config = disk(order=1, load={"pressure": [], "body": [0.0, 0.0, -1e-4],
-                                 "point": [{"at": [0.0, 0.0], "force": [0.0, 0.0, -1e-5]}]},
-                  prestress={"force": 1e-3})
-    solution = solve(build_problem(load_config(config)))
-    w = solution.problem.probe_shape.interpolate(solution.steps[-1].coefficients)[0]
-    assert w[2] < 0.0 and abs(w[0]) < 1e-6 * abs(w[2])
+                                 "point": [{"at": [0.0, 0.0], "force": [0.0, 0.0, -1e-5]}]})
+    sags = []
+    for prestress in ({}, {"force": 1e-3}):
+        config["prestress"] = prestress
+        solution = solve(build_problem(load_config(config)))
+        w = solution.problem.probe_shape.interpolate(solution.steps[-1].coefficients)[0]
+        assert w[2] < 0.0 and abs(w[0]) < 1e-6 * abs(w[2])
+        sags.append(-w[2])
+    assert sags[1] < sags[0]
 
 
 def test_a_spatial_result_is_exported_and_drawn(tmp_path):

@@ -261,6 +261,28 @@ def rigid_body_modes(dof_positions: np.ndarray, components: int = 2
     return modes, names
 
 
+def _held_at_second_order(rows, dof_positions: np.ndarray, mode: np.ndarray,
+                          threshold: float) -> bool:
+    """Whether the in-plane conditions hold a spatial mode's rotation about an in-plane axis
+    at finite angles: ``R ≈ I + [ω]ₓ + ½[ω]ₓ²`` moves the membrane in its plane at second
+    order, ``½[ω]ₓ²(X − c)`` towards the axis through ``c`` (``c = ω × t / |ω|²`` from the
+    mode's translation ``t``).  A quarter model held out of its plane along one edge only
+    turns about that edge at first order, and its symmetry planes stop it at the second."""
+    omega = np.array([mode[4], mode[5], 0.0])              # about x, about y (rel. units)
+    size2 = float(omega @ omega)
+    if size2 < 1e-12:
+        return False
+    centre = dof_positions.mean(axis=0)
+    size = max(float(np.ptp(dof_positions, axis=0).max()), 1e-300)
+    X = np.zeros((len(dof_positions), 3))
+    X[:, :2] = (dof_positions - centre) / size
+    c = np.cross(omega, np.array([0.0, 0.0, mode[3]])) / size2
+    twice = np.cross(omega, np.cross(omega, X - c))
+    field = 0.5 * twice
+    field[:, 2] = 0.0
+    return float(np.abs(rows @ field.reshape(-1)).max(initial=0.0)) > threshold
+
+
 def free_rigid_body_modes(system: ConstraintSystem, dof_positions: np.ndarray,
                           extra_rows: sp.sparray | None = None, components: int = 2
                           ) -> list[str]:
@@ -279,6 +301,9 @@ def free_rigid_body_modes(system: ConstraintSystem, dof_positions: np.ndarray,
     sv = np.concatenate([sv, np.zeros(m - len(sv))])
     # a mode is free when the constraints see it ~1e8 times less than the best-seen mode
     free = vt[sv <= 1e-8 * max(sv.max(), 1e-300)] if sv.max() > 0 else vt
+    if components == 3 and sv.max() > 0:
+        free = [mode for mode in free
+                if not _held_at_second_order(rows, dof_positions, mode, 1e-8 * sv.max())]
     names = []
     for mode in free:
         k = int(np.argmax(np.abs(mode)))

@@ -56,10 +56,10 @@ class Prestressed(ConstitutiveModel):
         fields = dict(r.fields)
         thickness = fields.get("thickness")
         if "stress" in fields and thickness is not None:
-            stress = fields["stress"]
-            fields["stress"] = attrs.evolve(
-                stress, values=stress.values + (n0 / np.asarray(thickness.values))[:, None, None]
-                * eye)
+            stress, t = fields["stress"], np.asarray(thickness.values, dtype=float)
+            share = np.divide(n0, t, out=np.zeros_like(t), where=t > 0.0)
+            fields["stress"] = attrs.evolve(stress, values=stress.values
+                                            + share[:, None, None] * eye)
         energy = None if r.energy is None else r.energy + n0 * np.trace(self.strain(H), 0, 1, 2)
         return attrs.evolve(r, membrane_force=r.membrane_force + n0 * F, tangent=tangent,
                             fields=fields, energy=energy)

@@ -66,7 +66,8 @@ def stretch_factor(displacement_gradient: np.ndarray) -> tuple[np.ndarray, np.nd
     r22 = np.sqrt(np.maximum(1.0 + b, 0.0))
     r22_1 = np.where(1.0 + b > 0.0, b / (r22 + 1.0), -1.0)
     rest = f2 - r12[:, None] * q1
-    q2 = rest / np.maximum(r22, tiny)[:, None]
+    with np.errstate(over="ignore", invalid="ignore"):
+        q2 = rest / np.maximum(r22, tiny)[:, None]
     parallel = r22 <= 1e-14 * np.maximum(np.linalg.norm(f2, axis=1), tiny)
     if parallel.any():
         # any unit vector normal to q1: e3 × q1, or e1 × q1 where q1 is along e3
@@ -92,8 +93,9 @@ def spatial_response(plane: MaterialResponse, Q: np.ndarray, R_I: np.ndarray,
     # S = R⁻¹ P̃ (R upper triangular)
     r11, r12, r22 = R[:, 0, 0], R[:, 0, 1], R[:, 1, 1]
     S = np.empty_like(P_plane)
-    S[:, 1] = P_plane[:, 1] / r22[:, None]
-    S[:, 0] = (P_plane[:, 0] - r12[:, None] * S[:, 1]) / r11[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):   # a crushed point: S is undefined
+        S[:, 1] = P_plane[:, 1] / r22[:, None]
+        S[:, 0] = (P_plane[:, 0] - r12[:, None] * S[:, 1]) / r11[:, None]
     normal = unit_normal(Q)
     P = np.einsum("nia,naJ->niJ", Q, P_plane)
     A = (np.einsum("nia,naJbL,nkb->niJkL", Q, plane.tangent, Q, optimize=True)

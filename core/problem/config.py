@@ -131,13 +131,16 @@ PRESTRESS_SCHEMA = Schema((
     Param("force", (float, type(None)), None, "an isotropic membrane force n0 (force per "
           "length) added to the second Piola membrane force in every state, S = S(E) + n0 I "
           "(a prestressed membrane); absent: none"),
-    Param("start", str, "auto", "the start of a flat spatial membrane under pressure, which "
-          "has no out-of-plane stiffness at rest: auto, the first load step solved first with "
-          "the start prestress (start_force), that solution the start of the step without it; "
-          "none: from rest", choices=("auto", "none")),
-    Param("start_force", (float, type(None)), None, "the start prestress; absent: the "
-          "membrane force of Hencky's pressurised disk, E t (p a / E t)^(2/3) (p the largest "
-          "first-step pressure, a the half-width of the membrane, E t its membrane stiffness)",
+    Param("start", str, "auto", "the start of a flat spatial membrane, which has no "
+          "out-of-plane stiffness at rest: auto, the geometric stiffness of the start "
+          "prestress (start_force) in the metric of the Newton shift K + mu K0 (the residual "
+          "exact); prestressed, the first load step solved first with the start prestress "
+          "added to S, then without it from there (for membranes held in their plane all "
+          "round); none: from rest", choices=("auto", "prestressed", "none")),
+    Param("start_force", (float, type(None)), None, "the start prestress (force per length); "
+          "absent: the membrane force of Hencky's pressurised disk, E t (p a / E t)^(2/3) (p "
+          "the largest pressure plus the dead loads' resultant over the area, a the "
+          "half-width of the membrane, E t its membrane stiffness at rest)",
           minimum=0.0, exclusive_minimum=True),
 ))
 PROBE_SCHEMA = Schema((Param("name", str, doc="probe name"),

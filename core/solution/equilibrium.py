@@ -292,8 +292,15 @@ class Equilibrium:
             H = np.zeros((len(p.rule.weights), p.dimension, 2))
             response = p.model.evaluate(H, cells=p.rule.cells, weights=p.rule.weights)
             t = self._time("constitutive", t)
+            tangent = response.tangent
+            metric = getattr(p, "metric_prestress", 0.0)
+            if metric:
+                # the geometric stiffness of an isotropic membrane force: a flat spatial
+                # membrane's metric out of its plane (tensionfield.solution.flat_start)
+                eye = np.eye(p.dimension)
+                tangent = tangent + metric * np.einsum("ik,JL->iJkL", eye, np.eye(2))
             self._initial_tangent = self._with_weak_terms(
-                p.assembler.tangent(response.tangent, response.cell_tangent), None)
+                p.assembler.tangent(tangent, response.cell_tangent), None)
             self._time("assembly", t)
         return self._initial_tangent
 

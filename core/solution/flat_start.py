@@ -1,20 +1,28 @@
-"""The start of a flat spatial membrane under pressure (``[prestress] start = "auto"``).
+"""The start of a flat spatial membrane (``[prestress] start``).
 
-At rest a flat membrane has no stiffness out of its plane: the tangent's z block is zero and
-Newton cannot take its first step.  The remedy here is the standard initial prestress: the
-run's first load step is solved first with an isotropic membrane force ``n₀`` added to ``S``
-(:class:`~tensionfield.physics.prestress.Prestressed`, a geometric stiffness ``n₀ δ_ik δ_JL``
-out of the plane), then again from that solution with the prestress divided by
-``start_ratio`` at each of ``start_levels`` levels, and finally without it: the curved,
-stretched state is where the run's first increment starts (the answer is the unprestressed
-membrane's; the prestress only finds the start).
+At rest a flat membrane has no stiffness out of its plane: the tangent's z block is zero, and
+so is that of the undeformed tangent ``K0``, the metric of the Levenberg–Marquardt shift
+``K + μ K0`` (:mod:`tensionfield.solution.newton`), so Newton cannot take its first step.
+Two remedies with an isotropic membrane force ``n₀`` (a geometric stiffness
+``n₀ δ_ik δ_JL``):
+
+* ``"auto"`` (the default): ``n₀``'s geometric stiffness joins the metric ``K0``
+  (:attr:`~tensionfield.solution.solver.Problem.metric_prestress`).  The residual is the
+  exact one; the shift, ``μ = θ min(r, 1)``, vanishes as the residual does, so the final
+  convergence stays quadratic, and the energy globalisation chooses the steps.  It needs no
+  held edge: a membrane free in its plane along an edge is started alike.
+* ``"prestressed"``: the first load step solved first with ``n₀`` added to ``S``
+  (:class:`~tensionfield.physics.prestress.Prestressed`), then with ``n₀ / 10``, then
+  without it from there.  A prestress pulls at a free edge, which a relaxed membrane cannot
+  resist: for membranes held in their plane all round.
 
 ``n₀`` is derived from the load, not fitted to a case: ``[prestress] start_force``, or by
 default the membrane force of Hencky's pressurised disk, ``E t (p a / E t)^(2/3)``, with ``p``
-the largest pressure of the first step, ``a`` the half-width of the membrane (the smaller
-half-side of its bounding box) and ``E t`` its membrane stiffness at rest (the largest entry
-of the tangent).  It is about twice the membrane force of the pressurised disk, so the
-prestressed membrane deflects a good part of the way.
+the largest pressure plus the resultant of the dead loads over the area, ``a`` the half-width
+of the membrane (the smaller half-side of its bounding box) and ``E t`` its membrane
+stiffness at rest (the largest entry of the tangent); a membrane without loads (driven by
+its conditions) takes ``p a / E t = 1e-6``.  The number of Newton solves changes little with
+it (docs/decisions.md, "The flat start of a spatial membrane").
 """
 
 from __future__ import annotations
@@ -27,40 +35,54 @@ from ..physics.spatial import SpatialModel
 from .equilibrium import Equilibrium
 from .records import StepLog
 
-#: the prestress is divided by this at each level of the start
+#: the prestress is divided by this at each level of the prestressed start
 START_RATIO = 10.0
-#: levels of the start with a prestress (then one without)
+#: levels of the prestressed start with a prestress (then one without)
 START_LEVELS = 2
+#: ``p a / E t`` of a spatial membrane without loads
+UNLOADED = 1e-6
 
 
-def start_force(problem, load_factor: float) -> float | None:
-    """The start prestress of ``problem`` at its first load factor (the module note), or None
-    where no start is needed: a plane membrane, no pressure, a prestressed membrane or
-    ``[prestress] start = "none"``."""
+def _area(problem) -> float:
+    return float(problem.rule.weights.sum())
+
+
+def start_force(problem, load_factor: float, kind: str) -> float | None:
+    """The start's ``n₀`` at ``load_factor`` (the module note), or None where the start is not
+    ``kind`` or none is needed: a plane membrane, a prestressed membrane."""
     table = problem.config.tables.get("prestress", {})
-    if problem.pressure is None or problem.dimension != 3 or table.get("start") == "none" \
-            or table.get("force"):
+    if problem.dimension != 3 or table.get("start", "auto") != kind or table.get("force"):
         return None
     if table.get("start_force") is not None:
         return float(table["start_force"])
-    pressure = abs(load_factor) * max(abs(float(t["value"]))
-                                      for t in problem.config["load"]["pressure"])
-    rest = np.zeros((len(problem.rule.weights), problem.dimension, 2))
+    pressures = [abs(float(t["value"])) for t in problem.config["load"]["pressure"]]
+    resultant = np.linalg.norm(problem.external_force.reshape(-1, 3).sum(axis=0))
+    pressure = abs(load_factor) * (max(pressures, default=0.0)
+                                   + resultant / max(_area(problem), 1e-300))
+    rest = np.zeros((len(problem.rule.weights), 3, 2))
     stiffness = float(np.abs(problem.model.evaluate(
         rest, cells=problem.rule.cells, weights=problem.rule.weights).tangent).max())
     half_width = 0.5 * float(np.ptp(problem.discretisation.nodes, axis=0).min())
-    if not pressure > 0.0 or not stiffness > 0.0:
+    if not stiffness > 0.0:
         return None
-    return stiffness * (pressure * half_width / stiffness) ** (2.0 / 3.0)
+    load = pressure * half_width / stiffness if pressure > 0.0 else UNLOADED
+    return stiffness * load ** (2.0 / 3.0)
+
+
+def with_start(problem):
+    """``problem`` with the default start's metric prestress (``[prestress] start = "auto"``,
+    the largest load factor's ``n₀``)."""
+    force = start_force(problem, max(problem.settings.load_factors, key=abs), "auto")
+    return problem if force is None else attrs.evolve(problem, metric_prestress=force)
 
 
 def start_state(run) -> tuple[np.ndarray, np.ndarray, str]:
     """``(d, λ, note)``: where the run's first increment starts, rest (zeros, no note) unless
-    the problem needs the prestressed start."""
+    ``[prestress] start = "prestressed"``."""
     eq = run.eq
     rest = (np.zeros(eq.n), np.zeros(eq.G.shape[0]), "")
     target = float(run.settings.load_factors[0])
-    force = start_force(run.problem, target)
+    force = start_force(run.problem, target, "prestressed")
     if force is None:
         return rest
     d, lam = rest[0], rest[1]

@@ -39,6 +39,7 @@ from ..physics.nitsche import NitscheTerms
 from ..physics.pressure import Pressure
 from ..physics.spatial import spatial_model
 from .conditions import essential_conditions, external_force
+from .flat_start import with_start
 from .conditions import pressure as pressure_load
 from ..plugin_framework.registry import get_registry
 
@@ -74,6 +75,9 @@ class Problem:
         lambda self: NewtonSettings.from_config(self.config["solver"]), takes_self=True))
     #: the follower pressures ([[load.pressure]], a spatial membrane), or None
     pressure: Pressure | None = None
+    #: an isotropic membrane force whose geometric stiffness joins the damping metric K0 (the
+    #: start of a flat spatial membrane, :mod:`tensionfield.solution.flat_start`)
+    metric_prestress: float = 0.0
 
     @property
     def dimension(self) -> int:
@@ -304,11 +308,12 @@ def build_problem(config: Config) -> Problem:
     t = _timed(timings, "shape_functions", t)
     assembler = Assembler(rule.shape, rule.weights, components=d)
     _timed(timings, "assembly", t)
-    return Problem(config, disc, approximant, rule, model, assembler, system, external,
-                   node_shape, probe_shape, tuple(p["name"] for p in probes), probe_positions,
-                   timings, nitsche, parts.regularised_model,
-                   ProblemScales.of(disc.nodes, rest_tangent),
-                   pressure=pressure_load(config, rule, assembler))
+    return with_start(Problem(config, disc, approximant, rule, model, assembler, system,
+                              external, node_shape, probe_shape,
+                              tuple(p["name"] for p in probes), probe_positions, timings,
+                              nitsche, parts.regularised_model,
+                              ProblemScales.of(disc.nodes, rest_tangent),
+                              pressure=pressure_load(config, rule, assembler)))
 
 
 def solve(problem: Problem, progress=None, *, iterate: Callable = newton_iterate) -> Solution:
