@@ -298,8 +298,9 @@ def to_dataset(solution: Solution) -> xr.Dataset:
     effect = solution.regularisation
     if effect is not None:
         ds.attrs["regularisation_effect"] = effect.summary
-        change = (np.full((len(names), 2), np.nan) if effect.reaction_change is None
-                  else np.asarray(effect.reaction_change).reshape(len(names), 2))
+        shape = (len(names), problem.dimension)
+        change = (np.full(shape, np.nan) if effect.reaction_change is None
+                  else np.asarray(effect.reaction_change).reshape(shape))
         ds["regularisation_reaction_change"] = xr.Variable(
             ("constraint", "component"), change,
             {"units": u("force"),
