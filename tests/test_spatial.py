@@ -169,3 +169,38 @@ def test_a_spatial_result_is_exported_and_drawn(tmp_path):
                                                   "body": [1e-4, 0.0]})))))
     with pytest.raises(ResultError, match="no component 'z'"):
         plot_result(plane, "displacement", tmp_path / "plane.png", component="z")
+
+
+def airbag(spacing: float = 30.0) -> dict:
+    """A quarter of Contri & Schrefler's square airbag (1988): diagonal 1.2 m, t = 0.6 mm,
+    E = 588 MPa, ν = 0.4, p = 5 kPa (mm and N), the seam held at z = 0 and free in its plane,
+    symmetry on the axes."""
+    return {
+        "geometry": {"kind": "polygon", "vertices": [[0.0, 0.0], [600.0, 0.0], [0.0, 600.0]]},
+        "nodes": {"spacing": spacing},
+        "approximant": {"type": "fem", "order": 1},
+        "material": {"type": "linear-elastic", "youngs_modulus": 588.0, "poisson_ratio": 0.4,
+                     "thickness": 0.6},
+        "wrinkling": {"type": "slack-extended"},
+        "analysis": {"dimension": 3},
+        "boundary": {"fixed": [{"on": {"edge": 0}, "components": ["y"]},
+                               {"on": {"edge": 2}, "components": ["x"]},
+                               {"on": {"edge": 1}, "components": ["z"]}]},
+        "load": {"pressure": [{"value": 5e-3}]},
+        "output": {"probes": [{"name": "centre", "at": [0.0, 0.0]}]},
+        "units": {"length": "mm"},
+    }
+
+
+def test_the_inflated_airbag_at_the_defaults():
+    """The centre rises about 217 mm (the published value of the benchmark) within 1 % on a
+    coarse P1 mesh, with most of the membrane wrinkled; the seam free in its plane is started
+    by the default flat start, and its rotation about the seam (free at first order) is held by
+    the symmetry planes at the second."""
+    solution = solve(build_problem(load_config(airbag())))
+    step = solution.steps[-1]
+    w = solution.problem.probe_shape.interpolate(step.coefficients)[0]
+    assert abs(w[2] / 217.0 - 1.0) < 0.01, f"centre deflection {w[2]:.1f} mm"
+    state = np.asarray(step.response.fields["state"].values)
+    weights = solution.problem.rule.weights
+    assert weights[state == 1].sum() > 0.5 * weights.sum()
