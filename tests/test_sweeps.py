@@ -138,12 +138,15 @@ def test_interrupted_sweep_resumes_every_case_exactly_once(tmp_path):
     direct = tf.run(tmp_path / "base.toml", overrides=[
         "nodes.spacing=25.0", "approximant.support_radius=200.0", "material.poisson_ratio=0.3",
         'output.probes=[{name="centre", at=[200.0, 100.0]}]'])
-    np.testing.assert_allclose(case.probe_displacement.sel(probe="centre"),
-                               direct.probe_displacement.isel(step=-1).sel(probe="centre"),
-                               rtol=1e-10)
+    # the sweep's worker runs the compiled loops on its share of the cores, this process on
+    # every core: the tangent's sums are associated differently (round-off of the field's size)
+    probe = direct.probe_displacement.isel(step=-1).sel(probe="centre")
+    np.testing.assert_allclose(case.probe_displacement.sel(probe="centre"), probe, rtol=1e-10,
+                               atol=1e-12 * float(np.abs(probe).max()))
     full = xr.open_dataset(folder / str(case.case_file.values))
-    np.testing.assert_allclose(full.displacement.isel(step=-1), direct.displacement.isel(step=-1),
-                               rtol=1e-10, atol=1e-14)
+    field = direct.displacement.isel(step=-1)
+    np.testing.assert_allclose(full.displacement.isel(step=-1), field, rtol=1e-10,
+                               atol=1e-12 * float(np.abs(field).max()))
 
 
 @pytest.mark.slow

@@ -5,6 +5,7 @@ material_protocol  what a membrane material and a wrinkle model are (the plugin 
 relaxation    the numerical tension-field relaxation of any membrane material
 assembly      vectorised assembly of the weak form over a quadrature rule
 compiled      the compiled (numba) loops that fill the tangent into its node-pair pattern
+parallel      how those loops share the work among threads, and the CSR structure they fill
 loads         point forces, edge tractions and body forces as consistent nodal vectors
 boundary      essential boundary conditions as constraint rows (multipliers or penalty)
 nitsche       Nitsche's method for essential conditions on boundary edges

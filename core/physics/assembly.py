@@ -25,6 +25,7 @@ import scipy.sparse as sp
 
 from ..discretisation.approximant import ShapeFunctions
 from .constitutive import CellTangent
+from .parallel import ThreadPlan, csr_structure, threads
 
 
 def displacement_gradient(shape: ShapeFunctions, coefficients: np.ndarray) -> np.ndarray:
@@ -105,16 +106,6 @@ class BlockPattern:
                    transposed.data[lower].astype(np.int64) if symmetric else None,
                    np.flatnonzero(columns == rows))
 
-    def mirror(self, blocks: np.ndarray) -> np.ndarray:
-        """The blocks below the diagonal from those above it, ``K_ba = K_abᵀ``, and the
-        diagonal blocks made symmetric (their two off-diagonal entries are sums of the same
-        terms in another order: equal to round-off), so that the tangent is exactly
-        symmetric."""
-        blocks[self.lower] = blocks[self.source].transpose(0, 2, 1)
-        diagonal = blocks[self.diagonal]
-        blocks[self.diagonal] = 0.5 * (diagonal + diagonal.transpose(0, 2, 1))
-        return blocks
-
 
 #: a pointwise tangent (or cell moduli) whose major asymmetry ``|A_iJkL − A_kLiJ|`` is at most
 #: this fraction of its largest entry is symmetric (round-off of a potential's second
@@ -146,6 +137,7 @@ class CellLayout:
     union_nodes: np.ndarray
     slots: np.ndarray
     pattern: BlockPattern
+    _plans: dict = attrs.field(factory=dict)
 
     @classmethod
     def build(cls, cells, indices, gradients, coupled, n_nodes: int) -> "CellLayout":
@@ -171,6 +163,25 @@ class CellLayout:
                    union_ptr.astype(np.int64), union_nodes.astype(np.int64), slots,
                    BlockPattern.of(pattern.indptr, pattern.indices))
 
+    def plan(self, threads: int, positions: np.ndarray | None) -> ThreadPlan:
+        """:class:`ThreadPlan` of the cells (work: the square of the nodes each couples; the
+        slabs by the cells' mean point positions), kept per thread count."""
+        plans = self._plans
+        if threads not in plans:
+            size = np.diff(self.union_ptr)
+            m = len(size)
+            fallback = np.concatenate([self.union_nodes, [0]])[self.union_ptr[:-1]]
+            centres = None
+            if positions is not None:
+                count = np.maximum(np.bincount(self.cells, minlength=m), 1)
+                centres = np.stack([np.bincount(self.cells, positions[:, i], m) / count
+                                    for i in range(2)], axis=1)
+            incidence = (np.repeat(np.arange(m), size), self.union_nodes)
+            plans[threads] = ThreadPlan.of(ThreadPlan.slab_key(centres, fallback),
+                                           size.astype(float) ** 2, incidence,
+                                           self.pattern.indptr, threads)
+        return plans[threads]
+
 
 def strain_map(F: np.ndarray) -> np.ndarray:
     """``L_q`` ``(n, 2, 2, 2, 2)``: ``(L_q δH)_IJ = sym(F_qᵀ δH)_IJ``, the variation of the Green
@@ -195,7 +206,8 @@ ASSEMBLY_BACKENDS = ("auto", "numba", "numpy")
 class Assembler:
     """Internal force and tangent over one quadrature rule, with the sparse structure cached."""
 
-    def __init__(self, shape: ShapeFunctions, weights: np.ndarray, backend: str = "auto"):
+    def __init__(self, shape: ShapeFunctions, weights: np.ndarray, backend: str = "auto",
+                 positions: np.ndarray | None = None):
         if shape.gradients is None:
             raise ValueError("assembly needs shape-function gradients")
         if backend not in ASSEMBLY_BACKENDS:
@@ -205,6 +217,9 @@ class Assembler:
             backend = "numba" if importlib.util.find_spec("numba") is not None else "numpy"
         self.backend = backend
         self.shape = shape
+        #: the points' coordinates ``(n, 2)``, if given: the compiled loops split the points
+        #: among threads by slabs of the domain (:class:`ThreadPlan`)
+        self.positions = None if positions is None else np.asarray(positions, dtype=float)
         self.weights = np.asarray(weights, dtype=float)
         n, k = shape.indices.shape
         self.size = 2 * shape.n_dofs
@@ -228,6 +243,9 @@ class Assembler:
             pattern = node_pattern(shape.indices, shape.gradients, self.weights, shape.n_dofs)
             self._pattern = BlockPattern.of(pattern.indptr, pattern.indices)
             self._support_order = np.argsort(shape.indices, axis=1, kind="stable")
+            self._plans = {}
+            self._kept_blocks = None
+            self._csr = {}
             self._indices = np.ascontiguousarray(shape.indices, dtype=np.int64)
             self._gradients = np.ascontiguousarray(shape.gradients, dtype=float)
 
@@ -323,10 +341,13 @@ class Assembler:
         pattern = layout.pattern
         blocks, upper, missing = self._fill(pattern, tangent, major_symmetric(moduli))
         moduli = np.ascontiguousarray(area[:, None, None] * moduli.reshape(m, 4, 4))
-        missing += cell_tangent_blocks(layout.cell_ptr, layout.cell_points, layout.union_ptr,
-                                       layout.union_nodes, layout.slots, self._gradients, share,
-                                       np.ascontiguousarray(F), moduli, pattern.indptr,
-                                       pattern.columns, pattern.upper_start, upper, blocks)
+        args = (layout.cell_ptr, layout.cell_points, layout.union_ptr, layout.union_nodes,
+                layout.slots, self._gradients, share, np.ascontiguousarray(F), moduli,
+                pattern.indptr, pattern.columns, pattern.upper_start, upper)
+        plan = layout.plan(threads(), self.positions)
+        partial = np.zeros((len(plan.ranges) - 1, len(plan.shared_entries)) + blocks.shape[1:])
+        missing += cell_tangent_blocks(plan.items, plan.ranges, plan.shared, plan.shared_entries,
+                                       *args, blocks, partial)
         _check_pattern(missing)
         return self._from_blocks(pattern, blocks, upper)
 
@@ -338,24 +359,70 @@ class Assembler:
         adds to the blocks is symmetric too), ``missing`` the pairs not found."""
         from .compiled import tangent_blocks
         upper = symmetric_rest and pattern.source is not None and major_symmetric(tangent)
-        blocks = np.zeros((len(pattern.columns), 2, 2))
-        missing = tangent_blocks(self._indices, self._support_order, self._gradients,
-                                 self.weights, self._weighted(tangent), pattern.indptr,
-                                 pattern.columns, pattern.upper_start, upper, blocks)
+        weighted = self._weighted(tangent)
+        d = weighted.shape[1]
+        blocks = self._blocks(pattern, d)
+        args = (self._indices, self._support_order, self._gradients, self.weights, weighted,
+                pattern.indptr, pattern.columns, pattern.upper_start, upper)
+        plan = self._point_plan(pattern, threads())
+        partial = np.zeros((len(plan.ranges) - 1, len(plan.shared_entries), d, d))
+        missing = tangent_blocks(plan.items, plan.ranges, plan.shared, plan.shared_entries,
+                                 *args, blocks, partial)
         return blocks, upper, missing
+
+    def _blocks(self, pattern: BlockPattern, d: int) -> np.ndarray:
+        """A zeroed ``(entries, d, d)`` array for the blocks of ``pattern``, the same memory
+        at every call (the tangent is copied out of it into its CSR matrix).  A new array of
+        the tangent's size is zeroed by the kernel at its first touch, page by page, and on
+        this machine that took a third of an error-reproducing tangent's assembly at 2·10⁴
+        nodes, serialised across threads (docs/decisions.md, "Assembly on every core")."""
+        key = (id(pattern), d)
+        kept = self._kept_blocks
+        if kept is None or kept[0] != key:
+            self._kept_blocks = kept = (key, pattern, np.zeros((len(pattern.columns), d, d)))
+        else:
+            kept[2].fill(0.0)
+        return kept[2]
+
+    def _point_plan(self, pattern: BlockPattern, threads: int) -> ThreadPlan:
+        """:class:`ThreadPlan` of the points in ``pattern`` (work: the square of the live
+        entries of each support), kept per pattern and thread count."""
+        key = (id(pattern), threads)
+        if key not in self._plans:
+            live = (self._gradients != 0.0).any(axis=-1) & (self.weights != 0.0)[:, None]
+            q, a = np.nonzero(live)
+            fallback = np.where(live, self._indices, self.shape.n_dofs).min(
+                axis=1, initial=self.shape.n_dofs)
+            self._plans[key] = (pattern, ThreadPlan.of(
+                ThreadPlan.slab_key(self.positions, fallback), live.sum(axis=1) ** 2,
+                (q, self._indices[q, a]), pattern.indptr, threads))
+        return self._plans[key][1]
 
     def _from_blocks(self, pattern: BlockPattern, blocks: np.ndarray,
                      upper: bool) -> sp.csr_array:
         """CSR from the node blocks, those below the diagonal mirrored if only the upper ones
-        were filled."""
-        blocks = pattern.mirror(blocks) if upper else blocks
-        return sp.bsr_array((blocks, pattern.columns, pattern.indptr),
-                            shape=(self.size, self.size)).tocsr()
+        were filled: the values by a compiled loop over node rows on every core, into the
+        structure built once per pattern (read-only: shared by every tangent)."""
+        from .compiled import csr_values
+
+        if upper and pattern.source is None:
+            raise ValueError("only a structurally symmetric pattern is filled from its upper "
+                             "blocks")
+        d = blocks.shape[1]
+        key = (id(pattern), d)
+        if key not in self._csr:
+            self._csr[key] = (pattern,) + csr_structure(pattern, d)
+        _, indptr, indices, mirror_of = self._csr[key]
+        data = np.empty(len(indices))
+        csr_values(blocks, pattern.indptr, pattern.columns, mirror_of, upper, data)
+        matrix = sp.csr_array((data, indices, indptr), shape=(self.size, self.size))
+        matrix.has_sorted_indices = True
+        return matrix
 
     def _weighted(self, tangent) -> np.ndarray:
-        return np.ascontiguousarray((np.asarray(tangent, dtype=float)
-                                     * self.weights[:, None, None, None, None]).reshape(
-                                         self._n, 2, 2, 2, 2))
+        tangent = np.asarray(tangent, dtype=float)
+        return np.ascontiguousarray((tangent * self.weights[:, None, None, None, None])
+                                    .reshape(self._n, *tangent.shape[1:]))
 
     def _cell_layout(self, cells: np.ndarray, coupled: np.ndarray) -> CellLayout:
         """The points of each cell, the nodes each cell couples and the node-pair pattern

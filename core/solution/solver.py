@@ -340,7 +340,7 @@ def build_problem(config: Config) -> Problem:
     probe_positions = np.array([p["at"] for p in probes], dtype=float).reshape(-1, 2)
     probe_shape = approximant.evaluate(probe_positions, derivatives=0)
     t = _timed(timings, "shape_functions", t)
-    assembler = Assembler(rule.shape, rule.weights)
+    assembler = Assembler(rule.shape, rule.weights, positions=rule.points)
     _timed(timings, "assembly", t)
     return Problem(config, disc, approximant, rule, model, assembler, system, external,
                    node_shape, probe_shape, tuple(p["name"] for p in probes), probe_positions,

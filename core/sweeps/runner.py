@@ -189,6 +189,8 @@ def dask_client(workers: int | None = None, scheduler: str | None = None):
         return
     n = workers or os.cpu_count() or 1
     one_thread = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+    # the compiled loops of each worker share the cores with the other workers
+    one_thread["NUMBA_NUM_THREADS"] = str(max(1, (os.cpu_count() or 1) // n))
     # the workers preload this module (dask_setup): Ctrl-C reaches the client alone, which
     # closes the cluster, instead of every worker printing its KeyboardInterrupt
     with LocalCluster(n_workers=n, threads_per_worker=1, processes=True,

@@ -18,6 +18,12 @@ import numpy as np
 FASTMATH = {"nsz", "arcp", "contract", "reassoc"}
 
 jit = numba.njit(cache=True, fastmath=FASTMATH, error_model="numpy", boundscheck=False)
+#: the loops over points, on every core (``numba.prange``; ``numba.set_num_threads`` sets how
+#: many): each point writes only its own rows, in blocks of :data:`BLOCK` points that own
+#: their scratch arrays, so the results do not depend on the number of threads
+pjit = numba.njit(cache=True, fastmath=FASTMATH, error_model="numpy", boundscheck=False,
+                  parallel=True)
+BLOCK = 256
 
 
 @jit
@@ -122,7 +128,7 @@ def _monomials(zx, zy, degree, basis):
         done = new
 
 
-@jit
+@pjit
 def closed_knot_shape(px, py, node_x, node_y, indices, counts, leading, inv_scale, degree,
                       inv_spacing, bspline_degree, weights, window, lower, origin, values,
                       gradients, total):
@@ -136,10 +142,24 @@ def closed_knot_shape(px, py, node_x, node_y, indices, counts, leading, inv_scal
     rationally normalised (``R = N / S``, quotient-rule derivatives); ``total[q] = S`` (zero:
     no kernel covers the point, the caller raises).
     """
-    n, width = indices.shape
+    n = indices.shape[0]
+    kb = max(leading.max(), 1) if n else 1
+    for block in numba.prange((n + BLOCK - 1) // BLOCK):
+        _closed_knot_block(block * BLOCK, min(n, (block + 1) * BLOCK), kb, px, py, node_x,
+                           node_y, indices, counts, leading, inv_scale, degree, inv_spacing,
+                           bspline_degree, weights, window, lower, origin, values, gradients,
+                           total)
+
+
+@jit
+def _closed_knot_block(begin, stop, kb, px, py, node_x, node_y, indices, counts, leading,
+                       inv_scale, degree, inv_spacing, bspline_degree, weights, window, lower,
+                       origin, values, gradients, total):
+    """The points ``begin:stop`` of :func:`closed_knot_shape`, with scratch arrays of their
+    own."""
+    width = indices.shape[1]
     c = origin.shape[0]
     m = lower.shape[1]
-    kb = max(leading.max(), 1) if n else 1
     tx, ty = np.empty(kb), np.empty(kb)
     bx, dbx, by, dby = np.empty(kb), np.empty(kb), np.empty(kb), np.empty(kb)
     zx, zy = np.zeros(width), np.zeros(width)
@@ -147,7 +167,7 @@ def closed_knot_shape(px, py, node_x, node_y, indices, counts, leading, inv_scal
     rational = np.empty((c, kb))
     rhs = np.empty((m, c))
     acc = np.empty((c, width))
-    for q in range(n):
+    for q in range(begin, stop):
         lead = leading[q]
         count = counts[q]
         row = indices[q]
@@ -194,13 +214,14 @@ def closed_knot_shape(px, py, node_x, node_y, indices, counts, leading, inv_scal
                        gradients)
 
 
-@jit
+@pjit
 def combine(stack, table, window, lower, origin, values, gradients):
     """Eqs. 46 and 49 from a B-spline stack ``(n, c, kb)`` computed elsewhere (open knots)."""
     n, c, kb = stack.shape
     m = table.shape[1]
-    rhs = np.empty((m, c))
-    acc = np.empty((c, table.shape[2]))
-    for q in range(n):
-        _combine_point(q, stack[q], kb, table[q], window, lower, origin, rhs, acc, values,
-                       gradients)
+    for block in numba.prange((n + BLOCK - 1) // BLOCK):
+        rhs = np.empty((m, c))
+        acc = np.empty((c, table.shape[2]))
+        for q in range(block * BLOCK, min(n, (block + 1) * BLOCK)):
+            _combine_point(q, stack[q], kb, table[q], window, lower, origin, rhs, acc, values,
+                           gradients)

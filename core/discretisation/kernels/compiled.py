@@ -20,6 +20,13 @@ import numpy as np
 FASTMATH = {"nsz", "arcp", "contract", "reassoc"}
 
 jit = numba.njit(cache=True, fastmath=FASTMATH, error_model="numpy", boundscheck=False)
+#: the loops over points, on every core (``numba.prange``: ``numba.set_num_threads`` or
+#: ``NUMBA_NUM_THREADS`` sets how many); each point's outputs are its own, so threads share no
+#: written memory, and the results do not depend on the number of threads
+pjit = numba.njit(cache=True, fastmath=FASTMATH, error_model="numpy", boundscheck=False,
+                  parallel=True)
+#: points per block of a parallel loop whose scratch arrays are allocated once per block
+BLOCK = 256
 
 
 # -- neighbour search over a cell list (see NodeGrid) ------------------------------------------
@@ -30,13 +37,13 @@ def _cell_of(p, origin, cell, n):
     return int(t)
 
 
-@jit
+@pjit
 def count_neighbours(px, py, x, y, boxes, has_boxes, start, nx, ny, ox, oy, cell, walk, r2,
                      counts, leading):
     """``counts[q]``: nodes ``i`` within ``sqrt(r2[i])`` (their squared window radii, in the
     grid's sorted order) of point ``q`` or inside their box;
     ``leading[q]``: those inside their box."""
-    for q in range(px.shape[0]):
+    for q in numba.prange(px.shape[0]):
         cx = _cell_of(px[q], ox, cell, nx)
         cy = _cell_of(py[q], oy, cell, ny)
         c0 = max(cx - walk, 0)
@@ -58,7 +65,7 @@ def count_neighbours(px, py, x, y, boxes, has_boxes, start, nx, ny, ox, oy, cell
         leading[q] = boxed
 
 
-@jit
+@pjit
 def fill_neighbours(px, py, x, y, boxes, has_boxes, start, nx, ny, ox, oy, cell, walk, r2,
                     order, leading, indices):
     """Write the neighbours counted by :func:`count_neighbours`: box members from column 0,
@@ -70,31 +77,42 @@ def fill_neighbours(px, py, x, y, boxes, has_boxes, start, nx, ny, ox, oy, cell,
     hoisted, or with a scalar square test, compiled slower).
     """
     width = indices.shape[1]
-    buffer = np.empty(width + 1, dtype=indices.dtype)
-    for q in range(px.shape[0]):
-        cx = _cell_of(px[q], ox, cell, nx)
-        cy = _cell_of(py[q], oy, cell, ny)
-        c0 = max(cx - walk, 0)
-        c1 = min(cx + walk, nx - 1) + 1
-        first = 0
-        rest = leading[q]
-        for row in range(max(cy - walk, 0), min(cy + walk, ny - 1) + 1):
-            for i in range(start[row * nx + c0], start[row * nx + c1]):
-                dx = px[q] - x[i]
-                dy = py[q] - y[i]
-                near = dx * dx + dy * dy < r2[i]
-                inside = False
-                if has_boxes:
-                    inside = ((boxes[0, i] < px[q]) & (px[q] < boxes[1, i])
-                              & (boxes[2, i] < py[q]) & (py[q] < boxes[3, i]))
-                other = near & ~inside
-                slot = first if inside else (rest if other else width)
-                buffer[slot] = order[i]
-                first += inside
-                rest += other
-        target = indices[q]
-        for j in range(rest):
-            target[j] = buffer[j]
+    n = px.shape[0]
+    for block in numba.prange((n + BLOCK - 1) // BLOCK):
+        buffer = np.empty(width + 1, dtype=indices.dtype)
+        for q in range(block * BLOCK, min(n, (block + 1) * BLOCK)):
+            _fill_point(q, px, py, x, y, boxes, has_boxes, start, nx, ny, ox, oy, cell, walk,
+                        r2, order, leading, indices, buffer)
+
+
+@jit
+def _fill_point(q, px, py, x, y, boxes, has_boxes, start, nx, ny, ox, oy, cell, walk, r2,
+                order, leading, indices, buffer):
+    """One point of :func:`fill_neighbours`."""
+    width = indices.shape[1]
+    cx = _cell_of(px[q], ox, cell, nx)
+    cy = _cell_of(py[q], oy, cell, ny)
+    c0 = max(cx - walk, 0)
+    c1 = min(cx + walk, nx - 1) + 1
+    first = 0
+    rest = leading[q]
+    for row in range(max(cy - walk, 0), min(cy + walk, ny - 1) + 1):
+        for i in range(start[row * nx + c0], start[row * nx + c1]):
+            dx = px[q] - x[i]
+            dy = py[q] - y[i]
+            near = dx * dx + dy * dy < r2[i]
+            inside = False
+            if has_boxes:
+                inside = ((boxes[0, i] < px[q]) & (px[q] < boxes[1, i])
+                          & (boxes[2, i] < py[q]) & (py[q] < boxes[3, i]))
+            other = near & ~inside
+            slot = first if inside else (rest if other else width)
+            buffer[slot] = order[i]
+            first += inside
+            rest += other
+    target = indices[q]
+    for j in range(rest):
+        target[j] = buffer[j]
 
 
 # -- kernel data ------------------------------------------------------------------------------
@@ -123,7 +141,7 @@ def _window_values(r, count, code, w, dw, gradient):
             dw[j] = -t * (8.0 - 12.0 * t) if inner else -4.0 * s * s
 
 
-@jit
+@pjit
 def kernel_data(px, py, node_x, node_y, indices, counts, inv_radii, inv_scale, degree,
                 window_code, gradient, with_basis, moment_index, basis, window, window_gradient,
                 moment, lower, factored):
@@ -140,6 +158,19 @@ def kernel_data(px, py, node_x, node_y, indices, counts, inv_radii, inv_scale, d
     Cholesky factor; ``factored[q]`` is False where a pivot is not positive.
     """
     n, width = indices.shape
+    for block in numba.prange((n + BLOCK - 1) // BLOCK):
+        _kernel_block(block * BLOCK, min(n, (block + 1) * BLOCK), px, py, node_x, node_y,
+                      indices, counts, inv_radii, inv_scale, degree, window_code, gradient,
+                      with_basis, moment_index, basis, window, window_gradient, moment, lower,
+                      factored)
+
+
+@jit
+def _kernel_block(begin, stop, px, py, node_x, node_y, indices, counts, inv_radii, inv_scale,
+                  degree, window_code, gradient, with_basis, moment_index, basis, window,
+                  window_gradient, moment, lower, factored):
+    """The points ``begin:stop`` of :func:`kernel_data`, with scratch arrays of their own."""
+    width = indices.shape[1]
     m = basis.shape[1]
     n_powers = (2 * degree + 1) * (2 * degree + 2) // 2
     dx = np.zeros(width)
@@ -151,7 +182,7 @@ def kernel_data(px, py, node_x, node_y, indices, counts, inv_radii, inv_scale, d
     dw = np.empty(width)
     powers = np.empty((n_powers, width))
     sums = np.empty(n_powers)
-    for q in range(n):
+    for q in range(begin, stop):
         count = counts[q]
         row = indices[q]
         for j in range(count):
