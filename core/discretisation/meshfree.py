@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import functools
 import importlib.util
+from concurrent.futures import ThreadPoolExecutor
 from typing import ClassVar
 
 import attrs
@@ -47,6 +48,7 @@ from .approximant import Approximant, ShapeFunctions
 from .kernels.monomials import basis_size, moment_index, monomial_table
 from .kernels.neighbours import Neighbours, NodeGrid
 from .kernels.support import minimum_supports
+from .kernels.threads import chunk_threads, set_compiled_threads
 from .kernels.windows import SMOOTH_WINDOWS, WINDOW_CODES, WINDOWS, radial_window
 from .nodes import Discretisation
 from .recipes import RECIPES, meshfree_companions
@@ -622,13 +624,26 @@ class KernelApproximant(Approximant):
         gradient = self.needs_window_gradient and derivatives >= 1
         monomials = self.needs_monomial_table(derivatives)
         chunk = max(min(self.chunk_size, n), 1)
-        workspace = self._workspace(chunk, k, gradient, monomials) if self.compiled else None
-        for start in range(0, n, chunk):
-            sl = slice(start, min(n, start + chunk))
-            rows = neighbours.rows(sl)
-            width = rows.indices.shape[1]
-            data = self.kernel_data(points[sl], window_gradient=gradient, neighbours=rows,
-                                    workspace=workspace, with_monomials=monomials)
-            self.shape_chunk_into(data, derivatives, values[sl, :width],
-                                  None if gradients is None else gradients[sl, :width],
-                                  None if hessians is None else hessians[sl, :width])
+        starts = list(range(0, n, chunk))
+        threads = max(1, min(chunk_threads(self.compiled), len(starts)))
+
+        def run(first: int) -> None:
+            """Every ``threads``-th chunk from ``first`` on, with a workspace of its own."""
+            if threads > 1:
+                set_compiled_threads(1)         # the pool is the parallelism: no nesting
+            workspace = self._workspace(chunk, k, gradient, monomials) if self.compiled else None
+            for start in starts[first::threads]:
+                sl = slice(start, min(n, start + chunk))
+                rows = neighbours.rows(sl)
+                width = rows.indices.shape[1]
+                data = self.kernel_data(points[sl], window_gradient=gradient, neighbours=rows,
+                                        workspace=workspace, with_monomials=monomials)
+                self.shape_chunk_into(data, derivatives, values[sl, :width],
+                                      None if gradients is None else gradients[sl, :width],
+                                      None if hessians is None else hessians[sl, :width])
+
+        if threads <= 1:
+            run(0)
+            return
+        with ThreadPoolExecutor(threads) as pool:
+            list(pool.map(run, range(threads)))

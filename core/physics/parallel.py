@@ -13,13 +13,13 @@ from __future__ import annotations
 import attrs
 import numpy as np
 
+from ..discretisation.kernels.threads import compiled_threads
+
 
 def threads() -> int:
     """The threads the compiled loops run on (numba's setting: ``numba.set_num_threads``,
     ``NUMBA_NUM_THREADS``)."""
-    import numba
-
-    return int(numba.get_num_threads())
+    return compiled_threads()
 
 
 def csr_structure(pattern, d: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
