@@ -22,7 +22,8 @@ import xarray as xr
 
 from .. import __version__
 from ..problem.config import plain_data
-from ..solution.records import SOLVER_STAGES, STEP_STRATEGIES, factorisation_summary
+from ..solution.records import (DERIVATIVE_FLAGS, SOLVER_STAGES, STEP_STRATEGIES,
+                                factorisation_summary)
 
 if TYPE_CHECKING:
     from ..solution.solver import Solution
@@ -261,6 +262,8 @@ def to_dataset(solution: Solution) -> xr.Dataset:
                           "units": "1"}),
     }
     labels = _factorisations(data, coords, steps)
+    if solution.derivatives is not None:
+        _derivatives(data, coords, solution.derivatives, units)
     ds = xr.Dataset({k: xr.Variable(*v) for k, v in data.items()}, coords=coords)
     stamp = datetime.now(timezone.utc).isoformat(timespec="seconds")
     ds.attrs = {
@@ -300,6 +303,62 @@ def to_dataset(solution: Solution) -> xr.Dataset:
                                         "largest nodal displacement, same continuation "
                                         "(NaN: unknown)"})
     return ds
+
+
+def derivative_units(output: str, parameter: str | None, units: dict) -> str | None:
+    """UDUNITS of ``d(output)/d(parameter)`` from their kinds of quantity (None: the
+    parameter's units are not known).
+
+    >>> derivative_units("length", "stress", {"length": "mm", "force": "N"})
+    'mm/(N mm-2)'
+    >>> derivative_units("force", "dimensionless", {"length": "m", "force": "N"})
+    'N'
+    """
+    if parameter is None:
+        return None
+    top = variable_units(output, units)
+    bottom = "degree" if parameter == "angle_degree" else variable_units(parameter, units)
+    if bottom == "1":
+        return top
+    return f"{top}/({bottom})" if top != "1" else f"1/({bottom})"
+
+
+def _derivatives(data: dict, coords: dict, found, units: dict) -> None:
+    """``derivative(output, parameter)`` at the last step and its flag per output
+    (:class:`~tensionfield.solution.records.Derivatives`)."""
+    data["derivative"] = (
+        ("output", "parameter"), np.asarray(found.values, dtype=float),
+        {"units": "1", "long_name": "derivative of the recorded scalar output by the config "
+                                    "parameter at the last step (adjoint); its units are "
+                                    "derivative_units(output, parameter)",
+         "method": "adjoint: one solve with the transposed converged tangent per output; "
+                   "dR/dp and dJ/dp by central differences of the residual and outputs at the "
+                   "converged state, h = eps^(1/3) max(|p|, p_typical)",
+         "ancillary_variables": "derivative_flag", "points_near_state_switch": found.near_switch,
+         "adjoint_solves": found.adjoint_solves})
+    table = [[derivative_units(o, q, units) or "" for q in found.parameter_quantities]
+             for o in found.output_quantities]
+    data["derivative_units"] = (
+        ("output", "parameter"), np.array(table, dtype=str),
+        {"long_name": "UDUNITS of each derivative (units of the output over those of the "
+                      "parameter; empty where the parameter's units are not known)"})
+    data["derivative_flag"] = (
+        ("output",), np.asarray(found.flags, dtype=np.int8),
+        {"long_name": "whether the output is differentiable at the solution (near_state_switch: "
+                      "a point's membrane state is within the tolerance of a switch, the "
+                      "derivative is one-sided; argmax_tie: the largest beta1 is reached at "
+                      "points of different strains; piecewise_constant: an area fraction, "
+                      "zero where defined)",
+         "flag_values": np.arange(len(DERIVATIVE_FLAGS), dtype=np.int8),
+         "flag_meanings": " ".join(DERIVATIVE_FLAGS)})
+    data["derivative_step"] = (
+        ("parameter",), np.asarray(found.steps, dtype=float),
+        {"units": "1", "long_name": "central-difference step of each parameter, in its own "
+                                    "units (of the residual and outputs at the fixed state)"})
+    coords["output"] = ("output", list(found.outputs),
+                        {"long_name": "recorded scalar output", "units": "1"})
+    coords["parameter"] = ("parameter", list(found.parameters),
+                           {"long_name": "config path differentiated by", "units": "1"})
 
 
 def _wrinkling_summaries(problem, steps, data) -> dict:

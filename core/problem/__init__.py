@@ -7,6 +7,7 @@ geometry      the ``[geometry]`` and ``[nodes]`` tables: the domain, its nodes a
 domains       plane domains (polygons, rectangles, annuli): point-in-domain tests, distances
 memory        the memory a built problem needs, counted from stencils and integration points
 meshes        triangle meshes read with meshio, with their physical groups
+parameters    the config's numbers a result may be differentiated by ([record] derivatives)
 regions       boundary regions: the nodes and boundary edges an ``on = {...}`` table selects
 
 The modules are imported by their full names (``tensionfield.problem.config``); the package

@@ -21,10 +21,11 @@ from ..errors import ConfigError, PluginError
 from ..physics.constitutive import build_constitutive_model
 from ..plugin_framework.registry import get_registry
 from .bounds import check_scales
+from .parameters import derivative_parameters
 from .schema import Param, Schema, shown, unknown_key_message
 
 SECTIONS = ("geometry", "nodes", "approximant", "material", "wrinkling", "integration",
-            "boundary", "load", "output", "units", "analysis", "solver")
+            "boundary", "load", "output", "units", "analysis", "solver", "record")
 REQUIRED_SECTIONS = ("geometry", "approximant", "material")
 COMPONENTS = ("x", "y")
 
@@ -115,6 +116,19 @@ PROBE_SCHEMA = Schema((Param("name", str, doc="probe name"),
 OUTPUT_SCHEMA = Schema((
     Param("file", str, "result.nc", "result file (netCDF), relative to the config"),
     Param("probes", list, [], "points where the displacement is reported"),
+))
+def _paths_check(value):
+    if not all(isinstance(v, str) and v for v in value):
+        return "must be a list of dotted config paths, e.g. [\"material.youngs_modulus\"]"
+    return None
+
+
+RECORD_SCHEMA = Schema((
+    Param("derivatives", list, [], "config paths (material constants, loads, prescribed "
+          "displacements and rotations; a list of numbers gives one parameter per entry, "
+          "path.0, path.1) by which every recorded scalar output is differentiated at the last "
+          "step, one adjoint solve per output: derivative(output, parameter) in the result",
+          check=_paths_check),
 ))
 UNITS_SCHEMA = Schema((
     Param("length", str, "m", "length unit of coordinates and displacements (UDUNITS)"),
@@ -564,6 +578,9 @@ def validate(raw: Mapping) -> dict:
                               f"[wrinkling] type {what}: set type to one of "
                               f"{', '.join(map(repr, relaxing))} or remove {key}")
     check_scales(tables)
+    tables["record"] = RECORD_SCHEMA.validate(raw.get("record", {}), "record")
+    # every parameter a derivative is asked by is a number of this config: refused before work
+    derivative_parameters(tables, tables["record"]["derivatives"])
     # the material and wrinkle model built once, cheaply: the material's own validation (an
     # orthotropic stiffness that is not positive definite, ...) and what a wrinkle model cannot
     # honour for it are refused here, before any work

@@ -14,6 +14,8 @@ cholmod             CHOLMOD's sparse Cholesky through whichever binding is insta
 orderings           symmetric fill-reducing orderings (banded or minimum degree)
 progress            progress on the terminal: one line per converged load step
 determinacy         where an equilibrium does not determine the displacements (flat directions)
+conditions          what the config's values prescribe: the essential conditions and the loads
+adjoint             derivatives of the recorded outputs by the config's numbers, at a solution
 
 The modules are imported by their full names (``tensionfield.solution.solver``); the package
 re-exports nothing, so that importing one module does not import the others.  They import one

@@ -47,6 +47,38 @@ STEP_STRATEGIES = ("newton", "continuation", "dynamic-relaxation", "whole-load-f
                    "jump-to-step-end", "regularisation")
 
 
+#: the recorded scalar outputs of a result, in the order they are listed (a sweep records them
+#: per case, :mod:`tensionfield.sweeps.sensitivity` ranks them, the adjoint differentiates
+#: them); each component of a vector one is an output of its own, labelled
+#: ``name.coordinate...`` (``probe_displacement.tip.x``, ``reaction.clamp.y``)
+SCALAR_OUTPUTS = ("probe_displacement", "reaction", "reaction_moment", "strain_energy",
+                  "area_fraction", "beta1_max")
+#: the membrane states whose area fraction is an output (taut is one less their sum)
+AREA_STATES = ("wrinkled", "slack")
+#: what a derivative of an output is (``derivative_flag(output)``, CF flags): differentiable;
+#: computed, but some point's membrane state lies within the tolerance of a switch, where the
+#: tangent jumps (a one-sided derivative, valid for smaller changes only); the largest β1 is
+#: reached at points of different strains (a maximum of functions: not differentiable); and
+#: piecewise constant (an area fraction: zero where defined, and it jumps)
+DERIVATIVE_FLAGS = ("differentiable", "near_state_switch", "argmax_tie", "piecewise_constant")
+
+
+@attrs.frozen(eq=False)
+class Derivatives:
+    """``d(output)/d(parameter)`` of the recorded scalar outputs at a solution's last step
+    (:func:`tensionfield.solution.adjoint.derivatives`)."""
+
+    outputs: tuple[str, ...]               # labels, as in SCALAR_OUTPUTS
+    output_quantities: tuple[str, ...]     # kind of quantity of each (units)
+    parameters: tuple[str, ...]            # dotted config paths
+    parameter_quantities: tuple            # kind of quantity of each, None where unknown
+    values: np.ndarray                     # (outputs, parameters)
+    flags: np.ndarray                      # (outputs,) int8 index into DERIVATIVE_FLAGS
+    steps: np.ndarray                      # (parameters,) central-difference step of each
+    near_switch: int = 0                   # points within the tolerance of a state switch
+    adjoint_solves: int = 0
+
+
 @attrs.frozen
 class Attempt:
     """One Newton solve of an increment, as a step records it: where its linear solves went."""

@@ -18,21 +18,22 @@ import numpy as np
 
 from ..discretisation.approximant import Approximant, ShapeFunctions
 from ..physics.assembly import Assembler, displacement_gradient
-from ..physics.boundary import (COMPONENT_INDEX, Constraint, ConstraintSystem, affine_displacement,
+from ..physics.boundary import (COMPONENT_INDEX, Constraint, ConstraintSystem,
                                 build_constraint_system, collocation_operator, collocation_points,
-                                free_rigid_body_modes, multiplier_field_operator, rigid_rotation)
+                                free_rigid_body_modes, multiplier_field_operator)
 from ..problem.config import Config
 from ..physics.constitutive import ConstitutiveModel, build_constitutive_model
 from ..discretisation.nodes import Discretisation
 from ..errors import ConfigError
 from ..discretisation.integration import QuadratureRule
-from ..physics.loads import body_force_vector, point_load_vector, traction_vector
+from .conditions import condition_name, external_force, prescribed_displacement
 from .determinacy import Determinacy, determinacy
 from .equilibrium import Equilibrium
 from .linear_solvers import CHOLMOD_MISSING, cholmod_available
 from .newton import iterate as newton_iterate
-from .records import (SOLVE_FAILURES, IncrementFailed, RegularisationEffect, StepLog,
-                      StepResult)
+from .adjoint import derivatives
+from .records import (SOLVE_FAILURES, Derivatives, IncrementFailed, RegularisationEffect,
+                      StepLog, StepResult)
 from .scales import ProblemScales
 from .settings import NewtonSettings
 from .stepping import solve_steps
@@ -70,6 +71,9 @@ class Problem:
     #: with other tuning values: ``attrs.evolve(problem, settings=attrs.evolve(...))``)
     settings: NewtonSettings = attrs.field(default=attrs.Factory(
         lambda self: NewtonSettings.from_config(self.config["solver"]), takes_self=True))
+    #: the boundary rule of each ``load.traction`` item (a load vector of other values is
+    #: assembled on them: :func:`tensionfield.solution.conditions.with_config`)
+    traction_rules: tuple = ()
 
     @property
     def constraint_names(self) -> list[str]:
@@ -91,6 +95,8 @@ class Solution:
     timings: dict
     #: where the solver regularised the run: the estimate of what that did to the reactions
     regularisation: RegularisationEffect | None = None
+    #: ``[record] derivatives``: the outputs' derivatives at the last step (the adjoint's)
+    derivatives: Derivatives | None = None
 
     @functools.cached_property
     def reactions(self) -> tuple:
@@ -286,17 +292,12 @@ def build_problem(config: Config) -> Problem:
     names = set()
     for (group, k), region in regions.items():
         item = bc[group][k]
-        name = item["name"] or f"{group}[{k}]"
+        name = condition_name(group, k, item)
         if name in names:
             raise ConfigError(f"boundary.{group}[{k}]: constraint name {name!r} is used twice; "
                               f"give each condition its own name")
         names.add(name)
-        if group == "fixed":
-            prescribed = affine_displacement([0.0, 0.0], None)
-        elif group == "rotation":
-            prescribed = rigid_rotation(item["angle_deg"], item["center"])
-        else:
-            prescribed = affine_displacement(item["value"], item["gradient"])
+        prescribed = prescribed_displacement(group, item)
         components = tuple(COMPONENT_INDEX[c] for c in item.get("components", ["x", "y"]))
         if method == "nitsche" and len(region.edges):
             brule = parts.integrator.boundary_rule(disc, approximant, rule, region.edges)
@@ -324,16 +325,10 @@ def build_problem(config: Config) -> Problem:
         raise ConfigError(f"the boundary conditions leave rigid-body motion free "
                           f"({', '.join(free)}); constrain more components in [boundary]")
 
-    external = np.zeros(2 * approximant.n_dofs)
-    if loads["point"]:
-        external += point_load_vector(approximant, [p["at"] for p in loads["point"]],
-                                      [p["force"] for p in loads["point"]])
-    for item, region in zip(loads["traction"], traction_regions):
-        brule = parts.integrator.boundary_rule(disc, approximant, rule, region.edges,
-                                               item["quadrature"])
-        external += traction_vector(approximant, brule, item["vector"], item["normal"])
-    if loads["body"] is not None:
-        external += body_force_vector(rule, loads["body"])
+    traction_rules = tuple(
+        parts.integrator.boundary_rule(disc, approximant, rule, region.edges, item["quadrature"])
+        for item, region in zip(loads["traction"], traction_regions))
+    external = external_force(config, approximant, rule, traction_rules)
 
     node_shape = approximant.evaluate(disc.nodes, derivatives=0)
     probes = config["output"]["probes"]
@@ -345,7 +340,7 @@ def build_problem(config: Config) -> Problem:
     return Problem(config, disc, approximant, rule, model, assembler, system, external,
                    node_shape, probe_shape, tuple(p["name"] for p in probes), probe_positions,
                    timings, nitsche, parts.regularised_model,
-                   ProblemScales.of(disc.nodes, rest_tangent))
+                   ProblemScales.of(disc.nodes, rest_tangent), traction_rules=traction_rules)
 
 
 def solve(problem: Problem, progress=None, *, iterate: Callable = newton_iterate) -> Solution:
@@ -381,11 +376,16 @@ def solve(problem: Problem, progress=None, *, iterate: Callable = newton_iterate
     solution = Solution(problem, steps, timings)
     start = time.perf_counter()
     effect = regularisation_effect(solution, iterate)
-    if effect is None:
+    if effect is not None:
+        # the estimate's cost is the solution's, kept apart from the solve's own
+        timings["regularisation_check"] = time.perf_counter() - start
+        solution = attrs.evolve(solution, timings=timings, regularisation=effect)
+    if not problem.config.tables.get("record", {}).get("derivatives"):
         return solution
-    # the estimate's cost is the solution's, kept apart from the solve's own
-    timings["regularisation_check"] = time.perf_counter() - start
-    return attrs.evolve(solution, timings=timings, regularisation=effect)
+    start = time.perf_counter()
+    found = derivatives(solution)           # [record] derivatives: the adjoint's, at the end
+    timings["derivatives"] = time.perf_counter() - start
+    return attrs.evolve(solution, timings=timings, derivatives=found)
 
 
 def regularisation_effect(solution: Solution, iterate: Callable = newton_iterate

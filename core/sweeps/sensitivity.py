@@ -41,12 +41,8 @@ import xarray as xr
 
 from .. import __version__
 from ..errors import TensionfieldError
+from ..solution.records import AREA_STATES, SCALAR_OUTPUTS
 
-#: the recorded scalar outputs, in the order they are listed
-SCALAR_OUTPUTS = ("probe_displacement", "reaction", "reaction_moment", "strain_energy",
-                  "area_fraction", "beta1_max")
-#: the membrane states whose area fraction is an output (taut is one less their sum)
-AREA_STATES = ("wrinkled", "slack")
 DEFAULT_MAX_FAILED = 0.05
 DEFAULT_RESAMPLES = 1000
 DEFAULT_CONFIDENCE = 0.95
