@@ -313,6 +313,8 @@ def derivative_units(output: str, parameter: str | None, units: dict) -> str | N
     'mm/(N mm-2)'
     >>> derivative_units("force", "dimensionless", {"length": "m", "force": "N"})
     'N'
+    >>> derivative_units("force", "length", {"length": "m", "force": "N"})
+    'N/m'
     """
     if parameter is None:
         return None
@@ -320,7 +322,7 @@ def derivative_units(output: str, parameter: str | None, units: dict) -> str | N
     bottom = "degree" if parameter == "angle_degree" else variable_units(parameter, units)
     if bottom == "1":
         return top
-    return f"{top}/({bottom})" if top != "1" else f"1/({bottom})"
+    return f"{top}/({bottom})" if " " in bottom else f"{top}/{bottom}"
 
 
 def _derivatives(data: dict, coords: dict, found, units: dict) -> None:

@@ -27,7 +27,8 @@ factorised, once).
   the text after it; Gill, Murray & Wright, *Practical Optimization*, 1981, §8.6).  The loads
   and prescribed values enter linearly, for which the difference is exact up to round-off.
 * Where the relaxed law switches state the tangent jumps: a point whose state changes when its
-  displacement gradient moves by :data:`SWITCH_TOLERANCE` in any component flags every output
+  displacement gradient moves by :data:`SWITCH_TOLERANCE` (relative to the largest) in any
+  component flags every output
   ``near_state_switch`` (the derivative is one-sided there).  Area fractions are piecewise
   constant (zero derivative, flagged; NaN near a switch); the largest β1 reached at points of
   different strains is flagged ``argmax_tie`` (:data:`~tensionfield.solution.records.
@@ -50,7 +51,9 @@ from .records import AREA_STATES, DERIVATIVE_FLAGS, Derivatives
 EPS = np.finfo(float).eps
 #: the central difference's relative step, ε^{1/3} (see the module)
 STEP = EPS ** (1.0 / 3.0)
-#: a change of a point's displacement gradient within which a state switch flags the outputs
+#: a change of a point's displacement gradient, relative to the largest one, within which a
+#: state switch flags the outputs: a relative change of the parameters of about this size
+#: may change the state of a point (the displacement gradients move in proportion)
 SWITCH_TOLERANCE = 1e-6
 #: relative gap below which two points share the largest β1
 TIE_TOLERANCE = 1e-9
@@ -198,7 +201,7 @@ def _row_reaction_gradients(st: State, shapes: list) -> tuple[np.ndarray, np.nda
         gradient = by_dofs
     else:
         gradient = np.concatenate([by_dofs, by_multiplier], axis=1)
-    gradient = gradient.reshape(m, 3, -1)
+    gradient = gradient.reshape(m, 3, st.unknowns)
     return gradient[:, :2], gradient[:, 2]
 
 
@@ -253,7 +256,8 @@ def _beta1_gradient(st: State) -> tuple[np.ndarray, bool]:
     rivals = np.flatnonzero(beta1 >= beta1[k] - gap)
     strain = H if response.cell_tangent is None else _cell_means(H, rule)
     key = strain if response.cell_tangent is None else strain[rule.cells]
-    tie = bool(np.abs(key[rivals] - key[k]).max(initial=0.0) > SWITCH_TOLERANCE)
+    reach = SWITCH_TOLERANCE * max(float(np.abs(H).max(initial=0.0)), np.sqrt(EPS))
+    tie = bool(np.abs(key[rivals] - key[k]).max(initial=0.0) > reach)
     return B.T @ by_gradient, tie
 
 
@@ -298,19 +302,27 @@ def _padded(rows: np.ndarray, width: int) -> np.ndarray:
 
 def near_switch(st: State) -> int:
     """Points whose membrane state changes when a component of their displacement gradient
-    moves by ±:data:`SWITCH_TOLERANCE` (0 for a model without states)."""
+    moves by ±:data:`SWITCH_TOLERANCE` times the largest (0 for a model without states): a switch within
+    half the tolerance (in the Frobenius norm) is found, a state boundary's normal having a
+    component of at least a half in some direction of the four."""
     p, fields = st.problem, st.ev.response.fields
     if "state" not in fields:
         return 0
     rule, state = p.rule, np.asarray(fields["state"].values)
     H = p.assembler.displacement_gradient(st.d)
     moved = np.zeros(len(state), dtype=bool)
+    reach = SWITCH_TOLERANCE * max(float(np.abs(H).max(initial=0.0)), np.sqrt(EPS))
     for component in np.eye(4).reshape(4, 2, 2):
         for sign in (1.0, -1.0):
-            r = p.model.evaluate(H + sign * SWITCH_TOLERANCE * component, cells=rule.cells,
+            r = p.model.evaluate(H + sign * reach * component, cells=rule.cells,
                                  weights=rule.weights)
             moved |= np.asarray(r.fields["state"].values) != state
-    return int(np.count_nonzero(moved))
+    # a point of zero weight (one that only reports) enters the equations only where it
+    # hosts a Nitsche boundary point
+    counts = rule.weights > 0.0
+    if p.nitsche is not None:
+        counts[p.nitsche.host] = True
+    return int(np.count_nonzero(moved & counts))
 
 
 def parameter_step(problem, parameter) -> float:
@@ -342,8 +354,8 @@ def _parameter_differences(base: State, parameters, shapes, eps_residual):
         sides = []
         for value in (parameter.value + h, parameter.value - h):
             moved = attrs.evolve(config, tables=with_value(config.tables, parameter, value))
-            st = evaluate_state(with_config(p, moved, eps_residual), base.d,
-                                base.lam if base.eq.saddle_point else base.lam, base.load_factor)
+            st = evaluate_state(with_config(p, moved, eps_residual), base.d, base.lam,
+                                base.load_factor)
             sides.append((st.equations(), output_values(st, shapes)))
         width = (parameter.value + h) - (parameter.value - h)        # the step taken, exactly
         dR.append((sides[0][0] - sides[1][0]) / width)
