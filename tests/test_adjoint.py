@@ -267,3 +267,59 @@ def test_the_area_fractions_are_flagged_piecewise_constant_and_units_are_given()
                      parameter="material.youngs_modulus").item() == "m/(N m-2)"
     assert units.sel(output="strain_energy", parameter="material.poisson_ratio").item() == "N m"
     assert ds.derivative_flag.attrs["flag_meanings"].split() == list(DERIVATIVE_FLAGS)
+
+
+# -- derivative-based global sensitivity measures of a sweep ------------------------------------
+
+def test_a_sweep_recording_derivatives_gives_the_derivative_based_measures(tmp_path):
+    """The strip of tests/test_sensitivity.py, u = s L / (E t) with s, E, t uniform, swept by
+    a Sobol' design recording the adjoint derivatives: ``ν_i = E[(∂u/∂p_i)²]`` is the sample
+    mean of the closed-form derivatives ``L/(E t)``, ``−u/E``, ``−u/t``, and the bound
+    ``(b − a)²/π² ν_i / Var u`` (Sobol' & Kucherenko 2009) lies above the closed-form total
+    index of each factor."""
+    from sensitivity_cases import LENGTH, RANGES, TRACTION, sobol_sweep, strip_tip_indices
+    from sensitivity_cases import write_sweep
+
+    from tensionfield.sweeps import load_sweep, run_sweep
+    from tensionfield.sweeps.sensitivity import poincare_constant, sensitivity_indices
+
+    keys = list(RANGES)
+    text = sobol_sweep(4).replace("[record]\n", f"[record]\nderivatives = {keys!r}\n".replace(
+        "'", '"'))
+    ds = run_sweep(load_sweep(write_sweep(tmp_path, text)), tmp_path / "sobol.nc", workers=1,
+                   progress=lambda line: None)
+    assert int((ds.status == 0).sum()) == ds.sizes["sample"] == 32
+    s, modulus, thickness = (ds[k.replace(".", "_")].values for k in keys)
+    u = s * LENGTH / (modulus * thickness)
+    slopes = {TRACTION: LENGTH / (modulus * thickness), keys[1]: -u / modulus,
+              keys[2]: -u / thickness}
+    tip = ds.derivative.sel(output="probe_displacement.tip.x")
+    for key, slope in slopes.items():
+        np.testing.assert_allclose(tip.sel(derivative_parameter=key), slope, rtol=1e-6)
+    indices = sensitivity_indices(ds).sel(output="probe_displacement.tip.x")
+    for key in keys:
+        nu = float(np.mean(slopes[key] ** 2))
+        assert float(indices.dgsm.sel(parameter=key)) == pytest.approx(nu, rel=1e-6)
+        a, b = RANGES[key]
+        constant = poincare_constant({"distribution": "uniform", "min": a, "max": b})
+        assert constant == pytest.approx((b - a) ** 2 / np.pi ** 2)
+        bound = float(indices.dgsm_total_bound.sel(parameter=key))
+        assert bound == pytest.approx(constant * nu / np.var(u, ddof=1), rel=1e-6)
+    assert int(indices.dgsm_sample_count) == 32
+    # the bound of the exact measures (32 Saltelli runs estimate them roughly only)
+    # above the exact total indices: E[X^k] of a uniform X on [a, b], k = 2, -2, -4
+    def moment(key, k):
+        a, b = RANGES[key]
+        return (b ** (k + 1) - a ** (k + 1)) / ((k + 1) * (b - a))
+
+    m = {key: moment(key, 1) if key == TRACTION else np.log(RANGES[key][1] / RANGES[key][0])
+         / (RANGES[key][1] - RANGES[key][0]) for key in keys}
+    q = {key: moment(key, 2 if key == TRACTION else -2) for key in keys}
+    variance = np.prod(list(q.values())) - np.prod([v ** 2 for v in m.values()])
+    exact_nu = {TRACTION: q[keys[1]] * q[keys[2]],
+                keys[1]: q[TRACTION] * moment(keys[1], -4) * q[keys[2]],
+                keys[2]: q[TRACTION] * q[keys[1]] * moment(keys[2], -4)}
+    _, total, _ = strip_tip_indices()
+    for j, key in enumerate(keys):
+        a, b = RANGES[key]
+        assert (b - a) ** 2 / np.pi ** 2 * exact_nu[key] / variance >= total[j]

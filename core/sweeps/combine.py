@@ -112,6 +112,14 @@ def _record(ds: xr.Dataset, path: Path) -> xr.Dataset:
         if "area_fraction" in ds:
             record["area_fraction"] = (last.area_fraction.dims, last.area_fraction.values,
                                        last.area_fraction.attrs)
+        if "derivative" in ds:
+            # [record] derivatives: the adjoint's, by their own parameter dimension (a sampled
+            # design's "parameter" is its factors)
+            for name in ("derivative", "derivative_units"):
+                record[name] = (("output", "derivative_parameter"), ds[name].values,
+                                ds[name].attrs)
+            record["derivative_flag"] = (("output",), ds.derivative_flag.values,
+                                         ds.derivative_flag.attrs)
         if "residual_stiffness" in ds:
             # a case the solver had to regularise is marked (0: the exact relaxed energy)
             record["residual_stiffness"] = ((), float(last.residual_stiffness),
@@ -123,6 +131,10 @@ def _record(ds: xr.Dataset, path: Path) -> xr.Dataset:
                                          {"long_name": "energy the residual stiffness kept ("
                                                        + ", ".join(meanings) + ")"})
     coords = {d: ds[d].load() for v in record.values() for d in v[0] if d in ds.coords}
+    if "derivative" in record:
+        coords["derivative_parameter"] = xr.Variable(
+            ("derivative_parameter",), ds.parameter.values,
+            {"long_name": "config path the outputs are differentiated by", "units": "1"})
     return xr.Dataset({k: xr.Variable(*v) for k, v in record.items()}, coords=coords)
 
 

@@ -186,8 +186,87 @@ def sensitivity_indices(ds: xr.Dataset, max_failed: float = DEFAULT_MAX_FAILED,
     if not estimates:
         raise SensitivityError(f"{name}: no recorded output varies over the sample (constant: "
                                f"{', '.join(constant) or 'none recorded'}); nothing to rank")
-    return _indices_dataset(ds, design, estimates, counts, constant, dict(
+    out = _indices_dataset(ds, design, estimates, counts, constant, dict(
         max_failed=max_failed, conf_level=conf_level, resamples=resamples, seed=seed))
+    if "derivative" in ds:
+        out = out.assign(derivative_measures(ds, design, out, done))
+    return out
+
+
+def poincare_constant(factor: dict) -> float:
+    """The Poincaré constant ``C`` of a factor's distribution, ``Var f ≤ C E[f'²]``, which
+    bounds its total index by the derivative-based measure, ``S_T ≤ C ν / Var J`` (Sobol' &
+    Kucherenko 2009, Theorem 2 for the uniform ``(b − a)²/π²``; Lamboni et al. 2013 for the
+    normal ``σ²``; a truncated normal is log-concave on an interval, so the smaller of the
+    two, by Bakry–Émery and Payne–Weinberger); NaN where there is none (lognormal: no finite
+    constant; a list of values: no derivative).
+
+    >>> round(poincare_constant({"distribution": "uniform", "min": 0.0, "max": np.pi}), 12)
+    1.0
+    """
+    kind = factor["distribution"]
+    if kind == "uniform":
+        return (factor["max"] - factor["min"]) ** 2 / np.pi ** 2
+    if kind == "normal":
+        return factor["std"] ** 2
+    if kind == "truncnorm":
+        return min(factor["std"] ** 2, (factor["max"] - factor["min"]) ** 2 / np.pi ** 2)
+    return float("nan")
+
+
+def derivative_measures(ds: xr.Dataset, design: dict, indices: xr.Dataset,
+                        done: np.ndarray) -> dict:
+    """The derivative-based global sensitivity measures of every output the indices rank,
+    by each design factor the cases were differentiated by (``[record] derivatives``):
+    ``ν_i = E[(∂J/∂p_i)²]`` over the finished runs with a finite derivative, and the bound
+    ``C_i ν_i / Var J`` on the total Sobol' index (:func:`poincare_constant`).  An output
+    whose derivative some run flags piecewise constant (an area fraction: zero where defined)
+    gets none: its variance comes from its jumps."""
+    from ..solution.records import DERIVATIVE_FLAGS
+
+    factors = design["factors"]
+    outputs = list(np.asarray(indices["output"]))
+    found = list(np.asarray(ds["derivative_parameter"]))
+    derived = list(np.asarray(ds["output"]))
+    measure = np.full((len(outputs), len(factors)), np.nan)
+    bound = np.full_like(measure, np.nan)
+    runs = np.zeros(len(outputs), dtype=np.int64)
+    values = dict(scalar_outputs(ds))
+    piecewise = DERIVATIVE_FLAGS.index("piecewise_constant")
+    for k, label in enumerate(outputs):
+        if label not in derived:
+            continue
+        flags = np.asarray(ds["derivative_flag"].sel(output=label), dtype=float)
+        if np.any(flags[done] == piecewise):
+            continue
+        y = np.asarray(values[label], dtype=float)
+        for j, factor in enumerate(factors):
+            if factor["key"] not in found:
+                continue
+            slope = np.asarray(ds["derivative"].sel(output=label,
+                                                    derivative_parameter=factor["key"]))
+            use = done & np.isfinite(slope) & np.isfinite(y)
+            runs[k] = max(runs[k], int(use.sum()))
+            if use.sum() < 2:
+                continue
+            measure[k, j] = float(np.mean(slope[use] ** 2))
+            spread = float(np.var(y[use], ddof=1))
+            bound[k, j] = poincare_constant(factor) * measure[k, j] / spread \
+                if spread > 0 else np.nan
+    return {
+        "dgsm": (("output", "parameter"), measure, {
+            "long_name": "derivative-based global sensitivity measure nu_i = E[(dJ/dp_i)^2] "
+                         "(adjoint derivatives of the runs; NaN: not differentiated by it, or "
+                         "the output is piecewise constant)",
+            "comment": "in the squared units of derivative(output, parameter) of the cases"}),
+        "dgsm_total_bound": (("output", "parameter"), bound, {
+            "units": "1", "long_name": "upper bound on the total Sobol' index from the DGSM, "
+                                       "C_i nu_i / Var J (C_i the Poincare constant of the "
+                                       "factor: (b - a)^2 / pi^2 for a uniform one; Sobol' & "
+                                       "Kucherenko 2009)"}),
+        "dgsm_sample_count": (("output",), runs, {"units": "1", "long_name": "runs the "
+                                                  "derivative-based measures rest on"}),
+    }
 
 
 def _check_options(max_failed, conf_level, resamples) -> None:
@@ -323,6 +402,10 @@ def summary_lines(indices: xr.Dataset) -> list[str]:
                 spread = (f" ± {float(one[conf].sel(parameter=parameter)):.3g}"
                           if conf in one else "")
                 cells.append(f"{key} {value:.3g}{spread}")
+            if "dgsm" in one and np.isfinite(float(one.dgsm.sel(parameter=parameter))):
+                # the derivative-based measures beside them ([record] derivatives)
+                cells.append(f"DGSM {float(one.dgsm.sel(parameter=parameter)):.3g} "
+                             f"(S_T <= {float(one.dgsm_total_bound.sel(parameter=parameter)):.3g})")
             lines.append(f"    {str(parameter):<{width}}  " + "   ".join(cells))
     constant = json.loads(indices.attrs["constant_outputs"])
     if constant:

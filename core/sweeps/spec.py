@@ -13,6 +13,7 @@ time_limit = 600.0                       # optional: seconds a case may take; on
 # "approximant" = [{label = "A3", type = "a", degree = 3}, {label = "B2", type = "b", order = 2}]
 [record]
 probes = [{name = "centre", at = [250.0, 250.0]}]
+derivatives = ["material.youngs_modulus"]   # optional: each case's adjoint derivatives
 ```
 
 A ``[design]`` table samples the axes instead (:mod:`tensionfield.sweeps.design`: Sobol',
@@ -52,7 +53,7 @@ TOP_LEVEL_KEYS = ("base", "set", "design", "axes", "record", "time_limit")
 MAX_TIME_LIMIT = 3.2e7
 #: most cases of one sweep
 MAX_CASES = 10_000
-RECORD_KEYS = ("probes",)
+RECORD_KEYS = ("probes", "derivatives")
 
 # Physical quantity of the axis keys that have one (units then come from the base's [units]).
 AXIS_QUANTITIES = {
@@ -293,6 +294,14 @@ def load_sweep(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) ->
     if not isinstance(probes, list) or not all(isinstance(p, dict) for p in probes):
         raise SweepError(f"{path}: record.probes must be an array of tables "
                          f"{{name = ..., at = [x, y]}}")
+    derivatives = record.get("derivatives")
+    if derivatives is not None:
+        if not isinstance(derivatives, list) or not all(isinstance(d, str) for d in derivatives):
+            raise SweepError(f"{path}: record.derivatives must be an array of config paths "
+                             f"(\"material.youngs_modulus\", ...)")
+        # every case differentiates its outputs by them (the case config's [record]): the
+        # derivative-based measures of tensionfield sensitivity
+        base_raw.setdefault("record", {})["derivatives"] = list(derivatives)
     time_limit = document.get("time_limit")
     if time_limit is not None and (isinstance(time_limit, bool)
                                    or not isinstance(time_limit, (int, float))
