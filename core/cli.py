@@ -277,6 +277,14 @@ def _cmd_run(args) -> int:
         print(f"  area fractions: taut {f[0]:.3f}, wrinkled {f[1]:.3f}, slack {f[2]:.3f}; "
               f"beta1 max {float(ds.beta1.isel(step=-1).max()):.4g}, beta2 max "
               f"{float(ds.beta2.isel(step=-1).max()):.4g}")
+    if "derivative" in ds:
+        meanings = ds.derivative_flag.attrs["flag_meanings"].split()
+        flagged = [f"{o} ({meanings[int(f)]})" for o, f in
+                   zip(ds.output.values, ds.derivative_flag.values) if int(f) != 0]
+        print(f"  derivatives: {ds.sizes['output']} outputs by {ds.sizes['parameter']} "
+              f"parameter(s), {ds.derivative.attrs['adjoint_solves']} adjoint solve(s), "
+              f"`derivative(output, parameter)`"
+              + (f"; flagged: {', '.join(flagged)}" if flagged else ""))
     if "displacement_determined" in ds:
         flag = ds.displacement_determined.isel(step=-1)
         free = int((flag == 0).sum())

@@ -190,11 +190,13 @@ def test_a_taut_finite_strain_sheet_agrees_with_whole_solves(basis):
     assert largest_relative_difference(taut_sheet(basis)) <= AGREEMENT
 
 
-@pytest.mark.parametrize("basis", ["p2", pytest.param("p1", marks=pytest.mark.slow),
-                                   pytest.param("erkm", marks=pytest.mark.slow)])
-def test_lame_annulus_agrees_with_whole_solves(basis):
+@pytest.mark.parametrize("basis, wrinkling", [("p2", "slack-extended")] + [
+    pytest.param(b, w, marks=pytest.mark.slow)
+    for b, w in [("p1", "slack-extended"), ("mls", "slack-extended"), ("rkpm", "slack-extended"),
+                 ("erkm", "slack-extended"), ("p2", "beta-continuous"), ("p2", "roddeman")]])
+def test_lame_annulus_agrees_with_whole_solves(basis, wrinkling):
     """Lamé's annulus, by E, ν and both pressures (radial wrinkles round the hole)."""
-    assert largest_relative_difference(lame_annulus(basis)) <= AGREEMENT
+    assert largest_relative_difference(lame_annulus(basis, wrinkling)) <= AGREEMENT
 
 
 def test_the_penalty_method_agrees_with_whole_solves():
@@ -281,7 +283,8 @@ def test_a_sweep_recording_derivatives_gives_the_derivative_based_measures(tmp_p
     from sensitivity_cases import write_sweep
 
     from tensionfield.sweeps import load_sweep, run_sweep
-    from tensionfield.sweeps.sensitivity import poincare_constant, sensitivity_indices
+    from tensionfield.sweeps.sensitivity import (poincare_constant, sensitivity_indices,
+                                                 summary_lines)
 
     keys = list(RANGES)
     text = sobol_sweep(4).replace("[record]\n", f"[record]\nderivatives = {keys!r}\n".replace(
@@ -306,6 +309,7 @@ def test_a_sweep_recording_derivatives_gives_the_derivative_based_measures(tmp_p
         bound = float(indices.dgsm_total_bound.sel(parameter=key))
         assert bound == pytest.approx(constant * nu / np.var(u, ddof=1), rel=1e-6)
     assert int(indices.dgsm_sample_count) == 32
+    assert any("DGSM" in line for line in summary_lines(sensitivity_indices(ds)))
     # the bound of the exact measures (32 Saltelli runs estimate them roughly only)
     # above the exact total indices: E[X^k] of a uniform X on [a, b], k = 2, -2, -4
     def moment(key, k):

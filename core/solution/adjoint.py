@@ -174,7 +174,7 @@ def _row_reaction_gradients(st: State, shapes: list) -> tuple[np.ndarray, np.nda
     ``F_i = −Σ_r λ_r m_r [c_r = i]``, ``M = −Σ_r λ_r a_r`` with the lever arm ``a_r`` of the
     deformed samples (``x`` for a y-row, ``−y`` for an x-row)."""
     p, eq = st.problem, st.eq
-    system, n, n_dofs = p.constraints, eq.n, p.approximant.n_dofs
+    system, n = p.constraints, eq.n
     multipliers = eq.multipliers(st.d, st.lam, st.load_factor)
     m = len(system.constraints)
     by_multiplier = np.zeros((3 * m, system.n_rows))          # F_x, F_y, M of each
@@ -195,7 +195,6 @@ def _row_reaction_gradients(st: State, shapes: list) -> tuple[np.ndarray, np.nda
         arm_x = np.bincount(local, weights=-lam * (comp == 1), minlength=size)
         arm_y = np.bincount(local, weights=lam * (comp == 0), minlength=size)
         by_dofs[3 * c + 2] = np.stack([WN.T @ arm_x, WN.T @ arm_y], axis=1).reshape(-1)
-    assert by_dofs.shape[1] == 2 * n_dofs
     if eq.method == "penalty":
         by_dofs += eq.penalty * (eq.G.T @ by_multiplier.T).T
         gradient = by_dofs
@@ -274,7 +273,7 @@ def _cell_means(H: np.ndarray, rule) -> np.ndarray:
 def output_gradients(st: State, shapes: list) -> tuple[np.ndarray, bool]:
     """``∂J/∂x`` of every output ``(outputs, unknowns)`` and whether the largest β1 is tied."""
     p, response = st.problem, st.ev.response
-    n, N = st.eq.n, st.unknowns
+    N = st.unknowns
     probe = sp.kron(p.probe_shape.matrix("values"), sp.identity(2)).toarray()
     force, moment = _row_reaction_gradients(st, shapes)
     if p.nitsche is not None:
@@ -289,7 +288,6 @@ def output_gradients(st: State, shapes: list) -> tuple[np.ndarray, bool]:
     if "beta1" in response.fields:
         beta, tie = _beta1_gradient(st)
         rows.append(_padded(beta[None], N))
-    assert all(r.shape[1] == N for r in rows) and n <= N
     return np.concatenate(rows), tie
 
 
@@ -302,9 +300,9 @@ def _padded(rows: np.ndarray, width: int) -> np.ndarray:
 
 def near_switch(st: State) -> int:
     """Points whose membrane state changes when a component of their displacement gradient
-    moves by ±:data:`SWITCH_TOLERANCE` times the largest (0 for a model without states): a switch within
-    half the tolerance (in the Frobenius norm) is found, a state boundary's normal having a
-    component of at least a half in some direction of the four."""
+    moves by ±:data:`SWITCH_TOLERANCE` times the largest (0 for a model without states): a
+    switch within half that distance (in the Frobenius norm) is found, a state boundary's
+    normal having a component of at least a half in one of the four directions."""
     p, fields = st.problem, st.ev.response.fields
     if "state" not in fields:
         return 0
