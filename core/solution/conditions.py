@@ -10,6 +10,7 @@ shares every geometric part with the problem it varies.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable
 
 import attrs
@@ -77,18 +78,27 @@ def with_config(problem, config, residual_stiffness: float | None = None):
     displacements of its constraint rows and Nitsche conditions, Nitsche's ``β`` and ``C₀``
     (of the new material at rest) and its load vector are rebuilt, every geometric part is
     shared."""
-    model = model_of(config, residual_stiffness)
+    same_material = all(config[k] == problem.config[k]
+                        for k in ("material", "wrinkling", "analysis", "solver"))
+    model = problem.model if same_material and residual_stiffness is None \
+        else model_of(config, residual_stiffness)
     prescribed = prescribed_by_name(config)
     system = problem.constraints
     system = attrs.evolve(system, constraints=tuple(
         attrs.evolve(c, prescribed=prescribed[c.name]) for c in system.constraints))
     nitsche = problem.nitsche
-    if nitsche is not None:
+    conditions = None if nitsche is None else [attrs.evolve(c, prescribed=prescribed[c.name])
+                                               for c in nitsche.conditions]
+    if nitsche is not None and same_material \
+            and config["boundary"]["nitsche_parameter"] == nitsche.parameter:
+        # β and C₀ are the material's: the terms are shared, their prescribed values not
+        nitsche = copy.copy(nitsche)
+        nitsche.conditions = tuple(conditions)
+    elif nitsche is not None:
         rule = problem.rule
         rest = model.evaluate(np.zeros((rule.n_points, 2, 2)), cells=rule.cells,
                               weights=rule.weights).tangent
-        nitsche = NitscheTerms([attrs.evolve(c, prescribed=prescribed[c.name])
-                                for c in nitsche.conditions], problem.approximant, rule, rest,
+        nitsche = NitscheTerms(conditions, problem.approximant, rule, rest,
                                config["boundary"]["nitsche_parameter"])
     external = external_force(config, problem.approximant, problem.rule,
                               problem.traction_rules)
