@@ -309,7 +309,11 @@ def test_a_sweep_recording_derivatives_gives_the_derivative_based_measures(tmp_p
         bound = float(indices.dgsm_total_bound.sel(parameter=key))
         assert bound == pytest.approx(constant * nu / np.var(u, ddof=1), rel=1e-6)
     assert int(indices.dgsm_sample_count) == 32
-    assert any("DGSM" in line for line in summary_lines(sensitivity_indices(ds)))
+    whole = sensitivity_indices(ds)
+    assert any("DGSM" in line for line in summary_lines(whole))
+    from tensionfield.output.index_plot import plot_indices
+
+    assert plot_indices(whole, tmp_path / "indices.png").stat().st_size > 0
     # the bound of the exact measures (32 Saltelli runs estimate them roughly only)
     # above the exact total indices: E[X^k] of a uniform X on [a, b], k = 2, -2, -4
     def moment(key, k):

@@ -4,7 +4,8 @@ The dataset is the one ``tensionfield sensitivity`` writes
 (:func:`tensionfield.sweeps.sensitivity.sensitivity_indices`).  Sobol' designs draw the
 first-order and total indices side by side, Morris designs μ* (with its interval) beside σ,
 Latin hypercubes the first-order RBD-FAST index; each bar carries the half-width of its
-bootstrap confidence interval as an error bar.
+bootstrap confidence interval as an error bar.  Where the runs recorded derivatives, Sobol'
+panels add the derivative-based bound on the total index beside it.
 """
 
 from __future__ import annotations
@@ -21,7 +22,8 @@ from .export import ResultError
 from .plotting import DPI, _check_output, _save, units_label
 
 #: the bars of each design's panels: (variable, legend label)
-BARS = {"sobol": (("first_order", "first order S_i"), ("total_order", "total S_Ti")),
+BARS = {"sobol": (("first_order", "first order S_i"), ("total_order", "total S_Ti"),
+                  ("dgsm_total_bound", "DGSM bound on S_Ti")),
         "morris": (("mu_star", "μ*"), ("sigma", "σ")),
         "latin-hypercube": (("first_order", "first order S_i (RBD-FAST)"),)}
 PANEL_SIZE = (4.6, 3.4)
