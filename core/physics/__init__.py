@@ -7,6 +7,7 @@ spatial       a plane model for a spatial membrane's 3 × 2 deformation gradient
 prestress     an isotropic membrane force added to a model's second Piola force
 assembly      vectorised assembly of the weak form over a quadrature rule
 compiled      the compiled (numba) loops that fill the tangent into its node-pair pattern
+parallel      how those loops share the work among threads, and the CSR structure they fill
 loads         point forces, edge tractions and body forces as consistent nodal vectors
 pressure      the follower pressure on a spatial membrane, its load stiffness and potential
 boundary      essential boundary conditions as constraint rows (multipliers or penalty)

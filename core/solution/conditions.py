@@ -1,9 +1,20 @@
-"""What a problem holds of its ``[boundary]`` and ``[load]`` tables, built once: the
-constraint rows and Nitsche conditions, the external load vector and the pressures, for
-displacements of ``d`` components (2 in-plane, 3 for a spatial membrane)."""
+"""What a problem's numbers prescribe: the essential conditions' displacements and the load
+vector, from a config, on parts built once; the constraint rows, Nitsche terms and pressures
+built from them, for displacements of ``d`` components (2 in-plane, 3 spatial).
+
+:func:`tensionfield.solution.solver.build_problem` builds the geometric parts (constraint
+rows, boundary rules, shape functions) once; the functions here give what the config's values
+make of them, so that a problem with other material constants, loads or prescribed values
+(:func:`with_config`, the adjoint's perturbations of :mod:`tensionfield.solution.adjoint`)
+shares every geometric part with the problem it varies.
+"""
 
 from __future__ import annotations
 
+import copy
+from collections.abc import Callable
+
+import attrs
 import numpy as np
 
 from ..errors import ConfigError
@@ -11,9 +22,25 @@ from ..physics.boundary import (COMPONENT_INDEX, Constraint, ConstraintSystem,
                                 affine_displacement, build_constraint_system,
                                 collocation_operator, collocation_points,
                                 free_rigid_body_modes, multiplier_field_operator, rigid_rotation)
+from ..physics.constitutive import build_constitutive_model
 from ..physics.loads import body_force_vector, point_load_vector, traction_vector
 from ..physics.nitsche import NitscheCondition, NitscheTerms
 from ..physics.pressure import Pressure, pressure_masks
+from ..physics.prestress import prestressed
+from ..physics.spatial import spatial_model
+
+#: the ``[boundary]`` groups of essential conditions, in the order their rows are built
+GROUPS = ("fixed", "displacement", "rotation")
+
+
+def condition_name(group: str, k: int, item: dict) -> str:
+    """The name of ``boundary.<group>[k]``: its own, or ``group[k]``."""
+    return item["name"] or f"{group}[{k}]"
+
+
+def dimension_of(config) -> int:
+    """Components of the displacement of a resolved config (``[analysis] dimension``)."""
+    return config["analysis"].get("dimension", 2)
 
 
 def _spatial(prescribed, d: int):
@@ -27,7 +54,9 @@ def _spatial(prescribed, d: int):
     return padded if d != 2 else prescribed
 
 
-def _prescribed(group: str, item: dict, d: int):
+def prescribed_displacement(group: str, item: dict, d: int = 2
+                            ) -> Callable[[np.ndarray, float], np.ndarray]:
+    """``ū(X, s)`` of one condition of ``[boundary]``, of ``d`` components."""
     if group == "fixed":
         return affine_displacement([0.0] * d, None)
     if group == "rotation":
@@ -35,22 +64,45 @@ def _prescribed(group: str, item: dict, d: int):
     return _spatial(affine_displacement(item["value"], item["gradient"]), d)
 
 
-def essential_conditions(config, parts, rule, rest_tangent, d: int
+def prescribed_by_name(config) -> dict[str, Callable]:
+    """``{condition name: ū}`` of every essential condition of a resolved config."""
+    bc, d = config["boundary"], dimension_of(config)
+    return {condition_name(group, k, item): prescribed_displacement(group, item, d)
+            for group in GROUPS for k, item in enumerate(bc[group])}
+
+
+def external_force(config, approximant, rule, traction_rules) -> np.ndarray:
+    """The load vector ``f_ext`` at load factor 1: point loads, tractions (on their boundary
+    rules, one per ``load.traction`` item) and the body force (the dead loads; pressures
+    follow the surface: :func:`pressure`)."""
+    loads, d = config["load"], dimension_of(config)
+    external = np.zeros(d * approximant.n_dofs)
+    if loads["point"]:
+        external += point_load_vector(approximant, [p["at"] for p in loads["point"]],
+                                      [p["force"] for p in loads["point"]])
+    for item, brule in zip(loads["traction"], traction_rules):
+        external += traction_vector(approximant, brule, item["vector"], item["normal"], d)
+    if loads["body"] is not None:
+        external += body_force_vector(rule, loads["body"], d)
+    return external
+
+
+def essential_conditions(config, parts, rule, rest_tangent
                          ) -> tuple[ConstraintSystem, NitscheTerms | None]:
     """The constraint rows and the Nitsche terms of ``[boundary]``; refuses conditions that
     leave a rigid-body motion free."""
-    bc = config["boundary"]
+    bc, d = config["boundary"], dimension_of(config)
     disc, approximant = parts.discretisation, parts.approximant
     method = bc["method"]
     constraints, nitsche_conditions, names = [], [], set()
     for (group, k), region in parts.regions.items():
         item = bc[group][k]
-        name = item["name"] or f"{group}[{k}]"
+        name = condition_name(group, k, item)
         if name in names:
             raise ConfigError(f"boundary.{group}[{k}]: constraint name {name!r} is used twice; "
                               f"give each condition its own name")
         names.add(name)
-        prescribed = _prescribed(group, item, d)
+        prescribed = prescribed_displacement(group, item, d)
         default = ["x", "y", "z"][:d]
         components = tuple(COMPONENT_INDEX[c] for c in item.get("components", default))
         if method == "nitsche" and len(region.edges):
@@ -81,24 +133,6 @@ def essential_conditions(config, parts, rule, rest_tangent, d: int
     return system, nitsche
 
 
-def external_force(config, parts, rule, d: int) -> np.ndarray:
-    """The load vector at load factor 1 of the point loads, tractions and body force (the
-    dead loads; pressures follow the surface: :func:`pressure`)."""
-    loads = config["load"]
-    disc, approximant = parts.discretisation, parts.approximant
-    external = np.zeros(d * approximant.n_dofs)
-    if loads["point"]:
-        external += point_load_vector(approximant, [p["at"] for p in loads["point"]],
-                                      [p["force"] for p in loads["point"]])
-    for item, region in zip(loads["traction"], parts.traction_regions):
-        brule = parts.integrator.boundary_rule(disc, approximant, rule, region.edges,
-                                               item["quadrature"])
-        external += traction_vector(approximant, brule, item["vector"], item["normal"], d)
-    if loads["body"] is not None:
-        external += body_force_vector(rule, loads["body"], d)
-    return external
-
-
 def pressure(config, rule, assembler) -> Pressure | None:
     """The ``[[load.pressure]]`` loads on the points of the domain's rule, or None."""
     tables = config["load"]["pressure"]
@@ -106,3 +140,56 @@ def pressure(config, rule, assembler) -> Pressure | None:
         return None
     return Pressure.of(rule, assembler.gradient_operator_t.T.tocsr(), tables,
                        pressure_masks(rule, tables))
+
+
+def model_of(config, residual_stiffness: float | None = None):
+    """The constitutive model of a resolved config (with ``[prestress] force``, for
+    displacements of ``[analysis] dimension`` components); ``residual_stiffness`` (not None)
+    replaces ``[wrinkling] residual_stiffness`` (the value a regularised step was solved
+    with)."""
+    wrinkling = dict(config["wrinkling"])
+    if residual_stiffness is not None:
+        wrinkling["residual_stiffness"] = residual_stiffness
+    model = build_constitutive_model(config["material"], wrinkling,
+                                     config["analysis"]["kinematics"],
+                                     config["solver"]["regularization"])
+    try:
+        force = config["prestress"]["force"]
+    except KeyError:                     # a config resolved before [prestress] existed
+        force = None
+    model = prestressed(model, force)
+    return spatial_model(model, dimension_of(config))
+
+
+def with_config(problem, config, residual_stiffness: float | None = None):
+    """``problem`` with the values of ``config`` (the same geometry, discretisation and regions:
+    other material constants, loads or prescribed values): its model, the prescribed
+    displacements of its constraint rows and Nitsche conditions, Nitsche's ``β`` and ``C₀``
+    (of the new material at rest) and its load vector are rebuilt, every geometric part is
+    shared."""
+    same_material = all(config[k] == problem.config[k]
+                        for k in ("material", "wrinkling", "analysis", "solver"))
+    model = problem.model if same_material and residual_stiffness is None \
+        else model_of(config, residual_stiffness)
+    prescribed = prescribed_by_name(config)
+    system = problem.constraints
+    system = attrs.evolve(system, constraints=tuple(
+        attrs.evolve(c, prescribed=prescribed[c.name]) for c in system.constraints))
+    nitsche = problem.nitsche
+    conditions = None if nitsche is None else [attrs.evolve(c, prescribed=prescribed[c.name])
+                                               for c in nitsche.conditions]
+    if nitsche is not None and same_material \
+            and config["boundary"]["nitsche_parameter"] == nitsche.parameter:
+        # β and C₀ are the material's: the terms are shared, their prescribed values not
+        nitsche = copy.copy(nitsche)
+        nitsche.conditions = tuple(conditions)
+    elif nitsche is not None:
+        rule = problem.rule
+        rest = model.evaluate(np.zeros((rule.n_points, dimension_of(config), 2)), cells=rule.cells,
+                              weights=rule.weights).tangent
+        nitsche = NitscheTerms(conditions, problem.approximant, rule, rest,
+                               config["boundary"]["nitsche_parameter"])
+    external = external_force(config, problem.approximant, problem.rule,
+                              problem.traction_rules)
+    return attrs.evolve(problem, config=config, model=model, constraints=system,
+                        nitsche=nitsche, external_force=external)

@@ -20,27 +20,26 @@ from ..discretisation.approximant import Approximant, ShapeFunctions
 from ..physics.assembly import Assembler, displacement_gradient
 from ..physics.boundary import ConstraintSystem
 from ..problem.config import Config
-from ..physics.constitutive import ConstitutiveModel, build_constitutive_model
-from ..physics.prestress import prestressed
+from ..physics.constitutive import ConstitutiveModel
 from ..discretisation.nodes import Discretisation
 from ..errors import ConfigError
 from ..discretisation.integration import QuadratureRule
+from .conditions import essential_conditions, external_force, model_of
+from .conditions import pressure as pressure_load
+from .flat_start import with_start
 from .determinacy import Determinacy, determinacy
 from .equilibrium import Equilibrium
 from .linear_solvers import CHOLMOD_MISSING, cholmod_available
 from .newton import iterate as newton_iterate
-from .records import (SOLVE_FAILURES, IncrementFailed, RegularisationEffect, StepLog,
-                      StepResult)
+from .adjoint import derivatives
+from .records import (SOLVE_FAILURES, Derivatives, IncrementFailed, RegularisationEffect,
+                      StepLog, StepResult)
 from .scales import ProblemScales
 from .settings import NewtonSettings
 from .stepping import solve_steps
 from .strategies import Continuation, Trial, solve_increment, strategies_of
 from ..physics.nitsche import NitscheTerms
 from ..physics.pressure import Pressure
-from ..physics.spatial import spatial_model
-from .conditions import essential_conditions, external_force
-from .flat_start import with_start
-from .conditions import pressure as pressure_load
 from ..plugin_framework.registry import get_registry
 
 
@@ -73,6 +72,9 @@ class Problem:
     #: with other tuning values: ``attrs.evolve(problem, settings=attrs.evolve(...))``)
     settings: NewtonSettings = attrs.field(default=attrs.Factory(
         lambda self: NewtonSettings.from_config(self.config["solver"]), takes_self=True))
+    #: the boundary rule of each ``load.traction`` item (a load vector of other values is
+    #: assembled on them: :func:`tensionfield.solution.conditions.with_config`)
+    traction_rules: tuple = ()
     #: the follower pressures ([[load.pressure]], a spatial membrane), or None
     pressure: Pressure | None = None
     #: an isotropic membrane force whose geometric stiffness joins the damping metric K0 (the
@@ -104,6 +106,8 @@ class Solution:
     timings: dict
     #: where the solver regularised the run: the estimate of what that did to the reactions
     regularisation: RegularisationEffect | None = None
+    #: ``[record] derivatives``: the outputs' derivatives at the last step (the adjoint's)
+    derivatives: Derivatives | None = None
 
     @functools.cached_property
     def reactions(self) -> tuple:
@@ -194,7 +198,7 @@ def build_components(config: Config, timings: dict | None = None) -> Components:
                               f"a traction needs an edge or boundary region")
         traction_regions.append(region)
     check_linear_solver(config)
-    model = configured_model(config, config["wrinkling"])
+    model = model_of(config)
     regularised = regularised_model(config)
     table = dict(config["integration"])
     integrator = registry.get("integrator", table.pop("type")).factory(**table)
@@ -271,19 +275,9 @@ def regularised_model(config: Config):
         return None
     eps = NewtonSettings.from_config(config["solver"]).auto_residual_stiffness
     try:
-        return configured_model(config, {**wrinkling, "residual_stiffness": eps})
+        return model_of(config, eps)
     except ConfigError:
         return None
-
-
-def configured_model(config: Config, wrinkling) -> ConstitutiveModel:
-    """The model of ``[material]``, ``wrinkling`` (a ``[wrinkling]`` table), ``[analysis]`` and
-    ``[prestress] force``, for displacements of ``[analysis] dimension`` components."""
-    model = build_constitutive_model(config["material"], wrinkling,
-                                     config["analysis"]["kinematics"],
-                                     config["solver"]["regularization"])
-    model = prestressed(model, config["prestress"]["force"])
-    return spatial_model(model, config["analysis"]["dimension"])
 
 
 def build_problem(config: Config) -> Problem:
@@ -298,21 +292,25 @@ def build_problem(config: Config) -> Problem:
     d = config["analysis"]["dimension"]
     H_rest = np.zeros((rule.n_points, d, 2))
     rest_tangent = model.evaluate(H_rest, cells=rule.cells, weights=rule.weights).tangent
-    system, nitsche = essential_conditions(config, parts, rule, rest_tangent, d)
-    external = external_force(config, parts, rule, d)
+    system, nitsche = essential_conditions(config, parts, rule, rest_tangent)
+    traction_rules = tuple(
+        parts.integrator.boundary_rule(disc, approximant, rule, region.edges, item["quadrature"])
+        for item, region in zip(config["load"]["traction"], parts.traction_regions))
+    external = external_force(config, approximant, rule, traction_rules)
 
     node_shape = approximant.evaluate(disc.nodes, derivatives=0)
     probes = config["output"]["probes"]
     probe_positions = np.array([p["at"] for p in probes], dtype=float).reshape(-1, 2)
     probe_shape = approximant.evaluate(probe_positions, derivatives=0)
     t = _timed(timings, "shape_functions", t)
-    assembler = Assembler(rule.shape, rule.weights, components=d)
+    assembler = Assembler(rule.shape, rule.weights, positions=rule.points, components=d)
     _timed(timings, "assembly", t)
     return with_start(Problem(config, disc, approximant, rule, model, assembler, system,
                               external, node_shape, probe_shape,
                               tuple(p["name"] for p in probes), probe_positions, timings,
                               nitsche, parts.regularised_model,
                               ProblemScales.of(disc.nodes, rest_tangent),
+                              traction_rules=traction_rules,
                               pressure=pressure_load(config, rule, assembler)))
 
 
@@ -349,11 +347,16 @@ def solve(problem: Problem, progress=None, *, iterate: Callable = newton_iterate
     solution = Solution(problem, steps, timings)
     start = time.perf_counter()
     effect = regularisation_effect(solution, iterate)
-    if effect is None:
+    if effect is not None:
+        # the estimate's cost is the solution's, kept apart from the solve's own
+        timings["regularisation_check"] = time.perf_counter() - start
+        solution = attrs.evolve(solution, timings=timings, regularisation=effect)
+    if not problem.config.tables.get("record", {}).get("derivatives"):
         return solution
-    # the estimate's cost is the solution's, kept apart from the solve's own
-    timings["regularisation_check"] = time.perf_counter() - start
-    return attrs.evolve(solution, timings=timings, regularisation=effect)
+    start = time.perf_counter()
+    found = derivatives(solution)           # [record] derivatives: the adjoint's, at the end
+    timings["derivatives"] = time.perf_counter() - start
+    return attrs.evolve(solution, timings=timings, derivatives=found)
 
 
 def regularisation_effect(solution: Solution, iterate: Callable = newton_iterate
@@ -373,7 +376,7 @@ def regularisation_effect(solution: Solution, iterate: Callable = newton_iterate
     if not eps or config["wrinkling"].get("residual_stiffness") is not None:
         return None
     smaller = settings.regularisation_check_ratio * eps
-    model = configured_model(config, {**config["wrinkling"], "residual_stiffness": smaller})
+    model = model_of(config, smaller)
     variant = attrs.evolve(problem, model=model)
     eq = Equilibrium(variant, {})
     d = np.asarray(step.coefficients, dtype=float).ravel()
