@@ -150,15 +150,19 @@ def model_of(config, residual_stiffness: float | None = None):
     wrinkling = dict(config["wrinkling"])
     if residual_stiffness is not None:
         wrinkling["residual_stiffness"] = residual_stiffness
-    model = build_constitutive_model(config["material"], wrinkling,
-                                     config["analysis"]["kinematics"],
-                                     config["solver"]["regularization"])
+    return finished_model(build_constitutive_model(config["material"], wrinkling,
+                                                   config["analysis"]["kinematics"],
+                                                   config["solver"]["regularization"]), config)
+
+
+def finished_model(model, config):
+    """A built model with the config's ``[prestress] force``, for displacements of its
+    ``[analysis] dimension`` components."""
     try:
         force = config["prestress"]["force"]
     except KeyError:                     # a config resolved before [prestress] existed
         force = None
-    model = prestressed(model, force)
-    return spatial_model(model, dimension_of(config))
+    return spatial_model(prestressed(model, force), dimension_of(config))
 
 
 def with_config(problem, config, residual_stiffness: float | None = None):

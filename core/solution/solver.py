@@ -20,11 +20,11 @@ from ..discretisation.approximant import Approximant, ShapeFunctions
 from ..physics.assembly import Assembler, displacement_gradient
 from ..physics.boundary import ConstraintSystem
 from ..problem.config import Config
-from ..physics.constitutive import ConstitutiveModel
+from ..physics.constitutive import ConstitutiveModel, build_constitutive_model
 from ..discretisation.nodes import Discretisation
 from ..errors import ConfigError
 from ..discretisation.integration import QuadratureRule
-from .conditions import essential_conditions, external_force, model_of
+from .conditions import essential_conditions, external_force, finished_model, model_of
 from .conditions import pressure as pressure_load
 from .flat_start import with_start
 from .determinacy import Determinacy, determinacy
@@ -275,7 +275,9 @@ def regularised_model(config: Config):
         return None
     eps = NewtonSettings.from_config(config["solver"]).auto_residual_stiffness
     try:
-        return model_of(config, eps)
+        return finished_model(build_constitutive_model(
+            config["material"], {**wrinkling, "residual_stiffness": eps},
+            config["analysis"]["kinematics"], config["solver"]["regularization"]), config)
     except ConfigError:
         return None
 
