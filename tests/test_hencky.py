@@ -82,7 +82,6 @@ def test_the_deflection_converges_under_refinement(approximant, hencky_c):
     assert np.all(np.abs(errors[1:]) < TOLERANCE)
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("approximant", [{"type": "mls"}, {"type": "rkpm"}],
                          ids=["mls", "rkpm"])
 def test_mesh_free_bases_at_their_defaults(approximant, hencky_c):
@@ -93,7 +92,7 @@ def test_mesh_free_bases_at_their_defaults(approximant, hencky_c):
 
 @pytest.mark.slow
 def test_erkm_at_its_defaults(hencky_c):
-    """ERKM of degree 3 (wide supports: a minute on the numpy assembly of 3-D tangents)."""
+    """ERKM of degree 3 at its defaults (consistent Gauss cells, Nitsche conditions)."""
     error = relative_error(1e-5, 0.1, {"type": "erkm"}, hencky_c)
     assert abs(error) < TOLERANCE, f"centre deflection off by {error:+.3%}"
 
