@@ -10,7 +10,9 @@ Two remedies with an isotropic membrane force ``n₀`` (a geometric stiffness
   (:attr:`~tensionfield.solution.solver.Problem.metric_prestress`).  The residual is the
   exact one; the shift, ``μ = θ min(r, 1)``, vanishes as the residual does, so the final
   convergence stays quadratic, and the energy globalisation chooses the steps.  It needs no
-  held edge: a membrane free in its plane along an edge is started alike.
+  held edge: a membrane free in its plane along an edge is started alike.  (Without the
+  globalisation, ``[solver] line_search = false``, the first correction takes no shift, and a
+  flat start needs ``"prestressed"``.)
 * ``"prestressed"``: the first load step solved first with ``n₀`` added to ``S``
   (:class:`~tensionfield.physics.prestress.Prestressed`), then with ``n₀ / 10``, then
   without it from there.  A prestress pulls at a free edge, which a relaxed membrane cannot
