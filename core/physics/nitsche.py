@@ -99,7 +99,7 @@ class NitscheTerms:
 
     def __init__(self, conditions: list[NitscheCondition], approximant: Approximant,
                  rule: QuadratureRule, rest_tangent: np.ndarray,
-                 parameter: float = NITSCHE_PARAMETER):
+                 parameter: float = NITSCHE_PARAMETER, normal_force: float | None = None):
         self.conditions = tuple(conditions)
         self.parameter = float(parameter)
         cat = np.concatenate
@@ -125,9 +125,17 @@ class NitscheTerms:
         c0 = np.linalg.eigvalsh(0.5 * (flat + flat.transpose(0, 2, 1)))[:, -1]
         length = cat([c.edge_length for c in conditions])
         self.beta = self.parameter * np.abs(c0) / length
+        #: ``β`` per point and component: the in-plane ``β`` for every component, but out of a
+        #: spatial membrane's plane ``γ n / h`` for a membrane force ``normal_force``: there the
+        #: stiffness is the membrane force (``N ∂w/∂n``), not ``C₀`` (far larger: the deflection
+        #: then erred by up to 3 % at p a / E t = 1e-6), and without a symmetric term at rest the
+        #: condition is the non-symmetric Nitsche method's, stable for any ``β > 0``
+        self.component_beta = np.repeat(self.beta[:, None], d, axis=1)
+        if d == 3 and normal_force:
+            self.component_beta[:, 2] = self.parameter * float(normal_force) / length
         # the constant part β Vᵀ W P_c V
         wm = self.weights[:, None] * self.mask
-        self._penalty = (self.values.T @ (sp.diags_array((self.beta[:, None] * wm).ravel())
+        self._penalty = (self.values.T @ (sp.diags_array((self.component_beta * wm).ravel())
                                           @ self.values)).tocsr()
         self._weighted_values = (sp.diags_array(wm.ravel()) @ self.values).tocsr()   # W P_c V
         self._rest_operator = None
@@ -203,7 +211,7 @@ class NitscheTerms:
         """The residual contribution, flat ``d n_dofs``: ``Vᵀ W (β g − t) − D₀ᵀ W g``."""
         gap = self.gap(d, load_factor)
         w = self.weights[:, None]
-        boundary = w * (self.beta[:, None] * gap - self.tractions(response))
+        boundary = w * (self.component_beta * gap - self.tractions(response))
         return self.values.T @ boundary.ravel() \
             - self.traction_operator(None).T @ (w * gap).ravel()
 
@@ -219,7 +227,7 @@ class NitscheTerms:
         """``Σ_b w_b [½ β |g|² − g·(P N)]``, ``g`` the gap: the boundary part of the total
         potential, whose gradient is :meth:`force` minus :meth:`non_gradient`."""
         gap = self.gap(d, load_factor)
-        local = 0.5 * self.beta * np.einsum("bi,bi->b", gap, gap) \
+        local = 0.5 * np.einsum("bi,bi,bi->b", self.component_beta, gap, gap) \
             - np.einsum("bi,bi->b", gap, self.tractions(response))
         return float(self.weights @ local)
 
@@ -240,7 +248,7 @@ class NitscheTerms:
         """Per condition: the support's force on the body ``(m, d)`` and its moment about the
         origin's z axis, at deformed positions."""
         gap = self.gap(d, load_factor)
-        local = self.weights[:, None] * (self.tractions(response) - self.beta[:, None] * gap)
+        local = self.weights[:, None] * (self.tractions(response) - self.component_beta * gap)
         m = len(self.conditions)
         force = np.stack([np.bincount(self.condition, weights=local[:, i], minlength=m)
                           for i in range(self.components)], axis=1)

@@ -32,6 +32,7 @@ from __future__ import annotations
 import attrs
 import numpy as np
 
+from ..physics.nitsche import NitscheTerms
 from ..physics.prestress import Prestressed
 from ..physics.spatial import SpatialModel
 from .equilibrium import Equilibrium
@@ -75,7 +76,24 @@ def with_start(problem):
     """``problem`` with the default start's metric prestress (``[prestress] start = "auto"``,
     the largest load factor's ``n₀``)."""
     force = start_force(problem, max(problem.settings.load_factors, key=abs), "auto")
-    return problem if force is None else attrs.evolve(problem, metric_prestress=force)
+    if force is None:
+        force = start_force(problem, max(problem.settings.load_factors, key=abs), "prestressed")
+        return problem if force is None else with_normal_nitsche(problem, force)
+    return with_normal_nitsche(attrs.evolve(problem, metric_prestress=force), force)
+
+
+def with_normal_nitsche(problem, force: float):
+    """``problem`` with its Nitsche conditions' ``β`` out of the plane scaled by the membrane
+    force ``n₀`` of the load (:class:`~tensionfield.physics.nitsche.NitscheTerms`)."""
+    nitsche = problem.nitsche
+    if nitsche is None:
+        return problem
+    rule = problem.rule
+    rest = problem.model.evaluate(np.zeros((rule.n_points, 3, 2)), cells=rule.cells,
+                                  weights=rule.weights).tangent
+    return attrs.evolve(problem, nitsche=NitscheTerms(
+        list(nitsche.conditions), problem.approximant, rule, rest, nitsche.parameter,
+        normal_force=force))
 
 
 def start_state(run) -> tuple[np.ndarray, np.ndarray, str]:
