@@ -30,7 +30,7 @@ from tensionfield.errors import ConfigError
 from tensionfield.output.results import to_dataset
 from tensionfield.problem.config import load_config
 from tensionfield.problem.parameters import derivative_parameters
-from tensionfield.solution.records import DERIVATIVE_FLAGS
+from tensionfield.solution.records import DERIVATIVE_FLAGS, mean_ray_angle
 from tensionfield.solution.solver import build_problem, solve
 from tensionfield.sweeps.sensitivity import scalar_outputs
 
@@ -56,6 +56,10 @@ def recorded_outputs(ds) -> dict[str, float]:
     last = ds.isel(step=-1)
     if "beta1" in last:
         last = last.assign(beta1_max=last.beta1.max())
+    if "tension_ray_angle" in last:
+        wrinkled = np.asarray(last.state) == 1
+        last = last.assign(mean_ray_angle=mean_ray_angle(ds.point_weight.values, wrinkled,
+                                                         last.tension_ray_angle.values))
     return {label: float(values) for label, values in scalar_outputs(last)}
 
 
@@ -92,7 +96,7 @@ def largest_relative_difference(raw: dict) -> float:
     flags = dict(zip(outputs, np.asarray(ds.derivative_flag)))
     values = recorded_outputs(ds)
     kinds = {o: o.split(".")[0] for o in outputs}
-    floor = {"area_fraction": 1e-3, "beta1_max": 1e-3, "reaction": values["strain_energy"],
+    floor = {"area_fraction": 1e-3, "beta1_max": 1e-3, "mean_ray_angle": 1e-3, "reaction": values["strain_energy"],
              "reaction_moment": values["strain_energy"]}
     scale = {o: max([abs(values[q]) for q in outputs if kinds[q] == kinds[o]]
                     + [floor.get(kinds[o], 0.0)]) for o in outputs}

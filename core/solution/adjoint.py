@@ -46,7 +46,7 @@ from ..problem.parameters import derivative_parameters, with_value
 from .conditions import model_of, with_config
 from .equilibrium import Equilibrium
 from .linear_solvers import factorise
-from .records import AREA_STATES, DERIVATIVE_FLAGS, Derivatives
+from .records import AREA_STATES, DERIVATIVE_FLAGS, Derivatives, mean_ray_angle, ray_resultant
 
 EPS = np.finfo(float).eps
 #: the central difference's relative step, ε^{1/3} (see the module)
@@ -118,7 +118,13 @@ def output_labels(problem, response) -> list[tuple[str, str]]:
         out += [(f"area_fraction.{state}", "dimensionless") for state in AREA_STATES]
     if "beta1" in response.fields:
         out.append(("beta1_max", "dimensionless"))
+    if _has_rays(response):
+        out.append(("mean_ray_angle", "angle"))
     return out
+
+
+def _has_rays(response) -> bool:
+    return "state" in response.fields and "tension_ray_angle" in response.fields
 
 
 def _constraint_shapes(problem) -> list:
@@ -166,6 +172,10 @@ def output_values(st: State, shapes: list) -> np.ndarray:
                       for s in AREA_STATES])
     if "beta1" in fields:
         parts.append([float(np.max(fields["beta1"].values))])
+    if _has_rays(st.ev.response):
+        wrinkled = np.asarray(fields["state"].values) == STATES.index("wrinkled")
+        parts.append([mean_ray_angle(p.rule.weights, wrinkled,
+                                     fields["tension_ray_angle"].values)])
     return np.concatenate([np.asarray(part, dtype=float).ravel() for part in parts])
 
 
@@ -260,6 +270,46 @@ def _beta1_gradient(st: State) -> tuple[np.ndarray, bool]:
     return B.T @ by_gradient, tie
 
 
+def _ray_angle_gradient(st: State) -> np.ndarray:
+    """``∂φ/∂d`` of the mean ray angle ``φ = ½ arg Z`` (:func:`~tensionfield.solution.records.
+    ray_resultant`): ``dφ = Σ_k c_k dθ_k`` with ``c_k = w_k Re(e^{2iθ_k} / Z) / Σ w`` over the
+    wrinkled points (their set is fixed: a switch flags the outputs).  ``∂θ/∂H`` by central
+    differences of the model: in every cell at once the point of one rank is moved (cells
+    relax independently; a point of no cell is its own), so a cell's change of ``Σ c θ`` is
+    that point's; then ``Bᵀ``.  Zero where no point is wrinkled (the angle is NaN)."""
+    p, fields = st.problem, st.ev.response.fields
+    rule = p.rule
+    theta = np.asarray(fields["tension_ray_angle"].values, dtype=float)
+    wrinkled = np.asarray(fields["state"].values) == STATES.index("wrinkled")
+    Z = ray_resultant(rule.weights, wrinkled, theta)
+    if Z == 0:
+        return np.zeros(2 * p.approximant.n_dofs)
+    w = np.where(wrinkled, rule.weights, 0.0)
+    c = w * np.real(np.exp(2j * theta) / Z) / w.sum()
+    H = p.assembler.displacement_gradient(st.d)
+    n, cells = len(theta), np.asarray(rule.cells)
+    order = np.lexsort((np.arange(n), cells))
+    starts = np.r_[0, np.flatnonzero(np.diff(cells[order])) + 1]
+    rank = np.empty(n, dtype=np.int64)
+    rank[order] = np.arange(n) - np.repeat(starts, np.diff(np.r_[starts, n]))
+    rank[cells < 0] = 0
+    own = np.where(cells >= 0, cells, cells.max(initial=-1) + 1 + np.arange(n))
+    h = STEP * max(float(np.abs(H).max(initial=0.0)), np.sqrt(EPS))
+    g = np.zeros((n, 2, 2))
+    for r in range(int(rank.max(initial=-1)) + 1):
+        moved = rank == r
+        for component in np.eye(4).reshape(4, 2, 2):
+            sides = [np.asarray(p.model.evaluate(H + sign * h * moved[:, None, None] * component,
+                                                 cells=rule.cells, weights=rule.weights)
+                                .fields["tension_ray_angle"].values, dtype=float)
+                     for sign in (1.0, -1.0)]
+            change = (sides[0] - sides[1] + 0.5 * np.pi) % np.pi - 0.5 * np.pi
+            by_owner = np.bincount(own, weights=c * change / (2 * h), minlength=own.max() + 1)
+            g[moved] += by_owner[own[moved]][:, None, None] * component
+    B = gradient_operator(rule.shape.indices, rule.shape.gradients, p.approximant.n_dofs)
+    return B.T @ g.reshape(-1)
+
+
 def _cell_means(H: np.ndarray, rule) -> np.ndarray:
     """The weighted mean displacement gradient of each cell ``(cells, 2, 2)``."""
     cells = np.maximum(rule.cells, 0)
@@ -288,6 +338,8 @@ def output_gradients(st: State, shapes: list) -> tuple[np.ndarray, bool]:
     if "beta1" in response.fields:
         beta, tie = _beta1_gradient(st)
         rows.append(_padded(beta[None], N))
+    if _has_rays(response):
+        rows.append(_padded(_ray_angle_gradient(st)[None], N))
     return np.concatenate(rows), tie
 
 

@@ -52,7 +52,13 @@ STEP_STRATEGIES = ("newton", "continuation", "dynamic-relaxation", "whole-load-f
 #: them); each component of a vector one is an output of its own, labelled
 #: ``name.coordinate...`` (``probe_displacement.tip.x``, ``reaction.clamp.y``)
 SCALAR_OUTPUTS = ("probe_displacement", "reaction", "reaction_moment", "strain_energy",
-                  "area_fraction", "beta1_max")
+                  "area_fraction", "beta1_max", "mean_ray_angle")
+#: ``mean_ray_angle`` (:func:`mean_ray_angle`): the direction of the tension rays over the
+#: wrinkled zone, in radians from x in (−π/2, π/2]; NaN where no point is wrinkled (a
+#: taut-only or taut-and-slack state has no rays)
+MEAN_RAY_ANGLE = ("mean_ray_angle", "angle",
+                  "area-weighted axial mean of the tension-ray angle over the wrinkled "
+                  "integration points, from x (NaN where none is wrinkled)")
 #: the membrane states whose area fraction is an output (taut is one less their sum)
 AREA_STATES = ("wrinkled", "slack")
 #: what a derivative of an output is (``derivative_flag(output)``, CF flags): differentiable;
@@ -61,6 +67,32 @@ AREA_STATES = ("wrinkled", "slack")
 #: reached at points of different strains (a maximum of functions: not differentiable); and
 #: piecewise constant (an area fraction: zero where defined, and it jumps)
 DERIVATIVE_FLAGS = ("differentiable", "near_state_switch", "argmax_tie", "piecewise_constant")
+
+
+def ray_resultant(weights: np.ndarray, wrinkled: np.ndarray, angle: np.ndarray) -> complex:
+    """``Z = Σ w e^{2iθ} / Σ w`` over the wrinkled points: the axial mean's resultant (a ray
+    has no sense, so its angle is doubled); 0 where none is wrinkled."""
+    w = np.where(np.asarray(wrinkled, dtype=bool), np.asarray(weights, dtype=float), 0.0)
+    total = float(w.sum())
+    if not total > 0.0:
+        return 0j
+    return complex(np.sum(w * np.exp(2j * np.asarray(angle, dtype=float))) / total)
+
+
+def mean_ray_angle(weights: np.ndarray, wrinkled: np.ndarray, angle: np.ndarray) -> float:
+    """The recorded output ``mean_ray_angle``: ``½ arg Z`` (:func:`ray_resultant`), the
+    area-weighted axial mean of the tension-ray angles ``θ`` of the wrinkled integration
+    points (weights ``w``), in (−π/2, π/2]; NaN where no point is wrinkled.  Parallel rays give
+    their own angle; the doubled angle makes θ and θ + π the same ray.
+
+    >>> round(np.degrees(mean_ray_angle([1.0, 1.0, 5.0], [True, True, False],
+    ...                                 np.radians([40.0, 50.0, 0.0]))), 6)
+    45.0
+    >>> mean_ray_angle([1.0], [False], [0.3])
+    nan
+    """
+    Z = ray_resultant(weights, wrinkled, angle)
+    return float(0.5 * np.angle(Z)) if Z != 0 else float("nan")
 
 
 @attrs.frozen(eq=False)

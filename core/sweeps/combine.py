@@ -18,6 +18,7 @@ import xarray as xr
 from .. import __version__
 from ..output.results import variable_units, write_dataset
 from ..problem.config import plain_data
+from ..solution.records import MEAN_RAY_ANGLE, mean_ray_angle
 from .design import SampledDesign
 from .spec import AXIS_QUANTITIES, Case, Sweep, source_fingerprint
 
@@ -112,6 +113,9 @@ def _record(ds: xr.Dataset, path: Path) -> xr.Dataset:
         if "area_fraction" in ds:
             record["area_fraction"] = (last.area_fraction.dims, last.area_fraction.values,
                                        last.area_fraction.attrs)
+        if "tension_ray_angle" in ds and "state" in ds:
+            record["mean_ray_angle"] = ((), _mean_ray_angle(ds, last), {
+                "units": "rad", "long_name": MEAN_RAY_ANGLE[2]})
         if "derivative" in ds:
             # [record] derivatives: the adjoint's, by their own parameter dimension (a sampled
             # design's "parameter" is its factors)
@@ -136,6 +140,14 @@ def _record(ds: xr.Dataset, path: Path) -> xr.Dataset:
             ("derivative_parameter",), ds.parameter.values,
             {"long_name": "config path the outputs are differentiated by", "units": "1"})
     return xr.Dataset({k: xr.Variable(*v) for k, v in record.items()}, coords=coords)
+
+
+def _mean_ray_angle(ds: xr.Dataset, last: xr.Dataset) -> float:
+    """The result's ``mean_ray_angle`` (:func:`tensionfield.solution.records.mean_ray_angle`)."""
+    meanings = str(ds.state.attrs.get("flag_meanings", "taut wrinkled slack")).split()
+    codes = np.atleast_1d(ds.state.attrs.get("flag_values", np.arange(len(meanings))))
+    wrinkled = np.asarray(last.state.values) == codes[meanings.index("wrinkled")]
+    return mean_ray_angle(ds.point_weight.values, wrinkled, last.tension_ray_angle.values)
 
 
 def _blank(template: xr.Dataset | None) -> xr.Dataset:
