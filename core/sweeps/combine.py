@@ -57,18 +57,41 @@ def write_case(path: Path, ds: xr.Dataset | None, case: Case, status: str, error
     return write_dataset(ds, path)
 
 
+#: the variables of a case file that :func:`case_record` reads (with their coordinates); the
+#: rest of the result (fields at the points and nodes, solver statistics) is never opened
+RECORD_VARIABLES = ("iterations", "load_factor", "displacement", "probe_displacement",
+                    "reaction", "reaction_moment", "strain_energy", "beta1", "beta2",
+                    "area_fraction", "state", "tension_ray_angle", "point_weight",
+                    "derivative", "derivative_units", "derivative_flag", "residual_stiffness",
+                    "residual_energy", "step", "probe", "constraint", "component",
+                    "membrane_state", "output", "parameter")
+
+
 def case_attributes(path: Path) -> dict:
-    """Status and source fingerprint of a case file."""
-    with xr.open_dataset(path) as ds:
-        return {"status": str(ds.attrs.get("case_status", "failed")),
-                "source_fingerprint": str(ds.attrs.get("source_fingerprint", ""))}
+    """Status and source fingerprint of a case file (its global attributes only, by netCDF4:
+    resume reads every finished case's)."""
+    import netCDF4
+
+    with netCDF4.Dataset(path) as nc:
+        attrs = {name: nc.getncattr(name) for name in nc.ncattrs()}
+    return {"status": str(attrs.get("case_status", "failed")),
+            "source_fingerprint": str(attrs.get("source_fingerprint", ""))}
 
 
 def case_record(path: Path) -> xr.Dataset:
     """The quantities a sweep records for one case, read from its file (last converged step;
-    only the variables recorded are read, not the whole result: a sampled design combines
+    only :data:`RECORD_VARIABLES` are opened, not the whole result: a sampled design combines
     thousands of files)."""
-    with xr.open_dataset(path) as ds:
+    import netCDF4
+
+    nc = netCDF4.Dataset(path)
+    try:
+        drop = [name for name in nc.variables if name not in RECORD_VARIABLES]
+        store = xr.backends.NetCDF4DataStore(nc)
+    except Exception:
+        nc.close()
+        raise
+    with xr.open_dataset(store, drop_variables=drop) as ds:   # (closes the file)
         return _record(ds, path)
 
 
