@@ -80,6 +80,9 @@ def _parser() -> argparse.ArgumentParser:
     plot.add_argument("--scale", type=float, help="displacement magnification (default: auto)")
     plot.add_argument("--x", help="sweep: the axis along x")
     plot.add_argument("--hue", help="sweep: one line per value of this axis")
+    plot.add_argument("--against", metavar="PARAM",
+                      help="sampled sweep: the factor (config key) to draw against, a point per "
+                           "run (default: a panel per factor)")
     plot.add_argument("--select", action="append", default=[], metavar="DIM=VALUE",
                       help="sweep: fix another dimension, e.g. probe=centre; repeatable")
     export = sub.add_parser("export", help="write a result as a VTU file for ParaView")
@@ -148,6 +151,7 @@ def _checked_result(args):
 def _cmd_plot(args) -> int:
     from .output.index_plot import is_indices, plot_indices
     from .output.plotting import is_sweep, plot_result, plot_sweep
+    from .output.sample_plot import is_sampled, plot_samples
 
     ds = _checked_result(args)
     if is_indices(ds):
@@ -158,7 +162,10 @@ def _cmd_plot(args) -> int:
         raise TensionfieldError(f"give --field: for a {'sweep' if is_sweep(ds) else 'result'} "
                                 f"the quantity to draw (e.g. --field "
                                 f"{'probe_displacement' if is_sweep(ds) else 'state'})")
-    if is_sweep(ds):
+    if is_sweep(ds) and (is_sampled(ds) or args.against):
+        path = plot_samples(ds, args.field, args.output, against=args.against, hue=args.hue,
+                            select=_selection(args.select))
+    elif is_sweep(ds):
         path = plot_sweep(ds, args.field, args.output, x=args.x, hue=args.hue,
                           select=_selection(args.select))
     else:

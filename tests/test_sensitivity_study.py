@@ -95,3 +95,28 @@ def test_ray_angle_depends_on_the_shear_not_on_modulus_or_thickness(small_study)
         assert abs(float(angle.total_order.sel(parameter=key))) < 1e-6, key
         assert float(angle.dgsm_total_bound.sel(parameter=key)) < 1e-6, key
     assert float(angle.total_order.sel(parameter=SHEAR)) > 0.1
+
+
+def test_a_sampled_sweep_is_drawn_against_its_factors(small_study, tmp_path):
+    """``tensionfield plot SWEEP.nc --against KEY``: a point per run against that factor; a
+    panel per factor without it; an unknown factor and a grid sweep are refused."""
+    from tensionfield.cli import main
+    from tensionfield.errors import ResultError
+    from tensionfield.output.sample_plot import against_dims, plot_samples
+
+    _, out, sweep, _ = small_study
+    one, every = tmp_path / "one.png", tmp_path / "every.png"
+    assert main(["plot", str(out / "film_sobol.nc"), "--field", "mean_ray_angle",
+                 "--against", SHEAR, "-o", str(one)]) == 0
+    assert main(["plot", str(out / "film_sobol.nc"), "--field", "reaction",
+                 "--select", "constraint=top", "-o", str(every)]) == 0
+    from matplotlib.image import imread
+    assert imread(every).shape[1] > 3 * imread(one).shape[1]     # four panels against one
+    assert [sweep[d].attrs["config_key"] for d in against_dims(sweep, None)] == \
+        [E, NU, T, SHEAR]
+    assert main(["plot", str(out / "film_sobol.nc"), "--field", "mean_ray_angle",
+                 "--against", "material.density", "-o", str(one)]) == 2
+    grid = sweep.copy()
+    del grid.attrs["tensionfield_design"]
+    with pytest.raises(ResultError, match="sampled design"):
+        plot_samples(grid, "mean_ray_angle", tmp_path / "grid.png", against=E)
