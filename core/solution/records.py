@@ -85,8 +85,8 @@ def mean_ray_angle(weights: np.ndarray, wrinkled: np.ndarray, angle: np.ndarray)
     points (weights ``w``), in (−π/2, π/2]; NaN where no point is wrinkled.  Parallel rays give
     their own angle; the doubled angle makes θ and θ + π the same ray.
 
-    >>> round(np.degrees(mean_ray_angle([1.0, 1.0, 5.0], [True, True, False],
-    ...                                 np.radians([40.0, 50.0, 0.0]))), 6)
+    >>> round(float(np.degrees(mean_ray_angle([1.0, 1.0, 5.0], [True, True, False],
+    ...                                       np.radians([40.0, 50.0, 0.0])))), 6)
     45.0
     >>> mean_ray_angle([1.0], [False], [0.3])
     nan
