@@ -62,17 +62,24 @@ def sweep_file(samples: int | None, out: Path) -> Path:
     return copy
 
 
-def elasticities(sweep: xr.Dataset, output: str) -> dict[str, float]:
-    """Mean over the finished runs of ``d ln J / d ln p = (p / J) dJ/dp`` from the recorded
-    derivatives, per parameter."""
+def elasticities(sweep: xr.Dataset, output: str, statistic=np.median) -> dict[str, float]:
+    """``d ln J / d ln p = (p / J) dJ/dp`` from the recorded derivatives, per parameter: its
+    median over the finished runs (robust to the few runs whose adjoint solve is spoilt, see
+    README), or another ``statistic``."""
     done = np.asarray(sweep.status) == 0
     J = _output_values(sweep, output)[done]
     out = {}
     for key in PARAMETERS:
         p = np.asarray(sweep[_dim(sweep, key)])[done]
         d = np.asarray(sweep.derivative.sel(output=output, derivative_parameter=key))[done]
-        out[key] = float(np.mean(p * d / J))
+        value = statistic(p * d / J)
+        out[key] = float(value) if np.ndim(value) == 0 else value
     return out
+
+
+def _log_slopes(sweep: xr.Dataset, output: str, key: str) -> np.ndarray:
+    """``(p / J) dJ/dp`` of every finished run."""
+    return np.asarray(elasticities(sweep, output, statistic=lambda v: v)[key])
 
 
 def _dim(sweep: xr.Dataset, key: str) -> str:
@@ -95,7 +102,8 @@ def _output_values(sweep: xr.Dataset, label: str) -> np.ndarray:
 def table(indices: xr.Dataset, sweep: xr.Dataset) -> str:
     """README's table: S1 ± and ST ± per output and parameter, the DGSM bound on ST, the
     output's mean and spread over the runs."""
-    head = ("| output | mean ± sd | parameter | S1 | ST | DGSM ν | bound on ST |")
+    head = ("| output | mean ± sd | parameter | S1 | ST | DGSM ν | bound on ST | screened ν "
+            "| screened bound (runs out) |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     done = np.asarray(sweep.status) == 0
     for output in OUTPUTS:
@@ -108,6 +116,10 @@ def table(indices: xr.Dataset, sweep: xr.Dataset) -> str:
             at = row.sel(parameter=key)
             dgsm = float(at.dgsm) if "dgsm" in at else np.nan
             bound = float(at.dgsm_total_bound) if "dgsm_total_bound" in at else np.nan
+            screened = "— | —"
+            if not np.isnan(dgsm):
+                nu, limit, out = screened_dgsm(sweep, output, key)
+                screened = f"{nu:.3g} | {limit:.3g} ({out})"
             lines.append(
                 f"| {output if k == 0 else ''} | "
                 f"{f'{np.mean(y):.4g} ± {np.std(y):.2g} {units}' if k == 0 else ''} | "
@@ -115,8 +127,33 @@ def table(indices: xr.Dataset, sweep: xr.Dataset) -> str:
                 f"{float(at.first_order_confidence):.3f} | {float(at.total_order):.3f} ± "
                 f"{float(at.total_order_confidence):.3f} | "
                 f"{'—' if np.isnan(dgsm) else f'{dgsm:.3g}'} | "
-                f"{'—' if np.isnan(bound) else f'{bound:.3g}'} |")
+                f"{'—' if np.isnan(bound) else f'{bound:.3g}'} | {screened} |")
     return "\n".join(lines)
+
+
+#: a run's derivative is screened out of the study's DGSM where it exceeds this many times
+#: the median magnitude over the runs (README: adjoint solves on a numerically singular
+#: tangent, the slack corners' undetermined nodes)
+SCREEN = 1e3
+
+
+def screened_dgsm(sweep: xr.Dataset, output: str, key: str) -> tuple[float, float, int]:
+    """``(ν, bound on ST, runs screened out)``: the DGSM ``E[(∂J/∂p)²]`` and ``C ν / Var J`` over
+    the finished runs whose derivative is within :data:`SCREEN` times the median magnitude."""
+    from tensionfield.sweeps.sensitivity import poincare_constant
+
+    done = np.asarray(sweep.status) == 0
+    slope = np.asarray(sweep.derivative.sel(output=output, derivative_parameter=key))
+    size = np.abs(slope[done])
+    keep = done & np.isfinite(slope)
+    if np.any(size > 0):      # (the median of the non-zero ones: ν's are mostly exactly 0)
+        keep &= np.abs(slope) <= SCREEN * np.median(size[size > 0])
+    y = _output_values(sweep, output)
+    factor = next(f for f in json.loads(sweep.attrs["tensionfield_design"])["factors"]
+                  if f["key"] == key)
+    nu = float(np.mean(slope[keep] ** 2))
+    return nu, poincare_constant(factor) * nu / float(np.var(y[keep], ddof=1)), \
+        int(done.sum() - keep.sum())
 
 
 def cost(sweep: xr.Dataset, wall: float, workers: int) -> dict:
@@ -143,6 +180,8 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     sweep_nc, indices_nc = args.out / "film_sobol.nc", args.out / "film_sobol_indices.nc"
+    cases = sweep_nc.with_name(sweep_nc.stem + "_cases")
+    before = len(list(cases.glob("case*.nc"))) if cases.is_dir() else 0
     start = time.perf_counter()
     tensionfield("sweep", str(sweep_file(args.samples, args.out)), "-o", str(sweep_nc),
                  "--workers", str(args.workers), *[f"--set={s}" for s in args.set])
@@ -157,8 +196,18 @@ def main(argv=None) -> int:
     tensionfield("plot", str(indices_nc), "-o", str(picture), "--field", ",".join(drawn))
     stamp = provenance()
     spent = cost(sweep, wall, args.workers)
+    if before and (args.out / "study.json").exists():
+        # a resumed sweep: the cost is that of the runs that computed the cases, kept
+        earlier = json.loads((args.out / "study.json").read_text())["cost"]
+        spent["sweep_wall_s"] = earlier["sweep_wall_s"] + (wall if before < spent["runs"] else 0)
+        wall = spent["sweep_wall_s"]
+    spent["resumed_with"] = before
     ratios = {o: elasticities(sweep, o) for o in ("reaction.top.x", "reaction.top.y")}
+    # the runs where d ln R / d ln E is 1 to 1e-6 (the test's statement) and the worst one
+    exact = {o: [int(np.sum(np.abs(r - 1.0) <= 1e-6)), float(np.max(np.abs(r - 1.0)))]
+             for o in ratios for r in [_log_slopes(sweep, o, PARAMETERS[0])]}
     record = {"cost": spent, "elasticities": ratios, "provenance": stamp,
+              "runs_with_unit_E_elasticity": exact,
               "design": json.loads(sweep.attrs["tensionfield_design"]),
               "indices": {o: {k: {name: float(indices[name].sel(output=o, parameter=k))
                                   for name in ("first_order", "first_order_confidence",
@@ -166,7 +215,12 @@ def main(argv=None) -> int:
                                                "dgsm", "dgsm_total_bound")
                                   if name in indices}
                               for k in PARAMETERS}
-                          for o in OUTPUTS if o in indices.output}}
+                          for o in OUTPUTS if o in indices.output},
+              "screened_dgsm": {o: {k: dict(zip(("dgsm", "bound", "runs_out"),
+                                                screened_dgsm(sweep, o, k)))
+                                    for k in PARAMETERS}
+                                for o in OUTPUTS if o in indices.output
+                                and not np.isnan(float(indices.dgsm.sel(output=o)[0]))}}
     (args.out / "study.json").write_text(json.dumps(record, indent=1) + "\n")
     print(f"{summary_line(stamp)}")
     print(f"cost: {spent['runs']} solves ({spent['done']} done, {len(spent['failed'])} "
@@ -176,8 +230,10 @@ def main(argv=None) -> int:
     for case in spent["failed"]:
         print(f"failed: sample {case['sample']}: {case['error']}")
     for output, by in ratios.items():
-        print(f"d ln {output} / d ln p (mean over runs): "
-              + ", ".join(f"{SHORT[k]} {v:.4f}" for k, v in by.items()))
+        print(f"d ln {output} / d ln p (median over runs): "
+              + ", ".join(f"{SHORT[k]} {v:.6f}" for k, v in by.items())
+              + f"; d ln R / d ln E within 1e-6 of 1 in {exact[output][0]} of "
+                f"{spent['done']} runs, worst {exact[output][1]:.2g} off")
     print(table(indices, sweep))
     print(f"figure: {picture}; record: {args.out / 'study.json'}")
     return 0
