@@ -8,10 +8,11 @@ Runs, each through the real command line: ``tensionfield sweep film_sobol.toml``
 cluster (``--workers``), ``tensionfield sensitivity`` and ``tensionfield plot`` of the
 indices.  Writes to ``--out`` (default ``results/``): the sweep dataset ``film_sobol.nc`` (its
 case files in ``film_sobol_cases/``, not committed), the indices ``film_sobol_indices.nc``, the
-figure ``indices.png`` and the record ``study.json`` (stamped by ``studies/provenance.py``),
+figure ``indices.png`` (the script's: DGSM bounds screened; ``indices_cli.png`` is
+``tensionfield plot``'s) and the record ``study.json`` (stamped by ``studies/provenance.py``),
 and prints the cost (solves, wall time), the failed cases and the table of README.md.  A run
 interrupted is resumed by the same command (finished cases are kept; the wall time printed
-is then that of the resumed part).
+adds the resumed part to the one ``study.json`` recorded).
 """
 
 from __future__ import annotations
@@ -156,6 +157,41 @@ def screened_dgsm(sweep: xr.Dataset, output: str, key: str) -> tuple[float, floa
         int(done.sum() - keep.sum())
 
 
+def figure(indices: xr.Dataset, sweep: xr.Dataset, drawn: list[str], path: Path) -> Path:
+    """One panel per output: S1 and ST with their 95 % intervals and the screened DGSM bound on
+    ST (clipped at 1.5, its value written where it is larger)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(3.3 * len(drawn), 3.6), layout="constrained")
+    FigureCanvasAgg(fig)
+    x = np.arange(len(PARAMETERS))
+    for k, output in enumerate(drawn):
+        ax = fig.add_subplot(1, len(drawn), k + 1)
+        row = indices.sel(output=output)
+        for shift, name, label in ((-0.27, "first_order", "S1"), (0.0, "total_order", "ST")):
+            ax.bar(x + shift, [float(row[name].sel(parameter=p)) for p in PARAMETERS], 0.27,
+                   yerr=[float(row[f"{name}_confidence"].sel(parameter=p)) for p in PARAMETERS],
+                   capsize=2, label=label)
+        if not np.isnan(float(row.dgsm[0])):
+            bounds = [screened_dgsm(sweep, output, p)[1] for p in PARAMETERS]
+            ax.bar(x + 0.27, np.minimum(bounds, 1.5), 0.27, label="DGSM bound on ST (screened)")
+            for j, b in enumerate(bounds):
+                if b > 1.5:
+                    ax.text(x[j] + 0.27, 1.45, f"{b:.2g}", ha="center", va="top",
+                            fontsize="x-small", rotation=90)
+        ax.set_xticks(x, [SHORT[p] for p in PARAMETERS])
+        ax.set_ylim(-0.1, 1.55)
+        ax.axhline(0.0, color="0.5", lw=0.5)
+        ax.set_title(f"{output} ({str(row.output_units.values)})", fontsize="small")
+        ax.grid(True, axis="y", alpha=0.3)
+    fig.axes[0].legend(fontsize="x-small", loc="upper left")
+    fig.suptitle(f"sheared Kapton film: Sobol' indices (95 % bootstrap intervals), "
+                 f"{int(sweep.sizes['sample'])} runs", fontsize="medium")
+    fig.savefig(path, dpi=110)
+    return path
+
+
 def cost(sweep: xr.Dataset, wall: float, workers: int) -> dict:
     status = np.asarray(sweep.status)
     failed = [{"sample": int(s), "error": str(e)} for s, e, st in
@@ -193,7 +229,9 @@ def main(argv=None) -> int:
     picture = args.out / "indices.png"
     # the table's outputs that got indices (one constant over the sample gets none)
     drawn = [o for o in OUTPUTS if o in indices.output]
-    tensionfield("plot", str(indices_nc), "-o", str(picture), "--field", ",".join(drawn))
+    tensionfield("plot", str(indices_nc), "-o", str(args.out / "indices_cli.png"), "--field",
+                 ",".join(drawn))          # the command's figure (unscreened DGSM bounds)
+    figure(indices, sweep, drawn, picture)
     stamp = provenance()
     spent = cost(sweep, wall, args.workers)
     if before and (args.out / "study.json").exists():
