@@ -8,7 +8,11 @@ that has run (its case folder ``OUT_cases/``), e.g. the sensitivity study's
 files).  Prints the milliseconds per file (CPU time of the calls, the best of ``--repeats``
 passes over the files, so that a change of machine load hits every pass) and of the combine
 divided by the cases; the files are read once before timing so that they are in the page
-cache.
+cache.  ``--module FILE`` times another version of ``core/sweeps/combine.py`` (loaded as a
+module of the package), e.g. the one before case files were read selectively::
+
+    git show 737377f:core/sweeps/combine.py > /tmp/combine_before.py
+    python studies/benchmarks/combine_read.py ... --module /tmp/combine_before.py
 """
 
 from __future__ import annotations
@@ -18,8 +22,9 @@ import sys
 import time
 from pathlib import Path
 
-from tensionfield.sweeps.combine import (case_attributes, case_folder, case_record, combine,
-                                         index_case_files)
+import importlib.util
+
+import tensionfield.sweeps.combine  # noqa: F401  (the module: the package exports its function)
 from tensionfield.sweeps.spec import load_sweep
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -43,19 +48,27 @@ def main(argv=None) -> int:
     parser.add_argument("output", type=Path)
     parser.add_argument("--limit", type=int, default=200, help="case files to read")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--module", type=Path, default=None,
+                        help="another version of core/sweeps/combine.py to time")
     args = parser.parse_args(argv)
-    folder = case_folder(args.output)
-    paths = list(index_case_files(folder).values())[: args.limit]
+    module = sys.modules["tensionfield.sweeps.combine"]
+    if args.module is not None:
+        spec = importlib.util.spec_from_file_location("tensionfield.sweeps._timed", args.module)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+    folder = module.case_folder(args.output)
+    paths = list(module.index_case_files(folder).values())[: args.limit]
     for path in paths:
         path.read_bytes()
-    attributes = per_file(case_attributes, paths, args.repeats)
-    record = per_file(case_record, paths, args.repeats)
+    attributes = per_file(module.case_attributes, paths, args.repeats)
+    record = per_file(module.case_record, paths, args.repeats)
     sweep = load_sweep(args.sweep)
     start = time.process_time()
-    combine(sweep, folder)
+    module.combine(sweep, folder)
     whole = time.process_time() - start
     cases = len(sweep.cases())
     print(summary_line(provenance()))
+    print(f"combine.py: {args.module or module.__file__}")
     print(f"{len(paths)} case files of {folder} ({sum(p.stat().st_size for p in paths) / len(paths) / 1e3:.0f} kB each)")
     print(f"case_attributes (resume): {attributes:.2f} ms per file")
     print(f"case_record (combine):    {record:.2f} ms per file")
