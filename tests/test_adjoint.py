@@ -254,7 +254,12 @@ def test_an_output_at_a_state_switch_is_flagged():
     ds = run(raw)
     flags = [DERIVATIVE_FLAGS[f] for f in np.asarray(ds.derivative_flag)]
     assert ds.derivative.attrs["points_near_state_switch"] > 0
-    assert set(flags) == {"near_state_switch"}
+    # the strip carries no transverse stiffness: where an output's adjoint solve meets that
+    # undetermined direction the tangent is singular to working precision, flagged, and NaN
+    assert "near_state_switch" in flags and set(flags) <= {"near_state_switch",
+                                                           "singular_tangent"}
+    singular = np.array([f == "singular_tangent" for f in flags])
+    assert np.isnan(np.asarray(ds.derivative)[singular]).all()
     fractions = ds.derivative.sel(output=["area_fraction.wrinkled", "area_fraction.slack"])
     assert np.isnan(fractions).all()
 

@@ -368,7 +368,8 @@ def _derivatives(data: dict, coords: dict, found, units: dict) -> None:
                       "a point's membrane state is within the tolerance of a switch, the "
                       "derivative is one-sided; argmax_tie: the largest beta1 is reached at "
                       "points of different strains; piecewise_constant: an area fraction, "
-                      "zero where defined)",
+                      "zero where defined; singular_tangent: the converged tangent is singular "
+                      "to working precision, the derivative is NaN)",
          "flag_values": np.arange(len(DERIVATIVE_FLAGS), dtype=np.int8),
          "flag_meanings": " ".join(DERIVATIVE_FLAGS)})
     data["derivative_step"] = (

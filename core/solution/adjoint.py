@@ -60,6 +60,9 @@ TIE_TOLERANCE = 1e-9
 #: the membrane states in the order of their flag values (taut 0, wrinkled 1, slack 2)
 STATES = ("taut", "wrinkled", "slack")
 FLAG = {name: k for k, name in enumerate(DERIVATIVE_FLAGS)}
+#: an adjoint solve whose condition bound leaves less than this relative accuracy in μ marks
+#: the tangent singular (the issue's derivatives are checked to 1e-6)
+SINGULAR_ACCURACY = 1e-6
 
 
 @attrs.frozen(eq=False)
@@ -433,9 +436,10 @@ def derivatives(solution) -> Derivatives:
     gradients, tie = output_gradients(base, shapes)
     dR, dJ, steps = _parameter_differences(base, parameters, shapes, eps_residual)
     near = near_switch(base)
-    values, solves = _adjoint(base, gradients, dR, dJ, labels)
+    values, solves, singular = _adjoint(base, gradients, dR, dJ, labels)
     flags = np.full(len(labels), FLAG["near_state_switch" if near else "differentiable"],
                     dtype=np.int8)
+    flags[singular] = FLAG["singular_tangent"]
     for k, (label, _) in enumerate(labels):
         if label.startswith("area_fraction."):
             flags[k] = FLAG["near_state_switch" if near else "piecewise_constant"]
@@ -448,11 +452,12 @@ def derivatives(solution) -> Derivatives:
                        solves)
 
 
-def _adjoint(base: State, gradients, dR, dJ, labels) -> tuple[np.ndarray, int]:
+def _adjoint(base: State, gradients, dR, dJ, labels) -> tuple[np.ndarray, int, np.ndarray]:
     """``∂J/∂p − μᵀ ∂R/∂p`` with ``(∂R/∂x)ᵀ μ = ∂J/∂x``, one solve per output of a non-zero
     ``∂J/∂x``.  In the solver's dimensionless unknowns the matrix is ``A = S_r J S_x``
     (``S_x = diag(L, kL)``, ``S_r = diag(1/kL, 1/L)``, :mod:`tensionfield.solution.scales`), so
-    ``μ = S_r A⁻ᵀ (S_x ∂J/∂x)``."""
+    ``μ = S_r A⁻ᵀ (S_x ∂J/∂x)``.  Also returns which outputs' solves met a tangent singular to
+    working precision (their values NaN)."""
     eq, p = base.eq, base.problem
     A = eq.system(base.ev)
     length, force = p.scales.length, p.scales.force
@@ -464,11 +469,22 @@ def _adjoint(base: State, gradients, dR, dJ, labels) -> tuple[np.ndarray, int]:
                            definite=False if eq.saddle_point else None)
     values = dJ.copy()
     solves = 0
+    singular = np.zeros(len(labels), dtype=bool)
+    norm = float(abs(A).sum(axis=1).max(initial=0.0))          # ‖Aᵀ‖₁ = ‖A‖_∞
     for k in range(len(labels)):
         g = gradients[k]
         if not np.any(g) or dR.shape[1] == 0:
             continue
-        mu = from_scaled * transposed.solve(to_scaled * g)
+        rhs = to_scaled * g
+        scaled = transposed.solve(rhs)
+        mu = from_scaled * scaled
         values[k] -= mu @ dR
         solves += 1
-    return values, solves
+        # ‖Aᵀ‖ ‖y‖ / ‖b‖ <= κ(A) (y = A⁻ᵀ b): a lower bound on the condition number from the
+        # solve itself (Higham 2002, §15.1); where it leaves fewer than six correct digits in
+        # μ the tangent is singular to working precision (displacements it does not determine,
+        # e.g. nodes of a slack corner) and the derivative is not one
+        bound = norm * np.abs(scaled).sum() / max(float(np.abs(rhs).sum()), np.finfo(float).tiny)
+        singular[k] = not bound * np.finfo(float).eps <= SINGULAR_ACCURACY
+    values[singular] = np.nan
+    return values, solves, singular

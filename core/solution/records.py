@@ -66,7 +66,8 @@ AREA_STATES = ("wrinkled", "slack")
 #: tangent jumps (a one-sided derivative, valid for smaller changes only); the largest β1 is
 #: reached at points of different strains (a maximum of functions: not differentiable); and
 #: piecewise constant (an area fraction: zero where defined, and it jumps)
-DERIVATIVE_FLAGS = ("differentiable", "near_state_switch", "argmax_tie", "piecewise_constant")
+DERIVATIVE_FLAGS = ("differentiable", "near_state_switch", "argmax_tie", "piecewise_constant",
+                    "singular_tangent")
 
 
 def ray_resultant(weights: np.ndarray, wrinkled: np.ndarray, angle: np.ndarray) -> complex:
