@@ -63,10 +63,10 @@ def sweep_file(samples: int | None, out: Path) -> Path:
     return copy
 
 
-def elasticities(sweep: xr.Dataset, output: str, statistic=np.median) -> dict[str, float]:
+def elasticities(sweep: xr.Dataset, output: str, statistic=np.nanmedian) -> dict[str, float]:
     """``d ln J / d ln p = (p / J) dJ/dp`` from the recorded derivatives, per parameter: its
-    median over the finished runs (robust to the few runs whose adjoint solve is spoilt, see
-    README), or another ``statistic``."""
+    median over the finished runs whose derivative is defined (NaN: flagged singular_tangent,
+    see README), or another ``statistic``."""
     done = np.asarray(sweep.status) == 0
     J = _output_values(sweep, output)[done]
     out = {}
@@ -242,7 +242,8 @@ def main(argv=None) -> int:
     spent["resumed_with"] = before
     ratios = {o: elasticities(sweep, o) for o in ("reaction.top.x", "reaction.top.y")}
     # the runs where d ln R / d ln E is 1 to 1e-6 (the test's statement) and the worst one
-    exact = {o: [int(np.sum(np.abs(r - 1.0) <= 1e-6)), float(np.max(np.abs(r - 1.0)))]
+    exact = {o: [int(np.sum(np.abs(r - 1.0) <= 1e-6)), float(np.nanmax(np.abs(r - 1.0))),
+                 int(np.sum(np.isnan(r)))]
              for o in ratios for r in [_log_slopes(sweep, o, PARAMETERS[0])]}
     record = {"cost": spent, "elasticities": ratios, "provenance": stamp,
               "runs_with_unit_E_elasticity": exact,
@@ -271,7 +272,8 @@ def main(argv=None) -> int:
         print(f"d ln {output} / d ln p (median over runs): "
               + ", ".join(f"{SHORT[k]} {v:.6f}" for k, v in by.items())
               + f"; d ln R / d ln E within 1e-6 of 1 in {exact[output][0]} of "
-                f"{spent['done']} runs, worst {exact[output][1]:.2g} off")
+                f"{spent['done']} runs ({exact[output][2]} flagged singular_tangent, NaN), worst "
+                f"of the others {exact[output][1]:.2g} off")
     print(table(indices, sweep))
     print(f"figure: {picture}; record: {args.out / 'study.json'}")
     return 0
