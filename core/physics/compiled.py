@@ -15,18 +15,19 @@ ascending node order); for a tangent with the major symmetry only the blocks on 
 diagonal (the caller mirrors them: 1.7x less work for mesh-free supports, the same log entry).
 
 The loops run on every core (``numba.prange``; ``numba.set_num_threads`` or
-``NUMBA_NUM_THREADS`` sets how many).  Each thread takes a contiguous range of points (of cells)
-of about equal work and adds their blocks, point by point as the one-thread loop does, into a
-private copy of the *band* of pattern entries that its points touch (the rows from its lowest to
-its highest node); the bands are then added into the matrix, in parallel over entries
-(:func:`add_bands`).  Nodes and points are numbered in space, so the bands overlap only where
-two ranges meet and the copies together hold little more than the matrix (at worst, for points
-in no spatial order, one matrix per thread).  This is the private-accumulator scheme of
-parallel finite-element assembly; assembly by rows of the pattern (each thread owning its node
-rows, walking the points of each: no copies) was measured too and ran twice as slowly on one
-thread as the point loop, which reads each point's data once (docs/decisions.md, "Assembly on
-every core").  On one thread the loop writes into the matrix directly; on ``T`` threads the
-tangent differs from it by the reassociation of ``T`` partial sums (round-off).
+``NUMBA_NUM_THREADS`` sets how many).  Each thread takes a slab of the domain, points (or
+cells) ordered by a coordinate and cut at equal work (:class:`tensionfield.physics.parallel.
+ThreadPlan`), and adds their blocks point by point, as the one-thread loop does: the entries of
+node rows that only its slab touches straight into the matrix, those of rows on the slabs'
+interfaces (``shared[p] >= 0``) into a private copy, which :func:`add_shared` then sums into
+the matrix in parallel.  This is the private-accumulator scheme of parallel finite-element
+assembly; assembly by rows of the pattern (each thread owning its node rows, walking the points
+of each: no copies) was measured too and ran twice as slowly on one thread as the point loop,
+which reads each point's data once (docs/decisions.md, "Assembly on every core").  On one
+thread the loop writes into the matrix directly, in the points' own order; on ``T`` threads
+the interface rows' sums are associated differently (round-off).  :func:`csr_values` writes
+the blocks, mirrored where only the upper ones were filled, into the CSR structure of
+:func:`csr_indices`, built once per pattern.
 ``studies/benchmarks/threads.py`` measures it at one and two threads; ``tests/test_assembly.py``
 checks it against the sparse product.
 
