@@ -271,6 +271,34 @@ class ConstitutiveModel(abc.ABC):
         raise NotImplementedError
 
 
+class WrappedModel(ConstitutiveModel):
+    """A model that changes another one's response (``inner``) and is otherwise that model:
+    every member it does not define (smoothing, residual stiffness, the state's names, ...) is
+    the inner model's, the smoothing also when set."""
+
+    def __init__(self, inner: ConstitutiveModel):
+        self.inner = inner
+        self.name = inner.name
+        self.kinematics = inner.kinematics
+
+    def __getattr__(self, name):
+        if name == "inner":
+            raise AttributeError(name)
+        return getattr(self.inner, name)
+
+    @property
+    def smoothing(self) -> float:
+        return self.inner.smoothing
+
+    @smoothing.setter
+    def smoothing(self, value: float) -> None:
+        self.inner.smoothing = value
+
+    @property
+    def is_linear(self) -> bool:
+        return False
+
+
 def plane_stress_moduli(youngs_modulus: float, poisson_ratio: float) -> tuple[float, float]:
     """``(lambda_bar, mu)``: the plane-stress Lamé pair, ``Eν/(1-ν²)`` and ``E/(2(1+ν))``."""
     return (youngs_modulus * poisson_ratio / (1.0 - poisson_ratio**2),

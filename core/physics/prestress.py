@@ -12,10 +12,10 @@ from __future__ import annotations
 import attrs
 import numpy as np
 
-from .constitutive import ConstitutiveModel, deformation_of_gradient
+from .constitutive import ConstitutiveModel, WrappedModel, deformation_of_gradient
 
 
-class Prestressed(ConstitutiveModel):
+class Prestressed(WrappedModel):
     """``model`` with the isotropic membrane force ``n0`` (force per length) added to ``S``
     (finite kinematics).  The "stress" field reports the total ``S / t`` where the model has a
     thickness; every other member is the model's."""
@@ -23,28 +23,9 @@ class Prestressed(ConstitutiveModel):
     def __init__(self, model: ConstitutiveModel, force: float):
         if model.kinematics != "finite":
             raise ValueError("a prestress needs finite kinematics")
-        self.inner = model
+        super().__init__(model)
         self.force = float(force)
-        self.name = model.name
-        self.kinematics = model.kinematics
         self.fold_rule = model.fold_rule
-
-    def __getattr__(self, name):
-        if name == "inner":
-            raise AttributeError(name)
-        return getattr(self.inner, name)
-
-    @property
-    def smoothing(self) -> float:
-        return self.inner.smoothing
-
-    @smoothing.setter
-    def smoothing(self, value: float) -> None:
-        self.inner.smoothing = value
-
-    @property
-    def is_linear(self) -> bool:
-        return False
 
     def evaluate(self, displacement_gradient, state=None, cells=None, weights=None):
         H = np.asarray(displacement_gradient, dtype=float)

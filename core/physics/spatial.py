@@ -37,7 +37,7 @@ from __future__ import annotations
 import attrs
 import numpy as np
 
-from .constitutive import ConstitutiveModel, MaterialResponse
+from .constitutive import ConstitutiveModel, MaterialResponse, WrappedModel
 
 #: the first two columns of the 3 × 3 identity: ``F = PLANE + H`` over a plane reference
 PLANE = np.eye(3, 2)
@@ -109,7 +109,7 @@ def spatial_response(plane: MaterialResponse, Q: np.ndarray, R_I: np.ndarray,
                         cell_tangent=cell)
 
 
-class SpatialModel(ConstitutiveModel):
+class SpatialModel(WrappedModel):
     """A plane model (``H`` of shape ``(n, 2, 2)``) as a model of spatial displacement
     gradients ``(n, 3, 2)``: ``P (n, 3, 2)``, ``A (n, 3, 2, 3, 2)``.  Every other member
     (smoothing, residual stiffness, ...) is the plane model's."""
@@ -121,26 +121,12 @@ class SpatialModel(ConstitutiveModel):
             raise ValueError("a spatial membrane needs finite kinematics (the small-strain "
                              "law is not frame indifferent): set [analysis] kinematics = "
                              "\"finite\"")
-        self.plane = plane
-        self.name = plane.name
-        self.kinematics = plane.kinematics
-
-    def __getattr__(self, name):
-        if name == "plane":
-            raise AttributeError(name)
-        return getattr(self.plane, name)
+        super().__init__(plane)
 
     @property
-    def smoothing(self) -> float:
-        return self.plane.smoothing
-
-    @smoothing.setter
-    def smoothing(self, value: float) -> None:
-        self.plane.smoothing = value
-
-    @property
-    def is_linear(self) -> bool:
-        return False
+    def plane(self) -> ConstitutiveModel:
+        """The plane model turned into space."""
+        return self.inner
 
     def evaluate(self, displacement_gradient, state=None, cells=None, weights=None):
         H = np.asarray(displacement_gradient, dtype=float)
