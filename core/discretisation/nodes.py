@@ -48,6 +48,7 @@ class Discretisation:
     grid_shape : (nx, ny) or None; when set, ``nodes`` is a rectangular grid ordered x fastest
     node_groups : named node sets (mesh physical groups)
     edge_groups : named boundary-edge sets (indices into ``boundary_edges``)
+    cell_groups : named triangle sets (indices into ``triangles``: mesh surface groups)
     contains : callable ``(n, 2) -> (n,) bool``, the exact domain (None: the triangles' union)
     """
 
@@ -58,6 +59,7 @@ class Discretisation:
     grid_shape: tuple[int, int] | None = None
     node_groups: Mapping[str, np.ndarray] = attrs.field(factory=dict)
     edge_groups: Mapping[str, np.ndarray] = attrs.field(factory=dict)
+    cell_groups: Mapping[str, np.ndarray] = attrs.field(factory=dict)
     contains: Callable[[np.ndarray], np.ndarray] | None = None
     description: Mapping = attrs.field(factory=dict)
 

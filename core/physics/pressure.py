@@ -27,6 +27,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..discretisation.integration import QuadratureRule
+from ..errors import ConfigError
 from .nitsche import block_diagonal, value_operator
 from .spatial import PLANE
 
@@ -107,25 +108,81 @@ class Pressure:
         return float(np.abs(self.intensity) @ (np.linalg.norm(x, axis=1) * area)) / 3.0
 
 
-def pressure_masks(rule: QuadratureRule, tables: list, where: str = "load.pressure") -> list:
+def pressure_masks(rule: QuadratureRule, tables: list, discretisation=None,
+                   where: str = "load.pressure") -> list:
     """For each ``[[load.pressure]]`` table, the rule's points it loads: all (no ``on``), or
-    those in its ``{box = [[x0, y0], [x1, y1]]}``."""
-    from ..errors import ConfigError
-
+    those of its area selector (:func:`area_mask`)."""
     masks = []
     for k, table in enumerate(tables):
         on = table["on"]
-        if on is None:
-            masks.append(np.ones(len(rule.weights), dtype=bool))
-            continue
-        if set(on) != {"box"}:
-            raise ConfigError(f"{where}[{k}].on = {on}: a pressure takes the whole membrane "
-                              f"(no on) or a box, {{box = [[x0, y0], [x1, y1]]}}")
-        (x0, y0), (x1, y1) = np.asarray(on["box"], dtype=float)
-        p = rule.points
-        mask = (p[:, 0] >= x0) & (p[:, 0] <= x1) & (p[:, 1] >= y0) & (p[:, 1] <= y1)
-        if not mask.any():
-            raise ConfigError(f"{where}[{k}].on = {on} holds no integration point of the "
-                              f"membrane; give a box that overlaps it")
-        masks.append(mask)
+        masks.append(np.ones(len(rule.weights), dtype=bool) if on is None
+                     else area_mask(rule, on, discretisation, f"{where}[{k}].on"))
     return masks
+
+
+#: the selectors of a part of the membrane's area, with their form
+AREA_SELECTORS = {"box": "{box = [[x0, y0], [x1, y1]]}",
+                  "polygon": "{polygon = [[x0, y0], [x1, y1], [x2, y2], ...]}",
+                  "group": '{group = "name"} (a physical surface group of the mesh)'}
+
+
+def area_mask(rule: QuadratureRule, on: dict, discretisation, where: str) -> np.ndarray:
+    """The points of ``rule`` in the part of the membrane ``on`` selects (one of
+    :data:`AREA_SELECTORS`), checked to hold at least one.
+
+    A box holds its boundary; a polygon is tested by ``matplotlib.path.Path.contains_points``
+    (its boundary, within round-off of the domain's size, included).  A mesh group loads the
+    points of its triangle cells: a point whose background triangle is one of them, and a point
+    of no single triangle (a nodal rule's node) that lies in one (``matplotlib.tri``'s
+    trapezoid-map finder, the standard point location for an unstructured triangulation).
+    """
+    forms = "; ".join(AREA_SELECTORS.values())
+    if not isinstance(on, dict) or len(on) != 1 or next(iter(on)) not in AREA_SELECTORS:
+        raise ConfigError(f"{where} = {on}: a pressure loads the whole membrane (no on) or one "
+                          f"part of it: {forms}")
+    (kind, value), = on.items()
+    p = np.asarray(rule.points, dtype=float)[:, :2]
+    size = float(np.ptp(p, axis=0).max()) if len(p) else 1.0
+    try:
+        if kind == "box":
+            (x0, y0), (x1, y1) = np.sort(np.asarray(value, dtype=float), axis=0)
+            mask = (p[:, 0] >= x0) & (p[:, 0] <= x1) & (p[:, 1] >= y0) & (p[:, 1] <= y1)
+        elif kind == "polygon":
+            vertices = np.asarray(value, dtype=float)
+            if vertices.ndim != 2 or vertices.shape[1] != 2 or len(vertices) < 3:
+                raise ValueError
+            from matplotlib.path import Path
+
+            mask = Path(vertices).contains_points(p, radius=1e-9 * size) | Path(
+                vertices[::-1]).contains_points(p, radius=1e-9 * size)
+        else:
+            mask = _group_mask(rule, p, str(value), discretisation, where)
+    except ConfigError:
+        raise
+    except (TypeError, ValueError):
+        raise ConfigError(f"{where} = {on}: give {AREA_SELECTORS[kind]}") from None
+    if not mask.any():
+        raise ConfigError(f"{where} = {on} holds no integration point of the membrane; give a "
+                          f"{kind} that overlaps it")
+    return mask
+
+
+def _group_mask(rule, p, name, discretisation, where) -> np.ndarray:
+    """The points of ``rule`` in the triangles of the mesh's group ``name``."""
+    groups = {} if discretisation is None else discretisation.cell_groups
+    if name not in groups:
+        known = ", ".join(sorted(groups)) or "none"
+        raise ConfigError(f"{where}: the mesh has no surface group {name!r} (its groups of "
+                          f"triangles: {known}); name one of them, or give a box or a polygon")
+    cells = np.asarray(groups[name])
+    mask = np.isin(rule.point_cells, cells) & (rule.point_cells >= 0)
+    loose = np.flatnonzero(rule.point_cells < 0)
+    if loose.size:
+        import matplotlib.tri as mtri
+
+        nodes = discretisation.nodes
+        found = mtri.Triangulation(nodes[:, 0], nodes[:, 1],
+                                   discretisation.triangles[cells]).get_trifinder()(
+            p[loose, 0], p[loose, 1])
+        mask[loose] = found >= 0
+    return mask

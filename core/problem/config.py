@@ -118,7 +118,8 @@ PRESSURE_SCHEMA = Schema((
     Param("value", float, doc="pressure p (force per unit deformed area): a follower load "
           "normal to the deformed surface, positive along the reference normal (+z)"),
     Param("on", (dict, type(None)), None, "the part of the membrane loaded: absent, the whole "
-          "membrane; or {box=[[x0,y0],[x1,y1]]}"),
+          "membrane; or {box=[[x0,y0],[x1,y1]]}, {polygon=[[x,y], ...]}, {group=\"name\"} (a mesh's "
+          "surface group)"),
     _NAME))
 LOAD_SCHEMA = Schema((
     Param("point", list, [], "point loads"),

@@ -94,7 +94,8 @@ def read_mesh(path: Path | str) -> Discretisation:
             "kind": "mesh", "file": str(path), "groups": sorted(groups)})
     except ApproximationError as exc:
         raise ConfigError(f"geometry.file: mesh {path.name!r}: {exc}") from exc
-    node_groups, edge_groups = {}, {}
+    node_groups, edge_groups, cell_groups = {}, {}, {}
+    cell_key = _triple_key(disc.triangles, len(nodes))
     boundary = np.sort(disc.boundary_edges, axis=1)
     boundary_key = boundary[:, 0] * len(nodes) + boundary[:, 1]
     for name, cells in groups.items():
@@ -106,7 +107,19 @@ def read_mesh(path: Path | str) -> Discretisation:
             lines = lines[(lines >= 0).all(axis=1)]
             key = lines[:, 0] * len(nodes) + lines[:, 1]
             edge_groups[name] = np.flatnonzero(np.isin(boundary_key, key))
-    return attrs.evolve(disc, node_groups=node_groups, edge_groups=edge_groups)
+        faces = [renumber[c[:, :3]] for kind, c in cells if kind in _TRIANGLES]
+        if faces:
+            faces = np.concatenate(faces)
+            faces = faces[(faces >= 0).all(axis=1)]
+            cell_groups[name] = np.flatnonzero(np.isin(cell_key, _triple_key(faces, len(nodes))))
+    return attrs.evolve(disc, node_groups=node_groups, edge_groups=edge_groups,
+                        cell_groups=cell_groups)
+
+
+def _triple_key(triangles: np.ndarray, n: int) -> np.ndarray:
+    """One integer per triangle, the same for any order of its corners (``n`` nodes)."""
+    t = np.sort(np.asarray(triangles, dtype=np.int64), axis=1)
+    return (t[:, 0] * n + t[:, 1]) * n + t[:, 2]
 
 
 def _physical_groups(mesh) -> dict[str, list[tuple[str, np.ndarray]]]:

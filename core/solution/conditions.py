@@ -133,13 +133,13 @@ def essential_conditions(config, parts, rule, rest_tangent
     return system, nitsche
 
 
-def pressure(config, rule, assembler) -> Pressure | None:
+def pressure(config, rule, assembler, discretisation=None) -> Pressure | None:
     """The ``[[load.pressure]]`` loads on the points of the domain's rule, or None."""
     tables = config["load"]["pressure"]
     if not tables:
         return None
     return Pressure.of(rule, assembler.gradient_operator_t.T.tocsr(), tables,
-                       pressure_masks(rule, tables))
+                       pressure_masks(rule, tables, discretisation))
 
 
 def model_of(config, residual_stiffness: float | None = None):

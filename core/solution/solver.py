@@ -313,7 +313,7 @@ def build_problem(config: Config) -> Problem:
                               nitsche, parts.regularised_model,
                               ProblemScales.of(disc.nodes, rest_tangent),
                               traction_rules=traction_rules,
-                              pressure=pressure_load(config, rule, assembler)))
+                              pressure=pressure_load(config, rule, assembler, disc)))
 
 
 def solve(problem: Problem, progress=None, *, iterate: Callable = newton_iterate) -> Solution:
