@@ -73,11 +73,14 @@ def _parser() -> argparse.ArgumentParser:
                            "to draw, comma-separated (default: all)")
     plot.add_argument("-o", "--output", required=True, help="figure file (.png, .pdf, .svg)")
     plot.add_argument("--step", type=int, default=-1, help="load step (default: the last)")
-    plot.add_argument("--component", help="displacement: magnitude|x|y; stress: "
+    plot.add_argument("--component", help="displacement: magnitude|x|y|z; stress: "
                                           "major|minor|xx|yy|xy")
     plot.add_argument("--deformed", action="store_true", default=None,
                       help="draw on the deformed shape")
     plot.add_argument("--scale", type=float, help="displacement magnification (default: auto)")
+    plot.add_argument("--view", choices=("plan", "3d"), default="plan",
+                      help="result: plan (default) or 3d, the deformed surface in a 3-D view at "
+                           "true scale (state|rays|beta1|beta2|displacement)")
     plot.add_argument("--x", help="sweep: the axis along x")
     plot.add_argument("--hue", help="sweep: one line per value of this axis")
     plot.add_argument("--against", metavar="PARAM",
@@ -89,6 +92,9 @@ def _parser() -> argparse.ArgumentParser:
     export.add_argument("result", help="result dataset (netCDF)")
     export.add_argument("-o", "--output", required=True, help="VTU file")
     export.add_argument("--step", type=int, default=-1, help="load step (default: the last)")
+    export.add_argument("--deformed", action="store_true",
+                        help="points at the deformed positions X + u, the tension rays on the "
+                             "deformed surface (default: the reference, for Warp By Vector)")
     return parser
 
 
@@ -168,6 +174,11 @@ def _cmd_plot(args) -> int:
     elif is_sweep(ds):
         path = plot_sweep(ds, args.field, args.output, x=args.x, hue=args.hue,
                           select=_selection(args.select))
+    elif args.view == "3d":
+        from .output.surface import plot_surface
+
+        path = plot_surface(ds, args.field, args.output, step=args.step,
+                            component=args.component)
     else:
         path = plot_result(ds, args.field, args.output, step=args.step, deformed=args.deformed,
                            scale=args.scale, component=args.component)
@@ -178,7 +189,8 @@ def _cmd_plot(args) -> int:
 def _cmd_export(args) -> int:
     from .output.export import export_vtu
 
-    path = export_vtu(_checked_result(args), args.output, step=args.step)
+    path = export_vtu(_checked_result(args), args.output, step=args.step,
+                      deformed=args.deformed)
     print(f"wrote {path}")
     return 0
 

@@ -64,6 +64,8 @@ EXCLUDED: dict = {}
 #: every config must
 ALLOWED_LINES = (
     ("core/examples/plate_tension.toml", 'type = "erkm"'),
+    ("core/examples/airbag.toml", 'type = "fem"'),
+    ("core/examples/airbag.toml", 'type = "slack-extended"'),
 )
 
 

@@ -1,6 +1,8 @@
 """A result step as a ParaView file, and the per-cell views of a result that figures share.
 
-:func:`export_vtu` writes the background triangles of one step through meshio: the nodal fields
+:func:`export_vtu` writes the background triangles of one step through meshio, in the reference
+configuration or on the deformed surface (:func:`deformed_positions`; the rays carried onto it
+by each cell's stretch, :func:`cell_gradients`, :func:`deformed_rays`): the nodal fields
 as point data (``displacement`` as a 3-vector, so ParaView's *Warp By Vector* applies it), every
 integration-point field averaged over each cell as cell data.  The helpers below it
 (:func:`step_index`, :func:`cell_average`, :func:`cell_majority`, :func:`cell_direction`,
@@ -207,14 +209,69 @@ def _labels(ds: xr.Dataset, dim: str) -> list[str]:
     return [str(k) for k in range(ds.sizes[dim])]
 
 
-def vtu_fields(ds: xr.Dataset, step: int) -> tuple[dict, dict]:
+def _plane_reference(ds: xr.Dataset) -> np.ndarray:
+    """The reference node positions ``(N, 2)``, refused where the reference is not plane."""
+    reference = np.asarray(ds["reference_position"], dtype=float)
+    if reference.shape[1] == 3:
+        scale = float(np.ptp(reference, axis=0).max()) or 1.0
+        if np.ptp(reference[:, 2]) > 1e-12 * scale:
+            raise ResultError("the rays on the deformed surface are drawn for a plane "
+                              "reference; this result's reference is curved")
+    return reference[:, :2]
+
+
+def deformed_positions(ds: xr.Dataset, step: int = -1, scale: float = 1.0) -> np.ndarray:
+    """``X + scale · u`` ``(N, 3)`` at the nodes (a plane result's with ``z = 0``)."""
+    i = step_index(ds, step)
+    require(ds, ("reference_position", "displacement"), "the deformed surface")
+    reference = np.asarray(ds["reference_position"], dtype=float)
+    u = np.asarray(ds["displacement"][i], dtype=float)
+    positions = reference + scale * u
+    if positions.shape[1] == 2:
+        positions = np.column_stack([positions, np.zeros(len(positions))])
+    return positions
+
+
+def cell_gradients(reference: np.ndarray, positions: np.ndarray,
+                   triangles: np.ndarray) -> np.ndarray:
+    """``F (M, 3, 2)`` of the linear map of each reference triangle ``(N, 2)`` onto the
+    triangle of ``positions`` ``(N, 3)`` (the module note).
+
+    >>> X = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    >>> x = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 2.0], [0.0, 1.0, 0.0]])   # x turned up, ×2
+    >>> cell_gradients(X, x, np.array([[0, 1, 2]]))[0].tolist()
+    [[0.0, 0.0], [0.0, 1.0], [2.0, 0.0]]
+    """
+    X, x = reference[triangles], positions[triangles]
+    dX = np.stack([X[:, 1] - X[:, 0], X[:, 2] - X[:, 0]], axis=-1)    # (M, 2, 2)
+    dx = np.stack([x[:, 1] - x[:, 0], x[:, 2] - x[:, 0]], axis=-1)    # (M, 3, 2)
+    return dx @ np.linalg.inv(dX)
+
+
+def deformed_rays(ds: xr.Dataset, step: int = -1) -> np.ndarray:
+    """Unit 3-vectors ``(M, 3)`` per cell along its tension ray on the deformed surface (the
+    cell's weight-averaged reference ray carried by its ``F``); NaN where a cell has none."""
+    i = step_index(ds, step)
+    require(ds, ("tension_ray_angle", "cell_node"), "the tension rays on the deformed surface")
+    triangles = np.asarray(ds["cell_node"], dtype=np.int64)
+    F = cell_gradients(_plane_reference(ds), deformed_positions(ds, i), triangles)
+    cells, weights, n_cells = cell_integration(ds)
+    theta = cell_direction(np.asarray(ds["tension_ray_angle"][i], dtype=float), cells, weights,
+                           n_cells)
+    ray = np.einsum("mij,mj->mi", F, np.stack([np.cos(theta), np.sin(theta)], axis=-1))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return ray / np.linalg.norm(ray, axis=1, keepdims=True)
+
+
+def vtu_fields(ds: xr.Dataset, step: int, deformed: bool = False) -> tuple[dict, dict]:
     """``(point_data, cell_data)`` of a step as meshio expects them (cell data unwrapped).
 
     Point data: every ``(step, node[, component])`` variable, vectors padded to 3 components.
     Cell data: every ``(step, point[, dim])`` variable averaged over each cell, one scalar per
     label of ``dim`` (``stress_xx``, ``principal_stress_major``); flags (``state``) as the
     majority by weight (int32, -1 for a cell without points); ``tension_ray_angle`` as the unit
-    3-vector ``tension_ray`` (for glyphs).
+    3-vector ``tension_ray`` (for glyphs), in the reference plane, or on the deformed surface
+    (:func:`deformed_rays`) where ``deformed``.
     """
     i = step_index(ds, step)
     point_data, cell_data = {}, {}
@@ -231,6 +288,8 @@ def vtu_fields(ds: xr.Dataset, step: int) -> tuple[dict, dict]:
                 codes = np.sort(np.atleast_1d(np.asarray(var.attrs["flag_values"], np.int64)))
                 cell_data[str(name)] = cell_majority(values.astype(np.int64), codes, cells,
                                                      weights, n_cells).astype(np.int32)
+            elif name == "tension_ray_angle" and deformed:
+                cell_data["tension_ray"] = deformed_rays(ds, i)
             elif name == "tension_ray_angle":
                 theta = cell_direction(values, cells, weights, n_cells)
                 cell_data["tension_ray"] = np.stack([np.cos(theta), np.sin(theta),
@@ -244,7 +303,8 @@ def vtu_fields(ds: xr.Dataset, step: int) -> tuple[dict, dict]:
     return point_data, cell_data
 
 
-def export_vtu(ds: xr.Dataset, output: str | Path, step: int = -1) -> Path:
+def export_vtu(ds: xr.Dataset, output: str | Path, step: int = -1,
+               deformed: bool = False) -> Path:
     """Write one step of a result as a VTK unstructured grid (``.vtu``) for ParaView.
 
     Parameters
@@ -255,12 +315,16 @@ def export_vtu(ds: xr.Dataset, output: str | Path, step: int = -1) -> Path:
         Written whole or not at all (temporary file beside it, then renamed).
     step : int
         Load step (negative counts from the last).
+    deformed : bool
+        Place the points at the deformed positions ``X + u`` (a spatial membrane's inflated
+        surface, as it is), with the tension rays on it; otherwise at the reference positions
+        (z = 0), where ParaView's *Warp By Vector* applies ``displacement``.
 
     Returns
     -------
     Path
-        ``output``.  Points are the reference node positions (z = 0), cells the background
-        triangles; see :func:`vtu_fields` for the data.  Fields that are ``NaN`` mark cells
+        ``output``.  Cells are the background triangles; see :func:`vtu_fields` for the
+        data.  Fields that are ``NaN`` mark cells
         without integration points.  meshio's VTU writer drops ``field_data``, so the step and
         load factor are not in the file: put them in its name.
     """
@@ -271,8 +335,10 @@ def export_vtu(ds: xr.Dataset, output: str | Path, step: int = -1) -> Path:
         raise ResultError(f"export_vtu writes VTK XML unstructured grids: give a file name "
                           f"ending in .vtu, got {str(output)!r}")
     require(ds, ("reference_position", "cell_node", "displacement"), "a ParaView export")
-    point_data, cell_data = vtu_fields(ds, step)
-    mesh = meshio.Mesh(_pad3(np.asarray(ds["reference_position"], dtype=float)),
+    point_data, cell_data = vtu_fields(ds, step, deformed)
+    points = (deformed_positions(ds, step) if deformed
+              else _pad3(np.asarray(ds["reference_position"], dtype=float)))
+    mesh = meshio.Mesh(points,
                        [("triangle", np.asarray(ds["cell_node"], dtype=np.int64))],
                        point_data=point_data,
                        cell_data={name: [values] for name, values in cell_data.items()})
