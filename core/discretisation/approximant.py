@@ -30,6 +30,11 @@ class ShapeFunctions:
     gradients : (n, k, 2) float or None, ``d Psi_I / d x``, ``d Psi_I / d y``
     hessians : (n, k, 3) float or None, ``xx``, ``xy``, ``yy`` second derivatives
     n_dofs : int, number of columns of the matrix form
+    frames : (n, 3, 3) float or None; on a curved reference the local basis ``[T₁, T₂, n]``
+        (columns) of the surface at each point, the gradients then being ``∂Ψ/∂ξ`` in the
+        coordinates of ``(T₁, T₂)`` (:mod:`tensionfield.problem.surfaces`); None on a plane
+    area_ratios : (n,) float or None; with ``frames``, the surface area per unit area of the
+        plane chart the points were given in (what a chart's quadrature weight is multiplied by)
     """
 
     indices: np.ndarray
@@ -37,6 +42,8 @@ class ShapeFunctions:
     gradients: np.ndarray | None = None
     hessians: np.ndarray | None = None
     n_dofs: int = 0
+    frames: np.ndarray | None = None
+    area_ratios: np.ndarray | None = None
 
     @property
     def n_points(self) -> int:
@@ -100,6 +107,10 @@ class Approximant(abc.ABC):
     mesh_bound: ClassVar[bool] = False
     #: lowest polynomial exactness of the cell quadrature that keeps the stiffness non-singular
     required_quadrature_degree: int = 0
+    #: a basis that works on a curved reference (a 3-D triangle mesh) sets this: its
+    #: :meth:`evaluate` then takes points in the discretisation's plane chart and returns
+    #: ``frames``, ``area_ratios`` and gradients in the tangent frames
+    curved_reference: ClassVar[bool] = False
 
     reproduces_degree: int
     dof_positions: np.ndarray
@@ -109,6 +120,12 @@ class Approximant(abc.ABC):
     @property
     def n_dofs(self) -> int:
         return len(self.dof_positions)
+
+    @property
+    def reference_positions(self) -> np.ndarray:
+        """The dofs' reference positions: ``dof_positions``, or on a curved reference their
+        positions in space ``(n_dofs, 3)``."""
+        return self.dof_positions
 
     @abc.abstractmethod
     def evaluate(self, points: np.ndarray, derivatives: int = 1,

@@ -48,8 +48,9 @@ class QuadratureRule:
 
     Attributes
     ----------
-    points : (n, 2) positions in the reference configuration
-    weights : (n,) area weights (sum = domain area)
+    points : (n, 2) positions in the reference configuration (on a curved reference: in its
+        plane chart; ``shape.frames`` holds the tangent frames there)
+    weights : (n,) area weights (sum = domain area; the surface's on a curved reference)
     cells : (n,) background cell of each point (-1 where a point belongs to no cell)
     shape : shape functions (values and first derivatives) at the points; for a nodal rule the
         "derivatives" are the smoothed gradients of the nodal cells
@@ -83,6 +84,9 @@ class Integrator(abc.ABC):
     name: ClassVar[str] = ""
     #: polynomial degree integrated exactly on each background cell
     exact_degree: int = 0
+    #: the rule serves a curved reference (its weights are the chart's times the area ratios
+    #: the basis returns: :meth:`prepare`)
+    curved_reference: ClassVar[bool] = False
 
     def check_approximant(self, approximant: Approximant) -> None:
         """Raise :class:`~tensionfield.errors.ConfigError` for a basis this rule cannot serve,
@@ -107,6 +111,8 @@ class Integrator(abc.ABC):
         self._boundary_offset = len(weights)
         weights = np.concatenate([weights, np.zeros(len(bpoints))])
         shape = approximant.evaluate(points, derivatives=1, cells=cells)
+        if shape.area_ratios is not None:       # a curved reference: chart area -> surface area
+            weights = weights * shape.area_ratios
         return QuadratureRule(points, weights, cells, shape)
 
     def boundary_rule(self, discretisation: Discretisation, approximant: Approximant,
@@ -227,6 +233,7 @@ class GaussIntegrator(Integrator):
     """
 
     name = "gauss"
+    curved_reference = True
 
     def __init__(self, points: int = 3, subdivisions: int = 0):
         self.order = int(points)

@@ -49,6 +49,12 @@ class Discretisation:
     node_groups : named node sets (mesh physical groups)
     edge_groups : named boundary-edge sets (indices into ``boundary_edges``)
     contains : callable ``(n, 2) -> (n,) bool``, the exact domain (None: the triangles' union)
+    surface : (N, 3) float or None; a curved reference (a 3-D triangle mesh): the nodes' positions
+        in space, ``nodes`` then being a plane chart of the same triangles
+        (:mod:`tensionfield.problem.surfaces`)
+    midside : (M, 3, 3) float or None; with ``surface``, the positions in space of the midpoints
+        of each triangle's local edges ``(0, 1), (1, 2), (2, 0)`` (a ``triangle6`` mesh's
+        mid-edge nodes: the isoparametric P2 geometry); None: the chords' midpoints
     """
 
     nodes: np.ndarray = attrs.field(converter=_frozen_array(float))
@@ -60,6 +66,21 @@ class Discretisation:
     edge_groups: Mapping[str, np.ndarray] = attrs.field(factory=dict)
     contains: Callable[[np.ndarray], np.ndarray] | None = None
     description: Mapping = attrs.field(factory=dict)
+    surface: np.ndarray | None = attrs.field(default=None, converter=attrs.converters.optional(
+        _frozen_array(float)))
+    midside: np.ndarray | None = attrs.field(default=None, converter=attrs.converters.optional(
+        _frozen_array(float)))
+
+    @property
+    def curved_reference(self) -> bool:
+        """True for a curved reference (a 3-D triangle mesh): :attr:`surface` is set."""
+        return self.surface is not None
+
+    @property
+    def positions(self) -> np.ndarray:
+        """The nodes' reference positions: ``surface (N, 3)`` on a curved reference, else
+        ``nodes (N, 2)``."""
+        return self.nodes if self.surface is None else self.surface
 
     @property
     def n_nodes(self) -> int:

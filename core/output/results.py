@@ -126,12 +126,17 @@ def to_dataset(solution: Solution) -> xr.Dataset:
     reactions = solution.reactions
     dimension = problem.dimension
     at = lambda points: spatial_positions(points, dimension)  # noqa: E731
+    # a curved reference: positions in space (the rule's points by the element maps); the
+    # stresses, strains and ray angles are components in the points' tangent frames
+    curved = disc.curved_reference
+    points = (rule.shape.interpolate(problem.approximant.reference_positions) if curved
+              else rule.points)
     force = np.stack([r[0] for r in reactions]).reshape(len(steps), len(names), dimension)
     moment = np.stack([r[1] for r in reactions]).reshape(len(steps), len(names))
     energy = solution.strain_energy
 
     data = {
-        "reference_position": (("node", "component"), at(disc.nodes),
+        "reference_position": (("node", "component"), at(disc.positions),
                                {"units": u("length"), "long_name": "node position in the "
                                                                    "reference configuration"}),
         "displacement": (("step", "node", "component"), disp,
@@ -143,11 +148,11 @@ def to_dataset(solution: Solution) -> xr.Dataset:
                                       "long_name": "coefficients of the approximant's shape "
                                                    "functions (not nodal displacements unless "
                                                    "the basis interpolates)"}),
-        "dof_position": (("dof", "component"), at(problem.approximant.dof_positions),
+        "dof_position": (("dof", "component"), at(problem.approximant.reference_positions),
                          {"units": u("length"), "long_name": "position of each degree of freedom"}),
         "cell_node": (("cell", "vertex"), disc.triangles.astype(np.int32),
                       {"units": "1", "long_name": "node indices of the background triangles"}),
-        "point_position": (("point", "component"), at(rule.points),
+        "point_position": (("point", "component"), at(points),
                            {"units": u("length"), "long_name": "integration point position"}),
         "point_weight": (("point",), rule.weights,
                          {"units": u("area"), "long_name": "integration weight"}),

@@ -28,6 +28,7 @@ import scipy.sparse as sp
 from ..discretisation.approximant import ShapeFunctions
 from .constitutive import CellTangent
 from .parallel import ThreadPlan, csr_structure, threads
+from .spatial import global_force, global_tangent, local_gradient
 
 
 def displacement_gradient(shape: ShapeFunctions, coefficients: np.ndarray) -> np.ndarray:
@@ -227,6 +228,10 @@ class Assembler:
         #: components of the displacement, ``d`` (2 plane, 3 spatial)
         self.components = d = int(components)
         self.shape = shape
+        #: on a curved reference the local bases ``[T₁, T₂, n]`` ``(n, 3, 3)`` of the points:
+        #: the gradient handed to the model is ``H̃ = BᵀH`` and its forces and tangents are
+        #: turned back here (:mod:`tensionfield.physics.spatial`); None on a plane
+        self.frames = shape.frames
         #: the points' coordinates ``(n, 2)``, if given: the compiled loops split the points
         #: among threads by slabs of the domain (:class:`ThreadPlan`)
         self.positions = None if positions is None else np.asarray(positions, dtype=float)
@@ -264,17 +269,23 @@ class Assembler:
         coefficients): one sparse product with the operator kept for the internal force, 20x
         faster than the gather of the supports' coefficients for 140-node mesh-free supports."""
         flat = np.asarray(coefficients, dtype=float).reshape(-1)
-        return (self.gradient_operator_t.T @ flat).reshape(self._n, self.components, 2)
+        H = (self.gradient_operator_t.T @ flat).reshape(self._n, self.components, 2)
+        return H if self.frames is None else local_gradient(self.frames, H)
+
+    def _global(self, membrane_force: np.ndarray) -> np.ndarray:
+        """A membrane force of the model's components in global ones (curved reference)."""
+        return membrane_force if self.frames is None else global_force(self.frames,
+                                                                       membrane_force)
 
     def internal_force(self, membrane_force: np.ndarray) -> np.ndarray:
         """``f_(I,i) = Σ_q w_q P_iJ(q) ∂_J Ψ_I(x_q)``, flat, length ``d n_dofs``."""
-        weighted = (membrane_force * self.weights[:, None, None]).reshape(-1)
+        weighted = (self._global(membrane_force) * self.weights[:, None, None]).reshape(-1)
         return self.gradient_operator_t @ weighted
 
     def internal_force_magnitude(self, membrane_force: np.ndarray) -> float:
         """``‖ |Bᵀ| |w P| ‖``: the size of the terms summed into the internal force, which sets
         its round-off level (interior contributions cancel, the sum can be far smaller)."""
-        weighted = np.abs(membrane_force * self.weights[:, None, None]).reshape(-1)
+        weighted = np.abs(self._global(membrane_force) * self.weights[:, None, None]).reshape(-1)
         return float(np.linalg.norm(self._abs_gradient_operator_t @ weighted))
 
     @property
@@ -290,7 +301,8 @@ class Assembler:
         """``|B| |c|`` ``(n, 2, 2)``: the sizes of the terms summed into ``H = B c`` at each
         point, which bound its round-off (:meth:`force_round_off`, :meth:`energy_round_off`)."""
         flat = np.abs(np.asarray(coefficients, dtype=float).reshape(-1))
-        return (self._abs_gradient_operator_t.T @ flat).reshape(self._n, self.components, 2)
+        spread = (self._abs_gradient_operator_t.T @ flat).reshape(self._n, self.components, 2)
+        return spread if self.frames is None else local_gradient(np.abs(self.frames), spread)
 
     def force_round_off(self, membrane_force: np.ndarray, tangent: np.ndarray,
                         spread: np.ndarray) -> float:
@@ -305,6 +317,8 @@ class Assembler:
         stress."""
         carried = np.einsum("nijkl,nkl->nij", np.abs(tangent), spread)
         weighted = (np.abs(membrane_force) + carried) * np.abs(self.weights)[:, None, None]
+        if self.frames is not None:
+            weighted = global_force(np.abs(self.frames), weighted)
         return float(np.linalg.norm(self._abs_gradient_operator_t @ weighted.reshape(-1)))
 
     def energy_round_off(self, membrane_force: np.ndarray, spread: np.ndarray) -> float:
@@ -318,6 +332,9 @@ class Assembler:
                 ) -> sp.csr_array:
         """``K_(I,i)(K,k) = Σ_q w_q ∂_J Ψ_I A_iJkL ∂_L Ψ_K``, CSR ``(d n_dofs)²``, plus the
         coupling of the points of each cell if the model returns one (:class:`CellTangent`)."""
+        if self.frames is not None:
+            tangent = global_tangent(self.frames, np.asarray(tangent, dtype=float))
+            cell_tangent = self._global_cell(cell_tangent)
         if cell_tangent is not None and self.backend == "numba":
             return self._compiled_tangent(tangent, cell_tangent)
         out = self._pointwise_tangent(tangent)
@@ -325,6 +342,15 @@ class Assembler:
             out = (out + self._cell_tangent(cell_tangent)).tocsr()
             out.sum_duplicates()
         return out
+
+    def _global_cell(self, cell: CellTangent | None) -> CellTangent | None:
+        """A cell coupling whose deformation gradient ``I₃₂ + H̃`` is of local components as
+        one of global components ``B (I₃₂ + H̃) = T + H`` (its strain map ``sym(Fᵀ δH)``
+        then takes the global ``δH``)."""
+        if cell is None or self.frames is None:
+            return cell
+        return attrs.evolve(cell, deformation_gradient=global_force(
+            self.frames, np.asarray(cell.deformation_gradient, dtype=float)))
 
     def _compiled_tangent(self, tangent, cell: CellTangent) -> sp.csr_array:
         """Pointwise and cell parts filled into the cell pattern (which holds the pointwise
@@ -456,7 +482,7 @@ class Assembler:
 
     def _cell_tangent(self, cell: CellTangent) -> sp.csr_array:
         """``Σ_c W_c Ḡ_cᵀ ΔC_c Ḡ_c`` (see :meth:`cell_strain_operator`): sparse products only."""
-        strain, area = self.cell_strain_operator(cell)
+        strain, area = self._strain_operator(cell)
         m = len(cell.moduli)
         four = np.arange(4)
         block = (area[:, None, None] * np.asarray(cell.moduli).reshape(m, 4, 4))
@@ -475,6 +501,11 @@ class Assembler:
         the cell areas ``W_c``.  ``only`` (distinct cell numbers): the rows of those cells
         alone, ``4j + 2I + J`` for ``only[j]``, from their points' gradients alone (Nitsche's
         boundary hosts need a few cells of many)."""
+        return self._strain_operator(self._global_cell(cell), only)
+
+    def _strain_operator(self, cell: CellTangent, only: np.ndarray | None = None
+                         ) -> tuple[sp.csr_array, np.ndarray]:
+        """:meth:`cell_strain_operator` of a cell coupling of global components."""
         n, m = self._n, len(cell.moduli)
         local = np.asarray(cell.cells)
         area, share = self._cell_shares(local, m)

@@ -258,6 +258,9 @@ def rigid_body_modes(dof_positions: np.ndarray, components: int = 2
         modes[:, 2, 3] = 1.0
         modes[:, 2, 4] = rel[:, 1]                  # about x: w = y
         modes[:, 2, 5] = -rel[:, 0]                 # about y: w = -x
+        if rel.shape[1] == 3:                       # a curved reference: v = -z, u = z
+            modes[:, 1, 4] = -rel[:, 2]
+            modes[:, 0, 5] = rel[:, 2]
     return modes, names
 
 
@@ -270,7 +273,7 @@ def _held_at_second_order(rows, dof_positions: np.ndarray, mode: np.ndarray,
     turns about that edge at first order, and its symmetry planes stop it at the second."""
     omega = np.array([mode[4], mode[5], 0.0])              # about x, about y (rel. units)
     size2 = float(omega @ omega)
-    if size2 < 1e-12:
+    if size2 < 1e-12 or dof_positions.shape[1] == 3:       # (a curved reference: not used)
         return False
     centre = dof_positions.mean(axis=0)
     size = max(float(np.ptp(dof_positions, axis=0).max()), 1e-300)

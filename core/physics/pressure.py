@@ -17,7 +17,9 @@ vector by the coefficients) is
 (x,₁ × x,₂) dA`` the volume enclosed between the membrane and the origin's cone over its
 boundary (:meth:`Pressure.volume`: its variation is the load's virtual work when the boundary
 does not move).  Every point of the domain's integration rule is a point of this rule: the
-gradients there give ``F``.
+gradients there give ``F``.  On a curved reference the same holds in the coordinates ``ξ`` of
+the tangent frames (:mod:`tensionfield.problem.surfaces`): ``X`` is the point's position in
+space, ``x,_J = T_J + ∂u/∂ξ_J`` and the reference normal is ``T₁ × T₂``.
 """
 
 from __future__ import annotations
@@ -51,28 +53,36 @@ class Pressure:
     points : (n, 3) the reference positions of the points
     values : the operator ``(3n, 3 n_dofs)`` of the displacement at the points
     gradient : the operator ``(6n, 3 n_dofs)`` of ``H`` at the points (the assembler's)
+    frames : (n, 3, 3) or None; on a curved reference the local bases ``[T₁, T₂, n]`` at the
+        points (``F = T + H``, ``H = ∂u/∂ξ`` of global components; the pressure is positive
+        along ``n = T₁ × T₂``); None on the plane (``T = I₃₂``)
     """
 
     intensity: np.ndarray
     points: np.ndarray
     values: sp.csr_array
     gradient: sp.csr_array
+    frames: np.ndarray | None = None
 
     @classmethod
     def of(cls, rule: QuadratureRule, gradient_operator: sp.csr_array, tables: list,
-           masks: list) -> "Pressure":
+           masks: list, positions: np.ndarray | None = None) -> "Pressure":
         """From the ``[[load.pressure]]`` tables and, for each, the mask of the rule's points
-        it loads."""
+        it loads; ``positions (n, 3)``: the points' reference positions on a curved reference
+        (default: the plane's, ``z = 0``)."""
         intensity = np.zeros(len(rule.weights))
         for table, mask in zip(tables, masks):
             intensity += float(table["value"]) * np.asarray(mask, dtype=float)
-        points = np.column_stack([rule.points, np.zeros(len(rule.points))])
+        points = (np.column_stack([rule.points, np.zeros(len(rule.points))])
+                  if positions is None else np.asarray(positions, dtype=float))
         values = value_operator(rule.shape.indices, rule.shape.values, rule.shape.n_dofs, 3)
-        return cls(intensity * rule.weights, points, values, gradient_operator)
+        return cls(intensity * rule.weights, points, values, gradient_operator,
+                   rule.shape.frames)
 
     def _gradients(self, d: np.ndarray) -> np.ndarray:
-        """``F = I₃₂ + H`` ``(n, 3, 2)`` at the points."""
-        return PLANE + (self.gradient @ np.asarray(d, float).reshape(-1)).reshape(-1, 3, 2)
+        """``F = T + H`` ``(n, 3, 2)`` at the points (``T = I₃₂`` on the plane)."""
+        reference = PLANE if self.frames is None else self.frames[:, :, :2]
+        return reference + (self.gradient @ np.asarray(d, float).reshape(-1)).reshape(-1, 3, 2)
 
     def force(self, d: np.ndarray, s: float) -> np.ndarray:
         """The load vector ``∫ s p Ψ_I (x,₁ × x,₂) dA``, flat, length ``3 n_dofs``."""

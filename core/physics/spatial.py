@@ -30,6 +30,17 @@ membrane crushed to a line) the second column of ``Q`` is any unit vector normal
 first.
 
 Only ``finite`` kinematics: the small-strain law is not frame indifferent.
+
+A curved reference (:mod:`tensionfield.problem.surfaces`) has at each point an orthonormal
+tangent frame ``T`` (3 × 2) and normal ``n``, and ``H = ∂u/∂ξ`` in the frame's coordinates, so
+``F = T + H``.  With the orthogonal basis ``B = [T, n]`` (3 × 3), ``BᵀF = I₃₂ + BᵀH``: the
+reduction above applies unchanged to the local gradient ``H̃ = BᵀH`` (:func:`local_gradient`,
+formed from ``H`` itself, so that ``R − I`` keeps its accuracy at small strain: no ``T + H`` is
+formed and subtracted), and its membrane force and tangent turn back by ``P = B P̃``,
+``A_iJkL = B_ia Ã_aJbL B_kb`` (:func:`global_force`, :func:`global_tangent`).  A plane reference
+is ``B = I``.  The assembler does the turning (:class:`tensionfield.physics.assembly.Assembler`
+with shape functions that carry frames): the models see ``H̃`` only, and every output field is a
+component in the local frame ``(T₁, T₂)``.
 """
 
 from __future__ import annotations
@@ -78,6 +89,23 @@ def stretch_factor(displacement_gradient: np.ndarray) -> tuple[np.ndarray, np.nd
     R_I = np.zeros((len(H), 2, 2))
     R_I[:, 0, 0], R_I[:, 0, 1], R_I[:, 1, 1] = r11_1, r12, r22_1
     return Q, R_I
+
+
+def local_gradient(frames: np.ndarray, H: np.ndarray) -> np.ndarray:
+    """``H̃ = BᵀH`` ``(n, 3, 2)``: the displacement gradient in the local bases ``B = [T, n]``
+    ``(n, 3, 3)`` of a curved reference (``F = B (I₃₂ + H̃)``)."""
+    return np.einsum("nia,niJ->naJ", frames, H)
+
+
+def global_force(frames: np.ndarray, P: np.ndarray) -> np.ndarray:
+    """``P = B P̃`` ``(n, 3, 2)``: a membrane force of local components turned to global ones."""
+    return np.einsum("nia,naJ->niJ", frames, P)
+
+
+def global_tangent(frames: np.ndarray, A: np.ndarray) -> np.ndarray:
+    """``A_iJkL = B_ia Ã_aJbL B_kb`` ``(n, 3, 2, 3, 2)``: a tangent of local components turned
+    to global ones."""
+    return np.einsum("nia,naJbL,nkb->niJkL", frames, A, frames, optimize=True)
 
 
 def unit_normal(Q: np.ndarray) -> np.ndarray:

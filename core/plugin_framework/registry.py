@@ -65,9 +65,14 @@ class ApproximantSpec(ComponentSpec):
     (a recipe's support sizing, say).  Kernel approximants use
     :func:`tensionfield.discretisation.recipes.meshfree_companions`, or extend it with their own
     keys in their plugin: the core reads a basis's companions from its record only.
+
+    ``curved_reference``: the basis works on a curved reference (a 3-D triangle mesh; its
+    approximant's ``curved_reference`` trait); the others are refused there, before they are
+    built, with a message naming those that do.
     """
 
     companions: Callable[[dict], dict] | None = attrs.field(default=None, repr=False)
+    curved_reference: bool = False
     kind = "approximant"
 
 

@@ -7,6 +7,7 @@ geometry      the ``[geometry]`` and ``[nodes]`` tables: the domain, its nodes a
 domains       plane domains (polygons, rectangles, annuli): point-in-domain tests, distances
 memory        the memory a built problem needs, counted from stencils and integration points
 meshes        triangle meshes read with meshio, with their physical groups
+surfaces      curved references (3-D triangle meshes): the plane chart and the tangent frames
 parameters    the config's numbers a result may be differentiated by ([record] derivatives)
 regions       boundary regions: the nodes and boundary edges an ``on = {...}`` table selects
 

@@ -70,6 +70,13 @@ def _pair(label: str, positive: bool = False):
     return check
 
 
+def _axis(value):
+    ok = (len(value) == 3 and all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                                  for v in value) and bool(np.all(np.isfinite(value)))
+          and float(np.linalg.norm(value)) > 0.0)
+    return None if ok else "must be three numbers [ax, ay, az], not all zero"
+
+
 def _check_vertices(value):
     point = _pair("x, y")
     if not all(isinstance(v, (list, tuple)) and point(v) is None for v in value):
@@ -106,7 +113,10 @@ GEOMETRY_SCHEMAS: dict[str, Schema] = {
         Param("center", _ARRAY, [0.0, 0.0], "centre [x, y]", check=_pair("x, y")))),
     "mesh": Schema((
         _KIND,
-        Param("file", str, doc="mesh file in any meshio format (gmsh .msh, .vtu, ...)"),)),
+        Param("file", str, doc="mesh file in any meshio format (gmsh .msh, .vtu, ...)"),
+        Param("frame_axis", _ARRAY, [1.0, 0.0, 0.0], "a 3-D mesh (curved reference): the "
+              "global axis whose projection on the surface is the local direction 1 of "
+              "stresses, strains and ray angles", check=_axis))),
 }
 NODES_SCHEMA = Schema((
     Param("spacing", float, None, "distance between neighbouring nodes", minimum=0.0,
@@ -193,7 +203,7 @@ def build_discretisation(geometry: Mapping, nodes: Mapping | None = None,
     geo, table = validate_geometry_tables(geometry, nodes)
     kind = geo["kind"]
     if kind == "mesh":
-        return read_mesh(mesh_path(geo, base_dir))
+        return read_mesh(mesh_path(geo, base_dir), geo["frame_axis"])
     domain, description = _domain(geo)
     spacing = _resolve_spacing(table, domain, kind)
     description.update(layout=table["layout"], spacing=spacing)

@@ -20,7 +20,7 @@ _DIMENSION = {"vertex": 0, "line": 1, "line3": 1, "triangle": 2, "triangle6": 2,
               "quad": 2, "quad8": 2, "quad9": 2}
 
 
-def read_mesh(path: Path | str) -> Discretisation:
+def read_mesh(path: Path | str, frame_axis=(1.0, 0.0, 0.0)) -> Discretisation:
     """A discretisation from a triangle mesh file (any meshio format).
 
     Nodes are the corner points of the ``triangle`` (and ``triangle6``) cells, renumbered in file
@@ -28,6 +28,12 @@ def read_mesh(path: Path | str) -> Discretisation:
     ``gmsh:physical`` cell data, or ``cell_sets``) give ``node_groups[name]`` (the nodes of the
     group's cells) and, for groups with line cells, ``edge_groups[name]`` (the boundary edges that
     are lines of the group).
+
+    A mesh whose points leave the x-y plane is a curved reference
+    (:mod:`tensionfield.problem.surfaces`): ``surface`` holds the nodes' positions in space,
+    ``nodes`` a plane chart of the triangles, ``midside`` the mid-edge nodes of ``triangle6``
+    cells (chord midpoints for ``triangle`` cells), and ``frame_axis`` (recorded in the
+    description) is the global axis the tangent frames are aligned with.
     """
     path = Path(path)
     if not path.exists():
@@ -55,10 +61,8 @@ def read_mesh(path: Path | str) -> Discretisation:
         raise ConfigError(f"geometry.file: mesh {path.name!r} has {bad.size} point(s) with a "
                           f"non-finite coordinate (first: point {int(bad[0])}, "
                           f"{points[bad[0]].tolist()}); repair the mesh")
-    scale = float(np.ptp(points[:, :2], axis=0).max()) if len(points) else 1.0
-    if points.shape[1] > 2 and np.ptp(points[:, 2]) > 1e-9 * max(scale, 1e-300):
-        raise ConfigError(f"geometry.file: mesh {path.name!r} is not plane (its z coordinates "
-                          f"vary); export a mesh in the x-y plane")
+    scale = float(np.ptp(points, axis=0).max()) if len(points) else 1.0
+    curved = points.shape[1] > 2 and np.ptp(points[:, 2]) > 1e-9 * max(scale, 1e-300)
     blocks = [np.asarray(b.data)[:, :3] for b in mesh.cells if b.type in _TRIANGLES]
     if not blocks or not sum(map(len, blocks)):
         found = ", ".join(sorted({b.type for b in mesh.cells})) or "none"
@@ -80,6 +84,10 @@ def read_mesh(path: Path | str) -> Discretisation:
     nodes, triangles = points[used, :2], inverse.reshape(corners.shape)
     renumber = np.full(len(points), -1, np.int64)
     renumber[used] = np.arange(len(used))
+    groups = _physical_groups(mesh)
+    if curved:
+        return _curved_mesh(path, mesh, points[used, :3], triangles, renumber, groups,
+                            frame_axis)
     twice_area = 2.0 * np.abs(signed_triangle_areas(nodes[triangles]))
     if (flat := np.flatnonzero(twice_area <= 1e-12 * scale**2)).size:
         raise ConfigError(f"geometry.file: mesh {path.name!r} has {flat.size} triangle(s) of zero "
@@ -88,12 +96,17 @@ def read_mesh(path: Path | str) -> Discretisation:
         raise ConfigError(f"geometry.file: mesh {path.name!r} has overlapping triangles (the "
                           f"centre of cell {pair[0]} lies inside cell {pair[1]}): pieces laid "
                           f"over one another are not one membrane; repair the mesh")
-    groups = _physical_groups(mesh)
     try:
         disc = Discretisation.from_nodes(nodes, triangles, kind="mesh", description={
             "kind": "mesh", "file": str(path), "groups": sorted(groups)})
     except ApproximationError as exc:
         raise ConfigError(f"geometry.file: mesh {path.name!r}: {exc}") from exc
+    return _with_groups(disc, groups, renumber)
+
+
+def _with_groups(disc: Discretisation, groups: dict, renumber: np.ndarray) -> Discretisation:
+    """``disc`` with the node and boundary-edge sets of the mesh's physical groups."""
+    nodes = disc.nodes
     node_groups, edge_groups = {}, {}
     boundary = np.sort(disc.boundary_edges, axis=1)
     boundary_key = boundary[:, 0] * len(nodes) + boundary[:, 1]
@@ -107,6 +120,46 @@ def read_mesh(path: Path | str) -> Discretisation:
             key = lines[:, 0] * len(nodes) + lines[:, 1]
             edge_groups[name] = np.flatnonzero(np.isin(boundary_key, key))
     return attrs.evolve(disc, node_groups=node_groups, edge_groups=edge_groups)
+
+
+def _curved_mesh(path: Path, mesh, surface: np.ndarray, triangles: np.ndarray,
+                 renumber: np.ndarray, groups: dict, frame_axis) -> Discretisation:
+    """The discretisation of a 3-D triangle mesh: chart, surface and mid-edge positions."""
+    from ..discretisation.nodes import boundary_edges_of, check_distinct_nodes
+    from .surfaces import check_orientation, surface_chart
+
+    name = path.name
+    e1, e2 = surface[triangles[:, 1]] - surface[triangles[:, 0]], \
+        surface[triangles[:, 2]] - surface[triangles[:, 0]]
+    twice_area = np.linalg.norm(np.cross(e1, e2), axis=1)
+    scale = float(np.ptp(surface, axis=0).max())
+    if (flat := np.flatnonzero(twice_area <= 1e-12 * scale**2)).size:
+        raise ConfigError(f"geometry.file: mesh {name!r} has {flat.size} triangle(s) of zero "
+                          f"area (first: cell {int(flat[0])}); repair the mesh")
+    try:
+        check_distinct_nodes(surface)
+    except ApproximationError as exc:
+        raise ConfigError(f"geometry.file: mesh {name!r}: {exc}") from exc
+    check_orientation(triangles, name)
+    boundary = boundary_edges_of(triangles)
+    chart = surface_chart(surface, triangles, boundary, name)
+    midside = 0.5 * (surface[triangles] + surface[np.roll(triangles, -1, axis=1)])
+    points = np.asarray(mesh.points, float)
+    at = 0
+    for block in (b for b in mesh.cells if b.type in _TRIANGLES):
+        data = np.asarray(block.data)
+        if block.type != "triangle":           # triangle6/7: nodes 3-5 on edges 01, 12, 20
+            midside[at:at + len(data)] = points[data[:, 3:6], :3]
+        at += len(data)
+    disc = Discretisation(nodes=chart, triangles=triangles, boundary_edges=boundary, kind="mesh",
+                          description={"kind": "mesh", "file": str(path),
+                                       "groups": sorted(groups), "curved": True,
+                                       "frame_axis": [float(v) for v in frame_axis]},
+                          surface=surface, midside=midside)
+    if (disc.cell_areas() <= 0.0).any():
+        raise ConfigError(f"geometry.file: mesh {name!r}: its plane chart folds over (the mesh "
+                          f"is not a simple surface); repair the mesh")
+    return _with_groups(disc, groups, renumber)
 
 
 def _physical_groups(mesh) -> dict[str, list[tuple[str, np.ndarray]]]:

@@ -8,6 +8,9 @@ Selectors (exactly one per region)::
     {boundary = "inner" | "outer"}                  annulus circles
     {point = [x, y]}                                the node at that position
     {box = [[x0, y0], [x1, y1]]}                    the nodes in a box (corners in any order)
+
+On a curved reference (a 3-D mesh) ``point`` and ``box`` take positions in space,
+``[x, y, z]`` and ``[[x0, y0, z0], [x1, y1, z1]]``.
     {group = "name"}                                a physical group of a mesh file
 
 Positions are compared with a tolerance of :data:`TOLERANCE` times the domain size.  A region's
@@ -118,7 +121,7 @@ def select_region(discretisation: Discretisation, spec: Mapping, where: str) -> 
 
 
 def _tolerance(d: Discretisation) -> float:
-    return TOLERANCE * max(float(np.ptp(d.nodes, axis=0).max()), 1e-300)
+    return TOLERANCE * max(float(np.ptp(d.positions, axis=0).max()), 1e-300)
 
 
 def _edges_within(d: Discretisation, nodes: np.ndarray) -> np.ndarray:
@@ -179,34 +182,42 @@ def _select_boundary(d: Discretisation, value, where: str):
     return nodes, _edges_within(d, nodes), f"no node lies on the circle of radius {radius:g}"
 
 
-def _as_points(value, count: int, where: str, form: str) -> np.ndarray:
+def _as_points(value, count: int, where: str, form: str, dim: int = 2) -> np.ndarray:
     try:
         p = np.array(value, dtype=float)
     except (TypeError, ValueError):
         p = None
-    if (p is None or p.shape != ((2,) if count == 1 else (count, 2)) or not np.isfinite(p).all()
+    if (p is None or p.shape != ((dim,) if count == 1 else (count, dim))
+            or not np.isfinite(p).all()
             or any(isinstance(v, bool) for v in np.ravel(np.array(value, dtype=object)))):
         raise ConfigError(f"{where} must be {form}, got {shown(value)}")
     return p
 
 
 def _select_point(d: Discretisation, value, where: str):
-    p = _as_points(value, 1, where, "[x, y] with two numbers")
-    distance = np.linalg.norm(d.nodes - p, axis=1)
+    # a curved reference (3-D mesh) selects by the nodes' positions in space
+    X = d.positions
+    form = "[x, y] with two numbers" if X.shape[1] == 2 else \
+        "[x, y, z] with three numbers (a curved reference)"
+    p = _as_points(value, 1, where, form, X.shape[1])
+    distance = np.linalg.norm(X - p, axis=1)
     nearest = int(np.argmin(distance))
     if distance[nearest] <= _tolerance(d):
         return np.array([nearest]), np.empty(0, np.int64), ""
     return (np.empty(0, np.int64), np.empty(0, np.int64),
             f"no node at {p.tolist()}; the nearest node is {nearest} at "
-            f"{d.nodes[nearest].tolist()} (distance {distance[nearest]:.6g})")
+            f"{X[nearest].tolist()} (distance {distance[nearest]:.6g})")
 
 
 def _select_box(d: Discretisation, value, where: str):
-    corners = _as_points(value, 2, where, "[[x0, y0], [x1, y1]] (two corners)")
+    X = d.positions
+    form = "[[x0, y0], [x1, y1]] (two corners)" if X.shape[1] == 2 else \
+        "[[x0, y0, z0], [x1, y1, z1]] (two corners in space: a curved reference)"
+    corners = _as_points(value, 2, where, form, X.shape[1])
     tol = _tolerance(d)
     lo, hi = corners.min(axis=0) - tol, corners.max(axis=0) + tol
-    nodes = np.flatnonzero(np.all((d.nodes >= lo) & (d.nodes <= hi), axis=1))
-    bounds = d.bounds
+    nodes = np.flatnonzero(np.all((X >= lo) & (X <= hi), axis=1))
+    bounds = np.array([X.min(axis=0), X.max(axis=0)])
     return (nodes, _edges_within(d, nodes),
             f"the box holds no node; the nodes span {bounds[0].tolist()} to {bounds[1].tolist()}")
 

@@ -18,6 +18,7 @@ progress            progress on the terminal: one line per converged load step
 determinacy         where an equilibrium does not determine the displacements (flat directions)
 conditions          what the config's values prescribe: the essential conditions and the loads
 adjoint             derivatives of the recorded outputs by the config's numbers, at a solution
+curved              what a curved reference (3-D mesh) supports, the rest refused before work
 
 The modules are imported by their full names (``tensionfield.solution.solver``); the package
 re-exports nothing, so that importing one module does not import the others.  They import one

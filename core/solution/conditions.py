@@ -125,7 +125,7 @@ def essential_conditions(config, parts, rule, rest_tangent
     system = build_constraint_system(approximant, constraints, d)
     nitsche = (NitscheTerms(nitsche_conditions, approximant, rule, rest_tangent,
                             bc["nitsche_parameter"]) if nitsche_conditions else None)
-    free = free_rigid_body_modes(system, approximant.dof_positions,
+    free = free_rigid_body_modes(system, approximant.reference_positions,
                                  None if nitsche is None else nitsche.seen_rows(), d)
     if free:
         raise ConfigError(f"the boundary conditions leave rigid-body motion free "
@@ -133,13 +133,17 @@ def essential_conditions(config, parts, rule, rest_tangent
     return system, nitsche
 
 
-def pressure(config, rule, assembler) -> Pressure | None:
-    """The ``[[load.pressure]]`` loads on the points of the domain's rule, or None."""
+def pressure(config, rule, assembler, approximant=None) -> Pressure | None:
+    """The ``[[load.pressure]]`` loads on the points of the domain's rule, or None (on a
+    curved reference the points' positions in space come from ``approximant``)."""
     tables = config["load"]["pressure"]
     if not tables:
         return None
+    positions = None
+    if rule.shape.frames is not None:
+        positions = rule.shape.interpolate(approximant.reference_positions)
     return Pressure.of(rule, assembler.gradient_operator_t.T.tocsr(), tables,
-                       pressure_masks(rule, tables))
+                       pressure_masks(rule, tables), positions)
 
 
 def model_of(config, residual_stiffness: float | None = None):

@@ -17,7 +17,7 @@ import attrs
 import numpy as np
 
 from ..discretisation.approximant import Approximant, ShapeFunctions
-from ..physics.assembly import Assembler, displacement_gradient
+from ..physics.assembly import Assembler
 from ..physics.boundary import ConstraintSystem
 from ..problem.config import Config
 from ..physics.constitutive import ConstitutiveModel, build_constitutive_model
@@ -26,6 +26,7 @@ from ..errors import ConfigError
 from ..discretisation.integration import QuadratureRule
 from .conditions import essential_conditions, external_force, finished_model, model_of
 from .conditions import pressure as pressure_load
+from .curved import check_curved_reference
 from .flat_start import with_start
 from .determinacy import Determinacy, determinacy
 from .equilibrium import Equilibrium
@@ -136,7 +137,7 @@ def _strain_energy(problem: Problem, step: StepResult) -> float:
         # the density the step converged with (a regularised run's steps were solved with a
         # model of their own, not the problem's)
         return float(rule.weights @ step.response.energy)
-    H = displacement_gradient(rule.shape, step.coefficients)
+    H = problem.assembler.displacement_gradient(step.coefficients)
     try:
         return float(np.sum(rule.weights * problem.model.energy_density(
             H, cells=rule.cells, weights=rule.weights)))
@@ -179,6 +180,7 @@ def build_components(config: Config, timings: dict | None = None) -> Components:
     timings = {} if timings is None else timings
     t = time.perf_counter()
     disc = build_discretisation(config["geometry"], config["nodes"], base_dir=config.base_dir)
+    check_curved_reference(config, disc)
     # point loads and probes against the domain (validation tested them for the exact
     # geometries; a mesh's triangles are known only now)
     check_positions(config["geometry"], point_positions(config.tables), disc)
@@ -202,6 +204,7 @@ def build_components(config: Config, timings: dict | None = None) -> Components:
     regularised = regularised_model(config)
     table = dict(config["integration"])
     integrator = registry.get("integrator", table.pop("type")).factory(**table)
+    check_curved_reference(config, disc, integrator)
     t = _timed(timings, "regions", t)
     table = dict(config["approximant"])
     approximant = registry.get("approximant", table.pop("type")).factory(disc, **table)
@@ -313,7 +316,7 @@ def build_problem(config: Config) -> Problem:
                               nitsche, parts.regularised_model,
                               ProblemScales.of(disc.nodes, rest_tangent),
                               traction_rules=traction_rules,
-                              pressure=pressure_load(config, rule, assembler)))
+                              pressure=pressure_load(config, rule, assembler, approximant)))
 
 
 def solve(problem: Problem, progress=None, *, iterate: Callable = newton_iterate) -> Solution:
@@ -466,8 +469,10 @@ def constraint_reactions(solution: Solution, step: StepResult):
     for constraint in problem.constraints.constraints:
         shape = problem.approximant.evaluate(constraint.samples, derivatives=0)
         u = shape.interpolate(step.coefficients)
-        samples = np.zeros_like(u)
-        samples[:, :2] = constraint.samples           # the plane reference
+        samples = np.zeros_like(u)     # the plane reference, or a curved one's element maps
+        samples[:, :2] = constraint.samples
+        if problem.discretisation.curved_reference:
+            samples = shape.interpolate(problem.approximant.reference_positions)
         deformed.append(samples + u)
     force, moment = problem.constraints.reactions(step.multipliers, deformed)
     if problem.nitsche is not None:

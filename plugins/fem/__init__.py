@@ -35,7 +35,9 @@ FEM_SPEC = ApproximantSpec(
                    Param("degree", (int, type(None)), None, "synonym of order",
                          choices=(1, 2, None)))),
     description="continuous Lagrange finite elements (P1 or P2) on the background triangles; "
-                "interpolating, support fixed by the mesh",
+                "interpolating, support fixed by the mesh; on a 3-D mesh (curved reference) P1 "
+                "flat facets, P2 isoparametric",
+    curved_reference=True,
 )
 
 

@@ -3,6 +3,14 @@
 The dofs are the mesh vertices (P1), followed by one dof per unique edge at its midpoint (P2,
 straight-sided cells).  Shape functions are evaluated cell-wise from barycentric coordinates; the
 cell of each point is given by the caller (integrators know it) or found by :meth:`locate`.
+
+On a curved reference (a 3-D triangle mesh, :mod:`tensionfield.problem.surfaces`) the points are
+given in the discretisation's plane chart, whose triangles are the elements' parameter domains
+``r``; each element maps them into space by ``X(r) = Σ_a X_a Ψ_a(r)``: P1 through the corners
+(flat facets), P2 through the corners and the mesh's mid-edge nodes (isoparametric, curved
+6-node triangles; the chords' midpoints for a 3-node mesh).  With ``J = ∂X/∂r`` (3 × 2) and the
+tangent frame ``T`` at the point the gradients returned are ``∂Ψ/∂ξ = (TᵀJ)⁻ᵀ ∂Ψ/∂r`` in the
+frame's coordinates, with the frames ``[T₁, T₂, n]`` and the area ratios ``det(TᵀJ)``.
 """
 
 from __future__ import annotations
@@ -83,6 +91,31 @@ class FemApproximant(Approximant):
         self.locator = CellLocator(vertices, self.centroids, self.barycentric_gradients,
                                    nodes[boundary])
         self._shape = SHAPE_FUNCTIONS[self.order]
+        self.geometry = None if discretisation.surface is None else self._surface_geometry()
+
+    @property
+    def curved_reference(self) -> bool:
+        """True on a curved reference: the discretisation is a 3-D triangle mesh."""
+        return self.geometry is not None
+
+    def _surface_geometry(self) -> np.ndarray:
+        """``(M, 3 or 6, 3)``: the positions in space of each cell's geometry nodes (its dofs'
+        local order), and the dofs' own (:attr:`reference_positions`)."""
+        disc = self.discretisation
+        corners = disc.surface[disc.triangles]
+        if self.order == 1:
+            self._reference_positions = disc.surface
+            return corners
+        midside = (disc.midside if disc.midside is not None
+                   else 0.5 * (corners + np.roll(corners, -1, axis=1)))
+        edges = np.empty((len(self.edges), 3))
+        edges[self.cell_dofs[:, 3:] - disc.n_nodes] = midside
+        self._reference_positions = np.concatenate([disc.surface, edges])
+        return np.concatenate([corners, midside], axis=1)
+
+    @property
+    def reference_positions(self) -> np.ndarray:
+        return self.dof_positions if self.geometry is None else self._reference_positions
 
     @property
     def n_cells(self) -> int:
@@ -151,8 +184,27 @@ class FemApproximant(Approximant):
             self._check_containment(points, cells, lam)
         values, gradients, hessians = self._shape(lam, self.barycentric_gradients[cells],
                                                   derivatives)
+        if self.geometry is not None and derivatives >= 1:
+            return self._on_surface(cells, values, gradients, derivatives)
         return ShapeFunctions(indices=self.cell_dofs[cells], values=values, gradients=gradients,
                               hessians=hessians, n_dofs=self.n_dofs)
+
+    def _on_surface(self, cells, values, gradients, derivatives) -> ShapeFunctions:
+        """Shape functions on a curved reference: gradients in the tangent frames (module
+        note)."""
+        from tensionfield.problem.surfaces import tangent_frames
+
+        if derivatives > 1:
+            raise ApproximationError("fem: second derivatives are not offered on a curved "
+                                     "reference (3-D mesh); ask for derivatives <= 1")
+        jacobian = np.einsum("nai,naJ->niJ", self.geometry[cells], gradients)
+        frames, area = tangent_frames(jacobian, self.discretisation.description.get(
+            "frame_axis", (1.0, 0.0, 0.0)))
+        metric = np.einsum("nia,niJ->naJ", frames[:, :, :2], jacobian)     # TᵀJ = ∂ξ/∂r
+        inverse = np.linalg.inv(metric)
+        in_frame = np.einsum("nba,nkb->nka", inverse, gradients)          # (TᵀJ)⁻ᵀ ∂Ψ/∂r
+        return ShapeFunctions(indices=self.cell_dofs[cells], values=values, gradients=in_frame,
+                              n_dofs=self.n_dofs, frames=frames, area_ratios=area)
 
     def _checked_cells(self, cells, n_points: int) -> np.ndarray:
         cells = np.asarray(cells)
