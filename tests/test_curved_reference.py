@@ -69,8 +69,8 @@ def test_the_closed_form_is_the_linear_one_at_small_load():
 
 def test_pressurised_cylinder_p2_converges_at_third_order(tmp_path):
     """Isoparametric P2 on a jittered mesh, three meshes: the largest nodal error of the
-    radial expansion falls at a fitted rate above 2.5 (measured 2.9: 9.9e-3, 1.4e-3, 1.8e-4 at
-    jitter 0.25) and the hoop force ``|P e_θ| = p r`` at every point within 0.2 % on the finest."""
+    radial expansion falls at a fitted rate above 2.5 (measured 3.1: 8.4e-3, 1.2e-3, 1.1e-4)
+    and the hoop force ``|P e_θ| = p r`` at every point within 0.2 % on the finest (1.6e-4)."""
     sizes = np.array([4, 8, 16])
     found = np.array([_errors(_cylinder(tmp_path, n, 2)) for n in sizes])
     slope = -np.polyfit(np.log(sizes), np.log(found[:, 0]), 1)[0]
