@@ -107,3 +107,28 @@ def test_the_command_line_draws_and_exports_the_deformed_surface(airbag, tmp_pat
                  "-o", str(tmp_path / "bag.vtu")]) == 0
     assert meshio.read(tmp_path / "bag.vtu").points[:, 2].max() > 150.0
     assert "wrote" in capsys.readouterr().out
+
+
+def test_on_a_curved_reference_a_rigid_rotation_carries_the_frames_unchanged():
+    """Triangles of a cylinder along z, frame axis z: ``T₁ = e_z`` on every one, and the stretch
+    of a rigid rotation ``x = Q X`` is ``F = Q T`` (orthonormal columns), so a ray turns with
+    the membrane."""
+    from scipy.spatial.transform import Rotation
+
+    from tensionfield.output.export import cell_gradients, reference_frames
+
+    phi, z = np.meshgrid(np.linspace(0.0, np.pi, 7), np.linspace(0.0, 2.0, 4))
+    X = np.column_stack([np.cos(phi).ravel(), np.sin(phi).ravel(), z.ravel()])
+    k = np.arange(7 * 4).reshape(4, 7)
+    triangles = np.concatenate([np.column_stack([k[:-1, :-1].ravel(), k[1:, :-1].ravel(),
+                                                 k[1:, 1:].ravel()]),
+                                np.column_stack([k[:-1, :-1].ravel(), k[1:, 1:].ravel(),
+                                                 k[:-1, 1:].ravel()])])
+    T = reference_frames(X, triangles, axis=(0.0, 0.0, 1.0))
+    np.testing.assert_allclose(T[:, :, 0], np.tile([0.0, 0.0, 1.0], (len(T), 1)), atol=1e-12)
+    corner = X[triangles]
+    normal = np.cross(corner[:, 1] - corner[:, 0], corner[:, 2] - corner[:, 0])
+    np.testing.assert_allclose(np.einsum("mi,mi->m", T[:, :, 1], normal), 0.0, atol=1e-12)
+    Q = Rotation.from_rotvec([0.3, -1.1, 0.7]).as_matrix()
+    F = cell_gradients(X, X @ Q.T + [1.0, 2.0, 3.0], triangles, T)
+    np.testing.assert_allclose(F, Q @ T, atol=1e-12)

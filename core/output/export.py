@@ -209,17 +209,6 @@ def _labels(ds: xr.Dataset, dim: str) -> list[str]:
     return [str(k) for k in range(ds.sizes[dim])]
 
 
-def _plane_reference(ds: xr.Dataset) -> np.ndarray:
-    """The reference node positions ``(N, 2)``, refused where the reference is not plane."""
-    reference = np.asarray(ds["reference_position"], dtype=float)
-    if reference.shape[1] == 3:
-        scale = float(np.ptp(reference, axis=0).max()) or 1.0
-        if np.ptp(reference[:, 2]) > 1e-12 * scale:
-            raise ResultError("the rays on the deformed surface are drawn for a plane "
-                              "reference; this result's reference is curved")
-    return reference[:, :2]
-
-
 def deformed_positions(ds: xr.Dataset, step: int = -1, scale: float = 1.0) -> np.ndarray:
     """``X + scale · u`` ``(N, 3)`` at the nodes (a plane result's with ``z = 0``)."""
     i = step_index(ds, step)
@@ -232,29 +221,66 @@ def deformed_positions(ds: xr.Dataset, step: int = -1, scale: float = 1.0) -> np
     return positions
 
 
-def cell_gradients(reference: np.ndarray, positions: np.ndarray,
-                   triangles: np.ndarray) -> np.ndarray:
-    """``F (M, 3, 2)`` of the linear map of each reference triangle ``(N, 2)`` onto the
-    triangle of ``positions`` ``(N, 3)`` (the module note).
+def reference_frames(reference: np.ndarray, triangles: np.ndarray,
+                     axis=(1.0, 0.0, 0.0)) -> np.ndarray:
+    """The orthonormal tangent frames ``T (M, 3, 2)`` of the reference triangles in which the
+    result's directions (ray angles, stress components) are given: ``x``, ``y`` for a plane
+    reference; for a curved one ``T₁`` the frame axis (``[geometry] frame_axis``) on the
+    triangle's plane, ``T₂ = n × T₁`` (:func:`tensionfield.problem.surfaces.tangent_frames`,
+    at the flat triangle through the corners)."""
+    from ..problem.surfaces import tangent_frames
+
+    reference = np.asarray(reference, dtype=float)
+    if reference.shape[1] == 2 or np.ptp(reference[:, 2]) <= 1e-12 * (
+            float(np.ptp(reference, axis=0).max()) or 1.0):
+        return np.broadcast_to(np.eye(3, 2), (len(triangles), 3, 2))
+    X = reference[triangles]
+    return tangent_frames(np.stack([X[:, 1] - X[:, 0], X[:, 2] - X[:, 0]], axis=-1),
+                          axis)[0][:, :, :2]
+
+
+def cell_gradients(reference: np.ndarray, positions: np.ndarray, triangles: np.ndarray,
+                   frames: np.ndarray | None = None) -> np.ndarray:
+    """``F (M, 3, 2)`` of the linear map of each reference triangle onto the triangle of
+    ``positions`` ``(N, 3)``, by the coordinates of its frame (``frames``, default
+    :func:`reference_frames`): ``F = Δx (ΔXᵀΔX)⁻¹ ΔXᵀ T`` with ``ΔX``, ``Δx`` the edge
+    matrices ``[·₁ − ·₀, ·₂ − ·₀]`` (``ΔX T`` reduces to ``ΔX`` on a plane reference).
 
     >>> X = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
     >>> x = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 2.0], [0.0, 1.0, 0.0]])   # x turned up, ×2
-    >>> cell_gradients(X, x, np.array([[0, 1, 2]]))[0].tolist()
+    >>> cell_gradients(X, x, np.array([[0, 1, 2]]))[0].round(12).tolist()
     [[0.0, 0.0], [0.0, 1.0], [2.0, 0.0]]
     """
+    reference = _pad3(np.asarray(reference, dtype=float))
+    if frames is None:
+        frames = reference_frames(reference, triangles)
     X, x = reference[triangles], positions[triangles]
-    dX = np.stack([X[:, 1] - X[:, 0], X[:, 2] - X[:, 0]], axis=-1)    # (M, 2, 2)
+    dX = np.stack([X[:, 1] - X[:, 0], X[:, 2] - X[:, 0]], axis=-1)    # (M, 3, 2)
     dx = np.stack([x[:, 1] - x[:, 0], x[:, 2] - x[:, 0]], axis=-1)    # (M, 3, 2)
-    return dx @ np.linalg.inv(dX)
+    # the edge coordinates of the frame's directions: (ΔXᵀΔX)⁻¹ ΔXᵀ T
+    coordinates = np.linalg.solve(np.einsum("mia,mib->mab", dX, dX),
+                                  np.einsum("mia,mib->mab", dX, frames))
+    return dx @ coordinates
+
+
+def _frame_axis(ds: xr.Dataset):
+    try:
+        config = json.loads(ds.attrs["tensionfield_config"])
+        return tuple(float(v) for v in config["geometry"].get("frame_axis", (1.0, 0.0, 0.0)))
+    except (KeyError, TypeError, ValueError, AttributeError):
+        return (1.0, 0.0, 0.0)
 
 
 def deformed_rays(ds: xr.Dataset, step: int = -1) -> np.ndarray:
     """Unit 3-vectors ``(M, 3)`` per cell along its tension ray on the deformed surface (the
-    cell's weight-averaged reference ray carried by its ``F``); NaN where a cell has none."""
+    cell's weight-averaged reference ray, in its frame, carried by its ``F``); NaN where a cell
+    has none."""
     i = step_index(ds, step)
     require(ds, ("tension_ray_angle", "cell_node"), "the tension rays on the deformed surface")
     triangles = np.asarray(ds["cell_node"], dtype=np.int64)
-    F = cell_gradients(_plane_reference(ds), deformed_positions(ds, i), triangles)
+    reference = np.asarray(ds["reference_position"], dtype=float)
+    frames = reference_frames(reference, triangles, _frame_axis(ds))
+    F = cell_gradients(reference, deformed_positions(ds, i), triangles, frames)
     cells, weights, n_cells = cell_integration(ds)
     theta = cell_direction(np.asarray(ds["tension_ray_angle"][i], dtype=float), cells, weights,
                            n_cells)

@@ -9,6 +9,8 @@ surface has the constant gradient
 
     F = [x₁ − x₀, x₂ − x₀] [X₁ − X₀, X₂ − X₀]⁻¹        (3 × 2, the reference triangle 2 × 2)
 
+by the coordinates of the reference plane (of the triangle's frame on a curved reference, the
+frame the result's directions are given in)
 (:func:`~tensionfield.output.export.cell_gradients`), and a tension ray of reference direction ``r = (cos θ, sin θ)`` (the
 recorded angle, weight-averaged over the cell as a line direction) lies along ``F r / |F r|``
 on it (:func:`~tensionfield.output.export.deformed_rays`): material lines are carried by ``F``.  A ray is drawn where the
