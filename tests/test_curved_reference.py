@@ -192,7 +192,10 @@ def test_results_hold_positions_in_space(tmp_path):
     ({"analysis": {"dimension": 2}}, r"is curved .* set \[analysis\] dimension = 3"),
     ({"boundary": {"method": "nitsche", "fixed": [{"on": {"group": "z0"}}]}},
      "'nitsche' is not offered on a curved reference"),
-    ({"output": {"probes": [{"name": "c", "at": [0.0, 1.0]}]}}, "probes are not yet offered"),
+    ({"output": {"probes": [{"name": "c", "at": [0.0, 1.0]}]}},
+     r"output.probes\[0\].at = \[0.0, 1.0\]: give a point of the curved reference surface"),
+    ({"output": {"probes": [{"name": "c", "at": [0.0, 2.0 * RADIUS, 0.5 * LENGTH]}]}},
+     r"off the membrane's reference surface; give a point on the surface \(the nearest is "),
 ])
 def test_what_a_curved_reference_does_not_support_is_refused(tmp_path, change, message):
     config = cylinder_config(_mesh(tmp_path, 2, 1), 1, 1.0)
@@ -226,3 +229,21 @@ def test_a_closed_ring_is_refused(tmp_path):
     config["boundary"] = {"fixed": [{"on": {"boundary": "all"}}]}
     with pytest.raises(ConfigError, match="more than one boundary loop"):
         build_problem(load_config(config))
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_a_probe_on_the_surface_reads_the_expansion(tmp_path, order):
+    """A probe at the crown (θ = π/2, mid-length), given in space: it is reported at its foot
+    on the mesh and reads the radial expansion along y, with nothing along x.  On this regular
+    mesh (no jitter) measured: P1 −0.44 %, P2 −0.033 %."""
+    config = cylinder_config(_mesh(tmp_path, 8, order, jitter=0.0), order,
+                             LOAD * MODULUS * THICKNESS / RADIUS)
+    config["output"] = {"probes": [{"name": "crown", "at": [0.0, RADIUS, 0.5 * LENGTH]}]}
+    problem = build_problem(load_config(config))
+    foot = problem.probe_positions[0]
+    assert abs(np.linalg.norm(foot[:2]) - RADIUS) < 0.01 * RADIUS
+    step = solve(problem).steps[-1]
+    u = problem.probe_shape.interpolate(step.coefficients)[0]
+    w_exact = (np.sqrt(1.0 + 2.0 * (1.0 - POISSON**2) * LOAD) - 1.0) * RADIUS
+    assert abs(u[0]) < 1e-6 * w_exact
+    assert abs(u[1] / w_exact - 1.0) < (1e-3 if order == 2 else 1e-2)

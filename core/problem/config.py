@@ -146,7 +146,9 @@ PRESTRESS_SCHEMA = Schema((
           minimum=0.0, exclusive_minimum=True),
 ))
 PROBE_SCHEMA = Schema((Param("name", str, doc="probe name"),
-                       Param("at", list, doc="position [x, y]", check=_vector_check(2))))
+                       Param("at", list, doc="position [x, y] ([x, y, z] on a curved "
+                             "reference: a point of the surface)",
+                             check=_vector_check(2, spatial=True))))
 OUTPUT_SCHEMA = Schema((
     Param("file", str, "result.nc", "result file (netCDF), relative to the config"),
     Param("probes", list, [], "points where the displacement is reported"),

@@ -242,6 +242,20 @@ def check_positions(geometry: Mapping, positions: Mapping[str, object],
     keys = [k for k, v in positions.items() if not callable(v)]
     if not keys:
         return
+    if geometry["kind"] == "mesh" and discretisation is None:
+        return   # a mesh's positions are tested against its triangles (plane or curved)
+    curved = discretisation is not None and discretisation.curved_reference
+    for key in keys:
+        if (len(positions[key]) == 3) != curved:
+            raise ConfigError(f"{key} = {list(positions[key])}: give "
+                              + ("a point of the curved reference surface, [x, y, z]" if curved
+                                 else "a position in the plane of the reference, [x, y]"))
+    if curved:
+        from .surfaces import chart_positions
+
+        chart_positions(discretisation.surface, discretisation.triangles, discretisation.nodes,
+                        [positions[k] for k in keys], keys)
+        return
     points = np.array([positions[k] for k in keys], dtype=float).reshape(-1, 2)
     if geometry["kind"] == "mesh":
         if discretisation is None:

@@ -143,3 +143,54 @@ def tangent_frames(jacobian: np.ndarray, axis=(1.0, 0.0, 0.0)) -> tuple[np.ndarr
     t1 /= np.linalg.norm(t1, axis=1)[:, None]
     t2 = np.cross(normal, t1)
     return np.stack([t1, t2, normal], axis=-1), area
+
+
+#: a position farther than this fraction of its nearest triangle's longest edge from the mesh
+#: lies off the membrane (a point of the surface lies within a facet's chord height of it,
+#: a small fraction of its edge on any mesh that resolves the curvature)
+OFF_SURFACE = 0.25
+#: triangles tried per position, nearest centroids first
+_CANDIDATES = 16
+
+
+def chart_positions(surface: np.ndarray, triangles: np.ndarray, chart: np.ndarray,
+                    points, where: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    """``(chart points (n, 2), feet (n, 3))`` of positions ``points (n, 3)`` on a curved
+    reference: the foot of each on its nearest flat triangle, and the chart point of the same
+    barycentric coordinates.  The foot on a triangle is the projection on its plane with its
+    barycentric coordinates clamped to the triangle and renormalised: the closest point of the
+    triangle for a position over it, a point of the triangle (so a distance no shorter than the
+    closest) elsewhere; the triangle of the shortest of these among the nearest centroids
+    (``scipy.spatial.cKDTree``) is taken.  A position farther than :data:`OFF_SURFACE` of its triangle's longest edge
+    from the mesh is refused, naming its key (``where``).
+    """
+    from scipy.spatial import cKDTree
+
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    corners = surface[triangles]                                   # (M, 3, 3)
+    k = min(_CANDIDATES, len(triangles))
+    _, near = cKDTree(corners.mean(axis=1)).query(points, k=k)
+    near = np.asarray(near).reshape(len(points), k)
+    c = corners[near]                                              # (n, k, 3, 3)
+    e1, e2 = c[:, :, 1] - c[:, :, 0], c[:, :, 2] - c[:, :, 0]
+    r = points[:, None, :] - c[:, :, 0]
+    g11, g12, g22 = (np.einsum("nki,nki->nk", a, b) for a, b in ((e1, e1), (e1, e2), (e2, e2)))
+    b1, b2 = np.einsum("nki,nki->nk", r, e1), np.einsum("nki,nki->nk", r, e2)
+    det = g11 * g22 - g12**2
+    s, t = (g22 * b1 - g12 * b2) / det, (g11 * b2 - g12 * b1) / det
+    lam = np.clip(np.stack([1.0 - s - t, s, t], axis=-1), 0.0, None)
+    lam /= lam.sum(axis=-1, keepdims=True)
+    foot = np.einsum("nka,nkai->nki", lam, c)
+    distance = np.linalg.norm(foot - points[:, None, :], axis=-1)
+    best = np.argmin(distance, axis=1)
+    rows = np.arange(len(points))
+    edge = np.linalg.norm(c - np.roll(c, 1, axis=2), axis=-1).max(axis=-1)[rows, best]
+    off = np.flatnonzero(distance[rows, best] > OFF_SURFACE * edge)
+    if off.size:
+        j = int(off[0])
+        raise ConfigError(f"{where[j]} = {points[j].tolist()} lies {distance[j, best[j]]:.4g} "
+                          f"off the membrane's reference surface; give a point on the surface "
+                          f"(the nearest is {foot[j, best[j]].round(12).tolist()})")
+    chosen = triangles[near[rows, best]]
+    weights = lam[rows, best]
+    return np.einsum("na,nai->ni", weights, chart[chosen]), foot[rows, best]

@@ -7,14 +7,17 @@ membrane (``[analysis] dimension = 3``).  Mesh-free bases work on plane referenc
 ``dimension = 3`` for a spatial membrane over the plane).  What this first curved slice does not
 yet carry into space is refused with a message that says what to use instead: Nitsche
 conditions, tractions and point loads (edge normals, lengths and positions of the chart),
-probes, prescribed displacements that depend on the position (a gradient, a rotation, a
+prescribed displacements that depend on the position (a gradient, a rotation, a
 function), pressures on a box or a polygon (a mesh group is offered) and the adjoint's
 derivatives.
 """
 
 from __future__ import annotations
 
+import numpy as np
+
 from ..errors import ConfigError
+from ..problem.surfaces import chart_positions
 from ..plugin_framework.registry import get_registry
 
 
@@ -45,10 +48,6 @@ def check_curved_reference(config, discretisation, integrator=None) -> None:
                           f"\"gauss\"")
     _check_conditions(config)
     _check_loads(config)
-    if config["output"]["probes"]:
-        raise ConfigError("output.probes: probes are not yet offered on a curved reference; "
-                          "read the displacement at the nodes (displacement(step, node, "
-                          "component) with reference_position) instead")
     if config.tables.get("record", {}).get("derivatives"):
         raise ConfigError("record.derivatives: the adjoint's derivatives are not yet offered "
                           "on a curved reference; remove [record] derivatives")
@@ -87,3 +86,16 @@ def _check_loads(config) -> None:
                               f"the whole membrane or a surface group of the mesh, "
                               f"{{group = \"name\"}} (a box or a polygon would select in the "
                               f"mesh's plane chart, not in space)")
+
+
+def probe_points(disc, probes) -> tuple[np.ndarray, np.ndarray]:
+    """``(positions, chart points)`` of the probes: as given on a plane reference; on a curved
+    one the feet of the given points on the surface (in space) and their chart points, where the
+    basis is evaluated (:func:`tensionfield.problem.surfaces.chart_positions`)."""
+    at = np.array([p["at"] for p in probes], dtype=float)
+    if not disc.curved_reference:
+        at = at.reshape(-1, 2)
+        return at, at
+    chart, feet = chart_positions(disc.surface, disc.triangles, disc.nodes, at.reshape(-1, 3),
+                                  [f"output.probes[{k}].at" for k in range(len(probes))])
+    return feet, chart

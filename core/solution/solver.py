@@ -26,7 +26,7 @@ from ..errors import ConfigError
 from ..discretisation.integration import QuadratureRule
 from .conditions import essential_conditions, external_force, finished_model, model_of
 from .conditions import pressure as pressure_load
-from .curved import check_curved_reference
+from .curved import check_curved_reference, probe_points
 from .flat_start import with_start
 from .determinacy import Determinacy, determinacy
 from .equilibrium import Equilibrium
@@ -305,8 +305,8 @@ def build_problem(config: Config) -> Problem:
 
     node_shape = approximant.evaluate(disc.nodes, derivatives=0)
     probes = config["output"]["probes"]
-    probe_positions = np.array([p["at"] for p in probes], dtype=float).reshape(-1, 2)
-    probe_shape = approximant.evaluate(probe_positions, derivatives=0)
+    probe_positions, chart = probe_points(disc, probes)
+    probe_shape = approximant.evaluate(chart, derivatives=0)
     t = _timed(timings, "shape_functions", t)
     assembler = Assembler(rule.shape, rule.weights, positions=rule.points, components=d)
     _timed(timings, "assembly", t)
