@@ -315,12 +315,59 @@ SOLVER_SCHEMA = Schema((
           choices=("auto", "lu", "dense", "cholesky", "amg")),
     Param("max_cutbacks", int, 8, "halvings of a failing increment before giving up",
           minimum=0, maximum=40),
+    Param("control", str, "load", "load: the load factor prescribed, in adaptive increments "
+          "to each of load_factors; arc-length: Crisfield's cylindrical arc-length method, the "
+          "load factor an unknown, so the path passes limit points of the load (the first of "
+          "load_factors reached by load control, the path ended at the last, if there are two, "
+          "or by [solver.arc_length] increments or max_displacement)",
+          choices=("load", "arc-length")),
+    Param("arc_length", (dict, type(None)), None, "control = \"arc-length\": its table (increments, "
+          "max_displacement, solves; README, Solver)"),
     Param("regularization", float, 0.0, "fraction of the taut tangent added where a wrinkled "
           "or slack state carries no stiffness (tangent only, stresses unchanged: an "
           "inconsistent tangent, Newton then converges linearly; the shift of the "
           "Levenberg-Marquardt globalisation already keeps the systems regular)",
           minimum=0.0, maximum=1.0),
 ))
+
+
+#: ``[solver.arc_length]``, read where ``[solver] control = "arc-length"``
+ARC_LENGTH_SCHEMA = Schema((
+    Param("increments", int, 50, "the most arc-length increments after the first point: the "
+          "path ends after them", minimum=1, maximum=MAX_STEPS),
+    Param("max_displacement", (float, type(None)), None, "the path ends at the first point "
+          "whose largest nodal displacement exceeds this length (none: no such limit)",
+          minimum=0.0, exclusive_minimum=True),
+    Param("solves", int, 5, "the Newton solves an increment aims at: the arc length is "
+          "scaled by sqrt(solves / solves taken) after each (Crisfield 1991, eq. 9.40), within the step "
+          "rule's shrink and growth (0.5 to 1.5)", minimum=1, maximum=1000),
+))
+
+
+def _check_control(raw: Mapping, solver: dict, boundary: Mapping) -> None:
+    """``[solver] control`` and its ``arc_length`` table (validated in place)."""
+    given = raw.get("solver", {}).get("arc_length")
+    if solver["control"] == "load":
+        if given is not None:
+            raise ConfigError("solver.arc_length applies to solver.control = \"arc-length\"; "
+                              "set control = \"arc-length\" or remove the table")
+        return
+    solver["arc_length"] = ARC_LENGTH_SCHEMA.validate(solver["arc_length"] or {},
+                                                     "solver.arc_length")
+    if solver["type"] != "newton":
+        raise ConfigError(f"solver.control = \"arc-length\" needs solver.type = \"newton\" "
+                          f"(got {solver['type']!r}): dynamic relaxation prescribes the load")
+    factors = solver["load_factors"]
+    if factors is not None and len(factors) > 2:
+        raise ConfigError(f"with solver.control = \"arc-length\", solver.load_factors gives "
+                          f"the first point (reached by load control) and, optionally, the "
+                          f"load factor at which the path ends: give one or two, got "
+                          f"{len(factors)}")
+    if boundary["rotation"]:
+        raise ConfigError("solver.control = \"arc-length\" scales every load and prescribed "
+                          "value by the load factor, and a [[boundary.rotation]] is not "
+                          "proportional to it (the angle is): use control = \"load\", or "
+                          "prescribe the motion by [[boundary.displacement]]")
 
 
 @attrs.frozen
@@ -604,6 +651,7 @@ def validate(raw: Mapping) -> dict:
                           f"(explicit factors), not both: steps = {raw['solver']['steps']!r} "
                           f"would be ignored; remove one")
     _check_linear_solver(tables["solver"]["linear_solver"])
+    _check_control(raw, tables["solver"], boundary)
     tables["wrinkling"] = _wrinkling_table(raw)
     wrinkle_name = tables["wrinkling"]["type"]
     # whether the model relaxes is a trait of its record (WrinkleModelSpec.relaxes)

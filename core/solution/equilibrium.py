@@ -350,6 +350,19 @@ class Equilibrium:
             raise FloatingPointError("the linear solve gave non-finite values")
         return np.concatenate([length * delta[:self.n], force * delta[self.n:]])
 
+    def solve_again(self, force: np.ndarray, violation: np.ndarray) -> np.ndarray:
+        """The system factorised by the last :meth:`direction` (solved with ``forcing = 0``:
+        the factorisation is that system's) solved for another right-hand side, a force
+        ``(d n_dofs,)`` and a constraint part, in the same dimensionless unknowns: the second
+        solve of the arc-length method (:mod:`tensionfield.solution.arc_length`)."""
+        length, scale = self.problem.scales.length, self.problem.scales.force
+        t = time.perf_counter()
+        delta = self._lu.solve(np.concatenate([force / scale, violation / length]))
+        self._time("solve", t)
+        if not np.all(np.isfinite(delta)):
+            raise FloatingPointError("the linear solve gave non-finite values")
+        return np.concatenate([length * delta[:self.n], scale * delta[self.n:]])
+
     @property
     def saddle_point(self) -> bool:
         """Whether :meth:`system` is bordered by multiplier rows (indefinite, never a

@@ -60,6 +60,12 @@ class NewtonSettings:
     strategies: tuple = attrs.field(converter=tuple)
     max_cutbacks: int
     linear_solver: str
+    #: ``[solver] control``: "load" (the load factor prescribed) or "arc-length"
+    #: (:mod:`tensionfield.solution.arc_length`), with its ``[solver.arc_length]`` keys
+    control: str = "load"
+    arc_increments: int = 50
+    arc_max_displacement: float | None = None
+    arc_solves: int = 5
 
     # -- the convergence test (core/solution/newton.py) --------------------------------------
     #: corrections in a row at the residual's round-off floor after which the energy ratio is
@@ -197,7 +203,12 @@ class NewtonSettings:
         keys = ("tolerance", "energy_tolerance", "max_iterations", "line_search",
                 "globalisation", "damping", "fallback_iterations", "predictor", "strategies",
                 "max_cutbacks", "linear_solver")
-        return cls(load_factors=[float(f) for f in factors], **{key: solver[key] for key in keys})
+        arc = solver.get("arc_length") or {}
+        return cls(load_factors=[float(f) for f in factors], **{key: solver[key] for key in keys},
+                   control=solver.get("control", "load"),
+                   arc_increments=arc.get("increments", 50),
+                   arc_max_displacement=arc.get("max_displacement"),
+                   arc_solves=arc.get("solves", 5))
 
     @property
     def regularise_after(self) -> int:

@@ -32,6 +32,7 @@ from .equilibrium import Equilibrium
 from .linear_solvers import CHOLMOD_MISSING, cholmod_available
 from .newton import iterate as newton_iterate
 from .adjoint import derivatives
+from .arc_length import arc_length_steps
 from .records import (SOLVE_FAILURES, Derivatives, IncrementFailed, RegularisationEffect,
                       StepLog, StepResult)
 from .scales import ProblemScales
@@ -317,8 +318,10 @@ def build_problem(config: Config) -> Problem:
 
 
 def solve(problem: Problem, progress=None, *, iterate: Callable = newton_iterate) -> Solution:
-    """Newton–Raphson in load steps (:mod:`tensionfield.solution.stepping`), or dynamic
-    relaxation (:mod:`tensionfield.solution.dynamic_relaxation`) with ``[solver] type =
+    """Newton–Raphson in load steps (:mod:`tensionfield.solution.stepping`), along an
+    arc-length path with ``[solver] control = "arc-length"``
+    (:mod:`tensionfield.solution.arc_length`), or dynamic relaxation
+    (:mod:`tensionfield.solution.dynamic_relaxation`) with ``[solver] type =
     "dynamic-relaxation"``.
 
     ``progress(index, n_steps, step)`` is called after each converged load step.  Raises
@@ -341,6 +344,8 @@ def solve(problem: Problem, progress=None, *, iterate: Callable = newton_iterate
             if progress is not None:
                 for index, step in enumerate(steps):
                     progress(index, len(steps), step)
+        elif solver["control"] == "arc-length":
+            steps = arc_length_steps(problem, timings, progress, iterate=iterate)
         else:
             steps = solve_steps(problem, timings, progress, iterate=iterate)
     except IncrementFailed as exc:

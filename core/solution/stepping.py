@@ -287,7 +287,9 @@ def _after_failure(run: Run, path: _Path, log: StepLog, steps: list, index: int,
         raise IncrementFailed(
             f"Newton diverged at load factor {s_try:.6g} (from {path.s:.6g}, after "
             f"{log.cutbacks - 1} cut-backs): {failure}" + tried
-            + "; use more load steps or a larger max_iterations"
+            + "; use more load steps or a larger max_iterations, or solver.control = "
+              "\"arc-length\" if the load passes a maximum here (a limit point: load control "
+              "finds no equilibrium beyond it)"
             + ("" if run.residual_stiffness else
                " (where zones carry no stiffness, [wrinkling] residual_stiffness > 0 "
                "helps, at the price of a changed answer)"),
