@@ -100,7 +100,7 @@ def load_step(increment: np.ndarray, residual: np.ndarray, load: np.ndarray, arc
 
 
 @attrs.frozen(eq=False)
-class _Point:
+class PathPoint:
     """A converged point of the path: coefficients, multipliers, load factor, evaluation."""
 
     d: np.ndarray
@@ -109,8 +109,8 @@ class _Point:
     ev: object
 
 
-def _increment(eq: Equilibrium, start: _Point, previous: np.ndarray, arc: float, settings,
-               log: StepLog) -> tuple[_Point, int]:
+def arc_increment(eq: Equilibrium, start: PathPoint, previous: np.ndarray, arc: float,
+                  settings, log: StepLog) -> tuple[PathPoint, int]:
     """One arc-length increment of length ``arc`` from ``start`` (``previous``: the scaled
     displacement increment before it): the converged point and its linear solves, or
     :class:`IterationsFailed`."""
@@ -139,7 +139,7 @@ def _increment(eq: Equilibrium, start: _Point, previous: np.ndarray, arc: float,
             raise IterationsFailed(f"the relative residual grew to {ev.merit:.3e}")
         if solves > 1 and _converged(ev, energy, settings):
             d, lam, ev, _ = _admissible(d, lam, ev, solves)
-            return _Point(d, lam, s, ev), solves
+            return PathPoint(d, lam, s, ev), solves
     raise IterationsFailed(f"no convergence within {settings.max_iterations} iterations "
                            f"(relative residual {ev.merit:.3e}, energy {energy:.3e})")
 
@@ -169,9 +169,8 @@ def arc_length_steps(problem, timings: dict, progress=None,
     d = np.asarray(steps[0].coefficients, dtype=float).ravel().copy()
     lam = (np.zeros(eq.G.shape[0]) if eq.method == "penalty"
            else np.asarray(steps[0].multipliers, dtype=float).copy())
-    point = _Point(d, lam, steps[0].load_factor, eq.evaluate(d, lam, steps[0].load_factor))
-    if not np.any(load_vector(eq, d, point.ev.response)[0]) and not np.any(
-            load_vector(eq, d, point.ev.response)[1]):
+    point = PathPoint(d, lam, steps[0].load_factor, eq.evaluate(d, lam, steps[0].load_factor))
+    if not any(np.any(part) for part in load_vector(eq, d, point.ev.response)):
         raise IncrementFailed("solver.control = \"arc-length\" scales the loads and "
                               "prescribed values, and there are none", tuple(steps))
     previous = d / variant.scales.length
@@ -190,7 +189,7 @@ class _Path:
     eq: Equilibrium
     settings: object
     steps: list
-    point: _Point
+    point: PathPoint
     #: the scaled displacement increment of the last increment
     previous: np.ndarray
     #: the arc length of the next increment (dimensionless)
@@ -207,7 +206,9 @@ class _Path:
             note, ending = "", ""
             if end is not None and self.point.s < end <= point.s:
                 point = self._land(log, point, end)
-                note = ending = f"the load factor reached the last of load_factors, {end:g}"
+                note = ending = (f"the load factor reached the last of load_factors, {end:g}"
+                                 + ("" if point.s == end else f" (passed it, at {point.s:.6g}: "
+                                    f"load control to it failed from there)"))
             log.converged(point.s)
             self.previous = (point.d - self.point.d) / problem.scales.length
             self.point = point
@@ -224,12 +225,12 @@ class _Path:
             self.arc *= float(np.clip(ratio, settings.shrink, settings.growth))
         return f"{budget - 1} arc-length increments ([solver.arc_length] increments)"
 
-    def _next(self, log: StepLog, index: int) -> tuple[_Point, int]:
+    def _next(self, log: StepLog, index: int) -> tuple[PathPoint, int]:
         """The next point, the arc length halved after each failure."""
         settings = self.settings
         while True:
             try:
-                return _increment(self.eq, self.point, self.previous, self.arc, settings, log)
+                return arc_increment(self.eq, self.point, self.previous, self.arc, settings, log)
             except SOLVE_FAILURES as failure:
                 log.cutbacks += 1
                 if log.cutbacks > settings.max_cutbacks:
@@ -240,7 +241,7 @@ class _Path:
                         f"converged", tuple(self.steps)) from None
                 self.arc *= 0.5
 
-    def _land(self, log: StepLog, point: _Point, end: float) -> _Point:
+    def _land(self, log: StepLog, point: PathPoint, end: float) -> PathPoint:
         """The point at load factor ``end`` by load control from the arc-length point past
         it (that point itself where Newton fails from it)."""
         try:
@@ -248,4 +249,4 @@ class _Path:
                                          log.history, log.energies)
         except SOLVE_FAILURES:
             return point
-        return _Point(d, lam, end, ev)
+        return PathPoint(d, lam, end, ev)
