@@ -10,6 +10,7 @@ newton              the globalised Newton iteration of one increment (line searc
 strategies          the rescues an increment, a step or a run may try, one class each
 flat_start          the prestressed start of a flat spatial membrane under pressure
 stepping            load stepping: adaptive increments, the secant predictor, cut-backs
+arc_length          arc-length control (Crisfield's cylindrical method): paths past limit points
 dynamic_relaxation  dynamic relaxation with kinetic damping (explicit, factorisation-free)
 linear_solvers      sparse linear solvers for the Newton systems, behind one interface
 cholmod             CHOLMOD's sparse Cholesky through whichever binding is installed
@@ -22,5 +23,5 @@ adjoint             derivatives of the recorded outputs by the config's numbers,
 The modules are imported by their full names (``tensionfield.solution.solver``); the package
 re-exports nothing, so that importing one module does not import the others.  They import one
 another without a cycle, from settings, records and equilibrium up through newton, strategies
-and stepping to solver (tests/test_layout.py checks it).
+stepping and arc_length to solver (tests/test_layout.py checks it).
 """
