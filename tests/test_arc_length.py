@@ -193,3 +193,24 @@ def test_a_prescribed_rotation_is_refused():
     config["boundary"]["rotation"] = [{"on": {"boundary": "all"}, "angle_deg": 1.0}]
     with pytest.raises(ConfigError, match="not proportional"):
         load_config(config)
+
+
+@pytest.mark.parametrize("method", ["penalty", "nitsche"])
+def test_every_boundary_method_passes_the_maximum(method):
+    """The load's share of the penalty and of Nitsche's terms (``load_vector``; the clamp
+    prescribes zeros, so the share is zero, and the pressure's rate is what moves the path):
+    at h = a/5 each point within 3e-2 of the shooting curve (the Lagrange P2 run's largest
+    difference there is 1.65e-2, test_inflation), the pressure falling after its maximum."""
+    from inflation_cases import inflation
+    from test_inflation import PRESSURE, pole_stretch
+
+    config = coarse("arc-length")
+    config["nodes"]["spacing"] = 0.2
+    config["boundary"]["method"] = method
+    problem = build_problem(load_config(config))
+    steps = solve(problem).steps
+    pressure = np.array([s.load_factor * PRESSURE for s in steps])
+    reference = np.array([inflation(pole_stretch(problem, s.coefficients))[0] for s in steps])
+    assert np.abs(pressure / reference - 1.0).max() < 3e-2
+    top = int(np.argmax(pressure))
+    assert 0 < top < len(pressure) - 1
