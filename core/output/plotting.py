@@ -228,7 +228,14 @@ def plot_panels(panels, field: str, output: str | Path, step: int = -1, columns:
     FigureCanvasAgg(fig)
     for k, (caption, ds) in enumerate(panels):
         ax = fig.add_subplot(rows, cols, k + 1)
+        before = len(fig.legends)
         draw_result(fig, ax, ds, field, step, component=component, **options)
+        # a panel's legend (its states' area fractions) goes under its own axes, not the figure
+        for legend in fig.legends[before:]:
+            fig.legends.remove(legend)
+            ax.legend(handles=legend.legend_handles,
+                      labels=[t.get_text() for t in legend.get_texts()], loc="upper center",
+                      bbox_to_anchor=(0.5, -0.14), ncols=2, fontsize="x-small", frameon=False)
         ax.set_title(f"{caption}\n{ax.get_title()}", fontsize="small")
     return _save(fig, output, dpi)
 

@@ -114,7 +114,7 @@ def _record(ds: xr.Dataset, path: Path) -> xr.Dataset:
     if status == "done":
         last = ds.isel(step=-1)
         length = ds.displacement.attrs["units"]
-        magnitude = np.hypot(*np.moveaxis(last.displacement.values, -1, 0))
+        magnitude = np.linalg.norm(last.displacement.values, axis=-1)   # 2 or 3 components
         record.update({
             "probe_displacement": (last.probe_displacement.dims, last.probe_displacement.values,
                                    last.probe_displacement.attrs),
