@@ -20,6 +20,26 @@ does not move).  Every point of the domain's integration rule is a point of this
 gradients there give ``F``.  On a curved reference the same holds in the coordinates ``ξ`` of
 the tangent frames (:mod:`tensionfield.problem.surfaces`): ``X`` is the point's position in
 space, ``x,_J = T_J + ∂u/∂ξ_J`` and the reference normal is ``T₁ × T₂``.
+
+**The variational form.**  Integrating by parts, ``δV = ∫ δx · (x,₁ × x,₂) dA + ⅓ ∮ δx ·
+(x,s × x) ds`` (``x,s = F t`` along the boundary, ``t`` its unit tangent with the membrane on
+its left): the follower load's work plus a boundary term, which vanishes for the motions the
+conditions allow where ``−pV`` is the load's potential (a boundary held, or moving in a
+coordinate plane through the origin that holds its component normal to it).  A discrete rule
+integrates by parts only approximately: a mesh-free rule's smoothed gradients, a P2 rule not
+exact for the cubic integrand.  Then the follower load ``∫ p Ψ (x,₁ × x,₂)`` is not the
+gradient of the discrete ``V_h``, the energy that the globalisation minimises disagrees with
+the residual, and the line search stalls at that disagreement (measured: a relative residual
+of 2e-3 on the mesh-free airbag, rescued only by the regularised rerun).  A pressure on the
+whole of a plane reference therefore takes the load ``∂V_h/∂d − B_h``
+(:meth:`Pressure.volume_gradient`; ``B_h``, :class:`VolumeBoundary`, the boundary term by the
+domain's boundary rule) with the stiffness ``∂²V_h/∂d² − ∂B_h/∂d``: the gradient of ``V_h``
+on the allowed motions (the volume-dependent load of Rumpel & Schweizerhof 2003, "Volume-
+dependent pressure loading and its influence on the stability of structures", *IJNME* 56:211,
+here with the boundary term kept so that the reactions carry the follower load).  It is the
+follower load to round-off where the rule integrates by parts exactly (P1), and differs from
+it by the rule's integration defect elsewhere, which vanishes under refinement.  A pressure on
+a part of the membrane, or on a curved reference, keeps the follower form.
 """
 
 from __future__ import annotations
@@ -64,6 +84,9 @@ class Pressure:
     values: sp.csr_array
     gradient: sp.csr_array
     frames: np.ndarray | None = None
+    #: the discrete boundary term of the volume's variation (:class:`VolumeBoundary`); set,
+    #: the load is the variational one (the module note), else the follower form
+    boundary: "VolumeBoundary | None" = None
 
     @classmethod
     def of(cls, rule: QuadratureRule, gradient_operator: sp.csr_array, tables: list,
@@ -86,14 +109,63 @@ class Pressure:
         return reference + (self.gradient @ np.asarray(d, float).reshape(-1)).reshape(-1, 3, 2)
 
     def force(self, d: np.ndarray, s: float) -> np.ndarray:
-        """The load vector ``∫ s p Ψ_I (x,₁ × x,₂) dA``, flat, length ``3 n_dofs``."""
+        """The load vector, flat, length ``3 n_dofs``: ``∫ s p Ψ_I (x,₁ × x,₂) dA``, or its
+        variational form ``s (∂V_h/∂d − B_h)`` where :attr:`boundary` is set."""
+        if self.boundary is not None:
+            return s * (self.volume_gradient(d) - self.boundary.force(d))
+        return self.follower_force(d, s)
+
+    def follower_force(self, d: np.ndarray, s: float) -> np.ndarray:
+        """``∫ s p Ψ_I (x,₁ × x,₂) dA`` at the rule's points."""
         F = self._gradients(d)
         area = np.cross(F[:, :, 0], F[:, :, 1])
         return self.values.T @ (s * self.intensity[:, None] * area).reshape(-1)
 
+    def _point_terms(self, d: np.ndarray):
+        """``(x (n, 3), F (n, 3, 2))`` at the points."""
+        d = np.asarray(d, float).reshape(-1)
+        return self.points + (self.values @ d).reshape(-1, 3), self._gradients(d)
+
+    def volume_gradient(self, d: np.ndarray) -> np.ndarray:
+        """``∂V_h/∂d`` of the discrete volume :meth:`volume`: with ``V_h = ⅓ Σ c x·(f₁ × f₂)``
+        (``f_J = x,_J``), ``⅓ Σ c [Ψ (f₁ × f₂) + ∂₁Ψ (f₂ × x) + ∂₂Ψ (x × f₁)]``."""
+        x, F = self._point_terms(d)
+        c = self.intensity[:, None] / 3.0
+        g = np.empty_like(F)
+        g[:, :, 0] = c * np.cross(F[:, :, 1], x)
+        g[:, :, 1] = c * np.cross(x, F[:, :, 0])
+        return (self.values.T @ (c * np.cross(F[:, :, 0], F[:, :, 1])).reshape(-1)
+                + self.gradient.T @ g.reshape(-1))
+
+    def volume_hessian(self, d: np.ndarray) -> sp.csr_array:
+        """``∂²V_h/∂d²`` (symmetric): of ``x·(f₁ × f₂)`` the blocks ``(x, f₁) = −[f₂]ₓ``,
+        ``(x, f₂) = [f₁]ₓ``, ``(f₁, f₂) = −[x]ₓ`` and their transposes, per point."""
+        x, F = self._point_terms(d)
+        n = len(x)
+        c = (self.intensity / 3.0)[:, None, None]
+        ex, e1, e2 = cross_matrix(x), cross_matrix(F[:, :, 0]), cross_matrix(F[:, :, 1])
+        # rows and columns (x, f1, f2) of the point's 9 × 9 block; f_J is H's column J
+        block = np.zeros((n, 3, 3, 3, 3))
+        block[:, 0, :, 1], block[:, 0, :, 2] = -c * e2, c * e1
+        block[:, 1, :, 0], block[:, 1, :, 2] = c * e2, -c * ex
+        block[:, 2, :, 0], block[:, 2, :, 1] = -c * e1, c * ex
+        L = self._stacked()
+        return (L.T @ (block_diagonal(block.reshape(n, 9, 9)) @ L)).tocsr()
+
+    def _stacked(self) -> sp.csr_array:
+        """The operator ``(9n, 3 n_dofs)`` of ``(x, f₁, f₂)`` per point (displacement parts)."""
+        n = len(self.intensity)
+        q = np.arange(n)[:, None]
+        i = np.arange(3)[None, :]
+        rows = np.concatenate([q * 3 + i, 3 * n + q * 6 + i * 2, 3 * n + q * 6 + i * 2 + 1],
+                              axis=1).reshape(-1)
+        return sp.vstack([self.values, self.gradient]).tocsr()[rows]
+
     def stiffness(self, d: np.ndarray, s: float) -> sp.csr_array:
         """The load vector's derivative by the coefficients (the load stiffness; the residual's
         Jacobian takes it with a minus sign)."""
+        if self.boundary is not None:
+            return (s * (self.volume_hessian(d) - self.boundary.stiffness(d))).tocsr()
         F = self._gradients(d)
         block = np.zeros((len(F), 3, 3, 2))        # (point, i, k, L)
         block[..., 1] = cross_matrix(F[:, :, 0])
@@ -116,6 +188,59 @@ class Pressure:
         x = self.points + (self.values @ np.asarray(d, float).reshape(-1)).reshape(-1, 3)
         area = np.linalg.norm(np.cross(F[:, :, 0], F[:, :, 1]), axis=1)
         return float(np.abs(self.intensity) @ (np.linalg.norm(x, axis=1) * area)) / 3.0
+
+
+@attrs.frozen(eq=False)
+class VolumeBoundary:
+    """The boundary term of the volume's variation, ``B_h = ⅓ Σ_b c_b Ψ(b) (x,s × x)_b`` over
+    the points ``b`` of the domain's boundary rule (``c_b = p w_b``, ``x,s = F t`` along the
+    boundary, ``t`` its unit tangent with the domain on the left).
+
+    Attributes
+    ----------
+    intensity : (m,) ``p w_b`` at the boundary points
+    points : (m, 3) their reference positions
+    values : ``(3m, 3 n_dofs)``: the displacement at the points
+    tangent_derivative : ``(3m, 3 n_dofs)``: ``u,s = H t`` at the points
+    tangents : (m, 3) ``t`` (the reference ``x,s``)
+    """
+
+    intensity: np.ndarray
+    points: np.ndarray
+    values: sp.csr_array
+    tangent_derivative: sp.csr_array
+    tangents: np.ndarray
+
+    @classmethod
+    def of(cls, boundary_rule, approximant, value: float) -> "VolumeBoundary":
+        """At the points of a boundary rule (every boundary edge), for a uniform ``value``."""
+        shape = approximant.evaluate(boundary_rule.points, derivatives=1)
+        n = np.asarray(boundary_rule.normals, dtype=float)
+        t = np.column_stack([-n[:, 1], n[:, 0]])
+        along = np.einsum("bkJ,bJ->bk", shape.gradients, t)
+        return cls(value * np.asarray(boundary_rule.weights, dtype=float),
+                   np.column_stack([boundary_rule.points, np.zeros(len(t))]),
+                   value_operator(shape.indices, shape.values, shape.n_dofs, 3),
+                   value_operator(shape.indices, along, shape.n_dofs, 3),
+                   np.column_stack([t, np.zeros(len(t))]))
+
+    def _terms(self, d: np.ndarray):
+        d = np.asarray(d, float).reshape(-1)
+        return (self.points + (self.values @ d).reshape(-1, 3),
+                self.tangents + (self.tangent_derivative @ d).reshape(-1, 3))
+
+    def force(self, d: np.ndarray) -> np.ndarray:
+        """``B_h``, flat, length ``3 n_dofs``."""
+        x, xs = self._terms(d)
+        return self.values.T @ ((self.intensity / 3.0)[:, None] * np.cross(xs, x)).reshape(-1)
+
+    def stiffness(self, d: np.ndarray) -> sp.csr_array:
+        """``∂B_h/∂d``: ``δ(x,s × x) = [x,s]ₓ δx − [x]ₓ δx,s``."""
+        x, xs = self._terms(d)
+        c = (self.intensity / 3.0)[:, None, None]
+        left = self.values.T @ block_diagonal(c * cross_matrix(xs))
+        right = self.values.T @ block_diagonal(c * cross_matrix(x))
+        return (left @ self.values - right @ self.tangent_derivative).tocsr()
 
 
 def pressure_masks(rule: QuadratureRule, tables: list, discretisation=None,

@@ -25,7 +25,7 @@ from ..physics.boundary import (COMPONENT_INDEX, Constraint, ConstraintSystem,
 from ..physics.constitutive import build_constitutive_model
 from ..physics.loads import body_force_vector, point_load_vector, traction_vector
 from ..physics.nitsche import NitscheCondition, NitscheTerms
-from ..physics.pressure import Pressure, pressure_masks
+from ..physics.pressure import Pressure, VolumeBoundary, pressure_masks
 from ..physics.prestress import prestressed
 from ..physics.spatial import spatial_model
 
@@ -133,19 +133,28 @@ def essential_conditions(config, parts, rule, rest_tangent
     return system, nitsche
 
 
-def pressure(config, rule, assembler, approximant=None, discretisation=None
-             ) -> Pressure | None:
+def pressure(config, rule, assembler, approximant=None, discretisation=None,
+             integrator=None) -> Pressure | None:
     """The ``[[load.pressure]]`` loads on the points of the domain's rule, or None (on a
     curved reference the points' positions in space come from ``approximant``; a part of the
-    membrane selected by a mesh group needs ``discretisation``)."""
+    membrane selected by a mesh group needs ``discretisation``).  A pressure on the whole of
+    a plane reference takes the variational form (:mod:`tensionfield.physics.pressure`), its
+    boundary term on the points of ``integrator``'s boundary rule."""
     tables = config["load"]["pressure"]
     if not tables:
         return None
     positions = None
     if rule.shape.frames is not None:
         positions = rule.shape.interpolate(approximant.reference_positions)
-    return Pressure.of(rule, assembler.gradient_operator_t.T.tocsr(), tables,
+    load = Pressure.of(rule, assembler.gradient_operator_t.T.tocsr(), tables,
                        pressure_masks(rule, tables, discretisation), positions)
+    whole = all(table["on"] is None for table in tables)
+    if whole and positions is None and integrator is not None and discretisation is not None:
+        edges = np.arange(len(discretisation.boundary_edges))
+        boundary = integrator.boundary_rule(discretisation, approximant, rule, edges, None)
+        load = attrs.evolve(load, boundary=VolumeBoundary.of(
+            boundary, approximant, sum(float(t["value"]) for t in tables)))
+    return load
 
 
 def model_of(config, residual_stiffness: float | None = None):
