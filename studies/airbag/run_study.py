@@ -5,6 +5,7 @@ plane), solved with FEM P1, FEM P2, MLS and ERKM at one node spacing.
 
     python studies/airbag/run_study.py                      # spacing 20 mm, results/
     python studies/airbag/run_study.py --spacing 4.2 --bases P1,MLS --out /tmp/bag
+    python studies/airbag/run_study.py --bases ERKM,ERKM-nodal      # ERKM on either rule
 
 Each case runs in a process of its own, so that its wall time and its peak resident memory
 (``resource.getrusage``: ``ru_maxrss``, less the interpreter's before the build) are its own;
@@ -34,7 +35,10 @@ from provenance import provenance, summary_line  # noqa: E402  (studies/provenan
 #: the published centre deflection (Contri & Schrefler 1988, and the later studies of it), mm
 PUBLISHED_CENTRE = 217.0
 BASES = {"P1": {"type": "fem", "order": 1}, "P2": {"type": "fem", "order": 2},
-         "MLS": {"type": "mls"}, "ERKM": {"type": "erkm"}, "RKPM": {"type": "rkpm"}}
+         "MLS": {"type": "mls"}, "ERKM": {"type": "erkm"}, "RKPM": {"type": "rkpm"},
+         "ERKM-nodal": {"type": "erkm"}}
+#: the tables a case sets besides [approximant] (ERKM-nodal: ERKM on MLS's nodal integration)
+EXTRA = {"ERKM-nodal": {"integration": {"type": "nodal"}}}
 
 
 def one_case(basis: str, spacing: float | None, output: Path, count: int | None = None) -> dict:
@@ -53,6 +57,7 @@ def one_case(basis: str, spacing: float | None, output: Path, count: int | None 
         raw = tomllib.load(f)
     raw["nodes"] = {"spacing": spacing} if count is None else {"count": count}
     raw["approximant"] = BASES[basis]
+    raw.update(EXTRA.get(basis, {}))
     del raw["output"]["file"]
     before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     start = time.perf_counter()
@@ -92,8 +97,9 @@ def figures(rows: list[dict], output: Path) -> list[Path]:
                            ds.load()))
     written = [plot_panels(panels, "state", output / "states.png", columns=len(panels))]
     first = panels[0][1]
-    written.append(plot_surface(first, "rays", output / "surface.png", azimuth=-135.0,
-                                elevation=28.0))
+    # seen from the seam's side: the wrinkled slopes and their rays face the viewer
+    written.append(plot_surface(first, "rays", output / "surface.png", azimuth=45.0,
+                                elevation=30.0))
     return written
 
 
@@ -119,6 +125,8 @@ def main(argv=None) -> int:
                         help=f"comma-separated, of {', '.join(BASES)}")
     parser.add_argument("--out", type=Path, default=HERE / "results")
     parser.add_argument("--no-figures", action="store_true")
+    parser.add_argument("--timeout", type=float, default=1800.0,
+                        help="seconds a case may take before it is stopped and recorded so")
     parser.add_argument("--one", help=argparse.SUPPRESS)       # a worker process: one case
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
@@ -129,26 +137,38 @@ def main(argv=None) -> int:
     unknown = sorted(set(bases) - set(BASES))
     if unknown:
         parser.error(f"unknown bases {unknown}: choose from {', '.join(BASES)}")
-    rows = []
+    rows, failures = [], []
     for basis in bases:
         size = ["--spacing", str(args.spacing)] if args.count is None else [
             "--count", str(args.count)]
-        done = subprocess.run([sys.executable, __file__, "--one", basis, *size, "--out",
-                               str(args.out)],
-                              capture_output=True, text=True)
+        start = time.perf_counter()
+        try:
+            done = subprocess.run([sys.executable, __file__, "--one", basis, *size, "--out",
+                                   str(args.out)], capture_output=True, text=True,
+                                  timeout=args.timeout)
+        except subprocess.TimeoutExpired:
+            failures.append({"basis": basis, "wall_s": time.perf_counter() - start,
+                             "error": f"stopped after {args.timeout:g} s"})
+            print(f"{basis}: stopped after {args.timeout:g} s", flush=True)
+            continue
         if done.returncode:
-            print(f"{basis}: failed\n{done.stderr[-2000:]}", file=sys.stderr)
+            message = done.stderr.strip().splitlines()[-1] if done.stderr.strip() else "?"
+            failures.append({"basis": basis, "wall_s": time.perf_counter() - start,
+                             "error": message})
+            print(f"{basis}: failed after {failures[-1]['wall_s']:.0f} s", flush=True)
             continue
         rows.append(json.loads(done.stdout.strip().splitlines()[-1]))
         print(f"{basis}: {rows[-1]['wall_s']:.1f} s", flush=True)
     stamp = provenance()
     record = {"spacing_mm": None if args.count else args.spacing, "count": args.count,
               "published_centre_mm": PUBLISHED_CENTRE,
-              "rows": rows, "provenance": stamp}
+              "rows": rows, "failures": failures, "provenance": stamp}
     (args.out / "study.json").write_text(json.dumps(record, indent=1) + "\n")
     size = f"about {args.count} nodes" if args.count else f"spacing {args.spacing:g} mm"
     print(f"{summary_line(stamp)}; {size}")
     print(table(rows))
+    for failure in failures:
+        print(f"{failure['basis']}: failed: {failure['error'][:600]}")
     if rows and not args.no_figures:
         for path in figures(rows, args.out):
             print(f"figure: {path}")
