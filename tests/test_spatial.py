@@ -204,3 +204,17 @@ def test_the_inflated_airbag_at_the_defaults():
     state = np.asarray(step.response.fields["state"].values)
     weights = solution.problem.rule.weights
     assert weights[state == 1].sum() > 0.5 * weights.sum()
+
+
+def test_the_start_by_dynamic_relaxation_reaches_the_same_answer():
+    """``[prestress] start = "dynamic-relaxation"``: kinetic damping from rest (no tangent
+    solved at the flat state), then Newton: the same deflection as the default start."""
+    answers = {}
+    for start in ("auto", "dynamic-relaxation"):
+        solution = solve(build_problem(load_config(disk(order=1, spacing=0.25,
+                                                        prestress={"start": start}))))
+        step = solution.steps[-1]
+        answers[start] = solution.problem.probe_shape.interpolate(step.coefficients)[0, 2]
+        if start != "auto":
+            assert "kinetic damping" in solution.steps[0].note
+    assert answers["dynamic-relaxation"] == pytest.approx(answers["auto"], rel=1e-8)

@@ -138,7 +138,9 @@ PRESTRESS_SCHEMA = Schema((
           "prestress (start_force) in the metric of the Newton shift K + mu K0 (the residual "
           "exact); prestressed, the first load step solved first with the start prestress "
           "added to S, then without it from there (for membranes held in their plane all "
-          "round); none: from rest", choices=("auto", "prestressed", "none")),
+          "round); dynamic-relaxation, the first step relaxed from rest by kinetic damping, "
+          "Newton from there; none: from rest",
+          choices=("auto", "prestressed", "dynamic-relaxation", "none")),
     Param("start_force", (float, type(None)), None, "the start prestress (force per length); "
           "absent: the membrane force of Hencky's pressurised disk, E t (p a / E t)^(2/3) (p "
           "the largest pressure plus the dead loads' resultant over the area, a the "

@@ -17,6 +17,12 @@ Two remedies with an isotropic membrane force ``n₀`` (a geometric stiffness
   (:class:`~tensionfield.physics.prestress.Prestressed`), then with ``n₀ / 10``, then
   without it from there.  A prestress pulls at a free edge, which a relaxed membrane cannot
   resist: for membranes held in their plane all round.
+* ``"dynamic-relaxation"``: the first increment relaxed from rest by kinetic damping
+  (:func:`tensionfield.solution.dynamic_relaxation.relax_increment`, Barnes 1999; no tangent
+  is solved, so the zero out-of-plane stiffness at rest does not matter) to the fallback's
+  tolerance, then finished by Newton from there, the classical start of form finding.  Its
+  time steps are many (6957 on Hencky's disk, against 6–7 Newton solves with ``"auto"``), so
+  it is offered, not the default.  Not with penalty conditions.
 
 ``n₀`` is derived from the load, not fitted to a case: ``[prestress] start_force``, or by
 default the membrane force of Hencky's pressurised disk, ``E t (p a / E t)^(2/3)``, with ``p``
@@ -32,9 +38,11 @@ from __future__ import annotations
 import attrs
 import numpy as np
 
+from ..errors import ConfigError
 from ..physics.nitsche import NitscheTerms
 from ..physics.prestress import Prestressed
 from ..physics.spatial import SpatialModel
+from . import dynamic_relaxation
 from .equilibrium import Equilibrium
 from .records import StepLog
 
@@ -77,8 +85,11 @@ def with_start(problem):
     the largest load factor's ``n₀``)."""
     force = start_force(problem, max(problem.settings.load_factors, key=abs), "auto")
     if force is None:
-        force = start_force(problem, max(problem.settings.load_factors, key=abs), "prestressed")
-        return problem if force is None else with_normal_nitsche(problem, force)
+        for kind in ("prestressed", "dynamic-relaxation"):
+            force = start_force(problem, max(problem.settings.load_factors, key=abs), kind)
+            if force is not None:
+                return with_normal_nitsche(problem, force)
+        return problem
     return with_normal_nitsche(attrs.evolve(problem, metric_prestress=force), force)
 
 
@@ -98,10 +109,12 @@ def with_normal_nitsche(problem, force: float):
 
 def start_state(run) -> tuple[np.ndarray, np.ndarray, str]:
     """``(d, λ, note)``: where the run's first increment starts, rest (zeros, no note) unless
-    ``[prestress] start = "prestressed"``."""
+    ``[prestress] start = "prestressed"`` or ``"dynamic-relaxation"``."""
     eq = run.eq
     rest = (np.zeros(eq.n), np.zeros(eq.G.shape[0]), "")
     target = float(run.settings.load_factors[0])
+    if start_force(run.problem, target, "dynamic-relaxation") is not None:
+        return _relaxed_start(run, target)
     force = start_force(run.problem, target, "prestressed")
     if force is None:
         return rest
@@ -120,3 +133,20 @@ def start_state(run) -> tuple[np.ndarray, np.ndarray, str]:
             f"(then / {START_RATIO:g}, {START_LEVELS} levels; {solves} linear solves), from "
             f"there without it")
     return d, lam, note
+
+
+def _relaxed_start(run, target: float) -> tuple[np.ndarray, np.ndarray, str]:
+    """The first increment relaxed from rest by kinetic damping (``start =
+    "dynamic-relaxation"``), Newton taking it from there."""
+    eq, settings = run.eq, run.settings
+    if eq.method == "penalty":
+        raise ConfigError('[prestress] start = "dynamic-relaxation" cannot relax penalty '
+                          'conditions; use start = "auto", or [boundary] method = "nitsche" or '
+                          '"lagrange"')
+    if eq.projection is None:
+        eq.projection = dynamic_relaxation.ConstraintProjection(eq.G)
+    d, lam, _, _, stats = dynamic_relaxation.relax_increment(
+        eq, eq.projection, np.zeros(eq.n), np.zeros(eq.G.shape[0]), target,
+        settings.fallback_tolerance, settings.fallback_iterations, "reset", None, eq.timings)
+    return d, lam, (f"flat start: the first step relaxed from rest by kinetic damping "
+                    f"({stats['iterations']} time steps), Newton from there")
