@@ -218,3 +218,16 @@ def test_the_start_by_dynamic_relaxation_reaches_the_same_answer():
         if start != "auto":
             assert "kinetic damping" in solution.steps[0].note
     assert answers["dynamic-relaxation"] == pytest.approx(answers["auto"], rel=1e-8)
+
+
+def test_a_sweep_records_the_spatial_displacement_magnitude(tmp_path):
+    """The sweep's record of a spatial case: the largest nodal |u| over its three components
+    (not the in-plane two)."""
+    from tensionfield.sweeps.combine import _record
+
+    ds = to_dataset(solve(build_problem(load_config(disk(order=1)))))
+    ds.attrs["case_status"] = "done"
+    u = np.asarray(ds["displacement"][-1])
+    record = _record(ds, tmp_path / "case.nc")
+    assert float(record["max_displacement"]) == pytest.approx(np.linalg.norm(u, axis=1).max())
+    assert float(record["max_displacement"]) > np.linalg.norm(u[:, :2], axis=1).max()
