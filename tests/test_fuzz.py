@@ -132,9 +132,9 @@ def hostile_value(param) -> st.SearchStrategy:
     out = [toml_values(), st.sampled_from([float("inf"), float("nan"), -1.0, 0.0, 1e300, -1e300,
                                            10**9, "", "none", [], {}, [1.0], [[1.0, 2.0]]])]
     if param.minimum is not None:
-        out.append(st.floats(-1e9, param.minimum))
-    if param.maximum is not None:
-        out.append(st.floats(param.maximum, 1e12))
+        out.append(st.floats(min(-1e9, param.minimum), param.minimum))
+    if param.maximum is not None:   # above the bound (some bounds lie above 1e12 themselves)
+        out.append(st.floats(param.maximum, max(1e12, 1e3 * param.maximum)))
     return st.one_of(out)
 
 
