@@ -63,6 +63,17 @@ def cross_matrix(a: np.ndarray) -> np.ndarray:
     return out
 
 
+def stacked_operator(values: sp.csr_array, gradient: sp.csr_array) -> sp.csr_array:
+    """The operator ``(9n, 3 n_dofs)`` of ``(x, f₁, f₂)`` per point (their displacement parts)
+    from the value operator (rows ``3q + i``) and the gradient operator (rows ``6q + 2i + J``)."""
+    n = values.shape[0] // 3
+    q = np.arange(n)[:, None]
+    i = np.arange(3)[None, :]
+    rows = np.concatenate([q * 3 + i, 3 * n + q * 6 + i * 2, 3 * n + q * 6 + i * 2 + 1],
+                          axis=1).reshape(-1)
+    return sp.vstack([values, gradient]).tocsr()[rows]
+
+
 @attrs.frozen(eq=False)
 class Pressure:
     """The pressures of a problem on the points of its integration rule.
@@ -87,6 +98,9 @@ class Pressure:
     #: the discrete boundary term of the volume's variation (:class:`VolumeBoundary`); set,
     #: the load is the variational one (the module note), else the follower form
     boundary: "VolumeBoundary | None" = None
+    #: the operator ``(9n, 3 n_dofs)`` of ``(x, f₁, f₂)`` per point, built once with
+    #: :attr:`boundary` (:func:`stacked_operator`; built at each use where left out)
+    stacked: sp.csr_array | None = None
 
     @classmethod
     def of(cls, rule: QuadratureRule, gradient_operator: sp.csr_array, tables: list,
@@ -149,17 +163,9 @@ class Pressure:
         block[:, 0, :, 1], block[:, 0, :, 2] = -c * e2, c * e1
         block[:, 1, :, 0], block[:, 1, :, 2] = c * e2, -c * ex
         block[:, 2, :, 0], block[:, 2, :, 1] = -c * e1, c * ex
-        L = self._stacked()
+        L = self.stacked if self.stacked is not None else stacked_operator(self.values,
+                                                                            self.gradient)
         return (L.T @ (block_diagonal(block.reshape(n, 9, 9)) @ L)).tocsr()
-
-    def _stacked(self) -> sp.csr_array:
-        """The operator ``(9n, 3 n_dofs)`` of ``(x, f₁, f₂)`` per point (displacement parts)."""
-        n = len(self.intensity)
-        q = np.arange(n)[:, None]
-        i = np.arange(3)[None, :]
-        rows = np.concatenate([q * 3 + i, 3 * n + q * 6 + i * 2, 3 * n + q * 6 + i * 2 + 1],
-                              axis=1).reshape(-1)
-        return sp.vstack([self.values, self.gradient]).tocsr()[rows]
 
     def stiffness(self, d: np.ndarray, s: float) -> sp.csr_array:
         """The load vector's derivative by the coefficients (the load stiffness; the residual's

@@ -25,7 +25,7 @@ from ..physics.boundary import (COMPONENT_INDEX, Constraint, ConstraintSystem,
 from ..physics.constitutive import build_constitutive_model
 from ..physics.loads import body_force_vector, point_load_vector, traction_vector
 from ..physics.nitsche import NitscheCondition, NitscheTerms
-from ..physics.pressure import Pressure, VolumeBoundary, pressure_masks
+from ..physics.pressure import Pressure, VolumeBoundary, pressure_masks, stacked_operator
 from ..physics.prestress import prestressed
 from ..physics.spatial import spatial_model
 
@@ -153,7 +153,8 @@ def pressure(config, rule, assembler, approximant=None, discretisation=None,
         edges = np.arange(len(discretisation.boundary_edges))
         boundary = integrator.boundary_rule(discretisation, approximant, rule, edges, None)
         load = attrs.evolve(load, boundary=VolumeBoundary.of(
-            boundary, approximant, sum(float(t["value"]) for t in tables)))
+            boundary, approximant, sum(float(t["value"]) for t in tables)),
+            stacked=stacked_operator(load.values, load.gradient))
     return load
 
 
