@@ -280,24 +280,31 @@ def draw_result(fig: Figure, ax, ds: xr.Dataset, field: str, step: int = -1,
     ax.set_title(_title(ds, what, i, extra), fontsize="medium")
 
 
-def _draw_state(fig, ax, ds, i, tri, **_) -> str:
+def state_legend(ds: xr.Dataset, i: int) -> tuple[np.ndarray, np.ndarray, list, list]:
+    """``(state per cell, its rank among the flag codes, a colour per code, legend handles)``
+    of step ``i``: the handles of the states present, each with its area fraction."""
     codes, meanings = state_flags(ds)
     state = cell_state(ds, i)
     rank = np.searchsorted(codes, state)
-    tri.set_mask(state < 0)
     fallback = ("#1b9e77", "#7570b3", "#e7298a", "#66a61e")
     colours = [STATE_COLOURS.get(m, fallback[k % len(fallback)]) for k, m in enumerate(meanings)]
-    ax.tripcolor(tri, facecolors=np.where(state < 0, 0, rank).astype(float),
-                 cmap=ListedColormap(colours), vmin=-0.5, vmax=len(codes) - 0.5,
-                 edgecolors="face", linewidth=0.3)
     flags = np.asarray(ds["state"][i])
     weights = np.asarray(ds["point_weight"], dtype=float)
     fraction = np.array([weights[flags == c].sum() for c in codes]) / weights.sum()
-    present = np.unique(rank[state >= 0])
-    fig.legend(handles=[Patch(facecolor=colours[k], edgecolor="k", linewidth=0.5,
-                              label=f"{meanings[k]} ({100 * fraction[k]:.0f} % of the area)")
-                        for k in present],
-               loc="outside lower center", ncols=3, fontsize="small", frameon=False)
+    handles = [Patch(facecolor=colours[k], edgecolor="k", linewidth=0.5,
+                     label=f"{meanings[k]} ({100 * fraction[k]:.0f} % of the area)")
+               for k in np.unique(rank[state >= 0])]
+    return state, rank, colours, handles
+
+
+def _draw_state(fig, ax, ds, i, tri, **_) -> str:
+    state, rank, colours, handles = state_legend(ds, i)
+    tri.set_mask(state < 0)
+    ax.tripcolor(tri, facecolors=np.where(state < 0, 0, rank).astype(float),
+                 cmap=ListedColormap(colours), vmin=-0.5, vmax=len(colours) - 0.5,
+                 edgecolors="face", linewidth=0.3)
+    fig.legend(handles=handles, loc="outside lower center", ncols=3, fontsize="small",
+               frameon=False)
     return "membrane state per cell (majority of the integration weight)"
 
 

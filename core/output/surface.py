@@ -26,17 +26,13 @@ import xarray as xr
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import ListedColormap, Normalize
 from matplotlib.figure import Figure
-from matplotlib.patches import Patch
 
-from .export import (ResultError, cell_integration, cell_state, deformed_positions,
-                     deformed_rays, require, state_flags, step_index)
-from .plotting import _check_output, _save
+from .export import (ResultError, cell_integration, deformed_positions, deformed_rays, require,
+                     state_flags, step_index)
+from .plotting import _check_output, _save, state_legend
 
 #: the fields :func:`plot_surface` draws
 SURFACE_FIELDS = ("state", "rays", "beta1", "beta2", "displacement")
-_STATE_COLOURS = {"taut": "#9ecae1", "wrinkled": "#e6550d", "slack": "#bcbddc"}
-
-
 def _face_values(ds: xr.Dataset, i: int, field: str, component: str | None):
     """``(values per face, label)`` of a scalar field on the faces."""
     triangles = np.asarray(ds["cell_node"], dtype=np.int64)
@@ -54,23 +50,6 @@ def _face_values(ds: xr.Dataset, i: int, field: str, component: str | None):
         units = ds["displacement"].attrs.get("units", "")
         label = f"displacement {component} [{units}]" if units else f"displacement {component}"
     return nodal[triangles].mean(axis=1), label
-
-
-def _state_colours(ds: xr.Dataset, i: int):
-    """``(face colours, legend handles)`` of the membrane state per cell."""
-    codes, meanings = state_flags(ds)
-    state = cell_state(ds, i)
-    fallback = ("#1b9e77", "#7570b3", "#e7298a")
-    colours = [_STATE_COLOURS.get(m, fallback[k % 3]) for k, m in enumerate(meanings)]
-    rank = np.searchsorted(codes, state)
-    faces = ListedColormap(colours + ["#ffffff"])(np.where(state < 0, len(codes), rank))
-    flags = np.asarray(ds["state"][i])
-    weights = np.asarray(ds["point_weight"], dtype=float)
-    fraction = np.array([weights[flags == c].sum() for c in codes]) / weights.sum()
-    handles = [Patch(facecolor=colours[k], edgecolor="k", linewidth=0.5,
-                     label=f"{meanings[k]} ({100 * fraction[k]:.0f} % of the area)")
-               for k in np.unique(rank[state >= 0])]
-    return faces, handles
 
 
 def plot_surface(ds: xr.Dataset, field: str, output: str | Path, step: int = -1,
@@ -100,8 +79,9 @@ def plot_surface(ds: xr.Dataset, field: str, output: str | Path, step: int = -1,
     ax = fig.add_subplot(projection="3d", computed_zorder=False)
     faces = Poly3DCollection(positions[triangles], linewidths=0.15, edgecolors="0.35")
     if field in ("state", "rays"):
-        colours, handles = _state_colours(ds, i)
-        faces.set_facecolor(colours)
+        state, rank, colours, handles = state_legend(ds, i)
+        faces.set_facecolor(ListedColormap(colours + ["#ffffff"])(
+            np.where(state < 0, len(colours), rank)))
         fig.legend(handles=handles, loc="outside lower center", ncols=3, fontsize="small",
                    frameon=False)
     else:
@@ -114,7 +94,7 @@ def plot_surface(ds: xr.Dataset, field: str, output: str | Path, step: int = -1,
     ax.add_collection3d(faces)
     if field == "rays":
         ray = deformed_rays(ds, i)
-        keep = np.isfinite(ray).all(axis=1) & (cell_state(ds, i) == _code(ds, "wrinkled"))
+        keep = np.isfinite(ray).all(axis=1) & (state == _code(ds, "wrinkled"))
         centre = positions[triangles].mean(axis=1)
         cells, weights, _ = cell_integration(ds)
         half = 0.4 * np.sqrt(float(weights.sum()) / max(len(triangles), 1))

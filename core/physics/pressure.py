@@ -182,16 +182,14 @@ class Pressure:
     def volume(self, d: np.ndarray) -> float:
         """``V = ⅓ ∫ x · (x,₁ × x,₂) dA`` weighted by the pressure (``Σ p_q w_q ...``): the
         pressure's potential is ``−s V`` where the boundary is held."""
-        F = self._gradients(d)
-        x = self.points + (self.values @ np.asarray(d, float).reshape(-1)).reshape(-1, 3)
+        x, F = self._point_terms(d)
         area = np.cross(F[:, :, 0], F[:, :, 1])
         return float(self.intensity @ np.einsum("ni,ni->n", x, area)) / 3.0
 
     def volume_terms(self, d: np.ndarray) -> float:
         """``Σ |p_q w_q| |x_q| |x,₁ × x,₂|`` / 3: the size of the terms summed into
         :meth:`volume` (its round-off's scale)."""
-        F = self._gradients(d)
-        x = self.points + (self.values @ np.asarray(d, float).reshape(-1)).reshape(-1, 3)
+        x, F = self._point_terms(d)
         area = np.linalg.norm(np.cross(F[:, :, 0], F[:, :, 1]), axis=1)
         return float(np.abs(self.intensity) @ (np.linalg.norm(x, axis=1) * area)) / 3.0
 
