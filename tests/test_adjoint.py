@@ -16,7 +16,9 @@ sheet do not depend on its modulus) has no relative error; each difference is ta
 to the larger of the reference derivative and the output's own scale per unit parameter,
 ``J_scale / |p|`` (``J_scale`` the largest output of its kind: probe displacements, reactions,
 moments, these at least the strain energy over the unit length of these sheets, for a
-reaction no load reaches; at least 1e-3 for the dimensionless ones).
+reaction no load reaches; at least 1e-3 for the dimensionless ones, and 1 for the mean ray
+angle: a mean of angles of order one radian, which may nearly cancel, errs by their round-off,
+not by the mean's).
 """
 
 from __future__ import annotations
@@ -96,7 +98,7 @@ def largest_relative_difference(raw: dict) -> float:
     flags = dict(zip(outputs, np.asarray(ds.derivative_flag)))
     values = recorded_outputs(ds)
     kinds = {o: o.split(".")[0] for o in outputs}
-    floor = {"area_fraction": 1e-3, "beta1_max": 1e-3, "mean_ray_angle": 1e-3, "reaction": values["strain_energy"],
+    floor = {"area_fraction": 1e-3, "beta1_max": 1e-3, "mean_ray_angle": 1.0, "reaction": values["strain_energy"],
              "reaction_moment": values["strain_energy"]}
     scale = {o: max([abs(values[q]) for q in outputs if kinds[q] == kinds[o]]
                     + [floor.get(kinds[o], 0.0)]) for o in outputs}

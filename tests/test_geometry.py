@@ -149,6 +149,23 @@ def test_boundary_segments_are_split_until_the_mesh_follows_them():
     assert domain.boundary_distance(nodes[:-1]).max() < 1e-12         # splits lie on the boundary
 
 
+@pytest.mark.parametrize("layout", ["grid", "scattered"])
+def test_the_mesh_does_not_depend_on_the_origin_or_the_units(layout):
+    """A lattice's squares have four cocircular corners, so their Delaunay diagonal is a tie
+    that Qhull breaks by the coordinates' last bits: translated or given in metres, the same
+    nodes must still get the same triangles (the answer would move otherwise)."""
+    vertices = np.array([[0.0, 0.0], [600.0, 0.0], [0.0, 600.0]])
+    meshes = []
+    for shift, scale in ((0.0, 1.0), (1000.0, 1.0), (0.0, 1e-3), (-7.3, 1e-3)):
+        geometry = {"kind": "polygon", "vertices": ((vertices + shift) * scale).tolist()}
+        meshes.append(build_discretisation(geometry, {"spacing": 30.0 * scale,
+                                                      "layout": layout}))
+    first = meshes[0]
+    for (shift, scale), mesh in zip(((1000.0, 1.0), (0.0, 1e-3), (-7.3, 1e-3)), meshes[1:]):
+        np.testing.assert_allclose(mesh.nodes / scale - shift, first.nodes, atol=1e-9)
+        assert np.array_equal(mesh.triangles, first.triangles), (shift, scale)
+
+
 def test_clockwise_polygon_is_accepted_with_its_numbering():
     clockwise = {"kind": "polygon", "vertices": SEED_TRIANGLE["vertices"][::-1]}
     d = build_discretisation(clockwise, {"spacing": 100.0})

@@ -86,3 +86,63 @@ def test_the_mesh_free_airbag_solves_the_exact_energy():
     assert all(float(step.residual_stiffness or 0.0) == 0.0 for step in solution.steps)
     w = solution.problem.probe_shape.interpolate(solution.steps[-1].coefficients)[0, 2]
     assert abs(w / 217.0 - 1.0) < 0.01, w
+
+
+def test_the_apex_lies_on_every_plane_a_held_component_confines_an_edge_to():
+    """The airbag's symmetry edges keep y = 0 and x = 0, its seam z = 0: the only apex for
+    which the boundary term vanishes on every allowed motion is the corner where the three
+    planes meet, whatever the origin (the apex moves with the problem)."""
+    from tensionfield.physics.pressure import volume_apex
+
+    corners = np.array([[0.0, 0.0, 0.0], [600.0, 0.0, 0.0], [0.0, 600.0, 0.0]])
+    free = np.array([[True, False, True], [True, True, False], [False, True, True]])
+    for shift in (np.zeros(3), np.array([1000.0, -250.0, 0.0])):
+        starts, ends = corners + shift, np.roll(corners, -1, axis=0) + shift
+        np.testing.assert_allclose(volume_apex(starts, ends, free), shift, atol=1e-9)
+        # held all round: nothing fixes the apex, which stays at the boundary's centroid
+        centroid = (0.5 * (starts + ends) * np.linalg.norm(ends - starts, axis=1)[:, None]
+                    ).sum(axis=0) / np.linalg.norm(ends - starts, axis=1).sum()
+        np.testing.assert_allclose(volume_apex(starts, ends, np.zeros((3, 3), bool)), centroid)
+
+
+def test_with_the_apex_the_boundary_term_vanishes_on_the_allowed_motions():
+    """At a curved state of the translated airbag, the boundary term ``B_h`` does no work on
+    a motion the conditions allow (the seam moving in its plane, the symmetry edges in
+    theirs), so that ``−pV_h`` is the potential of the load on them; about the origin it
+    did."""
+    config = airbag("P1")
+    config["geometry"]["vertices"] = [[x + 1000.0, y + 1000.0]
+                                      for x, y in config["geometry"]["vertices"]]
+    config["output"]["probes"] = [{"name": "centre", "at": [1000.0, 1000.0]}]
+    problem = build_problem(load_config(config))
+    pos = np.asarray(problem.approximant.dof_positions) - 1000.0
+    x, y = pos[:, 0], pos[:, 1]
+    # a curved state the conditions allow: the seam at z = 0, the symmetry edges in their planes
+    d = np.column_stack([5.0 * np.sin(y / 100.0) * x / 600.0, 3.0 * np.cos(x / 70.0) * y / 600.0,
+                         200.0 * np.sqrt(np.clip(1.0 - (x + y) / 600.0, 0.0, None))]).ravel()
+    motion = np.column_stack([np.sin(y / 90.0) * x, np.cos(x / 70.0) * y,
+                              np.clip(600.0 - x - y, 0.0, None)])
+    boundary = problem.pressure.boundary
+    work = boundary.force(d) @ motion.ravel()
+    scale = np.abs(boundary.force(d)).sum() * np.abs(motion).max()
+    assert abs(work) < 1e-12 * scale
+
+
+@pytest.mark.parametrize("basis", ["P1", "MLS"])
+def test_the_translated_airbag_gives_the_same_answer(basis):
+    """The airbag moved by (1000, 1000) mm: the same mesh, the same apex relative to it, the
+    same centre deflection and iterations (about the origin P1 differed by 0.05 %, by its
+    mesh's diagonals; MLS's load, ``∂V_h/∂d − B_h``, moved by its integration defect times the
+    distance to the apex, and the run failed)."""
+    answers = []
+    for shift in (0.0, 1000.0):
+        config = airbag(basis, 30.0)
+        config["geometry"]["vertices"] = [[x + shift, y + shift]
+                                          for x, y in config["geometry"]["vertices"]]
+        config["output"]["probes"] = [{"name": "centre", "at": [shift, shift]}]
+        solution = solve(build_problem(load_config(config)))
+        answers.append((solution.problem.probe_shape.interpolate(
+            solution.steps[-1].coefficients)[0], sum(s.iterations for s in solution.steps)))
+    (w0, n0), (w1, n1) = answers
+    np.testing.assert_allclose(w1, w0, rtol=1e-9, atol=1e-9 * abs(w0[2]))
+    assert n0 == n1

@@ -29,7 +29,9 @@ def test_paper_example_config_checks(name, capsys):
 
 #: Regression baselines: values this code gives for the committed configs, not independent
 #: references (the paper gives neither example 1's displacement nor example 3's load).  Measured
-#: on commit 0418f1c with each config as committed (ERKM degree 3, recipe shaw-roy-2007, its own
+#: on commit 0418f1c, and again where the background mesh's Delaunay diagonals were made
+#: independent of the coordinates' round-off (after f36f2fa: they moved by 0.1 %), with each
+#: config as committed (ERKM degree 3, recipe shaw-roy-2007, its own
 #: spacing, 5 steps, tolerance 1e-6).  Solved again to tolerance 1e-9 they change by 3e-14
 #: (relative), so the solver's convergence leaves them determined to round-off; BASELINE_RTOL
 #: leaves room for another path to the same discrete equilibrium, while a change of the
@@ -37,9 +39,9 @@ def test_paper_example_config_checks(name, capsys):
 #: that moves them on purpose updates them here, with its commit.
 BASELINE_RTOL = 1e-6
 #: triangle_apex_load.toml (h = 50 mm, 225 nodes): mid-height u_y, mm
-EX1_MID_HEIGHT_UY = 0.6843539012
+EX1_MID_HEIGHT_UY = 0.6836261489
 #: square_corner_loads.toml (h = 25 mm, 437 nodes, P = 100 N): centre u_x, mm
-EX3_CENTRE_UX = 2.3074223321
+EX3_CENTRE_UX = 2.3050971173
 
 
 def test_triangle_apex_load_coarse_run():
@@ -158,10 +160,12 @@ def test_triangle_apex_displacement_coarse_run():
 
 #: Table 2's square at 50 mm (121 nodes), centre u_x in mm, by (basis, support in a_min):
 #: regression baselines of commit 0418f1c (square_corner_loads.toml, the paper's recipe, 2
-#: load steps); with 5 steps they agree to 5e-9, and they are the 5-step study's Table 2
-#: (studies/README.md, 2.726, 2.127, 2.084, 2.174 mm, run on b743239)
-TABLE2_CENTRE_UX = {("erkm", 1.0): 2.7257602604, ("erkm", 2.0): 2.1270982170,
-                    ("mls", 1.0): 2.0837793504, ("mls", 2.0): 2.1743790403}
+#: load steps); with 5 steps they agreed to 5e-9, and they were the 5-step study's Table 2
+#: (studies/README.md, 2.726, 2.127, 2.084, 2.174 mm, run on b743239).  Measured again after
+#: f36f2fa, where the background mesh's Delaunay diagonals stopped following round-off (they
+#: moved by less than 0.1 %)
+TABLE2_CENTRE_UX = {("erkm", 1.0): 2.7270484148, ("erkm", 2.0): 2.1259892825,
+                    ("mls", 1.0): 2.0836948902, ("mls", 2.0): 2.1763249735}
 
 
 def test_support_sensitivity_study_coarse(tmp_path):

@@ -156,10 +156,21 @@ def check_distinct_nodes(nodes: np.ndarray, tolerance: float = 1e-9) -> None:
 
 def delaunay_triangles(nodes: np.ndarray, contains=None) -> np.ndarray:
     """Delaunay triangles of the nodes, dropping those whose centroid lies outside the domain and
-    those of (numerically) zero area."""
-    tri = Delaunay(nodes)
+    those of (numerically) zero area.
+
+    Where nodes are cocircular (a lattice: every square's four corners) the Delaunay
+    triangulation is not unique, and Qhull's choice follows the coordinates' last bits: a
+    problem translated from the origin or given in other units would get other diagonals,
+    another mesh and another answer.  Qhull is therefore given the nodes relative to their
+    bounding box, snapped to ``2⁻³²`` of its size (exactly: a power of two), so that round-off
+    in the nodes' positions does not reach the connectivity; the nodes themselves are kept."""
+    local = nodes
+    if len(nodes):
+        lo, size = nodes.min(axis=0), float(np.ptp(nodes, axis=0).max()) or 1.0
+        local = np.round((nodes - lo) / size * 2.0**32) / 2.0**32
+    tri = Delaunay(local)
     if len(getattr(tri, "coplanar", [])):
-        tri = Delaunay(nodes, qhull_options="QJ")
+        tri = Delaunay(local, qhull_options="QJ")
     simplices = tri.simplices.astype(np.int64)
     v = nodes[simplices]
     area = np.abs(signed_triangle_areas(v))

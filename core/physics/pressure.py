@@ -13,19 +13,22 @@ vector by the coefficients) is
     K_p[(I,i), (K,k)] = ∫ p Ψ_I ([x,₁]ₓ ∂₂Ψ_K − [x,₂]ₓ ∂₁Ψ_K)_ik dA,
 
 ``[a]ₓ`` the matrix of ``a ×``.  It is not symmetric in general; where the edges are held
-(``δu = 0`` on the boundary) it is, being the Hessian of the potential ``p V``, ``V = ⅓ ∫ x ·
-(x,₁ × x,₂) dA`` the volume enclosed between the membrane and the origin's cone over its
-boundary (:meth:`Pressure.volume`: its variation is the load's virtual work when the boundary
-does not move).  Every point of the domain's integration rule is a point of this rule: the
-gradients there give ``F``.  On a curved reference the same holds in the coordinates ``ξ`` of
-the tangent frames (:mod:`tensionfield.problem.surfaces`): ``X`` is the point's position in
-space, ``x,_J = T_J + ∂u/∂ξ_J`` and the reference normal is ``T₁ × T₂``.
+(``δu = 0`` on the boundary) it is, being the Hessian of the potential ``p V``,
+``V = ⅓ ∫ (x − a) · (x,₁ × x,₂) dA`` the volume enclosed between the membrane and the cone
+from the apex ``a`` over its boundary (:meth:`Pressure.volume`: its variation is the load's
+virtual work when the boundary does not move; :func:`volume_apex` places ``a`` where it is
+also for the motions the boundary conditions allow, so that no answer depends on where the
+origin is; below ``x`` stands for ``x − a``).  Every point of the domain's integration rule
+is a point of this rule: the gradients there give ``F``.  On a curved reference the same
+holds in the coordinates ``ξ`` of the tangent frames (:mod:`tensionfield.problem.surfaces`):
+``X`` is the point's position in space, ``x,_J = T_J + ∂u/∂ξ_J`` and the reference normal is
+``T₁ × T₂``.
 
 **The variational form.**  Integrating by parts, ``δV = ∫ δx · (x,₁ × x,₂) dA + ⅓ ∮ δx ·
 (x,s × x) ds`` (``x,s = F t`` along the boundary, ``t`` its unit tangent with the membrane on
 its left): the follower load's work plus a boundary term, which vanishes for the motions the
 conditions allow where ``−pV`` is the load's potential (a boundary held, or moving in a
-coordinate plane through the origin that holds its component normal to it).  A discrete rule
+coordinate plane through the apex that holds its component normal to it).  A discrete rule
 integrates by parts only approximately: a mesh-free rule's smoothed gradients, a P2 rule not
 exact for the cubic integrand.  Then the follower load ``∫ p Ψ (x,₁ × x,₂)`` is not the
 gradient of the discrete ``V_h``, the energy that the globalisation minimises disagrees with
@@ -82,7 +85,8 @@ class Pressure:
     ----------
     intensity : (n,) the pressure at each point of the rule at load factor 1 (0 off the loaded
         region); the weights of the rule multiplied in
-    points : (n, 3) the reference positions of the points
+    points : (n, 3) the reference positions of the points relative to the volume's apex
+        (:func:`volume_apex`)
     values : the operator ``(3n, 3 n_dofs)`` of the displacement at the points
     gradient : the operator ``(6n, 3 n_dofs)`` of ``H`` at the points (the assembler's)
     frames : (n, 3, 3) or None; on a curved reference the local bases ``[T₁, T₂, n]`` at the
@@ -104,18 +108,19 @@ class Pressure:
 
     @classmethod
     def of(cls, rule: QuadratureRule, gradient_operator: sp.csr_array, tables: list,
-           masks: list, positions: np.ndarray | None = None) -> "Pressure":
+           masks: list, positions: np.ndarray | None = None,
+           apex: np.ndarray = np.zeros(3)) -> "Pressure":
         """From the ``[[load.pressure]]`` tables and, for each, the mask of the rule's points
         it loads; ``positions (n, 3)``: the points' reference positions on a curved reference
-        (default: the plane's, ``z = 0``)."""
+        (default: the plane's, ``z = 0``); ``apex``: the volume's (:func:`volume_apex`)."""
         intensity = np.zeros(len(rule.weights))
         for table, mask in zip(tables, masks):
             intensity += float(table["value"]) * np.asarray(mask, dtype=float)
         points = (np.column_stack([rule.points, np.zeros(len(rule.points))])
                   if positions is None else np.asarray(positions, dtype=float))
         values = value_operator(rule.shape.indices, rule.shape.values, rule.shape.n_dofs, 3)
-        return cls(intensity * rule.weights, points, values, gradient_operator,
-                   rule.shape.frames)
+        return cls(intensity * rule.weights, points - np.asarray(apex, float), values,
+                   gradient_operator, rule.shape.frames)
 
     def _gradients(self, d: np.ndarray) -> np.ndarray:
         """``F = T + H`` ``(n, 3, 2)`` at the points (``T = I₃₂`` on the plane)."""
@@ -180,7 +185,7 @@ class Pressure:
         return (self.values.T @ (block_diagonal(block.reshape(-1, 3, 6)) @ self.gradient)).tocsr()
 
     def volume(self, d: np.ndarray) -> float:
-        """``V = ⅓ ∫ x · (x,₁ × x,₂) dA`` weighted by the pressure (``Σ p_q w_q ...``): the
+        """``V = ⅓ ∫ (x − a) · (x,₁ × x,₂) dA`` weighted by the pressure (``Σ p_q w_q ...``): the
         pressure's potential is ``−s V`` where the boundary is held."""
         x, F = self._point_terms(d)
         area = np.cross(F[:, :, 0], F[:, :, 1])
@@ -203,7 +208,7 @@ class VolumeBoundary:
     Attributes
     ----------
     intensity : (m,) ``p w_b`` at the boundary points
-    points : (m, 3) their reference positions
+    points : (m, 3) their reference positions relative to the volume's apex
     values : ``(3m, 3 n_dofs)``: the displacement at the points
     tangent_derivative : ``(3m, 3 n_dofs)``: ``u,s = H t`` at the points
     tangents : (m, 3) ``t`` (the reference ``x,s``)
@@ -216,14 +221,16 @@ class VolumeBoundary:
     tangents: np.ndarray
 
     @classmethod
-    def of(cls, boundary_rule, approximant, value: float) -> "VolumeBoundary":
-        """At the points of a boundary rule (every boundary edge), for a uniform ``value``."""
+    def of(cls, boundary_rule, approximant, value: float,
+           apex: np.ndarray = np.zeros(3)) -> "VolumeBoundary":
+        """At the points of a boundary rule (every boundary edge), for a uniform ``value``,
+        about the volume's ``apex`` (:func:`volume_apex`)."""
         shape = approximant.evaluate(boundary_rule.points, derivatives=1)
         n = np.asarray(boundary_rule.normals, dtype=float)
         t = np.column_stack([-n[:, 1], n[:, 0]])
         along = np.einsum("bkJ,bJ->bk", shape.gradients, t)
         return cls(value * np.asarray(boundary_rule.weights, dtype=float),
-                   np.column_stack([boundary_rule.points, np.zeros(len(t))]),
+                   np.column_stack([boundary_rule.points, np.zeros(len(t))]) - apex,
                    value_operator(shape.indices, shape.values, shape.n_dofs, 3),
                    value_operator(shape.indices, along, shape.n_dofs, 3),
                    np.column_stack([t, np.zeros(len(t))]))
@@ -245,6 +252,43 @@ class VolumeBoundary:
         left = self.values.T @ block_diagonal(c * cross_matrix(xs))
         right = self.values.T @ block_diagonal(c * cross_matrix(x))
         return (left @ self.values - right @ self.tangent_derivative).tocsr()
+
+
+def volume_apex(starts: np.ndarray, ends: np.ndarray, free: np.ndarray) -> np.ndarray:
+    """The apex ``a`` of the volume's cone, from the boundary conditions: the point that makes
+    ``−pV`` the pressure's potential for the motions they allow.
+
+    ``V = ⅓ ∫ (x − a) · (x,₁ × x,₂) dA`` varies by the load's work plus ``⅓ ∮ δx · (x,s ×
+    (x − a)) ds`` (the module note), which vanishes where every boundary motion ``δx`` the
+    conditions allow is normal to ``x,s × (x − a)``.  At rest, along a straight boundary edge
+    of tangent ``t`` with the free components ``e_k``, that is ``(e_k × t) · a = (t × X) ·
+    e_k`` at both of its ends (then all along it: the condition is affine in ``X``): ``a`` in
+    the plane a held component confines the edge to (a symmetry plane, a seam held at
+    ``z = 0``).  The rows of every edge, weighted by the square root of its length, are solved
+    by least squares (``numpy.linalg.lstsq``, minimum norm) relative to the boundary's
+    centroid: where the conditions fix no part of ``a`` (an edge held in every component has no
+    rows) the centroid's part is kept.  So ``a`` moves with a translation of the problem and the
+    answer does not depend on where the origin is; where no apex makes the boundary term vanish
+    (an edge free in every component) the rows are inconsistent and ``a`` is their best fit,
+    the potential then only that of the follower load's main part.
+
+    ``starts, ends`` ``(e, 3)``: the edges' end points at rest; ``free`` ``(e, 3)`` bool: the
+    components not held along each edge.  Returns ``a`` ``(3,)``.
+    """
+    starts, ends = np.asarray(starts, float), np.asarray(ends, float)
+    free = np.asarray(free, dtype=bool)
+    length = np.linalg.norm(ends - starts, axis=1)
+    centroid = (0.5 * (starts + ends) * length[:, None]).sum(axis=0) / max(length.sum(), 1e-300)
+    t = (ends - starts) / np.where(length > 0, length, 1.0)[:, None]
+    edge, k = np.nonzero(free & (length > 0)[:, None])
+    if not len(edge):
+        return centroid
+    axes = np.eye(3)[k]
+    rows = np.cross(axes, t[edge]) * np.sqrt(length[edge])[:, None]
+    rhs = [np.einsum("ri,ri->r", np.cross(t[edge], end[edge] - centroid), axes)
+           * np.sqrt(length[edge]) for end in (starts, ends)]
+    shift = np.linalg.lstsq(np.vstack([rows, rows]), np.concatenate(rhs), rcond=None)[0]
+    return centroid + shift
 
 
 def pressure_masks(rule: QuadratureRule, tables: list, discretisation=None,

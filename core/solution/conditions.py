@@ -25,7 +25,8 @@ from ..physics.boundary import (COMPONENT_INDEX, Constraint, ConstraintSystem,
 from ..physics.constitutive import build_constitutive_model
 from ..physics.loads import body_force_vector, point_load_vector, traction_vector
 from ..physics.nitsche import NitscheCondition, NitscheTerms
-from ..physics.pressure import Pressure, VolumeBoundary, pressure_masks, stacked_operator
+from ..physics.pressure import (Pressure, VolumeBoundary, pressure_masks, stacked_operator,
+                                volume_apex)
 from ..physics.prestress import prestressed
 from ..physics.spatial import spatial_model
 
@@ -134,28 +135,50 @@ def essential_conditions(config, parts, rule, rest_tangent
 
 
 def pressure(config, rule, assembler, approximant=None, discretisation=None,
-             integrator=None) -> Pressure | None:
+             integrator=None, regions=None) -> Pressure | None:
     """The ``[[load.pressure]]`` loads on the points of the domain's rule, or None (on a
     curved reference the points' positions in space come from ``approximant``; a part of the
     membrane selected by a mesh group needs ``discretisation``).  A pressure on the whole of
     a plane reference takes the variational form (:mod:`tensionfield.physics.pressure`), its
-    boundary term on the points of ``integrator``'s boundary rule."""
+    boundary term on the points of ``integrator``'s boundary rule.  The volume's apex comes
+    from the components the conditions of ``[boundary]`` hold on their ``regions``
+    (:func:`volume_apex`; the boundary's centroid without them)."""
     tables = config["load"]["pressure"]
     if not tables:
         return None
     positions = None
     if rule.shape.frames is not None:
         positions = rule.shape.interpolate(approximant.reference_positions)
+    apex = np.zeros(3)
+    if discretisation is not None:
+        apex = _apex(config, discretisation, approximant, regions or {}, positions is not None)
     load = Pressure.of(rule, assembler.gradient_operator_t.T.tocsr(), tables,
-                       pressure_masks(rule, tables, discretisation), positions)
+                       pressure_masks(rule, tables, discretisation), positions, apex)
     whole = all(table["on"] is None for table in tables)
     if whole and positions is None and integrator is not None and discretisation is not None:
         edges = np.arange(len(discretisation.boundary_edges))
         boundary = integrator.boundary_rule(discretisation, approximant, rule, edges, None)
         load = attrs.evolve(load, boundary=VolumeBoundary.of(
-            boundary, approximant, sum(float(t["value"]) for t in tables)),
+            boundary, approximant, sum(float(t["value"]) for t in tables), apex),
             stacked=stacked_operator(load.values, load.gradient))
     return load
+
+
+def _apex(config, discretisation, approximant, regions: dict, curved: bool) -> np.ndarray:
+    """The volume's apex (:func:`volume_apex`) from the boundary edges at rest and the
+    components each condition of ``regions`` holds along its edges."""
+    nodes = np.asarray(discretisation.nodes, dtype=float)
+    if curved:
+        nodes = approximant.evaluate(nodes, derivatives=0).interpolate(
+            approximant.reference_positions)
+    nodes = np.column_stack([nodes, np.zeros((len(nodes), 3 - nodes.shape[1]))])
+    pairs = np.asarray(discretisation.boundary_edges)
+    free = np.ones((len(pairs), 3), dtype=bool)
+    bc = config["boundary"]
+    for (group, k), region in regions.items():
+        held = [COMPONENT_INDEX[c] for c in bc[group][k].get("components", ["x", "y", "z"])]
+        free[np.ix_(np.asarray(region.edges, dtype=int), held)] = False
+    return volume_apex(nodes[pairs[:, 0]], nodes[pairs[:, 1]], free)
 
 
 def model_of(config, residual_stiffness: float | None = None):

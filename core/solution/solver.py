@@ -318,7 +318,7 @@ def build_problem(config: Config) -> Problem:
                               ProblemScales.of(disc.nodes, rest_tangent),
                               traction_rules=traction_rules,
                               pressure=pressure_load(config, rule, assembler, approximant,
-                                                     disc, parts.integrator)))
+                                                     disc, parts.integrator, parts.regions)))
 
 
 def solve(problem: Problem, progress=None, *, iterate: Callable = newton_iterate) -> Solution:
