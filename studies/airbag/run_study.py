@@ -6,6 +6,7 @@ plane), solved with FEM P1, FEM P2, MLS and ERKM at one node spacing.
     python studies/airbag/run_study.py                      # spacing 20 mm, results/
     python studies/airbag/run_study.py --spacing 4.2 --bases P1,MLS --out /tmp/bag
     python studies/airbag/run_study.py --bases ERKM,ERKM-nodal      # ERKM on either rule
+    python studies/airbag/run_study.py --bases ERKM-nitsche200      # ERKM, Nitsche's γ = 200
 
 Each case runs in a process of its own, so that its wall time and its peak resident memory
 (``resource.getrusage``: ``ru_maxrss``, less the interpreter's before the build) are its own;
@@ -36,9 +37,12 @@ from provenance import provenance, summary_line  # noqa: E402  (studies/provenan
 PUBLISHED_CENTRE = 217.0
 BASES = {"P1": {"type": "fem", "order": 1}, "P2": {"type": "fem", "order": 2},
          "MLS": {"type": "mls"}, "ERKM": {"type": "erkm"}, "RKPM": {"type": "rkpm"},
-         "ERKM-nodal": {"type": "erkm"}}
-#: the tables a case sets besides [approximant] (ERKM-nodal: ERKM on MLS's nodal integration)
-EXTRA = {"ERKM-nodal": {"integration": {"type": "nodal"}}}
+         "ERKM-nodal": {"type": "erkm"}, "ERKM-nitsche200": {"type": "erkm"}}
+#: the keys a case sets besides [approximant], merged into their tables (ERKM-nodal: ERKM on
+#: MLS's nodal integration; ERKM-nitsche200: ERKM at its defaults but for Nitsche's γ = 200,
+#: ten times the default: a diagnosis of the default's failure, README.md, not a recipe)
+EXTRA = {"ERKM-nodal": {"integration": {"type": "nodal"}},
+         "ERKM-nitsche200": {"boundary": {"nitsche_parameter": 200.0}}}
 
 
 def one_case(basis: str, spacing: float | None, output: Path, count: int | None = None) -> dict:
@@ -57,7 +61,8 @@ def one_case(basis: str, spacing: float | None, output: Path, count: int | None 
         raw = tomllib.load(f)
     raw["nodes"] = {"spacing": spacing} if count is None else {"count": count}
     raw["approximant"] = BASES[basis]
-    raw.update(EXTRA.get(basis, {}))
+    for table, values in EXTRA.get(basis, {}).items():
+        raw.setdefault(table, {}).update(values)
     del raw["output"]["file"]
     before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     start = time.perf_counter()
