@@ -268,9 +268,10 @@ def volume_apex(starts: np.ndarray, ends: np.ndarray, free: np.ndarray) -> np.nd
     by least squares (``numpy.linalg.lstsq``, minimum norm) relative to the boundary's
     centroid: where the conditions fix no part of ``a`` (an edge held in every component has no
     rows) the centroid's part is kept.  So ``a`` moves with a translation of the problem and the
-    answer does not depend on where the origin is; where no apex makes the boundary term vanish
-    (an edge free in every component) the rows are inconsistent and ``a`` is their best fit,
-    the potential then only that of the follower load's main part.
+    answer does not depend on where the origin is.  Where no apex makes the boundary term
+    vanish (an edge free in every component) the rows are inconsistent and ``a`` is their best
+    fit: ``−pV`` is then no exact potential on the allowed motions about any point.  The
+    conditions are read at rest (a prescribed displacement moves its plane; the apex stays).
 
     ``starts, ends`` ``(e, 3)``: the edges' end points at rest; ``free`` ``(e, 3)`` bool: the
     components not held along each edge.  Returns ``a`` ``(3,)``.
