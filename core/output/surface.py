@@ -33,6 +33,8 @@ from .plotting import _check_output, _save, state_legend
 
 #: the fields :func:`plot_surface` draws
 SURFACE_FIELDS = ("state", "rays", "beta1", "beta2", "displacement")
+
+
 def _face_values(ds: xr.Dataset, i: int, field: str, component: str | None):
     """``(values per face, label)`` of a scalar field on the faces."""
     triangles = np.asarray(ds["cell_node"], dtype=np.int64)

@@ -167,18 +167,20 @@ def pressure(config, rule, assembler, approximant=None, discretisation=None,
 def _apex(config, discretisation, approximant, regions: dict, curved: bool) -> np.ndarray:
     """The volume's apex (:func:`volume_apex`) from the boundary edges at rest and the
     components each condition of ``regions`` holds along its edges."""
-    nodes = np.asarray(discretisation.nodes, dtype=float)
+    pairs = np.asarray(discretisation.boundary_edges)
+    ends, local = np.unique(pairs, return_inverse=True)        # the boundary's nodes only
+    nodes = np.asarray(discretisation.nodes, dtype=float)[ends]
     if curved:
         nodes = approximant.evaluate(nodes, derivatives=0).interpolate(
             approximant.reference_positions)
     nodes = np.column_stack([nodes, np.zeros((len(nodes), 3 - nodes.shape[1]))])
-    pairs = np.asarray(discretisation.boundary_edges)
+    local = local.reshape(pairs.shape)
     free = np.ones((len(pairs), 3), dtype=bool)
     bc = config["boundary"]
     for (group, k), region in regions.items():
         held = [COMPONENT_INDEX[c] for c in bc[group][k].get("components", ["x", "y", "z"])]
         free[np.ix_(np.asarray(region.edges, dtype=int), held)] = False
-    return volume_apex(nodes[pairs[:, 0]], nodes[pairs[:, 1]], free)
+    return volume_apex(nodes[local[:, 0]], nodes[local[:, 1]], free)
 
 
 def model_of(config, residual_stiffness: float | None = None):
